@@ -1,0 +1,1 @@
+"""Controllers for the 6-RSS manipulator: SISO LQR and sliding-mode control."""

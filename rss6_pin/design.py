@@ -1,0 +1,191 @@
+"""Design parameters of a 6-RSS manipulator (paper Table I, section 3.4, SPEC).
+
+A :class:`Design` is a frozen dataclass: every value is SI (m, rad, kg, s,
+N·m, Ω, H) and is checked when the object is built, so that a ``Design`` that
+exists is one that can be assembled.  ``Design.paper()`` is the manipulator of
+the paper; ``dataclasses.replace(design, payload_mass=0.2)`` gives its case II.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from .errors import DesignError
+from .files import write_text_atomic
+
+_SIX = 6
+
+
+def _deg(*angles: float) -> tuple[float, ...]:
+    return tuple(math.radians(a) for a in angles)
+
+
+@dataclass(frozen=True)
+class Design:
+    """Geometry, masses, motor and payload of one 6-RSS manipulator (SI units).
+
+    Parameters
+    ----------
+    l1, l2 : float
+        Input-link and coupler lengths |O_iA_i|, |A_iB_i| [m] (Table I).
+    r_b, r_p : float
+        Radii of the base circle (motor points O_i) and platform circle
+        (points B_i) [m].
+    lambda_b, lambda_p : tuple of six floats
+        Offset angles λ_b,i and λ_p,i of the O_i and B_i [rad], Table I order.
+    m_l1, m_l2, m_p : float
+        Masses of one input link, one coupler and the platform [kg].
+    input_link_radius, coupler_radius : float
+        Radii of the solid cylinders that model the links (SPEC) [m].
+    platform_thickness : float
+        Thickness of the solid platform disc of radius ``r_p`` [m].
+    rotor_inertia : float
+        Rotor inertia J_m about the motor axis [kg·m²] (section 3.4).
+    viscous_friction : float
+        Motor viscous friction K_v [N·m·s/rad] (section 3.4).
+    link_damping : float
+        c_d of Eqs. (13)-(14) [N·m·s/rad]; not given by the paper, default 0.
+    phase_resistance, phase_inductance : float
+        Stepper phase resistance R [Ω] and inductance L [H] (Eq. 21).
+    torque_constant : float
+        K_m of Eqs. (21)-(23) [N·m/A], 0.000455 as printed; SPEC explains why
+        this is almost surely a unit misprint, so it is a parameter.
+    rotor_teeth : int
+        N, the step number of the rotor (Eq. 21).
+    payload_mass : float
+        Point-mass payload on the platform [kg]; 0 for none (case II: 0.2).
+    payload_offset : tuple of three floats
+        Payload position in the platform frame [m].
+    gravity : float
+        Magnitude of gravity along −z of the world frame [m/s²].
+    """
+
+    l1: float = 0.082
+    l2: float = 0.285
+    r_b: float = 0.250
+    r_p: float = 0.145
+    lambda_b: tuple[float, ...] = _deg(0, 100, 120, 220, 240, 340)
+    lambda_p: tuple[float, ...] = _deg(32.5, 67.5, 152.5, 187.5, 272.5, 307.5)
+    m_l1: float = 0.184
+    m_l2: float = 0.085
+    m_p: float = 0.483
+    input_link_radius: float = 0.006
+    coupler_radius: float = 0.004
+    platform_thickness: float = 0.006
+    rotor_inertia: float = 17.65e-5
+    viscous_friction: float = 0.178
+    link_damping: float = 0.0
+    phase_resistance: float = 1.5
+    phase_inductance: float = 6.5e-3
+    torque_constant: float = 0.000455
+    rotor_teeth: int = 50
+    payload_mass: float = 0.0
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gravity: float = 9.81
+
+    def __post_init__(self) -> None:
+        for name in ("lambda_b", "lambda_p", "payload_offset"):
+            value = getattr(self, name)
+            try:
+                as_tuple = tuple(float(v) for v in value)
+            except TypeError as exc:
+                raise DesignError(name, value, "must be a sequence of numbers") from exc
+            object.__setattr__(self, name, as_tuple)
+        _check_count("lambda_b", self.lambda_b, _SIX)
+        _check_count("lambda_p", self.lambda_p, _SIX)
+        _check_count("payload_offset", self.payload_offset, 3)
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            values = value if isinstance(value, tuple) else (value,)
+            if not all(math.isfinite(v) for v in values):
+                raise DesignError(f.name, value, "must be finite")
+        positive = (
+            "l1", "l2", "r_b", "r_p", "m_l1", "m_l2", "m_p", "input_link_radius",
+            "coupler_radius", "platform_thickness", "phase_resistance",
+            "phase_inductance", "torque_constant", "gravity",
+        )
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise DesignError(name, getattr(self, name), "must be > 0")
+        for name in ("rotor_inertia", "viscous_friction", "link_damping", "payload_mass"):
+            if getattr(self, name) < 0:
+                raise DesignError(name, getattr(self, name), "must be >= 0")
+        if int(self.rotor_teeth) != self.rotor_teeth or self.rotor_teeth < 1:
+            raise DesignError("rotor_teeth", self.rotor_teeth, "must be a positive integer")
+        reach = self.home_horizontal_distances()
+        if np.ptp(reach) > 1e-9 * max(1.0, reach.max()):
+            raise DesignError(
+                "lambda_p", self.lambda_p,
+                "the legs' horizontal distances |A_i − B_i| at θ = 0, R = I differ "
+                f"({np.round(reach, 6).tolist()} m), so no home pose with every θ_i = 0 exists",
+            )
+        if self.l2 <= reach.max():
+            raise DesignError(
+                "l2", self.l2,
+                f"must exceed {reach.max():.6g} m, the horizontal distance from A_i to B_i "
+                "at θ = 0: shorter couplers cannot assemble the platform",
+            )
+
+    # ------------------------------------------------------------------ presets
+    @classmethod
+    def paper(cls) -> Design:
+        """The manipulator of the paper (Table I, section 3.4, SPEC mass model)."""
+        return cls()
+
+    # --------------------------------------------------------------- geometry
+    def home_horizontal_distances(self) -> np.ndarray:
+        """Horizontal distance |A_i − B_i| at θ_i = 0 and R = I, per leg [m], shape (6,)."""
+        lb, lp = np.asarray(self.lambda_b), np.asarray(self.lambda_p)
+        a_xy = (self.r_b + self.l1) * np.stack([np.cos(lb), np.sin(lb)], axis=1)
+        b_xy = self.r_p * np.stack([np.cos(lp), np.sin(lp)], axis=1)
+        return np.linalg.norm(a_xy - b_xy, axis=1)
+
+    @property
+    def z_home(self) -> float:
+        """Height of the home pose (R = I, every θ_i = 0) [m]; SPEC."""
+        return float(math.sqrt(self.l2**2 - self.home_horizontal_distances().max() ** 2))
+
+    # -------------------------------------------------------------------- TOML
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Design:
+        """Read a design from a TOML file written by :meth:`to_toml`.
+
+        Keys are the field names; missing keys take the paper's value.  An unknown
+        key raises :class:`~rss6_pin.errors.DesignError` naming it.
+        """
+        with open(path, "rb") as stream:
+            try:
+                table = tomllib.load(stream)
+            except tomllib.TOMLDecodeError as exc:
+                raise DesignError("<file>", str(path), f"is not valid TOML: {exc}") from exc
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key in table:
+            if key not in known:
+                raise DesignError(key, table[key], f"unknown key in {path}; known keys: {sorted(known)}")
+        return cls(**table)
+
+    def to_toml(self, path: str | os.PathLike) -> None:
+        """Write this design as TOML (SI units, angles in radians), atomically."""
+        table = {
+            f.name: list(getattr(self, f.name)) if isinstance(getattr(self, f.name), tuple)
+            else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+        }
+        header = (
+            "# rss6-pin design file. All values SI: m, rad, kg, s, N·m, ohm, H.\n"
+            "# Keys are the fields of rss6_pin.Design; see its docstring.\n"
+        )
+        write_text_atomic(Path(path), header + tomli_w.dumps(table))
+
+
+def _check_count(name: str, values: tuple[float, ...], count: int) -> None:
+    if len(values) != count:
+        raise DesignError(name, values, f"must hold exactly {count} values, got {len(values)}")

@@ -1,0 +1,258 @@
+"""Geometry, inverse and forward kinematics of the 6-RSS manipulator (paper §3.1).
+
+Frames follow SPEC: world frame at the base centre, z up; track frame i with
+axes x⁽ⁱ⁾ (radial), y⁽ⁱ⁾ (up), z⁽ⁱ⁾ (motor axis); θ_i turns the input link from
+x⁽ⁱ⁾ toward y⁽ⁱ⁾.  Poses are a position p [m] of the platform origin in the world
+frame and a rotation R (platform frame to world frame).
+
+Every pose function accepts one pose, shapes (3,) and (3, 3), or N poses,
+shapes (N, 3) and (N, 3, 3), and returns arrays with the matching leading axis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .design import Design
+from .errors import ConvergenceError, InvalidInputError, UnreachablePoseError
+from .rotations import check_rotation, exp_so3
+
+#: Branch index δ_i of Eq. (5) that gives θ_i = 0 at home (SPEC); −δ is the flipped elbow.
+HOME_BRANCH = -1
+
+
+# ----------------------------------------------------------------------------- geometry
+def base_points(design: Design) -> np.ndarray:
+    """Motor points O_i in the world frame [m], shape (6, 3)."""
+    lb = np.asarray(design.lambda_b)
+    return design.r_b * np.stack([np.cos(lb), np.sin(lb), np.zeros(6)], axis=1)
+
+
+def platform_points(design: Design) -> np.ndarray:
+    """Spherical-joint points b_i in the platform frame [m], shape (6, 3)."""
+    lp = np.asarray(design.lambda_p)
+    return design.r_p * np.stack([np.cos(lp), np.sin(lp), np.zeros(6)], axis=1)
+
+
+def track_rotations(design: Design) -> np.ndarray:
+    """Track-frame orientations R_i (columns x⁽ⁱ⁾, y⁽ⁱ⁾, z⁽ⁱ⁾), shape (6, 3, 3); SPEC."""
+    lb = np.asarray(design.lambda_b)
+    c, s, zero, one = np.cos(lb), np.sin(lb), np.zeros(6), np.ones(6)
+    rows = [[c, zero, s], [s, zero, -c], [zero, one, zero]]
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+
+
+def motor_axes(design: Design) -> np.ndarray:
+    """Motor axes z⁽ⁱ⁾ = (sin λ_b,i, −cos λ_b,i, 0) in the world frame, shape (6, 3)."""
+    return track_rotations(design)[:, :, 2]
+
+
+def home_pose(design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """The home pose (R = I, p = (0, 0, z_home)), at which every θ_i = 0 (SPEC)."""
+    return np.array([0.0, 0.0, design.z_home]), np.eye(3)
+
+
+# ----------------------------------------------------------------------------- inputs
+def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Validate a pose or a batch of poses.
+
+    Returns
+    -------
+    position : ndarray, shape (N, 3)
+    rotation : ndarray, shape (N, 3, 3)
+    single : bool
+        True when one pose was given (callers then drop the leading axis).
+    """
+    p = np.asarray(position, dtype=float)
+    if p.ndim not in (1, 2) or p.shape[-1] != 3:
+        raise InvalidInputError("position", p.shape, "must have shape (3,) or (N, 3)")
+    if not np.all(np.isfinite(p)):
+        raise InvalidInputError("position", p.tolist() if p.size <= 12 else "array", "must be finite")
+    r = check_rotation(rotation)
+    if p.ndim == 1 and r.ndim == 2:
+        return p[None], r[None], True
+    p2 = np.broadcast_to(p, (len(r) if r.ndim == 3 else len(p), 3)) if p.ndim == 1 else p
+    r2 = np.broadcast_to(r, (len(p2), 3, 3)) if r.ndim == 2 else r
+    if len(p2) != len(r2):
+        raise InvalidInputError("position", p.shape, f"holds {len(p2)} poses but rotation holds {len(r2)}")
+    return np.ascontiguousarray(p2), np.ascontiguousarray(r2), False
+
+
+def as_angles(theta_rad: ArrayLike, field: str = "theta_rad") -> tuple[np.ndarray, bool]:
+    """Validate motor angles of shape (6,) or (N, 6); returns (N, 6) and ``single``."""
+    theta = np.asarray(theta_rad, dtype=float)
+    if theta.ndim not in (1, 2) or theta.shape[-1] != 6:
+        raise InvalidInputError(field, theta.shape, "must have shape (6,) or (N, 6)")
+    if not np.all(np.isfinite(theta)):
+        raise InvalidInputError(field, theta.tolist() if theta.size <= 12 else "array", "must be finite")
+    return (theta[None], True) if theta.ndim == 1 else (theta, False)
+
+
+# ------------------------------------------------------------------------ leg geometry
+def platform_joint_points(design: Design, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """B_i = p + R b_i in the world frame for validated (N, 3), (N, 3, 3) poses, shape (N, 6, 3)."""
+    return position[:, None, :] + np.einsum("nij,kj->nki", rotation, platform_points(design))
+
+
+def input_link_tips(design: Design, theta_rad: np.ndarray) -> np.ndarray:
+    """A_i = O_i + l1 R_i (cos θ_i, sin θ_i, 0) in the world frame, shape (N, 6, 3)."""
+    tracks = track_rotations(design)
+    local = np.stack([np.cos(theta_rad), np.sin(theta_rad), np.zeros_like(theta_rad)], axis=-1)
+    return base_points(design) + design.l1 * np.einsum("kij,nkj->nki", tracks, local)
+
+
+def gamma(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
+    """Reachability Γ_i of Eq. (4) per leg [m²]; the pose is reachable iff every Γ_i ≥ 0.
+
+    Returns shape (6,) for one pose, (N, 6) for N poses.
+    """
+    p, r, single = as_poses(position, rotation)
+    g = _gamma_terms(design, p, r)[0]
+    return g[0] if single else g
+
+
+def _gamma_terms(design: Design, p: np.ndarray, r: np.ndarray):
+    """Γ_i, p_i, x_B, y_B of Eqs. (3)-(4) in the track frames, each of shape (N, 6)."""
+    local = np.einsum(
+        "kji,nkj->nki", track_rotations(design), platform_joint_points(design, p, r) - base_points(design)
+    )
+    x, y = local[..., 0], local[..., 1]
+    rho2 = np.sum(local**2, axis=-1)
+    p_i = (rho2 + design.l1**2 - design.l2**2) / (2.0 * design.l1)
+    return x**2 + y**2 - p_i**2, p_i, x, y
+
+
+def inverse_kinematics(
+    design: Design,
+    position: ArrayLike,
+    rotation: ArrayLike,
+    branch: int = HOME_BRANCH,
+) -> np.ndarray:
+    """Motor angles θ [rad] for platform poses, in closed form (Eqs. 3-6).
+
+    Parameters
+    ----------
+    design : Design
+    position : array_like, shape (3,) or (N, 3)
+        Platform origin p in the world frame [m].
+    rotation : array_like, shape (3, 3) or (N, 3, 3)
+        Platform orientation R (platform to world).
+    branch : {-1, +1}
+        Branch index δ_i of Eq. (5), the same for every leg; −1 (default) is the
+        assembly that has θ = 0 at home (SPEC).
+
+    Returns
+    -------
+    ndarray, shape (6,) or (N, 6)
+        θ_i in (−π, π].
+
+    Raises
+    ------
+    UnreachablePoseError
+        If Γ_i < 0 for some leg (names the legs and their Γ_i).
+    InvalidInputError
+        For a malformed position, a non-orthonormal rotation or a NaN.
+    """
+    if branch not in (-1, 1):
+        raise InvalidInputError("branch", branch, "must be -1 or +1")
+    p, r, single = as_poses(position, rotation)
+    g, p_i, x, y = _gamma_terms(design, p, r)
+    _raise_if_unreachable(g, single)
+    root = branch * np.sqrt(np.maximum(g, 0.0))
+    theta = np.arctan2(p_i * y + x * root, p_i * x - y * root)  # common factor 1/(x² + y²) > 0
+    return theta[0] if single else theta
+
+
+def _raise_if_unreachable(g: np.ndarray, single: bool) -> None:
+    bad_pose = np.flatnonzero(np.any(g < 0.0, axis=1))
+    if bad_pose.size:
+        n = int(bad_pose[0])
+        legs = np.flatnonzero(g[n] < 0.0)
+        raise UnreachablePoseError(legs + 1, g[n, legs], None if single else n)
+
+
+def closure_residual(
+    design: Design, theta_rad: ArrayLike, position: ArrayLike, rotation: ArrayLike
+) -> np.ndarray:
+    """Leg closure |B_i − A_i| − l2 [m], shape (6,) or (N, 6): zero on the mechanism."""
+    p, r, single = as_poses(position, rotation)
+    theta, _ = as_angles(theta_rad)
+    res = np.linalg.norm(platform_joint_points(design, p, r) - input_link_tips(design, theta), axis=-1) - design.l2
+    return res[0] if single else res
+
+
+# ---------------------------------------------------------------------- forward kinematics
+def forward_kinematics(
+    design: Design,
+    theta_rad: ArrayLike,
+    guess: tuple[ArrayLike, ArrayLike] | None = None,
+    tol_m: float = 1e-12,
+    max_iterations: int = 30,
+    branch: int = HOME_BRANCH,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Platform pose for motor angles, by Newton iteration on the leg closures.
+
+    The residual of leg i is φ_i = ½(|B_i − A_i|² − l2²); its derivative along the
+    world twist [v; ω] is the row i of J_x (Eq. 9), so one step solves J_x ξ = −φ
+    and moves the pose by p ← p + v, R ← exp(ω) R.
+
+    Parameters
+    ----------
+    theta_rad : array_like, shape (6,) or (N, 6)
+    guess : (position, rotation), optional
+        Start pose (one for all, or one per θ); home by default.
+    tol_m : float
+        Convergence threshold on max_i | |B_i − A_i| − l2 | [m].
+    branch : {-1, +1}
+        The elbow branch the result must lie on; a converged pose on another
+        branch (a different assembly mode) is refused, never returned.
+
+    Returns
+    -------
+    position : ndarray, shape (3,) or (N, 3)
+    rotation : ndarray, shape (3, 3) or (N, 3, 3)
+
+    Raises
+    ------
+    ConvergenceError
+        If a pose does not converge, or converges to another assembly mode.
+    """
+    theta, single = as_angles(theta_rad)
+    n = len(theta)
+    start = home_pose(design) if guess is None else guess
+    p, r, _ = as_poses(*start)
+    p = np.array(np.broadcast_to(p, (n, 3)))
+    r = np.array(np.broadcast_to(r, (n, 3, 3)))
+    tips = input_link_tips(design, theta)
+    b_local = platform_points(design)
+    for iteration in range(max_iterations + 1):
+        b_world = np.einsum("nij,kj->nki", r, b_local)
+        leg = p[:, None, :] + b_world - tips
+        residual = np.abs(np.linalg.norm(leg, axis=-1) - design.l2).max(axis=1)
+        if np.all(residual <= tol_m) or iteration == max_iterations:
+            break
+        phi = 0.5 * (np.sum(leg**2, axis=-1) - design.l2**2)
+        jx = np.concatenate([leg, np.cross(b_world, leg)], axis=-1)
+        step = -np.linalg.solve(jx, phi[..., None])[..., 0]
+        step_norm = np.linalg.norm(step, axis=-1, keepdims=True)
+        step *= np.minimum(1.0, 0.05 / np.maximum(step_norm, 1e-300))  # trust region: 5 cm / 0.05 rad
+        p = p + step[:, :3]
+        r = exp_so3(step[:, 3:]) @ r
+    failed = np.flatnonzero(~(residual <= tol_m))
+    if failed.size:
+        k = int(failed[0])
+        raise ConvergenceError(
+            f"forward kinematics{'' if single else f' of pose {k}'} (closure |B_i − A_i| − l2, m)",
+            iteration, residual[k], tol_m,
+        )
+    theta_back = inverse_kinematics(design, p, r, branch=branch)
+    mismatch = np.abs(np.angle(np.exp(1j * (theta_back - theta)))).max(axis=1)
+    wrong = np.flatnonzero(mismatch > 1e-6)
+    if wrong.size:
+        k = int(wrong[0])
+        raise ConvergenceError(
+            f"forward kinematics{'' if single else f' of pose {k}'} reached another assembly "
+            "mode (θ on the other elbow branch, rad)", iteration, mismatch[k], 1e-6,
+        )
+    return (p[0], r[0]) if single else (p, r)

@@ -1,0 +1,127 @@
+"""Rotation matrices: the conventions of SPEC, checks, and the SO(3) exp/log maps.
+
+All functions broadcast: scalar angles give a (3, 3) matrix, arrays of N angles
+give an (N, 3, 3) stack.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import InvalidInputError
+
+ORTHONORMAL_TOL = 1e-9
+
+
+def _rot(axis: int, angle_rad: ArrayLike) -> np.ndarray:
+    a = np.asarray(angle_rad, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    out = np.zeros((*a.shape, 3, 3))
+    i, j = [k for k in range(3) if k != axis]
+    out[..., axis, axis] = 1.0
+    out[..., i, i] = c
+    out[..., j, j] = c
+    out[..., j, i] = s
+    out[..., i, j] = -s
+    return out
+
+
+def rot_x(angle_rad: ArrayLike) -> np.ndarray:
+    """Rotation about the x axis by ``angle_rad``."""
+    return _rot(0, angle_rad)
+
+
+def rot_y(angle_rad: ArrayLike) -> np.ndarray:
+    """Rotation about the y axis by ``angle_rad``."""
+    return _rot(1, angle_rad)
+
+
+def rot_z(angle_rad: ArrayLike) -> np.ndarray:
+    """Rotation about the z axis by ``angle_rad``."""
+    return _rot(2, angle_rad)
+
+
+def rpy(roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike = 0.0) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll): the experiments' "φ around x, θ around y" (SPEC)."""
+    return rot_z(yaw_rad) @ rot_y(pitch_rad) @ rot_x(roll_rad)
+
+
+def zyz(phi_rad: ArrayLike, theta_rad: ArrayLike, psi_rad: ArrayLike) -> np.ndarray:
+    """R = Rz(φ) Ry(θ) Rz(ψ): the Z-Y-Z Euler matrix of Table I (SPEC fixes its (3,1) entry)."""
+    return rot_z(phi_rad) @ rot_y(theta_rad) @ rot_z(psi_rad)
+
+
+def rpy_from_matrix(rotation: ArrayLike) -> np.ndarray:
+    """Roll, pitch, yaw [rad] of R = Rz(yaw) Ry(pitch) Rx(roll), shape (..., 3)."""
+    r = np.asarray(rotation, dtype=float)
+    roll = np.arctan2(r[..., 2, 1], r[..., 2, 2])
+    pitch = np.arcsin(np.clip(-r[..., 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(r[..., 1, 0], r[..., 0, 0])
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def skew(vector: ArrayLike) -> np.ndarray:
+    """The cross-product matrix [w]× of vectors of shape (..., 3)."""
+    w = np.asarray(vector, dtype=float)
+    out = np.zeros((*w.shape, 3))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
+
+
+def exp_so3(rotation_vector: ArrayLike) -> np.ndarray:
+    """Rodrigues' formula: the rotation by |w| about w, for w of shape (..., 3)."""
+    w = np.asarray(rotation_vector, dtype=float)
+    angle = np.linalg.norm(w, axis=-1)[..., None, None]
+    small = angle < 1e-8
+    safe = np.where(small, 1.0, angle)
+    a = np.where(small, 1.0 - angle**2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - angle**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    k = skew(w)
+    return np.eye(3) + a * k + b * (k @ k)
+
+
+def log_so3(rotation: ArrayLike) -> np.ndarray:
+    """Rotation vector w with exp_so3(w) = R, |w| < π, for R of shape (..., 3, 3)."""
+    r = np.asarray(rotation, dtype=float)
+    cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    vee = np.stack(
+        [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]],
+        axis=-1,
+    )
+    sin = np.sin(angle)
+    small = sin < 1e-8
+    factor = np.where(small, 0.5 + angle**2 / 12.0, angle / (2.0 * np.where(small, 1.0, sin)))
+    return factor[..., None] * vee
+
+
+def check_rotation(rotation: ArrayLike, field: str = "rotation") -> np.ndarray:
+    """Return ``rotation`` as a float array after checking it is in SO(3).
+
+    Raises
+    ------
+    InvalidInputError
+        If the shape is not (3, 3) or (N, 3, 3), an entry is not finite, or
+        ‖RᵀR − I‖ or |det R − 1| exceeds ``ORTHONORMAL_TOL``.
+    """
+    r = np.asarray(rotation, dtype=float)
+    if r.ndim not in (2, 3) or r.shape[-2:] != (3, 3):
+        raise InvalidInputError(field, r.shape, "must have shape (3, 3) or (N, 3, 3)")
+    if not np.all(np.isfinite(r)):
+        raise InvalidInputError(field, "NaN/inf", "every entry must be finite")
+    gram = np.swapaxes(r, -1, -2) @ r - np.eye(3)
+    error = np.max(np.abs(gram), axis=(-2, -1))
+    det_error = np.abs(np.linalg.det(r) - 1.0)
+    bad = np.flatnonzero(np.atleast_1d((error > ORTHONORMAL_TOL) | (det_error > ORTHONORMAL_TOL)))
+    if bad.size:
+        k = int(bad[0])
+        worst = float(np.atleast_1d(np.maximum(error, det_error))[k])
+        where = f"{field}[{k}]" if r.ndim == 3 else field
+        raise InvalidInputError(
+            where, f"‖RᵀR − I‖ or |det R − 1| = {worst:.3g}",
+            f"is not a rotation (limit {ORTHONORMAL_TOL:g})",
+        )
+    return r
