@@ -1,0 +1,339 @@
+"""Exact constrained dynamics of the 6-RSS manipulator on Pinocchio.
+
+The open tree of :mod:`rss6_pin.model` has nv = 24 velocities; the six loop
+closures G v = 0 (18 rows, one 3-D point constraint per leg) leave six.  Two
+choices of the six independent velocities give the two faces of one model:
+
+- motor coordinates θ̇:       τ = M(θ) θ̈ + h(θ, θ̇)
+- platform coordinates ξ:     Jᵀτ = M_x ξ̇ + h_x,   with θ̇ = J ξ (Eq. 11)
+
+Both are tangent-space (null-space) projections of the tree dynamics: with
+v = S u for the independent velocities u (G S = 0) and a = S u̇ + a₀
+(G a₀ = −Ġv), the projected equations are Sᵀ(M a + b) = Sᵀ τ_joints.  Forward
+dynamics go through ``pinocchio.constraintDynamics`` with zero proximal
+regularisation (mu = 0), which is then an exact KKT solve.
+
+Conventions (SPEC): twists ξ = [v; ω] of the platform origin in the world
+frame, ξ̇ = [p̈; ω̇] their plain time derivative.  Pinocchio's free-flyer
+velocity is the twist in the platform frame and its acceleration the derivative
+of that, which differs from R_ᵀ p̈ by −ω × v; the conversion is done here.
+Motor torques include rotor inertia (armature), viscous friction K_v θ̇, gravity
+and the payload.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .design import Design
+from .errors import InvalidInputError, SingularPoseError
+from .jacobian import SINGULAR_CONDITION, jacobian
+from .kinematics import (
+    as_angles,
+    as_poses,
+    forward_kinematics,
+    home_pose,
+    input_link_tips,
+    inverse_kinematics,
+    platform_points,
+    track_rotations,
+)
+from .model import ClosedChainModel, build_model
+from .urdf import AJoint, coupler_frames
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class State:
+    """An assembled state of the mechanism, with its closure residuals.
+
+    Attributes
+    ----------
+    q, v : ndarray
+        Configuration and velocity of the Pinocchio open tree.
+    theta, theta_dot : ndarray, shape (6,)
+        Motor angles [rad] and rates [rad/s].
+    position, rotation : ndarray, shapes (3,), (3, 3)
+        Platform pose in the world frame.
+    twist : ndarray, shape (6,)
+        Platform twist [v; ω] in the world frame.
+    closure_position_m : float
+        max_i |B_i(coupler) − B_i(platform)| [m]: zero on the constraint manifold.
+    closure_velocity_mps : float
+        max |G v| [m/s]: zero when the velocities satisfy the closures.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    twist: np.ndarray
+    closure_position_m: float
+    closure_velocity_mps: float
+
+
+def twist_to_local(rotation: np.ndarray, twist_world: np.ndarray) -> np.ndarray:
+    """World twist [v; ω] to Pinocchio's free-flyer velocity [Rᵀv; Rᵀω]."""
+    return np.concatenate([rotation.T @ twist_world[:3], rotation.T @ twist_world[3:]])
+
+
+def twist_dot_from_local(rotation: np.ndarray, v_local: np.ndarray, a_local: np.ndarray) -> np.ndarray:
+    """Free-flyer acceleration to the plain derivative [p̈; ω̇] of the world twist."""
+    linear = rotation @ (a_local[:3] + np.cross(v_local[3:], v_local[:3]))
+    return np.concatenate([linear, rotation @ a_local[3:]])
+
+
+class ExactModel:
+    """Exact rigid-body dynamics of a :class:`~rss6_pin.Design` (SPEC mass model).
+
+    Parameters
+    ----------
+    design : Design
+    a_joint : {"universal", "gimbal"}
+        How the spherical joint at A_i is modelled (see :mod:`rss6_pin.urdf`).
+
+    Notes
+    -----
+    An instance owns one ``pinocchio.Data``: it is not thread-safe; make one per
+    worker.
+    """
+
+    def __init__(self, design: Design, a_joint: AJoint = "universal") -> None:
+        self.design = design
+        self.chain: ClosedChainModel = build_model(design, a_joint)
+        self.model = self.chain.model
+        self.data = self.model.createData()
+        self.constraint_data = self.chain.create_constraint_data()
+        pin.initConstraintDynamics(self.model, self.data, self.chain.constraints, self.constraint_data)
+        # mu = 0: no proximal regularisation, the KKT system is solved exactly.
+        self.prox_settings = pin.ProximalSettings(1e-14, 0.0, 1)
+        nv = self.model.nv
+        self._not_motor = np.setdiff1d(np.arange(nv), self.chain.motor_v)
+        self._not_platform = np.setdiff1d(np.arange(nv), self.chain.platform_v)
+        self._home_position = home_pose(design)[0]
+        self._coupler_home = coupler_frames(design)
+        self._coupler_bodies = np.array(
+            [self.model.frames[int(f)].parentJoint for f in self.chain.coupler_frames]
+        )
+
+    # ------------------------------------------------------------------ assembly
+    def assemble(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None) -> State:
+        """Put every joint on the constraint manifold for a platform pose and twist."""
+        p, r, _ = as_poses(position, rotation)
+        p, r = p[0], r[0]
+        xi = np.zeros(6) if twist is None else _vector6(twist, "twist")
+        theta = inverse_kinematics(self.design, p, r)
+        q = self._configuration(theta, p, r)
+        s, _ = self._projection(q, np.zeros(self.model.nv), "platform", r)
+        return self._state(q, s @ xi, theta, p, r)
+
+    def assemble_motors(
+        self,
+        theta_rad: ArrayLike,
+        theta_dot: ArrayLike | None = None,
+        guess: tuple[ArrayLike, ArrayLike] | None = None,
+    ) -> State:
+        """Put every joint on the constraint manifold for motor angles and rates (FK by Newton)."""
+        theta, _ = as_angles(theta_rad)
+        theta = theta[0]
+        rate = np.zeros(6) if theta_dot is None else _vector6(theta_dot, "theta_dot")
+        p, r = forward_kinematics(self.design, theta, guess=guess)
+        q = self._configuration(theta, p, r)
+        s, _ = self._projection(q, np.zeros(self.model.nv), "motor", r)
+        return self._state(q, s @ rate, theta, p, r)
+
+    def _configuration(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Tree configuration: θ, the platform pose, and the A_i joint angles in closed form."""
+        chain, design = self.chain, self.design
+        q = pin.neutral(self.model)
+        q[chain.motor_q] = theta
+        q[chain.platform_q] = np.concatenate([p - self._home_position, pin.Quaternion(r).coeffs()])
+        # Coupler direction in each input-link frame W_i = R_i Rz(θ_i).
+        tips = input_link_tips(design, theta[None])[0]
+        d_world = (p + platform_points(design) @ r.T - tips) / design.l2
+        c, s = np.cos(theta), np.sin(theta)
+        tracks = track_rotations(design)
+        x_link = c[:, None] * tracks[:, :, 0] + s[:, None] * tracks[:, :, 1]
+        y_link = -s[:, None] * tracks[:, :, 0] + c[:, None] * tracks[:, :, 1]
+        d = np.stack([np.sum(d_world * x_link, 1), np.sum(d_world * y_link, 1),
+                      np.sum(d_world * tracks[:, :, 2], 1)], axis=1)
+        frames = self._coupler_home
+        gamma = np.arctan2(frames[:, 1, 2], frames[:, 0, 2])  # z_c = (cos γ, sin γ, 0)
+        alpha = np.angle(np.exp(1j * (np.arctan2(d[:, 0], -d[:, 1]) - gamma)))
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        u = np.stack([ca * d[:, 0] + sa * d[:, 1], -sa * d[:, 0] + ca * d[:, 1], d[:, 2]], axis=1)
+        beta = np.arctan2(np.sum(u * frames[:, :, 1], 1), np.sum(u * frames[:, :, 0], 1))
+        q[chain.gimbal_q[:, 0]] = alpha
+        q[chain.gimbal_q[:, 1]] = beta
+        return q
+
+    def _state(self, q, v, theta, p, r) -> State:
+        g, _ = self._closure_rows(q, v)
+        positions = self._closure_positions()
+        twist = np.concatenate([r @ v[self.chain.platform_v[:3]], r @ v[self.chain.platform_v[3:]]])
+        return State(
+            q=q, v=v, theta=theta, theta_dot=v[self.chain.motor_v], position=p, rotation=r, twist=twist,
+            closure_position_m=float(np.max(positions)),
+            closure_velocity_mps=float(np.max(np.abs(g[:18] @ v))),
+        )
+
+    def closure_residual(self, q: ArrayLike, v: ArrayLike | None = None) -> tuple[float, float]:
+        """Position [m] and velocity [m/s] closure residuals of any tree state (q, v)."""
+        q = np.asarray(q, dtype=float)
+        v = np.zeros(self.model.nv) if v is None else np.asarray(v, dtype=float)
+        g, _ = self._closure_rows(q, v)
+        return float(np.max(self._closure_positions())), float(np.max(np.abs(g[:18] @ v)))
+
+    # --------------------------------------------------------- projections
+    def _closure_rows(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity-level closure rows G (world-aligned) and their drift γ = Ġ v.
+
+        With the gimbal A_i joint, six more rows hold each coupler's spin (the
+        angular velocity along its axis) at zero, as SPEC says it stays.
+        """
+        model, data, chain = self.model, self.data, self.chain
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        rows, drift = [], []
+        for fc, fp in zip(chain.coupler_frames, chain.platform_frames, strict=True):
+            jc = pin.getFrameJacobian(model, data, int(fc), LWA)[:3]
+            jp = pin.getFrameJacobian(model, data, int(fp), LWA)[:3]
+            rows.append(jc - jp)
+            drift.append(
+                pin.getFrameClassicalAcceleration(model, data, int(fc), LWA).linear
+                - pin.getFrameClassicalAcceleration(model, data, int(fp), LWA).linear
+            )
+        if chain.a_joint == "gimbal":
+            for joint in self._coupler_bodies:
+                axis = data.oMi[int(joint)].rotation[:, 0]
+                j_ang = pin.getJointJacobian(model, data, int(joint), LWA)[3:]
+                acc = pin.getAcceleration(model, data, int(joint), LWA).angular
+                rows.append(axis[None] @ j_ang)
+                drift.append(np.atleast_1d(axis @ acc))
+        return np.vstack(rows), np.concatenate(drift)
+
+    def _closure_positions(self) -> np.ndarray:
+        """|B_i(coupler) − B_i(platform)| per leg [m], after :meth:`_closure_rows`."""
+        data, chain = self.data, self.chain
+        return np.array([
+            np.linalg.norm(data.oMf[int(fc)].translation - data.oMf[int(fp)].translation)
+            for fc, fp in zip(chain.coupler_frames, chain.platform_frames, strict=True)
+        ])
+
+    def _projection(self, q: np.ndarray, v: np.ndarray, independent: str, rotation: np.ndarray):
+        """Null-space map S (v = S u) and drift acceleration a₀ (a = S u̇ + a₀).
+
+        ``independent`` is ``"motor"`` (u = θ̇) or ``"platform"`` (u = ξ, world twist).
+        """
+        g, drift = self._closure_rows(q, v)
+        chain, nv = self.chain, self.model.nv
+        if independent == "motor":
+            free, dependent = chain.motor_v, self._not_motor
+            to_tree, offset = np.eye(6), np.zeros(6)
+            kind = "type II (closure Jacobian of the passive joints)"
+        else:
+            free, dependent = chain.platform_v, self._not_platform
+            to_tree = np.kron(np.eye(2), rotation.T)
+            v_local = v[free]
+            offset = np.concatenate([-np.cross(v_local[3:], v_local[:3]), np.zeros(3)])
+            kind = "type I (closure Jacobian of the legs)"
+        g_dep = g[:, dependent]
+        cond = np.linalg.cond(g_dep)
+        if not cond < SINGULAR_CONDITION:
+            raise SingularPoseError(kind, cond, SINGULAR_CONDITION)
+        solve = np.linalg.solve(g_dep, np.hstack([g[:, free], drift[:, None]]))
+        s_free = np.zeros((nv, 6))
+        s_free[free] = np.eye(6)
+        s_free[dependent] = -solve[:, :6]
+        a0 = s_free @ offset
+        a0[dependent] -= solve[:, 6]
+        return s_free @ to_tree, a0
+
+    # ---------------------------------------------------------------- dynamics
+    def _projected(self, state: State, independent: str) -> tuple[np.ndarray, np.ndarray]:
+        s, a0 = self._projection(state.q, state.v, independent, state.rotation)
+        mass = pin.crba(self.model, self.data, state.q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        bias = pin.rnea(self.model, self.data, state.q, state.v, a0)
+        return s.T @ mass @ s, s.T @ bias
+
+    def motor_dynamics(self, theta_rad: ArrayLike, theta_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Exact dynamics seen by the motors: τ = M(θ) θ̈ + h(θ, θ̇).
+
+        Returns
+        -------
+        M : ndarray, shape (6, 6)
+            Symmetric positive-definite mass matrix [kg·m²], rotor inertia included.
+        h : ndarray, shape (6,)
+            Gravity, payload, Coriolis/centrifugal and viscous friction K_v θ̇ [N·m].
+        """
+        state = self.assemble_motors(theta_rad, theta_dot)
+        mass, bias = self._projected(state, "motor")
+        return mass, bias + self.design.viscous_friction * state.theta_dot
+
+    def gravity(self, theta_rad: ArrayLike) -> np.ndarray:
+        """Motor torques that hold the mechanism at rest at θ [N·m], shape (6,)."""
+        return self.motor_dynamics(theta_rad, np.zeros(6))[1]
+
+    def platform_dynamics(
+        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Exact dynamics in platform coordinates: Jᵀτ = M_x ξ̇ + h_x (world twist ξ)."""
+        state = self.assemble(position, rotation, twist)
+        mass, bias = self._projected(state, "platform")
+        jac = jacobian(self.design, state.position, state.rotation)
+        return mass, bias + jac.T @ (self.design.viscous_friction * state.theta_dot)
+
+    def inverse_dynamics(
+        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, twist_dot: ArrayLike
+    ) -> np.ndarray:
+        """Motor torques [N·m] that produce the platform motion (pose, ξ, ξ̇ = [p̈; ω̇])."""
+        mass, bias = self.platform_dynamics(position, rotation, twist)
+        jac = jacobian(self.design, position, rotation)
+        return np.linalg.solve(jac.T, mass @ _vector6(twist_dot, "twist_dot") + bias)
+
+    def tree_torque(self, state: State, tau: ArrayLike) -> np.ndarray:
+        """Generalised forces on the tree: motor torques minus viscous friction, zero elsewhere."""
+        tau_tree = np.zeros(self.model.nv)
+        tau_tree[self.chain.motor_v] = _vector6(tau, "tau") - self.design.viscous_friction * state.theta_dot
+        return tau_tree
+
+    def tree_acceleration(self, state: State, tau: ArrayLike) -> np.ndarray:
+        """Constrained tree acceleration ddq under motor torques (``pinocchio.constraintDynamics``)."""
+        return pin.constraintDynamics(
+            self.model, self.data, state.q, state.v, self.tree_torque(state, tau),
+            self.chain.constraints, self.constraint_data, self.prox_settings,
+        )
+
+    def forward_dynamics(
+        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, tau: ArrayLike
+    ) -> np.ndarray:
+        """Platform acceleration ξ̇ = [p̈; ω̇] (world frame) under motor torques τ [N·m]."""
+        state = self.assemble(position, rotation, twist)
+        ddq = self.tree_acceleration(state, tau)
+        idx = self.chain.platform_v
+        return twist_dot_from_local(state.rotation, state.v[idx], ddq[idx])
+
+    def energy(self, state: State) -> tuple[float, float]:
+        """Kinetic (rotors included) and gravitational potential energy [J] of a state."""
+        mass = pin.crba(self.model, self.data, state.q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        potential = pin.computePotentialEnergy(self.model, self.data, state.q)
+        return 0.5 * state.v @ mass @ state.v, float(potential)
+
+
+def _vector6(value: ArrayLike, field: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (6,):
+        raise InvalidInputError(field, array.shape, "must have shape (6,)")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInputError(field, array.tolist(), "must be finite")
+    return array
