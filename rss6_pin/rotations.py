@@ -18,7 +18,7 @@ def _rot(axis: int, angle_rad: ArrayLike) -> np.ndarray:
     a = np.asarray(angle_rad, dtype=float)
     c, s = np.cos(a), np.sin(a)
     out = np.zeros((*a.shape, 3, 3))
-    i, j = [k for k in range(3) if k != axis]
+    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic: x→(y, z), y→(z, x), z→(x, y)
     out[..., axis, axis] = 1.0
     out[..., i, i] = c
     out[..., j, j] = c

@@ -1,0 +1,472 @@
+"""Hybrid stepper motor (paper §3.4, Eqs. 21-23) and a current-controlled drive.
+
+Electrical model
+----------------
+The a-b phase equations (Eq. 21) and the electromagnetic torque (first term of
+Eq. 22), with θ the mechanical rotor angle, ω = θ̇ and N the number of rotor
+teeth, are implemented as
+
+    u_a = R i_a + L di_a/dt − K_m ω sin(Nθ)
+    u_b = R i_b + L di_b/dt + K_m ω cos(Nθ)
+    τ_em = K_m (−i_a sin(Nθ) + i_b cos(Nθ)).
+
+**Sign of the b-phase back-EMF.** Eq. (21) prints ``− K_m ω cos(Nθ)`` in the
+b equation.  With the torque of Eq. (22) the back-EMF e = (−K_m ω sin Nθ,
++K_m ω cos Nθ) is the only one for which the electrical power balance
+u·i = R|i|² + d/dt(½ L |i|²) + τ_em ω holds (energy conservation), and it is
+the standard model of a permanent-magnet/hybrid stepper (Bodson et al., 1993).
+With the printed sign the back-EMF in the rotor frame would be
+−K_m ω (sin 2Nθ, cos 2Nθ), which is not the constant K_m ω of Eq. (23); so
+the printed sign is a misprint and the energy-consistent one is used.
+
+Park transform (this module's convention)
+-----------------------------------------
+With θ_e = Nθ,
+
+    i_d =  i_a cos θ_e + i_b sin θ_e
+    i_q = −i_a sin θ_e + i_b cos θ_e,
+
+i.e. i_dq = P(θ_e) i_ab with P = [[c, s], [−s, c]] (rotation by −θ_e), inverse
+i_ab = Pᵀ i_dq.  Under it the torque is τ_em = K_m i_q (Eq. 23), and the voltage
+equations derived from the a-b ones are
+
+    U_d = R i_d + L di_d/dt − L N ω i_q
+    U_q = R i_q + L di_q/dt + L N ω i_d + K_m ω.
+
+**Difference from the printed Eq. (23).** The paper writes ``− L p ω i_d`` in
+U_q; the derivation (d/dt Pᵀ = N ω Pᵀ J with J = [[0, −1], [1, 0]]) gives
+``+ L N ω i_d`` (the two cross-coupling terms of a rotating frame always have
+opposite signs).  This module implements the derived sign, with p = N.
+
+Electrical / mechanical split
+-----------------------------
+Eq. (22) writes τ_motor = τ_em − J_m dω/dt − K_v ω.  Here only the
+electromagnetic torque τ_em is a motor quantity; the rotor inertia J_m and the
+viscous friction K_v are mechanical and belong to the plant (they are in
+:class:`MotorParameters` for bookkeeping, and the plant adds them as in
+Eq. 25).
+
+K_m
+---
+K_m = 0.000455 is printed as a torque constant; at that value holding the
+platform would take hundreds of amperes, so SPEC regards it as a unit
+misprint.  It stays a parameter; every object that uses it carries it and says
+which value it is (:meth:`MotorParameters.describe`, :meth:`Drive.describe`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .design import Design
+from .errors import InvalidInputError
+
+#: K_m as printed in the paper (§3.4) [N·m/A].
+PAPER_TORQUE_CONSTANT = 0.000455
+
+#: Default current-loop bandwidth of :class:`Drive` [Hz] (assumption).
+DEFAULT_BANDWIDTH_HZ = 500.0
+
+#: Default torque limit of :class:`Drive` [N·m]: an assumed typical NEMA-17/23
+#: hybrid-stepper holding torque.  The paper gives no limit.
+DEFAULT_TORQUE_LIMIT_NM = 1.2
+
+
+# ----------------------------------------------------------------- validation
+def _positive(field: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(field, value, "must be a number") from exc
+    if not math.isfinite(v) or v <= 0.0:
+        raise InvalidInputError(field, value, "must be finite and > 0")
+    return v
+
+
+def _non_negative(field: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(field, value, "must be a number") from exc
+    if not math.isfinite(v) or v < 0.0:
+        raise InvalidInputError(field, value, "must be finite and >= 0")
+    return v
+
+
+def _finite(field: str, value: ArrayLike) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(field, value, "must be numeric") from exc
+    if not np.all(np.isfinite(a)):
+        raise InvalidInputError(field, a.tolist() if a.size <= 12 else "array", "must be finite")
+    return a
+
+
+def _pair(field: str, value: ArrayLike) -> np.ndarray:
+    a = _finite(field, value)
+    if a.ndim == 0 or a.shape[-1] != 2:
+        raise InvalidInputError(field, a.shape, "must have shape (..., 2): the two phase (or d-q) components")
+    return a
+
+
+# ----------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class MotorParameters:
+    """Hybrid stepper parameters of Eqs. (21)-(23), SI units.
+
+    Parameters
+    ----------
+    R : float
+        Phase resistance [Ω], > 0.
+    L : float
+        Phase inductance [H], > 0.
+    K_m : float
+        Torque constant [N·m/A] (= back-EMF constant [V·s/rad]), > 0.  The
+        paper's 0.000455 is probably a unit misprint (SPEC); see :meth:`describe`.
+    N : int
+        Number of rotor teeth (electrical angle = N θ), positive integer.
+    J_m : float
+        Rotor inertia [kg·m²], >= 0 (mechanical: belongs to the plant).
+    K_v : float
+        Viscous friction [N·m·s/rad], >= 0 (mechanical: belongs to the plant).
+
+    Raises
+    ------
+    InvalidInputError
+        A value out of range (field name, value, reason).
+    """
+
+    R: float
+    L: float
+    K_m: float
+    N: int
+    J_m: float = 0.0
+    K_v: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "R", _positive("R", self.R))
+        object.__setattr__(self, "L", _positive("L", self.L))
+        object.__setattr__(self, "K_m", _positive("K_m", self.K_m))
+        object.__setattr__(self, "J_m", _non_negative("J_m", self.J_m))
+        object.__setattr__(self, "K_v", _non_negative("K_v", self.K_v))
+        n = self.N
+        if isinstance(n, bool) or not isinstance(n, int | float | np.integer | np.floating):
+            raise InvalidInputError("N", n, "must be a positive integer")
+        if not math.isfinite(float(n)) or int(n) != n or n < 1:
+            raise InvalidInputError("N", n, "must be a positive integer")
+        object.__setattr__(self, "N", int(n))
+
+    @classmethod
+    def from_design(cls, design: Design) -> MotorParameters:
+        """Motor parameters of a :class:`~rss6_pin.Design` (phase R, L, K_m, N, J_m, K_v)."""
+        return cls(
+            R=design.phase_resistance,
+            L=design.phase_inductance,
+            K_m=design.torque_constant,
+            N=design.rotor_teeth,
+            J_m=design.rotor_inertia,
+            K_v=design.viscous_friction,
+        )
+
+    @property
+    def k_m_note(self) -> str:
+        """Where the K_m value comes from, for reports."""
+        if math.isclose(self.K_m, PAPER_TORQUE_CONSTANT, rel_tol=1e-12):
+            return "as printed; SPEC: probably a unit misprint"
+        return "user value, not the paper's 0.000455"
+
+    def describe(self) -> str:
+        """One-line summary naming the K_m value that is used."""
+        return (
+            f"hybrid stepper: R = {self.R:g} Ω, L = {self.L:g} H, "
+            f"K_m = {self.K_m:g} N·m/A ({self.k_m_note}), N = {self.N}, "
+            f"J_m = {self.J_m:g} kg·m², K_v = {self.K_v:g} N·m·s/rad"
+        )
+
+
+# -------------------------------------------------------------- a-b model
+def back_emf_ab(params: MotorParameters, theta_rad: ArrayLike, omega: ArrayLike) -> np.ndarray:
+    """Phase back-EMF e_ab = K_m ω (−sin Nθ, cos Nθ) [V], shape (..., 2) (Eq. 21, corrected sign).
+
+    Parameters
+    ----------
+    params : MotorParameters
+    theta_rad : array_like
+        Mechanical rotor angle θ [rad].
+    omega : array_like
+        Rotor speed ω = θ̇ [rad/s].
+    """
+    th = _finite("theta_rad", theta_rad)
+    w = _finite("omega", omega)
+    ne = params.N * th
+    return params.K_m * w[..., None] * np.stack(np.broadcast_arrays(-np.sin(ne), np.cos(ne)), axis=-1)
+
+
+def ab_current_derivatives(
+    params: MotorParameters,
+    i_ab: ArrayLike,
+    u_ab: ArrayLike,
+    theta_rad: ArrayLike,
+    omega: ArrayLike,
+) -> np.ndarray:
+    """Phase-current derivatives di_ab/dt of Eq. (21) [A/s], shape (..., 2).
+
+    di_a/dt = (u_a − R i_a + K_m ω sin Nθ) / L,
+    di_b/dt = (u_b − R i_b − K_m ω cos Nθ) / L.
+
+    The b-phase back-EMF sign is the energy-consistent one (module docstring),
+    not the printed ``− K_m ω cos(Nθ)``.
+
+    Parameters
+    ----------
+    params : MotorParameters
+        Uses R, L, K_m, N.
+    i_ab, u_ab : array_like, shape (..., 2)
+        Phase currents [A] and voltages [V].
+    theta_rad, omega : array_like, broadcastable to (...)
+        Mechanical rotor angle [rad] and speed [rad/s].
+    """
+    i = _pair("i_ab", i_ab)
+    u = _pair("u_ab", u_ab)
+    return (u - params.R * i - back_emf_ab(params, theta_rad, omega)) / params.L
+
+
+def ab_torque(params: MotorParameters, i_ab: ArrayLike, theta_rad: ArrayLike) -> np.ndarray:
+    """Electromagnetic torque τ_em = K_m (−i_a sin Nθ + i_b cos Nθ) [N·m] (Eq. 22, first term).
+
+    The −J_m ω̇ − K_v ω terms of Eq. (22) are mechanical and are left to the plant.
+
+    Parameters
+    ----------
+    params : MotorParameters
+        Uses K_m, N.
+    i_ab : array_like, shape (..., 2)
+        Phase currents [A].
+    theta_rad : array_like, broadcastable to (...)
+        Mechanical rotor angle [rad].
+    """
+    i = _pair("i_ab", i_ab)
+    ne = params.N * _finite("theta_rad", theta_rad)
+    return params.K_m * (-i[..., 0] * np.sin(ne) + i[..., 1] * np.cos(ne))
+
+
+# -------------------------------------------------------------------- Park
+def park(x_ab: ArrayLike, theta_rad: ArrayLike, N: int) -> np.ndarray:
+    """Park transform a-b → d-q at electrical angle Nθ, shape (..., 2).
+
+    x_d = x_a cos Nθ + x_b sin Nθ,  x_q = −x_a sin Nθ + x_b cos Nθ.
+    Applies to currents and voltages alike; with it τ_em = K_m i_q (Eq. 23).
+
+    Parameters
+    ----------
+    x_ab : array_like, shape (..., 2)
+        Phase quantities (a, b).
+    theta_rad : array_like, broadcastable to (...)
+        Mechanical rotor angle θ [rad].
+    N : int
+        Number of rotor teeth.
+    """
+    x = _pair("x_ab", x_ab)
+    ne = N * _finite("theta_rad", theta_rad)
+    c, s = np.cos(ne), np.sin(ne)
+    return np.stack([x[..., 0] * c + x[..., 1] * s, -x[..., 0] * s + x[..., 1] * c], axis=-1)
+
+
+def inverse_park(x_dq: ArrayLike, theta_rad: ArrayLike, N: int) -> np.ndarray:
+    """Inverse Park transform d-q → a-b at electrical angle Nθ, shape (..., 2).
+
+    x_a = x_d cos Nθ − x_q sin Nθ,  x_b = x_d sin Nθ + x_q cos Nθ.
+    """
+    x = _pair("x_dq", x_dq)
+    ne = N * _finite("theta_rad", theta_rad)
+    c, s = np.cos(ne), np.sin(ne)
+    return np.stack([x[..., 0] * c - x[..., 1] * s, x[..., 0] * s + x[..., 1] * c], axis=-1)
+
+
+# --------------------------------------------------------------- d-q model
+def dq_current_derivatives(
+    params: MotorParameters,
+    i_dq: ArrayLike,
+    u_dq: ArrayLike,
+    omega: ArrayLike,
+) -> np.ndarray:
+    """d-q current derivatives [A/s], shape (..., 2) (Eq. 23, derived sign).
+
+    di_d/dt = (U_d − R i_d + L N ω i_q) / L,
+    di_q/dt = (U_q − R i_q − L N ω i_d − K_m ω) / L.
+
+    Derived from Eq. (21) under :func:`park`; the paper's Eq. (23) prints
+    ``− L p ω i_d`` in U_q, the derivation gives ``+ L N ω i_d`` (module
+    docstring).
+
+    Parameters
+    ----------
+    params : MotorParameters
+        Uses R, L, K_m, N.
+    i_dq, u_dq : array_like, shape (..., 2)
+        d-q currents [A] and voltages [V].
+    omega : array_like, broadcastable to (...)
+        Rotor speed [rad/s].
+    """
+    i = _pair("i_dq", i_dq)
+    u = _pair("u_dq", u_dq)
+    w = _finite("omega", omega)
+    we = params.N * w
+    did = (u[..., 0] - params.R * i[..., 0] + params.L * we * i[..., 1]) / params.L
+    diq = (u[..., 1] - params.R * i[..., 1] - params.L * we * i[..., 0] - params.K_m * w) / params.L
+    return np.stack(np.broadcast_arrays(did, diq), axis=-1)
+
+
+def dq_torque(params: MotorParameters, i_dq: ArrayLike) -> np.ndarray:
+    """Electromagnetic torque τ_em = K_m i_q [N·m] (Eq. 23, first term)."""
+    return params.K_m * _pair("i_dq", i_dq)[..., 1]
+
+
+# ------------------------------------------------------------------- drive
+@dataclass(frozen=True)
+class DriveStep:
+    """Result of :meth:`Drive.step`.
+
+    Attributes
+    ----------
+    i_q_a : numpy.ndarray
+        q-axis current at the end of the step [A] (the new drive state).
+    torque_nm : numpy.ndarray
+        Electromagnetic torque K_m i_q at the end of the step [N·m].
+    mean_torque_nm : numpy.ndarray
+        Exact mean of the torque over the step [N·m] (the impulse divided by dt),
+        for integrating a plant with a zero-order-held torque.
+    """
+
+    i_q_a: np.ndarray
+    torque_nm: np.ndarray
+    mean_torque_nm: np.ndarray
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Current-controlled stepper drive with a first-order current loop.
+
+    The drive takes a torque command τ_cmd, limits it to ±``torque_limit_nm``,
+    sets the references i_q* = τ_cmd / K_m and i_d* = 0, and its closed current
+    loop is first order with its pole at −2π·``bandwidth_hz``:
+
+        di_q/dt = ω_c (i_q* − i_q),  ω_c = 2π f_bw,   τ_em = K_m i_q.
+
+    The d loop is the same, so i_d stays 0 from a zero start and is not a state.
+    The drive is ideal beyond that: it ignores the back-EMF and any supply
+    voltage limit (the loop is assumed to reject them).  Since i_q(t) is a
+    convex combination of its start and i_q*, the delivered torque never
+    exceeds the limit if it starts within it.
+
+    Parameters
+    ----------
+    params : MotorParameters
+        Uses K_m (for the current bookkeeping only: torque in = torque out).
+    bandwidth_hz : float
+        Closed current-loop bandwidth f_bw [Hz], > 0.  Default 500 Hz (assumption).
+    torque_limit_nm : float
+        Torque limit [N·m], > 0.  Default 1.2 N·m, an assumed typical
+        NEMA-17/23 hybrid-stepper holding torque; the paper gives none.  It is
+        a torque limit and not K_m × a current rating, because the printed K_m
+        would need hundreds of amperes to hold the platform (SPEC).
+
+    Raises
+    ------
+    InvalidInputError
+        Non-positive or non-finite bandwidth or torque limit.
+    """
+
+    params: MotorParameters
+    bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ
+    torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, MotorParameters):
+            raise InvalidInputError("params", self.params, "must be a MotorParameters")
+        object.__setattr__(self, "bandwidth_hz", _positive("bandwidth_hz", self.bandwidth_hz))
+        object.__setattr__(self, "torque_limit_nm", _positive("torque_limit_nm", self.torque_limit_nm))
+
+    @classmethod
+    def from_design(
+        cls,
+        design: Design,
+        bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
+        torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM,
+    ) -> Drive:
+        """Drive for the motor of a :class:`~rss6_pin.Design`."""
+        return cls(MotorParameters.from_design(design), bandwidth_hz, torque_limit_nm)
+
+    @property
+    def pole_rad_s(self) -> float:
+        """ω_c = 2π f_bw, the magnitude of the closed-loop pole [rad/s]."""
+        return 2.0 * math.pi * self.bandwidth_hz
+
+    @property
+    def time_constant_s(self) -> float:
+        """1/ω_c, the time to 63.2 % of a step [s]."""
+        return 1.0 / self.pole_rad_s
+
+    @property
+    def current_limit_a(self) -> float:
+        """Current that gives the torque limit, torque_limit_nm / K_m [A] (bookkeeping)."""
+        return self.torque_limit_nm / self.params.K_m
+
+    def limited_torque(self, tau_cmd_nm: ArrayLike) -> np.ndarray:
+        """Torque command clipped to ±``torque_limit_nm`` [N·m]."""
+        tau = _finite("tau_cmd_nm", tau_cmd_nm)
+        return np.clip(tau, -self.torque_limit_nm, self.torque_limit_nm)
+
+    def current_reference(self, tau_cmd_nm: ArrayLike) -> np.ndarray:
+        """i_q* = clip(τ_cmd) / K_m [A]."""
+        return self.limited_torque(tau_cmd_nm) / self.params.K_m
+
+    def torque(self, i_q_a: ArrayLike) -> np.ndarray:
+        """Delivered electromagnetic torque K_m i_q [N·m] (Eq. 23)."""
+        return self.params.K_m * _finite("i_q_a", i_q_a)
+
+    def current_derivative(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike) -> np.ndarray:
+        """di_q/dt = ω_c (i_q* − i_q) [A/s], for use inside an ODE right-hand side."""
+        return self.pole_rad_s * (self.current_reference(tau_cmd_nm) - _finite("i_q_a", i_q_a))
+
+    def step(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike, dt_s: float) -> DriveStep:
+        """Advance the current loop exactly by dt with the command held constant.
+
+        i_q(dt) = i_q* + (i_q(0) − i_q*) e^{−ω_c dt} (exact, not Euler), and the
+        mean torque over the step is K_m [i_q* + (i_q(0) − i_q*)(1 − e^{−ω_c dt})/(ω_c dt)].
+
+        Parameters
+        ----------
+        i_q_a : array_like
+            q current at the start of the step [A].
+        tau_cmd_nm : array_like
+            Torque command, held over the step [N·m]; broadcast with ``i_q_a``.
+        dt_s : float
+            Step length [s], >= 0.
+        """
+        dt = _non_negative("dt_s", dt_s)
+        i0 = _finite("i_q_a", i_q_a)
+        ref = self.current_reference(tau_cmd_nm)
+        i0, ref = np.broadcast_arrays(i0, ref)
+        x = self.pole_rad_s * dt
+        decay = math.exp(-x)
+        i1 = ref + (i0 - ref) * decay
+        mean_factor = 1.0 if x == 0.0 else -math.expm1(-x) / x
+        mean = ref + (i0 - ref) * mean_factor
+        k = self.params.K_m
+        return DriveStep(i_q_a=i1, torque_nm=k * i1, mean_torque_nm=k * mean)
+
+    def describe(self) -> str:
+        """One-line summary naming K_m and the assumed limits."""
+        return (
+            f"drive: first-order current loop, bandwidth {self.bandwidth_hz:g} Hz "
+            f"(τ = {self.time_constant_s * 1e3:.4g} ms); torque limit {self.torque_limit_nm:g} N·m "
+            f"(assumption: typical NEMA-17/23 holding torque; paper gives none); "
+            f"K_m = {self.params.K_m:g} N·m/A ({self.params.k_m_note}) → "
+            f"current limit {self.current_limit_a:.4g} A (bookkeeping)"
+        )

@@ -1,0 +1,267 @@
+"""Tests of the ``rss6`` command line (rss6_pin.cli).
+
+References: the library functions the CLI wraps (one algorithm against another, same
+inputs, so the tolerances are a few ulps), closed forms at home (θ = 0), and the
+ik → fk round trip, whose tolerance is set by the Newton solver's 1e-12 m closure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from rss6_pin import Design, home_pose, jacobian, singularity_measures
+from rss6_pin.cli import get_argument_parser, main
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def run_json(capsys, *argv: str) -> dict:
+    code, out, err = run(capsys, *argv, "--json")
+    assert code == 0, err
+    return json.loads(out)
+
+
+def subcommands() -> dict[str, argparse.ArgumentParser]:
+    parser = get_argument_parser()
+    (action,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+# ----------------------------------------------------------------------------- parser
+def test_every_subcommand_is_registered_with_func_and_design_options():
+    commands = subcommands()
+    assert {"ik", "fk", "jacobian", "urdf"} <= set(commands)
+    for name, sub in commands.items():
+        assert callable(sub.get_default("func")), name
+        options = {s for a in sub._actions for s in a.option_strings}
+        assert {"--design", "--payload", "--help"} <= options, name
+
+
+def test_top_level_help_lists_subcommands(capsys):
+    code, out, _ = run(capsys, "--help")
+    assert code == 0
+    for name in subcommands():
+        assert name in out
+
+
+@pytest.mark.parametrize("name", sorted(subcommands()))
+def test_subcommand_help(capsys, name):
+    code, out, _ = run(capsys, name, "--help")
+    assert code == 0
+    assert out.startswith(f"usage: rss6 {name}")
+    assert "--design" in out and "--payload" in out
+
+
+def test_no_subcommand_is_a_usage_error(capsys):
+    code, _, err = run(capsys)
+    assert code == 2
+    assert "required" in err
+
+
+# ----------------------------------------------------------------------------- ik
+def test_ik_table_at_home(capsys):
+    code, out, err = run(capsys, "ik")
+    assert code == 0, err
+    z_home_mm = Design.paper().z_home * 1e3
+    assert f"{z_home_mm:.3f}" in out
+    assert "Γ_i [mm²]" in out and "θ_i [deg]" in out
+    legs = [line.split() for line in out.splitlines() if line.split()[:1] in (["1"], ["2"], ["3"],
+                                                                          ["4"], ["5"], ["6"])]
+    assert [row[0] for row in legs] == ["1", "2", "3", "4", "5", "6"]
+    for row in legs:
+        assert row[1] == "0.000000"  # θ_i = 0 at home, no "-0.000000"
+        assert float(row[2]) > 0  # Γ_i > 0: reachable
+
+
+def test_ik_json_at_home(capsys):
+    data = run_json(capsys, "ik")
+    design = Design.paper()
+    p_home, _ = home_pose(design)
+    # θ = 0 at home: the closed form gives |θ| ~ 1e-15 rad (one atan2 of rounded terms).
+    np.testing.assert_allclose(data["theta_rad"], np.zeros(6), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(data["theta_deg"], np.zeros(6), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(data["position_m"], p_home)
+    np.testing.assert_array_equal(data["offset_from_home_m"], np.zeros(3))
+    np.testing.assert_array_equal(data["rotation"], np.eye(3))
+    assert len(data["gamma_m2"]) == 6 and min(data["gamma_m2"]) > 0
+    assert data["design"] == {"file": None, "payload_mass_kg": 0.0, "z_home_m": design.z_home}
+
+
+def test_ik_position_offset_and_orientation_options_agree(capsys):
+    z_home_mm = Design.paper().z_home * 1e3
+    by_offset = run_json(capsys, "ik", "--offset", "10", "-5", "3", "--rpy", "2", "-3", "1")
+    by_position = run_json(capsys, "ik", "--position", "10", "-5", str(z_home_mm + 3),
+                           "--rpy", "2", "-3", "1")
+    # Offset and absolute position differ by the rounding of z_home_mm + 3 through text: ~1e-13 mm.
+    np.testing.assert_allclose(by_offset["theta_rad"], by_position["theta_rad"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(by_offset["position_m"], by_position["position_m"], rtol=0, atol=1e-15)
+    # A pure yaw written as Z-Y-Z (φ, 0, 0) is the same rotation as rpy (0, 0, φ).
+    yaw = run_json(capsys, "ik", "--rpy", "0", "0", "7")
+    zyz = run_json(capsys, "ik", "--zyz", "7", "0", "0")
+    np.testing.assert_allclose(yaw["theta_rad"], zyz["theta_rad"], rtol=0, atol=1e-14)
+
+
+def test_ik_echoes_the_rpy_angles_given(capsys):
+    # --rpy in, rpy_deg out: rpy_from_matrix(rpy(r, p, y)) = (r, p, y) away from |pitch| = 90°,
+    # to a few ulps of the degree values.
+    data = run_json(capsys, "ik", "--rpy", "2", "-3", "1")
+    np.testing.assert_allclose(data["rpy_deg"], [2, -3, 1], rtol=0, atol=1e-12)
+    # Right-hand rule: R e_x has z component -sin(pitch), so pitch -3° lifts the platform x axis.
+    assert np.array(data["rotation"])[2, 0] == pytest.approx(np.sin(np.radians(3)), rel=1e-12)
+
+
+def test_ik_fk_round_trip_through_json(capsys):
+    pose = ("--offset", "5", "-4", "-10", "--rpy", "3", "-2", "1")
+    ik = run_json(capsys, "ik", *pose)
+    fk = run_json(capsys, "fk", "--theta", *map(repr, ik["theta_deg"]))
+    # Newton stops at a 1e-12 m closure residual; J is well conditioned here (cond ~ 2),
+    # so the pose agrees to ~1e-11 m and rad; degrees through text add ~1e-16 relative.
+    np.testing.assert_allclose(fk["position_m"], ik["position_m"], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fk["rotation"], ik["rotation"], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fk["rpy_deg"], ik["rpy_deg"], rtol=0, atol=1e-8)
+    assert fk["max_closure_residual_m"] <= 1e-12
+    assert len(fk["closure_residual_m"]) == 6
+
+
+def test_fk_table(capsys):
+    code, out, err = run(capsys, "fk", "--theta", "5", "5", "5", "5", "5", "5",
+                         "--guess-offset", "0", "0", "5")
+    assert code == 0, err
+    assert "max closure residual" in out and "offset from home [mm]" in out
+
+
+# ----------------------------------------------------------------------------- jacobian
+def test_jacobian_json_equals_library(capsys):
+    data = run_json(capsys, "jacobian", "--offset", "5", "10", "-15", "--rpy", "3", "1", "-2")
+    design = Design.paper()
+    position, rotation = np.array(data["position_m"]), np.array(data["rotation"])
+    # Same function on the same floats (JSON round-trips doubles exactly): equal to the ulp.
+    np.testing.assert_allclose(data["jacobian"], jacobian(design, position, rotation), rtol=1e-15, atol=0)
+    measures = singularity_measures(design, position, rotation)
+    assert data["det_jq_m12"] == pytest.approx(measures.det_jq, rel=1e-15)
+    assert data["det_jx_m9"] == pytest.approx(measures.det_jx, rel=1e-15)
+    assert data["condition_number"] == pytest.approx(measures.condition, rel=1e-12)
+    assert data["characteristic_length_m"] == design.r_p
+    assert data["jacobian_frame"] == "world"
+    assert data["jacobian_columns"][0] == "v_x [m/s]" and data["jacobian_columns"][5] == "omega_z [rad/s]"
+
+
+def test_jacobian_length_option_and_table(capsys):
+    data = run_json(capsys, "jacobian", "--length", "100")
+    assert data["characteristic_length_m"] == pytest.approx(0.1, rel=1e-15)
+    p, r = home_pose(Design.paper())
+    assert data["condition_number"] == pytest.approx(
+        singularity_measures(Design.paper(), p, r, length_m=0.1).condition, rel=1e-12)
+    code, out, _ = run(capsys, "jacobian")
+    assert code == 0
+    assert "det J_q" in out and "det J_x" in out and "L = 145 mm" in out
+    assert "ω_z [rad/s]" in out and "world frame" in out
+
+
+# ----------------------------------------------------------------------------- errors
+def test_unreachable_pose_is_one_line_exit_2(capsys):
+    code, out, err = run(capsys, "ik", "--offset", "200", "0", "0")
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith("rss6: error: leg ")
+    assert "Γ = -" in lines[0] and "out of reach" in lines[0]
+    assert "Traceback" not in err
+
+
+def test_unreachable_jacobian_exit_2(capsys):
+    code, _, err = run(capsys, "jacobian", "--offset", "0", "0", "300")
+    assert code == 2
+    assert err.startswith("rss6: error: ") and "leg 1: Γ = -" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["ik", "--position", "nan", "0", "170"], "not a finite number"),
+        (["ik", "--rpy", "0", "inf", "0"], "not a finite number"),
+        (["ik", "--offset", "1", "2"], "expected 3 arguments"),
+        (["ik", "--offset", "1", "2", "x"], "'x' is not a number"),
+        (["ik", "--offset", "0", "0", "0", "--position", "0", "0", "170"], "not allowed with"),
+        (["ik", "--rpy", "0", "0", "0", "--zyz", "0", "0", "0"], "not allowed with"),
+        (["fk", "--theta", "0", "0", "0", "0", "0"], "expected 6 arguments"),
+        (["fk"], "required: --theta"),
+        (["ik", "--payload", "-1"], "must be >= 0"),
+        (["ik", "--design", "/nonexistent/design.toml"], "not an existing file"),
+        (["jacobian", "--length", "0"], "must be > 0"),
+        (["urdf", "--out", "/nonexistent/dir/robot.urdf"], "does not exist"),
+    ],
+)
+def test_bad_arguments_are_refused_by_argparse(capsys, argv, message):
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert message in err
+    assert err.startswith("usage: rss6 ")
+    assert "Traceback" not in err
+
+
+def test_invalid_design_file_is_an_rss6_error(capsys, tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("l1 = -0.08\n")
+    code, _, err = run(capsys, "ik", "--design", str(path))
+    assert code == 2
+    assert err == "rss6: error: design field 'l1' = -0.08: must be > 0\n"
+
+
+# ----------------------------------------------------------------------------- design options
+def test_design_file_and_payload(capsys, tmp_path):
+    design = dataclasses.replace(Design.paper(), r_b=0.26, l2=0.3)
+    path = tmp_path / "design.toml"
+    design.to_toml(path)
+    data = run_json(capsys, "ik", "--design", str(path), "--payload", "0.2")
+    assert data["design"] == {"file": str(path), "payload_mass_kg": 0.2, "z_home_m": design.z_home}
+    assert data["design"]["z_home_m"] != pytest.approx(Design.paper().z_home)
+    np.testing.assert_array_equal(data["position_m"], home_pose(design)[0])
+    np.testing.assert_allclose(data["theta_rad"], np.zeros(6), rtol=0, atol=1e-12)
+    jac = run_json(capsys, "jacobian", "--design", str(path))
+    p, r = home_pose(design)
+    np.testing.assert_allclose(jac["jacobian"], jacobian(design, p, r), rtol=1e-15, atol=0)
+
+
+# ----------------------------------------------------------------------------- urdf
+def test_urdf_stdout_and_out(capsys, tmp_path):
+    from rss6_pin.urdf import urdf_string  # the contract: urdf_string(design) -> str
+
+    design = dataclasses.replace(Design.paper(), payload_mass=0.2)
+    code, out, err = run(capsys, "urdf", "--payload", "0.2")
+    assert code == 0, err
+    assert out.rstrip("\n") == urdf_string(design).rstrip("\n")
+    assert ET.fromstring(out).tag == "robot"
+    target = tmp_path / "rss6.urdf"
+    code, out, err = run(capsys, "urdf", "--payload", "0.2", "--out", str(target))
+    assert code == 0, err
+    assert str(target) in out
+    assert target.read_text() == urdf_string(design)
+
+
+# ----------------------------------------------------------------------------- console script
+def test_console_script_help_and_error_exit():
+    exe = shutil.which("rss6")
+    assert exe is not None, "console script rss6 not on PATH: run pip install -e '.[test]'"
+    done = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    for name in ("ik", "fk", "jacobian", "urdf"):
+        assert name in done.stdout
+    done = subprocess.run([exe, "ik", "--offset", "200", "0", "0"], capture_output=True, text=True,
+                          timeout=120, check=False)
+    assert done.returncode == 2
+    assert done.stderr.startswith("rss6: error: leg ") and "Traceback" not in done.stderr
