@@ -275,7 +275,10 @@ class ExactModel:
         h : ndarray, shape (6,)
             Gravity, payload, Coriolis/centrifugal and viscous friction K_v θ̇ [N·m].
         """
-        state = self.assemble_motors(theta_rad, theta_dot)
+        return self.motor_terms(self.assemble_motors(theta_rad, theta_dot))
+
+    def motor_terms(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """(M, h) of :meth:`motor_dynamics` for an already assembled state (no FK)."""
         mass, bias = self._projected(state, "motor")
         return mass, bias + self.design.viscous_friction * state.theta_dot
 
