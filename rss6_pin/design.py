@@ -22,6 +22,7 @@ from .errors import DesignError
 from .files import write_text_atomic
 
 _SIX = 6
+_SEQUENCES = ("lambda_b", "lambda_p", "payload_offset")
 
 
 def _deg(*angles: float) -> tuple[float, ...]:
@@ -92,13 +93,18 @@ class Design:
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
-        for name in ("lambda_b", "lambda_p", "payload_offset"):
-            value = getattr(self, name)
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            sequence = f.name in _SEQUENCES
+            items = tuple(value) if sequence and not isinstance(value, str) else (value,)
+            if any(isinstance(v, (bool, str)) for v in items):
+                raise DesignError(f.name, value, "must hold numbers" if sequence else "must be a number")
             try:
-                as_tuple = tuple(float(v) for v in value)
-            except TypeError as exc:
-                raise DesignError(name, value, "must be a sequence of numbers") from exc
-            object.__setattr__(self, name, as_tuple)
+                converted = tuple(float(v) for v in items) if sequence else float(value)
+            except (TypeError, ValueError) as exc:
+                raise DesignError(f.name, value, "must hold numbers" if sequence else "must be a number") from exc
+            if f.name != "rotor_teeth":
+                object.__setattr__(self, f.name, converted)
         _check_count("lambda_b", self.lambda_b, _SIX)
         _check_count("lambda_p", self.lambda_p, _SIX)
         _check_count("payload_offset", self.payload_offset, 3)

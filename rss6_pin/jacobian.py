@@ -28,8 +28,12 @@ from .kinematics import (
     platform_points,
 )
 
-#: Above this condition number a Jacobian is treated as singular.
+#: Above this condition number a Jacobian is treated as singular (type II).
 SINGULAR_CONDITION = 1e8
+#: Type I limit on l1 l2 / |J_q,ii| = 1 / sin(angle between input link and coupler).  Γ_i carries a
+#: rounding error of ~1e-16 m², so |J_q,ii| = l1 √Γ_i is accurate to ~1e-16 / Γ_i; at this limit
+#: (Γ_i ≈ (1e-5 l2)² ≈ 8e-12 m²) that is still ~1e-5 relative.  Closer poses are refused.
+TYPE_ONE_LIMIT = 1e5
 
 
 @dataclass(frozen=True)
@@ -88,7 +92,7 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.nda
     Raises
     ------
     SingularPoseError
-        At a type I singularity (some |J_q,ii| relative to l1 l2 below 1/SINGULAR_CONDITION).
+        At a type I singularity (some l1 l2 / |J_q,ii| above TYPE_ONE_LIMIT).
     """
     p, r, single = as_poses(position, rotation)
     legs = leg_vectors(design, p, r, single)
@@ -100,9 +104,9 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.nda
 def _check_type_one(design: Design, jq_diagonal: np.ndarray) -> None:
     scale = design.l1 * design.l2
     worst = np.min(np.abs(jq_diagonal)) / scale
-    if worst < 1.0 / SINGULAR_CONDITION:
+    if not worst > 1.0 / TYPE_ONE_LIMIT:
         raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300),
-                                SINGULAR_CONDITION)
+                                TYPE_ONE_LIMIT)
 
 
 @dataclass(frozen=True)

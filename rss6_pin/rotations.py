@@ -84,18 +84,31 @@ def exp_so3(rotation_vector: ArrayLike) -> np.ndarray:
 
 
 def log_so3(rotation: ArrayLike) -> np.ndarray:
-    """Rotation vector w with exp_so3(w) = R, |w| < π, for R of shape (..., 3, 3)."""
+    """Rotation vector w with exp_so3(w) = R and |w| ≤ π, for R of shape (..., 3, 3).
+
+    The angle comes from atan2(|vee(R − Rᵀ)|/2, (tr R − 1)/2), accurate over [0, π]; near π,
+    where R − Rᵀ vanishes, the axis is read from the symmetric part R + Rᵀ − (tr R − 1) I = 2(1 − cos) n nᵀ.
+    """
     r = np.asarray(rotation, dtype=float)
-    cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
     vee = np.stack(
         [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]],
         axis=-1,
     )
-    sin = np.sin(angle)
-    small = sin < 1e-8
-    factor = np.where(small, 0.5 + angle**2 / 12.0, angle / (2.0 * np.where(small, 1.0, sin)))
-    return factor[..., None] * vee
+    trace = np.trace(r, axis1=-2, axis2=-1)
+    sin2 = np.linalg.norm(vee, axis=-1)  # 2 sin(angle)
+    angle = np.arctan2(sin2, trace - 1.0)
+    small = angle < 1e-4
+    factor = np.where(small, 0.5 + angle**2 / 12.0, angle / np.where(sin2 > 0, sin2, 1.0))
+    w = factor[..., None] * vee
+    near_pi = angle > np.pi - 1e-3
+    if np.any(near_pi):
+        sym = r + np.swapaxes(r, -1, -2) - (trace - 1.0)[..., None, None] * np.eye(3)
+        column = np.argmax(np.diagonal(sym, axis1=-2, axis2=-1), axis=-1)
+        axis = np.take_along_axis(sym, column[..., None, None], axis=-1)[..., 0]
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+        sign = np.where(np.sum(axis * vee, axis=-1) < 0, -1.0, 1.0)
+        w = np.where(near_pi[..., None], (sign * angle)[..., None] * axis, w)
+    return w
 
 
 def check_rotation(rotation: ArrayLike, field: str = "rotation") -> np.ndarray:

@@ -152,8 +152,8 @@ def test_bad_twist_is_refused_naming_the_field(twist, reason):
 def test_non_invertible_jacobian_raises_with_condition_number(monkeypatch):
     """No type II singularity lies near home, so lower the limit below cond(J(home)) ≈ 12.3.
 
-    At home the type I measure is min|J_q,ii|/(l1 l2) = z_home/l2 ≈ 0.62, i.e. 1.6 < 3:
-    a limit of 3 passes the J_q check and fails the J check.
+    At home the type I measure is l1 l2 / min|J_q,ii| = l2/z_home ≈ 1.6: the J_q check has its own limit
+    (TYPE_ONE_LIMIT), which 1.6 passes, while lowering it to 1.2 makes the type I check fire.
     """
     p, r = home_pose(DESIGN)
     cond = np.linalg.cond(jacobian(DESIGN, p, r))
@@ -163,6 +163,6 @@ def test_non_invertible_jacobian_raises_with_condition_number(monkeypatch):
         jacobian_inverse_rate(DESIGN, p, r, np.ones(6))
     assert info.value.condition_number == pytest.approx(cond, rel=1e-12)
     assert info.value.limit == 3.0
-    monkeypatch.setattr(jacobian_module, "SINGULAR_CONDITION", 1.2)
+    monkeypatch.setattr(jacobian_module, "TYPE_ONE_LIMIT", 1.2)
     with pytest.raises(SingularPoseError, match="type I"):
         jacobian_rate(DESIGN, p, r, np.ones(6))
