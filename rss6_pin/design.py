@@ -96,7 +96,7 @@ class Design:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             sequence = f.name in _SEQUENCES
-            items = tuple(value) if sequence and not isinstance(value, str) else (value,)
+            items = tuple(value) if sequence and np.iterable(value) and not isinstance(value, str) else (value,)
             if any(isinstance(v, (bool, str)) for v in items):
                 raise DesignError(f.name, value, "must hold numbers" if sequence else "must be a number")
             try:

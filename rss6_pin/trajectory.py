@@ -19,7 +19,7 @@ from .design import Design
 from .errors import InvalidInputError
 from .jacobian import jacobian_rate
 from .kinematics import home_pose, inverse_kinematics
-from .rotations import rpy, rot_y, rot_z
+from .rotations import rot_y, rot_z, rpy
 
 
 @dataclass(frozen=True)
