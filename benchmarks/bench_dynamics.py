@@ -1,0 +1,207 @@
+"""Cost of the dynamic models and of inverse kinematics, against peers timed in the same run.
+
+    python benchmarks/bench_dynamics.py [--repeats 15]
+
+Rows (subject / peer, both per state or per pose):
+
+1. ``ExactModel.motor_terms(state)``, the exact (M, h) in motor coordinates of an assembled state, against
+   ``pinocchio.crba`` + ``pinocchio.rnea`` on the same open tree: the ratio is the price of the closed chain
+   (closure Jacobians, the null-space projection, the 18×18 solve) on top of the tree algorithms.
+2. ``DecoupledModel(design).evaluate(θ, θ̇, pose=(p, R))`` for one state, against the exact ``motor_terms``:
+   what the paper's model saves (or not) at one state per control period.
+3. The same ``evaluate`` on a batch of 1000 states, per state, against the exact ``motor_terms``.
+4. ``rss6_pin.inverse_kinematics`` on 10000 poses in one batched call, per pose, against a Python loop of
+   single-pose calls over the same poses.
+
+States are drawn with a seeded ``np.random.default_rng`` in a box around home (|v| ≲ 0.1 m/s, |ω| ≲ 0.5 rad/s)
+and cycled through.  Times are medians over interleaved repeats; the ratio is the median of the per-repeat
+ratios, so the machine's speed cancels.  Nothing here is asserted: see benchmarks/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import importlib.util
+import itertools
+import math
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+import rss6_pin
+from rss6_pin.decoupled import DecoupledModel
+from rss6_pin.exact import ExactModel
+from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
+
+N_STATES = 32  # distinct single states cycled through
+BATCH = 1000
+IK_POSES = 10_000
+#: Well inside the reachable workspace (as tests/test_exact.py).
+BOX = PoseBox(((-0.02, 0.02), (-0.02, 0.02), (-0.01, 0.015)), ((-0.08, 0.08), (-0.08, 0.08), (-0.05, 0.05)))
+TWIST_SCALE = np.array([0.1, 0.1, 0.1, 0.5, 0.5, 0.5])  # [m/s, rad/s]
+
+
+# ============================================================================= timing (same in bench_simulator.py)
+@dataclass(frozen=True)
+class Subject:
+    """Something to time: each ``call()`` does ``units`` units of work (plant steps, periods, states...)."""
+
+    label: str
+    call: Callable[[], object]
+    units: int = 1
+
+
+@dataclass(frozen=True)
+class Row:
+    """Seconds per unit of a subject and of its peer (medians), and the median per-repeat ratio."""
+
+    subject: str
+    subject_s: float
+    peer: str
+    peer_s: float
+    ratio: float
+    target: str = ""
+
+
+def _calls_per_repeat(call: Callable[[], object], min_repeat_s: float) -> int:
+    call()  # warm-up (first-call allocations, caches)
+    start = time.perf_counter()
+    call()
+    return max(1, math.ceil(min_repeat_s / max(time.perf_counter() - start, 1e-9)))
+
+
+def measure(subject: Subject, peer: Subject, repeats: int, min_repeat_s: float, target: str = "") -> Row:
+    """Time ``subject`` and ``peer`` in alternating repeats of at least ``min_repeat_s`` each (GC off)."""
+    cases = (subject, peer)
+    numbers = [_calls_per_repeat(case.call, min_repeat_s) for case in cases]
+    seconds = np.empty((repeats, 2))
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(repeats):
+            for j in (0, 1) if k % 2 == 0 else (1, 0):
+                call, number = cases[j].call, numbers[j]
+                start = time.perf_counter()
+                for _ in range(number):
+                    call()
+                seconds[k, j] = (time.perf_counter() - start) / (number * cases[j].units)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    return Row(subject.label, float(np.median(seconds[:, 0])), peer.label, float(np.median(seconds[:, 1])),
+               float(np.median(seconds[:, 0] / seconds[:, 1])), target)
+
+
+def format_time(seconds: float) -> str:
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
+        if seconds >= scale:
+            return f"{seconds / scale:7.2f} {unit}"
+    return f"{seconds / 1e-9:7.1f} ns"
+
+
+def print_table(title: str, rows: Sequence[Row]) -> None:
+    width = max(len(r.subject) for r in rows), max(len(r.peer) for r in rows)
+    print(f"\n{title}")
+    print(f"{'subject':<{width[0]}}  {'time/unit':>10}  {'peer':<{width[1]}}  {'peer time':>10}  {'ratio':>7}  target")
+    for r in rows:
+        print(f"{r.subject:<{width[0]}}  {format_time(r.subject_s):>10}  {r.peer:<{width[1]}}  "
+              f"{format_time(r.peer_s):>10}  {r.ratio:6.3g}×  {r.target}")
+
+
+def machine_line() -> str:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
+            f"{os.cpu_count()} CPUs, load average (1 min) {load:.2f}")
+
+
+def mujoco_line() -> str:
+    installed = importlib.util.find_spec("mujoco") is not None
+    return ("MuJoCo peer on the same mechanism: planned, not measured here "
+            f"(mujoco {'is' if installed else 'is not'} installed).")
+
+
+# ============================================================================= the subjects
+def random_states(design: rss6_pin.Design, n: int, rng: np.random.Generator):
+    """Poses (n, 3), (n, 3, 3) in BOX and world twists (n, 6) uniform in ±TWIST_SCALE."""
+    position, rotation = poses_from_coordinates(design, sample_poses(design, BOX, n, rng))
+    return position, rotation, rng.uniform(-1.0, 1.0, (n, 6)) * TWIST_SCALE
+
+
+def run(repeats: int, min_repeat_s: float, seed: int = 0) -> list[Row]:
+    rng = np.random.default_rng(seed)
+    design = rss6_pin.Design.paper()
+    exact = ExactModel(design)
+    model, data = exact.model, exact.data
+    states = [exact.assemble(p, r, xi) for p, r, xi in zip(*random_states(design, N_STATES, rng), strict=True)]
+    zero = np.zeros(model.nv)
+    next_state = itertools.cycle(states).__next__
+
+    def exact_terms():
+        return exact.motor_terms(next_state())
+
+    def tree_terms():
+        state = next_state()
+        return pin.crba(model, data, state.q), pin.rnea(model, data, state.q, state.v, zero)
+
+    decoupled = DecoupledModel(design)
+
+    def decoupled_one():
+        state = next_state()
+        return decoupled.evaluate(state.theta, state.theta_dot, pose=(state.position, state.rotation))
+
+    position, rotation, twist = random_states(design, BATCH, rng)
+    theta = rss6_pin.inverse_kinematics(design, position, rotation)
+    theta_dot = np.einsum("nij,nj->ni", rss6_pin.jacobian(design, position, rotation), twist)
+
+    def decoupled_batch():
+        return decoupled.evaluate(theta, theta_dot, pose=(position, rotation))
+
+    ik_position, ik_rotation, _ = random_states(design, IK_POSES, rng)
+
+    def ik_batched():
+        return rss6_pin.inverse_kinematics(design, ik_position, ik_rotation)
+
+    def ik_loop():
+        return [rss6_pin.inverse_kinematics(design, p, r) for p, r in zip(ik_position, ik_rotation, strict=True)]
+
+    exact_subject = Subject("ExactModel.motor_terms", exact_terms)
+    return [
+        measure(exact_subject, Subject("pin.crba + pin.rnea (same tree)", tree_terms), repeats, min_repeat_s),
+        measure(Subject("DecoupledModel.evaluate, 1 state", decoupled_one), exact_subject, repeats, min_repeat_s),
+        measure(Subject(f"DecoupledModel.evaluate, per state of {BATCH}", decoupled_batch, BATCH), exact_subject,
+                repeats, min_repeat_s),
+        measure(Subject(f"inverse_kinematics, per pose of {IK_POSES} batched", ik_batched, IK_POSES),
+                Subject("inverse_kinematics, Python loop of 1-pose calls", ik_loop, IK_POSES),
+                max(3, repeats // 3), min_repeat_s),
+    ]
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15, help="interleaved repeats per row (default 15)")
+    parser.add_argument("--min-repeat", type=float, default=0.05, help="least duration of one repeat [s]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random states")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = get_argument_parser().parse_args(argv)
+    if args.repeats < 1 or not args.min_repeat > 0:
+        raise SystemExit("--repeats must be >= 1 and --min-repeat > 0")
+    print(machine_line())
+    start = time.perf_counter()
+    rows = run(args.repeats, args.min_repeat, args.seed)
+    print_table("Dynamics and kinematics: time per state (pose) and ratio to a peer timed in the same run", rows)
+    print(mujoco_line())
+    print(f"({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,203 @@
+"""Cost of the closed-loop simulator, against peers timed in the same run.
+
+    python benchmarks/bench_simulator.py [--repeats 15] [--duration 1.0]
+
+Rows (subject / peer, both per unit of work):
+
+1. One plant step of :class:`rss6_pin.simulation.Plant` (``Plant.run`` advances ``substeps`` steps; its time is
+   divided by them) against one bare ``pinocchio.constraintDynamics`` call on the same model and state.  The
+   step adds the held-command drive, the friction torque, the semi-implicit Euler update and
+   ``pinocchio.integrate``; the issue's target is a ratio of at most ~1.5.
+2. One control period of :func:`rss6_pin.simulation.simulate` (encoders, rates, reference, a constant-torque
+   controller, the checks, ``Plant.run``; Plant construction amortised over the run) against one bare
+   ``Plant.run``: the ratio is the loop's bookkeeping on top of the plant.
+3. The setup that ``simulate`` pays once (Plant construction and assembly at the first pose), against one
+   bare ``Plant.run``: how many control periods of plant it is worth (it is amortised in row 2).
+
+Times are medians over interleaved repeats; the ratio is the median of the per-repeat ratios, so the machine's
+speed (and most of a background load) cancels.  Nothing here is asserted: see benchmarks/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import importlib.util
+import math
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+import rss6_pin
+from rss6_pin.motor import Drive
+from rss6_pin.simulation import Plant, SimulationSettings, UnmodelledEffects, simulate
+from rss6_pin.trajectory import joint_reference, paper_trajectory
+
+PLANT_STEP_TARGET = 1.5
+
+
+# ============================================================================= timing (same in bench_dynamics.py)
+@dataclass(frozen=True)
+class Subject:
+    """Something to time: each ``call()`` does ``units`` units of work (plant steps, periods, states...)."""
+
+    label: str
+    call: Callable[[], object]
+    units: int = 1
+
+
+@dataclass(frozen=True)
+class Row:
+    """Seconds per unit of a subject and of its peer (medians), and the median per-repeat ratio."""
+
+    subject: str
+    subject_s: float
+    peer: str
+    peer_s: float
+    ratio: float
+    target: str = ""
+
+
+def _calls_per_repeat(call: Callable[[], object], min_repeat_s: float) -> int:
+    call()  # warm-up (first-call allocations, caches)
+    start = time.perf_counter()
+    call()
+    return max(1, math.ceil(min_repeat_s / max(time.perf_counter() - start, 1e-9)))
+
+
+def measure(subject: Subject, peer: Subject, repeats: int, min_repeat_s: float, target: str = "") -> Row:
+    """Time ``subject`` and ``peer`` in alternating repeats of at least ``min_repeat_s`` each (GC off)."""
+    cases = (subject, peer)
+    numbers = [_calls_per_repeat(case.call, min_repeat_s) for case in cases]
+    seconds = np.empty((repeats, 2))
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(repeats):
+            for j in (0, 1) if k % 2 == 0 else (1, 0):
+                call, number = cases[j].call, numbers[j]
+                start = time.perf_counter()
+                for _ in range(number):
+                    call()
+                seconds[k, j] = (time.perf_counter() - start) / (number * cases[j].units)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    return Row(subject.label, float(np.median(seconds[:, 0])), peer.label, float(np.median(seconds[:, 1])),
+               float(np.median(seconds[:, 0] / seconds[:, 1])), target)
+
+
+def format_time(seconds: float) -> str:
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("µs", 1e-6)):
+        if seconds >= scale:
+            return f"{seconds / scale:7.2f} {unit}"
+    return f"{seconds / 1e-9:7.1f} ns"
+
+
+def print_table(title: str, rows: Sequence[Row]) -> None:
+    width = max(len(r.subject) for r in rows), max(len(r.peer) for r in rows)
+    print(f"\n{title}")
+    print(f"{'subject':<{width[0]}}  {'time/unit':>10}  {'peer':<{width[1]}}  {'peer time':>10}  {'ratio':>7}  target")
+    for r in rows:
+        print(f"{r.subject:<{width[0]}}  {format_time(r.subject_s):>10}  {r.peer:<{width[1]}}  "
+              f"{format_time(r.peer_s):>10}  {r.ratio:6.3g}×  {r.target}")
+
+
+def machine_line() -> str:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
+            f"{os.cpu_count()} CPUs, load average (1 min) {load:.2f}")
+
+
+def mujoco_line() -> str:
+    installed = importlib.util.find_spec("mujoco") is not None
+    return ("MuJoCo peer on the same mechanism: planned, not measured here "
+            f"(mujoco {'is' if installed else 'is not'} installed).")
+
+
+# ============================================================================= the subjects
+class ConstantTorque:
+    """A trivial controller: the same torque every sample (the gravity hold at home)."""
+
+    name = "constant torque"
+
+    def __init__(self, torque_nm: np.ndarray, sample_time_s: float) -> None:
+        self.torque_nm = np.asarray(torque_nm, dtype=float)
+        self.sample_time_s = sample_time_s
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def __call__(self, measurement, reference) -> np.ndarray:
+        return self.torque_nm
+
+
+def run(repeats: int, duration_s: float, min_repeat_s: float) -> list[Row]:
+    design = rss6_pin.Design.paper()
+    settings, effects = SimulationSettings(), UnmodelledEffects()
+    drive = Drive.from_design(design)
+    plant = Plant(design, drive, settings, effects)
+    ex = plant.exact
+    state = ex.assemble(*rss6_pin.home_pose(design))
+    command = ex.gravity(np.zeros(6))  # hold at home: the state stays put, every repeat does the same work
+    current = drive.current_reference(command)
+    tau_tree = ex.tree_torque(state, command)
+
+    def plant_run():
+        return plant.run(state.q, state.v, command, current)
+
+    def bare_call():
+        return pin.constraintDynamics(ex.model, ex.data, state.q, state.v, tau_tree, ex.chain.constraints,
+                                      ex.constraint_data, ex.prox_settings)
+
+    poses = paper_trajectory("I", "translation").sample(design, np.arange(0.0, duration_s, settings.sample_time_s))
+    references = joint_reference(design, poses)
+    periods = len(poses.time_s)
+    controller = ConstantTorque(command, settings.sample_time_s)
+
+    def closed_loop():
+        return simulate(design, controller, references, settings, effects, drive)
+
+    def setup():
+        Plant(design, drive, settings, effects).exact.assemble(poses.position[0], poses.rotation[0])
+
+    step = Subject("plant step (Plant.run / substeps)", plant_run, settings.substeps)
+    bare = Subject("bare constraintDynamics", bare_call)
+    period = Subject(f"simulate() per control period ({periods} periods)", closed_loop, periods)
+    return [
+        measure(step, bare, repeats, min_repeat_s, f"≤ ~{PLANT_STEP_TARGET}× (issue)"),
+        measure(period, Subject(f"Plant.run ({settings.substeps} plant steps)", plant_run), max(3, repeats // 3),
+                min_repeat_s, "loop bookkeeping"),
+        measure(Subject("simulate() setup (Plant + assemble)", setup), Subject("Plant.run", plant_run), repeats,
+                min_repeat_s, "ratio = control periods of plant"),
+    ]
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15, help="interleaved repeats per row (default 15)")
+    parser.add_argument("--duration", type=float, default=1.0, help="closed-loop run length [s] (default 1)")
+    parser.add_argument("--min-repeat", type=float, default=0.05, help="least duration of one repeat [s]")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = get_argument_parser().parse_args(argv)
+    if args.repeats < 1 or not args.duration > 0 or not args.min_repeat > 0:
+        raise SystemExit("--repeats must be >= 1, --duration and --min-repeat > 0")
+    print(machine_line())
+    start = time.perf_counter()
+    rows = run(args.repeats, args.duration, args.min_repeat)
+    print_table("Simulator: time per unit and ratio to a peer timed in the same run", rows)
+    print(mujoco_line())
+    print(f"({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
