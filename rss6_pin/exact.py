@@ -43,6 +43,7 @@ from .kinematics import (
     track_rotations,
 )
 from .model import ClosedChainModel, build_model
+from .rotations import cross
 from .urdf import AJoint, coupler_frames
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -86,7 +87,7 @@ def twist_to_local(rotation: np.ndarray, twist_world: np.ndarray) -> np.ndarray:
 
 def twist_dot_from_local(rotation: np.ndarray, v_local: np.ndarray, a_local: np.ndarray) -> np.ndarray:
     """Free-flyer acceleration to the plain derivative [p̈; ω̇] of the world twist."""
-    linear = rotation @ (a_local[:3] + np.cross(v_local[3:], v_local[:3]))
+    linear = rotation @ (a_local[:3] + cross(v_local[3:], v_local[:3]))
     return np.concatenate([linear, rotation @ a_local[3:]])
 
 
@@ -243,7 +244,7 @@ class ExactModel:
             free, dependent = chain.platform_v, self._not_platform
             to_tree = np.kron(np.eye(2), rotation.T)
             v_local = v[free]
-            offset = np.concatenate([-np.cross(v_local[3:], v_local[:3]), np.zeros(3)])
+            offset = np.concatenate([-cross(v_local[3:], v_local[:3]), np.zeros(3)])
             kind = "type I (closure Jacobian of the legs)"
         g_dep = g[:, dependent]
         cond = np.linalg.cond(g_dep)

@@ -27,6 +27,7 @@ from .kinematics import (
     motor_axes,
     platform_points,
 )
+from .rotations import cross
 
 #: Above this condition number a Jacobian is treated as singular (type II).
 SINGULAR_CONDITION = 1e8
@@ -60,11 +61,11 @@ def leg_vectors(design: Design, position: np.ndarray, rotation: np.ndarray, sing
 
 
 def _jx(legs: LegVectors) -> np.ndarray:
-    return np.concatenate([legs.r_ab, np.cross(legs.r_cb, legs.r_ab)], axis=-1)
+    return np.concatenate([legs.r_ab, cross(legs.r_cb, legs.r_ab)], axis=-1)
 
 
 def _jq_diagonal(design: Design, legs: LegVectors) -> np.ndarray:
-    return np.einsum("kj,nkj->nk", motor_axes(design), np.cross(legs.r_oa, legs.r_ab))
+    return np.einsum("kj,nkj->nk", motor_axes(design), cross(legs.r_oa, legs.r_ab))
 
 
 def _squeeze(array: np.ndarray, single: bool) -> np.ndarray:
@@ -190,13 +191,13 @@ def _jacobian_rate_from_legs(
     v, w = twist[:, None, :3], twist[:, None, 3:]
     theta_dot = np.einsum("nij,nj->ni", jac, twist)
     axes = motor_axes(design)
-    a_dot = theta_dot[..., None] * np.cross(axes, legs.r_oa)
-    r_cb_dot = np.cross(w, legs.r_cb)
+    a_dot = theta_dot[..., None] * cross(axes, legs.r_oa)
+    r_cb_dot = cross(w, legs.r_cb)
     r_ab_dot = v + r_cb_dot - a_dot
     jx_dot = np.concatenate(
-        [r_ab_dot, np.cross(r_cb_dot, legs.r_ab) + np.cross(legs.r_cb, r_ab_dot)], axis=-1
+        [r_ab_dot, cross(r_cb_dot, legs.r_ab) + cross(legs.r_cb, r_ab_dot)], axis=-1
     )
-    jq_dot = np.einsum("kj,nkj->nk", axes, np.cross(a_dot, legs.r_ab) + np.cross(legs.r_oa, r_ab_dot))
+    jq_dot = np.einsum("kj,nkj->nk", axes, cross(a_dot, legs.r_ab) + cross(legs.r_oa, r_ab_dot))
     return (jx_dot - jq_dot[..., None] * jac) / jq_diagonal[..., None]
 
 

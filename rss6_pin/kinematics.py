@@ -11,30 +11,47 @@ shapes (N, 3) and (N, 3, 3), and returns arrays with the matching leading axis.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .design import Design
 from .errors import ConvergenceError, InvalidInputError, UnreachablePoseError
-from .rotations import check_rotation, exp_so3
+from .rotations import check_rotation, cross, exp_so3
 
 #: Branch index δ_i of Eq. (5) that gives θ_i = 0 at home (SPEC); −δ is the flipped elbow.
 HOME_BRANCH = -1
 
 
 # ----------------------------------------------------------------------------- geometry
+def _cached_constant(function):
+    """Cache a geometry function of the (hashable, frozen) design; its arrays are read-only."""
+
+    @functools.lru_cache(maxsize=64)
+    def cached(design: Design) -> np.ndarray:
+        array = function(design)
+        array.setflags(write=False)
+        return array
+
+    return functools.wraps(function)(cached)
+
+
+@_cached_constant
 def base_points(design: Design) -> np.ndarray:
     """Motor points O_i in the world frame [m], shape (6, 3)."""
     lb = np.asarray(design.lambda_b)
     return design.r_b * np.stack([np.cos(lb), np.sin(lb), np.zeros(6)], axis=1)
 
 
+@_cached_constant
 def platform_points(design: Design) -> np.ndarray:
     """Spherical-joint points b_i in the platform frame [m], shape (6, 3)."""
     lp = np.asarray(design.lambda_p)
     return design.r_p * np.stack([np.cos(lp), np.sin(lp), np.zeros(6)], axis=1)
 
 
+@_cached_constant
 def track_rotations(design: Design) -> np.ndarray:
     """Track-frame orientations R_i (columns x⁽ⁱ⁾, y⁽ⁱ⁾, z⁽ⁱ⁾), shape (6, 3, 3); SPEC."""
     lb = np.asarray(design.lambda_b)
@@ -43,9 +60,10 @@ def track_rotations(design: Design) -> np.ndarray:
     return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
+@_cached_constant
 def motor_axes(design: Design) -> np.ndarray:
     """Motor axes z⁽ⁱ⁾ = (sin λ_b,i, −cos λ_b,i, 0) in the world frame, shape (6, 3)."""
-    return track_rotations(design)[:, :, 2]
+    return np.array(track_rotations(design)[:, :, 2])
 
 
 def home_pose(design: Design) -> tuple[np.ndarray, np.ndarray]:
@@ -233,7 +251,7 @@ def forward_kinematics(
         if np.all(residual <= tol_m) or iteration == max_iterations:
             break
         phi = 0.5 * (np.sum(leg**2, axis=-1) - design.l2**2)
-        jx = np.concatenate([leg, np.cross(b_world, leg)], axis=-1)
+        jx = np.concatenate([leg, cross(b_world, leg)], axis=-1)
         step = -np.linalg.solve(jx, phi[..., None])[..., 0]
         step_norm = np.linalg.norm(step, axis=-1, keepdims=True)
         step *= np.minimum(1.0, 0.05 / np.maximum(step_norm, 1e-300))  # trust region: 5 cm / 0.05 rad

@@ -61,6 +61,16 @@ def rpy_from_matrix(rotation: ArrayLike) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
+def cross(a: ArrayLike, b: ArrayLike) -> np.ndarray:
+    """a × b over the last axis (broadcast); ``np.cross`` without its per-call overhead on small stacks."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def skew(vector: ArrayLike) -> np.ndarray:
     """The cross-product matrix [w]× of vectors of shape (..., 3)."""
     w = np.asarray(vector, dtype=float)

@@ -19,7 +19,7 @@ from .design import Design
 from .errors import InvalidInputError
 from .jacobian import jacobian_rate
 from .kinematics import home_pose, inverse_kinematics
-from .rotations import rot_y, rot_z, rpy
+from .rotations import cross, rot_y, rot_z, rpy
 
 
 @dataclass(frozen=True)
@@ -72,8 +72,8 @@ class SineTrajectory:
         a_y = rot_z(yaw)[:, :, 1]
         a_x = (rot_z(yaw) @ rot_y(pitch))[:, :, 0]
         omega = rates[:, 2:3] * a_z + rates[:, 1:2] * a_y + rates[:, 0:1] * a_x
-        da_y = np.cross(rates[:, 2:3] * a_z, a_y)
-        da_x = np.cross(rates[:, 2:3] * a_z + rates[:, 1:2] * a_y, a_x)
+        da_y = cross(rates[:, 2:3] * a_z, a_y)
+        da_x = cross(rates[:, 2:3] * a_z + rates[:, 1:2] * a_y, a_x)
         omega_dot = (accels[:, 2:3] * a_z + accels[:, 1:2] * a_y + accels[:, 0:1] * a_x
                      + rates[:, 1:2] * da_y + rates[:, 0:1] * da_x)
         return PoseSamples(
