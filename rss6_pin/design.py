@@ -140,6 +140,14 @@ class Design:
                 "at θ = 0: shorter couplers cannot assemble the platform",
             )
 
+    def __hash__(self) -> int:
+        # Geometry caches look designs up by hash on every call: compute it once.
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+            cached = hash(tuple(getattr(self, f.name) for f in dataclasses.fields(self)))
+            object.__setattr__(self, "_hash", cached)
+        return cached
+
     # ------------------------------------------------------------------ presets
     @classmethod
     def paper(cls) -> Design:

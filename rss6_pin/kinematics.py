@@ -175,11 +175,16 @@ def inverse_kinematics(
     if branch not in (-1, 1):
         raise InvalidInputError("branch", branch, "must be -1 or +1")
     p, r, single = as_poses(position, rotation)
+    theta = _solve_ik(design, p, r, branch, single)
+    return theta[0] if single else theta
+
+
+def _solve_ik(design: Design, p: np.ndarray, r: np.ndarray, branch: int, single: bool) -> np.ndarray:
+    """Eqs. (3)-(6) for validated (N, 3), (N, 3, 3) poses; returns (N, 6)."""
     g, p_i, x, y = _gamma_terms(design, p, r)
     _raise_if_unreachable(g, single)
     root = branch * np.sqrt(np.maximum(g, 0.0))
-    theta = np.arctan2(p_i * y + x * root, p_i * x - y * root)  # common factor 1/(x² + y²) > 0
-    return theta[0] if single else theta
+    return np.arctan2(p_i * y + x * root, p_i * x - y * root)  # common factor 1/(x² + y²) > 0
 
 
 def _raise_if_unreachable(g: np.ndarray, single: bool) -> None:
@@ -264,7 +269,7 @@ def forward_kinematics(
             f"forward kinematics{'' if single else f' of pose {k}'} (closure |B_i − A_i| − l2, m)",
             iteration, residual[k], tol_m,
         )
-    theta_back = inverse_kinematics(design, p, r, branch=branch)
+    theta_back = _solve_ik(design, p, r, branch, single)  # Newton keeps R orthonormal: no re-check
     mismatch = np.abs(np.angle(np.exp(1j * (theta_back - theta)))).max(axis=1)
     wrong = np.flatnonzero(mismatch > 1e-6)
     if wrong.size:

@@ -1,0 +1,298 @@
+"""The controller protocol: what a joint-space controller sees and returns (paper §4, Fig. 7).
+
+A controller is sampled: at every sample instant t_k = k T the simulator (or the
+real-time loop) hands it a :class:`Measurement` (the encoder angles and their
+backward-difference rates, paper §5) and a :class:`JointReference` (the desired
+motor motion from inverse kinematics, and the desired platform pose), and it
+returns the six motor torque commands [N·m], held constant until the next sample
+(zero-order hold).  Nothing else is part of the contract:
+
+>>> class Zero:                                   # doctest: +SKIP
+...     name = "zero"
+...     sample_time_s = 1e-3
+...     def reset(self) -> None: ...
+...     def __call__(self, measurement, reference): return np.zeros(6)
+
+:class:`PD` is the smallest useful example; :mod:`.lqr` and :mod:`.smc` hold the
+paper's two controllers.  :func:`sampled_loop_poles` is the linear check they
+share: the poles of a PD-like law on a two-state plant, sampled with a
+zero-order hold, with the rate measured exactly or by backward difference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.signal import cont2discrete
+
+from ..errors import InvalidInputError
+
+#: Number of motors (legs).
+N_JOINTS = 6
+
+VelocityMeasurement = Literal["exact", "backward_difference"]
+
+
+# ------------------------------------------------------------------------ validation helpers
+def _vector(field: str, value: ArrayLike, size: int) -> np.ndarray:
+    """A finite float vector of shape (size,), read-only (a copy)."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(field, value, "must be numeric") from exc
+    if array.shape != (size,):
+        raise InvalidInputError(field, array.shape, f"must have shape ({size},)")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInputError(field, array.tolist(), "must be finite")
+    array.setflags(write=False)
+    return array
+
+
+def per_joint(field: str, value: ArrayLike, *, positive: bool = False, non_negative: bool = False) -> np.ndarray:
+    """A scalar or six values as a read-only (6,) array, checked finite (and > 0 or >= 0).
+
+    Raises
+    ------
+    InvalidInputError
+        Naming ``field``, for a wrong length, a non-finite entry or a sign violation.
+    """
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(field, value, "must be numeric") from exc
+    if array.ndim == 0:
+        array = np.full(N_JOINTS, float(array))
+    if array.shape != (N_JOINTS,):
+        raise InvalidInputError(field, array.shape, f"must be a scalar or have shape ({N_JOINTS},), one per joint")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInputError(field, array.tolist(), "must be finite")
+    if positive and np.any(array <= 0.0):
+        raise InvalidInputError(field, array.tolist(), "must be > 0")
+    if non_negative and np.any(array < 0.0):
+        raise InvalidInputError(field, array.tolist(), "must be >= 0")
+    array.setflags(write=False)
+    return array
+
+
+def positive_scalar(field: str, value: float) -> float:
+    """``value`` as a finite float > 0, else :class:`InvalidInputError` naming ``field``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(field, value, "must be a number") from exc
+    if not np.isfinite(x) or x <= 0.0:
+        raise InvalidInputError(field, value, "must be finite and > 0")
+    return x
+
+
+# ------------------------------------------------------------------------------ the protocol
+@dataclass(frozen=True)
+class Measurement:
+    """What the controller sees at a sample instant.
+
+    Attributes
+    ----------
+    time_s : float
+        Sample instant t_k [s].
+    theta_rad : numpy.ndarray, shape (6,)
+        Encoder angles θ [rad] (SPEC convention, quantised by the simulator).
+    theta_dot : numpy.ndarray, shape (6,)
+        Rates θ̇ [rad/s], by backward difference of the encoder angles (paper §5).
+    """
+
+    time_s: float
+    theta_rad: np.ndarray
+    theta_dot: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = float(self.time_s)
+        if not np.isfinite(t):
+            raise InvalidInputError("time_s", self.time_s, "must be finite")
+        object.__setattr__(self, "time_s", t)
+        object.__setattr__(self, "theta_rad", _vector("theta_rad", self.theta_rad, N_JOINTS))
+        object.__setattr__(self, "theta_dot", _vector("theta_dot", self.theta_dot, N_JOINTS))
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """The desired motion at a sample instant: motor angles from inverse kinematics and the platform pose.
+
+    Attributes
+    ----------
+    theta_rad, theta_dot, theta_ddot : numpy.ndarray, shape (6,) each
+        Desired motor angles q_d [rad], rates q̇_d [rad/s] and accelerations q̈_d [rad/s²].
+    position : numpy.ndarray, shape (3,)
+        Desired platform origin p_d in the world frame [m].
+    rotation : numpy.ndarray, shape (3, 3)
+        Desired platform orientation R_d (platform frame to world frame).  The pose is
+        what q_d closes on; model-based controllers use it to warm-start forward
+        kinematics.
+    """
+
+    theta_rad: np.ndarray
+    theta_dot: np.ndarray
+    theta_ddot: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("theta_rad", "theta_dot", "theta_ddot"):
+            object.__setattr__(self, name, _vector(name, getattr(self, name), N_JOINTS))
+        object.__setattr__(self, "position", _vector("position", self.position, 3))
+        rotation = np.array(self.rotation, dtype=float)
+        if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
+            raise InvalidInputError("rotation", rotation.shape, "must be a finite (3, 3) matrix")
+        rotation.setflags(write=False)
+        object.__setattr__(self, "rotation", rotation)
+
+    @classmethod
+    def at_rest(cls, theta_rad: ArrayLike, position: ArrayLike, rotation: ArrayLike) -> JointReference:
+        """A set-point: q_d = ``theta_rad``, q̇_d = q̈_d = 0, at the platform pose (``position``, ``rotation``)."""
+        zeros = np.zeros(N_JOINTS)
+        return cls(theta_rad, zeros, zeros, position, rotation)
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A sampled joint-space controller: (Measurement, JointReference) → six torques [N·m].
+
+    Attributes
+    ----------
+    name : str
+        Label for logs and reports.
+    sample_time_s : float
+        Sample period T [s] the controller was designed for; the caller holds each
+        command constant (zero-order hold) for T.
+    """
+
+    name: str
+    sample_time_s: float
+
+    def reset(self) -> None:
+        """Forget every internal state (warm starts, filters) before a new run."""
+        ...
+
+    def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
+        """The torque command τ [N·m], shape (6,), for this sample."""
+        ...
+
+
+# --------------------------------------------------------------------------- a minimal example
+@dataclass(frozen=True)
+class PD:
+    """Joint PD with constant feed-forward: τ = τ_ff − K_p (θ − θ_d) − K_d (θ̇ − θ̇_d).
+
+    A third controller written against the protocol in a few lines (six independent
+    loops, vectorised).  With ``feedforward_nm`` set to the holding torque at home
+    (e.g. :func:`rss6_pin.single_link.operating_torque` at θ* = 0) it is the LQR law
+    of :mod:`.lqr` with hand-picked gains.
+
+    Parameters
+    ----------
+    kp_nm_per_rad : float or array_like (6,)
+        Proportional gain K_p [N·m/rad], > 0.
+    kd_nms_per_rad : float or array_like (6,)
+        Derivative gain K_d [N·m·s/rad], >= 0.
+    feedforward_nm : float or array_like (6,)
+        Constant torque τ_ff [N·m] (gravity hold), default 0.
+    sample_time_s : float
+        Sample period T [s], default 1 ms.
+    name : str
+
+    Raises
+    ------
+    InvalidInputError
+        Naming the field, for a wrong length, a non-finite value or a wrong sign.
+    """
+
+    kp_nm_per_rad: np.ndarray
+    kd_nms_per_rad: np.ndarray
+    feedforward_nm: np.ndarray = 0.0
+    sample_time_s: float = 1e-3
+    name: str = "PD"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kp_nm_per_rad", per_joint("kp_nm_per_rad", self.kp_nm_per_rad, positive=True))
+        object.__setattr__(self, "kd_nms_per_rad",
+                           per_joint("kd_nms_per_rad", self.kd_nms_per_rad, non_negative=True))
+        object.__setattr__(self, "feedforward_nm", per_joint("feedforward_nm", self.feedforward_nm))
+        object.__setattr__(self, "sample_time_s", positive_scalar("sample_time_s", self.sample_time_s))
+
+    def reset(self) -> None:
+        """Nothing to forget: the law is static."""
+
+    def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
+        """τ = τ_ff − K_p (θ − θ_d) − K_d (θ̇ − θ̇_d) [N·m], shape (6,)."""
+        error = measurement.theta_rad - reference.theta_rad
+        error_rate = measurement.theta_dot - reference.theta_dot
+        return self.feedforward_nm - self.kp_nm_per_rad * error - self.kd_nms_per_rad * error_rate
+
+
+# ---------------------------------------------------------------------- linear sampled-loop check
+def sampled_loop_poles(
+    a: ArrayLike,
+    b: ArrayLike,
+    gain: ArrayLike,
+    sample_time_s: float,
+    velocity: VelocityMeasurement = "backward_difference",
+) -> np.ndarray:
+    """Closed-loop poles z of u_k = −K [x_k, v̂_k] on ẋ = A x + B u, sampled with a zero-order hold.
+
+    The plant state is x = [position, rate] (as Eq. 27's Δx = [Δθ, Δθ̇]); (A_d, B_d) is
+    its exact ZOH discretisation at T.  The rate fed back is
+
+    - ``"exact"``: v̂_k = rate_k; the poles are eig(A_d − B_d K) (2 poles);
+    - ``"backward_difference"``: v̂_k = (position_k − position_{k−1}) / T, as the
+      paper's encoder loop (§5); the state is augmented with position_{k−1}
+      (3 poles).
+
+    The sampled loop is stable when every |z| < 1.
+
+    Parameters
+    ----------
+    a : array_like, shape (2, 2)
+    b : array_like, shape (2, 1) or (2,)
+    gain : array_like, shape (..., 2)
+        Gains K = [K_θ [N·m/rad], K_θ̇ [N·m·s/rad]]; a stack of gains (one per joint,
+        say) is handled at once.
+    sample_time_s : float
+    velocity : {"exact", "backward_difference"}
+
+    Returns
+    -------
+    numpy.ndarray, complex, shape (..., 2) for "exact" or (..., 3) for "backward_difference"
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.shape != (2, 2):
+        raise InvalidInputError("a", a.shape, "must have shape (2, 2)")
+    if b.size != 2:
+        raise InvalidInputError("b", b.shape, "must have shape (2, 1) or (2,)")
+    k = np.asarray(gain, dtype=float)
+    if k.ndim == 0 or k.shape[-1] != 2 or not np.all(np.isfinite(k)):
+        raise InvalidInputError("gain", k.shape, "must be finite with shape (..., 2)")
+    t = positive_scalar("sample_time_s", sample_time_s)
+    if velocity not in ("exact", "backward_difference"):
+        raise InvalidInputError("velocity", velocity, "must be 'exact' or 'backward_difference'")
+    a_d, b_d, *_ = cont2discrete((a, b.reshape(2, 1), np.eye(2), np.zeros((2, 1))), t, method="zoh")
+    b_d = b_d[:, 0]
+    k_pos, k_rate = k[..., 0, None], k[..., 1, None]
+    if velocity == "exact":
+        closed = a_d - b_d[:, None] * k[..., None, :]
+        return np.linalg.eigvals(closed)
+    z = np.zeros((*k.shape[:-1], 3, 3))
+    z[..., :2, :2] = a_d
+    z[..., :2, 0] -= b_d * (k_pos + k_rate / t)
+    z[..., :2, 2] = b_d * k_rate / t
+    z[..., 2, 0] = 1.0
+    return np.linalg.eigvals(z)
+
+
+def rigid_joint(inertia_kg_m2: float, damping_nms_per_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of one joint I θ̈ = τ − c θ̇ with state [θ, θ̇], for :func:`sampled_loop_poles`."""
+    inertia = positive_scalar("inertia_kg_m2", inertia_kg_m2)
+    c = float(damping_nms_per_rad)
+    return np.array([[0.0, 1.0], [0.0, -c / inertia]]), np.array([[0.0], [1.0 / inertia]])

@@ -1,0 +1,360 @@
+"""Sliding-mode control on the decoupled model (paper §4.2, Eqs. 31-39).
+
+Law
+---
+With the tracking error q̃ = q − q_d (Eq. 31) and SPEC's stable surface
+
+    s = q̃̇ + λ q̃                                 (Eq. 32 with the sign fixed),
+
+so that on s = 0 the error decays as q̃̇ = −λ q̃, the reference acceleration is
+q̈_r = q̈_d − λ q̃̇ (then ṡ = q̈ − q̈_r), and the torque is
+
+    τ = M̂(q) q̈_r + N̂(q, q̇) − A s − F sat(s/Φ)     (Eqs. 34-35, sgn → sat),
+
+with sat(x) = x for |x| ≤ 1 and sgn(x) outside.  On the true plant M q̈ + N = τ
+this gives M ṡ = −A s − F sat(s/Φ) + Δf, Δf = (M̂ − M) q̈_r + (N̂ − N) (Eq. 36 with
+SPEC's reading of Δf), so wherever |Δf_i| ≤ F_i − η_i and |s_i| > Φ_i the paper's
+Lyapunov argument (Eqs. 38-39) gives Σ s_i (Δf_i − F_i sgn s_i) ≤ −Σ η_i |s_i|:
+η [N·m] is the margin by which F exceeds the model-error bound, F = bound + η.
+All six joints are handled at once (vectorised, λ, A, F, Φ diagonal).
+
+Model
+-----
+M̂ and N̂ are :class:`rss6_pin.decoupled.DecoupledModel` (``variant="paper"`` by
+default, as the paper used; or ``"consistent"``) evaluated at the MEASURED state
+(θ, θ̇).  The platform pose it needs comes from forward kinematics of the measured
+θ, warm-started from the pose of the previous sample (the reference pose after a
+:meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
+assembly mode being tracked.  If forward kinematics fails (``ConvergenceError``)
+or the measured pose is singular (``SingularPoseError``), the model is evaluated
+at the reference angles θ_d with the reference pose (which closes by
+construction) and the measured rates; the event is logged as a warning, counted in
+:attr:`SMC.fallback_count`, and the next sample warm-starts from the reference pose.
+
+Choice of A and Φ (sample time T = 1 ms)
+-----------------------------------------
+Inside the boundary layer the switching term is linear, F sat(s/Φ) = (F/Φ) s, so
+the law acts on s with the gain k = A + F/Φ [N·m·s/rad]; as a PD on q̃ it has
+K_p = k λ and K_d = k + M̂ λ.  A sampled loop with a zero-order hold and
+backward-difference rates stays stable and well damped while k T / M stays
+below about one; the smallest eigenvalue of the exact motor-space mass matrix at
+home is M ≈ 1.23e-3 kg·m² (diagonal ≈ 1.8e-3).  The presets therefore take
+
+    k = ρ M_ref / T,  ρ = 0.5, M_ref = 1.2e-3 kg·m²  →  k = 0.6 N·m·s/rad at 1 ms,
+    A = k/3 = 0.2 N·m·s/rad,   F/Φ = 2k/3 = 0.4 N·m·s/rad  →  Φ = 1.5 F/k = 4 rad/s for F = 1.6.
+
+With these, the linear loop per joint (plant inertia 1.23e-3 … 2.6e-3 kg·m², model
+inertia in K_d up to the "paper" M̂'s largest diagonal entry, 8.3e-3) has, with
+backward-difference rates, its fast sampled poles at |z| ≤ 0.75 and the slow one at e^(−λT) ≈ 0.982, the surface
+itself (:meth:`SMCGains.boundary_layer_poles` computes them).  Φ = 4 rad/s is ten
+times the rate quantum of the paper's encoders at 1 ms (2π/16384 rad / 1 ms ≈
+0.38 rad/s), so a one-count flicker moves sat(s/Φ) by < 0.1.  Φ scales with F
+(retuned F keeps F/Φ, and so the sampled loop, unchanged) and k scales with 1/T.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..decoupled import VARIANTS, DecoupledModel, Variant
+from ..design import Design
+from ..errors import ConvergenceError, InvalidInputError, SingularPoseError
+from ..kinematics import forward_kinematics
+from .base import (
+    N_JOINTS,
+    JointReference,
+    Measurement,
+    VelocityMeasurement,
+    per_joint,
+    positive_scalar,
+    rigid_joint,
+    sampled_loop_poles,
+)
+
+logger = logging.getLogger(__name__)
+
+#: The paper's SMC parameters (§5): λ [1/s], η [N·m], F [N·m].
+PAPER_LAMBDA_PER_S = 18.0
+PAPER_ETA_NM = 0.1
+PAPER_SWITCHING_GAIN_NM = 1.6
+
+#: Default sample time T [s].
+DEFAULT_SAMPLE_TIME_S = 1e-3
+#: Reference joint inertia for the choice of the linear gain k = A + F/Φ [kg·m²]: about the smallest
+#: eigenvalue (1.23e-3) of the exact motor-space mass matrix at home.
+REFERENCE_INERTIA_KG_M2 = 1.2e-3
+#: Target k T / M_ref of the linear part of the law (stability roughly needs < 1).
+LOOP_GAIN_RATIO = 0.5
+#: Share of k = A + F/Φ given to A; the rest is the switching term's slope F/Φ.
+DAMPING_SHARE = 1.0 / 3.0
+
+
+def sat(x: ArrayLike) -> np.ndarray:
+    """Saturation sat(x) = x for |x| ≤ 1, sgn(x) for |x| > 1 (the smooth stand-in for sgn of Eq. 35)."""
+    return np.clip(np.asarray(x, dtype=float), -1.0, 1.0)
+
+
+def sliding_variable(theta_error_rad: ArrayLike, theta_dot_error: ArrayLike, lambda_per_s: ArrayLike) -> np.ndarray:
+    """s = q̃̇ + λ q̃ [rad/s] (Eq. 32 with SPEC's stable sign), elementwise."""
+    return np.asarray(theta_dot_error, dtype=float) + np.asarray(lambda_per_s) * np.asarray(theta_error_rad)
+
+
+@dataclass(frozen=True)
+class SMCGains:
+    """Diagonal SMC parameters, one value per joint (scalars broadcast to six).
+
+    Parameters
+    ----------
+    lambda_per_s : float or array_like (6,)
+        λ of Eq. (32) [1/s], > 0: the error's decay rate on the surface.
+    switching_gain_nm : float or array_like (6,)
+        F of Eq. (35) [N·m], >= 0: bound on the model error plus η.
+    damping_nms_per_rad : float or array_like (6,)
+        A of Eq. (34) [N·m·s/rad], >= 0.
+    boundary_layer_rad_s : float or array_like (6,)
+        Φ [rad/s], > 0: width of the boundary layer of sat(s/Φ).
+    eta_nm : float or array_like (6,)
+        η of Eq. (33) [N·m], > 0: the margin of F over the model-error bound.
+    sample_time_s : float
+        Sample period T [s] the gains are tuned for.
+
+    Raises
+    ------
+    InvalidInputError
+        Naming the field, for a wrong length, a non-finite value or a wrong sign.
+    """
+
+    lambda_per_s: np.ndarray
+    switching_gain_nm: np.ndarray
+    damping_nms_per_rad: np.ndarray
+    boundary_layer_rad_s: np.ndarray
+    eta_nm: np.ndarray = PAPER_ETA_NM
+    sample_time_s: float = DEFAULT_SAMPLE_TIME_S
+
+    def __post_init__(self) -> None:
+        checks = {
+            "lambda_per_s": {"positive": True},
+            "switching_gain_nm": {"non_negative": True},
+            "damping_nms_per_rad": {"non_negative": True},
+            "boundary_layer_rad_s": {"positive": True},
+            "eta_nm": {"positive": True},
+        }
+        for name, kw in checks.items():
+            object.__setattr__(self, name, per_joint(name, getattr(self, name), **kw))
+        object.__setattr__(self, "sample_time_s", positive_scalar("sample_time_s", self.sample_time_s))
+
+    # ------------------------------------------------------------------------- presets
+    @classmethod
+    def from_switching_gain(
+        cls,
+        switching_gain_nm: ArrayLike,
+        *,
+        lambda_per_s: ArrayLike = PAPER_LAMBDA_PER_S,
+        eta_nm: ArrayLike = PAPER_ETA_NM,
+        sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
+        reference_inertia_kg_m2: float = REFERENCE_INERTIA_KG_M2,
+    ) -> SMCGains:
+        """Gains for F with A and Φ from the sample time (module docstring).
+
+        k = ρ M_ref / T (ρ = 0.5), A = k/3, Φ_i = F_i / (2k/3); a joint with F_i = 0
+        gets Φ_i = 1 rad/s (its switching term is then zero anyway).
+        """
+        t = positive_scalar("sample_time_s", sample_time_s)
+        m_ref = positive_scalar("reference_inertia_kg_m2", reference_inertia_kg_m2)
+        f = per_joint("switching_gain_nm", switching_gain_nm, non_negative=True)
+        k = LOOP_GAIN_RATIO * m_ref / t
+        slope = (1.0 - DAMPING_SHARE) * k
+        phi = np.where(f > 0.0, f / slope, 1.0)
+        return cls(lambda_per_s=lambda_per_s, switching_gain_nm=f, damping_nms_per_rad=DAMPING_SHARE * k,
+                   boundary_layer_rad_s=phi, eta_nm=eta_nm, sample_time_s=t)
+
+    @classmethod
+    def paper(cls, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, **kwargs) -> SMCGains:
+        """λ = 18, η = 0.1, F = 1.6 (§5); A = 0.2 N·m·s/rad and Φ = 4 rad/s at T = 1 ms."""
+        return cls.from_switching_gain(PAPER_SWITCHING_GAIN_NM, sample_time_s=sample_time_s, **kwargs)
+
+    @classmethod
+    def retuned(
+        cls,
+        bounds_F_per_joint_Nm: Sequence[float] | np.ndarray,
+        eta: ArrayLike = PAPER_ETA_NM,
+        **kwargs,
+    ) -> SMCGains:
+        """F_i = bound_i + η from a per-joint model-error bound |Δf_i| ≤ bound_i [N·m] (Eq. 37)."""
+        if np.ndim(bounds_F_per_joint_Nm) != 1:
+            raise InvalidInputError("bounds_F_per_joint_Nm", np.shape(bounds_F_per_joint_Nm),
+                                    f"must hold {N_JOINTS} bounds, one per joint")
+        bounds = per_joint("bounds_F_per_joint_Nm", bounds_F_per_joint_Nm, non_negative=True)
+        eta_nm = per_joint("eta", eta, positive=True)
+        return cls.from_switching_gain(bounds + eta_nm, eta_nm=eta_nm, **kwargs)
+
+    # ------------------------------------------------------------------------- checks
+    @property
+    def linear_gain_nms_per_rad(self) -> np.ndarray:
+        """k = A + F/Φ [N·m·s/rad], the gain on s inside the boundary layer, shape (6,)."""
+        return self.damping_nms_per_rad + self.switching_gain_nm / self.boundary_layer_rad_s
+
+    @property
+    def model_error_bound_nm(self) -> np.ndarray:
+        """F − η [N·m]: the |Δf| the switching term can reject with margin η (Eqs. 33, 37)."""
+        return self.switching_gain_nm - self.eta_nm
+
+    def boundary_layer_poles(
+        self,
+        plant_inertia_kg_m2: float,
+        model_inertia_kg_m2: float | None = None,
+        velocity: VelocityMeasurement = "backward_difference",
+        plant_damping_nms_per_rad: float = 0.0,
+    ) -> np.ndarray:
+        """z-plane poles of each joint's linear loop inside the boundary layer, shape (6, 2 or 3).
+
+        For one joint I θ̈ = τ − c θ̇ with the model's inertia M̂ in the law, the law inside
+        the layer is a PD on q̃ with K_p = k λ, K_d = k + M̂ λ (k = A + F/Φ), sampled with
+        a ZOH at T; see :func:`~rss6_pin.controllers.base.sampled_loop_poles`.
+        ``model_inertia_kg_m2`` defaults to the plant inertia (a perfect model).
+        """
+        m_hat = plant_inertia_kg_m2 if model_inertia_kg_m2 is None else model_inertia_kg_m2
+        a, b = rigid_joint(plant_inertia_kg_m2, plant_damping_nms_per_rad)
+        k = self.linear_gain_nms_per_rad
+        gains = np.stack([k * self.lambda_per_s, k + m_hat * self.lambda_per_s], axis=-1)
+        return sampled_loop_poles(a, b, gains, self.sample_time_s, velocity)
+
+
+def smc_torque(
+    mass_matrix: np.ndarray,
+    bias_nm: np.ndarray,
+    theta_error_rad: np.ndarray,
+    theta_dot_error: np.ndarray,
+    theta_ddot_desired: np.ndarray,
+    gains: SMCGains,
+) -> tuple[np.ndarray, np.ndarray]:
+    """τ = M̂ q̈_r + N̂ − A s − F sat(s/Φ), q̈_r = q̈_d − λ q̃̇ (Eqs. 32, 34-35).
+
+    Parameters
+    ----------
+    mass_matrix : ndarray, shape (6, 6)
+        M̂ [kg·m²] at the measured state.
+    bias_nm : ndarray, shape (6,)
+        N̂ [N·m] at the measured state.
+    theta_error_rad, theta_dot_error, theta_ddot_desired : ndarray, shape (6,)
+        q̃ = q − q_d [rad], q̃̇ [rad/s], q̈_d [rad/s²].
+    gains : SMCGains
+
+    Returns
+    -------
+    torque_nm : ndarray, shape (6,)
+    s : ndarray, shape (6,)
+        The sliding variable [rad/s].
+    """
+    s = sliding_variable(theta_error_rad, theta_dot_error, gains.lambda_per_s)
+    qdd_r = theta_ddot_desired - gains.lambda_per_s * theta_dot_error
+    torque = (mass_matrix @ qdd_r + bias_nm - gains.damping_nms_per_rad * s
+              - gains.switching_gain_nm * sat(s / gains.boundary_layer_rad_s))
+    return torque, s
+
+
+def _model_terms(
+    model: DecoupledModel, theta: np.ndarray, theta_dot: np.ndarray, pose: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(M̂ [kg·m²], N̂ [N·m]) at (θ, θ̇) with the given platform pose, in one pass over J and d/dt(J⁻¹)."""
+    terms = model.evaluate(theta, theta_dot, pose)
+    return terms.mass_matrix, terms.bias
+
+
+class SMC:
+    """Sliding-mode controller of §4.2 on the decoupled model; see the module docstring.
+
+    Parameters
+    ----------
+    design : Design
+        The manipulator the model describes (the payload is not known to the model).
+    gains : SMCGains
+        λ, F, A, Φ, η and the sample time; :meth:`paper` and :meth:`retuned` build them.
+    variant : {"paper", "consistent"}
+        Decoupled-model variant for M̂, N̂ (default "paper", as the paper used).
+    name : str
+
+    Attributes
+    ----------
+    fallback_count : int
+        Samples since :meth:`reset` at which forward kinematics of the measured θ failed and
+        the reference pose was used instead.
+    last_sliding_variable : numpy.ndarray or None
+        s [rad/s] at the last sample (for diagnostics).
+    """
+
+    def __init__(self, design: Design, gains: SMCGains, *, variant: Variant = "paper", name: str = "SMC") -> None:
+        if not isinstance(gains, SMCGains):
+            raise InvalidInputError("gains", type(gains).__name__, "must be an SMCGains")
+        if variant not in VARIANTS:
+            raise InvalidInputError("variant", variant, f"must be one of {VARIANTS}")
+        self.model = DecoupledModel(design, variant)
+        self.gains = gains
+        self.name = name
+        self.reset()
+
+    @property
+    def design(self) -> Design:
+        """The manipulator of the model."""
+        return self.model.design
+
+    @property
+    def sample_time_s(self) -> float:
+        """Sample period T [s] (from the gains)."""
+        return self.gains.sample_time_s
+
+    # ------------------------------------------------------------------------- presets
+    @classmethod
+    def paper(
+        cls, design: Design, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, *, variant: Variant = "paper"
+    ) -> SMC:
+        """λ = 18, η = 0.1, F = 1.6 (§5) with A, Φ from the sample time (:meth:`SMCGains.paper`)."""
+        return cls(design, SMCGains.paper(sample_time_s), variant=variant, name="SMC (paper)")
+
+    @classmethod
+    def retuned(
+        cls,
+        design: Design,
+        bounds_F_per_joint_Nm: Sequence[float] | np.ndarray,
+        eta: ArrayLike = PAPER_ETA_NM,
+        *,
+        sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
+        variant: Variant = "paper",
+        lambda_per_s: ArrayLike = PAPER_LAMBDA_PER_S,
+    ) -> SMC:
+        """F_i = bound_i + η from six model-error bounds [N·m] (:meth:`SMCGains.retuned`)."""
+        gains = SMCGains.retuned(bounds_F_per_joint_Nm, eta, sample_time_s=sample_time_s, lambda_per_s=lambda_per_s)
+        return cls(design, gains, variant=variant, name="SMC (retuned)")
+
+    # ------------------------------------------------------------------------- protocol
+    def reset(self) -> None:
+        """Forget the warm-start pose, the fallback count and the last s."""
+        self._pose: tuple[np.ndarray, np.ndarray] | None = None
+        self.fallback_count = 0
+        self.last_sliding_variable: np.ndarray | None = None
+
+    def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
+        """τ = M̂ q̈_r + N̂ − A s − F sat(s/Φ) at the measured state [N·m], shape (6,)."""
+        theta, theta_dot = measurement.theta_rad, measurement.theta_dot
+        guess = self._pose if self._pose is not None else (reference.position, reference.rotation)
+        try:
+            pose = forward_kinematics(self.model.design, theta, guess=guess)
+            mass, bias = _model_terms(self.model, theta, theta_dot, pose)
+            self._pose = pose
+        except (ConvergenceError, SingularPoseError) as exc:
+            self.fallback_count += 1
+            self._pose = None
+            logger.warning("%s at t = %.4f s: model at the measured state failed (%s); using the "
+                           "reference angles and pose", self.name, measurement.time_s, exc)
+            mass, bias = _model_terms(self.model, reference.theta_rad, theta_dot,
+                                      (reference.position, reference.rotation))
+        torque, s = smc_torque(mass, bias, theta - reference.theta_rad, theta_dot - reference.theta_dot,
+                               reference.theta_ddot, self.gains)
+        self.last_sliding_variable = s
+        return torque
+
