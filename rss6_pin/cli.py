@@ -234,6 +234,29 @@ def _add_urdf_command(subparsers: argparse._SubParsersAction, common: argparse.A
     parser.set_defaults(func=_run_urdf)
 
 
+def _add_model_error_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "model-error", "bound the decoupled model's torque error F_i (Eq. 37) over a region",
+        "Compare the decoupled model (Eqs. 20, 25-26; variants 'paper' and 'consistent') with the exact\n"
+        "model over the paper's experiment region (envelope of the four trajectories of §5 with safety\n"
+        "factors) and bound the torque error Δf = τ̂ − τ (Eq. 36) per joint, F_i = sup |Δf_i| (Eq. 37).\n"
+        "Writes DIR/bounds.json (SI; one object per variant, a list when both are run), DIR/report.md\n"
+        "and its PNG figures, atomically.  --payload KG sets the payload range to 0..KG (default 0..0.2 kg).",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true",
+                        help="coarse sampling and refinement (under 30 s); the default is the full search")
+    parser.add_argument("--variant", choices=("paper", "consistent", "both"), default="both",
+                        help="decoupled-model variant(s) to bound (default: both)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random samples (default 0)")
+    parser.add_argument(
+        "--payload-range", nargs=2, type=finite_float, metavar=("LO", "HI"), default=None,
+        help="payload mass range unknown to the controller [kg] (overrides --payload)",
+    )
+    parser.set_defaults(func=_run_model_error)
+
+
 #: The subcommands, in the order ``rss6 --help`` lists them.  To add one, write
 #: ``_add_<name>_command(subparsers, common)`` and append it here.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], None], ...] = (
@@ -241,6 +264,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
     _add_fk_command,
     _add_jacobian_command,
     _add_urdf_command,
+    _add_model_error_command,
 )
 
 
@@ -500,4 +524,26 @@ def _run_urdf(args: argparse.Namespace, design: Design) -> int:
         return EXIT_OK
     path = urdf.write_urdf(design, args.out)
     print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _run_model_error(args: argparse.Namespace, design: Design) -> int:
+    from .analysis import model_error  # lazy: heavy (Pinocchio models, SciPy, matplotlib)
+
+    variants = model_error.VARIANTS if args.variant == "both" else (args.variant,)
+    payload = args.payload_range
+    if payload is None and args.payload_kg is not None:
+        payload = (0.0, args.payload_kg)
+    elif payload is None:
+        payload = model_error.SafetyFactors().payload_mass_range_kg
+    envelope = model_error.experiment_envelope()
+    safety = model_error.SafetyFactors(payload_mass_range_kg=tuple(payload))
+    region = model_error.default_region(safety, envelope)
+    bounds = model_error.run_model_error(
+        args.out, design=design, region=region, variants=variants, quick=args.quick, seed=args.seed,
+        progress=True, region_origin={"envelope": envelope.to_dict(), "safety": safety.to_dict()},
+    )
+    rows = [[str(i), *(_num(b.F_per_joint_Nm[i - 1], 4) for b in bounds)] for i in _LEGS]
+    print(_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
+    print(f"\nwrote {args.out / 'bounds.json'} and {args.out / 'report.md'}")
     return EXIT_OK

@@ -203,6 +203,16 @@ def _jacobian_rate_from_legs(
 
 def _checked_inverse(jac: np.ndarray) -> np.ndarray:
     """J⁻¹ of a stack (N, 6, 6), refusing a J whose condition number exceeds SINGULAR_CONDITION."""
+    # The 1-norm condition number κ₁ is cheap once J⁻¹ exists, and κ₂ ≤ n κ₁ (n = 6): κ₁ ≤ limit / 6
+    # proves κ₂ ≤ limit without an SVD; only a doubtful J pays for the exact κ₂.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        try:
+            inverse = np.linalg.inv(jac)
+            cheap = np.abs(jac).sum(axis=-2).max(axis=-1) * np.abs(inverse).sum(axis=-2).max(axis=-1)
+        except np.linalg.LinAlgError:
+            inverse, cheap = None, np.full(len(jac), np.inf)
+    if inverse is not None and np.all(cheap <= SINGULAR_CONDITION / 6):
+        return inverse
     with np.errstate(divide="ignore", invalid="ignore"):
         cond = np.linalg.cond(jac)
     cond = np.where(np.isfinite(cond), cond, np.inf)

@@ -133,11 +133,13 @@ def check_rotation(rotation: ArrayLike, field: str = "rotation") -> np.ndarray:
     r = np.asarray(rotation, dtype=float)
     if r.ndim not in (2, 3) or r.shape[-2:] != (3, 3):
         raise InvalidInputError(field, r.shape, "must have shape (3, 3) or (N, 3, 3)")
+    gram = np.swapaxes(r, -1, -2) @ r - np.eye(3)
+    det_error = np.abs(np.linalg.det(r) - 1.0)
+    if np.abs(gram).max() <= ORTHONORMAL_TOL and det_error.max() <= ORTHONORMAL_TOL:
+        return r  # the common case in one test (NaN fails it)
     if not np.all(np.isfinite(r)):
         raise InvalidInputError(field, "NaN/inf", "every entry must be finite")
-    gram = np.swapaxes(r, -1, -2) @ r - np.eye(3)
     error = np.max(np.abs(gram), axis=(-2, -1))
-    det_error = np.abs(np.linalg.det(r) - 1.0)
     bad = np.flatnonzero(np.atleast_1d((error > ORTHONORMAL_TOL) | (det_error > ORTHONORMAL_TOL)))
     if bad.size:
         k = int(bad[0])

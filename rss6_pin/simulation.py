@@ -32,12 +32,16 @@ from .controllers.base import Controller, JointReference, Measurement
 from .design import Design
 from .errors import InvalidInputError, SimulationDivergedError
 from .exact import ExactModel
+from .kinematics import home_pose
 from .motor import Drive
 from .trajectory import JointReferences
 
 COUNTS_PER_REV = 4096 * 4
 #: The closure residual is read every this many control periods (reading it costs more than a plant step).
 RESIDUAL_EVERY = 10
+#: Projected-Jacobi sweeps of the implicit Coulomb friction (the motor-space inverse inertia is
+#: diagonally dominant: off-diagonal row sums ≈ 0.55 of the diagonal at home).
+FRICTION_SWEEPS = 4
 
 
 @dataclass(frozen=True)
@@ -47,9 +51,12 @@ class UnmodelledEffects:
     Parameters
     ----------
     coulomb_friction_nm : float
-        Coulomb friction torque at each motor [N·m], τ_c tanh(θ̇ / coulomb_velocity_rad_s).
-    coulomb_velocity_rad_s : float
-        Velocity scale of the smooth sign [rad/s].
+        Coulomb (dry) friction torque at each motor [N·m].  It is set-valued (stiction
+        included) and applied implicitly at every plant step: the friction torques solve
+        the box problem |τ_f,i| ≤ τ_c of maximal dissipation for the rates the step would
+        reach without it (projected Jacobi with the motor-space inverse inertia of the start
+        pose), then enter a second, exact constrained solve: a stuck motor stays stuck
+        without the chatter of an explicit smooth sign, and the closures stay exact.
     detent_torque_nm : float
         Amplitude of the hybrid stepper's detent torque [N·m], −T_d sin(4 N θ) with N rotor teeth.
     encoder_noise_counts : float
@@ -59,7 +66,6 @@ class UnmodelledEffects:
     """
 
     coulomb_friction_nm: float = 0.0
-    coulomb_velocity_rad_s: float = 0.01
     detent_torque_nm: float = 0.0
     encoder_noise_counts: float = 0.0
     seed: int = 0
@@ -69,13 +75,10 @@ class UnmodelledEffects:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(name, value, "must be finite and >= 0")
-        if not self.coulomb_velocity_rad_s > 0:
-            raise InvalidInputError("coulomb_velocity_rad_s", self.coulomb_velocity_rad_s, "must be > 0")
 
-    def torque(self, theta: np.ndarray, theta_dot: np.ndarray, teeth: int) -> np.ndarray:
-        """Torque the effects apply to the motor shafts [N·m], shape (6,)."""
-        friction = self.coulomb_friction_nm * np.tanh(theta_dot / self.coulomb_velocity_rad_s)
-        return -friction - self.detent_torque_nm * np.sin(4 * teeth * theta)
+    def detent(self, theta: np.ndarray, teeth: int) -> np.ndarray:
+        """Detent torque on the motor shafts [N·m], shape (6,)."""
+        return -self.detent_torque_nm * np.sin(4 * teeth * theta)
 
 
 @dataclass(frozen=True)
@@ -157,11 +160,12 @@ class Plant:
     """The exact constrained plant and its drive, stepped by :func:`simulate`.
 
     It owns one :class:`~rss6_pin.exact.ExactModel` (model and data are built once)
-    and sets its closures' Baumgarte gains.
+    and sets its closures' Baumgarte gains.  ``start_pose`` (position, rotation), home by
+    default, is where the Coulomb friction's inertia is evaluated.
     """
 
     def __init__(self, design: Design, drive: Drive, settings: SimulationSettings,
-                 effects: UnmodelledEffects | None = None) -> None:
+                 effects: UnmodelledEffects | None = None, start_pose=None) -> None:
         self.exact = ExactModel(design)
         self.drive = drive
         self.settings = settings
@@ -175,7 +179,20 @@ class Plant:
         # Exact first-order current loop with the command held: i(t) = i* + (i0 − i*) e^{−ω_c t}.
         self._decay = np.exp(-pole * h * settings.substeps)
         self._mean_weights = np.exp(-pole * h * steps) * (-np.expm1(-pole * h) / (pole * h))
-        self._has_effects = self.effects != UnmodelledEffects(seed=self.effects.seed)
+        self._inverse_inertia = None
+        if self.effects.coulomb_friction_nm > 0:
+            state = self.exact.assemble(*(start_pose or home_pose(design)))
+            self._inverse_inertia = np.linalg.inv(self.exact.motor_terms(state)[0])
+
+    def _coulomb(self, rate_free: np.ndarray) -> np.ndarray:
+        """Friction torques τ_f, |τ_f,i| ≤ τ_c, that stop what they can of ``rate_free`` in one step."""
+        inverse_inertia = self._inverse_inertia
+        h, limit = self.settings.plant_step_s, self.effects.coulomb_friction_nm
+        diagonal = h * np.diag(inverse_inertia)
+        torque = np.zeros(6)
+        for _ in range(FRICTION_SWEEPS):
+            torque = np.clip(torque - (rate_free + h * inverse_inertia @ torque) / diagonal, -limit, limit)
+        return torque
 
     def run(self, q: np.ndarray, v: np.ndarray, command_nm: np.ndarray, current_a: np.ndarray):
         """Advance one control period with the command held.
@@ -193,11 +210,14 @@ class Plant:
         torques = k_m * (target + (current_a - target) * self._mean_weights)
         tau_tree = np.zeros(model.nv)
         for torque in torques:
-            rate = v[motor_v]
-            tau_tree[motor_v] = torque - friction * rate
-            if self._has_effects:
-                tau_tree[motor_v] += self.effects.torque(q[motor_q], rate, teeth)
-            v = v + h * pin.constraintDynamics(model, data, q, v, tau_tree, constraints, datas, prox)
+            tau_tree[motor_v] = torque - friction * v[motor_v]
+            if self.effects.detent_torque_nm:
+                tau_tree[motor_v] += self.effects.detent(q[motor_q], teeth)
+            a = pin.constraintDynamics(model, data, q, v, tau_tree, constraints, datas, prox)
+            if self._inverse_inertia is not None:  # implicit Coulomb friction: a second, exact solve
+                tau_tree[motor_v] += self._coulomb(v[motor_v] + h * a[motor_v])
+                a = pin.constraintDynamics(model, data, q, v, tau_tree, constraints, datas, prox)
+            v = v + h * a
             q = pin.integrate(model, q, h * v)
         current_a = target + (current_a - target) * self._decay
         return q, v, current_a, torques.mean(axis=0)
@@ -245,8 +265,8 @@ def simulate(
     times = references.poses.time_s
     if len(times) > 1 and not np.allclose(np.diff(times), settings.sample_time_s, rtol=1e-9, atol=1e-12):
         raise InvalidInputError("references", "time step", f"must be the sample time {settings.sample_time_s} s")
-    plant = Plant(plant_design, drive, settings, effects)
     poses = references.poses
+    plant = Plant(plant_design, drive, settings, effects, (poses.position[0], poses.rotation[0]))
     start = plant.exact.assemble(poses.position[0], poses.rotation[0])
     q, v = start.q, start.v
     count = len(times)
