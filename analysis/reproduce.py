@@ -323,9 +323,9 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     """The main job: the paper's Tables II-III on the exact plant, the fit, the retuned SMC, the speed limits.
 
     Writes ``tables.json``, ``report.md``, ``report.html`` and PNG figures into ``out``.
-    Steps: (1) the model-error bound F (quick sampling) for the retuned SMC; (2) the
-    ideal-plant runs; (3) the Coulomb friction fitted to one published figure; (4) the
-    same runs on the fitted plant; (5) the highest feasible frequency of each path.
+    Steps: (1) the model-error bound F (quick sampling) for the retuned SMC; (2) LQR and SMC
+    on the ideal plant; (3) the Coulomb friction fitted to one published figure; (4) LQR, SMC
+    and the retuned SMC on the fitted plant; (5) the highest feasible frequency of each path.
     """
     from .report import check_output_folder
     from .reproduction_report import write_outputs
@@ -347,8 +347,7 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
         status = run.get("diverged", "ok")
         say(f"{run['plant']:6s} case {run['case']:2s} {run['trajectory']:11s} {run['controller']:11s} {status}")
 
-    specs = experiment_specs(fraction, settings=settings, retuned_F_nm=bounds)
-    run_all(specs, options.workers, record)
+    run_all(experiment_specs(fraction, settings=settings), options.workers, record)
     say("fitting Coulomb friction to " + " ".join(FIT_TARGET))
     friction, fitted_value, reached = fit_coulomb_friction(settings, fraction, drive.torque_limit_nm,
                                                           iterations=4 if options.quick else 10)

@@ -116,8 +116,8 @@ def platform_joint_points(design: Design, position: np.ndarray, rotation: np.nda
 def input_link_tips(design: Design, theta_rad: np.ndarray) -> np.ndarray:
     """A_i = O_i + l1 R_i (cos θ_i, sin θ_i, 0) in the world frame, shape (N, 6, 3)."""
     tracks = track_rotations(design)
-    local = np.stack([np.cos(theta_rad), np.sin(theta_rad), np.zeros_like(theta_rad)], axis=-1)
-    return base_points(design) + design.l1 * np.einsum("kij,nkj->nki", tracks, local)
+    c, s = np.cos(theta_rad)[..., None], np.sin(theta_rad)[..., None]
+    return base_points(design) + design.l1 * (c * tracks[:, :, 0] + s * tracks[:, :, 1])
 
 
 def gamma(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
@@ -257,7 +257,11 @@ def forward_kinematics(
             break
         phi = 0.5 * (np.sum(leg**2, axis=-1) - design.l2**2)
         jx = np.concatenate([leg, cross(b_world, leg)], axis=-1)
-        step = -np.linalg.solve(jx, phi[..., None])[..., 0]
+        try:
+            step = -np.linalg.solve(jx, phi[..., None])[..., 0]
+        except np.linalg.LinAlgError as exc:
+            raise ConvergenceError("forward kinematics (J_x singular on the way: a type II "
+                                   "singularity)", iteration, float(residual.max()), tol_m) from exc
         step_norm = np.linalg.norm(step, axis=-1, keepdims=True)
         step *= np.minimum(1.0, 0.05 / np.maximum(step_norm, 1e-300))  # trust region: 5 cm / 0.05 rad
         p = p + step[:, :3]
@@ -269,13 +273,14 @@ def forward_kinematics(
             f"forward kinematics{'' if single else f' of pose {k}'} (closure |B_i − A_i| − l2, m)",
             iteration, residual[k], tol_m,
         )
-    theta_back = _solve_ik(design, p, r, branch, single)  # Newton keeps R orthonormal: no re-check
-    mismatch = np.abs(np.angle(np.exp(1j * (theta_back - theta)))).max(axis=1)
-    wrong = np.flatnonzero(mismatch > 1e-6)
+    # The elbow branch δ_i of each leg is the sign of J_q,ii = z⁽ⁱ⁾·(r_OA × r_AB) = −δ_i l1 √Γ_i.
+    elbow = np.einsum("kj,nkj->nk", motor_axes(design), cross(tips - base_points(design), leg))
+    wrong = np.flatnonzero(np.any(np.sign(elbow) != -branch, axis=1))
     if wrong.size:
         k = int(wrong[0])
+        legs = np.flatnonzero(np.sign(elbow[k]) != -branch) + 1
         raise ConvergenceError(
-            f"forward kinematics{'' if single else f' of pose {k}'} reached another assembly "
-            "mode (θ on the other elbow branch, rad)", iteration, mismatch[k], 1e-6,
+            f"forward kinematics{'' if single else f' of pose {k}'} reached another assembly mode "
+            f"(legs {legs.tolist()} on the other elbow branch; count of such legs)", iteration, len(legs), 0,
         )
     return (p[0], r[0]) if single else (p, r)
