@@ -1,293 +1,44 @@
-"""Reproduce the paper's experiments (section 5, Tables II-III) on the exact plant.
+"""``rss6 reproduce``: the paper's experiments on the exact plant, the fitted effects, the retuned SMC.
 
-Each run simulates one of the four reference trajectories with one controller on
-the exact constrained dynamics (:mod:`rss6_pin.simulation`), from home, over one
-full period.  The metrics of Tables II-III (max, min and MSE of the x, y position
-error, or of the φ, θ orientation error) are computed twice:
+The job, on a local process pool (one model per worker, the critical path first):
 
-- *estimated*, the paper's way: Eq. (40), x_error = J⁻¹ q_error, from the encoder
-  joint errors, with J at the desired pose (a position error and a small rotation
-  vector, SPEC);
-- *true*, from the simulated platform pose (which the paper could not measure):
-  p − p_d, and the rotation vector of R R_dᵀ.
-
-Orientation errors are in degrees and their MSE in deg², positions in m and m²,
-as in the paper.  Runs go to a local process pool (one model per worker).
+1. the model-error bound F of the paper's decoupled model (quick sampling, see
+   :mod:`rss6_pin.analysis.model_error`), which the retuned SMC uses;
+2. LQR and SMC on the ideal rigid plant, the four trajectories (:mod:`.experiments`);
+3. one Coulomb friction torque fitted to ONE published figure (:data:`FIT_TARGET`) by
+   a parallel search of two probes per round;
+4. LQR, SMC and the retuned SMC on the fitted plant: predictions of the other figures;
+5. the highest feasible frequency of each path (:mod:`.feasibility`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
 import os
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers.lqr import LQR
-from ..controllers.smc import SMC
 from ..design import Design
-from ..errors import InvalidInputError, SimulationDivergedError
-from ..exact import ExactModel
-from ..jacobian import jacobian
-from ..motor import DEFAULT_TORQUE_LIMIT_NM, Drive
-from ..rotations import log_so3
-from ..simulation import SimulationResult, SimulationSettings, UnmodelledEffects, simulate
-from ..trajectory import SineTrajectory, joint_reference, paper_trajectory
-
-log = logging.getLogger(__name__)
-
-CASES = ("I", "II")
-TRAJECTORIES = ("translation", "orientation")
-CONTROLLERS = ("LQR", "SMC", "SMC-retuned")
-CASE_PAYLOAD_KG = {"I": 0.0, "II": 0.2}
-
-#: Tables II and III of the paper, as printed.
-PAPER_TABLES: dict[tuple[str, str, str], dict[str, float]] = {
-    ("I", "translation", "SMC"): dict(max_x_m=0.0016, max_y_m=0.0016, min_x_m=-0.0016, min_y_m=-0.0018,
-                                      mse_x=1.29670e-06, mse_y=1.30870e-06),
-    ("I", "translation", "LQR"): dict(max_x_m=0.002, max_y_m=0.002, min_x_m=-0.0021, min_y_m=-0.0022,
-                                      mse_x=1.96060e-06, mse_y=1.99350e-06),
-    ("I", "orientation", "SMC"): dict(max_phi_deg=0.2814, max_theta_deg=0.2939, min_phi_deg=-0.2747,
-                                      min_theta_deg=-0.2601, mse_phi=6.5327e-04, mse_theta=6.4479e-04),
-    ("I", "orientation", "LQR"): dict(max_phi_deg=0.3856, max_theta_deg=0.3914, min_phi_deg=-0.373,
-                                      min_theta_deg=-0.3628, mse_phi=0.0013, mse_theta=0.0012),
-    ("II", "translation", "SMC"): dict(max_x_m=6.7364e-04, max_y_m=6.6493e-04, min_x_m=-6.3295e-04,
-                                       min_y_m=-6.5496e-04, mse_x=2.2321e-07, mse_y=2.1853e-07),
-    ("II", "translation", "LQR"): dict(max_x_m=0.0017, max_y_m=0.0017, min_x_m=-0.0016, min_y_m=-0.0016,
-                                       mse_x=1.2924e-06, mse_y=1.2789e-06),
-    ("II", "orientation", "SMC"): dict(max_phi_deg=0.0513, max_theta_deg=0.0570, min_phi_deg=-0.0482,
-                                       min_theta_deg=-0.0503, mse_phi=2.0966e-05, mse_theta=2.6284e-05),
-    ("II", "orientation", "LQR"): dict(max_phi_deg=0.1889, max_theta_deg=0.2035, min_phi_deg=-0.1822,
-                                       min_theta_deg=-0.1815, mse_phi=2.9709e-04, mse_theta=3.3151e-04),
-}
-
-#: The one published figure the unmodelled effects are fitted to: Fig. 10(a), the LQR's estimated
-#: x error in case I, as summarised by its Table II entry "X Position MSE Value".
-FIT_TARGET = ("I", "translation", "LQR", "mse_x")
+from ..motor import Drive
+from ..simulation import SimulationSettings, UnmodelledEffects
+from ..trajectory import paper_trajectory
+from .experiments import (
+    CASE_PAYLOAD_KG,
+    CASES,
+    FIT_TARGET,
+    PAPER_TABLES,
+    TRAJECTORIES,
+    RunSpec,
+    experiment_specs,
+    find_run,
+    run_experiment,
+)
+from .feasibility import highest_feasible_frequency
 
 
-@dataclass(frozen=True)
-class RunSpec:
-    """One closed-loop experiment.
-
-    Parameters
-    ----------
-    case, trajectory, controller : str
-        Case "I" or "II"; "translation" or "orientation"; "LQR", "SMC" or "SMC-retuned".
-    duration_s : float
-        Simulated time [s] (one full period by default in :func:`experiment_specs`).
-    effects : UnmodelledEffects
-        Effects of the real machine (none for the ideal plant).
-    settings : SimulationSettings
-    retuned_F_nm : tuple of six floats, optional
-        The model-error bound F_i the retuned SMC uses (F_i + η).
-    plant : str
-        Label, "ideal" or "fitted".
-    design : Design
-        The nominal manipulator (the payload of case II is added to the plant only).
-    torque_limit_nm : float
-        The drives' torque limit [N·m] (an assumption: the paper gives none).
-    """
-
-    case: str
-    trajectory: str
-    controller: str
-    duration_s: float
-    effects: UnmodelledEffects = dataclasses.field(default_factory=UnmodelledEffects)
-    settings: SimulationSettings = dataclasses.field(default_factory=SimulationSettings)
-    retuned_F_nm: tuple[float, ...] | None = None
-    plant: str = "ideal"
-    design: Design = dataclasses.field(default_factory=Design.paper)
-    torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM
-
-
-def experiment_specs(duration_fraction: float = 1.0, **kwargs) -> list[RunSpec]:
-    """The paper's eight runs (2 cases × 2 trajectories × LQR, SMC), plus the retuned SMC when F is given."""
-    controllers = CONTROLLERS if kwargs.get("retuned_F_nm") is not None else CONTROLLERS[:2]
-    return [
-        RunSpec(case, kind, controller, duration_fraction * paper_trajectory(case, kind).period_s, **kwargs)
-        for case in CASES for kind in TRAJECTORIES for controller in controllers
-    ]
-
-
-def make_controller(spec: RunSpec, design: Design):
-    """The controller of a run; the controllers know the nominal design (no payload)."""
-    t = spec.settings.sample_time_s
-    if spec.controller == "LQR":
-        return LQR.paper(design, t)
-    if spec.controller == "SMC":
-        return SMC.paper(design, t)
-    if spec.controller == "SMC-retuned":
-        if spec.retuned_F_nm is None:
-            raise InvalidInputError("retuned_F_nm", None, "the retuned SMC needs the six model-error bounds")
-        return SMC.retuned(design, spec.retuned_F_nm, sample_time_s=t)
-    raise InvalidInputError("controller", spec.controller, f"must be one of {CONTROLLERS}")
-
-
-def platform_errors(design: Design, result: SimulationResult, references) -> tuple[np.ndarray, np.ndarray]:
-    """Estimated (Eq. 40) and true platform errors, each (K, 6): [δp (m); δφ (rad)], world frame."""
-    poses = references.poses
-    jac = jacobian(design, poses.position, poses.rotation)
-    estimated = np.linalg.solve(jac, result.measured_error_rad[..., None])[..., 0]
-    rotation_error = log_so3(result.rotation @ np.swapaxes(poses.rotation, 1, 2))
-    true = np.concatenate([result.position - poses.position, rotation_error], axis=1)
-    return estimated, true
-
-
-def table_metrics(errors: np.ndarray, trajectory: str) -> dict[str, float]:
-    """Max, min and MSE of the x, y errors (m, m²) or of the φ, θ errors (deg, deg²), as in Tables II-III."""
-    if trajectory == "translation":
-        columns, names, unit = errors[:, :2], ("x", "y"), "m"
-    else:
-        columns, names, unit = np.degrees(errors[:, 3:5]), ("phi", "theta"), "deg"
-    out = {}
-    for k, name in enumerate(names):
-        out[f"max_{name}_{unit}"] = float(columns[:, k].max())
-        out[f"min_{name}_{unit}"] = float(columns[:, k].min())
-        out[f"mse_{name}"] = float(np.mean(columns[:, k] ** 2))
-    return out
-
-
-def run_experiment(spec: RunSpec) -> dict:
-    """Simulate one run and summarise it (picklable, for a process pool).
-
-    Returns a dict with the metrics, torque statistics, the closure residual and a
-    decimated time series for the figures; a diverged run returns its error message.
-    """
-    plant_design = dataclasses.replace(spec.design, payload_mass=CASE_PAYLOAD_KG[spec.case])
-    trajectory = paper_trajectory(spec.case, spec.trajectory)
-    times = np.arange(0.0, spec.duration_s, spec.settings.sample_time_s)
-    references = joint_reference(spec.design, trajectory.sample(spec.design, times))
-    controller = make_controller(spec, spec.design)
-    drive = Drive.from_design(plant_design, torque_limit_nm=spec.torque_limit_nm)
-    summary = {"case": spec.case, "trajectory": spec.trajectory, "controller": spec.controller,
-               "plant": spec.plant, "duration_s": spec.duration_s}
-    try:
-        result = simulate(plant_design, controller, references, spec.settings, spec.effects, drive)
-    except SimulationDivergedError as exc:
-        return {**summary, "diverged": str(exc)}
-    estimated, true = platform_errors(spec.design, result, references)
-    torque = result.torque_command_nm
-    every = max(1, len(times) // 800)
-    summary.update(
-        estimated=table_metrics(estimated, spec.trajectory),
-        true=table_metrics(true, spec.trajectory),
-        closure_residual_max_m=result.closure_residual_max_m,
-        peak_torque_nm=float(np.abs(torque).max()),
-        torque_variation_nm_per_s=float(np.abs(np.diff(torque, axis=0)).sum() / spec.duration_s),
-        series={
-            "time_s": times[::every].tolist(),
-            "joint_error_deg": np.degrees(result.measured_error_rad[::every]).tolist(),
-            "estimated_error": estimated[::every].tolist(),
-            "true_error": true[::every].tolist(),
-            "torque_nm": torque[::every].tolist(),
-        },
-    )
-    return summary
-
-
-def run_all(specs: Sequence[RunSpec], workers: int | None = None,
-            progress: Callable[[dict], None] | None = None) -> list[dict]:
-    """Run ``specs`` on a local process pool (``workers`` = 1 runs them in this process)."""
-    workers = workers or min(len(specs), os.cpu_count() or 1)
-    if workers <= 1:
-        results = []
-        for spec in specs:
-            results.append(run_experiment(spec))
-            if progress:
-                progress(results[-1])
-        return results
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_experiment, spec) for spec in specs]
-        results = []
-        for future in futures:
-            results.append(future.result())
-            if progress:
-                progress(results[-1])
-    return results
-
-
-# --------------------------------------------------------------------------- fitting the effects
-def fit_coulomb_friction(
-    settings: SimulationSettings,
-    duration_fraction: float = 1.0,
-    torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM,
-    iterations: int = 10,
-) -> tuple[float, float, bool]:
-    """Coulomb friction τ_c that makes the fitted run reproduce the paper's figure ``FIT_TARGET``.
-
-    Bisection on log τ_c over [1e-3, 0.8 τ_max] N·m: the error grows with friction, and a run
-    whose motors can no longer break the friction away (it diverges) counts as "too much".
-
-    Returns
-    -------
-    (τ_c [N·m], the fitted run's value of the target metric, whether the target was reached)
-    """
-    case, kind, controller, metric = FIT_TARGET
-    target = PAPER_TABLES[(case, kind, controller)][metric]
-    duration = duration_fraction * paper_trajectory(case, kind).period_s
-
-    def value(friction_nm: float) -> float:
-        spec = RunSpec(case, kind, controller, duration, UnmodelledEffects(coulomb_friction_nm=friction_nm),
-                       settings, plant="fitted", torque_limit_nm=torque_limit_nm)
-        outcome = run_experiment(spec)
-        return np.inf if "diverged" in outcome else outcome["estimated"][metric]
-
-    lo, hi = 1e-3, 0.8 * torque_limit_nm
-    best = (lo, value(lo))
-    for _ in range(iterations):
-        mid = float(np.sqrt(lo * hi))
-        v = value(mid)
-        if v < target:
-            lo, best = mid, (mid, v)
-        else:
-            hi = mid
-            if np.isfinite(v):
-                best = (mid, v)
-    reached = abs(np.log(best[1] / target)) < 0.05
-    return best[0], best[1], bool(reached)
-
-
-# --------------------------------------------------------------------------- feasible frequency
-def highest_feasible_frequency(
-    design: Design, trajectory: SineTrajectory, torque_limit_nm: float, phases: int = 120
-) -> float:
-    """The highest ω [rad/s] at which the exact feed-forward torque of the path stays within the limit.
-
-    Along a path x(φ) = a sin φ run at φ = ω t, θ̇ = ω θ'(φ) and θ̈ = ω² θ''(φ), so the exact
-    torque is τ = ω² α(φ) + ω β(φ) + g(φ) (inertia and velocity products; viscous friction;
-    gravity).  Evaluating the exact inverse dynamics at ω = 0, 1, 2 gives α, β, g exactly;
-    the limit is reached at the smallest positive root of |τ_i(φ; ω)| = τ_max over φ and i.
-    """
-    model = ExactModel(design)
-    phi = np.linspace(0.0, 2 * np.pi, phases, endpoint=False)
-    torques = []
-    for omega in (0.0, 1.0, 2.0):
-        samples = trajectory.with_frequency(1.0).sample(design, phi)
-        tau = [model.inverse_dynamics(p, r, omega * xi, omega**2 * xid) for p, r, xi, xid in
-               zip(samples.position, samples.rotation, samples.twist, samples.twist_dot, strict=True)]
-        torques.append(np.array(tau))
-    g = torques[0]
-    alpha = (torques[2] - 2 * torques[1] + g) / 2
-    beta = torques[1] - g - alpha
-    if np.abs(g).max() >= torque_limit_nm:
-        return 0.0
-    best = np.inf
-    for sign in (1.0, -1.0):  # α ω² + β ω + g = ±τ_max
-        c = g - sign * torque_limit_nm
-        disc = beta**2 - 4 * alpha * c
-        with np.errstate(invalid="ignore", divide="ignore"):
-            roots = np.stack([(-beta + np.sqrt(disc)) / (2 * alpha), (-beta - np.sqrt(disc)) / (2 * alpha)])
-        roots = roots[np.isfinite(roots) & (roots > 0)]
-        if roots.size:
-            best = min(best, float(roots.min()))
-    return best
-
-
-# --------------------------------------------------------------------------- the whole job
 @dataclass(frozen=True)
 class ReproduceOptions:
     """What ``rss6 reproduce`` runs.
@@ -295,7 +46,8 @@ class ReproduceOptions:
     Parameters
     ----------
     quick : bool
-        A quarter of each period, one plant step per control period, a coarser fit: for a smoke run.
+        A tenth of each period, one plant step per control period, a short fit: a smoke run
+        whose tables are not the reproduction.
     workers : int or None
         Size of the local process pool (default: the number of cores).
     bounds_F_nm : six floats or None
@@ -315,18 +67,68 @@ class ReproduceOptions:
 
     @property
     def duration_fraction(self) -> float:
-        return 0.25 if self.quick else 1.0
+        return 0.1 if self.quick else 1.0
+
+    @property
+    def fit_rounds(self) -> int:
+        return 2 if self.quick else 4
+
+
+@dataclass
+class FrictionSearch:
+    """Search of the Coulomb friction τ_c that reproduces :data:`FIT_TARGET`, two probes a round.
+
+    The target metric grows with τ_c; a run whose motors stick against their torque limit
+    (it diverges) counts as "too much".  Each round splits the log-interval in three with two
+    probes run in parallel, so r rounds shrink it 3^r times.  The bracket is [1e-3, 0.8 τ_max] N·m.
+    """
+
+    target: float
+    upper_nm: float
+    rounds: int
+    lower_nm: float = 1e-3
+    tried: dict[float, float] = field(default_factory=dict)
+    done_rounds: int = 0
+
+    def probes(self) -> list[float]:
+        lo, hi = np.log(self.lower_nm), np.log(self.upper_nm)
+        return [float(np.exp(lo + (hi - lo) * k / 3)) for k in (1, 2)]
+
+    def update(self, results: dict[float, float]) -> None:
+        """Narrow the bracket with the two probes' metric values (inf for a diverged run)."""
+        self.tried.update(results)
+        low, high = sorted(results)
+        if results[high] < self.target:
+            self.lower_nm = high
+        elif results[low] < self.target:
+            self.lower_nm, self.upper_nm = low, high
+        else:
+            self.upper_nm = low
+        self.done_rounds += 1
+
+    @property
+    def finished(self) -> bool:
+        return self.done_rounds >= self.rounds
+
+    def best(self) -> tuple[float, float, bool]:
+        """(τ_c, its metric value, whether the target is within 10 %) among the finite probes."""
+        finite = {t: v for t, v in self.tried.items() if np.isfinite(v)}
+        friction = min(finite, key=lambda t: abs(np.log(finite[t] / self.target)))
+        value = finite[friction]
+        return friction, value, bool(abs(np.log(value / self.target)) < np.log(1.1))
+
+
+def fit_spec(friction_nm: float, options: ReproduceOptions, torque_limit_nm: float) -> RunSpec:
+    """The run of the fitted figure with a given Coulomb friction."""
+    case, kind, controller, _ = FIT_TARGET
+    duration = options.duration_fraction * paper_trajectory(case, kind).period_s
+    return RunSpec(case, kind, controller, duration, UnmodelledEffects(coulomb_friction_nm=friction_nm),
+                   options.simulation_settings, plant="fitted", torque_limit_nm=torque_limit_nm)
 
 
 def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
               progress: Callable[[str], None] | None = None) -> dict:
-    """The main job: the paper's Tables II-III on the exact plant, the fit, the retuned SMC, the speed limits.
-
-    Writes ``tables.json``, ``report.md``, ``report.html`` and PNG figures into ``out``.
-    Steps: (1) the model-error bound F (quick sampling) for the retuned SMC; (2) LQR and SMC
-    on the ideal plant; (3) the Coulomb friction fitted to one published figure; (4) LQR, SMC
-    and the retuned SMC on the fitted plant; (5) the highest feasible frequency of each path.
-    """
+    """The main job (module docstring): writes tables.json, report.md/.html and PNG figures into ``out``."""
     from .report import check_output_folder
     from .reproduction_report import write_outputs
 
@@ -336,50 +138,94 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     settings, fraction = options.simulation_settings, options.duration_fraction
     design = Design.paper()
     drive = Drive.from_design(design)
+    case, kind, controller, metric = FIT_TARGET
+    search = FrictionSearch(PAPER_TABLES[(case, kind, controller)][metric], 0.8 * drive.torque_limit_nm,
+                            options.fit_rounds)
+    runs: list[dict] = []
+    workers = options.workers or os.cpu_count() or 1
+    # Tasks wait in `ready` (fit probes first: they are the critical path) and at most `workers`
+    # run at once, so a new fit round never queues behind the long runs.
+    ready: list[tuple[tuple[int, float], str, object, Callable, tuple]] = []
+
+    def queue(priority: int, tag: str, key: object, function: Callable, *args) -> None:
+        # Among equals, the longest first (an SMC step costs about three LQR steps).
+        cost = key.duration_s * (3.0 if "SMC" in key.controller else 1.0) if isinstance(key, RunSpec) else 0.0
+        ready.append(((priority, -cost), tag, key, function, args))
+        ready.sort(key=lambda task: task[0])
+
+    def fit_probes() -> None:
+        for probe in search.probes():
+            queue(0, "fit", probe, run_experiment, fit_spec(probe, options, drive.torque_limit_nm))
+
+    fit_probes()
     bounds = options.bounds_F_nm
     if bounds is None:
-        say("model-error bound for the retuned SMC (quick sampling)")
-        bounds = tuple(_computed_bounds(design))
-    runs: list[dict] = []
-
-    def record(run: dict) -> None:
-        runs.append(run)
-        status = run.get("diverged", "ok")
-        say(f"{run['plant']:6s} case {run['case']:2s} {run['trajectory']:11s} {run['controller']:11s} {status}")
-
-    run_all(experiment_specs(fraction, settings=settings), options.workers, record)
-    say("fitting Coulomb friction to " + " ".join(FIT_TARGET))
-    friction, fitted_value, reached = fit_coulomb_friction(settings, fraction, drive.torque_limit_nm,
-                                                          iterations=4 if options.quick else 10)
-    effects = UnmodelledEffects(coulomb_friction_nm=friction)
-    run_all(experiment_specs(fraction, settings=settings, retuned_F_nm=bounds, effects=effects, plant="fitted"),
-            options.workers, record)
+        queue(1, "bounds", None, computed_bounds, design)
+    for spec in experiment_specs(fraction, settings=settings):
+        queue(2, "run", spec, run_experiment, spec)
+    fitted: UnmodelledEffects | None = None
+    retuned_queued = False
+    round_results: dict[float, float] = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        running: dict[Future, tuple[str, object]] = {}
+        while ready or running:
+            while ready and len(running) < workers:
+                _, tag, key, function, args = ready.pop(0)
+                running[pool.submit(function, *args)] = (tag, key)
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                tag, key = running.pop(future)
+                result = future.result()
+                if tag == "bounds":
+                    bounds = tuple(float(b) for b in result)
+                    say("model-error bound F - η for the retuned SMC: " + ", ".join(f"{b:.3g}" for b in bounds))
+                elif tag == "run":
+                    runs.append(result)
+                    say(f"{result['plant']:6s} case {result['case']:2s} {result['trajectory']:11s} "
+                        f"{result['controller']:11s} {result.get('diverged', 'ok')}")
+                else:
+                    round_results[key] = np.inf if "diverged" in result else result["estimated"][metric]
+                    if len(round_results) < 2:
+                        continue
+                    search.update(round_results)
+                    say(f"fit round {search.done_rounds}: " + ", ".join(
+                        f"τ_c = {t:.3g} N·m → {v:.3g}" for t, v in sorted(round_results.items())))
+                    round_results = {}
+                    if not search.finished:
+                        fit_probes()
+                        continue
+                    fitted = UnmodelledEffects(coulomb_friction_nm=search.best()[0])
+                    for spec in experiment_specs(fraction, settings=settings, effects=fitted, plant="fitted"):
+                        queue(2, "run", spec, run_experiment, spec)
+            if fitted is not None and bounds is not None and not retuned_queued:
+                retuned_queued = True
+                for c in CASES:
+                    for k in TRAJECTORIES:
+                        spec = RunSpec(c, k, "SMC-retuned", fraction * paper_trajectory(c, k).period_s, fitted,
+                                       settings, retuned_F_nm=bounds, plant="fitted")
+                        queue(2, "run", spec, run_experiment, spec)
     say("highest feasible frequencies")
     frequencies = []
-    for case in CASES:
-        plant = dataclasses.replace(design, payload_mass=CASE_PAYLOAD_KG[case])
-        for kind in TRAJECTORIES:
-            trajectory = paper_trajectory(case, kind)
+    for c in CASES:
+        plant = dataclasses.replace(design, payload_mass=CASE_PAYLOAD_KG[c])
+        for k in TRAJECTORIES:
+            trajectory = paper_trajectory(c, k)
             frequencies.append({
-                "trajectory": kind, "payload_kg": plant.payload_mass,
+                "trajectory": k, "payload_kg": plant.payload_mass,
                 "omega_max_rad_s": highest_feasible_frequency(plant, trajectory, drive.torque_limit_nm,
                                                               phases=48 if options.quick else 120),
                 "paper_omega_rad_s": trajectory.frequency_rad_s,
             })
-    context = _context(options, settings, drive, bounds, (friction, fitted_value, reached), runs, frequencies)
+    context = _context(options, settings, drive, bounds, search.best(), runs, frequencies)
     return write_outputs(folder, runs, context)
 
 
-def _computed_bounds(design: Design) -> np.ndarray:
+def computed_bounds(design: Design) -> np.ndarray:
+    """F_i of the paper's decoupled model over the experiments' envelope (quick sampling) [N·m]."""
     from .model_error import QUICK, compute_bounds, default_region
 
-    return np.asarray(compute_bounds(design, default_region(), "paper", QUICK).F_per_joint_Nm)
-
-
-def find_run(runs: list[dict], case: str, kind: str, controller: str, plant: str) -> dict | None:
-    """The finished (not diverged) run of that case, trajectory, controller and plant, if any."""
-    return next((r for r in runs if (r["case"], r["trajectory"], r["controller"], r["plant"])
-                 == (case, kind, controller, plant) and "diverged" not in r), None)
+    result = compute_bounds(design, default_region(), ("paper",), QUICK)
+    return np.asarray(result.bounds[0].F_per_joint_Nm)
 
 
 def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
@@ -446,6 +292,12 @@ def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
         "rad² (e.g. Table II SMC: max 0.28°, MSE 6.5e-4); ours are in deg².",
         "Estimated errors use Eq. (40) with J at the desired pose and the encoder (quantised) joint errors; "
         "'true' errors use the simulated platform pose.",
+        "The paper's LQR gain K = [80, 27.5e-3] is not a Riccati solution of its own single-link model: on "
+        "Eq. (13) as printed (no damping) it is unstable at a 1 ms sample time (|z| = 1.0037); the motor's "
+        "viscous friction K_v makes it stable (|z| = 0.953), and it is stable on the exact plant.",
+        "At home the single-link model's gravity torque l1 g (m_l1/2 + m_l2 + m_p/6) equals the exact one "
+        "(0.2071 N·m): the LQR's feed-forward u* is exact there, while the paper's decoupled model (Eq. 20) "
+        "gives 0.1900 N·m.",
     ]
     return {
         "summary": summary, "notes": notes,

@@ -8,15 +8,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..files import write_json_atomic
+from .experiments import CASES, FIT_TARGET, PAPER_TABLES, TRAJECTORIES, find_run
 from .report import Report
-from .reproduce import CASES, FIT_TARGET, PAPER_TABLES, TRAJECTORIES, find_run
 
 METRICS = {
     "translation": ["max_x_m", "max_y_m", "min_x_m", "min_y_m", "mse_x", "mse_y"],
@@ -50,7 +47,8 @@ def _error_figure(runs: list[dict], case: str, kind: str, plant: str, path: Path
     pair = [find_run(runs, case, kind, c, plant) for c in ("LQR", "SMC")]
     if any(run is None for run in pair):
         return False
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    fig = Figure(figsize=(11, 6.5))
+    axes = fig.subplots(2, 2, sharex=True)
     for col, (run, label) in enumerate(zip(pair, ("LQR", "SMC"), strict=True)):
         series = run["series"]
         t = np.asarray(series["time_s"])
@@ -73,7 +71,6 @@ def _error_figure(runs: list[dict], case: str, kind: str, plant: str, path: Path
     fig.suptitle(f"Case {case}, {kind}, {plant} plant (Eq. 40 from encoder errors)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return True
 
 
@@ -82,7 +79,8 @@ def _retune_figure(runs: list[dict], plant: str, path: Path) -> bool:
     pairs = [(find_run(runs, c, k, "SMC", plant), find_run(runs, c, k, "SMC-retuned", plant)) for c, k in rows]
     if any(a is None or b is None for a, b in pairs):
         return False
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig = Figure(figsize=(13, 4))
+    axes = fig.subplots(1, 3)
     labels = [f"{c}\n{k[:5]}." for c, k in rows]
     x = np.arange(len(rows))
     for ax, key, title in zip(
@@ -108,7 +106,6 @@ def _retune_figure(runs: list[dict], plant: str, path: Path) -> bool:
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return True
 
 

@@ -290,7 +290,7 @@ def paper_lqr_design(
     result = LQRDesign(K=k, poles=poles, Q=None, R=None, kind="given", sample_time_s=t, u_op=u_op,
                        theta_op_rad=float(theta_op_rad), plant=plant, A_d=a_d, B_d=b_d)
     if not result.is_stable:
-        logger.warning("LQR gain %s is unstable on the sampled single-link plant at T = %g s: |z| = %s",
+        logger.info("LQR gain %s is unstable on the sampled single-link plant at T = %g s: |z| = %s",
                        result.K.tolist(), t, np.round(np.abs(poles), 5).tolist())
     return result
 

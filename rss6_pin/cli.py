@@ -33,6 +33,7 @@ import dataclasses
 import json
 import math
 import sys
+import time
 import unicodedata
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -257,6 +258,25 @@ def _add_model_error_command(subparsers: argparse._SubParsersAction, common: arg
     parser.set_defaults(func=_run_model_error)
 
 
+def _add_reproduce_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "reproduce", "reproduce the paper's Tables II-III on the exact plant (the main job)",
+        "Simulate the paper's four tracking experiments (§5) with its LQR and SMC on the exact\n"
+        "constrained dynamics, fit one unmodelled effect to one published figure and predict the\n"
+        "others, run the SMC retuned from the computed model-error bound, and find how fast each path\n"
+        "can run within the torque limit.  Writes DIR/tables.json, DIR/report.md, DIR/report.html and\n"
+        "PNG figures.  The paper's design is used (--design/--payload do not apply).",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run: a tenth of each period, a short fit (under a minute)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="processes of the local pool (default: the number of cores)")
+    parser.add_argument("--bounds", type=Path, default=None, metavar="FILE",
+                        help="bounds.json of `rss6 model-error` for the retuned SMC (default: computed)")
+    parser.set_defaults(func=_run_reproduce)
+
+
 #: The subcommands, in the order ``rss6 --help`` lists them.  To add one, write
 #: ``_add_<name>_command(subparsers, common)`` and append it here.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], None], ...] = (
@@ -265,6 +285,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
     _add_jacobian_command,
     _add_urdf_command,
     _add_model_error_command,
+    _add_reproduce_command,
 )
 
 
@@ -546,4 +567,29 @@ def _run_model_error(args: argparse.Namespace, design: Design) -> int:
     rows = [[str(i), *(_num(b.F_per_joint_Nm[i - 1], 4) for b in bounds)] for i in _LEGS]
     print(_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
     print(f"\nwrote {args.out / 'bounds.json'} and {args.out / 'report.md'}")
+    return EXIT_OK
+
+
+def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
+    from .analysis.reproduce import ReproduceOptions, reproduce  # lazy: heavy
+
+    bounds = None
+    if args.bounds is not None:
+        from .analysis.model_error import load_bounds
+
+        bounds = tuple(load_bounds(args.bounds, variant="paper").F_per_joint_Nm)
+    started = time.perf_counter()
+    options = ReproduceOptions(quick=args.quick, workers=args.workers, bounds_F_nm=bounds)
+    tables = reproduce(args.out, options, progress=lambda message: print(
+        f"[{time.perf_counter() - started:6.1f} s] {message}", file=sys.stderr, flush=True))
+    rows = []
+    for run in tables["runs"]:
+        if run["plant"] != "fitted" or "estimated" not in run:
+            continue
+        name = "mse_x" if run["trajectory"] == "translation" else "mse_phi"
+        paper = run.get("paper", {}).get(name)
+        rows.append([run["case"], run["trajectory"], run["controller"], _num(run["estimated"][name], 4),
+                     "—" if paper is None else _num(paper, 4)])
+    print(_table(["case", "trajectory", "controller", "MSE (x or φ), simulated", "paper"], rows))
+    print(f"\nwrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
     return EXIT_OK

@@ -1,0 +1,154 @@
+"""Closed loop on the exact plant: holding, tracking, closures, drive, friction, divergence."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rss6_pin import Design, home_pose
+from rss6_pin.controllers.base import PD
+from rss6_pin.controllers.lqr import LQR
+from rss6_pin.controllers.smc import SMC
+from rss6_pin.errors import InvalidInputError, SimulationDivergedError
+from rss6_pin.exact import ExactModel
+from rss6_pin.motor import Drive
+from rss6_pin.simulation import SimulationSettings, UnmodelledEffects, simulate
+from rss6_pin.trajectory import SineTrajectory, joint_reference, paper_trajectory
+
+DESIGN = Design.paper()
+#: No quantisation: these tests look at the dynamics and the sampled loop, not the encoders.
+FINE = dict(counts_per_rev=2**40)
+
+
+def references(trajectory: SineTrajectory, duration_s: float, sample_time_s: float = 1e-3):
+    times = np.arange(0.0, duration_s, sample_time_s)
+    return joint_reference(DESIGN, trajectory.sample(DESIGN, times))
+
+
+HOLD = SineTrajectory(frequency_rad_s=1.0)  # zero amplitude: hold home
+SLOW = SineTrajectory((0.01, 0.01, 0.0), (0.0, 0.0, 0.0), np.pi / 2)
+
+
+def _holding_offset(controller) -> np.ndarray:
+    """Steady-state joint error at rest: each joint balances τ_exact = τ_model − stiffness · e.
+
+    LQR: τ_model = u* (single-link gravity), stiffness K_θ.  SMC: τ_model = Ĝ (decoupled model),
+    stiffness (A + F/Φ) λ inside the boundary layer.
+    """
+    exact = ExactModel(DESIGN).gravity(np.zeros(6))
+    if isinstance(controller, LQR):
+        return (controller.gain_design.u_op - exact) / controller.gain_design.K[0][0]
+    gains = controller.gains
+    model = controller.model.gravity(np.zeros(6), pose=home_pose(DESIGN))
+    return (model - exact) / (gains.linear_gain_nms_per_rad * gains.lambda_per_s)
+
+
+@pytest.mark.parametrize("make", [lambda t: LQR.paper(DESIGN, t), lambda t: SMC.paper(DESIGN, t)])
+def test_both_controllers_hold_home_under_gravity(make):
+    """From home at rest, each controller settles at the offset its gravity-model error predicts."""
+    controller = make(1e-3)
+    result = simulate(DESIGN, controller, references(HOLD, 1.5), SimulationSettings(**FINE))
+    np.testing.assert_allclose(result.joint_error_rad[-1], _holding_offset(controller), rtol=0.05, atol=2e-6)
+    assert np.abs(result.joint_error_rad[-300:]).max() < np.radians(0.1)
+
+
+def test_tracking_error_shrinks_with_the_sample_time():
+    """SMC (consistent model, gain k = 0.5 M/T): the tracking error of a slow path falls with T.
+
+    Inside the boundary layer the error is the model error over the stiffness kλ, and k ∝ 1/T:
+    halving T should cut the error by about half (we ask for at least 20 % per halving).
+    """
+    errors = []
+    for sample_time in (2e-3, 1e-3, 5e-4):
+        controller = SMC.paper(DESIGN, sample_time, variant="consistent")
+        result = simulate(DESIGN, controller, references(SLOW, 1.0, sample_time),
+                          SimulationSettings(sample_time_s=sample_time, substeps=2, **FINE))
+        settled = result.time_s > 0.5
+        errors.append(np.abs(result.joint_error_rad[settled]).max())
+    assert errors[1] < 0.8 * errors[0] and errors[2] < 0.8 * errors[1], errors
+
+
+def test_closure_residual_stays_below_a_micron_over_an_experiment():
+    """A whole case-I translation run (one period, 20 s): Baumgarte keeps the loops closed to < 1e-6 m."""
+    trajectory = paper_trajectory("I", "translation")
+    result = simulate(DESIGN, LQR.paper(DESIGN), references(trajectory, trajectory.period_s),
+                      SimulationSettings(substeps=1))
+    assert result.closure_residual_max_m < 1e-6
+    assert np.abs(result.position[-1] - home_pose(DESIGN)[0]).max() < 1e-3  # back home after one period
+
+
+def test_a_diverging_controller_stops_the_run_with_time_and_state():
+    """The LQR with its sign flipped pushes the joints away: the run stops with a message, never a NaN table.
+
+    (At rest at home the flipped law would balance exactly, since the single-link gravity u* equals the exact
+    holding torque there; the slow path supplies the perturbation.)
+    """
+    class WrongSign:
+        """The paper's LQR with its feedback sign flipped."""
+
+        name, sample_time_s = "wrong sign", 1e-3
+        lqr = LQR.paper(DESIGN)
+
+        def reset(self) -> None:
+            pass
+
+        def __call__(self, measurement, reference):
+            return 2 * self.lqr.gain_design.u_op - self.lqr(measurement, reference)
+
+    wrong = WrongSign()
+    with pytest.raises(SimulationDivergedError) as info:
+        simulate(DESIGN, wrong, references(SLOW, 2.0), SimulationSettings())
+    message = str(info.value)
+    assert "t = " in message and "error_deg" in message and "theta_deg" in message
+    assert 0 < info.value.time_s < 2.0
+
+
+def test_the_drive_limits_the_delivered_torque():
+    """A huge gain asks for more than the limit; the plant receives at most the limit (mean over a period)."""
+    drive = Drive.from_design(DESIGN, torque_limit_nm=0.3)
+    aggressive = PD(kp_nm_per_rad=400.0, kd_nms_per_rad=0.5, feedforward_nm=0.2071)
+    step = SineTrajectory((0.005, 0.0, 0.0), (0.0, 0.0, 0.0), 20.0)
+    result = simulate(DESIGN, aggressive, references(step, 0.3), SimulationSettings(max_error_rad=1.0), drive=drive)
+    assert np.abs(result.torque_command_nm).max() > 0.3
+    assert np.abs(result.torque_nm).max() <= 0.3 + 1e-12
+
+
+def test_encoders_quantise_to_the_papers_resolution():
+    result = simulate(DESIGN, LQR.paper(DESIGN), references(SLOW, 0.2), SimulationSettings())
+    counts = result.theta_measured_rad / (2 * np.pi / 16384)
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    assert np.abs(result.theta_measured_rad - result.theta_rad).max() <= np.pi / 16384 + 1e-12
+
+
+def test_coulomb_friction_sticks_a_motor_that_the_torque_cannot_break_away():
+    """With τ_c above what the controller applies, the mechanism stays where it started."""
+    drive = Drive.from_design(DESIGN)
+    hold = ExactModel(DESIGN).gravity(np.zeros(6))
+    weak = PD(kp_nm_per_rad=1e-6, kd_nms_per_rad=0.0, feedforward_nm=hold + 0.02)
+    effects = UnmodelledEffects(coulomb_friction_nm=0.05)
+    result = simulate(DESIGN, weak, references(HOLD, 0.3), SimulationSettings(**FINE), effects, drive)
+    assert np.abs(result.theta_rad).max() < 1e-7  # four Jacobi sweeps leave a creep of ~1e-8 rad
+    free = simulate(DESIGN, weak, references(HOLD, 0.3), SimulationSettings(**FINE), drive=drive)
+    assert np.abs(free.theta_rad).max() > 1e-4  # without friction the 0.02 N·m excess moves it
+
+
+def test_unknown_payload_is_a_plant_design_the_controller_does_not_know():
+    heavy = dataclasses.replace(DESIGN, payload_mass=0.2)
+    light = simulate(DESIGN, LQR.paper(DESIGN), references(HOLD, 0.5), SimulationSettings(**FINE))
+    loaded = simulate(heavy, LQR.paper(DESIGN), references(HOLD, 0.5), SimulationSettings(**FINE))
+    # The LQR's stiffness is 80 N·m/rad: the extra holding torque 0.0268 N·m sags each joint ~3.4e-4 rad.
+    sag = loaded.joint_error_rad[-1] - light.joint_error_rad[-1]
+    np.testing.assert_allclose(sag, -(0.2339521 - 0.2071381) / 80.0, rtol=0.05)
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(InvalidInputError, match="sample_time_s"):
+        SimulationSettings(sample_time_s=0.0)
+    with pytest.raises(InvalidInputError, match="substeps"):
+        SimulationSettings(substeps=0)
+    with pytest.raises(InvalidInputError, match="coulomb_friction_nm"):
+        UnmodelledEffects(coulomb_friction_nm=-1.0)
+    with pytest.raises(InvalidInputError, match="references"):
+        simulate(DESIGN, LQR.paper(DESIGN), references(HOLD, 0.1, 2e-3), SimulationSettings())
