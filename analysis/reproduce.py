@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..design import Design
+from ..errors import InvalidInputError
 from ..motor import Drive
 from ..simulation import SimulationSettings, UnmodelledEffects
 from ..trajectory import paper_trajectory
@@ -46,31 +47,49 @@ class ReproduceOptions:
     Parameters
     ----------
     quick : bool
-        A tenth of each period, one plant step per control period, a short fit: a smoke run
-        whose tables are not the reproduction.
+        A smoke run: a tenth of each period, one plant step per control period, two fit
+        rounds; its tables are not the reproduction.
     workers : int or None
         Size of the local process pool (default: the number of cores).
     bounds_F_nm : six floats or None
         Model-error bounds for the retuned SMC; computed (quick sampling) when None.
     settings : SimulationSettings or None
         Overrides the defaults (1 ms sample time, 2 plant steps per sample; quick: 1).
+    duration_fraction : float or None
+        Fraction of each trajectory's period to simulate (default 1, quick 0.1).
+    fit_rounds : int or None
+        Rounds of the friction search (default 4, quick 2).
     """
 
     quick: bool = False
     workers: int | None = None
     bounds_F_nm: tuple[float, ...] | None = None
     settings: SimulationSettings | None = None
+    duration_fraction: float | None = None
+    fit_rounds: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.duration_fraction is not None and not 0 < self.duration_fraction <= 10:
+            raise InvalidInputError("duration_fraction", self.duration_fraction, "must be in (0, 10]")
+        if self.fit_rounds is not None and self.fit_rounds < 1:
+            raise InvalidInputError("fit_rounds", self.fit_rounds, "must be >= 1")
+        if self.workers is not None and self.workers < 1:
+            raise InvalidInputError("workers", self.workers, "must be >= 1")
 
     @property
     def simulation_settings(self) -> SimulationSettings:
         return self.settings or SimulationSettings(substeps=1 if self.quick else 2)
 
     @property
-    def duration_fraction(self) -> float:
+    def fraction(self) -> float:
+        if self.duration_fraction is not None:
+            return self.duration_fraction
         return 0.1 if self.quick else 1.0
 
     @property
-    def fit_rounds(self) -> int:
+    def rounds(self) -> int:
+        if self.fit_rounds is not None:
+            return self.fit_rounds
         return 2 if self.quick else 4
 
 
@@ -121,7 +140,7 @@ class FrictionSearch:
 def fit_spec(friction_nm: float, options: ReproduceOptions, torque_limit_nm: float) -> RunSpec:
     """The run of the fitted figure with a given Coulomb friction."""
     case, kind, controller, _ = FIT_TARGET
-    duration = options.duration_fraction * paper_trajectory(case, kind).period_s
+    duration = options.fraction * paper_trajectory(case, kind).period_s
     return RunSpec(case, kind, controller, duration, UnmodelledEffects(coulomb_friction_nm=friction_nm),
                    options.simulation_settings, plant="fitted", torque_limit_nm=torque_limit_nm)
 
@@ -135,12 +154,12 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     options = options or ReproduceOptions()
     folder = check_output_folder(out)
     say = progress or (lambda message: None)
-    settings, fraction = options.simulation_settings, options.duration_fraction
+    settings, fraction = options.simulation_settings, options.fraction
     design = Design.paper()
     drive = Drive.from_design(design)
     case, kind, controller, metric = FIT_TARGET
     search = FrictionSearch(PAPER_TABLES[(case, kind, controller)][metric], 0.8 * drive.torque_limit_nm,
-                            options.fit_rounds)
+                            options.rounds)
     runs: list[dict] = []
     workers = options.workers or os.cpu_count() or 1
     # Tasks wait in `ready` (fit probes first: they are the critical path) and at most `workers`
@@ -283,7 +302,7 @@ def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
         f"Sample time {settings.sample_time_s * 1e3:g} ms "
         f"(assumed: the paper does not give it), {settings.substeps} plant step(s) per sample, encoders of "
         f"{settings.counts_per_rev} counts/rev, rates by backward difference. {drive.describe()}. "
-        f"Each run covers {options.duration_fraction:g} of a period from home"
+        f"Each run covers {options.fraction:g} of a period from home"
         + (" (--quick: a smoke run, not the reproduction)." if options.quick else ".")
         + " 'ideal' is the rigid plant alone; 'fitted' adds the fitted Coulomb friction."
     )
@@ -302,7 +321,7 @@ def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
     return {
         "summary": summary, "notes": notes,
         "settings": dataclasses.asdict(settings), "quick": options.quick,
-        "duration_fraction": options.duration_fraction,
+        "duration_fraction": options.fraction,
         "torque_constant_Nm_per_A": drive.params.K_m, "drive": drive.describe(),
         "retuned_F_minus_eta_nm": list(bounds),
         "fit": {"target": list(FIT_TARGET), "paper_value": target, "coulomb_friction_nm": friction,

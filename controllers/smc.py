@@ -78,6 +78,10 @@ from .base import (
 
 logger = logging.getLogger(__name__)
 
+#: Closure tolerance of the per-sample FK of the measured angles [m]: far below the encoders' ~30 µm at the
+#: platform, and one warm-started Newton step reaches it (1e-12 would take two).
+FK_TOLERANCE_M = 1e-9
+
 #: The paper's SMC parameters (§5): λ [1/s], η [N·m], F [N·m].
 PAPER_LAMBDA_PER_S = 18.0
 PAPER_ETA_NM = 0.1
@@ -343,7 +347,7 @@ class SMC:
         theta, theta_dot = measurement.theta_rad, measurement.theta_dot
         guess = self._pose if self._pose is not None else (reference.position, reference.rotation)
         try:
-            pose = forward_kinematics(self.model.design, theta, guess=guess)
+            pose = forward_kinematics(self.model.design, theta, guess=guess, tol_m=FK_TOLERANCE_M)
             mass, bias = _model_terms(self.model, theta, theta_dot, pose)
             self._pose = pose
         except (ConvergenceError, SingularPoseError) as exc:

@@ -82,15 +82,19 @@ def skew(vector: ArrayLike) -> np.ndarray:
 
 
 def exp_so3(rotation_vector: ArrayLike) -> np.ndarray:
-    """Rodrigues' formula: the rotation by |w| about w, for w of shape (..., 3)."""
+    """Rodrigues' formula: the rotation by |w| about w, for w of shape (..., 3).
+
+    R = (1 − b|w|²) I + a [w]× + b w wᵀ with a = sin|w|/|w|, b = (1 − cos|w|)/|w|² (series near 0).
+    """
     w = np.asarray(rotation_vector, dtype=float)
-    angle = np.linalg.norm(w, axis=-1)[..., None, None]
-    small = angle < 1e-8
+    angle2 = np.einsum("...i,...i->...", w, w)[..., None, None]
+    angle = np.sqrt(angle2)
+    small = angle < 1e-4
     safe = np.where(small, 1.0, angle)
-    a = np.where(small, 1.0 - angle**2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - angle**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    k = skew(w)
-    return np.eye(3) + a * k + b * (k @ k)
+    a = np.where(small, 1.0 - angle2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - angle2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
+    return ((1.0 - b * angle2) * np.eye(3) - a * np.einsum("ijk,...k->...ij", _LEVI_CIVITA, w)
+            + b * w[..., :, None] * w[..., None, :])
 
 
 def log_so3(rotation: ArrayLike) -> np.ndarray:
@@ -133,8 +137,10 @@ def check_rotation(rotation: ArrayLike, field: str = "rotation") -> np.ndarray:
     r = np.asarray(rotation, dtype=float)
     if r.ndim not in (2, 3) or r.shape[-2:] != (3, 3):
         raise InvalidInputError(field, r.shape, "must have shape (3, 3) or (N, 3, 3)")
-    gram = np.swapaxes(r, -1, -2) @ r - np.eye(3)
-    det_error = np.abs(np.linalg.det(r) - 1.0)
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf input fails the test below, then is named
+        gram = np.swapaxes(r, -1, -2) @ r - np.eye(3)
+        det = np.einsum("ijk,...i,...j,...k->...", _LEVI_CIVITA, r[..., 0, :], r[..., 1, :], r[..., 2, :])
+        det_error = np.abs(det - 1.0)
     if np.abs(gram).max() <= ORTHONORMAL_TOL and det_error.max() <= ORTHONORMAL_TOL:
         return r  # the common case in one test (NaN fails it)
     if not np.all(np.isfinite(r)):
