@@ -1,4 +1,4 @@
-"""Model-error bounds of the decoupled model (rss6_pin.analysis.model_error, Eqs. 36-37).
+"""Model-error bounds of the decoupled model (rss6_pin.analysis.model_error and its parts, Eqs. 36-37).
 
 References (STYLE.md):
 - one algorithm against another: the closed-form sup over ξ̇ against enumerating the 64
@@ -17,18 +17,34 @@ Round-off sets the tolerances: torques are O(0.1) N·m and the models are accura
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rss6_pin import Design, InvalidInputError, inverse_kinematics
-from rss6_pin.analysis import model_error as me
+from rss6_pin.analysis import error_terms, model_error
+from rss6_pin.analysis.bounds_search import SearchResult, compute_bounds
+from rss6_pin.analysis.error_bounds import load_bounds
+from rss6_pin.analysis.error_region import ErrorRegion, SafetyFactors, default_region, experiment_envelope
+from rss6_pin.analysis.error_terms import (
+    ErrorEvaluator,
+    box_quadratic_extrema,
+    fit_quadratic,
+    polarisation_points,
+    rate_supremum,
+    worst_rate,
+)
+from rss6_pin.analysis.model_comparison import home_comparison
+from rss6_pin.analysis.model_error import run_model_error
+from rss6_pin.analysis.search_settings import SearchSettings
 from rss6_pin.cli import main
-from rss6_pin.decoupled import DecoupledModel
+from rss6_pin.decoupled import VARIANTS, DecoupledModel
 from rss6_pin.exact import ExactModel
 from rss6_pin.jacobian import jacobian_rate
 from rss6_pin.kinematics import home_pose
@@ -39,27 +55,27 @@ DESIGN = Design.paper()
 #: Torque round-off tolerance [N·m] (module docstring).
 TORQUE_TOL = 1e-12
 #: Few samples, one short refinement: enough to exercise every stage in about a second.
-TINY = me.SearchSettings(samples=12, refine_starts=1, refine_rounds=1, refine_iterations=3, map_points=3)
+TINY = SearchSettings(samples=12, refine_starts=1, refine_rounds=1, refine_iterations=3, map_points=3)
 
 
-def small_region(scale: float = 1.0) -> me.ErrorRegion:
+def small_region(scale: float = 1.0) -> ErrorRegion:
     """A region well inside the workspace (min Γ_i ≫ margin), ``scale`` times the base size."""
     box = PoseBox(
         [[-0.010 * scale, 0.010 * scale], [-0.010 * scale, 0.010 * scale], [-0.003 * scale, 0.003 * scale]],
         [[-math.radians(2) * scale, math.radians(2) * scale]] * 2 + [[-math.radians(0.5), math.radians(0.5)]],
     )
-    return me.ErrorRegion(box, [0.02 * scale] * 3 + [0.05 * scale] * 3, [0.01 * scale] * 3 + [0.03 * scale] * 3,
-                          (0.0, 0.1 * scale))
+    return ErrorRegion(box, [0.02 * scale] * 3 + [0.05 * scale] * 3, [0.01 * scale] * 3 + [0.03 * scale] * 3,
+                       (0.0, 0.1 * scale))
 
 
 @pytest.fixture(scope="module")
-def evaluator() -> me.ErrorEvaluator:
-    return me.ErrorEvaluator(DESIGN, (0.0, 0.2), me.VARIANTS)
+def evaluator() -> ErrorEvaluator:
+    return ErrorEvaluator(DESIGN, (0.0, 0.2), VARIANTS)
 
 
 @pytest.fixture(scope="module")
-def small_bounds() -> me.SearchResult:
-    return me.compute_bounds(DESIGN, small_region(), settings=TINY, seed=0)
+def small_bounds() -> SearchResult:
+    return compute_bounds(DESIGN, small_region(), settings=TINY, seed=0)
 
 
 def direct_delta_f(variant: str, exact: ExactModel, coordinates, twist, twist_dot) -> np.ndarray:
@@ -93,22 +109,22 @@ def test_theta_ddot_from_twist_rate_matches_exact_inverse_dynamics():
     np.testing.assert_allclose(tau, exact.inverse_dynamics(p, r, twist, twist_dot), rtol=0, atol=1e-10)
 
 
-@pytest.mark.parametrize("variant", me.VARIANTS)
+@pytest.mark.parametrize("variant", VARIANTS)
 def test_closed_form_rate_supremum_equals_vertex_enumeration(evaluator, variant):
     """sup over the ξ̇ box of |Δf_i| (closed form) = max over its 64 vertices (brute force, direct models)."""
     region = small_region()
     rng = np.random.default_rng(3)
     coords = np.array([0.006, -0.004, 0.002, 0.02, -0.01, 0.005])
     twist = rng.uniform(-1, 1, 6) * np.asarray(region.twist_max)
-    v = me.VARIANTS.index(variant)
+    v = VARIANTS.index(variant)
     terms = evaluator.terms(coords[None], twist[None])
-    closed = me.rate_supremum(terms.rate_gain[v, :, 0], terms.offset[v, :, 0], region.twist_dot_max)   # (E, 6)
+    closed = rate_supremum(terms.rate_gain[v, :, 0], terms.offset[v, :, 0], region.twist_dot_max)   # (E, 6)
     vertices = np.array(list(itertools.product((-1.0, 1.0), repeat=6))) * np.asarray(region.twist_dot_max)
     for e, exact in enumerate(evaluator.exact):
         brute = np.abs(direct_delta_f(variant, exact, coords, twist, vertices)).max(axis=0)
         np.testing.assert_allclose(closed[e], brute, rtol=0, atol=TORQUE_TOL)
         # and the vertex worst_rate picks attains it
-        picks = me.worst_rate(terms.rate_gain[v, e, 0], terms.offset[v, e, 0], region.twist_dot_max)
+        picks = worst_rate(terms.rate_gain[v, e, 0], terms.offset[v, e, 0], region.twist_dot_max)
         attained = np.array([abs(direct_delta_f(variant, exact, coords, twist, picks[i])[i]) for i in range(6)])
         np.testing.assert_allclose(attained, closed[e], rtol=0, atol=TORQUE_TOL)
 
@@ -134,9 +150,9 @@ def test_offset_is_quadratic_in_the_twist(evaluator):
     """c(ξ) = (M̂ − M) J̇ ξ + N̂ − h is a quadratic: the 28-point fit predicts it at random twists."""
     region = small_region()
     coords = np.array([-0.007, 0.005, 0.001, -0.02, 0.03, -0.004])
-    units = me.polarisation_points()
+    units = polarisation_points()
     fit_terms = evaluator.terms(np.repeat(coords[None], len(units), 0), units * np.asarray(region.twist_max))
-    c0, lin, quad = me.fit_quadratic(np.moveaxis(fit_terms.offset, 2, -1))
+    c0, lin, quad = fit_quadratic(np.moveaxis(fit_terms.offset, 2, -1))
     rng = np.random.default_rng(11)
     u = rng.uniform(-1.5, 1.5, (5, 6))
     direct = evaluator.terms(np.repeat(coords[None], len(u), 0), u * np.asarray(region.twist_max)).offset
@@ -163,7 +179,7 @@ def test_box_quadratic_extrema_against_a_dense_grid(dimension):
         lin = rng.normal(size=dimension)
         a = rng.normal(size=(dimension, dimension))
         quad = 0.5 * (a + a.T)
-        f_max, u_max, f_min, u_min = me.box_quadratic_extrema(np.array(c0), lin, quad)
+        f_max, u_max, f_min, u_min = box_quadratic_extrema(np.array(c0), lin, quad)
         values = c0 + grid @ lin + np.einsum("nj,jk,nk->n", grid, quad, grid)
         slack = dimension * ((np.abs(lin).sum() + 2 * np.abs(quad).sum()) * step / 2 + np.abs(quad).sum() * step**2)
         assert values.max() - 1e-12 <= f_max <= values.max() + slack
@@ -179,12 +195,12 @@ def test_holding_torque_error_at_home(evaluator):
 
     The references are printed to 7 and 3 decimals, hence tolerances of one unit in the last place.
     """
-    home = me.home_comparison(evaluator)
+    home = home_comparison(evaluator)
     exact = ExactModel(DESIGN).gravity(np.zeros(6))
     paper = DecoupledModel(DESIGN, "paper").gravity(np.zeros(6), pose=home_pose(DESIGN))
     np.testing.assert_allclose(home.holding_exact_Nm[0], 0.2071381, rtol=0, atol=1e-7)
     np.testing.assert_allclose(home.holding_model_Nm[0], 0.190, rtol=0, atol=1e-3)
-    k = me.VARIANTS.index("paper")
+    k = VARIANTS.index("paper")
     error = home.holding_exact_Nm[0] - home.holding_model_Nm[k]
     np.testing.assert_allclose(error, exact - paper, rtol=0, atol=TORQUE_TOL)
     np.testing.assert_allclose(error, 0.2071381 - paper, rtol=0, atol=1e-7)
@@ -192,7 +208,7 @@ def test_holding_torque_error_at_home(evaluator):
 
 def test_experiment_envelope_and_default_region():
     """Envelope = amplitude × ω^k at ω = π/10 (the faster case); ω of roll/pitch against dR/dt Rᵀ."""
-    env = me.experiment_envelope()
+    env = experiment_envelope()
     w, a, phi = math.pi / 10, 0.03, math.radians(5)
     np.testing.assert_allclose(env.offset_m, [a, a, 0], atol=1e-12)
     np.testing.assert_allclose(env.rpy_rad, [phi, phi, 0], atol=1e-12)
@@ -206,8 +222,8 @@ def test_experiment_envelope_and_default_region():
     omega = np.array([omega_skew[2, 1], omega_skew[0, 2], omega_skew[1, 0]])
     rate = phi * w * math.cos(w * t)
     np.testing.assert_allclose(omega, [rate * math.cos(angle(t)), rate, -rate * math.sin(angle(t))], atol=1e-9)
-    region = me.default_region()
-    safety = me.SafetyFactors()
+    region = default_region()
+    safety = SafetyFactors()
     np.testing.assert_allclose(region.box.bounds[:, 1], [0.036, 0.036, 0.005, 1.2 * phi, 1.2 * phi,
                                                          math.radians(1)], atol=1e-12)
     np.testing.assert_allclose(region.twist_max, safety.rate_factor * np.repeat(
@@ -234,14 +250,14 @@ def test_no_fresh_sample_exceeds_the_bound(small_bounds):
     bounds = region.box.bounds
     masses = rng.uniform(*region.payload_mass_range_kg, 2)
     exacts = [ExactModel(dataclasses.replace(DESIGN, payload_mass=m)) for m in masses]
-    worst = np.zeros((len(me.VARIANTS), 6))
+    worst = np.zeros((len(VARIANTS), 6))
     for _ in range(25):
         coords = rng.uniform(bounds[:, 0], bounds[:, 1])
         assert gamma_margin(DESIGN, coords[None])[0] > region.gamma_margin_m2
         twist = rng.uniform(-1, 1, 6) * np.asarray(region.twist_max)
         rates = rng.uniform(-1, 1, (4, 6)) * np.asarray(region.twist_dot_max)
         for exact in exacts:
-            for v, variant in enumerate(me.VARIANTS):
+            for v, variant in enumerate(VARIANTS):
                 worst[v] = np.maximum(worst[v], np.abs(direct_delta_f(variant, exact, coords, twist, rates)).max(0))
     for v, b in enumerate(small_bounds.bounds):
         assert np.all(worst[v] <= b.F_per_joint_Nm + TORQUE_TOL), (b.variant, worst[v], b.F_per_joint_Nm)
@@ -252,13 +268,13 @@ def test_bound_is_monotone_in_the_region(small_bounds):
     region = small_region()
     larger = small_region(1.5)
     assert larger.contains(region) and not region.contains(larger)
-    warm = me.compute_bounds(DESIGN, larger, settings=TINY, seed=7, warm_start=small_bounds.bounds)
-    cold = me.compute_bounds(DESIGN, larger, settings=TINY, seed=7)
+    warm = compute_bounds(DESIGN, larger, settings=TINY, seed=7, warm_start=small_bounds.bounds)
+    cold = compute_bounds(DESIGN, larger, settings=TINY, seed=7)
     for small, big_warm, big_cold in zip(small_bounds.bounds, warm.bounds, cold.bounds, strict=True):
         assert np.all(big_warm.F_per_joint_Nm >= small.F_per_joint_Nm - TORQUE_TOL)
         assert np.all(big_cold.F_per_joint_Nm >= small.F_per_joint_Nm - TORQUE_TOL)
     # the same region warm-started from itself reproduces its F exactly or improves it
-    again = me.compute_bounds(DESIGN, region, settings=TINY, seed=99, warm_start=small_bounds.bounds)
+    again = compute_bounds(DESIGN, region, settings=TINY, seed=99, warm_start=small_bounds.bounds)
     for first, second in zip(small_bounds.bounds, again.bounds, strict=True):
         assert np.all(second.F_per_joint_Nm >= first.F_per_joint_Nm - TORQUE_TOL)
 
@@ -266,10 +282,10 @@ def test_bound_is_monotone_in_the_region(small_bounds):
 # ------------------------------------------------------------------------------- the files
 def test_bounds_json_schema_report_and_loader(tmp_path):
     out = tmp_path / "run"
-    bounds = me.run_model_error(out, region=small_region(), settings=TINY, progress=False, margins=(2e-3,),
-                                margin_settings=TINY)
+    bounds = run_model_error(out, region=small_region(), settings=TINY, progress=False, margins=(2e-3,),
+                             margin_settings=TINY)
     content = json.loads((out / "bounds.json").read_text())
-    assert isinstance(content, list) and [c["variant"] for c in content] == list(me.VARIANTS)
+    assert isinstance(content, list) and [c["variant"] for c in content] == list(VARIANTS)
     for entry, b in zip(content, bounds, strict=True):
         assert {"variant", "region", "F_per_joint_Nm", "worst_case", "seed"} <= set(entry)
         assert set(entry["region"]) >= {"position_box_m", "rpy_box_rad", "twist_max", "twist_dot_max",
@@ -280,7 +296,7 @@ def test_bounds_json_schema_report_and_loader(tmp_path):
         assert len(entry["F_per_joint_Nm"]) == 6
         assert {"joint", "position_m", "twist", "twist_dot", "payload_mass_kg", "per_joint"} <= set(
             entry["worst_case"])
-        loaded = me.load_bounds(out / "bounds.json", variant=entry["variant"])
+        loaded = load_bounds(out / "bounds.json", variant=entry["variant"])
         np.testing.assert_array_equal(loaded.F_per_joint_Nm, b.F_per_joint_Nm)
         assert loaded.region == b.region
         np.testing.assert_array_equal(loaded.worst_cases[2].twist, b.worst_cases[2].twist)
@@ -296,11 +312,11 @@ def test_bounds_json_schema_report_and_loader(tmp_path):
     assert not list(out.glob(".*tmp*"))
     # one variant: a single object
     single = tmp_path / "single"
-    me.run_model_error(single, region=small_region(), variants=("consistent",), settings=TINY, progress=False,
-                       margins=())
+    run_model_error(single, region=small_region(), variants=("consistent",), settings=TINY, progress=False,
+                    margins=())
     assert json.loads((single / "bounds.json").read_text())["variant"] == "consistent"
     with pytest.raises(InvalidInputError, match="variant"):
-        me.load_bounds(single / "bounds.json", variant="paper")
+        load_bounds(single / "bounds.json", variant="paper")
 
 
 def test_failed_run_leaves_no_file(tmp_path, monkeypatch):
@@ -309,10 +325,10 @@ def test_failed_run_leaves_no_file(tmp_path, monkeypatch):
     def broken(report):
         raise RuntimeError("figure failed")
 
-    monkeypatch.setattr(me, "render_report", broken)
+    monkeypatch.setattr(model_error, "render_report", broken)
     with pytest.raises(RuntimeError, match="figure failed"):
-        me.run_model_error(out, region=small_region(), variants=("paper",), settings=TINY, progress=False,
-                           margins=())
+        run_model_error(out, region=small_region(), variants=("paper",), settings=TINY, progress=False,
+                        margins=())
     assert list(out.iterdir()) == []
 
 
@@ -323,17 +339,16 @@ def no_work(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("work started before the input was checked")
 
-    monkeypatch.setattr(me, "ErrorEvaluator", forbidden)
-    monkeypatch.setattr(me, "ExactModel", forbidden)
+    monkeypatch.setattr(error_terms, "ExactModel", forbidden)  # every ErrorEvaluator builds ExactModels
 
 
 def test_region_without_reachable_pose_is_refused_before_work(tmp_path, no_work):
-    far = me.ErrorRegion(PoseBox([[0.2, 0.3], [0.0, 0.01], [0.0, 0.01]], [[0, 0]] * 3), [0.01] * 6, [0.01] * 6)
+    far = ErrorRegion(PoseBox([[0.2, 0.3], [0.0, 0.01], [0.0, 0.01]], [[0, 0]] * 3), [0.01] * 6, [0.01] * 6)
     with pytest.raises(InvalidInputError, match="holds no reachable pose") as info:
-        me.run_model_error(tmp_path, region=far, settings=TINY, progress=False)
+        run_model_error(tmp_path, region=far, settings=TINY, progress=False)
     assert info.value.field == "region.box"
     with pytest.raises(InvalidInputError, match=r"region\.box"):
-        me.compute_bounds(DESIGN, far, settings=TINY)
+        compute_bounds(DESIGN, far, settings=TINY)
 
 
 @pytest.mark.parametrize(
@@ -350,7 +365,7 @@ def test_region_without_reachable_pose_is_refused_before_work(tmp_path, no_work)
 def test_bad_region_is_refused_at_construction(change, field, no_work):
     base = dict(box=PoseBox(), twist_max=[0.01] * 6, twist_dot_max=[0.01] * 6)
     with pytest.raises(InvalidInputError) as info:
-        me.ErrorRegion(**{**base, **change})
+        ErrorRegion(**{**base, **change})
     assert info.value.field == field
     assert "must" in str(info.value) or "reversed" in str(info.value)
 
@@ -364,20 +379,20 @@ def test_unwritable_output_folder_is_refused_before_work(tmp_path, no_work):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     with pytest.raises(InvalidInputError, match="not a writable folder") as info:
-        me.run_model_error(blocker / "out", region=small_region(), settings=TINY, progress=False)
+        run_model_error(blocker / "out", region=small_region(), settings=TINY, progress=False)
     assert info.value.field == "out"
 
 
 def test_unknown_variant_is_refused_before_work(tmp_path, no_work):
     with pytest.raises(InvalidInputError, match="must be one of"):
-        me.run_model_error(tmp_path, variants=("exact",), region=small_region(), settings=TINY, progress=False)
+        run_model_error(tmp_path, variants=("exact",), region=small_region(), settings=TINY, progress=False)
 
 
 @pytest.mark.parametrize(("kwargs", "field"), [({"seed": -1}, "seed"), ({"margins": (5e-4,)}, "margins[0]"),
                                                ({"design": "paper"}, "design")])
 def test_other_bad_arguments_are_refused_before_work(tmp_path, no_work, kwargs, field):
     with pytest.raises(InvalidInputError) as info:
-        me.run_model_error(tmp_path / "out", region=small_region(), settings=TINY, progress=False, **kwargs)
+        run_model_error(tmp_path / "out", region=small_region(), settings=TINY, progress=False, **kwargs)
     assert info.value.field == field
     assert not (tmp_path / "out").exists()
 
@@ -397,7 +412,7 @@ def test_cli_quick_writes_bounds_report_and_figures(tmp_path, capsys):
     for name in ("bounds.png", "maps_mass.png", "maps_gravity.png", "histograms.png"):
         assert (out / name).stat().st_size > 1000
     # fresh random states of the default region stay within the coarse bound
-    paper = me.load_bounds(out / "bounds.json", variant="paper")
+    paper = load_bounds(out / "bounds.json", variant="paper")
     region = paper.region
     rng = np.random.default_rng(77)
     exact = ExactModel(dataclasses.replace(DESIGN, payload_mass=0.2))
@@ -414,3 +429,18 @@ def test_cli_reversed_payload_range_is_a_usage_error(tmp_path, capsys, no_work):
     err = capsys.readouterr().err
     assert code == 2
     assert "payload_mass_range_kg" in err and "reversed" in err
+
+
+# ------------------------------------------------------------------------------- the code
+#: The model-error modules of rss6_pin.analysis, lowest layer first.
+LAYERS = ("error_region", "error_terms", "error_bounds", "search_settings", "pose_refinement", "bounds_search",
+          "model_comparison", "model_error_figures", "model_error_report", "model_error")
+
+
+def test_model_error_modules_import_only_lower_layers():
+    """Each module imports (relatively, within rss6_pin.analysis) only the modules before it in LAYERS."""
+    package = Path(model_error.__file__).parent
+    for k, name in enumerate(LAYERS):
+        tree = ast.parse((package / f"{name}.py").read_text(encoding="utf-8"))
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level == 1}
+        assert imported <= set(LAYERS[:k]), (name, sorted(imported - set(LAYERS[:k])))

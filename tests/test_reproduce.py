@@ -50,6 +50,7 @@ def test_friction_search_brackets_a_monotone_target():
     while not search.finished:
         search.update({probe: probe**2 for probe in search.probes()})
     friction, value, reached = search.best()
+    assert value == pytest.approx(friction**2)
     bracket = np.log(1.0 / 1e-3) / 3**4
     assert abs(np.log(friction / 0.2)) < 2 * bracket
     assert reached

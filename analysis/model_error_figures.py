@@ -1,0 +1,103 @@
+"""The PNG figures of the model-error report, drawn on :class:`matplotlib.figure.Figure` (no pyplot, no backend)."""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..design import Design
+from ..kinematics import gamma
+from ..workspace import poses_from_coordinates
+from .bounds_search import SearchResult
+from .error_bounds import Bounds
+from .error_region import DOF
+from .model_comparison import ErrorMap
+
+#: Display names and SI -> display scale of the pose coordinates [dx, dy, dz, roll, pitch, yaw].
+AXIS_LABELS = ("dx [mm]", "dy [mm]", "dz [mm]", "roll [deg]", "pitch [deg]", "yaw [deg]")
+AXIS_SCALE = (1e3, 1e3, 1e3, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi)
+
+
+def _png(draw: Callable, size: tuple[float, float]) -> bytes:
+    """Render ``draw(figure)`` with the Agg canvas (no display, no global backend state) to PNG bytes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(figure)
+    draw(figure)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=110)
+    return buffer.getvalue()
+
+
+def figure_bounds(result: SearchResult, design: Design) -> bytes:
+    """F_i per joint and variant (left); every exact per-pose supremum of the search against Γ_i (right)."""
+    bounds = result.bounds
+
+    def draw(figure) -> None:
+        ax_f, ax_g = figure.subplots(1, 2)
+        width = 0.8 / len(bounds)
+        joints = np.arange(1, DOF + 1)
+        for v, b in enumerate(bounds):
+            ax_f.bar(joints + (v - (len(bounds) - 1) / 2) * width, b.F_per_joint_Nm, width, label=f"F, {b.variant}")
+            ax_f.plot(joints + (v - (len(bounds) - 1) / 2) * width, b.sample_max_per_joint_Nm, "k_", ms=12)
+        ax_f.set_xlabel("joint")
+        ax_f.set_ylabel("F_i = sup |Δf_i| [N·m]")
+        ax_f.set_title("bounds (black: largest sampled value)")
+        ax_f.legend()
+        evaluated = result.evaluated
+        coords = np.array([s.coordinates for s in evaluated])
+        gammas = gamma(design, *poses_from_coordinates(design, coords))                     # (K, 6)
+        for v, b in enumerate(bounds):
+            values = np.array([s.value_Nm[v] for s in evaluated])                          # (K, 6)
+            ax_g.loglog(gammas.ravel() * 1e6, values.ravel(), ".", color=f"C{v}", ms=4, label=b.variant)
+        ax_g.axvline(bounds[0].region.gamma_margin_m2 * 1e6, color="k", ls=":", label="margin")
+        ax_g.set_xlabel("Γ_i of the leg [mm²]")
+        ax_g.set_ylabel("exact sup over (ξ, ξ̇, m) of |Δf_i| [N·m]")
+        ax_g.set_title("per-pose suprema vs distance to type I")
+        ax_g.legend()
+    return _png(draw, (12.0, 4.5))
+
+
+def figure_maps(maps: Sequence[ErrorMap], variants: Sequence[Bounds], quantity: str, label: str) -> bytes:
+    """The ErrorMap field ``quantity`` (colour bar ``label``): one row per map, one column per variant."""
+
+    def draw(figure) -> None:
+        axes = figure.subplots(len(maps), len(variants), squeeze=False)
+        for row, emap in enumerate(maps):
+            a, b = emap.axes
+            x, y = emap.grid[0] * AXIS_SCALE[a], emap.grid[1] * AXIS_SCALE[b]
+            for col, bounds in enumerate(variants):
+                ax = axes[row, col]
+                data = getattr(emap, quantity)[col]
+                mesh = ax.pcolormesh(x, y, data, shading="nearest", cmap="viridis")
+                figure.colorbar(mesh, ax=ax, label=label)
+                ax.set_xlabel(AXIS_LABELS[a])
+                ax.set_ylabel(AXIS_LABELS[b])
+                ax.set_title(f"{bounds.variant} variant")
+    return _png(draw, (5.2 * len(variants), 4.0 * len(maps)))
+
+
+def figure_histograms(result: SearchResult) -> bytes:
+    """Per joint, the distribution of Δf_i at the dense stage's random states, with ±F_i of each variant."""
+    samples = result.samples
+
+    def draw(figure) -> None:
+        axes = figure.subplots(2, 3).ravel()
+        for i, ax in enumerate(axes):
+            reach = 1.05 * max(float(b.F_per_joint_Nm[i]) for b in result.bounds)
+            bins = np.linspace(-reach, reach, 121)  # shared by the variants: same scale, ±F_i inside
+            for v, bounds in enumerate(result.bounds):
+                data = samples.delta_f_Nm[v, :, i]
+                ax.hist(data, bins=bins, histtype="stepfilled", alpha=0.55, label=f"{bounds.variant}", color=f"C{v}")
+                for sign in (-1, 1):
+                    ax.axvline(sign * bounds.F_per_joint_Nm[i], color=f"C{v}", ls="--", lw=1)
+            ax.set_title(f"joint {i + 1}")
+            ax.set_xlabel("Δf_i [N·m]")
+            ax.set_yscale("log")
+        axes[0].legend(title="dashed: ±F_i")
+    return _png(draw, (12.0, 6.5))
