@@ -6,6 +6,8 @@ Subcommands::
     rss6 fk        --theta T1 .. T6     platform pose from motor angles (Newton, closure residual)
     rss6 jacobian  [pose] [--json]      J of Eq. (11), det J_q, det J_x, condition number
     rss6 urdf      [--out PATH]         open-tree URDF of the design
+    rss6 model-error --out DIR [--quick]  bounds F_i of the decoupled model's torque error, and a report
+    rss6 reproduce --out DIR [--quick]  the paper's experiments on the exact plant (the main job)
 
 where ``[pose]`` is ``--position X Y Z`` (world frame, mm) or ``--offset DX DY DZ`` (from home, mm),
 and ``--rpy ROLL PITCH YAW`` or ``--zyz PHI THETA PSI`` (degrees).  Every subcommand takes
@@ -588,8 +590,8 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
             continue
         name = "mse_x" if run["trajectory"] == "translation" else "mse_phi"
         paper = run.get("paper", {}).get(name)
-        rows.append([run["case"], run["trajectory"], run["controller"], _num(run["estimated"][name], 4),
-                     "—" if paper is None else _num(paper, 4)])
-    print(_table(["case", "trajectory", "controller", "MSE (x or φ), simulated", "paper"], rows))
+        rows.append([run["case"], run["trajectory"], run["controller"], f"{run['estimated'][name]:.3g}",
+                     "—" if paper is None else f"{paper:.3g}"])
+    print(_table(["case", "trajectory", "controller", "MSE x [m²] or φ [deg²], fitted plant", "paper"], rows))
     print(f"\nwrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
     return EXIT_OK
