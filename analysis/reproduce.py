@@ -7,7 +7,7 @@ The job, on a local process pool (one model per worker, the critical path first)
 2. LQR and SMC on the ideal rigid plant, the four trajectories (:mod:`.experiments`);
 3. one Coulomb friction torque fitted to ONE published figure (:data:`FIT_TARGET`) by
    a parallel search of two probes per round;
-4. LQR, SMC and the retuned SMC on the fitted plant: predictions of the other figures;
+4. LQR, SMC on the fitted plant (predictions of the other figures), and the retuned SMC on both plants;
 5. the highest feasible frequency of each path (:mod:`.feasibility`).
 """
 
@@ -183,7 +183,7 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     for spec in experiment_specs(fraction, settings=settings):
         queue(2, "run", spec, run_experiment, spec)
     fitted: UnmodelledEffects | None = None
-    retuned_queued = False
+    retuned_queued: set[str] = set()
     round_results: dict[float, float] = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         running: dict[Future, tuple[str, object]] = {}
@@ -216,12 +216,14 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
                     fitted = UnmodelledEffects(coulomb_friction_nm=search.best()[0])
                     for spec in experiment_specs(fraction, settings=settings, effects=fitted, plant="fitted"):
                         queue(2, "run", spec, run_experiment, spec)
-            if fitted is not None and bounds is not None and not retuned_queued:
-                retuned_queued = True
+            for plant, effects in (("ideal", UnmodelledEffects()), ("fitted", fitted)):
+                if bounds is None or effects is None or plant in retuned_queued:
+                    continue
+                retuned_queued.add(plant)
                 for c in CASES:
                     for k in TRAJECTORIES:
-                        spec = RunSpec(c, k, "SMC-retuned", fraction * paper_trajectory(c, k).period_s, fitted,
-                                       settings, retuned_F_nm=bounds, plant="fitted")
+                        spec = RunSpec(c, k, "SMC-retuned", fraction * paper_trajectory(c, k).period_s, effects,
+                                       settings, retuned_F_nm=bounds, plant=plant)
                         queue(2, "run", spec, run_experiment, spec)
     say("highest feasible frequencies")
     frequencies = []
@@ -273,23 +275,22 @@ def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
             "grows to the paper's; a rigid plant with Coulomb friction cannot explain errors that large, so "
             "the predictions below say how far the best admissible friction gets."
         )
-    retune_rows = []
-    for c in CASES:
-        for k in TRAJECTORIES:
-            a, b = find_run(runs, c, k, "SMC", "fitted"), find_run(runs, c, k, "SMC-retuned", "fitted")
-            if a and b:
-                retune_rows.append((a["torque_variation_nm_per_s"], b["torque_variation_nm_per_s"],
-                                    a["peak_torque_nm"], b["peak_torque_nm"]))
     retune_text = (
         f"The retuned SMC takes F_i = bound_i + η with the bound of the paper's decoupled model computed over "
-        f"the experiments' envelope (payload 0-0.2 kg unknown to the controller): F - η = "
-        f"{', '.join(f'{f:.3g}' for f in bounds)} N·m instead of the paper's F = 1.6 N·m."
+        f"the experiments' envelope (payload 0-0.2 kg unknown to the controller; quick sampling, which η = 0.1 "
+        f"N·m more than covers): F - η = {', '.join(f'{f:.3g}' for f in bounds)} N·m instead of the paper's "
+        "F = 1.6 N·m. Inside the boundary layer both have the same gain (Φ scales with F), so they differ "
+        "where |s| > Φ."
     )
-    if retune_rows:
-        rows = np.array(retune_rows)
-        retune_text += (f" On the fitted plant the torque variation (chattering) changes by a factor "
-                        f"{np.median(rows[:, 1] / rows[:, 0]):.3g} and the peak torque by "
-                        f"{np.median(rows[:, 3] / rows[:, 2]):.3g} (medians over the four experiments).")
+    for plant in ("ideal", "fitted"):
+        pairs = [(find_run(runs, c, k, "SMC", plant), find_run(runs, c, k, "SMC-retuned", plant))
+                 for c in CASES for k in TRAJECTORIES]
+        rows = np.array([(a["torque_variation_nm_per_s"], b["torque_variation_nm_per_s"], a["peak_torque_nm"],
+                          b["peak_torque_nm"]) for a, b in pairs if a and b])
+        if len(rows):
+            retune_text += (f" On the {plant} plant the torque variation (chattering) of the retuned SMC is "
+                            f"{np.median(rows[:, 1] / rows[:, 0]):.3g} times the paper's and its peak torque "
+                            f"{np.median(rows[:, 3] / rows[:, 2]):.3g} times (medians over the four experiments).")
     ff_text = (
         f"With the drives' torque limit of {drive.torque_limit_nm:g} N·m (an assumption: the paper gives none), "
         "the exact feed-forward torque of each path stays within the limit up to the frequency ω_max below "

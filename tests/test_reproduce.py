@@ -93,7 +93,7 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path):
     on_disk = json.loads((tmp_path / "tables.json").read_text())
     assert on_disk["runs"] == json.loads(json.dumps(tables["runs"]))
     runs = on_disk["runs"]
-    assert len(runs) == 8 + 12  # ideal LQR, SMC; fitted LQR, SMC, SMC-retuned; 4 trajectories each
+    assert len(runs) == 4 * 3 * 2  # LQR, SMC, SMC-retuned on the ideal and the fitted plant, 4 trajectories
     assert {r["controller"] for r in runs} == {"LQR", "SMC", "SMC-retuned"}
     for run in runs:
         assert "diverged" not in run
