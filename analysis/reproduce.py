@@ -263,17 +263,18 @@ def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
     spread = (f"the other fifteen are predicted within a factor {np.exp(np.max(np.abs(np.log(ratios)))):.3g} "
               f"(median ratio simulated/paper {np.median(ratios):.3g})") if ratios else "no prediction ran"
     fit_text = (
-        f"One unmodelled effect is fitted: a Coulomb friction torque τ_c at every motor (smooth sign, "
-        f"tanh(θ̇ / 0.01 rad/s)), chosen by bisection so that the simulated {' '.join(FIT_TARGET)} equals the "
-        f"paper's {target:.4g} (Fig. 10(a), summarised by Table II). Result: τ_c = {friction:.4g} N·m, which "
-        f"gives {fitted_value:.4g}; {spread}. The table lists every MSE figure."
+        f"One unmodelled effect is fitted: a Coulomb friction torque τ_c at every motor (set-valued, applied "
+        f"implicitly: see rss6_pin.simulation.UnmodelledEffects), searched over [1e-3, 0.8 τ_max] N·m with two "
+        f"probes a round so that the simulated {' '.join(FIT_TARGET)} equals the paper's {target:.4g} (Fig. 10(a), "
+        f"summarised by Table II). Result: τ_c = {friction:.4g} N·m, which gives {fitted_value:.4g}; {spread}. "
+        "The table lists every MSE figure."
     )
     if not reached:
         fit_text += (
-            f" The target is NOT reached: friction above about {friction:.3g} N·m sticks the motors against "
-            f"their {drive.torque_limit_nm:g} N·m torque limit before the LQR's error (stiffness 80 N·m/rad) "
-            "grows to the paper's; a rigid plant with Coulomb friction cannot explain errors that large, so "
-            "the predictions below say how far the best admissible friction gets."
+            f" The target is NOT reached: up to {0.8 * drive.torque_limit_nm:.3g} N·m of friction (beyond it the "
+            f"motors, limited to {drive.torque_limit_nm:g} N·m, can no longer break it away) the LQR's error "
+            "(stiffness 80 N·m/rad) stays below the paper's. A rigid plant with Coulomb friction does not explain "
+            "errors that large; the predictions below say how far the best admissible friction gets."
         )
     retune_text = (
         f"The retuned SMC takes F_i = bound_i + η with the bound of the paper's decoupled model computed over "
