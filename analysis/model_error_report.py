@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design import Design
+from ..motor import MotorParameters
 from .bounds_search import SearchResult
 from .error_bounds import Bounds
 from .error_region import DOF
@@ -287,7 +288,9 @@ def render_report(report: ModelErrorReport) -> tuple[str, dict[str, bytes]]:
         f"({result.bounds[0].details['method']['sample_poses']} sampled poses, "
         f"{len(result.evaluated)} exact per-pose suprema, {result.exact_states} exact-model states); "
         f"seed {result.bounds[0].seed}; main search {result.runtime_s:.0f} s, all computations "
-        f"{report.runtime_s:.0f} s. Units: N·m, mm, degrees (SI in bounds.json).", "",
+        f"{report.runtime_s:.0f} s. Units: N·m, mm, degrees (SI in bounds.json). All errors are motor-shaft "
+        f"torques: the stepper's torque constant K_m = {report.design.torque_constant:g} N·m/A "
+        f"({MotorParameters.from_design(report.design).k_m_note}) converts them to currents and does not enter.", "",
         "## Verdict", "", verdict(report), "",
     ]
     text = "\n".join([*header, _bounds_section(report), _sensitivity_section(report), _region_section(report),
