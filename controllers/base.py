@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.signal import cont2discrete
 
+from ..checks import finite_number, vector
 from ..errors import InvalidInputError
 
 #: Number of motors (legs).
@@ -37,55 +38,14 @@ VelocityMeasurement = Literal["exact", "backward_difference"]
 
 
 # ------------------------------------------------------------------------ validation helpers
-def _vector(field: str, value: ArrayLike, size: int) -> np.ndarray:
-    """A finite float vector of shape (size,), read-only (a copy)."""
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(field, value, "must be numeric") from exc
-    if array.shape != (size,):
-        raise InvalidInputError(field, array.shape, f"must have shape ({size},)")
-    if not np.all(np.isfinite(array)):
-        raise InvalidInputError(field, array.tolist(), "must be finite")
-    array.setflags(write=False)
-    return array
-
-
 def per_joint(field: str, value: ArrayLike, *, positive: bool = False, non_negative: bool = False) -> np.ndarray:
-    """A scalar or six values as a read-only (6,) array, checked finite (and > 0 or >= 0).
-
-    Raises
-    ------
-    InvalidInputError
-        Naming ``field``, for a wrong length, a non-finite entry or a sign violation.
-    """
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(field, value, "must be numeric") from exc
-    if array.ndim == 0:
-        array = np.full(N_JOINTS, float(array))
-    if array.shape != (N_JOINTS,):
-        raise InvalidInputError(field, array.shape, f"must be a scalar or have shape ({N_JOINTS},), one per joint")
-    if not np.all(np.isfinite(array)):
-        raise InvalidInputError(field, array.tolist(), "must be finite")
-    if positive and np.any(array <= 0.0):
-        raise InvalidInputError(field, array.tolist(), "must be > 0")
-    if non_negative and np.any(array < 0.0):
-        raise InvalidInputError(field, array.tolist(), "must be >= 0")
-    array.setflags(write=False)
-    return array
+    """A scalar or six values as a read-only (6,) array, checked finite (and > 0 or >= 0)."""
+    return vector(field, value, N_JOINTS, broadcast=True, positive=positive, non_negative=non_negative)
 
 
 def positive_scalar(field: str, value: float) -> float:
     """``value`` as a finite float > 0, else :class:`InvalidInputError` naming ``field``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(field, value, "must be a number") from exc
-    if not np.isfinite(x) or x <= 0.0:
-        raise InvalidInputError(field, value, "must be finite and > 0")
-    return x
+    return finite_number(field, value, positive=True)
 
 
 # ------------------------------------------------------------------------------ the protocol
@@ -112,8 +72,8 @@ class Measurement:
         if not np.isfinite(t):
             raise InvalidInputError("time_s", self.time_s, "must be finite")
         object.__setattr__(self, "time_s", t)
-        object.__setattr__(self, "theta_rad", _vector("theta_rad", self.theta_rad, N_JOINTS))
-        object.__setattr__(self, "theta_dot", _vector("theta_dot", self.theta_dot, N_JOINTS))
+        object.__setattr__(self, "theta_rad", vector("theta_rad", self.theta_rad, N_JOINTS))
+        object.__setattr__(self, "theta_dot", vector("theta_dot", self.theta_dot, N_JOINTS))
 
 
 @dataclass(frozen=True)
@@ -140,8 +100,8 @@ class JointReference:
 
     def __post_init__(self) -> None:
         for name in ("theta_rad", "theta_dot", "theta_ddot"):
-            object.__setattr__(self, name, _vector(name, getattr(self, name), N_JOINTS))
-        object.__setattr__(self, "position", _vector("position", self.position, 3))
+            object.__setattr__(self, name, vector(name, getattr(self, name), N_JOINTS))
+        object.__setattr__(self, "position", vector("position", self.position, 3))
         rotation = np.array(self.rotation, dtype=float)
         if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
             raise InvalidInputError("rotation", rotation.shape, "must be a finite (3, 3) matrix")

@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .checks import finite_array, finite_number
 from .design import Design
 from .errors import InvalidInputError
 
@@ -77,38 +78,8 @@ DEFAULT_TORQUE_LIMIT_NM = 1.2
 
 
 # ----------------------------------------------------------------- validation
-def _positive(field: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(field, value, "must be a number") from exc
-    if not math.isfinite(v) or v <= 0.0:
-        raise InvalidInputError(field, value, "must be finite and > 0")
-    return v
-
-
-def _non_negative(field: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(field, value, "must be a number") from exc
-    if not math.isfinite(v) or v < 0.0:
-        raise InvalidInputError(field, value, "must be finite and >= 0")
-    return v
-
-
-def _finite(field: str, value: ArrayLike) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(field, value, "must be numeric") from exc
-    if not np.all(np.isfinite(a)):
-        raise InvalidInputError(field, a.tolist() if a.size <= 12 else "array", "must be finite")
-    return a
-
-
 def _pair(field: str, value: ArrayLike) -> np.ndarray:
-    a = _finite(field, value)
+    a = finite_array(field, value)
     if a.ndim == 0 or a.shape[-1] != 2:
         raise InvalidInputError(field, a.shape, "must have shape (..., 2): the two phase (or d-q) components")
     return a
@@ -149,11 +120,11 @@ class MotorParameters:
     K_v: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "R", _positive("R", self.R))
-        object.__setattr__(self, "L", _positive("L", self.L))
-        object.__setattr__(self, "K_m", _positive("K_m", self.K_m))
-        object.__setattr__(self, "J_m", _non_negative("J_m", self.J_m))
-        object.__setattr__(self, "K_v", _non_negative("K_v", self.K_v))
+        object.__setattr__(self, "R", finite_number("R", self.R, positive=True))
+        object.__setattr__(self, "L", finite_number("L", self.L, positive=True))
+        object.__setattr__(self, "K_m", finite_number("K_m", self.K_m, positive=True))
+        object.__setattr__(self, "J_m", finite_number("J_m", self.J_m, non_negative=True))
+        object.__setattr__(self, "K_v", finite_number("K_v", self.K_v, non_negative=True))
         n = self.N
         if isinstance(n, bool) or not isinstance(n, int | float | np.integer | np.floating):
             raise InvalidInputError("N", n, "must be a positive integer")
@@ -201,8 +172,8 @@ def back_emf_ab(params: MotorParameters, theta_rad: ArrayLike, omega: ArrayLike)
     omega : array_like
         Rotor speed ω = θ̇ [rad/s].
     """
-    th = _finite("theta_rad", theta_rad)
-    w = _finite("omega", omega)
+    th = finite_array("theta_rad", theta_rad)
+    w = finite_array("omega", omega)
     ne = params.N * th
     return params.K_m * w[..., None] * np.stack(np.broadcast_arrays(-np.sin(ne), np.cos(ne)), axis=-1)
 
@@ -251,7 +222,7 @@ def ab_torque(params: MotorParameters, i_ab: ArrayLike, theta_rad: ArrayLike) ->
         Mechanical rotor angle [rad].
     """
     i = _pair("i_ab", i_ab)
-    ne = params.N * _finite("theta_rad", theta_rad)
+    ne = params.N * finite_array("theta_rad", theta_rad)
     return params.K_m * (-i[..., 0] * np.sin(ne) + i[..., 1] * np.cos(ne))
 
 
@@ -272,7 +243,7 @@ def park(x_ab: ArrayLike, theta_rad: ArrayLike, N: int) -> np.ndarray:
         Number of rotor teeth.
     """
     x = _pair("x_ab", x_ab)
-    ne = N * _finite("theta_rad", theta_rad)
+    ne = N * finite_array("theta_rad", theta_rad)
     c, s = np.cos(ne), np.sin(ne)
     return np.stack([x[..., 0] * c + x[..., 1] * s, -x[..., 0] * s + x[..., 1] * c], axis=-1)
 
@@ -283,7 +254,7 @@ def inverse_park(x_dq: ArrayLike, theta_rad: ArrayLike, N: int) -> np.ndarray:
     x_a = x_d cos Nθ − x_q sin Nθ,  x_b = x_d sin Nθ + x_q cos Nθ.
     """
     x = _pair("x_dq", x_dq)
-    ne = N * _finite("theta_rad", theta_rad)
+    ne = N * finite_array("theta_rad", theta_rad)
     c, s = np.cos(ne), np.sin(ne)
     return np.stack([x[..., 0] * c - x[..., 1] * s, x[..., 0] * s + x[..., 1] * c], axis=-1)
 
@@ -315,7 +286,7 @@ def dq_current_derivatives(
     """
     i = _pair("i_dq", i_dq)
     u = _pair("u_dq", u_dq)
-    w = _finite("omega", omega)
+    w = finite_array("omega", omega)
     we = params.N * w
     did = (u[..., 0] - params.R * i[..., 0] + params.L * we * i[..., 1]) / params.L
     diq = (u[..., 1] - params.R * i[..., 1] - params.L * we * i[..., 0] - params.K_m * w) / params.L
@@ -389,8 +360,8 @@ class Drive:
     def __post_init__(self) -> None:
         if not isinstance(self.params, MotorParameters):
             raise InvalidInputError("params", self.params, "must be a MotorParameters")
-        object.__setattr__(self, "bandwidth_hz", _positive("bandwidth_hz", self.bandwidth_hz))
-        object.__setattr__(self, "torque_limit_nm", _positive("torque_limit_nm", self.torque_limit_nm))
+        for name in ("bandwidth_hz", "torque_limit_nm"):
+            object.__setattr__(self, name, finite_number(name, getattr(self, name), positive=True))
 
     @classmethod
     def from_design(
@@ -419,7 +390,7 @@ class Drive:
 
     def limited_torque(self, tau_cmd_nm: ArrayLike) -> np.ndarray:
         """Torque command clipped to ±``torque_limit_nm`` [N·m]."""
-        tau = _finite("tau_cmd_nm", tau_cmd_nm)
+        tau = finite_array("tau_cmd_nm", tau_cmd_nm)
         return np.clip(tau, -self.torque_limit_nm, self.torque_limit_nm)
 
     def current_reference(self, tau_cmd_nm: ArrayLike) -> np.ndarray:
@@ -428,11 +399,11 @@ class Drive:
 
     def torque(self, i_q_a: ArrayLike) -> np.ndarray:
         """Delivered electromagnetic torque K_m i_q [N·m] (Eq. 23)."""
-        return self.params.K_m * _finite("i_q_a", i_q_a)
+        return self.params.K_m * finite_array("i_q_a", i_q_a)
 
     def current_derivative(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike) -> np.ndarray:
         """di_q/dt = ω_c (i_q* − i_q) [A/s], for use inside an ODE right-hand side."""
-        return self.pole_rad_s * (self.current_reference(tau_cmd_nm) - _finite("i_q_a", i_q_a))
+        return self.pole_rad_s * (self.current_reference(tau_cmd_nm) - finite_array("i_q_a", i_q_a))
 
     def step(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike, dt_s: float) -> DriveStep:
         """Advance the current loop exactly by dt with the command held constant.
@@ -449,8 +420,8 @@ class Drive:
         dt_s : float
             Step length [s], >= 0.
         """
-        dt = _non_negative("dt_s", dt_s)
-        i0 = _finite("i_q_a", i_q_a)
+        dt = finite_number("dt_s", dt_s, non_negative=True)
+        i0 = finite_array("i_q_a", i_q_a)
         ref = self.current_reference(tau_cmd_nm)
         i0, ref = np.broadcast_arrays(i0, ref)
         x = self.pole_rad_s * dt

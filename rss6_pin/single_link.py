@@ -32,23 +32,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .checks import finite_array
 from .design import Design
 from .errors import InvalidInputError
 
 
 # ----------------------------------------------------------------- helpers
-def _finite(field: str, value: ArrayLike) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(field, value, "must be numeric") from exc
-    if not np.all(np.isfinite(a)):
-        raise InvalidInputError(field, a.tolist() if a.size <= 12 else "array", "must be finite")
-    return a
-
-
 def _scalar(field: str, value: float) -> float:
-    a = _finite(field, value)
+    a = finite_array(field, value)
     if a.ndim != 0:
         raise InvalidInputError(field, a.shape, "must be a scalar")
     return float(a)
@@ -102,7 +93,7 @@ def gravity_moment(design: Design, include_payload: bool = False) -> float:
 
 def gravity_torque(design: Design, theta_rad: ArrayLike, include_payload: bool = False) -> np.ndarray:
     """Gravity term G cos θ of Eq. (13) [N·m], elementwise over ``theta_rad``."""
-    return gravity_moment(design, include_payload) * np.cos(_finite("theta_rad", theta_rad))
+    return gravity_moment(design, include_payload) * np.cos(finite_array("theta_rad", theta_rad))
 
 
 # --------------------------------------------------------------- dynamics
@@ -133,9 +124,9 @@ def single_link_torque(
     include_payload : bool
         Share the payload among the six legs in m_eq.
     """
-    th = _finite("theta_rad", theta_rad)
-    thd = _finite("theta_dot", theta_dot)
-    thdd = _finite("theta_ddot", theta_ddot)
+    th = finite_array("theta_rad", theta_rad)
+    thd = finite_array("theta_dot", theta_dot)
+    thdd = finite_array("theta_ddot", theta_ddot)
     return (
         single_link_inertia(design, include_payload) * thdd
         + single_link_damping(design, motor_friction) * thd
@@ -160,10 +151,10 @@ def single_link_dynamics(
     u : array_like, broadcastable to (...)
         Actuator torque τ [N·m].
     """
-    xa = _finite("x", x)
+    xa = finite_array("x", x)
     if xa.ndim == 0 or xa.shape[-1] != 2:
         raise InvalidInputError("x", xa.shape, "must have shape (..., 2): [theta_rad, theta_dot]")
-    ua = _finite("u", u)
+    ua = finite_array("u", u)
     th, thd = xa[..., 0], xa[..., 1]
     inertia = single_link_inertia(design, include_payload)
     thdd = (ua - single_link_damping(design, motor_friction) * thd
