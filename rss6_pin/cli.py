@@ -6,6 +6,7 @@ Subcommands::
     rss6 fk        --theta T1 .. T6     platform pose from motor angles (Newton, closure residual)
     rss6 jacobian  [pose] [--json]      J of Eq. (11), det J_q, det J_x, condition number
     rss6 urdf      [--out PATH]         open-tree URDF of the design
+    rss6 view      --out FILE.html      meshcat scene of the assembled machine (a standalone page)
     rss6 model-error --out DIR [--quick]  bounds F_i of the decoupled model's torque error, and a report
     rss6 reproduce --out DIR [--quick]  the paper's experiments on the exact plant (the main job)
 
@@ -279,6 +280,21 @@ def _add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpa
     parser.set_defaults(func=_run_reproduce)
 
 
+def _add_view_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "view", "write a meshcat scene of the assembled machine as one HTML page",
+        "Assemble the mechanism at a pose (or at motor angles) and write its meshcat scene, the URDF's\n"
+        "visual geometry, as a standalone HTML page that any browser opens without a server.",
+    )
+    parser.add_argument("--out", required=True, type=output_file, metavar="FILE.html", help="page to write")
+    parser.add_argument(
+        "--theta", nargs=6, type=finite_float, default=None, metavar=("T1", "T2", "T3", "T4", "T5", "T6"),
+        help="motor angles [deg] (instead of a pose)",
+    )
+    _add_pose_arguments(parser)
+    parser.set_defaults(func=_run_view)
+
+
 #: The subcommands, in the order ``rss6 --help`` lists them.  To add one, write
 #: ``_add_<name>_command(subparsers, common)`` and append it here.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], None], ...] = (
@@ -286,6 +302,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
     _add_fk_command,
     _add_jacobian_command,
     _add_urdf_command,
+    _add_view_command,
     _add_model_error_command,
     _add_reproduce_command,
 )
@@ -594,4 +611,14 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
                      "—" if paper is None else f"{paper:.3g}"])
     print(_table(["case", "trajectory", "controller", "MSE x [m²] or φ [deg²], fitted plant", "paper"], rows))
     print(f"\nwrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
+    return EXIT_OK
+
+
+def _run_view(args: argparse.Namespace, design: Design) -> int:
+    from .viewer import write_scene_html  # lazy: starts a meshcat server
+
+    theta = None if args.theta is None else np.radians(args.theta)
+    pose = None if theta is not None else _pose_from_args(args, design)
+    path = write_scene_html(design, args.out, theta_rad=theta, pose=pose)
+    print(f"wrote {path}")
     return EXIT_OK
