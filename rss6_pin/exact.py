@@ -132,8 +132,8 @@ class ExactModel:
         xi = np.zeros(6) if twist is None else _vector6(twist, "twist")
         theta = inverse_kinematics(self.design, p, r)
         q = self._configuration(theta, p, r)
-        s, _ = self._projection(q, np.zeros(self.model.nv), "platform", r)
-        return self._state(q, s @ xi, theta, p, r)
+        s, _, rows = self._projection(q, np.zeros(self.model.nv), "platform", r)
+        return self._state(q, s @ xi, theta, p, r, rows)
 
     def assemble_motors(
         self,
@@ -147,8 +147,8 @@ class ExactModel:
         rate = np.zeros(6) if theta_dot is None else _vector6(theta_dot, "theta_dot")
         p, r = forward_kinematics(self.design, theta, guess=guess)
         q = self._configuration(theta, p, r)
-        s, _ = self._projection(q, np.zeros(self.model.nv), "motor", r)
-        return self._state(q, s @ rate, theta, p, r)
+        s, _, rows = self._projection(q, np.zeros(self.model.nv), "motor", r)
+        return self._state(q, s @ rate, theta, p, r, rows)
 
     def _configuration(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Tree configuration: θ, the platform pose, and the A_i joint angles in closed form."""
@@ -175,14 +175,14 @@ class ExactModel:
         q[chain.gimbal_q[:, 1]] = beta
         return q
 
-    def _state(self, q, v, theta, p, r) -> State:
-        g, _ = self._closure_rows(q, v)
+    def _state(self, q, v, theta, p, r, rows) -> State:
+        """A State from an assembled (q, v); ``rows`` = G(q) of the projection that made v (G is v-free)."""
         positions = self._closure_positions()
         twist = np.concatenate([r @ v[self.chain.platform_v[:3]], r @ v[self.chain.platform_v[3:]]])
         return State(
             q=q, v=v, theta=theta, theta_dot=v[self.chain.motor_v], position=p, rotation=r, twist=twist,
             closure_position_m=float(np.max(positions)),
-            closure_velocity_mps=float(np.max(np.abs(g[:18] @ v))),
+            closure_velocity_mps=float(np.max(np.abs(rows[:18] @ v))),
         )
 
     def closure_residual(self, q: ArrayLike, v: ArrayLike | None = None) -> tuple[float, float]:
@@ -230,7 +230,7 @@ class ExactModel:
         ])
 
     def _projection(self, q: np.ndarray, v: np.ndarray, independent: str, rotation: np.ndarray):
-        """Null-space map S (v = S u) and drift acceleration a₀ (a = S u̇ + a₀).
+        """Null-space map S (v = S u), drift acceleration a₀ (a = S u̇ + a₀) and the closure rows G.
 
         ``independent`` is ``"motor"`` (u = θ̇) or ``"platform"`` (u = ξ, world twist).
         """
@@ -256,11 +256,11 @@ class ExactModel:
         s_free[dependent] = -solve[:, :6]
         a0 = s_free @ offset
         a0[dependent] -= solve[:, 6]
-        return s_free @ to_tree, a0
+        return s_free @ to_tree, a0, g
 
     # ---------------------------------------------------------------- dynamics
     def _projected(self, state: State, independent: str) -> tuple[np.ndarray, np.ndarray]:
-        s, a0 = self._projection(state.q, state.v, independent, state.rotation)
+        s, a0, _ = self._projection(state.q, state.v, independent, state.rotation)
         mass = pin.crba(self.model, self.data, state.q)
         mass = np.triu(mass) + np.triu(mass, 1).T
         bias = pin.rnea(self.model, self.data, state.q, state.v, a0)
