@@ -22,12 +22,11 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import time
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from timing import Row, Subject, machine_line, measure, mujoco_line, print_table
+from timing import Row, Subject, measure, report
 
 import rss6_pin
 from rss6_pin.decoupled import DecoupledModel
@@ -112,13 +111,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = get_argument_parser().parse_args(argv)
     if args.repeats < 1 or not args.min_repeat > 0:
         raise SystemExit("--repeats must be >= 1 and --min-repeat > 0")
-    print(machine_line())
-    start = time.perf_counter()
-    rows = run(args.repeats, args.min_repeat, args.seed)
-    print_table("Dynamics and kinematics: time per state (pose) and ratio to a peer timed in the same run", rows)
-    print(mujoco_line())
-    print(f"({time.perf_counter() - start:.1f} s)")
-    return 0
+    return report("Dynamics and kinematics: time per state (pose) and ratio to a peer timed in the same run",
+                  lambda: run(args.repeats, args.min_repeat, args.seed))
 
 
 if __name__ == "__main__":

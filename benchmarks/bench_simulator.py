@@ -21,12 +21,11 @@ speed (and most of a background load) cancels.  Nothing here is asserted: see be
 from __future__ import annotations
 
 import argparse
-import time
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from timing import Row, Subject, machine_line, measure, mujoco_line, print_table
+from timing import Row, Subject, measure, report
 
 import rss6_pin
 from rss6_pin.motor import Drive
@@ -108,13 +107,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = get_argument_parser().parse_args(argv)
     if args.repeats < 1 or not args.duration > 0 or not args.min_repeat > 0:
         raise SystemExit("--repeats must be >= 1, --duration and --min-repeat > 0")
-    print(machine_line())
-    start = time.perf_counter()
-    rows = run(args.repeats, args.duration, args.min_repeat)
-    print_table("Simulator: time per unit and ratio to a peer timed in the same run", rows)
-    print(mujoco_line())
-    print(f"({time.perf_counter() - start:.1f} s)")
-    return 0
+    return report("Simulator: time per unit and ratio to a peer timed in the same run",
+                  lambda: run(args.repeats, args.duration, args.min_repeat))
 
 
 if __name__ == "__main__":

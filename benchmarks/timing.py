@@ -93,3 +93,13 @@ def mujoco_line() -> str:
             f"(mujoco {'is' if installed else 'is not'} installed).")
 
 
+
+
+def report(title: str, run: Callable[[], Sequence[Row]]) -> int:
+    """Print the machine, the rows of ``run()`` under ``title``, the MuJoCo note and the wall time."""
+    print(machine_line())
+    start = time.perf_counter()
+    print_table(title, run())
+    print(mujoco_line())
+    print(f"({time.perf_counter() - start:.1f} s)")
+    return 0
