@@ -44,7 +44,7 @@ class SampleSummary:
     """What the dense stage saw, for the report: per-sample error measures (V variants, E payload ends).
 
     ``leg_gamma_m2`` (N, 6) holds Γ_i (Eq. 4) of each sample pose;
-    ``delta_f_Nm`` (V, N, 6) is Δf at a random (ξ, ξ̇, payload) per sample pose;
+    ``delta_f_nm`` (V, N, 6) is Δf at a random (ξ, ξ̇, payload) per sample pose;
     ``mass_relative_error`` (V, E, N) is ‖M̂ − M‖_F/‖M‖_F; ``mass_generalised_eig`` (V, E, N, 2)
     the extreme eigenvalues of M⁻¹M̂; ``mass_entry_error_max`` (V, E, 6, 6) the largest |M̂ − M|_ij;
     ``bias_error_max``, ``gravity_error_max`` (V, E, 6) the largest |N̂ − h|, |Ĝ − g|.
@@ -52,8 +52,8 @@ class SampleSummary:
 
     coordinates: np.ndarray
     leg_gamma_m2: np.ndarray
-    delta_f_Nm: np.ndarray
-    sample_sup_Nm: np.ndarray
+    delta_f_nm: np.ndarray
+    sample_sup_nm: np.ndarray
     mass_relative_error: np.ndarray
     mass_generalised_eig: np.ndarray
     mass_entry_error_max: np.ndarray
@@ -188,7 +188,7 @@ def _dense_stage(evaluator, region, coordinates, rng, progress) -> SampleSummary
     return SampleSummary(
         coordinates=coordinates, leg_gamma_m2=gamma(evaluator.design, *poses_from_coordinates(evaluator.design,
                                                                                                 coordinates)),
-        delta_f_Nm=delta_f, sample_sup_Nm=sample_sup,
+        delta_f_nm=delta_f, sample_sup_nm=sample_sup,
         mass_relative_error=np.linalg.norm(error, axis=(-2, -1)) / np.linalg.norm(terms.mass_exact, axis=(-2, -1)),
         mass_generalised_eig=_generalised_extreme_eigenvalues(terms.mass_model[:, None], terms.mass_exact[None]),
         mass_entry_error_max=np.abs(error).max(axis=2),
@@ -213,13 +213,13 @@ def _supremum_stage(evaluator, region, samples, extra, settings, progress) -> li
     units = np.array([box_map.to_unit(x) for x in samples.coordinates])
     # Per (variant, joint): the worst samples, and the samples whose leg i is nearest its type I
     # boundary (J and J̇ grow like Γ_i^(-1/2) and Γ_i^(-3/2) there, so θ̈ = J ξ̇ + J̇ ξ does).
-    picked = [_spread_top(samples.sample_sup_Nm[v, :, i], units, starts) for v in range(n_var) for i in range(DOF)]
+    picked = [_spread_top(samples.sample_sup_nm[v, :, i], units, starts) for v in range(n_var) for i in range(DOF)]
     picked += [_spread_top(-samples.leg_gamma_m2[:, i], units, starts) for i in range(DOF)]
     candidates = np.vstack([samples.coordinates[np.unique(np.concatenate(picked))], extra])
     evaluated = [found for x in candidates if (found := try_pose_supremum(evaluator, x, region)) is not None]
     found_units = np.array([box_map.to_unit(e.coordinates) for e in evaluated])
     tasks = [(v, i, evaluated[k]) for v in range(n_var) for i in range(DOF)
-             for k in _spread_top(np.array([e.value_Nm[v, i] for e in evaluated]), found_units, starts)]
+             for k in _spread_top(np.array([e.value_nm[v, i] for e in evaluated]), found_units, starts)]
     for found, states in run_refinements(evaluator, region, tasks, settings, progress):
         evaluated.extend(found)
         evaluator.exact_states += states
@@ -248,7 +248,7 @@ def _spread_top(values: np.ndarray, units: np.ndarray, count: int, min_distance:
 
 
 def _bounds_for_variant(evaluator, region, v, samples, evaluated, seed, settings, runtime) -> Bounds:
-    values = np.array([s.value_Nm[v] for s in evaluated])                    # (K, 6)
+    values = np.array([s.value_nm[v] for s in evaluated])                    # (K, 6)
     best = np.argmax(values, axis=0)
     cases = tuple(_worst_case(evaluator, v, i, evaluated[best[i]]) for i in range(DOF))
     details = {
@@ -269,8 +269,8 @@ def _bounds_for_variant(evaluator, region, v, samples, evaluated, seed, settings
                       for k, v in dataclasses.asdict(evaluator.design).items()}, "z_home_m": evaluator.design.z_home},
     }
     return Bounds(
-        variant=evaluator.variants[v], region=region, F_per_joint_Nm=values[best, np.arange(DOF)],
-        worst_cases=cases, sample_max_per_joint_Nm=samples.sample_sup_Nm[v].max(axis=0), seed=seed,
+        variant=evaluator.variants[v], region=region, F_per_joint_nm=values[best, np.arange(DOF)],
+        worst_cases=cases, sample_max_per_joint_nm=samples.sample_sup_nm[v].max(axis=0), seed=seed,
         details=details,
     )
 
@@ -294,13 +294,13 @@ def _worst_case(evaluator: ErrorEvaluator, v: int, joint: int, found: PoseSuprem
     parts = {
         "inertia_twist_dot": (mass_error @ jac @ rate)[joint],
         "inertia_twist": (mass_error @ jac_dot @ xi)[joint],
-        "gravity": (terms.gravity - gravity)[joint],
+        "gravity": (terms.gravity_torque - gravity)[joint],
     }
     delta = tau_model - tau_exact
     parts["velocity"] = delta[joint] - sum(parts.values())
     return WorstCase(
-        joint=joint + 1, delta_f_Nm=float(found.delta_f_Nm[v, joint]), coordinates=x, position_m=position[0],
+        joint=joint + 1, delta_f_nm=float(found.delta_f_nm[v, joint]), coordinates=x, position_m=position[0],
         twist=xi, twist_dot=rate, payload_mass_kg=payload, theta_rad=theta, theta_dot_rad_s=theta_dot,
-        theta_ddot_rad_s2=theta_ddot, contributions_Nm={k: float(val) for k, val in parts.items()},
-        check_delta_f_Nm=float(delta[joint]), leg_gamma_m2=gamma(evaluator.design, position[0], rotation[0]),
+        theta_ddot_rad_s2=theta_ddot, contributions_nm={k: float(val) for k, val in parts.items()},
+        check_delta_f_nm=float(delta[joint]), leg_gamma_m2=gamma(evaluator.design, position[0], rotation[0]),
     )

@@ -27,16 +27,16 @@ class WorstCase:
     """Where sup |Δf_i| is attained for one joint, with a direct recomputation of Δf_i there.
 
     ``coordinates`` are [dx, dy, dz, roll, pitch, yaw] from home [m, rad]; ``twist`` and
-    ``twist_dot`` are world-frame ξ = [v; ω] and ξ̇; θ̈ = J ξ̇ + J̇ ξ.  ``contributions_Nm``
+    ``twist_dot`` are world-frame ξ = [v; ω] and ξ̇; θ̈ = J ξ̇ + J̇ ξ.  ``contributions_nm``
     splits Δf_i into ``inertia_twist_dot`` (M̂ − M) J ξ̇, ``inertia_twist`` (M̂ − M) J̇ ξ,
     ``gravity`` Ĝ − g and ``velocity`` (the rest of N̂ − h: Coriolis, centrifugal).
-    ``check_delta_f_Nm`` is Δf_i recomputed from ExactModel.motor_terms and
-    DecoupledModel.torque at this state (it must equal ``delta_f_Nm``); ``leg_gamma_m2``
+    ``check_delta_f_nm`` is Δf_i recomputed from ExactModel.motor_terms and
+    DecoupledModel.torque at this state (it must equal ``delta_f_nm``); ``leg_gamma_m2``
     the Γ_i of every leg there (Eq. 4; small Γ_i: leg i near its type I boundary).
     """
 
     joint: int
-    delta_f_Nm: float
+    delta_f_nm: float
     coordinates: np.ndarray
     position_m: np.ndarray
     twist: np.ndarray
@@ -45,8 +45,8 @@ class WorstCase:
     theta_rad: np.ndarray
     theta_dot_rad_s: np.ndarray
     theta_ddot_rad_s2: np.ndarray
-    contributions_Nm: dict
-    check_delta_f_Nm: float
+    contributions_nm: dict
+    check_delta_f_nm: float
     leg_gamma_m2: np.ndarray
 
     def to_dict(self) -> dict:
@@ -74,9 +74,9 @@ class Bounds:
     ----------
     variant : "paper" or "consistent"
     region : ErrorRegion
-    F_per_joint_Nm : (6,) the bounds [N·m]
+    F_per_joint_nm : (6,) the bounds [N·m]
     worst_cases : six :class:`WorstCase`, one per joint
-    sample_max_per_joint_Nm : (6,) the largest sampled |Δf_i| before the exact twist
+    sample_max_per_joint_nm : (6,) the largest sampled |Δf_i| before the exact twist
         supremum and the refinement (how much the refinement added)
     seed : int
     details : dict  search effort, runtime, region origin, definitions
@@ -84,30 +84,30 @@ class Bounds:
 
     variant: str
     region: ErrorRegion
-    F_per_joint_Nm: np.ndarray
+    F_per_joint_nm: np.ndarray
     worst_cases: tuple[WorstCase, ...]
-    sample_max_per_joint_Nm: np.ndarray
+    sample_max_per_joint_nm: np.ndarray
     seed: int
     details: dict = field(default_factory=dict)
 
     @property
     def worst_joint(self) -> int:
         """One-based joint with the largest F_i."""
-        return int(np.argmax(self.F_per_joint_Nm)) + 1
+        return int(np.argmax(self.F_per_joint_nm)) + 1
 
     def to_dict(self) -> dict:
         return {
             "schema": SCHEMA,
             "variant": self.variant,
             "region": self.region.to_dict(),
-            "F_per_joint_Nm": self.F_per_joint_Nm.tolist(),
-            "F_max_Nm": float(np.max(self.F_per_joint_Nm)),
+            "F_per_joint_nm": self.F_per_joint_nm.tolist(),
+            "F_max_nm": float(np.max(self.F_per_joint_nm)),
             "worst_case": {
                 "joint": self.worst_joint,
                 **self.worst_cases[self.worst_joint - 1].to_dict(),
                 "per_joint": [w.to_dict() for w in self.worst_cases],
             },
-            "sample_max_per_joint_Nm": self.sample_max_per_joint_Nm.tolist(),
+            "sample_max_per_joint_nm": self.sample_max_per_joint_nm.tolist(),
             "seed": self.seed,
             "definition": ("F_i = sup |delta_f_i| over the region, delta_f = tau_hat - tau_exact = "
                            "(M_hat - M) theta_ddot + (N_hat - h) (Eq. 36 with (M_hat - M)); theta_ddot = "
@@ -119,12 +119,12 @@ class Bounds:
     def from_dict(cls, table: dict) -> Bounds:
         worst = table["worst_case"]
         cases = tuple(WorstCase.from_dict(w) for w in worst.get("per_joint", [worst]))
-        known = {"schema", "variant", "region", "F_per_joint_Nm", "F_max_Nm", "worst_case",
-                 "sample_max_per_joint_Nm", "seed", "definition"}
+        known = {"schema", "variant", "region", "F_per_joint_nm", "F_max_nm", "worst_case",
+                 "sample_max_per_joint_nm", "seed", "definition"}
         return cls(
             variant=table["variant"], region=ErrorRegion.from_dict(table["region"]),
-            F_per_joint_Nm=np.asarray(table["F_per_joint_Nm"], dtype=float), worst_cases=cases,
-            sample_max_per_joint_Nm=np.asarray(table.get("sample_max_per_joint_Nm", table["F_per_joint_Nm"]),
+            F_per_joint_nm=np.asarray(table["F_per_joint_nm"], dtype=float), worst_cases=cases,
+            sample_max_per_joint_nm=np.asarray(table.get("sample_max_per_joint_nm", table["F_per_joint_nm"]),
                                                dtype=float),
             seed=int(table.get("seed", 0)), details={k: v for k, v in table.items() if k not in known},
         )

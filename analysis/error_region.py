@@ -20,10 +20,14 @@ from numpy.typing import ArrayLike
 
 from ..design import Design
 from ..errors import InvalidInputError
+from ..kinematics import home_pose
+from ..paper import CASE_FREQUENCY_RAD_S, LEGS
+from ..rotations import rpy_from_matrix
+from ..trajectory import paper_trajectory
 from ..workspace import PoseBox, gamma_margin
 
 #: Pose coordinates [dx, dy, dz, roll, pitch, yaw], twist components [v; ω] and joints: six of each.
-DOF = 6
+DOF = LEGS
 
 
 def _bound_vector(name: str, value: ArrayLike) -> tuple[float, ...]:
@@ -141,30 +145,20 @@ class ExperimentEnvelope:
         return {k: getattr(self, k).tolist() for k in ("offset_m", "rpy_rad", "twist", "twist_dot")}
 
 
-def experiment_envelope(samples: int = 4001) -> ExperimentEnvelope:
-    """The envelope of the four trajectories of §5, sampled over one period each.
-
-    The world angular velocity of R = Ry(p) Rx(r) is ω = (ṙ cos p, ṗ, −ṙ sin p), and
-    ω̇ its derivative; the translation has ξ = (ẋ, ẏ, 0, 0, 0, 0).
-    """
-    amplitude_m, amplitude_rad = 0.03, math.radians(5.0)
+def experiment_envelope(samples: int = 4001, design: Design | None = None) -> ExperimentEnvelope:
+    """The envelope of the four trajectories of §5 (:func:`~rss6_pin.trajectory.paper_trajectory`), one period each."""
+    design = design or Design.paper()
     offset, angles = np.zeros(3), np.zeros(3)
     twist, twist_dot = np.zeros(6), np.zeros(6)
-    for rate in (math.pi / 10.0, math.pi / 15.0):
-        t = np.linspace(0.0, 2.0 * math.pi / rate, samples)
-        s, c = np.sin(rate * t), np.cos(rate * t)
-        # translation
-        offset = np.maximum(offset, amplitude_m * np.abs(np.array([s, s, 0 * s])).max(axis=1))
-        twist[:2] = np.maximum(twist[:2], amplitude_m * rate * np.abs(c).max())
-        twist_dot[:2] = np.maximum(twist_dot[:2], amplitude_m * rate**2 * np.abs(s).max())
-        # orientation: roll = pitch = a sin(rate t)
-        ang, ang_d, ang_dd = amplitude_rad * s, amplitude_rad * rate * c, -amplitude_rad * rate**2 * s
-        angles = np.maximum(angles, np.abs(np.array([ang, ang, 0 * ang])).max(axis=1))
-        omega = np.array([ang_d * np.cos(ang), ang_d, -ang_d * np.sin(ang)])
-        omega_dot = np.array([ang_dd * np.cos(ang) - ang_d**2 * np.sin(ang), ang_dd,
-                              -ang_dd * np.sin(ang) - ang_d**2 * np.cos(ang)])
-        twist[3:] = np.maximum(twist[3:], np.abs(omega).max(axis=1))
-        twist_dot[3:] = np.maximum(twist_dot[3:], np.abs(omega_dot).max(axis=1))
+    home = home_pose(design)[0]
+    for case in CASE_FREQUENCY_RAD_S:
+        for kind in ("translation", "orientation"):
+            path = paper_trajectory(case, kind)
+            motion = path.sample(design, np.linspace(0.0, path.period_s, samples))
+            offset = np.maximum(offset, np.abs(motion.position - home).max(axis=0))
+            angles = np.maximum(angles, np.abs(rpy_from_matrix(motion.rotation)).max(axis=0))
+            twist = np.maximum(twist, np.abs(motion.twist).max(axis=0))
+            twist_dot = np.maximum(twist_dot, np.abs(motion.twist_dot).max(axis=0))
     return ExperimentEnvelope(offset, angles, twist, twist_dot)
 
 

@@ -124,7 +124,7 @@ class ErrorEvaluator:
             mass_exact=mass, bias_exact=bias, gravity_exact=gravity,
             mass_model=np.stack([t.mass_matrix for t in models]),
             bias_model=np.stack([t.bias for t in models]),
-            gravity_model=np.stack([t.gravity for t in models]),
+            gravity_model=np.stack([t.gravity_torque for t in models]),
         )
 
     def _exact_terms(self, position, rotation, xi, with_gravity: bool, progress: bool):
@@ -246,15 +246,15 @@ class PoseSupremum:
     Attributes
     ----------
     coordinates : (6,)  pose [dx, dy, dz, roll, pitch, yaw] [m, rad]
-    value_Nm : (V, 6)   sup |Δf_i| at this pose
-    delta_f_Nm : (V, 6) the signed Δf_i at the maximiser
+    value_nm : (V, 6)   sup |Δf_i| at this pose
+    delta_f_nm : (V, 6) the signed Δf_i at the maximiser
     twist, twist_dot : (V, 6, 6)  maximising ξ and ξ̇ for each joint i (row i)
     payload_kg : (V, 6) maximising payload mass
     """
 
     coordinates: np.ndarray
-    value_Nm: np.ndarray
-    delta_f_Nm: np.ndarray
+    value_nm: np.ndarray
+    delta_f_nm: np.ndarray
     twist: np.ndarray
     twist_dot: np.ndarray
     payload_kg: np.ndarray
@@ -289,6 +289,6 @@ def pose_supremum(evaluator: ErrorEvaluator, coordinates: ArrayLike, region: Err
     twist_dot = worst_rate(gain_best, c_best, region.twist_dot_max)
     sign = np.where(c_best >= 0, 1.0, -1.0)
     return PoseSupremum(
-        coordinates=x, value_Nm=value, delta_f_Nm=sign * value, twist=u_best * scale,
+        coordinates=x, value_nm=value, delta_f_nm=sign * value, twist=u_best * scale,
         twist_dot=twist_dot, payload_kg=np.asarray(evaluator.payloads_kg)[end],
     )

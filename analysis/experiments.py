@@ -30,6 +30,7 @@ from ..design import Design
 from ..errors import InvalidInputError, SimulationDivergedError
 from ..jacobian import jacobian
 from ..motor import DEFAULT_TORQUE_LIMIT_NM, Drive
+from ..paper import CASE_PAYLOAD_KG
 from ..rotations import log_so3
 from ..simulation import SimulationResult, SimulationSettings, UnmodelledEffects, simulate
 from ..trajectory import joint_reference, paper_trajectory
@@ -39,27 +40,6 @@ log = logging.getLogger(__name__)
 CASES = ("I", "II")
 TRAJECTORIES = ("translation", "orientation")
 CONTROLLERS = ("LQR", "SMC", "SMC-retuned")
-CASE_PAYLOAD_KG = {"I": 0.0, "II": 0.2}
-
-#: Tables II and III of the paper, as printed.
-PAPER_TABLES: dict[tuple[str, str, str], dict[str, float]] = {
-    ("I", "translation", "SMC"): dict(max_x_m=0.0016, max_y_m=0.0016, min_x_m=-0.0016, min_y_m=-0.0018,
-                                      mse_x=1.29670e-06, mse_y=1.30870e-06),
-    ("I", "translation", "LQR"): dict(max_x_m=0.002, max_y_m=0.002, min_x_m=-0.0021, min_y_m=-0.0022,
-                                      mse_x=1.96060e-06, mse_y=1.99350e-06),
-    ("I", "orientation", "SMC"): dict(max_phi_deg=0.2814, max_theta_deg=0.2939, min_phi_deg=-0.2747,
-                                      min_theta_deg=-0.2601, mse_phi=6.5327e-04, mse_theta=6.4479e-04),
-    ("I", "orientation", "LQR"): dict(max_phi_deg=0.3856, max_theta_deg=0.3914, min_phi_deg=-0.373,
-                                      min_theta_deg=-0.3628, mse_phi=0.0013, mse_theta=0.0012),
-    ("II", "translation", "SMC"): dict(max_x_m=6.7364e-04, max_y_m=6.6493e-04, min_x_m=-6.3295e-04,
-                                       min_y_m=-6.5496e-04, mse_x=2.2321e-07, mse_y=2.1853e-07),
-    ("II", "translation", "LQR"): dict(max_x_m=0.0017, max_y_m=0.0017, min_x_m=-0.0016, min_y_m=-0.0016,
-                                       mse_x=1.2924e-06, mse_y=1.2789e-06),
-    ("II", "orientation", "SMC"): dict(max_phi_deg=0.0513, max_theta_deg=0.0570, min_phi_deg=-0.0482,
-                                       min_theta_deg=-0.0503, mse_phi=2.0966e-05, mse_theta=2.6284e-05),
-    ("II", "orientation", "LQR"): dict(max_phi_deg=0.1889, max_theta_deg=0.2035, min_phi_deg=-0.1822,
-                                       min_theta_deg=-0.1815, mse_phi=2.9709e-04, mse_theta=3.3151e-04),
-}
 
 #: The one published figure the unmodelled effects are fitted to: Fig. 10(a), the LQR's estimated
 #: x error in case I, as summarised by its Table II entry "X Position MSE Value".

@@ -15,15 +15,15 @@ from .error_terms import ErrorEvaluator
 class HomeComparison:
     """M̂ and G against the exact M and g at the home pose (payload ends of the region).
 
-    ``holding_exact_Nm`` (E, 6) is the exact holding torque for each payload end,
-    ``holding_model_Nm`` (V, 6) the decoupled G (Eq. 20, SPEC's reading); ``mass_exact``
+    ``holding_exact_nm`` (E, 6) is the exact holding torque for each payload end,
+    ``holding_model_nm`` (V, 6) the decoupled G (Eq. 20, SPEC's reading); ``mass_exact``
     (E, 6, 6) and ``mass_model`` (V, 6, 6) the mass matrices [kg·m²].
     """
 
     payloads_kg: tuple[float, ...]
     variants: tuple[str, ...]
-    holding_exact_Nm: np.ndarray
-    holding_model_Nm: np.ndarray
+    holding_exact_nm: np.ndarray
+    holding_model_nm: np.ndarray
     mass_exact: np.ndarray
     mass_model: np.ndarray
 
@@ -33,7 +33,7 @@ def home_comparison(evaluator: ErrorEvaluator) -> HomeComparison:
     terms = evaluator.terms(np.zeros((1, DOF)), np.zeros((1, DOF)), with_gravity=True)
     return HomeComparison(
         payloads_kg=evaluator.payloads_kg, variants=evaluator.variants,
-        holding_exact_Nm=terms.gravity_exact[:, 0], holding_model_Nm=terms.gravity_model[:, 0],
+        holding_exact_nm=terms.gravity_exact[:, 0], holding_model_nm=terms.gravity_model[:, 0],
         mass_exact=terms.mass_exact[:, 0], mass_model=terms.mass_model[:, 0],
     )
 
@@ -44,14 +44,14 @@ class ErrorMap:
 
     ``axes`` names the two swept coordinates (indices into [dx, dy, dz, roll, pitch, yaw]),
     ``grid`` (2, n) their values; ``mass_relative_error`` (V, n, n) is ‖M̂ − M‖_F/‖M‖_F and
-    ``gravity_error_Nm`` (V, n, n) max_i |Ĝ_i − g_i|; NaN where the pose is out of the region.
+    ``gravity_error_nm`` (V, n, n) max_i |Ĝ_i − g_i|; NaN where the pose is out of the region.
     Rows follow the second axis, columns the first.
     """
 
     axes: tuple[int, int]
     grid: np.ndarray
     mass_relative_error: np.ndarray
-    gravity_error_Nm: np.ndarray
+    gravity_error_nm: np.ndarray
 
 
 def error_map(evaluator: ErrorEvaluator, region: ErrorRegion, axes: tuple[int, int], points: int) -> ErrorMap:

@@ -174,7 +174,7 @@ def check_output_dir(path: str | os.PathLike) -> Path:
 
 def _sensitivity_table(sensitivity: Sequence[SearchResult], variant: int) -> list[dict]:
     return [{"gamma_margin_m2": r.bounds[variant].region.gamma_margin_m2,
-             "F_per_joint_Nm": r.bounds[variant].F_per_joint_Nm.tolist()} for r in sensitivity]
+             "F_per_joint_nm": r.bounds[variant].F_per_joint_nm.tolist()} for r in sensitivity]
 
 
 def _margin_sensitivity(design, region, variants, margins, settings, seed, progress) -> list[SearchResult]:

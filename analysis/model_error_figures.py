@@ -43,8 +43,8 @@ def figure_bounds(result: SearchResult, design: Design) -> bytes:
         width = 0.8 / len(bounds)
         joints = np.arange(1, DOF + 1)
         for v, b in enumerate(bounds):
-            ax_f.bar(joints + (v - (len(bounds) - 1) / 2) * width, b.F_per_joint_Nm, width, label=f"F, {b.variant}")
-            ax_f.plot(joints + (v - (len(bounds) - 1) / 2) * width, b.sample_max_per_joint_Nm, "k_", ms=12)
+            ax_f.bar(joints + (v - (len(bounds) - 1) / 2) * width, b.F_per_joint_nm, width, label=f"F, {b.variant}")
+            ax_f.plot(joints + (v - (len(bounds) - 1) / 2) * width, b.sample_max_per_joint_nm, "k_", ms=12)
         ax_f.set_xlabel("joint")
         ax_f.set_ylabel("F_i = sup |Δf_i| [N·m]")
         ax_f.set_title("bounds (black: largest sampled value)")
@@ -53,7 +53,7 @@ def figure_bounds(result: SearchResult, design: Design) -> bytes:
         coords = np.array([s.coordinates for s in evaluated])
         gammas = gamma(design, *poses_from_coordinates(design, coords))                     # (K, 6)
         for v, b in enumerate(bounds):
-            values = np.array([s.value_Nm[v] for s in evaluated])                          # (K, 6)
+            values = np.array([s.value_nm[v] for s in evaluated])                          # (K, 6)
             ax_g.loglog(gammas.ravel() * 1e6, values.ravel(), ".", color=f"C{v}", ms=4, label=b.variant)
         ax_g.axvline(bounds[0].region.gamma_margin_m2 * 1e6, color="k", ls=":", label="margin")
         ax_g.set_xlabel("Γ_i of the leg [mm²]")
@@ -89,13 +89,13 @@ def figure_histograms(result: SearchResult) -> bytes:
     def draw(figure) -> None:
         axes = figure.subplots(2, 3).ravel()
         for i, ax in enumerate(axes):
-            reach = 1.05 * max(float(b.F_per_joint_Nm[i]) for b in result.bounds)
+            reach = 1.05 * max(float(b.F_per_joint_nm[i]) for b in result.bounds)
             bins = np.linspace(-reach, reach, 121)  # shared by the variants: same scale, ±F_i inside
             for v, bounds in enumerate(result.bounds):
-                data = samples.delta_f_Nm[v, :, i]
+                data = samples.delta_f_nm[v, :, i]
                 ax.hist(data, bins=bins, histtype="stepfilled", alpha=0.55, label=f"{bounds.variant}", color=f"C{v}")
                 for sign in (-1, 1):
-                    ax.axvline(sign * bounds.F_per_joint_Nm[i], color=f"C{v}", ls="--", lw=1)
+                    ax.axvline(sign * bounds.F_per_joint_nm[i], color=f"C{v}", ls="--", lw=1)
             ax.set_title(f"joint {i + 1}")
             ax.set_xlabel("Δf_i [N·m]")
             ax.set_yscale("log")

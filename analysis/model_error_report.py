@@ -10,15 +10,13 @@ import numpy as np
 
 from ..design import Design
 from ..motor import MotorParameters
+from ..paper import SMC_SWITCHING_GAIN_NM as PAPER_F_NM
 from .bounds_search import SearchResult
 from .error_bounds import Bounds
 from .error_region import DOF
 from .error_terms import PoseSupremum
 from .model_comparison import ErrorMap, HomeComparison
 from .model_error_figures import AXIS_LABELS, AXIS_SCALE, figure_bounds, figure_histograms, figure_maps
-
-#: The switching gain the paper used in its experiments (§5) [N·m].
-PAPER_F_NM = 1.6
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare fields explicitly
@@ -84,9 +82,9 @@ def _bounds_section(report: ModelErrorReport) -> str:
     bounds = report.result.bounds
     headers = ["joint", *(f"F_i {b.variant} [N·m]" for b in bounds), *(f"largest sample, {b.variant}" for b in bounds),
                *(f"sup at box centre, {b.variant}" for b in bounds)]
-    rows = [[str(i + 1), *(f"{b.F_per_joint_Nm[i]:.4f}" for b in bounds),
-             *(f"{b.sample_max_per_joint_Nm[i]:.4f}" for b in bounds),
-             *(f"{report.centre.value_Nm[v, i]:.4f}" for v in range(len(bounds)))] for i in range(DOF)]
+    rows = [[str(i + 1), *(f"{b.F_per_joint_nm[i]:.4f}" for b in bounds),
+             *(f"{b.sample_max_per_joint_nm[i]:.4f}" for b in bounds),
+             *(f"{report.centre.value_nm[v, i]:.4f}" for v in range(len(bounds)))] for i in range(DOF)]
     text = ["## Bounds F_i = sup |Δf_i| (Eq. 37)", "",
             "Δf = τ̂ − τ = (M̂ − M) θ̈ + (N̂ − h) (Eq. 36 with SPEC's (M̂ − M)), θ̈ = J ξ̇ + J̇ ξ. The sup over ξ̇ is in "
             "closed form, over the payload at an end of its range, over ξ exact (box QP of the quadratic c(ξ)), and "
@@ -105,9 +103,9 @@ def _bounds_section(report: ModelErrorReport) -> str:
 def _worst_table(bounds: Bounds) -> str:
     rows = []
     for w in bounds.worst_cases:
-        c = w.contributions_Nm
+        c = w.contributions_nm
         rows.append([
-            str(w.joint), f"{w.delta_f_Nm:+.4f}",
+            str(w.joint), f"{w.delta_f_nm:+.4f}",
             ", ".join(f"{1e3 * v:.1f}" for v in w.coordinates[:3]),
             ", ".join(f"{math.degrees(v):.2f}" for v in w.coordinates[3:]),
             f"{1e6 * w.leg_gamma_m2[w.joint - 1]:.0f}", f"{w.payload_mass_kg:g}",
@@ -133,7 +131,7 @@ def _sensitivity_section(report: ModelErrorReport) -> str:
     runs = [(bounds[0].region.gamma_margin_m2, bounds, " (this run's region)")]
     runs += [(r.bounds[0].region.gamma_margin_m2, r.bounds, "") for r in report.sensitivity]
     for margin, entries, note in sorted(runs, key=lambda run: run[0]):
-        rows.append([f"{1e6 * margin:.0f}{note}", *(", ".join(f"{x:.3f}" for x in b.F_per_joint_Nm) for b in entries)])
+        rows.append([f"{1e6 * margin:.0f}{note}", *(", ".join(f"{x:.3f}" for x in b.F_per_joint_nm) for b in entries)])
     settings = report.sensitivity[0].bounds[0].details["method"]["settings"]
     return "\n".join([
         *text,
@@ -148,10 +146,10 @@ def _sensitivity_section(report: ModelErrorReport) -> str:
 
 def _home_section(report: ModelErrorReport) -> str:
     home = report.home
-    rows = [[f"exact, payload {m:g} kg", f"{home.holding_exact_Nm[e, 0]:.7f}", "—"]
+    rows = [[f"exact, payload {m:g} kg", f"{home.holding_exact_nm[e, 0]:.7f}", "—"]
             for e, m in enumerate(home.payloads_kg)]
-    rows += [[f"decoupled, {v} (Eq. 20)", f"{home.holding_model_Nm[k, 0]:.7f}",
-              f"{home.holding_model_Nm[k, 0] - home.holding_exact_Nm[0, 0]:+.7f}"]
+    rows += [[f"decoupled, {v} (Eq. 20)", f"{home.holding_model_nm[k, 0]:.7f}",
+              f"{home.holding_model_nm[k, 0] - home.holding_exact_nm[0, 0]:+.7f}"]
              for k, v in enumerate(home.variants)]
     eig_rows = [[f"exact, payload {m:g} kg", ", ".join(f"{1e3 * x:.3f}" for x in np.linalg.eigvalsh(mass)), "—"]
                 for m, mass in zip(home.payloads_kg, home.mass_exact, strict=True)]
@@ -213,17 +211,17 @@ def verdict(report: ModelErrorReport) -> str:
     """One paragraph: what the paper's approximations get right and wrong, with this run's numbers."""
     home, s = report.home, report.result.samples
     names = list(home.variants)
-    exact0 = home.holding_exact_Nm[0, 0]
-    payload_home = home.holding_exact_Nm[-1, 0] - exact0
+    exact0 = home.holding_exact_nm[0, 0]
+    payload_home = home.holding_exact_nm[-1, 0] - exact0
     parts = []
     if "paper" in names:
         k = names.index("paper")
         b = report.result.bounds[k]
         w = b.worst_cases[b.worst_joint - 1]
-        g_paper = home.holding_model_Nm[k, 0]
+        g_paper = home.holding_model_nm[k, 0]
         rel_home = np.linalg.norm(home.mass_model[k] - home.mass_exact[0]) / np.linalg.norm(home.mass_exact[0])
         eig = s.mass_generalised_eig[k, 0]
-        inertia = w.contributions_Nm["inertia_twist_dot"] + w.contributions_Nm["inertia_twist"]
+        inertia = w.contributions_nm["inertia_twist_dot"] + w.contributions_nm["inertia_twist"]
         parts.append(
             "The paper's decoupled model gets the structure right — M̂ = I_J I + J⁻ᵀKJ⁻¹ is symmetric positive "
             "definite and follows the pose through J, and the lumped-mass gravity is close: Eq. (20) holds the "
@@ -234,11 +232,11 @@ def verdict(report: ModelErrorReport) -> str:
             f"m r_p/2 (not inertias) make ‖M̂ − M‖_F/‖M‖_F = {100 * rel_home:.0f} % at home, the eigenvalues of "
             f"M⁻¹M̂ ranging from {eig[:, 0].min():.2f} to {eig[:, 1].max():.2f} over the region. At the "
             "experiments' accelerations that costs little in the middle of the workspace (sup |Δf_i| = "
-            f"{report.centre.value_Nm[k].max():.3f} N·m at the box centre), but θ̈ = J ξ̇ + J̇ ξ grows without "
+            f"{report.centre.value_nm[k].max():.3f} N·m at the box centre), but θ̈ = J ξ̇ + J̇ ξ grows without "
             "bound toward the type I boundary and there the inertia error dominates: F = "
-            f"{b.F_per_joint_Nm.max():.3f} N·m (joint {b.worst_joint}, at Γ_{w.joint} = "
+            f"{b.F_per_joint_nm.max():.3f} N·m (joint {b.worst_joint}, at Γ_{w.joint} = "
             f"{1e6 * w.leg_gamma_m2[w.joint - 1]:.0f} mm², θ̈ = {w.theta_ddot_rad_s2[w.joint - 1]:.0f} rad/s², "
-            f"{inertia:+.3f} of its {w.delta_f_Nm:+.3f} N·m from (M̂ − M) θ̈){_margin_clause(report, k)}.")
+            f"{inertia:+.3f} of its {w.delta_f_nm:+.3f} N·m from (M̂ − M) θ̈){_margin_clause(report, k)}.")
     if "consistent" in names:
         k = names.index("consistent")
         b = report.result.bounds[k]
@@ -250,11 +248,11 @@ def verdict(report: ModelErrorReport) -> str:
             f"mass-matrix error to {100 * rel_home:.0f} % at home and its gravity "
             + ("is exact (|Ĝ − g| ≤ " f"{gravity:.0e} N·m: a uniform coupler's weight is statically half its mass at "
                "each end)" if gravity < 1e-9 else f"error to {gravity:.1e} N·m")
-            + f"; its F = {b.F_per_joint_Nm.max():.3f} N·m (joint {b.worst_joint}) is then mostly the payload, "
-            f"which neither variant knows (Ĝ − g = {w.contributions_Nm['gravity']:+.3f} of Δf = "
-            f"{w.delta_f_Nm:+.3f} N·m at its worst case; {payload_home:.3f} N·m of holding torque at home for "
+            + f"; its F = {b.F_per_joint_nm.max():.3f} N·m (joint {b.worst_joint}) is then mostly the payload, "
+            f"which neither variant knows (Ĝ − g = {w.contributions_nm['gravity']:+.3f} of Δf = "
+            f"{w.delta_f_nm:+.3f} N·m at its worst case; {payload_home:.3f} N·m of holding torque at home for "
             f"{home.payloads_kg[-1]:g} kg).")
-    largest = max(float(b.F_per_joint_Nm.max()) for b in report.result.bounds)
+    largest = max(float(b.F_per_joint_nm.max()) for b in report.result.bounds)
     parts.append(
         f"All these F are below the paper's F = {PAPER_F_NM:g} N·m (×{PAPER_F_NM / largest:.1f} over the largest), "
         "which is therefore safe for this region but pays for its robustness in chattering; a per-joint F from "
@@ -267,7 +265,7 @@ def _margin_clause(report: ModelErrorReport, variant: int) -> str:
     if not report.sensitivity:
         return ""
     runs = sorted((r.bounds[variant] for r in report.sensitivity), key=lambda b: b.region.gamma_margin_m2)
-    values = ", ".join(f"{b.F_per_joint_Nm.max():.3f}" for b in runs)
+    values = ", ".join(f"{b.F_per_joint_nm.max():.3f}" for b in runs)
     margins = ", ".join(f"{1e6 * b.region.gamma_margin_m2:.0f}" for b in runs)
     return f"; it is {values} N·m if every leg keeps Γ_i ≥ {margins} mm²"
 
@@ -277,7 +275,7 @@ def render_report(report: ModelErrorReport) -> tuple[str, dict[str, bytes]]:
     figures = {
         "bounds.png": figure_bounds(report.result, report.design),
         "maps_mass.png": figure_maps(report.maps, report.result.bounds, "mass_relative_error", "‖M̂ − M‖_F / ‖M‖_F"),
-        "maps_gravity.png": figure_maps(report.maps, report.result.bounds, "gravity_error_Nm",
+        "maps_gravity.png": figure_maps(report.maps, report.result.bounds, "gravity_error_nm",
                                         "max_i |Ĝ_i − g_i| [N·m]"),
         "histograms.png": figure_histograms(report.result),
     }

@@ -60,7 +60,7 @@ def _refine_pose(
     if box_map.free.size == 0:
         return start.coordinates
     twist = start.twist[variant, joint]
-    best = {"value": float(start.value_Nm[variant, joint]), "pose": start.coordinates}
+    best = {"value": float(start.value_nm[variant, joint]), "pose": start.coordinates}
 
     def poses(points: np.ndarray) -> np.ndarray:
         return np.array([box_map.to_pose(s, start.coordinates) for s in points])
@@ -123,7 +123,7 @@ def _refine_from(
         if better is None:
             break
         found.append(better)
-        if better.value_Nm[v, i] <= current.value_Nm[v, i]:
+        if better.value_nm[v, i] <= current.value_nm[v, i]:
             break
         current = better
     return found

@@ -24,13 +24,13 @@ import numpy as np
 from ..design import Design
 from ..errors import InvalidInputError
 from ..motor import Drive
+from ..paper import CASE_PAYLOAD_KG
+from ..paper import TABLES as PAPER_TABLES
 from ..simulation import SimulationSettings, UnmodelledEffects
 from ..trajectory import paper_trajectory
 from .experiments import (
-    CASE_PAYLOAD_KG,
     CASES,
     FIT_TARGET,
-    PAPER_TABLES,
     TRAJECTORIES,
     RunSpec,
     experiment_specs,
@@ -246,7 +246,7 @@ def computed_bounds(design: Design) -> np.ndarray:
     from .model_error import QUICK, compute_bounds, default_region
 
     result = compute_bounds(design, default_region(), ("paper",), QUICK)
-    return np.asarray(result.bounds[0].F_per_joint_Nm)
+    return np.asarray(result.bounds[0].F_per_joint_nm)
 
 
 def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
@@ -324,7 +324,7 @@ def _context(options, settings, drive, bounds, fit, runs, frequencies) -> dict:
         "summary": summary, "notes": notes,
         "settings": dataclasses.asdict(settings), "quick": options.quick,
         "duration_fraction": options.fraction,
-        "torque_constant_Nm_per_A": drive.params.K_m, "drive": drive.describe(),
+        "torque_constant_nm_per_A": drive.params.K_m, "drive": drive.describe(),
         "retuned_F_minus_eta_nm": list(bounds),
         "fit": {"target": list(FIT_TARGET), "paper_value": target, "coulomb_friction_nm": friction,
                 "fitted_value": fitted_value, "target_reached": reached, "text": fit_text,

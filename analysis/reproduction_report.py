@@ -12,7 +12,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..files import write_json_atomic
-from .experiments import CASES, FIT_TARGET, PAPER_TABLES, TRAJECTORIES, find_run
+from ..paper import TABLES as PAPER_TABLES
+from .experiments import CASES, FIT_TARGET, TRAJECTORIES, find_run
 from .report import Report
 
 METRICS = {

@@ -74,7 +74,7 @@ def run(repeats: int, min_repeat_s: float, seed: int = 0) -> list[Row]:
 
     position, rotation, twist = random_states(design, BATCH, rng)
     theta = rss6_pin.inverse_kinematics(design, position, rotation)
-    theta_dot = np.einsum("nij,nj->ni", rss6_pin.jacobian(design, position, rotation), twist)
+    theta_dot = np.einsum("nij,nj->ni", rss6_pin.jacobian.jacobian(design, position, rotation), twist)
 
     def decoupled_batch():
         return decoupled.evaluate(theta, theta_dot, pose=(position, rotation))

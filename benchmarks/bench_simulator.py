@@ -61,7 +61,7 @@ def run(repeats: int, duration_s: float, min_repeat_s: float) -> list[Row]:
     plant = Plant(design, drive, settings, effects)
     ex = plant.exact
     state = ex.assemble(*rss6_pin.home_pose(design))
-    command = ex.gravity(np.zeros(6))  # hold at home: the state stays put, every repeat does the same work
+    command = ex.gravity_torque(np.zeros(6))  # hold at home: the state stays put, every repeat does the same work
     current = drive.current_reference(command)
     tau_tree = ex.tree_torque(state, command)
 

@@ -1,18 +1,18 @@
 """Controllers for the 6-RSS manipulator: the sampled-controller protocol, SISO LQR and sliding-mode control.
 
-- :mod:`.base`: :class:`Measurement`, :class:`JointReference`, the :class:`Controller`
-  protocol the simulator calls, a minimal :class:`PD`, and :func:`sampled_loop_poles`.
+- :mod:`.base`: a minimal :class:`PD` and :func:`sampled_loop_poles` (the protocol,
+  :class:`Measurement`, :class:`JointReference`, :class:`Controller`, is :mod:`rss6_pin.control`).
 - :mod:`.lqr`: the single-link LQR of §4.1 (Eqs. 27-30).
 - :mod:`.smc`: the sliding-mode controller of §4.2 (Eqs. 31-39) on the decoupled model.
 """
 
-from .base import PD, Controller, JointReference, Measurement, rigid_joint, sampled_loop_poles
-from .lqr import LQR, PAPER_LQR_GAIN, LQRDesign, lqr_design, paper_lqr_design
+from ..control import Controller, JointReference, Measurement
+from .base import PD, rigid_joint, sampled_loop_poles
+from .lqr import LQR, LQRDesign, lqr_design, paper_lqr_design
 from .smc import SMC, SMCGains, sat, sliding_variable, smc_torque
 
 __all__ = [
     "LQR",
-    "PAPER_LQR_GAIN",
     "PD",
     "SMC",
     "Controller",

@@ -1,19 +1,9 @@
-"""The controller protocol: what a joint-space controller sees and returns (paper §4, Fig. 7).
+"""What the paper's controllers share: argument checks, a minimal :class:`PD` and the sampled-loop check.
 
-A controller is sampled: at every sample instant t_k = k T the simulator (or the
-real-time loop) hands it a :class:`Measurement` (the encoder angles and their
-backward-difference rates, paper §5) and a :class:`JointReference` (the desired
-motor motion from inverse kinematics, and the desired platform pose), and it
-returns the six motor torque commands [N·m], held constant until the next sample
-(zero-order hold).  Nothing else is part of the contract:
-
->>> class Zero:                                   # doctest: +SKIP
-...     name = "zero"
-...     sample_time_s = 1e-3
-...     def reset(self) -> None: ...
-...     def __call__(self, measurement, reference): return np.zeros(6)
-
-:class:`PD` is the smallest useful example; :mod:`.lqr` and :mod:`.smc` hold the
+The protocol they implement (:class:`~rss6_pin.control.Measurement`,
+:class:`~rss6_pin.control.JointReference`, :class:`~rss6_pin.control.Controller`) is in the
+core, :mod:`rss6_pin.control`, because the simulator calls it.  :class:`PD` is the smallest useful
+example; :mod:`.lqr` and :mod:`.smc` hold the
 paper's two controllers.  :func:`sampled_loop_poles` is the linear check they
 share: the poles of a PD-like law on a two-state plant, sampled with a
 zero-order hold, with the rate measured exactly or by backward difference.
@@ -22,17 +12,19 @@ zero-order hold, with the rate measured exactly or by backward difference.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Protocol, runtime_checkable
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.signal import cont2discrete
 
 from ..checks import finite_number, vector
+from ..control import JointReference, Measurement
 from ..errors import InvalidInputError
+from ..paper import ASSUMED_SAMPLE_TIME_S, LEGS
 
 #: Number of motors (legs).
-N_JOINTS = 6
+N_JOINTS = LEGS
 
 VelocityMeasurement = Literal["exact", "backward_difference"]
 
@@ -46,98 +38,6 @@ def per_joint(field: str, value: ArrayLike, *, positive: bool = False, non_negat
 def positive_scalar(field: str, value: float) -> float:
     """``value`` as a finite float > 0, else :class:`InvalidInputError` naming ``field``."""
     return finite_number(field, value, positive=True)
-
-
-# ------------------------------------------------------------------------------ the protocol
-@dataclass(frozen=True)
-class Measurement:
-    """What the controller sees at a sample instant.
-
-    Attributes
-    ----------
-    time_s : float
-        Sample instant t_k [s].
-    theta_rad : numpy.ndarray, shape (6,)
-        Encoder angles θ [rad] (SPEC convention, quantised by the simulator).
-    theta_dot : numpy.ndarray, shape (6,)
-        Rates θ̇ [rad/s], by backward difference of the encoder angles (paper §5).
-    """
-
-    time_s: float
-    theta_rad: np.ndarray
-    theta_dot: np.ndarray
-
-    def __post_init__(self) -> None:
-        t = float(self.time_s)
-        if not np.isfinite(t):
-            raise InvalidInputError("time_s", self.time_s, "must be finite")
-        object.__setattr__(self, "time_s", t)
-        object.__setattr__(self, "theta_rad", vector("theta_rad", self.theta_rad, N_JOINTS))
-        object.__setattr__(self, "theta_dot", vector("theta_dot", self.theta_dot, N_JOINTS))
-
-
-@dataclass(frozen=True)
-class JointReference:
-    """The desired motion at a sample instant: motor angles from inverse kinematics and the platform pose.
-
-    Attributes
-    ----------
-    theta_rad, theta_dot, theta_ddot : numpy.ndarray, shape (6,) each
-        Desired motor angles q_d [rad], rates q̇_d [rad/s] and accelerations q̈_d [rad/s²].
-    position : numpy.ndarray, shape (3,)
-        Desired platform origin p_d in the world frame [m].
-    rotation : numpy.ndarray, shape (3, 3)
-        Desired platform orientation R_d (platform frame to world frame).  The pose is
-        what q_d closes on; model-based controllers use it to warm-start forward
-        kinematics.
-    """
-
-    theta_rad: np.ndarray
-    theta_dot: np.ndarray
-    theta_ddot: np.ndarray
-    position: np.ndarray
-    rotation: np.ndarray
-
-    def __post_init__(self) -> None:
-        for name in ("theta_rad", "theta_dot", "theta_ddot"):
-            object.__setattr__(self, name, vector(name, getattr(self, name), N_JOINTS))
-        object.__setattr__(self, "position", vector("position", self.position, 3))
-        rotation = np.array(self.rotation, dtype=float)
-        if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
-            raise InvalidInputError("rotation", rotation.shape, "must be a finite (3, 3) matrix")
-        rotation.setflags(write=False)
-        object.__setattr__(self, "rotation", rotation)
-
-    @classmethod
-    def at_rest(cls, theta_rad: ArrayLike, position: ArrayLike, rotation: ArrayLike) -> JointReference:
-        """A set-point: q_d = ``theta_rad``, q̇_d = q̈_d = 0, at the platform pose (``position``, ``rotation``)."""
-        zeros = np.zeros(N_JOINTS)
-        return cls(theta_rad, zeros, zeros, position, rotation)
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """A sampled joint-space controller: (Measurement, JointReference) → six torques [N·m].
-
-    Attributes
-    ----------
-    name : str
-        Label for logs and reports.
-    sample_time_s : float
-        Sample period T [s] the controller was designed for; the caller holds each
-        command constant (zero-order hold) for T.
-    """
-
-    name: str
-    sample_time_s: float
-
-    def reset(self) -> None:
-        """Forget every internal state (warm starts, filters) before a new run."""
-        ...
-
-    def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
-        """The torque command τ [N·m], shape (6,), for this sample."""
-        ...
 
 
 # --------------------------------------------------------------------------- a minimal example
@@ -171,7 +71,7 @@ class PD:
     kp_nm_per_rad: np.ndarray
     kd_nms_per_rad: np.ndarray
     feedforward_nm: np.ndarray = 0.0
-    sample_time_s: float = 1e-3
+    sample_time_s: float = ASSUMED_SAMPLE_TIME_S
     name: str = "PD"
 
     def __post_init__(self) -> None:

@@ -46,12 +46,13 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 from scipy.signal import cont2discrete
 
+from ..control import JointReference, Measurement
 from ..design import Design
 from ..errors import InvalidInputError
+from ..paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
+from ..paper import LQR_GAIN
 from ..single_link import StateSpace, linearize
 from .base import (
-    JointReference,
-    Measurement,
     VelocityMeasurement,
     positive_scalar,
     sampled_loop_poles,
@@ -62,11 +63,6 @@ logger = logging.getLogger(__name__)
 LQRKind = Literal["continuous", "discrete", "given"]
 LQR_KINDS: tuple[str, ...] = ("continuous", "discrete", "given")
 
-#: The paper's experimental gain K = [K_θ, K_θ̇] (§5), [N·m/rad, N·m·s/rad].
-PAPER_LQR_GAIN: tuple[float, float] = (80.0, 27.5e-3)
-
-#: Default sample time T [s] (1 kHz).
-DEFAULT_SAMPLE_TIME_S = 1e-3
 
 
 def _frozen(a: np.ndarray | None) -> np.ndarray | None:
@@ -266,7 +262,7 @@ def paper_lqr_design(
     design: Design,
     sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
     *,
-    gain: ArrayLike = PAPER_LQR_GAIN,
+    gain: ArrayLike = LQR_GAIN,
     theta_op_rad: float = 0.0,
     motor_friction: bool = False,
     include_payload: bool = False,

@@ -61,14 +61,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..control import JointReference, Measurement
 from ..decoupled import VARIANTS, DecoupledModel, Variant
 from ..design import Design
 from ..errors import ConvergenceError, InvalidInputError, SingularPoseError
 from ..kinematics import forward_kinematics
+from ..paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
+from ..paper import SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
 from .base import (
     N_JOINTS,
-    JointReference,
-    Measurement,
     VelocityMeasurement,
     per_joint,
     positive_scalar,
@@ -82,13 +83,6 @@ logger = logging.getLogger(__name__)
 #: platform, and one warm-started Newton step reaches it (1e-12 would take two).
 FK_TOLERANCE_M = 1e-9
 
-#: The paper's SMC parameters (§5): λ [1/s], η [N·m], F [N·m].
-PAPER_LAMBDA_PER_S = 18.0
-PAPER_ETA_NM = 0.1
-PAPER_SWITCHING_GAIN_NM = 1.6
-
-#: Default sample time T [s].
-DEFAULT_SAMPLE_TIME_S = 1e-3
 #: Reference joint inertia for the choice of the linear gain k = A + F/Φ [kg·m²]: about the smallest
 #: eigenvalue (1.23e-3) of the exact motor-space mass matrix at home.
 REFERENCE_INERTIA_KG_M2 = 1.2e-3
@@ -137,7 +131,7 @@ class SMCGains:
     switching_gain_nm: np.ndarray
     damping_nms_per_rad: np.ndarray
     boundary_layer_rad_s: np.ndarray
-    eta_nm: np.ndarray = PAPER_ETA_NM
+    eta_nm: np.ndarray = SMC_ETA_NM
     sample_time_s: float = DEFAULT_SAMPLE_TIME_S
 
     def __post_init__(self) -> None:
@@ -158,8 +152,8 @@ class SMCGains:
         cls,
         switching_gain_nm: ArrayLike,
         *,
-        lambda_per_s: ArrayLike = PAPER_LAMBDA_PER_S,
-        eta_nm: ArrayLike = PAPER_ETA_NM,
+        lambda_per_s: ArrayLike = SMC_LAMBDA_PER_S,
+        eta_nm: ArrayLike = SMC_ETA_NM,
         sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
         reference_inertia_kg_m2: float = REFERENCE_INERTIA_KG_M2,
     ) -> SMCGains:
@@ -180,20 +174,20 @@ class SMCGains:
     @classmethod
     def paper(cls, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, **kwargs) -> SMCGains:
         """λ = 18, η = 0.1, F = 1.6 (§5); A = 0.2 N·m·s/rad and Φ = 4 rad/s at T = 1 ms."""
-        return cls.from_switching_gain(PAPER_SWITCHING_GAIN_NM, sample_time_s=sample_time_s, **kwargs)
+        return cls.from_switching_gain(SMC_SWITCHING_GAIN_NM, sample_time_s=sample_time_s, **kwargs)
 
     @classmethod
     def retuned(
         cls,
-        bounds_F_per_joint_Nm: Sequence[float] | np.ndarray,
-        eta: ArrayLike = PAPER_ETA_NM,
+        bounds_F_per_joint_nm: Sequence[float] | np.ndarray,
+        eta: ArrayLike = SMC_ETA_NM,
         **kwargs,
     ) -> SMCGains:
         """F_i = bound_i + η from a per-joint model-error bound |Δf_i| ≤ bound_i [N·m] (Eq. 37)."""
-        if np.ndim(bounds_F_per_joint_Nm) != 1:
-            raise InvalidInputError("bounds_F_per_joint_Nm", np.shape(bounds_F_per_joint_Nm),
+        if np.ndim(bounds_F_per_joint_nm) != 1:
+            raise InvalidInputError("bounds_F_per_joint_nm", np.shape(bounds_F_per_joint_nm),
                                     f"must hold {N_JOINTS} bounds, one per joint")
-        bounds = per_joint("bounds_F_per_joint_Nm", bounds_F_per_joint_Nm, non_negative=True)
+        bounds = per_joint("bounds_F_per_joint_nm", bounds_F_per_joint_nm, non_negative=True)
         eta_nm = per_joint("eta", eta, positive=True)
         return cls.from_switching_gain(bounds + eta_nm, eta_nm=eta_nm, **kwargs)
 
@@ -324,15 +318,15 @@ class SMC:
     def retuned(
         cls,
         design: Design,
-        bounds_F_per_joint_Nm: Sequence[float] | np.ndarray,
-        eta: ArrayLike = PAPER_ETA_NM,
+        bounds_F_per_joint_nm: Sequence[float] | np.ndarray,
+        eta: ArrayLike = SMC_ETA_NM,
         *,
         sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
         variant: Variant = "paper",
-        lambda_per_s: ArrayLike = PAPER_LAMBDA_PER_S,
+        lambda_per_s: ArrayLike = SMC_LAMBDA_PER_S,
     ) -> SMC:
         """F_i = bound_i + η from six model-error bounds [N·m] (:meth:`SMCGains.retuned`)."""
-        gains = SMCGains.retuned(bounds_F_per_joint_Nm, eta, sample_time_s=sample_time_s, lambda_per_s=lambda_per_s)
+        gains = SMCGains.retuned(bounds_F_per_joint_nm, eta, sample_time_s=sample_time_s, lambda_per_s=lambda_per_s)
         return cls(design, gains, variant=variant, name="SMC (retuned)")
 
     # ------------------------------------------------------------------------- protocol

@@ -10,7 +10,7 @@ from .errors import (
     SingularPoseError,
     UnreachablePoseError,
 )
-from .jacobian import jacobian, jacobian_q, jacobian_x, singularity_measures
+from .jacobian import jacobian_q, jacobian_x, singularity_measures
 from .kinematics import forward_kinematics, gamma, home_pose, inverse_kinematics
 from .rotations import rpy, zyz
 
@@ -27,7 +27,6 @@ __all__ = [
     "gamma",
     "home_pose",
     "inverse_kinematics",
-    "jacobian",
     "jacobian_q",
     "jacobian_x",
     "rpy",

@@ -583,7 +583,7 @@ def _run_model_error(args: argparse.Namespace, design: Design) -> int:
         args.out, design=design, region=region, variants=variants, quick=args.quick, seed=args.seed,
         progress=True, region_origin={"envelope": envelope.to_dict(), "safety": safety.to_dict()},
     )
-    rows = [[str(i), *(_num(b.F_per_joint_Nm[i - 1], 4) for b in bounds)] for i in _LEGS]
+    rows = [[str(i), *(_num(b.F_per_joint_nm[i - 1], 4) for b in bounds)] for i in _LEGS]
     print(_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
     print(f"\nwrote {args.out / 'bounds.json'} and {args.out / 'report.md'}")
     return EXIT_OK
@@ -596,7 +596,7 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     if args.bounds is not None:
         from .analysis.model_error import load_bounds
 
-        bounds = tuple(load_bounds(args.bounds, variant="paper").F_per_joint_Nm)
+        bounds = tuple(load_bounds(args.bounds, variant="paper").F_per_joint_nm)
     started = time.perf_counter()
     options = ReproduceOptions(quick=args.quick, workers=args.workers, bounds_F_nm=bounds)
     tables = reproduce(args.out, options, progress=lambda message: print(

@@ -116,7 +116,7 @@ class DecoupledTerms:
         M̂(q) [kg·m²] (Eqs. 20, 25).
     coriolis : (N, 6, 6)
         C(q, q̇) = c_d I + (Jᵀ)⁻¹ K d/dt(J⁻¹) [N·m·s/rad] (Eq. 20).
-    gravity : (N, 6)
+    gravity_torque : (N, 6)
         G(q) [N·m] (Eqs. 16-17, 20).
     bias : (N, 6)
         N̂(q, q̇) = (C + K_v I) q̇ + G [N·m] (Eqs. 25-26).
@@ -134,7 +134,7 @@ class DecoupledTerms:
     platform_inertia: np.ndarray
     mass_matrix: np.ndarray
     coriolis: np.ndarray
-    gravity: np.ndarray
+    gravity_torque: np.ndarray
     bias: np.ndarray
 
 
@@ -195,7 +195,7 @@ class DecoupledModel:
         """
         d = self.design
         coupler = 0.5 * d.m_l2 if self.variant == "paper" else d.m_l2
-        return 0.5 * d.l1 * d.gravity * (d.m_l1 + coupler)
+        return 0.5 * d.l1 * d.gravity_mps2 * (d.m_l1 + coupler)
 
     def platform_inertia_platform_frame(self) -> np.ndarray:
         """K of Eq. (15) in the platform frame, about the platform origin, shape (6, 6).
@@ -307,14 +307,14 @@ class DecoupledModel:
         mass = self.joint_inertia_kg_m2 * eye + 0.5 * (platform_mass + np.swapaxes(platform_mass, -1, -2))
         coriolis = d.link_damping * eye + jac_inv_t @ k @ jac_inv_dot
         gravity = self.link_gravity_nm * np.cos(theta) + np.einsum(
-            "nij,nj->ni", jac_inv_t, d.gravity * k[:, :, 2]
+            "nij,nj->ni", jac_inv_t, d.gravity_mps2 * k[:, :, 2]
         )
         bias = np.einsum("nij,nj->ni", coriolis, theta_dot) + d.viscous_friction * theta_dot + gravity
         values = dict(
             theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation,
             closure_residual_m=residual, twist=twist, jacobian=jac, jacobian_inverse=jac_inv,
             jacobian_inverse_dot=jac_inv_dot, platform_inertia=np.array(k), mass_matrix=mass,
-            coriolis=coriolis, gravity=gravity, bias=bias,
+            coriolis=coriolis, gravity_torque=gravity, bias=bias,
         )
         if single:
             values = {name: value[0] for name, value in values.items()}
@@ -329,13 +329,13 @@ class DecoupledModel:
         theta = np.asarray(theta_rad, dtype=float)
         return self.evaluate(theta, np.zeros(theta.shape), pose).mass_matrix
 
-    def gravity(self, theta_rad: ArrayLike, pose: tuple[ArrayLike, ArrayLike] | None = None) -> np.ndarray:
+    def gravity_torque(self, theta_rad: ArrayLike, pose: tuple[ArrayLike, ArrayLike] | None = None) -> np.ndarray:
         """G(q) = k_g cos θ + (Jᵀ)⁻¹ K [0 0 g 0 0 0]ᵀ (Eqs. 16-17, 20 as SPEC reads it) [N·m].
 
         Shape (6,) or (N, 6): the holding torques of a platform at rest.
         """
         theta = np.asarray(theta_rad, dtype=float)
-        return self.evaluate(theta, np.zeros(theta.shape), pose).gravity
+        return self.evaluate(theta, np.zeros(theta.shape), pose).gravity_torque
 
     def bias(
         self,

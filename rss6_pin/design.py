@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from . import paper as published
 from .errors import DesignError
 from .files import write_text_atomic
 
-_SIX = 6
 _SEQUENCES = ("lambda_b", "lambda_p", "payload_offset")
 
 
@@ -65,32 +65,32 @@ class Design:
         Point-mass payload on the platform [kg]; 0 for none (case II: 0.2).
     payload_offset : tuple of three floats
         Payload position in the platform frame [m].
-    gravity : float
+    gravity_mps2 : float
         Magnitude of gravity along −z of the world frame [m/s²].
     """
 
-    l1: float = 0.082
-    l2: float = 0.285
-    r_b: float = 0.250
-    r_p: float = 0.145
-    lambda_b: tuple[float, ...] = _deg(0, 100, 120, 220, 240, 340)
-    lambda_p: tuple[float, ...] = _deg(32.5, 67.5, 152.5, 187.5, 272.5, 307.5)
-    m_l1: float = 0.184
-    m_l2: float = 0.085
-    m_p: float = 0.483
+    l1: float = published.L1_M
+    l2: float = published.L2_M
+    r_b: float = published.BASE_RADIUS_M
+    r_p: float = published.PLATFORM_RADIUS_M
+    lambda_b: tuple[float, ...] = _deg(*published.LAMBDA_B_DEG)
+    lambda_p: tuple[float, ...] = _deg(*published.LAMBDA_P_DEG)
+    m_l1: float = published.INPUT_LINK_MASS_KG
+    m_l2: float = published.COUPLER_MASS_KG
+    m_p: float = published.PLATFORM_MASS_KG
     input_link_radius: float = 0.006
     coupler_radius: float = 0.004
     platform_thickness: float = 0.006
-    rotor_inertia: float = 17.65e-5
-    viscous_friction: float = 0.178
+    rotor_inertia: float = published.ROTOR_INERTIA_KG_M2
+    viscous_friction: float = published.VISCOUS_FRICTION_NMS_PER_RAD
     link_damping: float = 0.0
-    phase_resistance: float = 1.5
-    phase_inductance: float = 6.5e-3
-    torque_constant: float = 0.000455
-    rotor_teeth: int = 50
+    phase_resistance: float = published.PHASE_RESISTANCE_OHM
+    phase_inductance: float = published.PHASE_INDUCTANCE_H
+    torque_constant: float = published.TORQUE_CONSTANT_NM_PER_A
+    rotor_teeth: int = published.ROTOR_TEETH
     payload_mass: float = 0.0
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gravity: float = 9.81
+    gravity_mps2: float = 9.81
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -105,8 +105,8 @@ class Design:
                 raise DesignError(f.name, value, "must hold numbers" if sequence else "must be a number") from exc
             if f.name != "rotor_teeth":
                 object.__setattr__(self, f.name, converted)
-        _check_count("lambda_b", self.lambda_b, _SIX)
-        _check_count("lambda_p", self.lambda_p, _SIX)
+        _check_count("lambda_b", self.lambda_b, published.LEGS)
+        _check_count("lambda_p", self.lambda_p, published.LEGS)
         _check_count("payload_offset", self.payload_offset, 3)
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
@@ -116,7 +116,7 @@ class Design:
         positive = (
             "l1", "l2", "r_b", "r_p", "m_l1", "m_l2", "m_p", "input_link_radius",
             "coupler_radius", "platform_thickness", "phase_resistance",
-            "phase_inductance", "torque_constant", "gravity",
+            "phase_inductance", "torque_constant", "gravity_mps2",
         )
         for name in positive:
             if getattr(self, name) <= 0:

@@ -283,7 +283,7 @@ class ExactModel:
         mass, bias = self._projected(state, "motor")
         return mass, bias + self.design.viscous_friction * state.theta_dot
 
-    def gravity(self, theta_rad: ArrayLike) -> np.ndarray:
+    def gravity_torque(self, theta_rad: ArrayLike) -> np.ndarray:
         """Motor torques that hold the mechanism at rest at θ [N·m], shape (6,)."""
         return self.motor_dynamics(theta_rad, np.zeros(6))[1]
 

@@ -79,7 +79,7 @@ def build_model(design: Design, a_joint: AJoint = "universal") -> ClosedChainMod
     motor joints (Pinocchio's CRBA, RNEA, ABA and constraint dynamics include it).
     """
     model = pin.buildModelFromXML(urdf_string(design, a_joint))
-    model.gravity = pin.Motion(np.array([0.0, 0.0, -design.gravity, 0.0, 0.0, 0.0]))
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -design.gravity_mps2, 0.0, 0.0, 0.0]))
     joint = {model.names[j]: j for j in range(model.njoints)}
     motors = [joint[f"motor_{n}"] for n in range(1, 7)]
     per_leg = 3 if a_joint == "gimbal" else 2

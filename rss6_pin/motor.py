@@ -65,9 +65,7 @@ from numpy.typing import ArrayLike
 from .checks import finite_array, finite_number
 from .design import Design
 from .errors import InvalidInputError
-
-#: K_m as printed in the paper (§3.4) [N·m/A].
-PAPER_TORQUE_CONSTANT = 0.000455
+from .paper import TORQUE_CONSTANT_NM_PER_A
 
 #: Default current-loop bandwidth of :class:`Drive` [Hz] (assumption).
 DEFAULT_BANDWIDTH_HZ = 500.0
@@ -147,7 +145,7 @@ class MotorParameters:
     @property
     def k_m_note(self) -> str:
         """Where the K_m value comes from, for reports."""
-        if math.isclose(self.K_m, PAPER_TORQUE_CONSTANT, rel_tol=1e-12):
+        if math.isclose(self.K_m, TORQUE_CONSTANT_NM_PER_A, rel_tol=1e-12):
             return "as printed; SPEC: probably a unit misprint"
         return "user value, not the paper's 0.000455"
 

@@ -28,15 +28,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .controllers.base import Controller, JointReference, Measurement
+from .control import Controller, JointReference, Measurement
 from .design import Design
 from .errors import InvalidInputError, SimulationDivergedError
 from .exact import ExactModel
 from .kinematics import home_pose
 from .motor import Drive
+from .paper import ASSUMED_SAMPLE_TIME_S, ENCODER_COUNTS_PER_REV
 from .trajectory import JointReferences
 
-COUNTS_PER_REV = 4096 * 4
 #: The closure residual is read every this many control periods (reading it costs more than a plant step).
 RESIDUAL_EVERY = 10
 #: Projected-Jacobi sweeps of the implicit Coulomb friction (the motor-space inverse inertia is
@@ -101,9 +101,9 @@ class SimulationSettings:
         A closure residual above this stops the run.
     """
 
-    sample_time_s: float = 1e-3
+    sample_time_s: float = ASSUMED_SAMPLE_TIME_S
     substeps: int = 5
-    counts_per_rev: int = COUNTS_PER_REV
+    counts_per_rev: int = ENCODER_COUNTS_PER_REV
     baumgarte_frequency_hz: float = 40.0
     max_error_rad: float = 0.35
     closure_limit_m: float = 1e-6
@@ -246,7 +246,7 @@ def simulate(
     plant_design : Design
         The real machine (its payload may be unknown to the controller).
     controller : Controller
-        Called once per sample; see :mod:`rss6_pin.controllers.base`.
+        Called once per sample; see :mod:`rss6_pin.control`.
     references : JointReferences
         Desired motion at t_k = k · sample_time_s, k = 0..K−1.
     progress : callable, optional

@@ -88,7 +88,7 @@ def single_link_damping(design: Design, motor_friction: bool = False) -> float:
 
 def gravity_moment(design: Design, include_payload: bool = False) -> float:
     """G = l1 g (½ m_l1 + m_eq), the amplitude of the gravity torque of Eq. (13) [N·m]."""
-    return float(design.l1 * design.gravity * (0.5 * design.m_l1 + equivalent_mass(design, include_payload)))
+    return float(design.l1 * design.gravity_mps2 * (0.5 * design.m_l1 + equivalent_mass(design, include_payload)))
 
 
 def gravity_torque(design: Design, theta_rad: ArrayLike, include_payload: bool = False) -> np.ndarray:

@@ -19,6 +19,7 @@ from .design import Design
 from .errors import InvalidInputError
 from .jacobian import jacobian_rate
 from .kinematics import home_pose, inverse_kinematics
+from .paper import CASE_FREQUENCY_RAD_S, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_AMPLITUDE_M
 from .rotations import cross, rot_y, rot_z, rpy
 
 
@@ -38,7 +39,7 @@ class SineTrajectory:
 
     amplitude_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     amplitude_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    frequency_rad_s: float = np.pi / 10
+    frequency_rad_s: float = CASE_FREQUENCY_RAD_S["I"]
 
     def __post_init__(self) -> None:
         for name in ("amplitude_position_m", "amplitude_rpy_rad"):
@@ -125,11 +126,12 @@ def paper_trajectory(case: str, kind: str) -> SineTrajectory:
     kind : {"translation", "orientation"}
         x_d = y_d = 0.03 sin(ωt) m, or roll φ_d = pitch θ_d = 5° sin(ωt).
     """
-    frequencies = {"I": np.pi / 10, "II": np.pi / 15}
-    if case not in frequencies:
+    if case not in CASE_FREQUENCY_RAD_S:
         raise InvalidInputError("case", case, "must be 'I' or 'II'")
     if kind == "translation":
-        return SineTrajectory((0.03, 0.03, 0.0), (0.0, 0.0, 0.0), frequencies[case])
+        a = TRANSLATION_AMPLITUDE_M
+        return SineTrajectory((a, a, 0.0), (0.0, 0.0, 0.0), CASE_FREQUENCY_RAD_S[case])
     if kind == "orientation":
-        return SineTrajectory((0.0, 0.0, 0.0), (np.radians(5.0), np.radians(5.0), 0.0), frequencies[case])
+        a = ORIENTATION_AMPLITUDE_RAD
+        return SineTrajectory((0.0, 0.0, 0.0), (a, a, 0.0), CASE_FREQUENCY_RAD_S[case])
     raise InvalidInputError("kind", kind, "must be 'translation' or 'orientation'")

@@ -17,8 +17,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from rss6_pin import Design, home_pose, jacobian, singularity_measures
+from rss6_pin import Design, home_pose, singularity_measures
 from rss6_pin.cli import get_argument_parser, main
+from rss6_pin.jacobian import jacobian
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:

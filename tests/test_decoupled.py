@@ -13,8 +13,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rss6_pin import Design, InvalidInputError, forward_kinematics, inverse_kinematics, jacobian
+from rss6_pin import Design, InvalidInputError, forward_kinematics, inverse_kinematics
 from rss6_pin.decoupled import DecoupledModel, DecoupledTerms
+from rss6_pin.jacobian import jacobian
 from rss6_pin.kinematics import gamma, home_pose
 from rss6_pin.rotations import rpy
 
@@ -46,8 +47,8 @@ def _hand_link_gravity(design: Design, variant: str) -> float:
     """Link part of G at θ = 0 (cos θ = 1) [N·m]: Eq. (17) as printed, or half the coupler at A_i."""
     d = design
     if variant == "paper":
-        return 0.5 * d.l1 * d.m_l1 * d.gravity + 0.25 * d.l1 * d.m_l2 * d.gravity
-    return 0.5 * d.l1 * d.m_l1 * d.gravity + 0.5 * d.l1 * d.m_l2 * d.gravity
+        return 0.5 * d.l1 * d.m_l1 * d.gravity_mps2 + 0.25 * d.l1 * d.m_l2 * d.gravity_mps2
+    return 0.5 * d.l1 * d.m_l1 * d.gravity_mps2 + 0.5 * d.l1 * d.m_l2 * d.gravity_mps2
 
 
 def _hand_diagonal_inertia(design: Design, variant: str) -> float:
@@ -104,17 +105,17 @@ def test_holding_torque_at_home_matches_hand_computation(variant):
     """
     model = DecoupledModel(DESIGN, variant)
     m = 3 * DESIGN.m_l2 + DESIGN.m_p
-    expected = _hand_link_gravity(DESIGN, variant) + m * DESIGN.gravity / (6 * _home_vertical_jacobian(DESIGN))
+    expected = _hand_link_gravity(DESIGN, variant) + m * DESIGN.gravity_mps2 / (6 * _home_vertical_jacobian(DESIGN))
     zero = np.zeros(6)
-    np.testing.assert_allclose(model.gravity(zero), expected, rtol=1e-12)
+    np.testing.assert_allclose(model.gravity_torque(zero), expected, rtol=1e-12)
     np.testing.assert_allclose(model.bias(zero, zero), expected, rtol=1e-12)
     np.testing.assert_allclose(model.torque(zero, zero, zero), expected, rtol=1e-12)
 
 
 def test_paper_holding_torque_is_about_0_190_nm():
     """The lead's estimate: ½ l1 g (m_l1 + ½ m_l2) + m g l1 / 6 = 0.0911 + 0.0989 = 0.1900 N·m."""
-    np.testing.assert_allclose(DecoupledModel(DESIGN, "paper").gravity(np.zeros(6)), 0.19004, atol=1e-5)
-    np.testing.assert_allclose(DecoupledModel(DESIGN, "consistent").gravity(np.zeros(6)), 0.20714, atol=1e-5)
+    np.testing.assert_allclose(DecoupledModel(DESIGN, "paper").gravity_torque(np.zeros(6)), 0.19004, atol=1e-5)
+    np.testing.assert_allclose(DecoupledModel(DESIGN, "consistent").gravity_torque(np.zeros(6)), 0.20714, atol=1e-5)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -164,10 +165,10 @@ def test_gravity_balances_the_platform_weight_at_a_tilted_pose(variant):
     """Jᵀ (G − k_g cos θ) = K g e_z at any pose: the platform's weight, here [0 0 m g 0 0 0] (Σ b_i = 0)."""
     theta, _, _, positions, rotations = _random_states(np.random.default_rng(7), 1)
     model = DecoupledModel(DESIGN, variant)
-    platform_part = model.gravity(theta[0]) - model.link_gravity_nm * np.cos(theta[0])
+    platform_part = model.gravity_torque(theta[0]) - model.link_gravity_nm * np.cos(theta[0])
     wrench = jacobian(DESIGN, positions[0], rotations[0]).T @ platform_part
     m = 3 * DESIGN.m_l2 + DESIGN.m_p
-    np.testing.assert_allclose(wrench, [0, 0, m * DESIGN.gravity, 0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(wrench, [0, 0, m * DESIGN.gravity_mps2, 0, 0, 0], atol=1e-9)
 
 
 # ---------------------------------------------------------------- Eq. (18) in motion
@@ -191,7 +192,7 @@ def test_coriolis_term_matches_platform_acceleration_by_finite_differences(varia
         xi_dot = (twists[1] - twists[0]) / (2 * h)
         terms = model.evaluate(q, qd)
         platform = terms.jacobian_inverse.T @ terms.platform_inertia @ xi_dot
-        rest = (model.torque(q, qd, qdd) - terms.gravity - (design.link_damping + design.viscous_friction) * qd
+        rest = (model.torque(q, qd, qdd) - terms.gravity_torque - (design.link_damping + design.viscous_friction) * qd
                 - model.joint_inertia_kg_m2 * qdd)
         np.testing.assert_allclose(rest, platform, rtol=0, atol=1e-6 * np.abs(platform).max() + 1e-9)
 
@@ -202,13 +203,13 @@ def test_batch_equals_per_state(variant):
     model = DecoupledModel(DESIGN, variant)
     theta, theta_dot, theta_ddot, _, _ = _random_states(np.random.default_rng(9), 5)
     torque = model.torque(theta, theta_dot, theta_ddot)
-    mass, bias, grav = model.mass_matrix(theta), model.bias(theta, theta_dot), model.gravity(theta)
+    mass, bias, grav = model.mass_matrix(theta), model.bias(theta, theta_dot), model.gravity_torque(theta)
     assert torque.shape == bias.shape == grav.shape == (5, 6) and mass.shape == (5, 6, 6)
     for k in range(5):
         np.testing.assert_allclose(torque[k], model.torque(theta[k], theta_dot[k], theta_ddot[k]), atol=1e-12)
         np.testing.assert_allclose(mass[k], model.mass_matrix(theta[k]), atol=1e-14)
         np.testing.assert_allclose(bias[k], model.bias(theta[k], theta_dot[k]), atol=1e-12)
-        np.testing.assert_allclose(grav[k], model.gravity(theta[k]), atol=1e-12)
+        np.testing.assert_allclose(grav[k], model.gravity_torque(theta[k]), atol=1e-12)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -262,17 +263,17 @@ def test_invalid_variant_and_design_are_refused():
 @pytest.mark.parametrize(
     ("call", "field"),
     [
-        (lambda m: m.gravity(np.zeros(5)), "theta_rad"),
+        (lambda m: m.gravity_torque(np.zeros(5)), "theta_rad"),
         (lambda m: m.mass_matrix(np.zeros((2, 7))), "theta_rad"),
         (lambda m: m.bias(np.zeros(6), np.zeros((1, 6))), "theta_dot_rad_s"),
         (lambda m: m.bias(np.zeros((2, 6)), np.zeros((3, 6))), "theta_dot_rad_s"),
         (lambda m: m.bias(np.zeros(6), np.full(6, np.nan)), "theta_dot_rad_s"),
         (lambda m: m.torque(np.zeros(6), np.zeros(6), np.zeros(3)), "theta_ddot_rad_s2"),
-        (lambda m: m.gravity(np.zeros(6), pose=np.zeros(3)), "pose"),
-        (lambda m: m.gravity(np.zeros((2, 6)), pose=home_pose(DESIGN)), "pose"),
-        (lambda m: m.gravity(np.zeros(6), pose=(home_pose(DESIGN)[0] + 0.001, np.eye(3))), "pose"),
-        (lambda m: m.gravity(np.zeros(6), pose=(np.zeros(4), np.eye(3))), "position"),
-        (lambda m: m.gravity(np.zeros(6), pose=(home_pose(DESIGN)[0], 2 * np.eye(3))), "rotation"),
+        (lambda m: m.gravity_torque(np.zeros(6), pose=np.zeros(3)), "pose"),
+        (lambda m: m.gravity_torque(np.zeros((2, 6)), pose=home_pose(DESIGN)), "pose"),
+        (lambda m: m.gravity_torque(np.zeros(6), pose=(home_pose(DESIGN)[0] + 0.001, np.eye(3))), "pose"),
+        (lambda m: m.gravity_torque(np.zeros(6), pose=(np.zeros(4), np.eye(3))), "position"),
+        (lambda m: m.gravity_torque(np.zeros(6), pose=(home_pose(DESIGN)[0], 2 * np.eye(3))), "rotation"),
     ],
 )
 def test_malformed_input_is_refused_naming_the_field(call, field):

@@ -48,7 +48,7 @@ def test_paper_design_has_section_3_4_motor_and_spec_defaults():
     assert design.link_damping == 0.0
     assert design.payload_mass == 0.0
     assert design.payload_offset == (0.0, 0.0, 0.0)
-    assert design.gravity == 9.81
+    assert design.gravity_mps2 == 9.81
     assert (design.input_link_radius, design.coupler_radius, design.platform_thickness) == (0.006, 0.004, 0.006)
 
 

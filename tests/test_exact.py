@@ -12,9 +12,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rss6_pin import Design, home_pose, jacobian
+from rss6_pin import Design, home_pose
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
 from rss6_pin.exact import ExactModel
+from rss6_pin.jacobian import jacobian
 from rss6_pin.rotations import exp_so3
 from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
 
@@ -107,7 +108,7 @@ def test_mass_matrix_symmetric_positive_definite_across_the_workspace(model):
 
 def test_gravity_is_motor_dynamics_at_rest(model):
     theta = model.assemble(*home_pose(DESIGN)).theta
-    np.testing.assert_allclose(model.gravity(theta), model.motor_dynamics(theta, np.zeros(6))[1], atol=0)
+    np.testing.assert_allclose(model.gravity_torque(theta), model.motor_dynamics(theta, np.zeros(6))[1], atol=0)
 
 
 def test_holding_torque_at_home_by_virtual_work():
@@ -122,10 +123,10 @@ def test_holding_torque_at_home_by_virtual_work():
         p, r = home_pose(design)
         jac = jacobian(design, p, r)
         moving = design.m_p + payload + 3 * design.m_l2
-        legs = design.gravity * (design.m_l1 / 2 + design.m_l2 / 2) * design.l1
-        expected = legs + np.linalg.solve(jac.T, np.array([0, 0, design.gravity * moving, 0, 0, 0]))
+        legs = design.gravity_mps2 * (design.m_l1 / 2 + design.m_l2 / 2) * design.l1
+        expected = legs + np.linalg.solve(jac.T, np.array([0, 0, design.gravity_mps2 * moving, 0, 0, 0]))
         model = ExactModel(design)
-        np.testing.assert_allclose(model.gravity(np.zeros(6)), expected, rtol=1e-12)
+        np.testing.assert_allclose(model.gravity_torque(np.zeros(6)), expected, rtol=1e-12)
         np.testing.assert_allclose(model.inverse_dynamics(p, r, np.zeros(6), np.zeros(6)), expected, rtol=1e-12)
 
 
@@ -162,7 +163,7 @@ def test_universal_joint_equals_spherical_gimbal(model):
             alpha = pin.getAcceleration(gimbal.model, data, int(joint), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             assert abs(axis @ omega) < 1e-12
             assert abs(axis @ alpha.angular) < 1e-9
-    np.testing.assert_allclose(gimbal.gravity(np.zeros(6)), model.gravity(np.zeros(6)), atol=1e-14)
+    np.testing.assert_allclose(gimbal.gravity_torque(np.zeros(6)), model.gravity_torque(np.zeros(6)), atol=1e-14)
 
 
 def test_constraint_jacobian_matches_pinocchio(model):

@@ -238,7 +238,7 @@ def generalized_force(
     motion = body_motion(design, position_m, rotation, twist_world, twist_dot_world)
     masses = body_masses(design)
     inertias = body_inertias(design, position_m, rotation)
-    force = masses[:, None] * (motion.acceleration_mps2 + design.gravity * E_Z)
+    force = masses[:, None] * (motion.acceleration_mps2 + design.gravity_mps2 * E_Z)
     spin = np.einsum("bij,bj->bi", inertias, motion.omega_radps)
     moment = np.einsum("bij,bj->bi", inertias, motion.alpha_radps2) + np.cross(motion.omega_radps, spin)
     inertial = np.einsum("jbk,bk->j", t_linear, force) + np.einsum("jbk,bk->j", t_angular, moment)
@@ -294,7 +294,7 @@ def mechanical_energy(
     inertias = body_inertias(design, position_m, rotation)
     kinetic = 0.5 * np.sum(masses * _dot(motion.velocity_mps, motion.velocity_mps))
     kinetic += 0.5 * np.einsum("bi,bij,bj->", motion.omega_radps, inertias, motion.omega_radps)
-    potential = design.gravity * np.sum(masses * motion.com_m[:, 2])
+    potential = design.gravity_mps2 * np.sum(masses * motion.com_m[:, 2])
     return float(kinetic + potential)
 
 
@@ -307,7 +307,7 @@ def holding_torque_virtual_work(design: rss6_pin.Design, position_m: np.ndarray,
     δθ = J δx, so τ = ∂U_θ/∂θ + J⁻ᵀ ∂U_x/∂x.  Uses the package Jacobian (a code path independent of the
     partial velocities above).
     """
-    g = design.gravity
+    g = design.gravity_mps2
     theta = rss6_pin.inverse_kinematics(design, position_m, rotation)
     # height of the link CoM is ½ l1 sin θ, of A_i is l1 sin θ (y⁽ⁱ⁾ = e_z)
     du_dtheta = g * (design.m_l1 * 0.5 * design.l1 + 0.5 * design.m_l2 * design.l1) * np.cos(theta)
@@ -317,7 +317,7 @@ def holding_torque_virtual_work(design: rss6_pin.Design, position_m: np.ndarray,
     # δz of a platform point p + r under δx = [δp; δφ] is e_z·δp + δφ·(r × e_z)
     moment = design.payload_mass * np.cross(r_payload, E_Z) + 0.5 * design.m_l2 * np.cross(r_cb, E_Z).sum(0)
     du_dx = g * np.concatenate([total_mass * E_Z, moment])
-    jacobian = rss6_pin.jacobian(design, position_m, rotation)
+    jacobian = rss6_pin.jacobian.jacobian(design, position_m, rotation)
     return du_dtheta + np.linalg.solve(jacobian.T, du_dx)
 
 
@@ -385,7 +385,7 @@ def test_reference_kinematics_match_package():
     for _ in range(10):
         position_m, rotation = random_pose(rng, DESIGN)
         _, _, jacobian = partial_velocities(DESIGN, position_m, rotation)
-        _assert_close(jacobian, rss6_pin.jacobian(DESIGN, position_m, rotation), floor=0.0, rtol=1e-12)
+        _assert_close(jacobian, rss6_pin.jacobian.jacobian(DESIGN, position_m, rotation), floor=0.0, rtol=1e-12)
         residual = rss6_pin.kinematics.closure_residual(
             DESIGN, rss6_pin.inverse_kinematics(DESIGN, position_m, rotation), position_m, rotation
         )
@@ -446,7 +446,7 @@ def test_reference_mass_matrix_symmetric_positive_definite_and_linear():
 def test_reference_kinetic_energy_is_quadratic_form_of_mass_matrix():
     """Σ ½ m v² + ½ ωᵀ I ω equals ½ ξᵀ M_x ξ (1e-12 relative: same sums, different order)."""
     rng = np.random.default_rng(4)
-    zero_g = dataclasses.replace(DESIGNS["payload_0.2kg_offset"], gravity=1e-300)
+    zero_g = dataclasses.replace(DESIGNS["payload_0.2kg_offset"], gravity_mps2=1e-300)
     position_m, rotation, twist, _ = random_state(rng, zero_g)
     mass_matrix, _ = reference_platform_dynamics(zero_g, position_m, rotation, twist)
     kinetic = mechanical_energy(zero_g, position_m, rotation, twist)
@@ -481,8 +481,8 @@ def test_holding_torque_values_at_home():
     """
     for name, expected_nm in (("no_payload", 0.2071381), ("payload_0.2kg", 0.2339521)):
         design = DESIGNS[name]
-        weight_n = design.gravity * (design.m_p + design.payload_mass + 3 * design.m_l2)
-        link_part_nm = design.gravity * design.l1 * 0.5 * (design.m_l1 + design.m_l2)
+        weight_n = design.gravity_mps2 * (design.m_p + design.payload_mass + 3 * design.m_l2)
+        link_part_nm = design.gravity_mps2 * design.l1 * 0.5 * (design.m_l1 + design.m_l2)
         closed_form_nm = link_part_nm + design.l1 * weight_n / 6
         tau = holding_torque_virtual_work(design, *rss6_pin.home_pose(design))
         _assert_close(tau, np.full(6, closed_form_nm), floor=0.0, rtol=1e-12)
@@ -646,7 +646,7 @@ def test_exact_holding_torque_matches_virtual_work(name):
     position_m, rotation = rss6_pin.home_pose(design)
     expected = holding_torque_virtual_work(design, position_m, rotation)
     theta_home = rss6_pin.inverse_kinematics(design, position_m, rotation)
-    _assert_close(model.gravity(theta_home), expected, floor=0.0, rtol=1e-10)
+    _assert_close(model.gravity_torque(theta_home), expected, floor=0.0, rtol=1e-10)
     at_rest = model.inverse_dynamics(position_m, rotation, np.zeros(6), np.zeros(6))
     _assert_close(at_rest, expected, floor=0.0, rtol=1e-10)
     rng = np.random.default_rng(14)
@@ -654,7 +654,7 @@ def test_exact_holding_torque_matches_virtual_work(name):
         position_m, rotation = random_pose(rng, design)
         theta_rad = rss6_pin.inverse_kinematics(design, position_m, rotation)
         expected = holding_torque_virtual_work(design, position_m, rotation)
-        _assert_close(model.gravity(theta_rad), expected, floor=0.0, rtol=1e-10)
+        _assert_close(model.gravity_torque(theta_rad), expected, floor=0.0, rtol=1e-10)
 
 
 def test_exact_passive_motion_conserves_energy():

@@ -14,8 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rss6_pin import Design, InvalidInputError, SingularPoseError, inverse_kinematics, jacobian
-from rss6_pin.jacobian import jacobian_inverse_rate, jacobian_rate
+from rss6_pin import Design, InvalidInputError, SingularPoseError, inverse_kinematics
+from rss6_pin.jacobian import jacobian, jacobian_inverse_rate, jacobian_rate
 from rss6_pin.kinematics import gamma, home_pose
 from rss6_pin.rotations import exp_so3, rpy
 

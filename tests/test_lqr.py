@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 from rss6_pin import Design, InvalidInputError, home_pose
 from rss6_pin import controllers as ctl
+from rss6_pin.paper import LQR_GAIN
 from rss6_pin.single_link import (
     gravity_moment,
     operating_torque,
@@ -121,9 +122,9 @@ def test_discrete_gain_converges_to_continuous() -> None:
 # ----------------------------------------------------------------------- the paper's preset
 def test_paper_preset_poles() -> None:
     paper = ctl.paper_lqr_design(PAPER, T_S)
-    np.testing.assert_array_equal(paper.K, [list(ctl.PAPER_LQR_GAIN)])
+    np.testing.assert_array_equal(paper.K, [list(LQR_GAIN)])
     assert paper.kind == "given" and paper.Q is None and math.isnan(paper.riccati_residual())
-    k1, k2 = ctl.PAPER_LQR_GAIN
+    k1, k2 = LQR_GAIN
     # continuous: I s² + K_θ̇ s + K_θ = 0, lightly damped (ζ ≈ 0.04), stable
     np.testing.assert_allclose(np.sort_complex(paper.continuous_poles),
                                np.sort_complex(np.roots([INERTIA, k2, k1])), rtol=1e-10)

@@ -196,12 +196,12 @@ def test_holding_torque_error_at_home(evaluator):
     The references are printed to 7 and 3 decimals, hence tolerances of one unit in the last place.
     """
     home = home_comparison(evaluator)
-    exact = ExactModel(DESIGN).gravity(np.zeros(6))
-    paper = DecoupledModel(DESIGN, "paper").gravity(np.zeros(6), pose=home_pose(DESIGN))
-    np.testing.assert_allclose(home.holding_exact_Nm[0], 0.2071381, rtol=0, atol=1e-7)
-    np.testing.assert_allclose(home.holding_model_Nm[0], 0.190, rtol=0, atol=1e-3)
+    exact = ExactModel(DESIGN).gravity_torque(np.zeros(6))
+    paper = DecoupledModel(DESIGN, "paper").gravity_torque(np.zeros(6), pose=home_pose(DESIGN))
+    np.testing.assert_allclose(home.holding_exact_nm[0], 0.2071381, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(home.holding_model_nm[0], 0.190, rtol=0, atol=1e-3)
     k = VARIANTS.index("paper")
-    error = home.holding_exact_Nm[0] - home.holding_model_Nm[k]
+    error = home.holding_exact_nm[0] - home.holding_model_nm[k]
     np.testing.assert_allclose(error, exact - paper, rtol=0, atol=TORQUE_TOL)
     np.testing.assert_allclose(error, 0.2071381 - paper, rtol=0, atol=1e-7)
 
@@ -236,11 +236,11 @@ def test_worst_cases_check_themselves(small_bounds):
     """Each worst case's Δf, recomputed from the public model APIs, equals F_i in magnitude."""
     for bounds in small_bounds.bounds:
         for i, w in enumerate(bounds.worst_cases):
-            assert abs(w.delta_f_Nm) == pytest.approx(bounds.F_per_joint_Nm[i], abs=TORQUE_TOL)
-            assert w.check_delta_f_Nm == pytest.approx(w.delta_f_Nm, abs=1e-10)
-            parts = sum(w.contributions_Nm.values())
-            assert parts == pytest.approx(w.check_delta_f_Nm, abs=TORQUE_TOL)
-        assert np.all(bounds.F_per_joint_Nm >= bounds.sample_max_per_joint_Nm - TORQUE_TOL)
+            assert abs(w.delta_f_nm) == pytest.approx(bounds.F_per_joint_nm[i], abs=TORQUE_TOL)
+            assert w.check_delta_f_nm == pytest.approx(w.delta_f_nm, abs=1e-10)
+            parts = sum(w.contributions_nm.values())
+            assert parts == pytest.approx(w.check_delta_f_nm, abs=TORQUE_TOL)
+        assert np.all(bounds.F_per_joint_nm >= bounds.sample_max_per_joint_nm - TORQUE_TOL)
 
 
 def test_no_fresh_sample_exceeds_the_bound(small_bounds):
@@ -260,7 +260,7 @@ def test_no_fresh_sample_exceeds_the_bound(small_bounds):
             for v, variant in enumerate(VARIANTS):
                 worst[v] = np.maximum(worst[v], np.abs(direct_delta_f(variant, exact, coords, twist, rates)).max(0))
     for v, b in enumerate(small_bounds.bounds):
-        assert np.all(worst[v] <= b.F_per_joint_Nm + TORQUE_TOL), (b.variant, worst[v], b.F_per_joint_Nm)
+        assert np.all(worst[v] <= b.F_per_joint_nm + TORQUE_TOL), (b.variant, worst[v], b.F_per_joint_nm)
 
 
 def test_bound_is_monotone_in_the_region(small_bounds):
@@ -271,12 +271,12 @@ def test_bound_is_monotone_in_the_region(small_bounds):
     warm = compute_bounds(DESIGN, larger, settings=TINY, seed=7, warm_start=small_bounds.bounds)
     cold = compute_bounds(DESIGN, larger, settings=TINY, seed=7)
     for small, big_warm, big_cold in zip(small_bounds.bounds, warm.bounds, cold.bounds, strict=True):
-        assert np.all(big_warm.F_per_joint_Nm >= small.F_per_joint_Nm - TORQUE_TOL)
-        assert np.all(big_cold.F_per_joint_Nm >= small.F_per_joint_Nm - TORQUE_TOL)
+        assert np.all(big_warm.F_per_joint_nm >= small.F_per_joint_nm - TORQUE_TOL)
+        assert np.all(big_cold.F_per_joint_nm >= small.F_per_joint_nm - TORQUE_TOL)
     # the same region warm-started from itself reproduces its F exactly or improves it
     again = compute_bounds(DESIGN, region, settings=TINY, seed=99, warm_start=small_bounds.bounds)
     for first, second in zip(small_bounds.bounds, again.bounds, strict=True):
-        assert np.all(second.F_per_joint_Nm >= first.F_per_joint_Nm - TORQUE_TOL)
+        assert np.all(second.F_per_joint_nm >= first.F_per_joint_nm - TORQUE_TOL)
 
 
 # ------------------------------------------------------------------------------- the files
@@ -287,23 +287,23 @@ def test_bounds_json_schema_report_and_loader(tmp_path):
     content = json.loads((out / "bounds.json").read_text())
     assert isinstance(content, list) and [c["variant"] for c in content] == list(VARIANTS)
     for entry, b in zip(content, bounds, strict=True):
-        assert {"variant", "region", "F_per_joint_Nm", "worst_case", "seed"} <= set(entry)
+        assert {"variant", "region", "F_per_joint_nm", "worst_case", "seed"} <= set(entry)
         assert set(entry["region"]) >= {"position_box_m", "rpy_box_rad", "twist_max", "twist_dot_max",
                                         "payload_mass_range_kg"}
         assert np.shape(entry["region"]["position_box_m"]) == (3, 2)
         assert np.shape(entry["region"]["rpy_box_rad"]) == (3, 2)
         assert len(entry["region"]["twist_max"]) == len(entry["region"]["twist_dot_max"]) == 6
-        assert len(entry["F_per_joint_Nm"]) == 6
+        assert len(entry["F_per_joint_nm"]) == 6
         assert {"joint", "position_m", "twist", "twist_dot", "payload_mass_kg", "per_joint"} <= set(
             entry["worst_case"])
         loaded = load_bounds(out / "bounds.json", variant=entry["variant"])
-        np.testing.assert_array_equal(loaded.F_per_joint_Nm, b.F_per_joint_Nm)
+        np.testing.assert_array_equal(loaded.F_per_joint_nm, b.F_per_joint_nm)
         assert loaded.region == b.region
         np.testing.assert_array_equal(loaded.worst_cases[2].twist, b.worst_cases[2].twist)
         # the smaller region of the sensitivity table (larger margin) never has a larger F
         (row,) = entry["margin_sensitivity"]
         assert row["gamma_margin_m2"] == 2e-3
-        assert np.all(np.asarray(row["F_per_joint_Nm"]) <= b.F_per_joint_Nm + TORQUE_TOL)
+        assert np.all(np.asarray(row["F_per_joint_nm"]) <= b.F_per_joint_nm + TORQUE_TOL)
     report = (out / "report.md").read_text()
     assert "## Verdict" in report and "0.2071381" in report
     for name in ("bounds.png", "maps_mass.png", "maps_gravity.png", "histograms.png"):
@@ -406,7 +406,7 @@ def test_cli_quick_writes_bounds_report_and_figures(tmp_path, capsys):
     assert "F_i paper" in printed and "F_i consistent" in printed
     content = json.loads((out / "bounds.json").read_text())
     assert [c["variant"] for c in content] == ["paper", "consistent"]
-    assert all(len(c["F_per_joint_Nm"]) == 6 and min(c["F_per_joint_Nm"]) > 0 for c in content)
+    assert all(len(c["F_per_joint_nm"]) == 6 and min(c["F_per_joint_nm"]) > 0 for c in content)
     assert content[0]["region"]["payload_mass_range_kg"] == [0.0, 0.2]
     assert (out / "report.md").stat().st_size > 0
     for name in ("bounds.png", "maps_mass.png", "maps_gravity.png", "histograms.png"):
@@ -421,7 +421,7 @@ def test_cli_quick_writes_bounds_report_and_figures(tmp_path, capsys):
     for x in coords:
         twist = rng.uniform(-1, 1, 6) * np.asarray(region.twist_max)
         rates = rng.uniform(-1, 1, (3, 6)) * np.asarray(region.twist_dot_max)
-        assert np.all(np.abs(direct_delta_f("paper", exact, x, twist, rates)) <= paper.F_per_joint_Nm)
+        assert np.all(np.abs(direct_delta_f("paper", exact, x, twist, rates)) <= paper.F_per_joint_nm)
 
 
 def test_cli_reversed_payload_range_is_a_usage_error(tmp_path, capsys, no_work):

@@ -7,12 +7,14 @@ import json
 import numpy as np
 import pytest
 
-from rss6_pin import Design, forward_kinematics, inverse_kinematics, jacobian
-from rss6_pin.analysis.experiments import PAPER_TABLES, table_metrics
+from rss6_pin import Design, forward_kinematics, inverse_kinematics
+from rss6_pin.analysis.experiments import table_metrics
 from rss6_pin.analysis.feasibility import highest_feasible_frequency
 from rss6_pin.analysis.reproduce import FrictionSearch, ReproduceOptions, reproduce
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.exact import ExactModel
+from rss6_pin.jacobian import jacobian
+from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.rotations import log_so3
 from rss6_pin.trajectory import paper_trajectory
 

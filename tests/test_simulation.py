@@ -37,11 +37,11 @@ def _holding_offset(controller) -> np.ndarray:
     LQR: τ_model = u* (single-link gravity), stiffness K_θ.  SMC: τ_model = Ĝ (decoupled model),
     stiffness (A + F/Φ) λ inside the boundary layer.
     """
-    exact = ExactModel(DESIGN).gravity(np.zeros(6))
+    exact = ExactModel(DESIGN).gravity_torque(np.zeros(6))
     if isinstance(controller, LQR):
         return (controller.gain_design.u_op - exact) / controller.gain_design.K[0][0]
     gains = controller.gains
-    model = controller.model.gravity(np.zeros(6), pose=home_pose(DESIGN))
+    model = controller.model.gravity_torque(np.zeros(6), pose=home_pose(DESIGN))
     return (model - exact) / (gains.linear_gain_nms_per_rad * gains.lambda_per_s)
 
 
@@ -125,7 +125,7 @@ def test_encoders_quantise_to_the_papers_resolution():
 def test_coulomb_friction_sticks_a_motor_that_the_torque_cannot_break_away():
     """With τ_c above what the controller applies, the mechanism stays where it started."""
     drive = Drive.from_design(DESIGN)
-    hold = ExactModel(DESIGN).gravity(np.zeros(6))
+    hold = ExactModel(DESIGN).gravity_torque(np.zeros(6))
     weak = PD(kp_nm_per_rad=1e-6, kd_nms_per_rad=0.0, feedforward_nm=hold + 0.02)
     effects = UnmodelledEffects(coulomb_friction_nm=0.05)
     result = simulate(DESIGN, weak, references(HOLD, 0.3), SimulationSettings(**FINE), effects, drive)

@@ -29,7 +29,7 @@ def _eq13_terms(d: Design, payload: bool = False) -> tuple[float, float]:
     """Inertia and gravity amplitude of Eq. (13), written out from the Design fields."""
     m_eq = d.m_l2 + d.m_p / 6 + (d.payload_mass / 6 if payload else 0.0)
     inertia = d.m_l1 * d.l1**2 / 3 + m_eq * d.l1**2 + d.rotor_inertia
-    grav = d.l1 * d.gravity * (d.m_l1 / 2 + m_eq)
+    grav = d.l1 * d.gravity_mps2 * (d.m_l1 / 2 + m_eq)
     return inertia, grav
 
 

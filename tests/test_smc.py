@@ -224,10 +224,10 @@ def test_retuned_switching_gain() -> None:
     np.testing.assert_allclose(controller.gains.switching_gain_nm, gains.switching_gain_nm)
     with pytest.raises(InvalidInputError) as info:
         ctl.SMC.retuned(PAPER, [1.0] * 5)
-    assert info.value.field == "bounds_F_per_joint_Nm"
+    assert info.value.field == "bounds_F_per_joint_nm"
     with pytest.raises(InvalidInputError) as info:
         ctl.SMCGains.retuned(1.0)
-    assert info.value.field == "bounds_F_per_joint_Nm"
+    assert info.value.field == "bounds_F_per_joint_nm"
 
 
 @pytest.mark.parametrize(
