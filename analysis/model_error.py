@@ -22,7 +22,7 @@ importing only those above it:
 Output: :func:`run_model_error` writes ``bounds.json`` (one object per variant: an
 object when one variant was run, a list of objects in the order run when several
 were; :func:`load_bounds` reads either), ``report.md`` and its PNG figures, all
-atomically and only after every result has been computed.
+as one set (:func:`rss6_pin.files.write_file_set`) and only after every result has been computed.
 """
 
 from __future__ import annotations
@@ -32,15 +32,13 @@ import json
 import logging
 import math
 import os
-import tempfile
 import time
 from collections.abc import Sequence
-from pathlib import Path
 
 from ..decoupled import VARIANTS
 from ..design import Design
 from ..errors import InvalidInputError
-from ..files import write_bytes_atomic, write_text_atomic
+from ..files import check_output_folder, write_file_set
 from .bounds_search import SearchResult, check_seed, checked_variants, compute_bounds
 from .error_bounds import Bounds, load_bounds
 from .error_region import ErrorRegion, SafetyFactors, check_region, default_region, experiment_envelope
@@ -55,7 +53,6 @@ __all__ = [
     "SENSITIVITY_MARGINS_M2",
     "VARIANTS",
     "SafetyFactors",
-    "check_output_dir",
     "compute_bounds",
     "default_region",
     "experiment_envelope",
@@ -132,7 +129,7 @@ def run_model_error(
     for k, margin in enumerate(margins):
         if not (math.isfinite(margin) and margin > region.gamma_margin_m2):
             raise InvalidInputError(f"margins[{k}]", margin, f"must exceed the region's {region.gamma_margin_m2:g} m²")
-    out = check_output_dir(out_dir)
+    out = check_output_folder(out_dir)
     check_region(design, region)
     settings = settings or (QUICK if quick else FULL)
     sensitivity = _margin_sensitivity(design, region, variants, sorted(margins, reverse=True),
@@ -153,23 +150,8 @@ def run_model_error(
     text, figures = render_report(report)
     payload = [b.to_dict() for b in bounds]
     encoded = json.dumps(payload[0] if len(payload) == 1 else payload, indent=2, allow_nan=False) + "\n"
-    for name, data in figures.items():
-        write_bytes_atomic(out / name, data)
-    write_text_atomic(out / "report.md", text)
-    write_text_atomic(out / "bounds.json", encoded)
+    write_file_set(out, {**figures, "report.md": text, "bounds.json": encoded})
     return bounds
-
-
-def check_output_dir(path: str | os.PathLike) -> Path:
-    """Create the output folder if needed and prove it writable, or raise InvalidInputError naming it."""
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out):
-            pass
-    except OSError as exc:
-        raise InvalidInputError("out", str(out), f"is not a writable folder ({exc.strerror or exc})") from exc
-    return out
 
 
 def _sensitivity_table(sensitivity: Sequence[SearchResult], variant: int) -> list[dict]:

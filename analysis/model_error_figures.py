@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Callable, Sequence
 
@@ -14,6 +13,7 @@ from ..workspace import poses_from_coordinates
 from .bounds_search import SearchResult
 from .error_bounds import Bounds
 from .error_region import DOF
+from .figures import new_figure, png_bytes
 from .model_comparison import ErrorMap
 
 #: Display names and SI -> display scale of the pose coordinates [dx, dy, dz, roll, pitch, yaw].
@@ -22,16 +22,10 @@ AXIS_SCALE = (1e3, 1e3, 1e3, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi)
 
 
 def _png(draw: Callable, size: tuple[float, float]) -> bytes:
-    """Render ``draw(figure)`` with the Agg canvas (no display, no global backend state) to PNG bytes."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(figure)
+    """Render ``draw(figure)`` on a new figure of ``size`` inches to PNG bytes."""
+    figure = new_figure(size)
     draw(figure)
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
-    return buffer.getvalue()
+    return png_bytes(figure)
 
 
 def figure_bounds(result: SearchResult, design: Design) -> bytes:

@@ -8,12 +8,7 @@ never disagree.  Figures are PNG files beside the report, referenced by name.
 from __future__ import annotations
 
 import html
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
-
-from ..errors import InvalidInputError
-from ..files import write_text_atomic
 
 
 @dataclass
@@ -87,27 +82,7 @@ class Report:
         out.append("</body></html>")
         return "\n".join(out) + "\n"
 
-    def write(self, folder: str | os.PathLike, stem: str = "report") -> tuple[Path, Path]:
-        """Write ``stem.md`` and ``stem.html`` into ``folder`` atomically."""
-        folder = Path(folder)
-        return (write_text_atomic(folder / f"{stem}.md", self.markdown()),
-                write_text_atomic(folder / f"{stem}.html", self.html()))
+    def files(self, stem: str = "report") -> dict[str, str]:
+        """``stem.md`` and ``stem.html`` (name → text), for :func:`rss6_pin.files.write_file_set`."""
+        return {f"{stem}.md": self.markdown(), f"{stem}.html": self.html()}
 
-
-def check_output_folder(path: str | os.PathLike) -> Path:
-    """Create ``path`` if needed and prove it writable, before any long work starts.
-
-    Raises
-    ------
-    InvalidInputError
-        If the folder cannot be created or written, naming it and the reason.
-    """
-    folder = Path(path)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise InvalidInputError("out", str(folder), f"cannot be written: {exc.strerror or exc}") from exc
-    return folder

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..design import Design
 from ..errors import InvalidInputError
+from ..files import check_output_folder
 from ..motor import Drive
 from ..paper import CASE_PAYLOAD_KG
 from ..paper import TABLES as PAPER_TABLES
@@ -148,7 +149,6 @@ def fit_spec(friction_nm: float, options: ReproduceOptions, torque_limit_nm: flo
 def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
               progress: Callable[[str], None] | None = None) -> dict:
     """The main job (module docstring): writes tables.json, report.md/.html and PNG figures into ``out``."""
-    from .report import check_output_folder
     from .reproduction_report import write_outputs
 
     options = options or ReproduceOptions()

@@ -6,14 +6,15 @@ into ``tables.json``, ``report.md``, ``report.html`` and PNG figures like the pa
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from ..files import write_json_atomic
+from ..files import write_file_set
 from ..paper import TABLES as PAPER_TABLES
 from .experiments import CASES, FIT_TARGET, TRAJECTORIES, find_run
+from .figures import new_figure, png_bytes
 from .report import Report
 
 METRICS = {
@@ -43,12 +44,12 @@ def tables_json(runs: list[dict], context: dict) -> dict:
     return {"runs": entries, "closure_residual_max_m": max(residuals) if residuals else None, **context}
 
 
-def _error_figure(runs: list[dict], case: str, kind: str, plant: str, path: Path) -> bool:
+def _error_figure(runs: list[dict], case: str, kind: str, plant: str) -> bytes | None:
     """Joint errors and estimated platform errors over time, LQR beside SMC (the paper's Figs. 9-16)."""
     pair = [find_run(runs, case, kind, c, plant) for c in ("LQR", "SMC")]
     if any(run is None for run in pair):
-        return False
-    fig = Figure(figsize=(11, 6.5))
+        return None
+    fig = new_figure((11, 6.5))
     axes = fig.subplots(2, 2, sharex=True)
     for col, (run, label) in enumerate(zip(pair, ("LQR", "SMC"), strict=True)):
         series = run["series"]
@@ -70,17 +71,15 @@ def _error_figure(runs: list[dict], case: str, kind: str, plant: str, path: Path
         for ax in axes[:, col]:
             ax.grid(alpha=0.3)
     fig.suptitle(f"Case {case}, {kind}, {plant} plant (Eq. 40 from encoder errors)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return True
+    return png_bytes(fig)
 
 
-def _retune_figure(runs: list[dict], plant: str, path: Path) -> bool:
+def _retune_figure(runs: list[dict], plant: str) -> bytes | None:
     rows = [(case, kind) for case in CASES for kind in TRAJECTORIES]
     pairs = [(find_run(runs, c, k, "SMC", plant), find_run(runs, c, k, "SMC-retuned", plant)) for c, k in rows]
     if any(a is None or b is None for a, b in pairs):
-        return False
-    fig = Figure(figsize=(13, 4))
+        return None
+    fig = new_figure((13, 4))
     axes = fig.subplots(1, 3)
     labels = [f"{c}\n{k[:5]}." for c, k in rows]
     x = np.arange(len(rows))
@@ -105,9 +104,7 @@ def _retune_figure(runs: list[dict], plant: str, path: Path) -> bool:
         ax.grid(alpha=0.3, axis="y")
     axes[0].set_yscale("log")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return True
+    return png_bytes(fig)
 
 
 def _side_by_side(report: Report, runs: list[dict], case: str, plants: list[str]) -> None:
@@ -129,9 +126,9 @@ def _side_by_side(report: Report, runs: list[dict], case: str, plants: list[str]
 
 
 def write_outputs(out: Path, runs: list[dict], context: dict) -> dict:
-    """Write tables.json, report.md/.html and the figures into ``out``; returns the tables dict."""
+    """Write tables.json, report.md/.html and the figures into ``out`` as one set; returns the tables dict."""
     tables = tables_json(runs, context)
-    write_json_atomic(out / "tables.json", tables)
+    figures: dict[str, bytes] = {}
     plants = sorted({r["plant"] for r in runs}, key=["ideal", "fitted"].index)
     report = Report("rss6-pin: the paper's experiments on the exact plant")
     report.paragraph(context["summary"])
@@ -143,7 +140,8 @@ def write_outputs(out: Path, runs: list[dict], context: dict) -> dict:
         for kind in TRAJECTORIES:
             for plant in plants:
                 name = f"errors_case{case}_{kind}_{plant}.png"
-                if _error_figure(runs, case, kind, plant, out / name):
+                if (png := _error_figure(runs, case, kind, plant)) is not None:
+                    figures[name] = png
                     report.figure(name, f"Case {case}, {kind}, {plant} plant: joint errors (top) and "
                                         "estimated platform errors (bottom), LQR left, SMC right")
     fit = context.get("fit")
@@ -159,7 +157,8 @@ def write_outputs(out: Path, runs: list[dict], context: dict) -> dict:
         report.paragraph(context["retune"]["text"])
         for plant in plants:
             name = f"retuned_smc_{plant}.png"
-            if _retune_figure(runs, plant, out / name):
+            if (png := _retune_figure(runs, plant)) is not None:
+                figures[name] = png
                 report.figure(name, f"Paper SMC (F = 1.6) against the retuned SMC, {plant} plant")
     if context.get("feasible_frequency"):
         report.heading("How fast can the trajectories run?")
@@ -169,5 +168,5 @@ def write_outputs(out: Path, runs: list[dict], context: dict) -> dict:
                 for f in context["feasible_frequency"]]
         report.table(["trajectory", "payload [kg]", "ω_max [rad/s]", "ω_max", "paper's ω"], rows,
                      "Highest frequency whose exact feed-forward torque stays within the torque limit")
-    report.write(out)
+    write_file_set(out, {"tables.json": json.dumps(tables, indent=2) + "\n", **figures, **report.files()})
     return tables

@@ -329,7 +329,7 @@ def test_failed_run_leaves_no_file(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="figure failed"):
         run_model_error(out, region=small_region(), variants=("paper",), settings=TINY, progress=False,
                         margins=())
-    assert list(out.iterdir()) == []
+    assert list(tmp_path.iterdir()) == []  # no output folder, no temporary litter
 
 
 @pytest.fixture
@@ -378,7 +378,7 @@ def test_reversed_pose_box_is_refused():
 def test_unwritable_output_folder_is_refused_before_work(tmp_path, no_work):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    with pytest.raises(InvalidInputError, match="not a writable folder") as info:
+    with pytest.raises(InvalidInputError, match="a-file is a file, not a folder") as info:
         run_model_error(blocker / "out", region=small_region(), settings=TINY, progress=False)
     assert info.value.field == "out"
 
@@ -433,8 +433,8 @@ def test_cli_reversed_payload_range_is_a_usage_error(tmp_path, capsys, no_work):
 
 # ------------------------------------------------------------------------------- the code
 #: The model-error modules of rss6_pin.analysis, lowest layer first.
-LAYERS = ("error_region", "error_terms", "error_bounds", "search_settings", "pose_refinement", "bounds_search",
-          "model_comparison", "model_error_figures", "model_error_report", "model_error")
+LAYERS = ("figures", "error_region", "error_terms", "error_bounds", "search_settings", "pose_refinement",
+          "bounds_search", "model_comparison", "model_error_figures", "model_error_report", "model_error")
 
 
 def test_model_error_modules_import_only_lower_layers():

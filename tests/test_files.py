@@ -1,0 +1,102 @@
+"""Tests of rss6_pin.files: atomic files and whole output sets (an interrupted write never mixes two runs)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rss6_pin.errors import InvalidInputError
+from rss6_pin.files import SET_MARKER, check_output_folder, write_file_set
+
+
+def _contents(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_a_set_is_written_whole_with_its_marker(tmp_path):
+    out = write_file_set(tmp_path / "run", {"report.md": "# r\n", "figs/a.png": b"\x89PNG"})
+    files = _contents(out)
+    assert files["report.md"] == b"# r\n" and files["figs/a.png"] == b"\x89PNG"
+    assert json.loads(files[SET_MARKER])["files"] == ["figs/a.png", "report.md"]
+
+
+def test_a_new_set_replaces_the_old_one_whole(tmp_path):
+    write_file_set(tmp_path / "run", {"old.md": "old", "shared.json": "1"})
+    write_file_set(tmp_path / "run", {"shared.json": "2"})
+    assert set(_contents(tmp_path / "run")) == {"shared.json", SET_MARKER}  # no stale file of the old run
+    assert (tmp_path / "run" / "shared.json").read_text() == "2"
+
+
+def test_an_interrupted_write_leaves_the_earlier_set_untouched_and_no_litter(tmp_path, monkeypatch):
+    write_file_set(tmp_path / "run", {"report.md": "first", "bounds.json": "{}"})
+    before = _contents(tmp_path / "run")
+    written = []
+    original = Path.write_bytes
+
+    def interrupt_after_one(self, data):
+        if written:
+            raise KeyboardInterrupt  # Ctrl-C between the first and the second file
+        written.append(self)
+        return original(self, data)
+
+    monkeypatch.setattr(Path, "write_bytes", interrupt_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        write_file_set(tmp_path / "run", {"report.md": "second", "bounds.json": "{\"new\": 1}"})
+    monkeypatch.undo()
+    assert len(written) == 1
+    assert _contents(tmp_path / "run") == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_a_failure_while_swapping_restores_the_earlier_set(tmp_path, monkeypatch):
+    import os
+
+    write_file_set(tmp_path / "run", {"report.md": "first"})
+    before = _contents(tmp_path / "run")
+    original = os.replace
+    calls = []
+
+    def fail_second_rename(src, dst):
+        calls.append((src, dst))
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        return original(src, dst)
+
+    monkeypatch.setattr(os, "replace", fail_second_rename)
+    with pytest.raises(OSError):
+        write_file_set(tmp_path / "run", {"report.md": "second"})
+    monkeypatch.undo()
+    assert _contents(tmp_path / "run") == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_a_folder_of_other_files_is_refused_not_emptied(tmp_path):
+    mine = tmp_path / "notes"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    with pytest.raises(InvalidInputError, match="did not write"):
+        write_file_set(mine, {"report.md": "x"})
+    assert (mine / "thesis.tex").read_text() == "precious"
+
+
+@pytest.mark.parametrize("make, rule", [
+    (lambda p: p.write_text("x"), "is a file"),
+    (lambda p: None, None),
+    (lambda p: p.mkdir(), None),
+])
+def test_check_output_folder(tmp_path, make, rule):
+    target = tmp_path / "out"
+    make(target)
+    if rule is None:
+        assert check_output_folder(target) == target
+    else:
+        with pytest.raises(InvalidInputError, match=rule):
+            check_output_folder(target)
+
+
+def test_an_unwritable_place_is_named():
+    with pytest.raises(InvalidInputError, match="cannot be written") as info:
+        check_output_folder("/proc/rss6-cannot-write-here/out")
+    assert info.value.field == "out"
