@@ -27,8 +27,8 @@ import numpy as np
 from ..decoupled import VARIANTS
 from ..design import Design
 from ..errors import InvalidInputError
-from ..jacobian import jacobian_rate
-from ..kinematics import gamma, inverse_kinematics
+from ..jacobian import pose_kinematics
+from ..kinematics import gamma
 from ..workspace import PoseBox, gamma_margin, poses_from_coordinates, sample_poses
 from .error_bounds import Bounds, WorstCase
 from .error_region import DOF, ErrorRegion, check_region
@@ -282,8 +282,8 @@ def _worst_case(evaluator: ErrorEvaluator, v: int, joint: int, found: PoseSuprem
     exact = evaluator.exact[evaluator.payloads_kg.index(payload)]
     model = evaluator.models[v]
     position, rotation = poses_from_coordinates(evaluator.design, x[None])
-    theta = inverse_kinematics(evaluator.design, position[0], rotation[0])
-    jac, jac_dot = jacobian_rate(evaluator.design, position[0], rotation[0], xi)
+    kin = pose_kinematics(evaluator.design, position[0], rotation[0], xi)
+    theta, jac, jac_dot = kin.theta_rad[0], kin.jacobian[0], kin.jacobian_dot[0]
     theta_dot, theta_ddot = jac @ xi, jac @ rate + jac_dot @ xi
     mass, bias = exact.motor_terms(exact.assemble(position[0], rotation[0], xi))
     gravity = exact.motor_terms(exact.assemble(position[0], rotation[0]))[1]  # at rest: holding torques

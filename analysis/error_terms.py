@@ -32,8 +32,7 @@ from tqdm import tqdm
 from ..decoupled import DecoupledModel
 from ..design import Design
 from ..exact import ExactModel
-from ..jacobian import jacobian_rate
-from ..kinematics import inverse_kinematics
+from ..jacobian import pose_kinematics
 from ..workspace import poses_from_coordinates
 from .error_region import DOF, ErrorRegion
 
@@ -113,8 +112,8 @@ class ErrorEvaluator:
         coords = np.atleast_2d(np.asarray(coordinates, dtype=float))
         xi = np.atleast_2d(np.asarray(twists, dtype=float))
         position, rotation = poses_from_coordinates(self.design, coords)
-        theta = inverse_kinematics(self.design, position, rotation)
-        jac, jac_dot = jacobian_rate(self.design, position, rotation, xi)
+        kin = pose_kinematics(self.design, position, rotation, xi)
+        theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
         theta_dot = np.einsum("nij,nj->ni", jac, xi)
         models = [m.evaluate(theta, theta_dot, pose=(position, rotation)) for m in self.models]
         mass, bias, gravity = self._exact_terms(position, rotation, xi, with_gravity, progress)

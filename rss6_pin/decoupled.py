@@ -69,22 +69,8 @@ from numpy.typing import ArrayLike
 
 from .design import Design
 from .errors import InvalidInputError
-from .jacobian import (
-    LegVectors,
-    _check_type_one,
-    _checked_inverse,
-    _jacobian_rate_from_legs,
-    _jq_diagonal,
-    _jx,
-)
-from .kinematics import (
-    as_angles,
-    as_poses,
-    base_points,
-    forward_kinematics,
-    input_link_tips,
-    platform_points,
-)
+from .jacobian import pose_kinematics_at
+from .kinematics import as_angles, as_poses, forward_kinematics, platform_points
 from .rotations import skew
 
 Variant = Literal["paper", "consistent"]
@@ -277,29 +263,8 @@ class DecoupledModel:
         theta, single = as_angles(theta_rad, "theta_rad")
         theta_dot = _like_theta(theta_dot_rad_s, "theta_dot_rad_s", theta, single)
         d = self.design
-        if pose is None:
-            position, rotation = forward_kinematics(d, theta)
-        else:
-            position, rotation = _checked_pose(pose, len(theta))
-        tips = input_link_tips(d, theta)
-        r_cb = np.einsum("nij,kj->nki", rotation, platform_points(d))
-        r_ab = position[:, None, :] + r_cb - tips
-        residual = np.max(np.abs(np.linalg.norm(r_ab, axis=-1) - d.l2), axis=-1)
-        if pose is not None and np.any(residual > POSE_TOLERANCE_M):
-            k = int(np.argmax(residual))
-            where = "pose" if single else f"pose[{k}]"
-            raise InvalidInputError(
-                where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
-                f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
-            )
-        legs = LegVectors(theta=theta, r_cb=r_cb, r_oa=tips - base_points(d), r_ab=r_ab)
-        diag = _jq_diagonal(d, legs)
-        _check_type_one(d, diag)
-        jac = _jx(legs) / diag[..., None]
-        jac_inv = _checked_inverse(jac)
-        twist = np.einsum("nij,nj->ni", jac_inv, theta_dot)
-        jac_dot = _jacobian_rate_from_legs(d, legs, diag, jac, twist)
-        jac_inv_dot = -jac_inv @ jac_dot @ jac_inv
+        position, rotation, residual, jac, jac_inv, twist, jac_inv_dot = self._kinematics(theta, theta_dot, pose,
+                                                                                         single)
         k = self._platform_inertia_world(rotation)
         jac_inv_t = np.swapaxes(jac_inv, -1, -2)
         eye = np.eye(6)
@@ -319,6 +284,29 @@ class DecoupledModel:
         if single:
             values = {name: value[0] for name, value in values.items()}
         return DecoupledTerms(**values)
+
+    def _kinematics(self, theta: np.ndarray, theta_dot: np.ndarray, pose, single: bool):
+        """Pose (FK or given, checked), closure residual, J, J⁻¹, ξ = J⁻¹ q̇ and d/dt(J⁻¹) (Eq. 18) of N states."""
+        d = self.design
+        if pose is None:
+            position, rotation = forward_kinematics(d, theta)
+        else:
+            position, rotation = _checked_pose(pose, len(theta))
+        kin = pose_kinematics_at(d, theta, position, rotation, check_type_one=False)
+        residual = np.max(np.abs(np.linalg.norm(kin.r_ab, axis=-1) - d.l2), axis=-1)
+        if pose is not None and np.any(residual > POSE_TOLERANCE_M):
+            k = int(np.argmax(residual))
+            where = "pose" if single else f"pose[{k}]"
+            raise InvalidInputError(
+                where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
+                f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
+            )
+        kin.check_type_one(d)
+        jac, jac_inv = kin.jacobian, kin.jacobian_inverse()
+        twist = np.einsum("nij,nj->ni", jac_inv, theta_dot)
+        jac_dot = kin.with_twist(d, twist).jacobian_dot
+        jac_inv_dot = -jac_inv @ jac_dot @ jac_inv
+        return position, rotation, residual, jac, jac_inv, twist, jac_inv_dot
 
     def mass_matrix(self, theta_rad: ArrayLike, pose: tuple[ArrayLike, ArrayLike] | None = None) -> np.ndarray:
         """M̂(q) = I_J I + (Jᵀ)⁻¹ K J⁻¹ (Eq. 20), plus J_m I for ``"paper"`` (Eq. 25) [kg·m²].

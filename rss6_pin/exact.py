@@ -31,14 +31,13 @@ from numpy.typing import ArrayLike
 
 from .design import Design
 from .errors import InvalidInputError, SingularPoseError
-from .jacobian import SINGULAR_CONDITION, jacobian
+from .jacobian import SINGULAR_CONDITION, PoseKinematics, pose_kinematics
 from .kinematics import (
     as_angles,
     as_poses,
     forward_kinematics,
     home_pose,
     input_link_tips,
-    inverse_kinematics,
     platform_points,
     track_rotations,
 )
@@ -78,11 +77,6 @@ class State:
     twist: np.ndarray
     closure_position_m: float
     closure_velocity_mps: float
-
-
-def twist_to_local(rotation: np.ndarray, twist_world: np.ndarray) -> np.ndarray:
-    """World twist [v; ω] to Pinocchio's free-flyer velocity [Rᵀv; Rᵀω]."""
-    return np.concatenate([rotation.T @ twist_world[:3], rotation.T @ twist_world[3:]])
 
 
 def twist_dot_from_local(rotation: np.ndarray, v_local: np.ndarray, a_local: np.ndarray) -> np.ndarray:
@@ -127,10 +121,16 @@ class ExactModel:
     # ------------------------------------------------------------------ assembly
     def assemble(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None) -> State:
         """Put every joint on the constraint manifold for a platform pose and twist."""
+        return self._assemble(self._pose(position, rotation), twist)
+
+    def _pose(self, position: ArrayLike, rotation: ArrayLike) -> PoseKinematics:
+        """The kinematics of one platform pose (inverse kinematics once, J on demand)."""
         p, r, _ = as_poses(position, rotation)
-        p, r = p[0], r[0]
+        return pose_kinematics(self.design, p[0], r[0], check_type_one=False)
+
+    def _assemble(self, kin: PoseKinematics, twist: ArrayLike | None) -> State:
+        p, r, theta = kin.position[0], kin.rotation[0], kin.theta_rad[0]
         xi = np.zeros(6) if twist is None else _vector6(twist, "twist")
-        theta = inverse_kinematics(self.design, p, r)
         q = self._configuration(theta, p, r)
         s, _, rows = self._projection(q, np.zeros(self.model.nv), "platform", r)
         return self._state(q, s @ xi, theta, p, r, rows)
@@ -291,17 +291,22 @@ class ExactModel:
         self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]:
         """Exact dynamics in platform coordinates: Jᵀτ = M_x ξ̇ + h_x (world twist ξ)."""
-        state = self.assemble(position, rotation, twist)
+        mass, bias, _ = self._platform_terms(self._pose(position, rotation), twist)
+        return mass, bias
+
+    def _platform_terms(self, kin: PoseKinematics, twist: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """M_x, h_x and J of one pose's kinematics ``kin`` and a twist."""
+        state = self._assemble(kin, twist)
         mass, bias = self._projected(state, "platform")
-        jac = jacobian(self.design, state.position, state.rotation)
-        return mass, bias + jac.T @ (self.design.viscous_friction * state.theta_dot)
+        kin.check_type_one(self.design)
+        jac = kin.jacobian[0]
+        return mass, bias + jac.T @ (self.design.viscous_friction * state.theta_dot), jac
 
     def inverse_dynamics(
         self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, twist_dot: ArrayLike
     ) -> np.ndarray:
         """Motor torques [N·m] that produce the platform motion (pose, ξ, ξ̇ = [p̈; ω̇])."""
-        mass, bias = self.platform_dynamics(position, rotation, twist)
-        jac = jacobian(self.design, position, rotation)
+        mass, bias, jac = self._platform_terms(self._pose(position, rotation), twist)
         return np.linalg.solve(jac.T, mass @ _vector6(twist_dot, "twist_dot") + bias)
 
     def tree_torque(self, state: State, tau: ArrayLike) -> np.ndarray:
@@ -325,13 +330,6 @@ class ExactModel:
         ddq = self.tree_acceleration(state, tau)
         idx = self.chain.platform_v
         return twist_dot_from_local(state.rotation, state.v[idx], ddq[idx])
-
-    def energy(self, state: State) -> tuple[float, float]:
-        """Kinetic (rotors included) and gravitational potential energy [J] of a state."""
-        mass = pin.crba(self.model, self.data, state.q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
-        potential = pin.computePotentialEnergy(self.model, self.data, state.q)
-        return 0.5 * state.v @ mass @ state.v, float(potential)
 
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:

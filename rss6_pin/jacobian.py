@@ -1,4 +1,4 @@
-"""Velocity Jacobians and singularity measures (paper §3.2, Eqs. 9-11).
+"""The per-pose kinematics record, velocity Jacobians and singularity measures (paper §3.2, Eqs. 9-11).
 
 Twists are ξ = [v; ω]: the linear velocity of the platform origin and the
 angular velocity, both in the world frame (SPEC).  Eq. (9) for leg i,
@@ -8,10 +8,14 @@ angular velocity, both in the world frame (SPEC).  Eq. (9) for leg i,
 stacked over the legs is J_x ξ = J_q θ̇ (Eq. 10), so θ̇ = J ξ with J = J_q⁻¹ J_x
 (Eq. 11).  The paper writes Ẋ with Euler-angle rates; this module uses the
 twist, which has no representation singularity at the home orientation.
+
+:class:`PoseKinematics` holds everything one pose implies (θ, the leg vectors, J_x, J_q, J and, when
+asked, J̇), vectorised over N poses and computed once: the functions below and every model build on it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,52 +41,146 @@ SINGULAR_CONDITION = 1e8
 TYPE_ONE_LIMIT = 1e5
 
 
-@dataclass(frozen=True)
-class LegVectors:
-    """World-frame leg vectors of N poses, each of shape (N, 6, 3) [m].
+@dataclass(frozen=True, eq=False)  # holds arrays
+class PoseKinematics:
+    """The kinematics of N platform poses, computed once: what every Jacobian, model and report needs.
 
-    ``theta`` (N, 6) holds the motor angles they were built from.
+    Build it with :func:`pose_kinematics` (from poses, by inverse kinematics) or :func:`pose_kinematics_at`
+    (from motor angles and the poses they close on, e.g. forward kinematics'); every array has a leading N.
+
+    Attributes
+    ----------
+    position : (N, 3) platform origin p, world frame [m]
+    rotation : (N, 3, 3) platform orientation R (platform to world)
+    theta_rad : (N, 6) motor angles θ (Eqs. 3-6)
+    r_cb, r_oa, r_ab : (N, 6, 3) world-frame leg vectors R b_i (C to B_i), O_i to A_i and A_i to B_i [m]
+    jacobian_x : (N, 6, 6) J_x of Eq. (10), row i [r_AB,iᵀ, (r_CB,i × r_AB,i)ᵀ] [m]
+    jacobian_q_diagonal : (N, 6) the diagonal of J_q (Eq. 10), z⁽ⁱ⁾ · (r_OA,i × r_AB,i) [m²]
+    jacobian : (N, 6, 6) J = J_q⁻¹ J_x of Eq. (11), θ̇ = J ξ (columns 0-2 rad/m, 3-5 rad/rad)
+    twist : (N, 6) or None, the world twist ξ = [v; ω] the rates are taken along [m/s, rad/s]
+    jacobian_dot : (N, 6, 6) or None, dJ/dt along ``twist`` (θ̈ = J ξ̇ + J̇ ξ, Eq. 18)
+    single : bool, one pose was given (:meth:`squeeze` then drops the leading axis)
     """
 
-    theta: np.ndarray
-    r_cb: np.ndarray  # R b_i: platform origin C to B_i
-    r_oa: np.ndarray  # O_i to A_i
-    r_ab: np.ndarray  # A_i to B_i
+    position: np.ndarray
+    rotation: np.ndarray
+    theta_rad: np.ndarray
+    r_cb: np.ndarray
+    r_oa: np.ndarray
+    r_ab: np.ndarray
+    jacobian_x: np.ndarray
+    jacobian_q_diagonal: np.ndarray
+    jacobian: np.ndarray
+    twist: np.ndarray | None = None
+    jacobian_dot: np.ndarray | None = None
+    single: bool = False
+
+    def squeeze(self, array: np.ndarray) -> np.ndarray:
+        """``array`` without its leading axis when one pose was given."""
+        return array[0] if self.single else array
+
+    def check_type_one(self, design: Design) -> None:
+        """Refuse a type I singularity: some l1 l2 / |J_q,ii| above :data:`TYPE_ONE_LIMIT`.
+
+        Raises
+        ------
+        SingularPoseError
+            With the worst l1 l2 / |J_q,ii| as its condition number.
+        """
+        worst = np.min(np.abs(self.jacobian_q_diagonal)) / (design.l1 * design.l2)
+        if not worst > 1.0 / TYPE_ONE_LIMIT:
+            raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300),
+                                    TYPE_ONE_LIMIT)
+
+    def jacobian_inverse(self) -> np.ndarray:
+        """J⁻¹ (N, 6, 6), ξ = J⁻¹ θ̇, refusing a J whose condition number exceeds :data:`SINGULAR_CONDITION`.
+
+        Raises
+        ------
+        SingularPoseError
+            Type II (J not invertible), with the 2-norm condition number and the limit.
+        """
+        return _checked_inverse(self.jacobian)
+
+    def with_twist(self, design: Design, twist: np.ndarray) -> PoseKinematics:
+        """The same poses with their rates along the world twists ``twist`` (N, 6): :attr:`jacobian_dot` set."""
+        return dataclasses.replace(self, twist=twist, jacobian_dot=_jacobian_rate(design, self, twist))
 
 
-def leg_vectors(design: Design, position: np.ndarray, rotation: np.ndarray, single: bool = False) -> LegVectors:
-    """Leg vectors for validated poses of shapes (N, 3), (N, 3, 3); ``single`` words errors for one pose."""
-    theta = inverse_kinematics(design, position[0], rotation[0])[None] if single else (
-        inverse_kinematics(design, position, rotation))
+def pose_kinematics(
+    design: Design, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None, *,
+    check_type_one: bool = True,
+) -> PoseKinematics:
+    """:class:`PoseKinematics` of platform poses: inverse kinematics (Eqs. 3-6), J_x, J_q and J (Eqs. 9-11).
+
+    Parameters
+    ----------
+    design : Design
+    position : array_like, shape (3,) or (N, 3)
+        Platform origin p in the world frame [m].
+    rotation : array_like, shape (3, 3) or (N, 3, 3)
+        Platform orientation R (platform to world).
+    twist : array_like, shape (6,) or (N, 6), optional
+        World twist ξ = [v; ω] of the rates (:func:`jacobian_rate`); one twist applies to every pose and
+        one pose to every twist.
+    check_type_one : bool
+        Refuse a type I singularity (:meth:`PoseKinematics.check_type_one`).
+
+    Raises
+    ------
+    UnreachablePoseError
+        If some leg cannot reach its pose (Γ_i < 0).
+    SingularPoseError
+        At a type I singularity, when ``check_type_one``.
+    InvalidInputError
+        For malformed poses or twists.
+    """
+    p, r, single = as_poses(position, rotation)
+    xi = None
+    if twist is not None:
+        xi, single = as_twists(twist, len(p), single)
+        if len(p) != len(xi):
+            p = np.ascontiguousarray(np.broadcast_to(p, (len(xi), 3)))
+            r = np.ascontiguousarray(np.broadcast_to(r, (len(xi), 3, 3)))
+        xi = np.ascontiguousarray(xi)
+    theta = inverse_kinematics(design, p[0], r[0])[None] if single else inverse_kinematics(design, p, r)
+    kin = pose_kinematics_at(design, theta, p, r, single=single, check_type_one=check_type_one)
+    return kin if xi is None else kin.with_twist(design, xi)
+
+
+def pose_kinematics_at(
+    design: Design, theta_rad: np.ndarray, position: np.ndarray, rotation: np.ndarray, *, single: bool = False,
+    check_type_one: bool = True,
+) -> PoseKinematics:
+    """:class:`PoseKinematics` of validated motor angles (N, 6) and the poses (N, 3), (N, 3, 3) they close on.
+
+    No inverse kinematics: θ is used as it is (with the pose of forward kinematics, say).
+    """
     r_cb = np.einsum("nij,kj->nki", rotation, platform_points(design))
-    tips = input_link_tips(design, theta)
+    tips = input_link_tips(design, theta_rad)
     r_ab = position[:, None, :] + r_cb - tips
-    return LegVectors(theta=theta, r_cb=r_cb, r_oa=tips - base_points(design), r_ab=r_ab)
-
-
-def _jx(legs: LegVectors) -> np.ndarray:
-    return np.concatenate([legs.r_ab, cross(legs.r_cb, legs.r_ab)], axis=-1)
-
-
-def _jq_diagonal(design: Design, legs: LegVectors) -> np.ndarray:
-    return np.einsum("kj,nkj->nk", motor_axes(design), cross(legs.r_oa, legs.r_ab))
-
-
-def _squeeze(array: np.ndarray, single: bool) -> np.ndarray:
-    return array[0] if single else array
+    r_oa = tips - base_points(design)
+    jx = np.concatenate([r_ab, cross(r_cb, r_ab)], axis=-1)
+    diag = np.einsum("kj,nkj->nk", motor_axes(design), cross(r_oa, r_ab))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        jac = jx / diag[..., None]
+    kin = PoseKinematics(position=position, rotation=rotation, theta_rad=theta_rad, r_cb=r_cb, r_oa=r_oa,
+                         r_ab=r_ab, jacobian_x=jx, jacobian_q_diagonal=diag, jacobian=jac, single=single)
+    if check_type_one:
+        kin.check_type_one(design)
+    return kin
 
 
 def jacobian_x(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
     """J_x of Eq. (10): row i is [r_AB,iᵀ, (r_CB,i × r_AB,i)ᵀ] [m], shape (6, 6) or (N, 6, 6)."""
-    p, r, single = as_poses(position, rotation)
-    return _squeeze(_jx(leg_vectors(design, p, r, single)), single)
+    kin = pose_kinematics(design, position, rotation, check_type_one=False)
+    return kin.squeeze(kin.jacobian_x)
 
 
 def jacobian_q(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
     """J_q of Eq. (10): diag(z⁽ⁱ⁾ · (r_OA,i × r_AB,i)) [m²], shape (6, 6) or (N, 6, 6)."""
-    p, r, single = as_poses(position, rotation)
-    diag = _jq_diagonal(design, leg_vectors(design, p, r, single))
-    return _squeeze(diag[..., None] * np.eye(6), single)
+    kin = pose_kinematics(design, position, rotation, check_type_one=False)
+    return kin.squeeze(kin.jacobian_q_diagonal[..., None] * np.eye(6))
 
 
 def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
@@ -95,19 +193,8 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.nda
     SingularPoseError
         At a type I singularity (some l1 l2 / |J_q,ii| above TYPE_ONE_LIMIT).
     """
-    p, r, single = as_poses(position, rotation)
-    legs = leg_vectors(design, p, r, single)
-    diag = _jq_diagonal(design, legs)
-    _check_type_one(design, diag)
-    return _squeeze(_jx(legs) / diag[..., None], single)
-
-
-def _check_type_one(design: Design, jq_diagonal: np.ndarray) -> None:
-    scale = design.l1 * design.l2
-    worst = np.min(np.abs(jq_diagonal)) / scale
-    if not worst > 1.0 / TYPE_ONE_LIMIT:
-        raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300),
-                                TYPE_ONE_LIMIT)
+    kin = pose_kinematics(design, position, rotation)
+    return kin.squeeze(kin.jacobian)
 
 
 @dataclass(frozen=True)
@@ -137,10 +224,8 @@ def singularity_measures(
     length_m: float | None = None,
 ) -> SingularityMeasures:
     """det J_q, det J_x and the condition number of the homogeneous J (see :class:`SingularityMeasures`)."""
-    p, r, single = as_poses(position, rotation)
-    legs = leg_vectors(design, p, r, single)
-    diag = _jq_diagonal(design, legs)
-    jx = _jx(legs)
+    kin = pose_kinematics(design, position, rotation, check_type_one=False)
+    diag, jx, single = kin.jacobian_q_diagonal, kin.jacobian_x, kin.single
     length = design.r_p if length_m is None else float(length_m)
     homogeneous = jx / diag[..., None]
     homogeneous[..., 3:] /= length
@@ -173,10 +258,8 @@ def as_twists(twist: ArrayLike, count: int, single_pose: bool) -> tuple[np.ndarr
     return xi, False
 
 
-def _jacobian_rate_from_legs(
-    design: Design, legs: LegVectors, jq_diagonal: np.ndarray, jac: np.ndarray, twist: np.ndarray
-) -> np.ndarray:
-    """dJ/dt along the world twist ``twist`` (N, 6) for leg vectors of N poses, shape (N, 6, 6).
+def _jacobian_rate(design: Design, kin: PoseKinematics, twist: np.ndarray) -> np.ndarray:
+    """dJ/dt along the world twist ``twist`` (N, 6) at the N poses of ``kin``, shape (N, 6, 6).
 
     Differentiates the rows of Eq. (9): with θ̇ = J ξ,
 
@@ -189,16 +272,17 @@ def _jacobian_rate_from_legs(
     the derivative of J_q J = J_x.
     """
     v, w = twist[:, None, :3], twist[:, None, 3:]
+    jac = kin.jacobian
     theta_dot = np.einsum("nij,nj->ni", jac, twist)
     axes = motor_axes(design)
-    a_dot = theta_dot[..., None] * cross(axes, legs.r_oa)
-    r_cb_dot = cross(w, legs.r_cb)
+    a_dot = theta_dot[..., None] * cross(axes, kin.r_oa)
+    r_cb_dot = cross(w, kin.r_cb)
     r_ab_dot = v + r_cb_dot - a_dot
     jx_dot = np.concatenate(
-        [r_ab_dot, cross(r_cb_dot, legs.r_ab) + cross(legs.r_cb, r_ab_dot)], axis=-1
+        [r_ab_dot, cross(r_cb_dot, kin.r_ab) + cross(kin.r_cb, r_ab_dot)], axis=-1
     )
-    jq_dot = np.einsum("kj,nkj->nk", axes, cross(a_dot, legs.r_ab) + cross(legs.r_oa, r_ab_dot))
-    return (jx_dot - jq_dot[..., None] * jac) / jq_diagonal[..., None]
+    jq_dot = np.einsum("kj,nkj->nk", axes, cross(a_dot, kin.r_ab) + cross(kin.r_oa, r_ab_dot))
+    return (jx_dot - jq_dot[..., None] * jac) / kin.jacobian_q_diagonal[..., None]
 
 
 def _checked_inverse(jac: np.ndarray) -> np.ndarray:
@@ -224,19 +308,6 @@ def _checked_inverse(jac: np.ndarray) -> np.ndarray:
     return np.linalg.inv(jac)
 
 
-def _rate_inputs(design: Design, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike):
-    p, r, single_pose = as_poses(position, rotation)
-    xi, single = as_twists(twist, len(p), single_pose)
-    if len(p) != len(xi):
-        p = np.ascontiguousarray(np.broadcast_to(p, (len(xi), 3)))
-        r = np.ascontiguousarray(np.broadcast_to(r, (len(xi), 3, 3)))
-    legs = leg_vectors(design, p, r, single)
-    diag = _jq_diagonal(design, legs)
-    _check_type_one(design, diag)
-    jac = _jx(legs) / diag[..., None]
-    return legs, diag, jac, np.ascontiguousarray(xi), single
-
-
 def jacobian_rate(
     design: Design, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -258,7 +329,7 @@ def jacobian_rate(
     jacobian : ndarray, shape (6, 6) or (N, 6, 6)
         J = J_q⁻¹ J_x, θ̇ = J ξ (columns 0-2 in rad/m, 3-5 in rad/rad).
     jacobian_dot : ndarray, shape (6, 6) or (N, 6, 6)
-        dJ/dt along the motion (analytic, see ``_jacobian_rate_from_legs``), in
+        dJ/dt along the motion (analytic, see :func:`_jacobian_rate`), in
         the units of J per second.  θ̈ = J ξ̇ + J̇ ξ with ξ̇ = [p̈; ω̇].
 
     Raises
@@ -268,9 +339,8 @@ def jacobian_rate(
     InvalidInputError
         For malformed poses or twists.
     """
-    legs, diag, jac, xi, single = _rate_inputs(design, position, rotation, twist)
-    jac_dot = _jacobian_rate_from_legs(design, legs, diag, jac, xi)
-    return _squeeze(jac, single), _squeeze(jac_dot, single)
+    kin = pose_kinematics(design, position, rotation, twist)
+    return kin.squeeze(kin.jacobian), kin.squeeze(kin.jacobian_dot)
 
 
 def jacobian_inverse_rate(
@@ -294,8 +364,7 @@ def jacobian_inverse_rate(
         condition number exceeds ``SINGULAR_CONDITION`` (type II); the error
         carries the condition number.
     """
-    legs, diag, jac, xi, single = _rate_inputs(design, position, rotation, twist)
-    jac_inv = _checked_inverse(jac)
-    jac_dot = _jacobian_rate_from_legs(design, legs, diag, jac, xi)
-    jac_inv_dot = -jac_inv @ jac_dot @ jac_inv
-    return _squeeze(jac_inv, single), _squeeze(jac_inv_dot, single)
+    kin = pose_kinematics(design, position, rotation, twist)
+    jac_inv = kin.jacobian_inverse()
+    jac_inv_dot = -jac_inv @ kin.jacobian_dot @ jac_inv
+    return kin.squeeze(jac_inv), kin.squeeze(jac_inv_dot)

@@ -17,8 +17,8 @@ from numpy.typing import ArrayLike
 
 from .design import Design
 from .errors import InvalidInputError
-from .jacobian import jacobian_rate
-from .kinematics import home_pose, inverse_kinematics
+from .jacobian import pose_kinematics
+from .kinematics import home_pose
 from .paper import CASE_FREQUENCY_RAD_S, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_AMPLITUDE_M
 from .rotations import cross, rot_y, rot_z, rpy
 
@@ -109,8 +109,8 @@ class JointReferences:
 
 def joint_reference(design: Design, poses: PoseSamples) -> JointReferences:
     """θ_d = IK(pose), θ̇_d = J ξ, θ̈_d = J ξ̇ + J̇ ξ for every sample (vectorised)."""
-    theta = inverse_kinematics(design, poses.position, poses.rotation)
-    jac, jac_dot = jacobian_rate(design, poses.position, poses.rotation, poses.twist)
+    kin = pose_kinematics(design, poses.position, poses.rotation, poses.twist)
+    theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
     theta_dot = np.einsum("kij,kj->ki", jac, poses.twist)
     theta_ddot = np.einsum("kij,kj->ki", jac, poses.twist_dot) + np.einsum("kij,kj->ki", jac_dot, poses.twist)
     return JointReferences(poses=poses, theta_rad=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)

@@ -14,7 +14,6 @@ from rss6_pin.single_link import (
     equivalent_mass,
     gravity_torque,
     linearize,
-    linearize_numeric,
     operating_torque,
     single_link_dynamics,
     single_link_inertia,
@@ -23,6 +22,29 @@ from rss6_pin.single_link import (
 
 PAPER = Design.paper()
 DAMPED = dataclasses.replace(PAPER, link_damping=0.013)
+
+
+def _linearize_numeric(design: Design, theta_op_rad: float, theta_dot_op: float = 0.0, *,
+                       motor_friction: bool = False) -> tuple[StateSpace, float]:
+    """Central-difference linearisation of :func:`single_link_dynamics`, the reference :func:`linearize` is checked on.
+
+    Each variable v is perturbed by h = ε^(1/3) · max(1, |v|) ≈ 6e-6 · max(1, |v|), which balances the O(h²)
+    truncation error against the O(ε/h) rounding error of a central difference.
+    """
+    kw = {"motor_friction": motor_friction}
+    rel = float(np.finfo(float).eps ** (1.0 / 3.0))
+    u_op = operating_torque(design, theta_op_rad, theta_dot_op, **kw)
+    x0 = np.array([theta_op_rad, theta_dot_op], dtype=float)
+    a = np.zeros((2, 2))
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = h = rel * max(1.0, abs(x0[j]))
+        a[:, j] = (single_link_dynamics(design, x0 + e, u_op, **kw)
+                   - single_link_dynamics(design, x0 - e, u_op, **kw)) / (2.0 * h)
+    hu = rel * max(1.0, abs(u_op))
+    b = (single_link_dynamics(design, x0, u_op + hu, **kw)
+         - single_link_dynamics(design, x0, u_op - hu, **kw)) / (2.0 * hu)
+    return StateSpace(A=a, B=b[:, None], C=[[1.0, 0.0]], D=[[0.0]]), u_op
 
 
 def _eq13_terms(d: Design, payload: bool = False) -> tuple[float, float]:
@@ -112,7 +134,7 @@ def test_linearisation_matches_central_differences(friction: bool) -> None:
         a_fd, b_fd = _central_difference(DAMPED, np.array([th, thd]), u_op, friction)
         np.testing.assert_allclose(ss.A, a_fd, rtol=0, atol=1e-6)
         np.testing.assert_allclose(ss.B, b_fd, rtol=0, atol=1e-6)
-        ss_num, u_num = linearize_numeric(DAMPED, th, thd, motor_friction=friction)
+        ss_num, u_num = _linearize_numeric(DAMPED, th, thd, motor_friction=friction)
         assert u_num == u_op
         np.testing.assert_allclose(ss_num.A, ss.A, rtol=0, atol=1e-6)
         np.testing.assert_allclose(ss_num.B, ss.B, rtol=0, atol=1e-6)
@@ -172,7 +194,6 @@ def test_bad_inputs() -> None:
         (lambda: linearize(PAPER, [0.0, 1.0]), "theta_op_rad"),
         (lambda: linearize(PAPER, math.nan), "theta_op_rad"),
         (lambda: linearize(PAPER, 0.0, math.inf), "theta_dot_op"),
-        (lambda: linearize_numeric(PAPER, 0.0, relative_step=0.0), "relative_step"),
         (lambda: gravity_torque(PAPER, [math.nan]), "theta_rad"),
         (lambda: StateSpace(A=np.zeros((2, 3)), B=np.zeros((2, 1)), C=np.zeros((1, 2)), D=np.zeros((1, 1))),
          "A"),
