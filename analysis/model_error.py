@@ -115,20 +115,8 @@ def run_model_error(
     tuple of Bounds, one per variant, in the order of ``variants``.
     """
     started = time.perf_counter()
-    design = Design.paper() if design is None else design
-    if not isinstance(design, Design):
-        raise InvalidInputError("design", type(design).__name__, "must be a rss6_pin.Design")
-    variants = checked_variants(variants)
-    check_seed(seed)
-    origin = region_origin
-    if region is None:
-        envelope, safety = experiment_envelope(), SafetyFactors()
-        region = default_region(safety, envelope)
-        origin = {"envelope": envelope.to_dict(), "safety": safety.to_dict()}
-    margins = tuple(() if quick else SENSITIVITY_MARGINS_M2) if margins is None else tuple(margins)
-    for k, margin in enumerate(margins):
-        if not (math.isfinite(margin) and margin > region.gamma_margin_m2):
-            raise InvalidInputError(f"margins[{k}]", margin, f"must exceed the region's {region.gamma_margin_m2:g} m²")
+    design, variants, region, origin, margins = _checked_inputs(design, region, variants, quick, seed, region_origin,
+                                                                margins)
     out = check_output_folder(out_dir)
     check_region(design, region)
     settings = settings or (QUICK if quick else FULL)
@@ -152,6 +140,24 @@ def run_model_error(
     encoded = json.dumps(payload[0] if len(payload) == 1 else payload, indent=2, allow_nan=False) + "\n"
     write_file_set(out, {**figures, "report.md": text, "bounds.json": encoded})
     return bounds
+
+
+def _checked_inputs(design, region, variants, quick, seed, origin, margins):
+    """Every argument of :func:`run_model_error` checked (and defaulted) before any model is built."""
+    design = Design.paper() if design is None else design
+    if not isinstance(design, Design):
+        raise InvalidInputError("design", type(design).__name__, "must be a rss6_pin.Design")
+    variants = checked_variants(variants)
+    check_seed(seed)
+    if region is None:
+        envelope, safety = experiment_envelope(), SafetyFactors()
+        region = default_region(safety, envelope)
+        origin = {"envelope": envelope.to_dict(), "safety": safety.to_dict()}
+    margins = tuple(() if quick else SENSITIVITY_MARGINS_M2) if margins is None else tuple(margins)
+    for k, margin in enumerate(margins):
+        if not (math.isfinite(margin) and margin > region.gamma_margin_m2):
+            raise InvalidInputError(f"margins[{k}]", margin, f"must exceed the region's {region.gamma_margin_m2:g} m²")
+    return design, variants, region, origin, margins
 
 
 def _sensitivity_table(sensitivity: Sequence[SearchResult], variant: int) -> list[dict]:

@@ -17,7 +17,7 @@ and ``--rpy ROLL PITCH YAW`` or ``--zyz PHI THETA PSI`` (degrees).  Every subcom
 The command line speaks mm and degrees; ``--json`` output is SI (m, rad, m²) with degrees beside
 the radians, each key naming its unit.
 
-Exit codes: 0 success; 1 a file could not be written; 2 a usage error, or any
+Exit codes: 0 success; 1 a file could not be read or written; 2 a usage error, or any
 :class:`~rss6_pin.errors.Rss6Error` (unreachable or singular pose, bad design file...),
 printed as one line ``rss6: error: <message>`` on stderr, never a traceback.
 
@@ -35,6 +35,7 @@ import argparse
 import dataclasses
 import json
 import math
+import re
 import sys
 import time
 import unicodedata
@@ -44,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .design import Design
-from .errors import Rss6Error
+from .errors import InvalidInputError, OutputError, Rss6Error
 from .jacobian import jacobian, singularity_measures
 from .kinematics import closure_residual, forward_kinematics, gamma, home_pose, inverse_kinematics
 from .rotations import rpy, rpy_from_matrix, zyz
@@ -245,7 +246,8 @@ def _add_model_error_command(subparsers: argparse._SubParsersAction, common: arg
         "model over the paper's experiment region (envelope of the four trajectories of §5 with safety\n"
         "factors) and bound the torque error Δf = τ̂ − τ (Eq. 36) per joint, F_i = sup |Δf_i| (Eq. 37).\n"
         "Writes DIR/bounds.json (SI; one object per variant, a list when both are run), DIR/report.md\n"
-        "and its PNG figures, atomically.  --payload KG sets the payload range to 0..KG (default 0..0.2 kg).",
+        "and its PNG figures, as one set.  --payload-range LO HI sets the payload range unknown to the\n"
+        "controller (default 0..0.2 kg); --payload is refused here (it would be a payload the model knows).",
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR",
                         help="output folder (created if missing)")
@@ -256,7 +258,7 @@ def _add_model_error_command(subparsers: argparse._SubParsersAction, common: arg
     parser.add_argument("--seed", type=int, default=0, help="seed of the random samples (default 0)")
     parser.add_argument(
         "--payload-range", nargs=2, type=finite_float, metavar=("LO", "HI"), default=None,
-        help="payload mass range unknown to the controller [kg] (overrides --payload)",
+        help="payload mass range unknown to the controller [kg] (default 0 0.2)",
     )
     parser.set_defaults(func=_run_model_error)
 
@@ -315,8 +317,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
         description="Kinematics, Jacobians and models of the 6-RSS parallel manipulator.\n"
         "Command-line lengths are mm and angles degrees; --json output is SI plus degrees.",
         epilog="Run 'rss6 COMMAND --help' for the options of a command.\n"
-        "Exit codes: 0 success, 1 file error, 2 usage error or rss6 error (unreachable pose...).\n"
-        "Write negative numbers in decimal form (-0.001, not -1e-3: argparse reads that as an option).",
+        "Exit codes: 0 success, 1 file error, 2 usage error or rss6 error (unreachable pose...).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     subparsers = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND")
@@ -324,7 +325,13 @@ def get_argument_parser() -> argparse.ArgumentParser:
     common = _common_options()
     for add_command in COMMANDS:
         add_command(subparsers, common)
+    for each in (parser, *subparsers.choices.values()):
+        each._negative_number_matcher = _NEGATIVE_NUMBER  # "-1e-3" is a number, not an option
     return parser
+
+
+#: What argparse must read as a negative number rather than an option: decimal and scientific forms.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 # ----------------------------------------------------------------------------- main
@@ -338,6 +345,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         design = _load_design(args)
         return int(args.func(args, design) or EXIT_OK)
+    except OutputError as exc:
+        return _fail(str(exc), EXIT_IO_ERROR)
     except Rss6Error as exc:
         return _fail(str(exc), EXIT_ERROR)
     except OSError as exc:
@@ -570,12 +579,11 @@ def _run_urdf(args: argparse.Namespace, design: Design) -> int:
 def _run_model_error(args: argparse.Namespace, design: Design) -> int:
     from .analysis import model_error  # lazy: heavy (Pinocchio models, SciPy, matplotlib)
 
+    if args.payload_kg is not None:
+        raise InvalidInputError("--payload", args.payload_kg, "is a payload the model knows; the model error is "
+                                "bounded over a payload range unknown to the controller: use --payload-range LO HI")
     variants = model_error.VARIANTS if args.variant == "both" else (args.variant,)
-    payload = args.payload_range
-    if payload is None and args.payload_kg is not None:
-        payload = (0.0, args.payload_kg)
-    elif payload is None:
-        payload = model_error.SafetyFactors().payload_mass_range_kg
+    payload = args.payload_range or model_error.SafetyFactors().payload_mass_range_kg
     envelope = model_error.experiment_envelope()
     safety = model_error.SafetyFactors(payload_mass_range_kg=tuple(payload))
     region = model_error.default_region(safety, envelope)

@@ -40,6 +40,18 @@ class InvalidInputError(Rss6Error, ValueError):
         super().__init__(f"{field} = {value!r}: {reason}")
 
 
+class OutputError(Rss6Error, OSError):
+    """An output file or folder that cannot be written (the CLI's exit code 1, as for every file error)."""
+
+    def __init__(self, field: str, value: object, reason: str) -> None:
+        self.field = field
+        self.value = value
+        super().__init__(f"{field} = {value!r}: {reason}")
+
+    def __str__(self) -> str:  # OSError's own __str__ would print the arguments as a tuple
+        return str(self.args[0])
+
+
 class UnreachablePoseError(Rss6Error, ValueError):
     """A platform pose that at least one leg cannot reach (Γ_i < 0, Eq. 4).
 

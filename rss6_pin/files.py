@@ -9,7 +9,7 @@ import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
-from .errors import InvalidInputError
+from .errors import OutputError
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
@@ -46,25 +46,25 @@ def check_output_folder(path: str | os.PathLike) -> Path:
 
     Raises
     ------
-    InvalidInputError
+    OutputError
         Naming the folder and the reason (not creatable or writable, or holding other files).
     """
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
-        raise InvalidInputError("out", str(folder), "is a file, not a folder")
+        raise OutputError("out", str(folder), "is a file, not a folder")
     if folder.is_dir() and any(folder.iterdir()) and not (folder / SET_MARKER).is_file():
-        raise InvalidInputError("out", str(folder), "holds files that rss6 did not write; choose a new or empty "
+        raise OutputError("out", str(folder), "holds files that rss6 did not write; choose a new or empty "
                                 "folder (an output set replaces its whole folder)")
     parent = folder.resolve().parent
     blocker = next((p for p in (parent, *parent.parents) if p.exists() and not p.is_dir()), None)
     if blocker is not None:
-        raise InvalidInputError("out", str(folder), f"cannot be written: {blocker} is a file, not a folder")
+        raise OutputError("out", str(folder), f"cannot be written: {blocker} is a file, not a folder")
     try:
         parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=parent):
             pass
     except OSError as exc:
-        raise InvalidInputError("out", str(folder), f"cannot be written: {exc.strerror or exc}") from exc
+        raise OutputError("out", str(folder), f"cannot be written: {exc.strerror or exc}") from exc
     return folder
 
 

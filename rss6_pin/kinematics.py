@@ -242,12 +242,25 @@ def forward_kinematics(
         If a pose does not converge, or converges to another assembly mode.
     """
     theta, single = as_angles(theta_rad)
-    n = len(theta)
     start = home_pose(design) if guess is None else guess
     p, r, _ = as_poses(*start)
-    p = np.array(np.broadcast_to(p, (n, 3)))
-    r = np.array(np.broadcast_to(r, (n, 3, 3)))
+    p = np.array(np.broadcast_to(p, (len(theta), 3)))
+    r = np.array(np.broadcast_to(r, (len(theta), 3, 3)))
     tips = input_link_tips(design, theta)
+    p, r, leg, residual, iteration = _newton(design, tips, p, r, tol_m, max_iterations)
+    failed = np.flatnonzero(~(residual <= tol_m))
+    if failed.size:
+        k = int(failed[0])
+        raise ConvergenceError(
+            f"forward kinematics{'' if single else f' of pose {k}'} (closure |B_i − A_i| − l2, m)",
+            iteration, residual[k], tol_m,
+        )
+    _check_assembly_mode(design, tips, leg, branch, iteration, single)
+    return (p[0], r[0]) if single else (p, r)
+
+
+def _newton(design: Design, tips: np.ndarray, p: np.ndarray, r: np.ndarray, tol_m: float, max_iterations: int):
+    """Newton on the closures from (p, r) with a trust region; returns p, r, the legs B_i − A_i, the residual."""
     b_local = platform_points(design)
     for iteration in range(max_iterations + 1):
         b_world = np.einsum("nij,kj->nki", r, b_local)
@@ -266,14 +279,12 @@ def forward_kinematics(
         step *= np.minimum(1.0, 0.05 / np.maximum(step_norm, 1e-300))  # trust region: 5 cm / 0.05 rad
         p = p + step[:, :3]
         r = exp_so3(step[:, 3:]) @ r
-    failed = np.flatnonzero(~(residual <= tol_m))
-    if failed.size:
-        k = int(failed[0])
-        raise ConvergenceError(
-            f"forward kinematics{'' if single else f' of pose {k}'} (closure |B_i − A_i| − l2, m)",
-            iteration, residual[k], tol_m,
-        )
-    # The elbow branch δ_i of each leg is the sign of J_q,ii = z⁽ⁱ⁾·(r_OA × r_AB) = −δ_i l1 √Γ_i.
+    return p, r, leg, residual, iteration
+
+
+def _check_assembly_mode(design: Design, tips: np.ndarray, leg: np.ndarray, branch: int, iteration: int,
+                         single: bool) -> None:
+    """Refuse a converged pose on another elbow branch: δ_i is the sign of J_q,ii = −δ_i l1 √Γ_i."""
     elbow = np.einsum("kj,nkj->nk", motor_axes(design), cross(tips - base_points(design), leg))
     wrong = np.flatnonzero(np.any(np.sign(elbow) != -branch, axis=1))
     if wrong.size:
@@ -283,4 +294,3 @@ def forward_kinematics(
             f"forward kinematics{'' if single else f' of pose {k}'} reached another assembly mode "
             f"(legs {legs.tolist()} on the other elbow branch; count of such legs)", iteration, len(legs), 0,
         )
-    return (p[0], r[0]) if single else (p, r)

@@ -130,44 +130,49 @@ def urdf_string(design: Design, a_joint: AJoint = "universal") -> str:
             _joint("payload_joint", "fixed", "platform", "payload",
                    _origin(np.asarray(design.payload_offset))),
         ]
-    link_half = np.array([design.l1 / 2, 0, 0])
-    coupler_half = np.array([design.l2 / 2, 0, 0])
     for i in range(6):
-        n = i + 1
-        coupler_inertia = _rod(design.m_l2, design.coupler_radius, design.l2, axial=a_joint == "gimbal")
-        parts += [
-            _joint(f"motor_{n}", "revolute", "world", f"input_link_{n}",
-                   _origin(origins[i], tracks[i]), "0 0 1"),
-            f'<link name="input_link_{n}">'
-            f"{_inertial(design.m_l1, link_half, _rod(design.m_l1, design.input_link_radius, design.l1, True))}"
-            f'{_visual("input", (design.input_link_radius, design.l1), True, link_half)}</link>',
-            _joint(f"a_{n}_1", "revolute", f"input_link_{n}", f"gimbal_{n}",
-                   _origin(np.array([design.l1, 0, 0])), "0 0 1"),
-            f'<link name="gimbal_{n}"/>',
-        ]
-        last = f"gimbal_{n}"
-        if a_joint == "gimbal":
-            parts += [
-                _joint(f"a_{n}_2", "revolute", last, f"gimbal_{n}_b", _origin(zero, frames[i]), "0 0 1"),
-                f'<link name="gimbal_{n}_b"/>',
-            ]
-            last, spin_origin, spin_axis = f"gimbal_{n}_b", _origin(zero), "1 0 0"
-        else:
-            spin_origin, spin_axis = _origin(zero, frames[i]), "0 0 1"
-        name = f"a_{n}_3" if a_joint == "gimbal" else f"a_{n}_2"
-        parts += [
-            _joint(name, "revolute", last, f"coupler_{n}", spin_origin, spin_axis),
-            f'<link name="coupler_{n}">{_inertial(design.m_l2, coupler_half, coupler_inertia)}'
-            f'{_visual("coupler", (design.coupler_radius, design.l2), True, coupler_half)}</link>',
-            f'<link name="b_{n}_coupler"/>',
-            _joint(f"b_{n}_coupler_joint", "fixed", f"coupler_{n}", f"b_{n}_coupler",
-                   _origin(np.array([design.l2, 0, 0]))),
-            f'<link name="b_{n}_platform"/>',
-            _joint(f"b_{n}_platform_joint", "fixed", "platform", f"b_{n}_platform",
-                   _origin(platform_points(design)[i])),
-        ]
+        parts += _leg(design, i, a_joint, tracks[i], origins[i], frames[i])
     parts.append("</robot>")
     return "\n".join(parts) + "\n"
+
+
+def _leg(design: Design, i: int, a_joint: AJoint, track: np.ndarray, origin: np.ndarray,
+         frame: np.ndarray) -> list[str]:
+    """The links and joints of leg i (zero-based): motor, input link, the joint at A_i, coupler, the B_i frames."""
+    n = i + 1
+    zero = np.zeros(3)
+    link_half = np.array([design.l1 / 2, 0, 0])
+    coupler_half = np.array([design.l2 / 2, 0, 0])
+    coupler_inertia = _rod(design.m_l2, design.coupler_radius, design.l2, axial=a_joint == "gimbal")
+    parts = [
+        _joint(f"motor_{n}", "revolute", "world", f"input_link_{n}", _origin(origin, track), "0 0 1"),
+        f'<link name="input_link_{n}">'
+        f"{_inertial(design.m_l1, link_half, _rod(design.m_l1, design.input_link_radius, design.l1, True))}"
+        f'{_visual("input", (design.input_link_radius, design.l1), True, link_half)}</link>',
+        _joint(f"a_{n}_1", "revolute", f"input_link_{n}", f"gimbal_{n}", _origin(np.array([design.l1, 0, 0])),
+               "0 0 1"),
+        f'<link name="gimbal_{n}"/>',
+    ]
+    last = f"gimbal_{n}"
+    if a_joint == "gimbal":
+        parts += [
+            _joint(f"a_{n}_2", "revolute", last, f"gimbal_{n}_b", _origin(zero, frame), "0 0 1"),
+            f'<link name="gimbal_{n}_b"/>',
+        ]
+        last, spin_origin, spin_axis = f"gimbal_{n}_b", _origin(zero), "1 0 0"
+    else:
+        spin_origin, spin_axis = _origin(zero, frame), "0 0 1"
+    name = f"a_{n}_3" if a_joint == "gimbal" else f"a_{n}_2"
+    parts += [
+        _joint(name, "revolute", last, f"coupler_{n}", spin_origin, spin_axis),
+        f'<link name="coupler_{n}">{_inertial(design.m_l2, coupler_half, coupler_inertia)}'
+        f'{_visual("coupler", (design.coupler_radius, design.l2), True, coupler_half)}</link>',
+        f'<link name="b_{n}_coupler"/>',
+        _joint(f"b_{n}_coupler_joint", "fixed", f"coupler_{n}", f"b_{n}_coupler", _origin(np.array([design.l2, 0, 0]))),
+        f'<link name="b_{n}_platform"/>',
+        _joint(f"b_{n}_platform_joint", "fixed", "platform", f"b_{n}_platform", _origin(platform_points(design)[i])),
+    ]
+    return parts
 
 
 def _disc(design: Design) -> tuple[float, float, float]:

@@ -266,3 +266,24 @@ def test_console_script_help_and_error_exit():
                           timeout=120, check=False)
     assert done.returncode == 2
     assert done.stderr.startswith("rss6: error: leg ") and "Traceback" not in done.stderr
+
+
+# ------------------------------------------------------------------------- issue 7: an honest CLI
+def test_negative_numbers_in_scientific_form_are_numbers(capsys):
+    data = run_json(capsys, "ik", "--offset", "-1e-3", "-2.5E+0", "-.5", "--rpy", "-1e-2", "0", "0")
+    assert np.allclose(data["offset_from_home_m"], [-1e-6, -2.5e-3, -0.5e-3], rtol=1e-12, atol=0)
+    assert data["rpy_deg"][0] == pytest.approx(-1e-2, rel=1e-9)
+
+
+def test_an_unwritable_output_folder_is_a_file_error_exit_1(capsys):
+    code, _, err = run(capsys, "model-error", "--quick", "--out", "/proc/rss6-cannot-write-here/out")
+    assert code == 1
+    assert err.startswith("rss6: error: out = ") and "cannot be written" in err
+
+
+def test_model_error_refuses_a_known_payload_and_takes_a_range(capsys, tmp_path):
+    code, _, err = run(capsys, "model-error", "--quick", "--payload", "0.2", "--out", str(tmp_path / "m"))
+    assert code == 2 and "--payload-range" in err
+    code, _, err = run(capsys, "model-error", "--quick", "--payload-range", "0.3", "0.1", "--out", str(tmp_path / "m"))
+    assert code == 2 and "reversed" in err
+    assert not (tmp_path / "m").exists()

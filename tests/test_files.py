@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import OutputError
 from rss6_pin.files import SET_MARKER, check_output_folder, write_file_set
 
 
@@ -76,7 +76,7 @@ def test_a_folder_of_other_files_is_refused_not_emptied(tmp_path):
     mine = tmp_path / "notes"
     mine.mkdir()
     (mine / "thesis.tex").write_text("precious")
-    with pytest.raises(InvalidInputError, match="did not write"):
+    with pytest.raises(OutputError, match="did not write"):
         write_file_set(mine, {"report.md": "x"})
     assert (mine / "thesis.tex").read_text() == "precious"
 
@@ -92,11 +92,11 @@ def test_check_output_folder(tmp_path, make, rule):
     if rule is None:
         assert check_output_folder(target) == target
     else:
-        with pytest.raises(InvalidInputError, match=rule):
+        with pytest.raises(OutputError, match=rule):
             check_output_folder(target)
 
 
 def test_an_unwritable_place_is_named():
-    with pytest.raises(InvalidInputError, match="cannot be written") as info:
+    with pytest.raises(OutputError, match="cannot be written") as info:
         check_output_folder("/proc/rss6-cannot-write-here/out")
     assert info.value.field == "out"

@@ -45,6 +45,7 @@ from rss6_pin.analysis.model_error import run_model_error
 from rss6_pin.analysis.search_settings import SearchSettings
 from rss6_pin.cli import main
 from rss6_pin.decoupled import VARIANTS, DecoupledModel
+from rss6_pin.errors import OutputError
 from rss6_pin.exact import ExactModel
 from rss6_pin.jacobian import jacobian_rate
 from rss6_pin.kinematics import home_pose
@@ -378,7 +379,7 @@ def test_reversed_pose_box_is_refused():
 def test_unwritable_output_folder_is_refused_before_work(tmp_path, no_work):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    with pytest.raises(InvalidInputError, match="a-file is a file, not a folder") as info:
+    with pytest.raises(OutputError, match="a-file is a file, not a folder") as info:
         run_model_error(blocker / "out", region=small_region(), settings=TINY, progress=False)
     assert info.value.field == "out"
 

@@ -11,7 +11,7 @@ from rss6_pin import Design, forward_kinematics, inverse_kinematics
 from rss6_pin.analysis.experiments import table_metrics
 from rss6_pin.analysis.feasibility import highest_feasible_frequency
 from rss6_pin.analysis.reproduce import FrictionSearch, ReproduceOptions, reproduce
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import InvalidInputError, OutputError
 from rss6_pin.exact import ExactModel
 from rss6_pin.jacobian import jacobian
 from rss6_pin.paper import TABLES as PAPER_TABLES
@@ -83,7 +83,7 @@ def test_bad_options_are_refused_before_work():
         ReproduceOptions(duration_fraction=0.0)
     with pytest.raises(InvalidInputError, match="fit_rounds"):
         ReproduceOptions(fit_rounds=0)
-    with pytest.raises(InvalidInputError, match="out"):
+    with pytest.raises(OutputError, match="out"):
         reproduce("/proc/rss6-cannot-write-here", ReproduceOptions(duration_fraction=0.01))
 
 
