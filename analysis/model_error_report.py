@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +10,7 @@ import numpy as np
 from ..design import Design
 from ..motor import MotorParameters
 from ..paper import SMC_SWITCHING_GAIN_NM as PAPER_F_NM
+from ..tables import markdown_table
 from .bounds_search import SearchResult
 from .error_bounds import Bounds
 from .error_region import DOF
@@ -34,15 +34,6 @@ class ModelErrorReport:
     runtime_s: float
 
 
-def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    """A markdown table; a '|' inside a cell (|Δf|) is escaped so that it does not split the cell."""
-
-    def line(cells: Sequence[str]) -> str:
-        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
-
-    return "\n".join([line(headers), "|" + "|".join("---" for _ in headers) + "|", *(line(r) for r in rows)])
-
-
 def _region_section(report: ModelErrorReport) -> str:
     region = report.result.bounds[0].region
     bounds = region.box.bounds
@@ -57,8 +48,8 @@ def _region_section(report: ModelErrorReport) -> str:
             f"{region.gamma_margin_m2 * 1e6:.0f} mm² (the reachability margin); world-frame twist ξ = [v; ω] and "
             "ξ̇ = [p̈; ω̇] bounded per component; payload (point mass at the platform origin, unknown to the "
             f"controller) {region.payload_mass_range_kg[0]:g}–{region.payload_mass_range_kg[1]:g} kg.", "",
-            _table(["pose coordinate (from home)", "lo", "hi"], rows), "",
-            _table(["rates", "|ξ_j| ≤", "|ξ̇_j| ≤"], rates), ""]
+            markdown_table(["pose coordinate (from home)", "lo", "hi"], rows), "",
+            markdown_table(["rates", "|ξ_j| ≤", "|ξ̇_j| ≤"], rates), ""]
     if report.region_origin is not None:
         safety = report.region_origin["safety"]
         env = report.region_origin["envelope"]
@@ -92,7 +83,7 @@ def _bounds_section(report: ModelErrorReport) -> str:
             "found, an estimate of the true supremum from below. The 'largest sample' column is the largest "
             "value at the sampled (pose, random ξ) pairs before the refinement; the 'box centre' column the exact "
             "sup over (ξ, ξ̇, payload) at the centre of the pose box (home for the default region).", "",
-            _table(headers, rows), "",
+            markdown_table(headers, rows), "",
             f"The paper's experiments used F = {PAPER_F_NM:g} N·m on every joint.", "",
             "![bounds](bounds.png)", ""]
     for b in bounds:
@@ -119,7 +110,7 @@ def _worst_table(bounds: Bounds) -> str:
     headers = ["joint", "Δf_i [N·m]", "offset [mm]", "roll, pitch, yaw [deg]", "Γ_i [mm²]", "payload [kg]",
                "v [mm/s] / ω [deg/s]", "p̈ [mm/s²] / ω̇ [deg/s²]", "θ̈_i [rad/s²]",
                "(M̂−M)Jξ̇ / (M̂−M)J̇ξ / Ĝ−g / velocity [N·m]"]
-    return _table(headers, rows)
+    return markdown_table(headers, rows)
 
 
 def _sensitivity_section(report: ModelErrorReport) -> str:
@@ -140,7 +131,7 @@ def _sensitivity_section(report: ModelErrorReport) -> str:
         "leg come. F per joint for smaller regions (larger margins; a lighter search, "
         f"{settings['samples']} samples and {settings['refine_starts']} starts per joint, warm-started in turn so "
         "that F can only grow as the margin shrinks):", "",
-        _table(["margin Γ [mm²]", *(f"F_1..F_6 {b.variant} [N·m]" for b in bounds)], rows), "",
+        markdown_table(["margin Γ [mm²]", *(f"F_1..F_6 {b.variant} [N·m]" for b in bounds)], rows), "",
         "The right panel of bounds.png shows every exact per-pose supremum of the search against Γ_i.", ""])
 
 
@@ -166,12 +157,12 @@ def _home_section(report: ModelErrorReport) -> str:
         "Holding torque of every joint (all six are equal at home by the 3-fold symmetry) [N·m]; the error is "
         "against the exact value without payload (the known check: Eq. 20 gives 0.190 N·m where the exact model "
         "gives 0.2071381 N·m).", "",
-        _table(["model", "holding torque [N·m]", "model − exact [N·m]"], rows), "",
+        markdown_table(["model", "holding torque [N·m]", "model − exact [N·m]"], rows), "",
         "Mass matrix M (motor coordinates, rotor inertia included) [10⁻³ kg·m²]: eigenvalues and "
         "‖M̂ − M‖_F / ‖M‖_F (against the exact M without payload).", "",
-        _table(["model", "eigenvalues [10⁻³ kg·m²]", "relative error"], eig_rows), "",
+        markdown_table(["model", "eigenvalues [10⁻³ kg·m²]", "relative error"], eig_rows), "",
         "First row M_1j [10⁻³ kg·m²]:", "",
-        _table(["model", *(f"j = {j}" for j in range(1, DOF + 1))], entry_rows), ""])
+        markdown_table(["model", *(f"j = {j}" for j in range(1, DOF + 1))], entry_rows), ""])
 
 
 def _region_errors_section(report: ModelErrorReport) -> str:
@@ -195,7 +186,7 @@ def _region_errors_section(report: ModelErrorReport) -> str:
         "(median / max), the range of the eigenvalues of M⁻¹M̂ (1 where M̂ = M; above 1 M̂ overestimates the "
         "inertia), the largest |M̂ − M|_ij on and off the diagonal [10⁻³ kg·m²], and the largest |Ĝ_i − g_i| "
         "(at rest) and |N̂_i − h_i| (at the sampled twist) per joint [N·m].", "",
-        _table(["variant", "payload [kg]", "‖M̂−M‖/‖M‖", "eig(M⁻¹M̂)", "max |ΔM_ii|", "max |ΔM_ij|",
+        markdown_table(["variant", "payload [kg]", "‖M̂−M‖/‖M‖", "eig(M⁻¹M̂)", "max |ΔM_ii|", "max |ΔM_ij|",
                 "max |Ĝ_i − g_i| [N·m]", "max |N̂_i − h_i| [N·m]"], rows), "",
         "Error maps at rest, lowest payload of the range, the other coordinates at the box centre (white: out of "
         "the region). Mass matrix:", "",

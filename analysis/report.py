@@ -10,6 +10,8 @@ from __future__ import annotations
 import html
 from dataclasses import dataclass, field
 
+from ..tables import markdown_table
+
 
 @dataclass
 class Report:
@@ -42,10 +44,7 @@ class Report:
                 header, rows, caption = content
                 if caption:
                     out += [f"*{caption}*", ""]
-                out.append("| " + " | ".join(header) + " |")
-                out.append("|" + "|".join("---" for _ in header) + "|")
-                out += ["| " + " | ".join(row) + " |" for row in rows]
-                out.append("")
+                out += [markdown_table(header, rows), ""]
             else:
                 filename, caption = content
                 out += [f"![{caption}]({filename})", "", f"*{caption}*", ""]

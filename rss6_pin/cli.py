@@ -38,7 +38,6 @@ import math
 import re
 import sys
 import time
-import unicodedata
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -49,6 +48,7 @@ from .errors import InvalidInputError, OutputError, Rss6Error
 from .jacobian import jacobian, singularity_measures
 from .kinematics import closure_residual, forward_kinematics, gamma, home_pose, inverse_kinematics
 from .rotations import rpy, rpy_from_matrix, zyz
+from .tables import console_table
 
 PROG = "rss6"
 
@@ -426,25 +426,6 @@ def _num(value: float, decimals: int) -> str:
     return f"{round(float(value), decimals) + 0.0:.{decimals}f}"
 
 
-def _table(headers: Sequence[str], rows: Sequence[Sequence[str]], indent: str = "  ") -> str:
-    """Plain text table: first column left-aligned, the others right-aligned."""
-    widths = [max(_width(cell) for cell in column) for column in zip(headers, *rows, strict=True)]
-
-    def line(cells: Sequence[str]) -> str:
-        first, *rest = cells
-        padded = [first + " " * (widths[0] - _width(first))]
-        padded += [" " * (w - _width(c)) + c for c, w in zip(rest, widths[1:], strict=True)]
-        return (indent + "  ".join(padded)).rstrip()
-
-    rule = indent + "  ".join("-" * w for w in widths)
-    return "\n".join([line(headers), rule, *(line(row) for row in rows)])
-
-
-def _width(text: str) -> int:
-    """Printed width of ``text``: combining marks (the dot of θ̇) take no column."""
-    return sum(not unicodedata.combining(c) for c in text)
-
-
 def _design_line(args: argparse.Namespace, design: Design) -> str:
     source = "paper (Table I)" if args.design_file is None else str(args.design_file)
     return f"design: {source}, payload {design.payload_mass:g} kg"
@@ -457,8 +438,8 @@ def _pose_text(design: Design, position: np.ndarray, rotation: np.ndarray) -> st
         ["position [mm]", *(_num(v / _MM, 3) for v in position)],
         ["offset from home [mm]", *(_num(v / _MM, 3) for v in offset)],
     ]
-    text = _table(["pose (world frame)", "x", "y", "z"], rows)
-    text += "\n\n" + _table(
+    text = console_table(["pose (world frame)", "x", "y", "z"], rows)
+    text += "\n\n" + console_table(
         ["orientation", "roll", "pitch", "yaw"], [["R = Rz(yaw) Ry(pitch) Rx(roll) [deg]",
                                                  *(_num(a, 6) for a in angles)]]
     )
@@ -487,7 +468,7 @@ def _run_ik(args: argparse.Namespace, design: Design) -> int:
     print()
     print(_pose_text(design, position, rotation))
     print()
-    print(_table(["leg", "θ_i [deg]", "Γ_i [mm²]"], rows))
+    print(console_table(["leg", "θ_i [deg]", "Γ_i [mm²]"], rows))
     print(f"\nelbow branch δ = {args.branch:+d}; reachable: every Γ_i >= 0")
     return EXIT_OK
 
@@ -520,7 +501,7 @@ def _run_fk(args: argparse.Namespace, design: Design) -> int:
     print()
     print(_pose_text(design, position, rotation))
     print()
-    print(_table(["leg", "θ_i [deg]", "|B_i - A_i| - l2 [m]"], rows))
+    print(console_table(["leg", "θ_i [deg]", "|B_i - A_i| - l2 [m]"], rows))
     print(f"\nmax closure residual: {worst:.3e} m (elbow branch δ = {args.branch:+d})")
     return EXIT_OK
 
@@ -556,7 +537,7 @@ def _run_jacobian(args: argparse.Namespace, design: Design) -> int:
     print("row i is the rate θ̇_i [rad/s] of leg i; entries in rad/m (v columns) and rad/rad (ω columns)")
     print()
     rows = [[f"θ̇_{i}", *(_num(v, 5) for v in row)] for i, row in zip(_LEGS, jac, strict=True)]
-    print(_table(["", *_TWIST_COLUMNS], rows))
+    print(console_table(["", *_TWIST_COLUMNS], rows))
     print()
     print(f"det J_q = {measures.det_jq:.6e} m¹²  (type I: zero when an input link and its coupler align)")
     print(f"det J_x = {measures.det_jx:.6e} m⁹   (type II: zero when the platform gains a freedom)")
@@ -592,7 +573,7 @@ def _run_model_error(args: argparse.Namespace, design: Design) -> int:
         progress=True, region_origin={"envelope": envelope.to_dict(), "safety": safety.to_dict()},
     )
     rows = [[str(i), *(_num(b.F_per_joint_nm[i - 1], 4) for b in bounds)] for i in _LEGS]
-    print(_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
+    print(console_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
     print(f"\nwrote {args.out / 'bounds.json'} and {args.out / 'report.md'}")
     return EXIT_OK
 
@@ -617,7 +598,7 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
         paper = run.get("paper", {}).get(name)
         rows.append([run["case"], run["trajectory"], run["controller"], f"{run['estimated'][name]:.3g}",
                      "—" if paper is None else f"{paper:.3g}"])
-    print(_table(["case", "trajectory", "controller", "MSE x [m²] or φ [deg²], fitted plant", "paper"], rows))
+    print(console_table(["case", "trajectory", "controller", "MSE x [m²] or φ [deg²], fitted plant", "paper"], rows))
     print(f"\nwrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
     return EXIT_OK
 

@@ -22,7 +22,7 @@ PACKAGES = {"rss6_pin": ROOT, "rss6_pin.analysis": ROOT.parent / "analysis",
 
 #: Lowest first.  "analysis.*" and "controllers.*" stand for every module of those sub-packages.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("ground", ("errors", "files", "checks", "paper")),
+    ("ground", ("errors", "files", "checks", "paper", "tables")),
     ("parameters", ("design",)),
     ("geometry and kinematics", ("rotations", "kinematics", "jacobian", "workspace", "trajectory", "urdf")),
     ("models", ("model", "exact", "decoupled", "single_link", "motor")),
