@@ -19,10 +19,18 @@ import numpy as np
 import tomli_w
 
 from . import paper as published
-from .errors import DesignError
+from .checks import SINGULAR_CONDITION
+from .errors import DesignError, InvalidInputError
 from .files import write_text_atomic
 
 _SEQUENCES = ("lambda_b", "lambda_p", "payload_offset")
+_POSITIVE = (
+    "l1", "l2", "r_b", "r_p", "m_l1", "m_l2", "m_p", "input_link_radius", "coupler_radius", "platform_thickness",
+    "phase_resistance", "phase_inductance", "torque_constant", "gravity_mps2",
+)
+#: Each dimensional value must lie in this range [SI] (or be 0 where 0 is allowed): products of a few of them,
+#: such as m (3r² + l²)/12 or m g l, then stay far from the float range's ends (1e-308, 1e308).
+_SMALLEST, _LARGEST = 1e-9, 1e9
 
 
 def _deg(*angles: float) -> tuple[float, ...]:
@@ -93,6 +101,12 @@ class Design:
     gravity_mps2: float = 9.81
 
     def __post_init__(self) -> None:
+        self._convert_fields()
+        self._check_ranges()
+        self._check_geometry()
+
+    def _convert_fields(self) -> None:
+        """Every field as float (tuples of floats for the sequences); text, booleans and counts refused."""
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             sequence = f.name in _SEQUENCES
@@ -101,24 +115,22 @@ class Design:
                 raise DesignError(f.name, value, "must hold numbers" if sequence else "must be a number")
             try:
                 converted = tuple(float(v) for v in items) if sequence else float(value)
-            except (TypeError, ValueError) as exc:
+            except (TypeError, ValueError, OverflowError) as exc:
                 raise DesignError(f.name, value, "must hold numbers" if sequence else "must be a number") from exc
             if f.name != "rotor_teeth":
                 object.__setattr__(self, f.name, converted)
         _check_count("lambda_b", self.lambda_b, published.LEGS)
         _check_count("lambda_p", self.lambda_p, published.LEGS)
         _check_count("payload_offset", self.payload_offset, 3)
+
+    def _check_ranges(self) -> None:
+        """Finite values, signs, and derived quantities (weights, inertias, squared lengths) within float range."""
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             values = value if isinstance(value, tuple) else (value,)
             if not all(math.isfinite(v) for v in values):
                 raise DesignError(f.name, value, "must be finite")
-        positive = (
-            "l1", "l2", "r_b", "r_p", "m_l1", "m_l2", "m_p", "input_link_radius",
-            "coupler_radius", "platform_thickness", "phase_resistance",
-            "phase_inductance", "torque_constant", "gravity_mps2",
-        )
-        for name in positive:
+        for name in _POSITIVE:
             if getattr(self, name) <= 0:
                 raise DesignError(name, getattr(self, name), "must be > 0")
         for name in ("rotor_inertia", "viscous_friction", "link_damping", "payload_mass"):
@@ -126,6 +138,19 @@ class Design:
                 raise DesignError(name, getattr(self, name), "must be >= 0")
         if int(self.rotor_teeth) != self.rotor_teeth or self.rotor_teeth < 1:
             raise DesignError("rotor_teeth", self.rotor_teeth, "must be a positive integer")
+        for name in (*_POSITIVE, "rotor_inertia", "payload_mass"):
+            if not _within_float_range(getattr(self, name)):
+                raise DesignError(name, getattr(self, name), f"is outside [{_SMALLEST:g}, {_LARGEST:g}] in SI units: "
+                                  "the model's weights, inertias and squared lengths would overflow or vanish")
+
+    def _check_geometry(self) -> None:
+        """A machine that assembles at home and holds its platform there (distinct legs, J_x of full rank)."""
+        for name, angles in (("lambda_b", self.lambda_b), ("lambda_p", self.lambda_p)):
+            gaps = np.abs(np.angle(np.exp(1j * (np.asarray(angles)[:, None] - np.asarray(angles)[None]))))
+            i, j = np.unravel_index(np.argmin(gaps + 10.0 * np.eye(6)), gaps.shape)
+            if gaps[i, j] < 1e-9:
+                raise DesignError(name, angles, f"legs {i + 1} and {j + 1} coincide (same offset angle): "
+                                  "six distinct legs are needed")
         reach = self.home_horizontal_distances()
         if np.ptp(reach) > 1e-9 * max(1.0, reach.max()):
             raise DesignError(
@@ -139,6 +164,11 @@ class Design:
                 f"must exceed {reach.max():.6g} m, the horizontal distance from A_i to B_i "
                 "at θ = 0: shorter couplers cannot assemble the platform",
             )
+        condition = self.home_condition_number()
+        if not condition < SINGULAR_CONDITION:
+            raise DesignError("lambda_p", self.lambda_p, f"the platform is not held at home: J_x (Eq. 10) is singular "
+                              f"there (condition number {condition:.3g} > {SINGULAR_CONDITION:.3g}, a type II "
+                              "singularity)")
 
     def __hash__(self) -> int:
         # Geometry caches look designs up by hash on every call: compute it once.
@@ -162,6 +192,20 @@ class Design:
         b_xy = self.r_p * np.stack([np.cos(lp), np.sin(lp)], axis=1)
         return np.linalg.norm(a_xy - b_xy, axis=1)
 
+    def home_condition_number(self) -> float:
+        """2-norm condition number of J_x (Eq. 10) at home, rows [u_iᵀ, (b_i × u_i)ᵀ] with u_i = B_i − A_i [−].
+
+        Scale-free (u_i divided by l2, b_i by r_p); large means the home pose is near a type II singularity.
+        """
+        lb, lp = np.asarray(self.lambda_b), np.asarray(self.lambda_p)
+        b = self.r_p * np.stack([np.cos(lp), np.sin(lp), np.zeros(6)], axis=1)
+        a = (self.r_b + self.l1) * np.stack([np.cos(lb), np.sin(lb), np.zeros(6)], axis=1)
+        u = (b + np.array([0.0, 0.0, self.z_home]) - a) / self.l2
+        rows = np.concatenate([u, np.cross(b / self.r_p, u)], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            condition = float(np.linalg.cond(rows))
+        return condition if math.isfinite(condition) else math.inf
+
     @property
     def z_home(self) -> float:
         """Height of the home pose (R = I, every θ_i = 0) [m]; SPEC."""
@@ -180,6 +224,8 @@ class Design:
                 table = tomllib.load(stream)
             except tomllib.TOMLDecodeError as exc:
                 raise DesignError("<file>", str(path), f"is not valid TOML: {exc}") from exc
+            except UnicodeDecodeError as exc:
+                raise DesignError("<file>", str(path), f"is not UTF-8 text (byte {exc.start}): a TOML file is") from exc
         known = {f.name for f in dataclasses.fields(cls)}
         for key in table:
             if key not in known:
@@ -198,6 +244,18 @@ class Design:
             "# Keys are the fields of rss6_pin.Design; see its docstring.\n"
         )
         write_text_atomic(Path(path), header + tomli_w.dumps(table))
+
+
+def as_design(value: object, field: str = "design") -> Design:
+    """``value`` if it is a :class:`Design`, else InvalidInputError naming ``field`` and what it was."""
+    if not isinstance(value, Design):
+        raise InvalidInputError(field, type(value).__name__, "must be a rss6_pin.Design (Design.paper(), "
+                                "Design.from_toml(path) or dataclasses.replace of one)")
+    return value
+
+
+def _within_float_range(value: float) -> bool:
+    return value == 0.0 or _SMALLEST <= abs(value) <= _LARGEST
 
 
 def _check_count(name: str, values: tuple[float, ...], count: int) -> None:

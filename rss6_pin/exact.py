@@ -29,7 +29,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .design import Design
+from .checks import finite_array, finite_result
+from .design import Design, as_design
 from .errors import InvalidInputError, SingularPoseError
 from .jacobian import SINGULAR_CONDITION, PoseKinematics, pose_kinematics
 from .kinematics import (
@@ -101,7 +102,7 @@ class ExactModel:
     """
 
     def __init__(self, design: Design, a_joint: AJoint = "universal") -> None:
-        self.design = design
+        self.design = as_design(design)
         self.chain: ClosedChainModel = build_model(design, a_joint)
         self.model = self.chain.model
         self.data = self.model.createData()
@@ -276,7 +277,8 @@ class ExactModel:
         h : ndarray, shape (6,)
             Gravity, payload, Coriolis/centrifugal and viscous friction K_v θ̇ [N·m].
         """
-        return self.motor_terms(self.assemble_motors(theta_rad, theta_dot))
+        mass, bias = self.motor_terms(self.assemble_motors(theta_rad, theta_dot))
+        return mass, finite_result("motor_dynamics bias h", bias)
 
     def motor_terms(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """(M, h) of :meth:`motor_dynamics` for an already assembled state (no FK)."""
@@ -305,9 +307,20 @@ class ExactModel:
     def inverse_dynamics(
         self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, twist_dot: ArrayLike
     ) -> np.ndarray:
-        """Motor torques [N·m] that produce the platform motion (pose, ξ, ξ̇ = [p̈; ω̇])."""
-        mass, bias, jac = self._platform_terms(self._pose(position, rotation), twist)
-        return np.linalg.solve(jac.T, mass @ _vector6(twist_dot, "twist_dot") + bias)
+        """Motor torques [N·m] that produce the platform motion (pose, ξ, ξ̇ = [p̈; ω̇]).
+
+        Raises
+        ------
+        SingularPoseError
+            At a type I or type II singularity (J or its transpose not invertible), with the condition number.
+        ResultRangeError
+            If the torques overflow (rates beyond the float range of the model).
+        """
+        twist_dot = _vector6(twist_dot, "twist_dot")
+        kin = self._pose(position, rotation)
+        mass, bias, jac = self._platform_terms(kin, twist)
+        kin.jacobian_inverse()  # refuses a type II singularity: Jᵀ τ = M_x ξ̇ + h_x has no unique τ there
+        return finite_result("inverse_dynamics torque", np.linalg.solve(jac.T, mass @ twist_dot + bias))
 
     def tree_torque(self, state: State, tau: ArrayLike) -> np.ndarray:
         """Generalised forces on the tree: motor torques minus viscous friction, zero elsewhere."""
@@ -325,17 +338,28 @@ class ExactModel:
     def forward_dynamics(
         self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, tau: ArrayLike
     ) -> np.ndarray:
-        """Platform acceleration ξ̇ = [p̈; ω̇] (world frame) under motor torques τ [N·m]."""
-        state = self.assemble(position, rotation, twist)
+        """Platform acceleration ξ̇ = [p̈; ω̇] (world frame) under motor torques τ [N·m].
+
+        Raises
+        ------
+        SingularPoseError
+            At a type I or type II singularity, with the condition number.
+        ResultRangeError
+            If the acceleration overflows (torques or rates beyond the float range of the model).
+        """
+        tau = _vector6(tau, "tau")
+        kin = self._pose(position, rotation)
+        kin.check_type_one(self.design)
+        kin.jacobian_inverse()  # refuses a type II singularity: the platform is not held there
+        state = self._assemble(kin, twist)
         ddq = self.tree_acceleration(state, tau)
         idx = self.chain.platform_v
-        return twist_dot_from_local(state.rotation, state.v[idx], ddq[idx])
+        return finite_result("forward_dynamics acceleration", twist_dot_from_local(state.rotation, state.v[idx],
+                                                                                     ddq[idx]))
 
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
+    array = finite_array(field, value)
     if array.shape != (6,):
         raise InvalidInputError(field, array.shape, "must have shape (6,)")
-    if not np.all(np.isfinite(array)):
-        raise InvalidInputError(field, array.tolist(), "must be finite")
     return array

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .checks import SINGULAR_CONDITION
 from .design import Design
 from .errors import InvalidInputError, SingularPoseError
 from .kinematics import (
@@ -33,8 +34,6 @@ from .kinematics import (
 )
 from .rotations import cross
 
-#: Above this condition number a Jacobian is treated as singular (type II).
-SINGULAR_CONDITION = 1e8
 #: Type I limit on l1 l2 / |J_q,ii| = 1 / sin(angle between input link and coupler).  Γ_i carries a
 #: rounding error of ~1e-16 m², so |J_q,ii| = l1 √Γ_i is accurate to ~1e-16 / Γ_i; at this limit
 #: (Γ_i ≈ (1e-5 l2)² ≈ 8e-12 m²) that is still ~1e-5 relative.  Closer poses are refused.

@@ -16,8 +16,9 @@ import functools
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .design import Design
-from .errors import ConvergenceError, InvalidInputError, UnreachablePoseError
+from .checks import count, finite_array, finite_number
+from .design import Design, as_design
+from .errors import AssemblyModeError, ConvergenceError, InvalidInputError, UnreachablePoseError
 from .rotations import check_rotation, cross, exp_so3
 
 #: Branch index δ_i of Eq. (5) that gives θ_i = 0 at home (SPEC); −δ is the flipped elbow.
@@ -68,7 +69,14 @@ def motor_axes(design: Design) -> np.ndarray:
 
 def home_pose(design: Design) -> tuple[np.ndarray, np.ndarray]:
     """The home pose (R = I, p = (0, 0, z_home)), at which every θ_i = 0 (SPEC)."""
-    return np.array([0.0, 0.0, design.z_home]), np.eye(3)
+    return np.array([0.0, 0.0, as_design(design).z_home]), np.eye(3)
+
+
+def check_branch(branch: int) -> int:
+    """The branch index δ of Eq. (5): exactly -1 or +1 (an int; True is not +1)."""
+    if isinstance(branch, bool) or not isinstance(branch, int | np.integer) or branch not in (-1, 1):
+        raise InvalidInputError("branch", branch, "must be the integer -1 or +1")
+    return int(branch)
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -82,11 +90,9 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
     single : bool
         True when one pose was given (callers then drop the leading axis).
     """
-    p = np.asarray(position, dtype=float)
+    p = finite_array("position", position)
     if p.ndim not in (1, 2) or p.shape[-1] != 3:
         raise InvalidInputError("position", p.shape, "must have shape (3,) or (N, 3)")
-    if not np.all(np.isfinite(p)):
-        raise InvalidInputError("position", p.tolist() if p.size <= 12 else "array", "must be finite")
     r = check_rotation(rotation)
     if p.ndim == 1 and r.ndim == 2:
         return p[None], r[None], True
@@ -99,11 +105,9 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
 
 def as_angles(theta_rad: ArrayLike, field: str = "theta_rad") -> tuple[np.ndarray, bool]:
     """Validate motor angles of shape (6,) or (N, 6); returns (N, 6) and ``single``."""
-    theta = np.asarray(theta_rad, dtype=float)
+    theta = finite_array(field, theta_rad)
     if theta.ndim not in (1, 2) or theta.shape[-1] != 6:
         raise InvalidInputError(field, theta.shape, "must have shape (6,) or (N, 6)")
-    if not np.all(np.isfinite(theta)):
-        raise InvalidInputError(field, theta.tolist() if theta.size <= 12 else "array", "must be finite")
     return (theta[None], True) if theta.ndim == 1 else (theta, False)
 
 
@@ -126,7 +130,7 @@ def gamma(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarra
     Returns shape (6,) for one pose, (N, 6) for N poses.
     """
     p, r, single = as_poses(position, rotation)
-    g = _gamma_terms(design, p, r)[0]
+    g = _gamma_terms(as_design(design), p, r)[0]
     return g[0] if single else g
 
 
@@ -172,10 +176,9 @@ def inverse_kinematics(
     InvalidInputError
         For a malformed position, a non-orthonormal rotation or a NaN.
     """
-    if branch not in (-1, 1):
-        raise InvalidInputError("branch", branch, "must be -1 or +1")
+    check_branch(branch)
     p, r, single = as_poses(position, rotation)
-    theta = _solve_ik(design, p, r, branch, single)
+    theta = _solve_ik(as_design(design), p, r, branch, single)
     return theta[0] if single else theta
 
 
@@ -241,9 +244,16 @@ def forward_kinematics(
     ConvergenceError
         If a pose does not converge, or converges to another assembly mode.
     """
+    design = as_design(design)
+    check_branch(branch)
+    tol_m = finite_number("tol_m", tol_m, positive=True)
+    max_iterations = count("max_iterations", max_iterations)
     theta, single = as_angles(theta_rad)
-    start = home_pose(design) if guess is None else guess
-    p, r, _ = as_poses(*start)
+    if guess is None:
+        guess = home_pose(design)
+    elif not isinstance(guess, tuple | list) or len(guess) != 2:
+        raise InvalidInputError("guess", type(guess).__name__, "must be a pair (position, rotation) or None")
+    p, r, _ = as_poses(*guess)
     p = np.array(np.broadcast_to(p, (len(theta), 3)))
     r = np.array(np.broadcast_to(r, (len(theta), 3, 3)))
     tips = input_link_tips(design, theta)
@@ -290,7 +300,4 @@ def _check_assembly_mode(design: Design, tips: np.ndarray, leg: np.ndarray, bran
     if wrong.size:
         k = int(wrong[0])
         legs = np.flatnonzero(np.sign(elbow[k]) != -branch) + 1
-        raise ConvergenceError(
-            f"forward kinematics{'' if single else f' of pose {k}'} reached another assembly mode "
-            f"(legs {legs.tolist()} on the other elbow branch; count of such legs)", iteration, len(legs), 0,
-        )
+        raise AssemblyModeError(f"forward kinematics{'' if single else f' of pose {k}'}", legs, branch, iteration)

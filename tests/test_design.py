@@ -141,9 +141,39 @@ def test_nan_in_offsets_refused():
 
 def test_unequal_leg_geometry_refused():
     """Offsets for which the six legs differ at θ = 0 admit no home pose (SPEC's definition)."""
+    shifted = list(Design().lambda_p)
+    shifted[2] += 0.1  # one platform joint moved along the circle: its leg is longer than the others at θ = 0
     with pytest.raises(DesignError, match="no home pose") as info:
-        Design(lambda_p=(0.0,) * 6)
+        Design(lambda_p=tuple(shifted))
     assert info.value.field == "lambda_p"
+
+
+@pytest.mark.parametrize("field", ["lambda_b", "lambda_p"])
+def test_coincident_legs_refused(field):
+    angles = list(getattr(Design(), field))
+    angles[1] = angles[0] + 2 * np.pi  # the same point of the circle
+    with pytest.raises(DesignError, match="legs 1 and 2 coincide") as info:
+        Design(**{field: tuple(angles)})
+    assert info.value.field == field
+
+
+def test_a_design_singular_at_home_is_refused():
+    """Platform joints at the base angles: every coupler points at the platform centre's vertical, a type II case.
+
+    With λ_p = λ_b and r_p = r_b + l1 every coupler is vertical at home: the six rows of J_x have the same
+    linear part (0, 0, 1), so J_x has rank 4 (z and the moments about x and y only are held).
+    """
+    d = Design()
+    with pytest.raises(DesignError, match="J_x .* singular") as info:
+        Design(lambda_p=d.lambda_b, r_p=d.r_b + d.l1)
+    assert info.value.field == "lambda_p"
+
+
+@pytest.mark.parametrize(("field", "value"), [("m_p", 1e308), ("l1", 1e-40), ("gravity_mps2", 1e12)])
+def test_values_beyond_the_float_range_of_the_model_are_refused(field, value):
+    with pytest.raises(DesignError, match="overflow or vanish") as info:
+        Design(**{field: value})
+    assert info.value.field == field
 
 
 @pytest.mark.parametrize(("field", "value"), [("l1", "0.082"), ("lambda_b", ("a",) * 6)],
