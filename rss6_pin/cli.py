@@ -110,7 +110,7 @@ def output_file(text: str) -> Path:
 # ----------------------------------------------------------------------------- parser
 def _common_options() -> argparse.ArgumentParser:
     """Options every subcommand takes (a parent parser, see :func:`_new_command`)."""
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     group = common.add_argument_group("design")
     group.add_argument(
         "--design", dest="design_file", metavar="FILE.toml", type=toml_file, default=None,
@@ -120,7 +120,27 @@ def _common_options() -> argparse.ArgumentParser:
         "--payload", dest="payload_kg", metavar="KG", type=nonnegative_float, default=None,
         help="point-mass payload at the platform origin [kg], overrides the design's payload_mass",
     )
+    common.add_argument(
+        "--json", action="store_true",
+        help="machine-readable output: JSON results on stdout (SI units, plus degrees) and errors as one JSON "
+             'object on stderr ({"error", "field", "value", "rule", "message"})',
+    )
     return common
+
+
+class _UsageError(Exception):
+    """argparse refused the command line (raised by :class:`_Parser` instead of exiting)."""
+
+    def __init__(self, parser: argparse.ArgumentParser, message: str) -> None:
+        self.parser, self.message = parser, message
+        super().__init__(message)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors reach :func:`main` (which prints them as text or JSON)."""
+
+    def error(self, message: str):
+        raise _UsageError(self, message)
 
 
 def _new_command(
@@ -159,13 +179,6 @@ def _add_pose_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_json_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--json", action="store_true",
-        help="print machine-readable JSON (SI units, plus degrees) instead of a table",
-    )
-
-
 def _add_branch_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--branch", type=int, choices=(-1, 1), default=-1,
@@ -181,7 +194,6 @@ def _add_ik_command(subparsers: argparse._SubParsersAction, common: argparse.Arg
     )
     _add_pose_arguments(parser)
     _add_branch_argument(parser)
-    _add_json_argument(parser)
     parser.set_defaults(func=_run_ik)
 
 
@@ -205,7 +217,6 @@ def _add_fk_command(subparsers: argparse._SubParsersAction, common: argparse.Arg
         help="start orientation R = Rz(yaw) Ry(pitch) Rx(roll) [deg]",
     )
     _add_branch_argument(parser)
-    _add_json_argument(parser)
     parser.set_defaults(func=_run_fk)
 
 
@@ -222,7 +233,6 @@ def _add_jacobian_command(subparsers: argparse._SubParsersAction, common: argpar
         "--length", dest="length_mm", type=positive_float, metavar="MM", default=None,
         help="characteristic length L of the condition number [mm] (default: platform radius r_p)",
     )
-    _add_json_argument(parser)
     parser.set_defaults(func=_run_jacobian)
 
 
@@ -312,7 +322,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
 
 def get_argument_parser() -> argparse.ArgumentParser:
     """The ``rss6`` argument parser, with one subparser per entry of :data:`COMMANDS`."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog=PROG,
         description="Kinematics, Jacobians and models of the 6-RSS parallel manipulator.\n"
         "Command-line lengths are mm and angles degrees; --json output is SI plus degrees.",
@@ -337,22 +347,33 @@ _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 # ----------------------------------------------------------------------------- main
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``rss6`` with ``argv`` (default ``sys.argv[1:]``) and return the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    as_json = "--json" in argv
     parser = get_argument_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, or argparse refused an argument (it printed why)
+    except SystemExit as exc:  # --help or --version printed what was asked
         return _exit_code(exc.code)
+    except _UsageError as exc:
+        if not as_json:
+            exc.parser.print_usage(sys.stderr)
+        record = {"error": "UsageError", "field": "arguments", "value": argv, "rule": exc.message}
+        return _fail(f"{exc.parser.prog}: {exc.message}" if as_json else exc.message, EXIT_ERROR, record, as_json)
     try:
         design = _load_design(args)
         return int(args.func(args, design) or EXIT_OK)
     except OutputError as exc:
-        return _fail(str(exc), EXIT_IO_ERROR)
+        return _fail(str(exc), EXIT_IO_ERROR, exc.to_dict(), as_json)
     except Rss6Error as exc:
-        return _fail(str(exc), EXIT_ERROR)
+        return _fail(str(exc), EXIT_ERROR, exc.to_dict(), as_json)
     except OSError as exc:
-        return _fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc), EXIT_IO_ERROR)
+        message = f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc)
+        record = {"error": type(exc).__name__, "field": "file", "value": str(exc.filename), "rule": "must be "
+                  "readable and writable"}
+        return _fail(message, EXIT_IO_ERROR, record, as_json)
     except KeyboardInterrupt:
-        return _fail("interrupted", 130)
+        return _fail("interrupted", 130, {"error": "KeyboardInterrupt", "field": "", "value": None, "rule": ""},
+                     as_json)
 
 
 def _exit_code(code: object) -> int:
@@ -361,8 +382,13 @@ def _exit_code(code: object) -> int:
     return code if isinstance(code, int) else EXIT_ERROR
 
 
-def _fail(message: str, code: int) -> int:
-    print(f"{PROG}: error: {message}", file=sys.stderr)
+def _fail(message: str, code: int, record: dict, as_json: bool) -> int:
+    """Print the error as one line ``rss6: error: ...`` (or as one JSON object) on stderr; return ``code``."""
+    if as_json:
+        print(json.dumps({**record, "message": message, "exit_code": code}, allow_nan=False, ensure_ascii=False),
+              file=sys.stderr)
+    else:
+        print(f"{PROG}: error: {message}", file=sys.stderr)
     return code
 
 

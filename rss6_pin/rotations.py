@@ -9,13 +9,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .checks import finite_array
 from .errors import InvalidInputError
 
 ORTHONORMAL_TOL = 1e-9
 
 
-def _rot(axis: int, angle_rad: ArrayLike) -> np.ndarray:
-    a = np.asarray(angle_rad, dtype=float)
+def _rot(axis: int, angle_rad: ArrayLike, field: str = "angle_rad") -> np.ndarray:
+    a = finite_array(field, angle_rad)
     c, s = np.cos(a), np.sin(a)
     out = np.zeros((*a.shape, 3, 3))
     i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic: x→(y, z), y→(z, x), z→(x, y)
@@ -44,12 +45,12 @@ def rot_z(angle_rad: ArrayLike) -> np.ndarray:
 
 def rpy(roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike = 0.0) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll): the experiments' "φ around x, θ around y" (SPEC)."""
-    return rot_z(yaw_rad) @ rot_y(pitch_rad) @ rot_x(roll_rad)
+    return _rot(2, yaw_rad, "yaw_rad") @ _rot(1, pitch_rad, "pitch_rad") @ _rot(0, roll_rad, "roll_rad")
 
 
 def zyz(phi_rad: ArrayLike, theta_rad: ArrayLike, psi_rad: ArrayLike) -> np.ndarray:
     """R = Rz(φ) Ry(θ) Rz(ψ): the Z-Y-Z Euler matrix of Table I (SPEC fixes its (3,1) entry)."""
-    return rot_z(phi_rad) @ rot_y(theta_rad) @ rot_z(psi_rad)
+    return _rot(2, phi_rad, "phi_rad") @ _rot(1, theta_rad, "theta_rad") @ _rot(2, psi_rad, "psi_rad")
 
 
 def rpy_from_matrix(rotation: ArrayLike) -> np.ndarray:

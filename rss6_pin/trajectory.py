@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .design import Design
+from .checks import finite_array, finite_number
+from .design import Design, as_design
 from .errors import InvalidInputError
 from .jacobian import pose_kinematics
 from .kinematics import home_pose
@@ -43,12 +44,12 @@ class SineTrajectory:
 
     def __post_init__(self) -> None:
         for name in ("amplitude_position_m", "amplitude_rpy_rad"):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != (3,) or not np.all(np.isfinite(value)):
+            value = finite_array(name, getattr(self, name))
+            if value.shape != (3,):
                 raise InvalidInputError(name, getattr(self, name), "must be three finite numbers")
             object.__setattr__(self, name, tuple(float(v) for v in value))
-        if not (np.isfinite(self.frequency_rad_s) and self.frequency_rad_s > 0):
-            raise InvalidInputError("frequency_rad_s", self.frequency_rad_s, "must be > 0")
+        object.__setattr__(self, "frequency_rad_s", finite_number("frequency_rad_s", self.frequency_rad_s,
+                                                                  positive=True))
 
     @property
     def period_s(self) -> float:
@@ -61,11 +62,14 @@ class SineTrajectory:
 
     def sample(self, design: Design, time_s: ArrayLike) -> PoseSamples:
         """Pose, world twist ξ = [v; ω] and ξ̇ = [p̈; ω̇] at the given times (exact derivatives)."""
-        t = np.atleast_1d(np.asarray(time_s, dtype=float))
+        t = np.atleast_1d(finite_array("time_s", time_s))
+        if t.ndim != 1:
+            raise InvalidInputError("time_s", t.shape, "must be a time or a 1-D array of times [s]")
+        home = home_pose(as_design(design))[0]
         w = self.frequency_rad_s
         s, c = np.sin(w * t)[:, None], np.cos(w * t)[:, None]
         a_pos, a_ang = np.asarray(self.amplitude_position_m), np.asarray(self.amplitude_rpy_rad)
-        position = home_pose(design)[0] + s * a_pos
+        position = home + s * a_pos
         angles, rates, accels = s * a_ang, w * c * a_ang, -(w**2) * s * a_ang
         roll, pitch, yaw = angles.T
         # ω = ẏ ẑ + ṗ a_y + ṙ a_x with a_y = Rz(yaw) ŷ, a_x = Rz(yaw) Ry(pitch) x̂ (R = Rz Ry Rx).
@@ -109,6 +113,8 @@ class JointReferences:
 
 def joint_reference(design: Design, poses: PoseSamples) -> JointReferences:
     """θ_d = IK(pose), θ̇_d = J ξ, θ̈_d = J ξ̇ + J̇ ξ for every sample (vectorised)."""
+    if not isinstance(poses, PoseSamples):
+        raise InvalidInputError("poses", type(poses).__name__, "must be PoseSamples (SineTrajectory.sample)")
     kin = pose_kinematics(design, poses.position, poses.rotation, poses.twist)
     theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
     theta_dot = np.einsum("kij,kj->ki", jac, poses.twist)

@@ -164,7 +164,7 @@ def test_a_design_singular_at_home_is_refused():
     linear part (0, 0, 1), so J_x has rank 4 (z and the moments about x and y only are held).
     """
     d = Design()
-    with pytest.raises(DesignError, match="J_x .* singular") as info:
+    with pytest.raises(DesignError, match=r"J_x .* singular") as info:
         Design(lambda_p=d.lambda_b, r_p=d.r_b + d.l1)
     assert info.value.field == "lambda_p"
 
