@@ -15,14 +15,14 @@ SINGULAR_CONDITION = 1e8
 
 def finite_array(field: str, value: ArrayLike) -> np.ndarray:
     """``value`` as a float array whose every entry is finite (text and booleans are refused)."""
-    array = _numeric(field, value)
+    array = numeric(field, value)
     if not np.all(np.isfinite(array)):
         raise InvalidInputError(field, array.tolist() if array.size <= 12 else "array", "must be finite")
     return array
 
 
-def _numeric(field: str, value: ArrayLike) -> np.ndarray:
-    """``value`` as a float array, or InvalidInputError: text, booleans, ragged or non-numeric data are refused."""
+def numeric(field: str, value: ArrayLike) -> np.ndarray:
+    """``value`` as a float array (NaN allowed), or InvalidInputError: text, booleans, ragged data are refused."""
     try:
         raw = np.asarray(value)
         if raw.dtype.kind in "USVb" or (raw.dtype.kind == "O" and any(
@@ -71,7 +71,7 @@ def vector(field: str, value: ArrayLike, size: int, *, broadcast: bool = False, 
 
     With ``broadcast`` a scalar stands for ``size`` equal values (one per joint).
     """
-    array = np.array(_numeric(field, value))
+    array = np.array(numeric(field, value))
     if broadcast and array.ndim == 0:
         array = np.full(size, float(array))
     if array.shape != (size,):

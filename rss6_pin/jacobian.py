@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .checks import SINGULAR_CONDITION
+from .checks import SINGULAR_CONDITION, finite_number
 from .design import Design
 from .errors import InvalidInputError, SingularPoseError
 from .kinematics import (
@@ -225,7 +225,7 @@ def singularity_measures(
     """det J_q, det J_x and the condition number of the homogeneous J (see :class:`SingularityMeasures`)."""
     kin = pose_kinematics(design, position, rotation, check_type_one=False)
     diag, jx, single = kin.jacobian_q_diagonal, kin.jacobian_x, kin.single
-    length = design.r_p if length_m is None else float(length_m)
+    length = design.r_p if length_m is None else finite_number("length_m", length_m, positive=True)
     homogeneous = jx / diag[..., None]
     homogeneous[..., 3:] /= length
     with np.errstate(divide="ignore", invalid="ignore"):

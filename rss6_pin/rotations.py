@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .checks import finite_array
+from .checks import finite_array, numeric
 from .errors import InvalidInputError
 
 ORTHONORMAL_TOL = 1e-9
@@ -87,7 +87,9 @@ def exp_so3(rotation_vector: ArrayLike) -> np.ndarray:
 
     R = (1 − b|w|²) I + a [w]× + b w wᵀ with a = sin|w|/|w|, b = (1 − cos|w|)/|w|² (series near 0).
     """
-    w = np.asarray(rotation_vector, dtype=float)
+    w = finite_array("rotation_vector", rotation_vector)
+    if w.ndim == 0 or w.shape[-1] != 3:
+        raise InvalidInputError("rotation_vector", w.shape, "must have shape (..., 3)")
     angle2 = np.einsum("...i,...i->...", w, w)[..., None, None]
     angle = np.sqrt(angle2)
     small = angle < 1e-4
@@ -104,7 +106,9 @@ def log_so3(rotation: ArrayLike) -> np.ndarray:
     The angle comes from atan2(|vee(R − Rᵀ)|/2, (tr R − 1)/2), accurate over [0, π]; near π,
     where R − Rᵀ vanishes, the axis is read from the symmetric part R + Rᵀ − (tr R − 1) I = 2(1 − cos) n nᵀ.
     """
-    r = np.asarray(rotation, dtype=float)
+    r = finite_array("rotation", rotation)
+    if r.ndim < 2 or r.shape[-2:] != (3, 3):
+        raise InvalidInputError("rotation", r.shape, "must have shape (..., 3, 3)")
     vee = np.stack(
         [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]],
         axis=-1,
@@ -135,7 +139,7 @@ def check_rotation(rotation: ArrayLike, field: str = "rotation") -> np.ndarray:
         If the shape is not (3, 3) or (N, 3, 3), an entry is not finite, or
         ‖RᵀR − I‖ or |det R − 1| exceeds ``ORTHONORMAL_TOL``.
     """
-    r = np.asarray(rotation, dtype=float)
+    r = numeric(field, rotation)
     if r.ndim not in (2, 3) or r.shape[-2:] != (3, 3):
         raise InvalidInputError(field, r.shape, "must have shape (3, 3) or (N, 3, 3)")
     with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf input fails the test below, then is named
