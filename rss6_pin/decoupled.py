@@ -67,6 +67,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .checks import finite_result
 from .design import Design
 from .errors import InvalidInputError
 from .jacobian import pose_kinematics_at
@@ -275,6 +276,7 @@ class DecoupledModel:
             "nij,nj->ni", jac_inv_t, d.gravity_mps2 * k[:, :, 2]
         )
         bias = np.einsum("nij,nj->ni", coriolis, theta_dot) + d.viscous_friction * theta_dot + gravity
+        finite_result("decoupled model bias N̂", bias)
         values = dict(
             theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation,
             closure_residual_m=residual, twist=twist, jacobian=jac, jacobian_inverse=jac_inv,

@@ -23,6 +23,9 @@ from .rotations import check_rotation, cross, exp_so3
 
 #: Branch index δ_i of Eq. (5) that gives θ_i = 0 at home (SPEC); −δ is the flipped elbow.
 HOME_BRANCH = -1
+#: Positions farther than this from the base centre are refused [m]: Γ_i (Eq. 4) grows as the fourth power of a
+#: length, so 1e6 m keeps it near 1e24, far from the float range's end (and from any machine).
+MAX_COORDINATE_M = 1e6
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -93,6 +96,9 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
     p = finite_array("position", position)
     if p.ndim not in (1, 2) or p.shape[-1] != 3:
         raise InvalidInputError("position", p.shape, "must have shape (3,) or (N, 3)")
+    if np.abs(p).max(initial=0.0) > MAX_COORDINATE_M:
+        raise InvalidInputError("position", float(np.abs(p).max()), f"must lie within ±{MAX_COORDINATE_M:g} m of "
+                                "the base centre (beyond it the model's fourth powers of lengths overflow)")
     r = check_rotation(rotation)
     if p.ndim == 1 and r.ndim == 2:
         return p[None], r[None], True

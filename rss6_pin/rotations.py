@@ -90,6 +90,11 @@ def exp_so3(rotation_vector: ArrayLike) -> np.ndarray:
     w = finite_array("rotation_vector", rotation_vector)
     if w.ndim == 0 or w.shape[-1] != 3:
         raise InvalidInputError("rotation_vector", w.shape, "must have shape (..., 3)")
+    largest = np.abs(w).max(initial=0.0)
+    if largest > 1e100:  # |w|² would overflow: the same rotation by the angle modulo 2π
+        scale = np.max(np.abs(w), axis=-1, keepdims=True)
+        angle = scale * np.linalg.norm(w / np.where(scale > 0, scale, 1.0), axis=-1, keepdims=True)
+        w = w / np.where(angle > 0, angle, 1.0) * np.fmod(angle, 2 * np.pi)
     angle2 = np.einsum("...i,...i->...", w, w)[..., None, None]
     angle = np.sqrt(angle2)
     small = angle < 1e-4

@@ -24,6 +24,10 @@ from .paper import CASE_FREQUENCY_RAD_S, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_
 from .rotations import cross, rot_y, rot_z, rpy
 
 
+#: The fastest sine accepted [rad/s]: far beyond any motor, and ω² stays far inside the float range.
+MAX_FREQUENCY_RAD_S = 1e6
+
+
 @dataclass(frozen=True)
 class SineTrajectory:
     """Pose offsets from home that are all a sin(ω t) (roll/pitch/yaw of SPEC's rpy).
@@ -48,8 +52,11 @@ class SineTrajectory:
             if value.shape != (3,):
                 raise InvalidInputError(name, getattr(self, name), "must be three finite numbers")
             object.__setattr__(self, name, tuple(float(v) for v in value))
-        object.__setattr__(self, "frequency_rad_s", finite_number("frequency_rad_s", self.frequency_rad_s,
-                                                                  positive=True))
+        frequency = finite_number("frequency_rad_s", self.frequency_rad_s, positive=True)
+        if frequency > MAX_FREQUENCY_RAD_S:
+            raise InvalidInputError("frequency_rad_s", frequency, f"must be <= {MAX_FREQUENCY_RAD_S:g} rad/s "
+                                    "(ω² of the accelerations would leave the float range)")
+        object.__setattr__(self, "frequency_rad_s", frequency)
 
     @property
     def period_s(self) -> float:
