@@ -23,7 +23,6 @@ from .kinematics import home_pose
 from .paper import CASE_FREQUENCY_RAD_S, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_AMPLITUDE_M
 from .rotations import cross, rot_y, rot_z, rpy
 
-
 #: The fastest sine accepted [rad/s]: far beyond any motor, and ω² stays far inside the float range.
 MAX_FREQUENCY_RAD_S = 1e6
 
