@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError
-from .error_region import ErrorRegion
+from .error_region import DOF, ErrorRegion
 
 #: Schema tag written into bounds.json.
 SCHEMA = "rss6-model-error-bounds/1"
@@ -149,8 +149,13 @@ def load_bounds(path: str | os.PathLike, variant: str = "paper") -> Bounds:
     for entry in entries:
         if isinstance(entry, dict) and entry.get("variant") == variant:
             try:
-                return Bounds.from_dict(entry)
+                bounds = Bounds.from_dict(entry)
             except (KeyError, TypeError, ValueError) as exc:
                 raise InvalidInputError("path", str(path), f"is not a bounds file of this schema ({exc!r})") from exc
+            values = bounds.F_per_joint_nm
+            if values.shape != (DOF,) or not np.all(np.isfinite(values) & (values >= 0)):
+                raise InvalidInputError("F_per_joint_nm", values.tolist(), f"in {path} must be six finite bounds "
+                                        ">= 0 [N·m]")
+            return bounds
     found = [e.get("variant") for e in entries if isinstance(e, dict)]
     raise InvalidInputError("variant", variant, f"has no bounds in {path} (it holds {found})")

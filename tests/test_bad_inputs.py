@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, forward_kinematics, gamma, home_pose, inverse_kinematics, rpy, zyz
+from rss6_pin.analysis.error_bounds import load_bounds
 from rss6_pin.cli import main
 from rss6_pin.decoupled import DecoupledModel
 from rss6_pin.errors import (
@@ -218,6 +219,9 @@ CATALOGUE = [
     # ------------------------------------------------------------------ files
     ("output over other files", lambda t: _foreign_folder(t), OutputError, "did not write"),
     ("output where a file is", lambda t: _file_as_folder(t), OutputError, "is a file"),
+    ("bounds file holding NaN", lambda t: _bounds_file(t, [float("nan")] * 6), InvalidInputError,
+     "six finite bounds"),
+    ("bounds file of five joints", lambda t: _bounds_file(t, [0.1] * 5), InvalidInputError, "six finite bounds"),
     # --------------------------------------------------------- command line (exit codes)
     ("CLI NaN offset", lambda t: _cli("ik", "--offset", "0", "0", "nan"), _Exit, "exit 2"),
     ("CLI three motor angles", lambda t: _cli("fk", "--theta", "1", "2", "3"), _Exit, "exit 2"),
@@ -230,6 +234,15 @@ CATALOGUE = [
      "exit 2"),
     ("CLI unreachable pose", lambda t: _cli("ik", "--offset", "0", "0", "900"), _Exit, "exit 2"),
 ]
+
+
+def _bounds_file(tmp, values):
+    region = {"position_box_m": [[0, 0]] * 3, "rpy_box_rad": [[0, 0]] * 3, "twist_max": [0] * 6,
+              "twist_dot_max": [0] * 6, "payload_mass_range_kg": [0, 0]}
+    path = tmp / "bounds.json"
+    path.write_text(json.dumps({"variant": "paper", "region": region, "F_per_joint_nm": values,
+                                "worst_case": {"per_joint": []}}))
+    return lambda: load_bounds(path)
 
 
 def _foreign_folder(tmp):
