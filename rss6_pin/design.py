@@ -26,7 +26,7 @@ from .files import write_text_atomic
 _SEQUENCES = ("lambda_b", "lambda_p", "payload_offset")
 _POSITIVE = (
     "l1", "l2", "r_b", "r_p", "m_l1", "m_l2", "m_p", "input_link_radius", "coupler_radius", "platform_thickness",
-    "phase_resistance", "phase_inductance", "torque_constant", "gravity_mps2",
+    "phase_resistance", "phase_inductance", "torque_constant",
 )
 #: Each dimensional value must lie in this range [SI] (or be 0 where 0 is allowed): products of a few of them,
 #: such as m (3r² + l²)/12 or m g l, then stay far from the float range's ends (1e-308, 1e308).
@@ -74,7 +74,7 @@ class Design:
     payload_offset : tuple of three floats
         Payload position in the platform frame [m].
     gravity_mps2 : float
-        Magnitude of gravity along −z of the world frame [m/s²].
+        Magnitude of gravity along −z of the world frame [m/s²], >= 0 (0: no gravity).
     """
 
     l1: float = published.L1_M
@@ -133,12 +133,12 @@ class Design:
         for name in _POSITIVE:
             if getattr(self, name) <= 0:
                 raise DesignError(name, getattr(self, name), "must be > 0")
-        for name in ("rotor_inertia", "viscous_friction", "link_damping", "payload_mass"):
+        for name in ("rotor_inertia", "viscous_friction", "link_damping", "payload_mass", "gravity_mps2"):
             if getattr(self, name) < 0:
                 raise DesignError(name, getattr(self, name), "must be >= 0")
         if int(self.rotor_teeth) != self.rotor_teeth or self.rotor_teeth < 1:
             raise DesignError("rotor_teeth", self.rotor_teeth, "must be a positive integer")
-        for name in (*_POSITIVE, "rotor_inertia", "payload_mass"):
+        for name in (*_POSITIVE, "rotor_inertia", "payload_mass", "gravity_mps2"):
             if not _within_float_range(getattr(self, name)):
                 raise DesignError(name, getattr(self, name), f"is outside [{_SMALLEST:g}, {_LARGEST:g}] in SI units: "
                                   "the model's weights, inertias and squared lengths would overflow or vanish")

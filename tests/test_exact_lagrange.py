@@ -446,7 +446,7 @@ def test_reference_mass_matrix_symmetric_positive_definite_and_linear():
 def test_reference_kinetic_energy_is_quadratic_form_of_mass_matrix():
     """Σ ½ m v² + ½ ωᵀ I ω equals ½ ξᵀ M_x ξ (1e-12 relative: same sums, different order)."""
     rng = np.random.default_rng(4)
-    zero_g = dataclasses.replace(DESIGNS["payload_0.2kg_offset"], gravity_mps2=1e-300)
+    zero_g = dataclasses.replace(DESIGNS["payload_0.2kg_offset"], gravity_mps2=0.0)
     position_m, rotation, twist, _ = random_state(rng, zero_g)
     mass_matrix, _ = reference_platform_dynamics(zero_g, position_m, rotation, twist)
     kinetic = mechanical_energy(zero_g, position_m, rotation, twist)
