@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .checks import SINGULAR_CONDITION, finite_number
+from .checks import SINGULAR_CONDITION, finite_number, finite_result
 from .design import Design
 from .errors import InvalidInputError, SingularPoseError
 from .kinematics import (
@@ -339,7 +339,7 @@ def jacobian_rate(
         For malformed poses or twists.
     """
     kin = pose_kinematics(design, position, rotation, twist)
-    return kin.squeeze(kin.jacobian), kin.squeeze(kin.jacobian_dot)
+    return kin.squeeze(kin.jacobian), kin.squeeze(finite_result("jacobian_rate J̇", kin.jacobian_dot))
 
 
 def jacobian_inverse_rate(
@@ -365,5 +365,5 @@ def jacobian_inverse_rate(
     """
     kin = pose_kinematics(design, position, rotation, twist)
     jac_inv = kin.jacobian_inverse()
-    jac_inv_dot = -jac_inv @ kin.jacobian_dot @ jac_inv
+    jac_inv_dot = finite_result("jacobian_inverse_rate d/dt(J⁻¹)", -jac_inv @ kin.jacobian_dot @ jac_inv)
     return kin.squeeze(jac_inv), kin.squeeze(jac_inv_dot)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .checks import finite_array, finite_number
+from .checks import finite_array, finite_number, finite_result
 from .design import Design, as_design
 from .errors import InvalidInputError
 from .jacobian import pose_kinematics
@@ -125,6 +125,7 @@ def joint_reference(design: Design, poses: PoseSamples) -> JointReferences:
     theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
     theta_dot = np.einsum("kij,kj->ki", jac, poses.twist)
     theta_ddot = np.einsum("kij,kj->ki", jac, poses.twist_dot) + np.einsum("kij,kj->ki", jac_dot, poses.twist)
+    finite_result("joint_reference θ̈_d", theta_ddot)
     return JointReferences(poses=poses, theta_rad=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
 
 

@@ -29,7 +29,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarn
                                         "ignore:invalid value encountered:RuntimeWarning")
 D = Design.paper()
 HOME, EYE = home_pose(D)
-FUZZ = settings(max_examples=40, deadline=None, derandomize=True,
+FUZZ = settings(max_examples=40, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 #: Any float, with the edge cases weighted in: NaN, ±inf, huge, tiny, and the small values where poses live.
@@ -166,7 +166,7 @@ TOKENS = st.sampled_from([
 ])
 
 
-@settings(max_examples=150, deadline=None, derandomize=True,
+@settings(max_examples=150, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.one_of(TOKENS, st.text(max_size=4)), max_size=12))
 def test_the_command_line_never_prints_a_traceback(capsys, argv):
