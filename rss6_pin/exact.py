@@ -333,6 +333,12 @@ class ExactModel:
         potential = pin.computePotentialEnergy(self.model, self.data, state.q)
         return 0.5 * state.v @ mass @ state.v, float(potential)
 
+    def joint_loads(self, state: State, tau_nm: ArrayLike):
+        """Joint loads of an assembled state under motor torques [N·m]: see :func:`rss6_pin.loads.joint_loads`."""
+        from .loads import joint_loads  # lazy: rss6_pin.loads imports this module
+
+        return joint_loads(self, state, tau_nm)
+
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)
