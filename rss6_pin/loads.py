@@ -319,7 +319,7 @@ class WorstStaticLoads:
     box : PoseBox
         The box searched.
     pose_count : int
-        How many reachable poses were evaluated (the box's reachable corners, then random samples).
+        How many reachable poses were evaluated (the box's reachable corners and centre, then random samples).
     """
 
     peaks: LoadPeaks
@@ -338,16 +338,19 @@ class WorstStaticLoads:
 def worst_static_loads(
     design: Design, box: PoseBox, samples: int, rng: np.random.Generator, margin_m2: float = 1e-3,
 ) -> WorstStaticLoads:
-    """Largest static joint loads over the reachable poses of ``box`` (corners, then ``samples`` random poses).
+    """Largest static joint loads over the reachable poses of ``box``: its corners and centre, then samples.
 
-    Static loads are smooth in the pose and usually largest at the box's edges, so every reachable corner
-    of the box is evaluated before the uniform samples (:func:`rss6_pin.workspace.sample_poses`, every
-    leg kept at Γ_i > ``margin_m2`` from its type I boundary).
+    Static loads are smooth in the pose and mostly largest at the box's edges, so every reachable corner of
+    the box and its centre are evaluated before ``samples`` uniform random poses
+    (:func:`rss6_pin.workspace.sample_poses`, every leg kept at Γ_i > ``margin_m2`` from its type I
+    boundary).  The result is a sampled estimate of the supremum (a lower bound of it), not a proof:
+    some loads peak inside the box, between the samples.
     """
     if not isinstance(rng, np.random.Generator):
         raise InvalidInputError("rng", type(rng).__name__, "must be a numpy.random.Generator")
     bounds = box.bounds
     corners = np.unique(np.array(np.meshgrid(*bounds, indexing="ij")).reshape(6, -1).T, axis=0)
+    corners = np.concatenate([corners, bounds.mean(axis=1)[None]])
     corners = corners[reachable(design, corners, margin_m2)]
     coordinates = np.concatenate([corners, sample_poses(design, box, samples, rng, margin_m2)])
     position, rotation = poses_from_coordinates(design, coordinates)
