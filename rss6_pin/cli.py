@@ -295,6 +295,21 @@ def _add_view_command(subparsers: argparse._SubParsersAction, common: argparse.A
     parser.set_defaults(func=_run_view)
 
 
+def _add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "loads", "joint loads along the paper's experiments, their peaks, the static worst case",
+        "The loads at every joint (B_i, A_i, the motor bearing, the coupler's tension or compression) that\n"
+        "realise the paper's four reference motions exactly (feed-forward, exact model), for cases I and II,\n"
+        "and the static loads at home and their worst case over the experiments' pose box, for sizing.\n"
+        "Writes DIR/histories.parquet, DIR/peaks.json, DIR/report.md, DIR/report.html and PNG figures.\n"
+        "--design sets the manipulator; each case sets its own payload (--payload does not apply).",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="41 samples per experiment, a short static search")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the static search's random poses (default 0)")
+    parser.set_defaults(func=_run_loads)
+
+
 #: The subcommands, in the order ``rss6 --help`` lists them.  To add one, write
 #: ``_add_<name>_command(subparsers, common)`` and append it here.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], None], ...] = (
@@ -305,6 +320,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
     _add_view_command,
     _add_model_error_command,
     _add_reproduce_command,
+    _add_loads_command,
 )
 
 
@@ -621,4 +637,14 @@ def _run_view(args: argparse.Namespace, design: Design) -> int:
     pose = None if theta is not None else _pose_from_args(args, design)
     path = write_scene_html(design, args.out, theta_rad=theta, pose=pose)
     print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _run_loads(args: argparse.Namespace, design: Design) -> int:
+    from .analysis.loads_report import peaks_rows, run_loads  # lazy: heavy (Pinocchio, pandas, matplotlib)
+
+    summary = run_loads(args.out, design=design, quick=args.quick, seed=args.seed, progress=True)
+    header, rows = peaks_rows(summary)
+    print(_table(header, rows))
+    print(f"\nwrote {args.out / 'histories.parquet'}, {args.out / 'peaks.json'} and {args.out / 'report.md'}")
     return EXIT_OK

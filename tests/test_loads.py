@@ -18,10 +18,13 @@ import dataclasses
 import json
 
 import numpy as np
+import pandas as pd
 import pinocchio as pin
 import pytest
 
 from rss6_pin import Design, forward_kinematics, home_pose, inverse_kinematics
+from rss6_pin.analysis.loads_report import EXPERIMENTS, QUICK_SAMPLES
+from rss6_pin.cli import main
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
 from rss6_pin.exact import ExactModel
 from rss6_pin.jacobian import jacobian_x
@@ -317,3 +320,41 @@ def test_tension_and_compression_split_the_axial_force():
     np.testing.assert_array_equal(magnitudes["coupler_tension_n"][0], [1, 0, 0, 3, 0, 0])
     np.testing.assert_array_equal(magnitudes["coupler_compression_n"][0], [0, 2, 0, 0, 4, 0])
     assert tuple(load_peaks(loads).peak) == PEAK_QUANTITIES
+
+
+# ----------------------------------------------------------------------------- the job
+def test_loads_job_quick_end_to_end(tmp_path, capsys):
+    """rss6 loads --quick: every file, the Parquet columns, and peaks.json consistent with the histories."""
+    out = tmp_path / "loads"
+    assert main(["loads", "--out", str(out), "--quick"]) == 0
+    assert "bearing force" in capsys.readouterr().out
+    table = pd.read_parquet(out / "histories.parquet")
+    vectors = ("platform_force", "coupler_force_a", "bearing_force")
+    expected = ["case", "trajectory", "time_s", "leg", *(f"{v}_{a}_n" for v in vectors for a in "xyz"),
+                *(f"bearing_moment_{a}_nm" for a in "xyz"), "motor_torque_nm", "coupler_axial_force_n"]
+    assert list(table.columns) == expected
+    assert len(table) == len(EXPERIMENTS) * QUICK_SAMPLES * 6
+    peaks = json.loads((out / "peaks.json").read_text())
+    assert [(e["case"], e["trajectory"]) for e in peaks["experiments"]] == list(EXPERIMENTS)
+    for experiment in peaks["experiments"]:
+        rows = table[(table.case == experiment["case"]) & (table.trajectory == experiment["trajectory"])]
+        by_leg = rows.groupby("leg")
+        assert set(experiment["peaks"]) == set(PEAK_QUANTITIES)
+        np.testing.assert_allclose(experiment["peaks"]["motor_torque_nm"],
+                                   by_leg.motor_torque_nm.apply(lambda s: s.abs().max()), rtol=1e-12)
+        np.testing.assert_allclose(experiment["peaks"]["coupler_compression_n"],
+                                   np.maximum(-by_leg.coupler_axial_force_n.min(), 0), rtol=1e-12)
+        force = np.linalg.norm(rows[[f"bearing_force_{a}_n" for a in "xyz"]].to_numpy(), axis=1)
+        np.testing.assert_allclose(experiment["peaks"]["bearing_force_n"],
+                                   pd.Series(force, index=rows.index).groupby(rows.leg).max(), rtol=1e-12)
+    home = rows_at_home = table[(table.case == "II") & (table.time_s == 0.0)]
+    assert len(rows_at_home) == 12  # both case II paths start at home
+    assert set(peaks["static_home"]) == {"I", "II"} and set(peaks["static_worst"]) == {"I", "II"}
+    worst, rest = peaks["static_worst"]["II"], peaks["static_home"]["II"]
+    assert all(w >= h for name in PEAK_QUANTITIES for w, h in zip(worst["peaks"][name], rest[name], strict=True))
+    assert home.platform_force_z_n.gt(0).all()
+    report = (out / "report.md").read_text()
+    assert "| quantity | I translation |" in report and "loads_peaks.png" in report
+    for case, kind in EXPERIMENTS:
+        assert (out / f"loads_case{case}_{kind}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "loads_peaks.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
