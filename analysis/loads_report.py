@@ -77,15 +77,20 @@ def experiment_times(case: str, kind: str, quick: bool) -> np.ndarray:
     return np.linspace(0.0, period, count)
 
 
-def experiment_loads(exact: ExactModel, case: str, kind: str, time_s: np.ndarray,
+def experiment_loads(exact: ExactModel, case: str, kind: str, time_s: np.ndarray, at_rest: bool = False,
                      advance: Callable[[int], object] = lambda n: None) -> JointLoads:
-    """Feed-forward joint loads of one experiment at ``time_s`` (``advance(n)`` after every n states)."""
+    """Feed-forward joint loads of one experiment at ``time_s`` (``advance(n)`` after every n states).
+
+    With ``at_rest`` the platform is held at rest at each pose of the path: the static loads of the same
+    poses, from which the motion's own (inertial and friction) part of the loads is read.
+    """
     poses = paper_trajectory(case, kind).sample(exact.design, time_s)
+    twist, twist_dot = (np.zeros_like(poses.twist),) * 2 if at_rest else (poses.twist, poses.twist_dot)
     parts = []
     for start in range(0, len(time_s), CHUNK):
         part = slice(start, start + CHUNK)
         parts.append(joint_loads_from_motion(exact, poses.position[part], poses.rotation[part],
-                                             poses.twist[part], poses.twist_dot[part]))
+                                             twist[part], twist_dot[part]))
         advance(len(parts[-1].motor_torque_nm))
     return JointLoads(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in vars(parts[0])})
 
@@ -111,12 +116,13 @@ def history_table(case: str, kind: str, time_s: np.ndarray, loads: JointLoads):
 
 @dataclass(frozen=True)
 class ExperimentResult:
-    """One experiment's sample times, loads and peaks."""
+    """One experiment's sample times, its loads, and the static loads of the same poses."""
 
     case: str
     kind: str
     time_s: np.ndarray
     loads: JointLoads
+    static: JointLoads
 
     @property
     def name(self) -> str:
@@ -130,7 +136,21 @@ class ExperimentResult:
             "frequency_rad_s": trajectory.frequency_rad_s, "duration_s": float(self.time_s[-1]),
             "samples": len(self.time_s), "peaks": peaks.to_dict(),
             "time_of_peak_s": {name: self.time_s[index].tolist() for name, index in peaks.sample.items()},
+            "motion_part": self.motion_part(),
         }
+
+    def motion_part(self) -> dict[str, float]:
+        """Largest difference over samples and legs between the loads and the static loads of the same poses.
+
+        Keyed by :class:`~rss6_pin.loads.JointLoads` field: the norm of the difference for vectors, its absolute
+        value for the motor torque and the axial force.  It is what the motion itself (inertia, friction) adds.
+        """
+        out = {}
+        for name, value in vars(self.loads).items():
+            difference = value - getattr(self.static, name)
+            size = np.linalg.norm(difference, axis=-1) if difference.ndim == 3 else np.abs(difference)
+            out[name] = float(size.max())
+        return out
 
 
 def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool = False, seed: int = 0,
@@ -155,11 +175,12 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool 
     models = {case: ExactModel(case_design(base, case)) for case in CASE_PAYLOAD_KG}
     times = {key: experiment_times(*key, quick) for key in EXPERIMENTS}
     results = []
-    with tqdm(total=sum(len(t) for t in times.values()), desc="joint loads", unit="state",
+    with tqdm(total=2 * sum(len(t) for t in times.values()), desc="joint loads", unit="state",
               disable=not progress) as bar:
         for case, kind in EXPERIMENTS:
-            loads = experiment_loads(models[case], case, kind, times[case, kind], bar.update)
-            results.append(ExperimentResult(case, kind, times[case, kind], loads))
+            loads, rest = (experiment_loads(models[case], case, kind, times[case, kind], at_rest, bar.update)
+                           for at_rest in (False, True))
+            results.append(ExperimentResult(case, kind, times[case, kind], loads, rest))
     _write_parquet(folder / "histories.parquet", results)
     statics = _static_summary(base, models, quick, seed, progress)
     summary = {
@@ -296,6 +317,11 @@ def _report(summary: dict, results: list[ExperimentResult]) -> Report:
         "with the axial component (the motor's) removed. Static loads: at rest under gravity and the payload.")
     header, rows = peaks_rows(summary)
     report.table(header, rows, "Largest peak over the six joints")
+    names = list(summary["experiments"][0]["motion_part"])
+    report.table(
+        ["load", *(f"{e['case']} {e['trajectory']}" for e in summary["experiments"])],
+        [[name, *(f"{e['motion_part'][name]:.3g}" for e in summary["experiments"])] for name in names],
+        "What the motion adds: the largest difference from the static loads of the same poses [N, N·m]")
     box = summary["static_worst"]["II"]
     report.paragraph(
         f"Static worst case: over the experiments' pose box (x, y ± {TRANSLATION_AMPLITUDE_M * 1e3:.0f} mm, roll, "

@@ -38,6 +38,10 @@ from .kinematics import as_poses, base_points, input_link_tips, motor_axes, plat
 from .rotations import cross
 from .workspace import PoseBox, poses_from_coordinates, reachable, sample_poses
 
+#: Largest closure residual [m] of a state whose loads are computed: assembled states close to ~1e-15 m and
+#: forward kinematics to 1e-12 m; a state 1 nm off the manifold is not one of the mechanism's.
+CLOSURE_LIMIT_M = 1e-9
+
 #: The magnitudes that size the joints, in the order reports list them (see :func:`load_magnitudes`).
 PEAK_QUANTITIES = (
     "platform_force_n",
@@ -126,9 +130,12 @@ def joint_loads(exact: ExactModel, state: State, tau_nm: ArrayLike) -> JointLoad
     """
     if not isinstance(state, State):
         raise InvalidInputError("state", type(state).__name__, "must be a State (ExactModel.assemble)")
+    if not state.closure_position_m <= CLOSURE_LIMIT_M:
+        raise InvalidInputError("state.closure_position_m", state.closure_position_m,
+                                f"must be <= {CLOSURE_LIMIT_M:g} m: the state is not on the constraint manifold")
     tau = vector("tau_nm", tau_nm, 6)
     jacobian(exact.design, state.position, state.rotation)  # raises SingularPoseError at type I / II
-    return _squeeze(_leg_loads(exact.design, _bodies(exact), _solve([(exact, state, tau)])))
+    return _squeeze(_leg_loads(exact.design, _bodies(exact), _solve(exact, [state], [tau])))
 
 
 def joint_loads_from_motion(
@@ -152,11 +159,9 @@ def joint_loads_from_motion(
     p, r, single = as_poses(position, rotation)
     xi = _twists("twist", twist, len(p), single)
     xi_dot = _twists("twist_dot", twist_dot, len(p), single)
-    jobs = []
-    for k in range(len(p)):
-        tau = exact.inverse_dynamics(p[k], r[k], xi[k], xi_dot[k])
-        jobs.append((exact, exact.assemble(p[k], r[k], xi[k]), tau))
-    loads = _leg_loads(exact.design, _bodies(exact), _solve(jobs))
+    taus = [exact.inverse_dynamics(p[k], r[k], xi[k], xi_dot[k]) for k in range(len(p))]
+    states = [exact.assemble(p[k], r[k], xi[k]) for k in range(len(p))]
+    loads = _leg_loads(exact.design, _bodies(exact), _solve(exact, states, taus))
     return _squeeze(loads) if single else loads
 
 
@@ -178,10 +183,10 @@ def _twists(field: str, value: ArrayLike, count: int, single: bool) -> np.ndarra
 
 
 # ------------------------------------------------------------------------------ the KKT forces
-def _solve(jobs: Sequence[tuple[ExactModel, State, np.ndarray]]) -> _Motion:
-    """Constrained dynamics of each (model, state, τ): accelerations and the forces on the platform."""
+def _solve(exact: ExactModel, states: Sequence[State], taus: Sequence[np.ndarray]) -> _Motion:
+    """Constrained dynamics of each state under its torques: accelerations and the forces on the platform."""
     rows = []
-    for exact, state, tau in jobs:
+    for state, tau in zip(states, taus, strict=True):
         ddq = exact.tree_acceleration(state, tau)
         force = -np.array([cd.oMc1.rotation @ cd.contact_force.linear for cd in exact.constraint_data])
         if not (np.all(np.isfinite(ddq)) and np.all(np.isfinite(force))):

@@ -38,6 +38,7 @@ from rss6_pin.loads import (
     static_loads,
     worst_static_loads,
 )
+from rss6_pin.trajectory import joint_reference, paper_trajectory
 from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
 
 PAPER = Design.paper()
@@ -282,6 +283,8 @@ def test_bad_input_is_a_typed_error(exact_paper):
         joint_loads(exact_paper, state, [0, 0, 0, 0, 0, np.nan])
     with pytest.raises(InvalidInputError, match="state"):
         joint_loads(exact_paper, (state.q, state.v), np.zeros(6))
+    with pytest.raises(InvalidInputError, match="closure_position_m"):
+        joint_loads(exact_paper, dataclasses.replace(state, closure_position_m=1e-6), np.zeros(6))
     with pytest.raises(InvalidInputError, match="twist_dot"):
         joint_loads_from_motion(exact_paper, np.tile(p, (2, 1)), np.tile(r, (2, 1, 1)), np.zeros((2, 6)),
                                 np.zeros((3, 6)))
@@ -344,6 +347,13 @@ def test_loads_job_quick_end_to_end(tmp_path, capsys):
                                    by_leg.motor_torque_nm.apply(lambda s: s.abs().max()), rtol=1e-12)
         np.testing.assert_allclose(experiment["peaks"]["coupler_compression_n"],
                                    np.maximum(-by_leg.coupler_axial_force_n.min(), 0), rtol=1e-12)
+        # The paths are slow (accelerations ≤ A ω² ≈ 3 mm/s²): what the motion adds to the torques is the viscous
+        # friction K_v θ̇ (θ̇ from kinematics alone) plus inertial torques ‖M‖ θ̈ ≲ 1e-2 kg·m² × 0.05 rad/s² = 5e-4 N·m.
+        path = paper_trajectory(experiment["case"], experiment["trajectory"])
+        reference = joint_reference(PAPER, path.sample(PAPER, rows.time_s.unique()))
+        friction = PAPER.viscous_friction * np.abs(reference.theta_dot).max()
+        assert set(experiment["motion_part"]) == {f.name for f in dataclasses.fields(JointLoads)}
+        assert abs(experiment["motion_part"]["motor_torque_nm"] - friction) < 1e-3
         force = np.linalg.norm(rows[[f"bearing_force_{a}_n" for a in "xyz"]].to_numpy(), axis=1)
         np.testing.assert_allclose(experiment["peaks"]["bearing_force_n"],
                                    pd.Series(force, index=rows.index).groupby(rows.leg).max(), rtol=1e-12)
