@@ -357,6 +357,12 @@ class ExactModel:
         return finite_result("forward_dynamics acceleration", twist_dot_from_local(state.rotation, state.v[idx],
                                                                                      ddq[idx]))
 
+    def joint_loads(self, state: State, tau_nm: ArrayLike):
+        """Joint loads of an assembled state under motor torques [N·m]: see :func:`rss6_pin.loads.joint_loads`."""
+        from .loads import joint_loads  # lazy: rss6_pin.loads imports this module
+
+        return joint_loads(self, state, tau_nm)
+
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
     array = finite_array(field, value)
