@@ -294,16 +294,45 @@ def _add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpa
 
 def _add_view_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     parser = _new_command(
-        subparsers, common, "view", "write a meshcat scene of the assembled machine as one HTML page",
-        "Assemble the mechanism at a pose (or at motor angles) and write its meshcat scene, the URDF's\n"
-        "visual geometry, as a standalone HTML page that any browser opens without a server.",
+        subparsers, common, "view", "meshcat scenes: a framed state, closure checks, replays, live sliders",
+        "Draw the assembled machine (the URDF's visual geometry placed by the exact model), framed for its\n"
+        "size, as a standalone HTML page (--html, offline) and/or a PNG taken in headless Chromium (--png).\n"
+        "Sources: a pose or --theta (default home); --trajectory CASE KIND (a paper experiment, animated);\n"
+        "--run DIR (a run of rss6 reproduce, legs coloured by motor torque); --workspace DIR (a sweep's\n"
+        "points.parquet coloured by condition number); --live (sliders in a browser, served on 127.0.0.1).",
     )
-    parser.add_argument("--out", required=True, type=output_file, metavar="FILE.html", help="page to write")
+    out = parser.add_argument_group("output")
+    out.add_argument("--html", "--out", dest="html", type=output_file, metavar="FILE.html", default=None,
+                     help="standalone page to write (no server, no network)")
+    out.add_argument("--png", type=output_file, metavar="FILE.png", default=None,
+                     help="screenshot to write (headless Chromium, 1280 x 900)")
+    out.add_argument("--at", dest="at_s", type=nonnegative_float, metavar="SECONDS", default=None,
+                     help="instant of an animated replay the PNG shows (default: a quarter period / mid-run)")
     parser.add_argument(
         "--theta", nargs=6, type=finite_float, default=None, metavar=("T1", "T2", "T3", "T4", "T5", "T6"),
         help="motor angles [deg] (instead of a pose)",
     )
     _add_pose_arguments(parser)
+    parser.add_argument("--check", action="store_true",
+                        help="draw each B_i twice, the motor axes and frames, colour legs by Γ_i, print the gaps")
+    source = parser.add_argument_group("replays and live view").add_mutually_exclusive_group()
+    source.add_argument("--trajectory", nargs=2, metavar=("CASE", "KIND"), default=None,
+                        help="replay a paper experiment: CASE I or II, KIND translation or orientation")
+    source.add_argument("--run", type=Path, metavar="DIR", default=None,
+                        help="replay a run of 'rss6 reproduce --out DIR' (DIR/runs/*.npz)")
+    source.add_argument("--workspace", type=Path, metavar="DIR", default=None,
+                        help="draw a sweep's DIR/points.parquet as a cloud coloured by condition number")
+    source.add_argument("--live", action="store_true", help="serve a live page with sliders (Ctrl-C stops it)")
+    parser.add_argument("--name", default=None, metavar="RUN", help="with --run: which run (a file stem)")
+    parser.add_argument("--fps", type=positive_float, default=None, metavar="N",
+                        help="frames per second of a replay page (default 20)")
+    live = parser.add_argument_group("live view")
+    live.add_argument("--sliders", choices=("motors", "pose"), default="motors",
+                      help="sliders for the six motor angles (FK) or the six pose coordinates (IK)")
+    live.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    live.add_argument("--port", type=int, default=None, help="port (default 7010; 0 picks a free one)")
+    live.add_argument("--duration", dest="duration_s", type=positive_float, default=None, metavar="SECONDS",
+                      help="stop serving after this time (default: until Ctrl-C)")
     parser.set_defaults(func=_run_view)
 
 
@@ -630,10 +659,39 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
 
 
 def _run_view(args: argparse.Namespace, design: Design) -> int:
-    from .viewer import write_scene_html  # lazy: starts a meshcat server
+    from .errors import InvalidInputError  # lazy below: meshcat, matplotlib, Chromium
 
-    theta = None if args.theta is None else np.radians(args.theta)
-    pose = None if theta is not None else _pose_from_args(args, design)
-    path = write_scene_html(design, args.out, theta_rad=theta, pose=pose)
-    print(f"wrote {path}")
+    posed = any(getattr(args, k) is not None for k in ("position", "offset", "rpy", "zyz"))
+    moving = next((f"--{k}" for k in ("trajectory", "run", "workspace") if getattr(args, k) is not None),
+                  "--live" if args.live else None)
+    if args.theta is not None and posed:
+        raise InvalidInputError("--theta", args.theta, "give motor angles or a pose (--position/--offset/"
+                                "--rpy/--zyz), not both")
+    if moving is not None and (posed or args.theta is not None or args.check):
+        raise InvalidInputError(moving, "with a pose, --theta or --check", "a replay or live view sets its own "
+                                "poses; drop the pose options")
+    label = "paper (Table I)" if args.design_file is None else str(args.design_file)
+    if args.live:
+        from .live import serve
+
+        serve(design, args.sliders, args.host, args.port, label, args.duration_s,
+              announce=lambda url: print(f"live view at {url} ({args.sliders} sliders); Ctrl-C stops it", flush=True))
+        return EXIT_OK
+    if args.html is None and args.png is None:
+        raise InvalidInputError("output", None, "give --html FILE.html and/or --png FILE.png (or --live)")
+    from .views import page_for_view
+
+    view = page_for_view(design, label, theta_deg=args.theta, pose=None if args.theta else _pose_from_args(
+        args, design), check=args.check, trajectory=args.trajectory, run=args.run, run_name=args.name,
+        workspace=args.workspace, fps=args.fps, at_s=args.at_s)
+    for line in view.report_lines:
+        print(line)
+    from .export import export_page
+
+    exported = export_page(view.html, args.html, args.png, at_s=view.at_s)
+    for error in exported.console_errors:
+        print(f"{PROG}: warning: page console: {error}", file=sys.stderr)
+    for path in (exported.html_path, exported.png_path):
+        if path is not None:
+            print(f"wrote {path}")
     return EXIT_OK
