@@ -14,6 +14,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,10 +47,12 @@ class MeshcatMissingError(Rss6Error, ImportError):
 
 def _meshcat():
     try:
-        import meshcat.commands
-        import meshcat.geometry
-        import meshcat.path
-        import umsgpack
+        with warnings.catch_warnings():  # meshcat's package import pulls in its ZeroMQ server (not used here)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat.commands
+            import meshcat.geometry
+            import meshcat.path
+            import umsgpack
     except ImportError as exc:
         raise MeshcatMissingError() from exc
     return meshcat, umsgpack
@@ -194,9 +197,9 @@ def _viewer_code() -> str:
 _STYLE = """
 body{margin:0;font-family:sans-serif}
 #meshcat-pane{width:100vw;height:100vh;overflow:hidden}
-#rss6-caption{position:absolute;left:10px;top:8px;max-width:46vw;background:rgba(255,255,255,0.82);
- padding:6px 10px;border-radius:4px;font-size:13px;line-height:1.35;color:#111;pointer-events:none}
-#rss6-caption h1{font-size:16px;margin:0 0 3px 0}
+#rss6-caption{position:absolute;left:8px;top:6px;max-width:31vw;background:rgba(255,255,255,0.82);
+ padding:5px 8px;border-radius:4px;font-size:12px;line-height:1.35;color:#111;pointer-events:none}
+#rss6-caption h1{font-size:14px;margin:0 0 3px 0}
 #rss6-caption table{border-collapse:collapse;font-variant-numeric:tabular-nums}
 #rss6-caption td,#rss6-caption th{padding:0 6px;text-align:right;white-space:nowrap}
 #rss6-caption .bad{color:#c00;font-weight:bold}

@@ -104,8 +104,9 @@ def _check_caption(check: ClosureCheck, leg_rgb: np.ndarray) -> str:
         flag = ' class="bad"' if gap_mm >= 0.001 else ""
         rows.append(f'<tr><td><span class="swatch" style="background:#{page.hex_color(leg_rgb[i]):06x}"></span> '
                     f"{i + 1}</td><td>{check.gamma_m2[i] / _MM**2:.0f}</td><td{flag}>{gap_mm:.3f}</td></tr>")
-    return ("<p>B<sub>i</sub>: yellow where the platform puts it, magenta where the coupler end puts it "
-            "(hidden inside the yellow when the loop closes)</p>"
+    return ("<p>B<sub>i</sub>: yellow where the platform puts it, magenta where the coupler end does (hidden "
+            "inside the yellow when the loop closes); legs coloured by Γ<sub>i</sub>/Γ<sub>i</sub>(home): red 0 "
+            "(type I boundary) → green ≥ 1</p>"
             "<table><tr><th>leg</th><th>Γ<sub>i</sub> [mm²]</th><th>gap [mm]</th></tr>" + "".join(rows)
             + f'</table><p>closure residual: <b{" class=bad" if check.residual_m >= 1e-6 else ""}>'
             f"{check.residual_m / _MM:.3g} mm</b></p>")
