@@ -1,21 +1,76 @@
-"""A small report document written both as Markdown and as a standalone HTML page.
+"""A small report document written as Markdown, as a standalone HTML page, and as an ``index.html``.
 
-A report is a list of blocks (headings, paragraphs, tables, figures); the two
-renderers turn the same list into ``report.md`` and ``report.html``, so the two
-never disagree.  Figures are PNG files beside the report, referenced by name.
+A report is a list of blocks (headings, paragraphs, tables, figures, embedded scenes); the renderers turn the
+same list into ``report.md``, ``report.html`` and ``index.html``, so they never disagree.  Figures are PNG
+files beside the report and scenes standalone meshcat pages beside it (:mod:`rss6_pin.viewer`), referenced by
+name.
+
+Made for a person reading it: a table scrolls inside its own box rather than overflowing a narrow window,
+no number is broken across lines, and rounding noise (a value below 1e-12 of the largest magnitude in its
+row and of its column, or a negative zero) is printed as 0.  ``index.html`` adds a table of contents and
+links to every file.
 """
 
 from __future__ import annotations
 
 import html
+import re
 from dataclasses import dataclass, field
 
 from ..tables import markdown_table
 
+#: A table cell that is one number (optionally signed, decimal or scientific), and nothing else.
+_NUMBER = re.compile(r"^\s*[-+−]?(\d+\.?\d*|\.\d+)([eE][-+−]?\d+)?\s*$")
+#: Relative size below which a number is rounding noise of the largest magnitude in its column.
+NOISE = 1e-12
+
+_STYLE = (
+    "body{font-family:sans-serif;max-width:1100px;margin:1.5em auto;padding:0 1em;line-height:1.4}"
+    ".table-wrap{overflow-x:auto;max-width:100%;margin:1em 0}"
+    "table{border-collapse:collapse}td,th{border:1px solid #999;padding:3px 8px;text-align:right;"
+    "white-space:nowrap;font-variant-numeric:tabular-nums}th{background:#eee}"
+    "td:first-child,th:first-child{text-align:left}caption{text-align:left;font-style:italic;padding:2px 0}"
+    "img{max-width:100%;height:auto}figure{margin:1em 0}figcaption{font-style:italic}"
+    "iframe.scene{width:100%;height:70vh;min-height:320px;border:1px solid #999}"
+    "nav ul{columns:2 18em}"
+)
+#: Runs first in every page, so that console errors stand out in a headless browser's log
+#: (:data:`rss6_pin.browser.ERROR_HOOK`, repeated here: this module imports nothing of the viewer).
+_ERROR_HOOK = ("<script>(function () { const error = console.error.bind(console); "
+               'console.error = (...args) => error("console.error:", ...args); })();</script>')
+
+
+def _value(cell: str) -> float | None:
+    return float(cell.replace("−", "-")) if _NUMBER.match(cell) else None
+
+
+def denoise(rows: list[list[str]]) -> list[list[str]]:
+    """Rows with rounding noise printed as 0; other cells unchanged.
+
+    A number is noise when it is zero (``-0.000``) or at most :data:`NOISE` times the largest magnitude of
+    both its row and its column (tables here hold one quantity per row or one per column; taking the smaller
+    scale of the two never zeroes a small but real value that shares its column with large ones of another
+    quantity).
+    """
+    values = [[_value(cell) for cell in row] for row in rows]
+    width = max((len(row) for row in rows), default=0)
+    column_scale = [max((abs(v[c]) for v in values if c < len(v) and v[c] is not None), default=0.0)
+                    for c in range(width)]
+    out = []
+    for row, numbers in zip(rows, values, strict=True):
+        row_scale = max((abs(v) for v in numbers if v is not None), default=0.0)
+        out.append(["0" if v is not None and (v == 0.0 or abs(v) <= NOISE * min(row_scale, column_scale[c]))
+                    else cell for c, (cell, v) in enumerate(zip(row, numbers, strict=True))])
+    return out
+
+
+def _anchor(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-") or "section"
+
 
 @dataclass
 class Report:
-    """An ordered list of blocks, rendered by :meth:`markdown` and :meth:`html`."""
+    """An ordered list of blocks, rendered by :meth:`markdown`, :meth:`html` and :meth:`index_html`."""
 
     title: str
     blocks: list[tuple[str, object]] = field(default_factory=list)
@@ -32,6 +87,10 @@ class Report:
     def figure(self, filename: str, caption: str) -> None:
         self.blocks.append(("figure", (filename, caption)))
 
+    def scene(self, filename: str, caption: str) -> None:
+        """Embed a standalone scene page of the set (``filename``, e.g. written by ``rss6_pin.viewer``)."""
+        self.blocks.append(("scene", (filename, caption)))
+
     def markdown(self) -> str:
         out = [f"# {self.title}", ""]
         for kind, content in self.blocks:
@@ -44,44 +103,63 @@ class Report:
                 header, rows, caption = content
                 if caption:
                     out += [f"*{caption}*", ""]
-                out += [markdown_table(header, rows), ""]
+                out += [markdown_table(header, denoise(rows)), ""]
+            elif kind == "scene":
+                filename, caption = content
+                out += [f"[{caption}]({filename}) (an interactive 3-D scene; open it in a browser)", ""]
             else:
                 filename, caption = content
                 out += [f"![{caption}]({filename})", "", f"*{caption}*", ""]
         return "\n".join(out)
 
-    def html(self) -> str:
+    def _body(self) -> list[str]:
         esc = html.escape
-        out = [
-            "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-            f"<title>{esc(self.title)}</title>",
-            "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
-            "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #999;padding:3px 8px;"
-            "text-align:right}th{background:#eee}img{max-width:100%}figcaption{font-style:italic}</style>",
-            "</head><body>", f"<h1>{esc(self.title)}</h1>",
-        ]
+        out = []
         for kind, content in self.blocks:
             if kind == "heading":
                 level, text = content
-                out.append(f"<h{level}>{esc(text)}</h{level}>")
+                out.append(f'<h{level} id="{_anchor(text)}">{esc(text)}</h{level}>')
             elif kind == "paragraph":
                 out.append(f"<p>{esc(content)}</p>")
             elif kind == "table":
                 header, rows, caption = content
-                out.append("<table>")
+                out.append('<div class="table-wrap"><table>')
                 if caption:
                     out.append(f"<caption>{esc(caption)}</caption>")
                 out.append("<tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr>")
-                out += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in rows]
-                out.append("</table>")
+                out += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in denoise(rows)]
+                out.append("</table></div>")
+            elif kind == "scene":
+                filename, caption = content
+                out.append(f'<figure><iframe class="scene" src="{esc(filename)}" title="{esc(caption)}"></iframe>'
+                           f'<figcaption>{esc(caption)} (<a href="{esc(filename)}">open alone</a>)</figcaption>'
+                           "</figure>")
             else:
                 filename, caption = content
                 out.append(f'<figure><img src="{esc(filename)}" alt="{esc(caption)}">'
                            f"<figcaption>{esc(caption)}</figcaption></figure>")
-        out.append("</body></html>")
-        return "\n".join(out) + "\n"
+        return out
+
+    def _page(self, title: str, body: list[str]) -> str:
+        head = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+                '<meta name="viewport" content="width=device-width, initial-scale=1">',
+                f"<title>{html.escape(title)}</title>", f"<style>{_STYLE}</style>", _ERROR_HOOK, "</head><body>"]
+        return "\n".join([*head, *body, "</body></html>"]) + "\n"
+
+    def html(self) -> str:
+        return self._page(self.title, [f"<h1>{html.escape(self.title)}</h1>", *self._body()])
+
+    def index_html(self, stem: str = "report", other_files: tuple[str, ...] = ()) -> str:
+        """The report as ``index.html``: a table of contents, the blocks, and links to every file of the set."""
+        esc = html.escape
+        sections = [content[1] for kind, content in self.blocks if kind == "heading" and content[0] == 2]
+        toc = "".join(f'<li><a href="#{_anchor(text)}">{esc(text)}</a></li>' for text in sections)
+        figures = [c[0] for k, c in self.blocks if k in ("figure", "scene")]
+        files = [f"{stem}.md", f"{stem}.html", *other_files, *figures]
+        links = " · ".join(f'<a href="{esc(name)}">{esc(name)}</a>' for name in dict.fromkeys(files))
+        nav = f"<nav><h2>Contents</h2><ul>{toc}</ul><p>Files: {links}</p></nav>" if toc else f"<p>Files: {links}</p>"
+        return self._page(self.title, [f"<h1>{esc(self.title)}</h1>", nav, *self._body()])
 
     def files(self, stem: str = "report") -> dict[str, str]:
-        """``stem.md`` and ``stem.html`` (name → text), for :func:`rss6_pin.files.write_file_set`."""
-        return {f"{stem}.md": self.markdown(), f"{stem}.html": self.html()}
-
+        """``stem.md``, ``stem.html`` and ``index.html`` (name → text), for :func:`rss6_pin.files.write_file_set`."""
+        return {f"{stem}.md": self.markdown(), f"{stem}.html": self.html(), "index.html": self.index_html(stem)}

@@ -39,6 +39,13 @@ _CONSOLE = re.compile(r":(INFO|WARNING|ERROR|FATAL):CONSOLE[^\]]*\] \"(.*)\", so
 _BENIGN = ("GPU stall due to ReadPixels", "Automatic fallback to software WebGL")
 
 
+#: Prefix of ``console.error`` messages once :data:`ERROR_HOOK` ran.
+ERROR_PREFIX = "console.error:"
+#: A script every page runs first, so that its ``console.error`` messages can be told apart in Chromium's log.
+ERROR_HOOK = ("<script>(function () { const error = console.error.bind(console); "
+              f'console.error = (...args) => error("{ERROR_PREFIX}", ...args); }})();</script>')
+
+
 class BrowserNotFoundError(Rss6Error, RuntimeError):
     """No Chromium executable on this machine."""
 
@@ -69,9 +76,14 @@ class Screenshot:
 
     @property
     def errors(self) -> tuple[str, ...]:
-        """Console errors and uncaught exceptions of the page."""
+        """Console errors and uncaught exceptions of the page.
+
+        Chromium's log gives every console message the level INFO, so ``console.error`` is recognised by the
+        prefix :data:`ERROR_HOOK` gives it (every page of rss6 runs that hook first), uncaught exceptions by
+        Chromium's own "Uncaught" prefix.
+        """
         return tuple(message for level, message in self.console
-                     if (level in ("ERROR", "FATAL") or "Uncaught" in message)
+                     if (level in ("ERROR", "FATAL") or message.startswith(("Uncaught", ERROR_PREFIX)))
                      and not any(note in message for note in _BENIGN))
 
 
@@ -109,28 +121,54 @@ def screenshot(url_or_path: str | os.PathLike, png_path: str | os.PathLike, wind
     BrowserError
         If Chromium wrote no screenshot within :data:`TIMEOUT_S`.
     """
+    png = Path(png_path).resolve()
+    shot = png.with_name(f".{png.name}.tmp{os.getpid()}.png")
+    try:
+        run = _run_chromium(url_or_path, [f"--screenshot={shot}"], window_px, virtual_time_ms)
+        if not shot.is_file():
+            tail = "\n".join(run.stderr.strip().splitlines()[-5:])
+            raise BrowserError(f"Chromium wrote no screenshot of {url_or_path} (exit {run.returncode}): {tail}")
+        os.replace(shot, png)
+    finally:
+        shot.unlink(missing_ok=True)
+    return Screenshot(path=png, console=tuple(_console_messages(run.stderr)))
+
+
+@dataclass(frozen=True)
+class PageDom:
+    """The page's DOM after its scripts ran, and its console messages (see :class:`Screenshot`)."""
+
+    html: str
+    console: tuple[tuple[str, str], ...]
+
+    errors = Screenshot.errors
+
+
+def dom(url_or_path: str | os.PathLike, window_px: tuple[int, int] = WINDOW_PX,
+        virtual_time_ms: float = VIRTUAL_TIME_MS) -> PageDom:
+    """Open a page in headless Chromium and return its serialised DOM once its scripts have run."""
+    run = _run_chromium(url_or_path, ["--dump-dom"], window_px, virtual_time_ms)
+    if "<html" not in run.stdout:
+        raise BrowserError(f"Chromium returned no DOM of {url_or_path} (exit {run.returncode})")
+    return PageDom(html=run.stdout, console=tuple(_console_messages(run.stderr)))
+
+
+def _run_chromium(url_or_path: str | os.PathLike, action: list[str], window_px: tuple[int, int],
+                  virtual_time_ms: float) -> subprocess.CompletedProcess:
     width, height = (int(finite_number("window_px", v, positive=True)) for v in window_px)
     budget = int(finite_number("virtual_time_ms", virtual_time_ms, positive=True))
     url = str(url_or_path)
     if "://" not in url:
         url = Path(url).resolve().as_uri()
-    png = Path(png_path).resolve()
     executable = find_chromium()
     with tempfile.TemporaryDirectory(prefix="rss6-chromium-") as profile:
-        shot = png.with_name(f".{png.name}.tmp{os.getpid()}.png")
-        command = [executable, *_FLAGS, f"--user-data-dir={profile}", f"--screenshot={shot}",
+        command = [executable, *_FLAGS, f"--user-data-dir={profile}", *action,
                    f"--window-size={width},{height}", f"--virtual-time-budget={budget}", url]
         try:
-            run = subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT_S,
-                                 stdin=subprocess.DEVNULL, check=False)
+            return subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT_S,
+                                  stdin=subprocess.DEVNULL, check=False)
         except subprocess.TimeoutExpired as exc:
-            shot.unlink(missing_ok=True)
             raise BrowserError(f"Chromium did not finish {url} within {TIMEOUT_S:g} s") from exc
-        if not shot.is_file():
-            tail = "\n".join(run.stderr.strip().splitlines()[-5:])
-            raise BrowserError(f"Chromium wrote no screenshot of {url} (exit {run.returncode}): {tail}")
-        os.replace(shot, png)
-    return Screenshot(path=png, console=tuple(_console_messages(run.stderr)))
 
 
 def _console_messages(log: str) -> list[tuple[str, str]]:

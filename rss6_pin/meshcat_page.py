@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .browser import ERROR_HOOK
 from .design import Design
 from .errors import Rss6Error
 
@@ -226,7 +227,7 @@ def page_html(title: str, caption_html: str, commands: list[dict], script: str =
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         f"<title>{html.escape(title)}</title>",
-        f"<style>{_STYLE}</style></head><body>",
+        f"<style>{_STYLE}</style>", ERROR_HOOK, "</head><body>",
         '<div id="meshcat-pane"></div>',
         f'<div id="rss6-caption">{caption_html}</div>',
         f"<script>{_viewer_code()}</script>",

@@ -22,7 +22,7 @@ def read_png(path: str | os.PathLike) -> np.ndarray:
     from PIL import Image
 
     with Image.open(path) as image:
-        return np.asarray(image.convert("RGB"), dtype=float) / 255.0
+        return np.asarray(image.convert("RGB"), dtype=np.float32) / np.float32(255.0)
 
 
 def hue_saturation(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -36,10 +36,13 @@ def hue_saturation(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return 60.0 * hue, saturation
 
 
-def colour_mask(rgb: np.ndarray, rgb_reference, hue_tolerance_deg: float = 12.0,
+def colour_mask(hue_sat: tuple[np.ndarray, np.ndarray], rgb_reference, hue_tolerance_deg: float = 12.0,
                 min_saturation: float = SATURATED) -> np.ndarray:
-    """Pixels whose hue is within ``hue_tolerance_deg`` of ``rgb_reference``'s and that are saturated."""
-    hue, saturation = hue_saturation(rgb)
+    """Pixels whose hue is within ``hue_tolerance_deg`` of ``rgb_reference``'s and that are saturated.
+
+    ``hue_sat`` is :func:`hue_saturation` of the image (computed once, used for every colour).
+    """
+    hue, saturation = hue_sat
     reference, _ = hue_saturation(np.asarray(rgb_reference, dtype=float).reshape(1, 1, 3))
     distance = np.abs((hue - reference[0, 0] + 180.0) % 360.0 - 180.0)
     return (distance <= hue_tolerance_deg) & (saturation >= min_saturation)
@@ -68,17 +71,17 @@ def regions(mask: np.ndarray, min_pixels: int = 150) -> Regions:
     return Regions(tuple(int(sizes[k]) for k in keep), tuple((float(y), float(x)) for y, x in centres))
 
 
-def drawing_width_fraction(rgb: np.ndarray, min_saturation: float = SATURATED) -> float:
+def drawing_width_fraction(saturation: np.ndarray, min_saturation: float = SATURATED) -> float:
     """Width of the span of columns holding saturated (coloured) pixels, as a fraction of the image width.
 
+    ``saturation`` is the second output of :func:`hue_saturation`.
     The background, grid and captions are grey or white; the machine's parts are coloured.  A column counts
     when it holds at least 3 coloured pixels (a lone speck of anti-aliasing does not stretch the span).
     """
-    _, saturation = hue_saturation(rgb)
     columns = np.flatnonzero((saturation >= min_saturation).sum(axis=0) >= 3)
     if columns.size == 0:
         return 0.0
-    return float(columns[-1] - columns[0] + 1) / rgb.shape[1]
+    return float(columns[-1] - columns[0] + 1) / saturation.shape[1]
 
 
 def is_blank(rgb: np.ndarray, tolerance: float = 0.02) -> bool:
