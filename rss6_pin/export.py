@@ -13,7 +13,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .browser import BrowserError, screenshot
+from .browser import BrowserError, find_chromium, screenshot
 from .errors import InvalidInputError
 from .files import write_text_atomic
 from .pixels import is_blank, read_png
@@ -58,6 +58,8 @@ def export_page(html_text: str, html_path: str | os.PathLike | None = None,
     external = external_resources(html_text)
     if external:
         raise InvalidInputError("page", external[0], "references an external resource; pages must be offline")
+    if png_path is not None:
+        find_chromium()  # fail before writing anything when the screenshot cannot be taken
     written = None if html_path is None else write_text_atomic(html_path, html_text)
     if png_path is None:
         return Exported(written, None, ())

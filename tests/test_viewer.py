@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import sys
 import threading
 import urllib.request
 
@@ -265,3 +266,34 @@ def test_live_server_binds_localhost_and_answers_in_bounded_time():
 def test_live_command_stops_after_its_duration(capsys):
     assert main(["view", "--live", "--port", "0", "--duration", "0.5"]) == 0
     assert "http://127.0.0.1:" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- optional dependencies
+def test_package_imports_without_meshcat_and_says_how_to_install_it(tmp_path):
+    script = (
+        "import sys; sys.modules['meshcat'] = None; sys.modules['umsgpack'] = None\n"
+        "import rss6_pin, rss6_pin.viewer, rss6_pin.replay, rss6_pin.live, rss6_pin.cli\n"
+        "from rss6_pin.meshcat_page import MeshcatMissingError\n"
+        "try:\n"
+        f"    rss6_pin.viewer.write_scene_html(rss6_pin.Design.paper(), {str(tmp_path / 'x.html')!r})\n"
+        "except MeshcatMissingError as exc:\n"
+        "    print('refused:', exc)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "refused: the viewer needs meshcat: pip install meshcat" in result.stdout
+
+
+def test_missing_chromium_is_a_clear_error(monkeypatch, tmp_path):
+    from rss6_pin.browser import BrowserNotFoundError, find_chromium
+
+    monkeypatch.delenv("RSS6_CHROMIUM", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(BrowserNotFoundError, match="apt-get install chromium"):
+        find_chromium()
+    monkeypatch.setenv("RSS6_CHROMIUM", str(tmp_path / "nothing"))
+    with pytest.raises(InvalidInputError, match="RSS6_CHROMIUM"):
+        find_chromium()
+    monkeypatch.delenv("RSS6_CHROMIUM")
+    assert main(["view", "--png", str(tmp_path / "x.png")]) == 2
+    assert not (tmp_path / "x.png").exists()
