@@ -188,7 +188,8 @@ def motion_scene(design: Design, motion: Motion, design_label: str = "paper (Tab
     commands = (page.stage_commands(page.camera_view(design)) + part_commands(parts, placements[0], colours[0])
                 + [page.animation_command(tracks, fps, repetitions=1000)])
     closure = max(state.closure_position_m for state in states)
-    title = f"rss6 replay — {motion.label} — {design_label}"
+    payload = f", payload {design.payload_mass:g} kg" if design.payload_mass > 0 else ""
+    title = f"rss6 replay — {motion.label} — {design_label}{payload}"
     caption = (f"<h1>{html.escape(title)}</h1>t = <span id=\"rss6-time\">0.00</span> s of "
                f"{motion.time_s[-1] - motion.time_s[0]:.2f} s ({len(states)} frames at {fps:g} fps); "
                f"closure residual ≤ {closure / 1e-3:.2g} mm"

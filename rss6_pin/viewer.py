@@ -132,12 +132,21 @@ def build_scene(exact: ExactModel, state: State, design_label: str = "paper (Tab
     return Scene(title=title, caption_html=caption, commands=commands, check=closure)
 
 
+def scene_html(design: Design, theta_rad: ArrayLike | None = None, pose: tuple[ArrayLike, ArrayLike] | None = None,
+               check: bool = False, design_label: str = "paper (Table I)") -> str:
+    """The framed scene at motor angles θ [rad], or a pose, or home, as the text of one standalone page.
+
+    For a report's file set: ``files["scene.html"] = scene_html(design)`` and ``report.scene("scene.html", ...)``.
+    """
+    exact, state = assembled_state(design, theta_rad, pose)
+    return build_scene(exact, state, design_label, check).html()
+
+
 def write_scene_html(design: Design, path: str | os.PathLike, theta_rad: ArrayLike | None = None,
                      pose: tuple[ArrayLike, ArrayLike] | None = None, check: bool = False,
                      design_label: str = "paper (Table I)") -> Path:
-    """Write the framed scene at motor angles θ [rad], or a pose, or home, as one standalone page, atomically.
+    """Write :func:`scene_html` to ``path`` atomically.
 
     The page needs no server and references no external resource: open it in any browser.
     """
-    exact, state = assembled_state(design, theta_rad, pose)
-    return write_text_atomic(path, build_scene(exact, state, design_label, check).html())
+    return write_text_atomic(path, scene_html(design, theta_rad, pose, check, design_label))

@@ -159,6 +159,7 @@ def test_check_command_prints_gaps_and_residual(tmp_path, capsys):
     assert main(["view", "--check", "--html", str(tmp_path / "c.html"), "--rpy", "2", "0", "0"]) == 0
     out = capsys.readouterr().out
     assert "closure residual" in out and "Γ_i" in out
+    assert "visualizer" not in out and "http" not in out  # no word of a server: none was started
 
 
 # ----------------------------------------------------------------------------- replays
