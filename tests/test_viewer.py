@@ -298,3 +298,24 @@ def test_missing_chromium_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.delenv("RSS6_CHROMIUM")
     assert main(["view", "--png", str(tmp_path / "x.png")]) == 2
     assert not (tmp_path / "x.png").exists()
+
+
+# ----------------------------------------------------------------------------- reports
+def test_report_prints_rounding_noise_as_zero_and_keeps_small_real_values():
+    from analysis.report import Report, denoise
+
+    rows = [["mse_x", "1.37e-09", "1.5e-05"], ["mse_phi", "3.287", "-0.000"], ["residual", "2.2e-17", "0.021"]]
+    # 2.2e-17 is ≤ 1e-12 of both its row's (0.021) and its column's (3.287) largest value: noise.  1.37e-09 shares
+    # its column with 3.287 but is the largest of its own row (a different quantity): a real value, kept.
+    assert denoise(rows) == [["mse_x", "1.37e-09", "1.5e-05"], ["mse_phi", "3.287", "0"], ["residual", "0", "0.021"]]
+    report = Report("r")
+    report.heading("Section one")
+    report.table(["a", "b", "c"], rows)
+    report.scene("scene.html", "the machine at home")
+    files = report.files()
+    assert set(files) == {"report.md", "report.html", "index.html"}
+    assert '<a href="#section-one">Section one</a>' in files["index.html"]
+    assert '<iframe class="scene" src="scene.html"' in files["index.html"]
+    assert "| residual | 0 | 0.021 |" in files["report.md"]
+    assert "[the machine at home](scene.html)" in files["report.md"]
+    assert external_resources(files["index.html"]) == []
