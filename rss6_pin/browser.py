@@ -50,6 +50,8 @@ class BrowserNotFoundError(Rss6Error, RuntimeError):
     """No Chromium executable on this machine."""
 
     def __init__(self) -> None:
+        self.field, self.value = "chromium", list(CHROMIUM_NAMES)
+        self.rule = "not found on PATH: apt-get install chromium, or set RSS6_CHROMIUM"
         super().__init__(
             "no headless Chromium found (tried " + ", ".join(CHROMIUM_NAMES) + "); install it from the system's "
             "packages, e.g. 'sudo apt-get install chromium' (Debian/Ubuntu), or set RSS6_CHROMIUM to its path")
@@ -57,6 +59,10 @@ class BrowserNotFoundError(Rss6Error, RuntimeError):
 
 class BrowserError(Rss6Error, RuntimeError):
     """Chromium ran but wrote no screenshot (or did not finish in time)."""
+
+    def __init__(self, page: str, reason: str) -> None:
+        self.field, self.value, self.rule = "page", page, reason
+        super().__init__(f"{page}: {reason}")
 
 
 @dataclass(frozen=True)
@@ -127,7 +133,7 @@ def screenshot(url_or_path: str | os.PathLike, png_path: str | os.PathLike, wind
         run = _run_chromium(url_or_path, [f"--screenshot={shot}"], window_px, virtual_time_ms)
         if not shot.is_file():
             tail = "\n".join(run.stderr.strip().splitlines()[-5:])
-            raise BrowserError(f"Chromium wrote no screenshot of {url_or_path} (exit {run.returncode}): {tail}")
+            raise BrowserError(str(url_or_path), f"Chromium wrote no screenshot (exit {run.returncode}): {tail}")
         os.replace(shot, png)
     finally:
         shot.unlink(missing_ok=True)
@@ -149,7 +155,7 @@ def dom(url_or_path: str | os.PathLike, window_px: tuple[int, int] = WINDOW_PX,
     """Open a page in headless Chromium and return its serialised DOM once its scripts have run."""
     run = _run_chromium(url_or_path, ["--dump-dom"], window_px, virtual_time_ms)
     if "<html" not in run.stdout:
-        raise BrowserError(f"Chromium returned no DOM of {url_or_path} (exit {run.returncode})")
+        raise BrowserError(str(url_or_path), f"Chromium returned no DOM (exit {run.returncode})")
     return PageDom(html=run.stdout, console=tuple(_console_messages(run.stderr)))
 
 
@@ -168,7 +174,7 @@ def _run_chromium(url_or_path: str | os.PathLike, action: list[str], window_px: 
             return subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT_S,
                                   stdin=subprocess.DEVNULL, check=False)
         except subprocess.TimeoutExpired as exc:
-            raise BrowserError(f"Chromium did not finish {url} within {TIMEOUT_S:g} s") from exc
+            raise BrowserError(url, f"Chromium did not finish within {TIMEOUT_S:g} s") from exc
 
 
 def _console_messages(log: str) -> list[tuple[str, str]]:

@@ -68,5 +68,5 @@ def export_page(html_text: str, html_path: str | os.PathLike | None = None,
         url = Path(source).resolve().as_uri() + ("" if at_s is None else f"#t={float(at_s):.6g}")
         shot = screenshot(url, png_path)
     if is_blank(read_png(shot.path)):
-        raise BrowserError(f"the screenshot {shot.path} is blank: Chromium drew nothing (is WebGL available?)")
+        raise BrowserError(str(shot.path), "the screenshot is blank: Chromium drew nothing (is WebGL available?)")
     return Exported(written, shot.path, shot.errors)

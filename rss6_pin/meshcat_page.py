@@ -43,6 +43,7 @@ class MeshcatMissingError(Rss6Error, ImportError):
     """meshcat is not installed."""
 
     def __init__(self) -> None:
+        self.field, self.value, self.rule = "meshcat", None, "is not installed: pip install meshcat"
         super().__init__("the viewer needs meshcat: pip install meshcat (or pip install -e '.' in rss6-pin)")
 
 

@@ -15,8 +15,8 @@ import threading
 import numpy as np
 import pytest
 
-from rss6_pin.analysis.report import Report
 from rss6_pin import Design
+from rss6_pin.analysis.report import Report
 from rss6_pin.browser import chromium_available, dom, screenshot
 from rss6_pin.cli import main
 from rss6_pin.kinematics import home_pose

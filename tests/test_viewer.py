@@ -302,7 +302,7 @@ def test_missing_chromium_is_a_clear_error(monkeypatch, tmp_path):
 
 # ----------------------------------------------------------------------------- reports
 def test_report_prints_rounding_noise_as_zero_and_keeps_small_real_values():
-    from analysis.report import Report, denoise
+    from rss6_pin.analysis.report import Report, denoise
 
     rows = [["mse_x", "1.37e-09", "1.5e-05"], ["mse_phi", "3.287", "-0.000"], ["residual", "2.2e-17", "0.021"]]
     # 2.2e-17 is ≤ 1e-12 of both its row's (0.021) and its column's (3.287) largest value: noise.  1.37e-09 shares
