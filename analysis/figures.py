@@ -16,9 +16,13 @@ from matplotlib.figure import Figure
 DPI = 150
 
 
-def new_figure(size_in: tuple[float, float]) -> Figure:
-    """A figure of ``size_in`` (width, height) inches with constrained layout, on its own Agg canvas."""
-    figure = Figure(figsize=size_in, layout="constrained")
+def new_figure(size_in: tuple[float, float], layout: str | None = "constrained") -> Figure:
+    """A figure of ``size_in`` (width, height) inches on its own Agg canvas.
+
+    ``layout`` is matplotlib's layout engine ("constrained" by default; None for a figure that sets its own
+    margins with ``subplots_adjust``, which is faster when the layout never changes).
+    """
+    figure = Figure(figsize=size_in, layout=layout)
     FigureCanvasAgg(figure)
     return figure
 

@@ -16,24 +16,25 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from ..design import Design
 from ..exact import ExactModel
-from ..files import write_bytes_atomic, write_json_atomic
+from ..files import check_output_folder, write_file_set
 from ..kinematics import home_pose
 from ..loads import PEAK_QUANTITIES, JointLoads, joint_loads_from_motion, load_magnitudes, load_peaks, static_loads
 from ..loads import worst_static_loads as find_worst_static_loads
 from ..paper import CASE_PAYLOAD_KG, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_AMPLITUDE_M
 from ..trajectory import paper_trajectory
 from ..workspace import PoseBox
-from .report import Report, check_output_folder
+from .figures import new_figure, png_bytes
+from .report import Report
 
 #: The paper's four experiments (§5), in the order of its Tables II and III.
 EXPERIMENTS = (("I", "translation"), ("I", "orientation"), ("II", "translation"), ("II", "orientation"))
@@ -170,7 +171,7 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool 
     progress : bool
         Show tqdm progress bars on stderr.
     """
-    folder = check_output_folder(out)
+    folder = check_output_folder(out)  # before any work
     base = Design.paper() if design is None else design
     models = {case: ExactModel(case_design(base, case)) for case in CASE_PAYLOAD_KG}
     times = {key: experiment_times(*key, quick) for key in EXPERIMENTS}
@@ -181,7 +182,6 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool 
             loads, rest = (experiment_loads(models[case], case, kind, times[case, kind], at_rest, bar.update)
                            for at_rest in (False, True))
             results.append(ExperimentResult(case, kind, times[case, kind], loads, rest))
-    _write_parquet(folder / "histories.parquet", results)
     statics = _static_summary(base, models, quick, seed, progress)
     summary = {
         "units": "SI, world frame: forces N, moments and torques N·m, times s",
@@ -193,19 +193,20 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool 
         "experiments": [r.to_dict() for r in results],
         **statics,
     }
-    write_json_atomic(folder / "peaks.json", summary)
-    _write_figures(folder, results, summary)
-    _report(summary, results).write(folder)
+    figures = {f"loads_{r.name}.png": history_figure(r) for r in results}
+    figures["loads_peaks.png"] = peaks_figure(summary)
+    write_file_set(folder, {"histories.parquet": _parquet(results), "peaks.json": json.dumps(summary, indent=2) + "\n",
+                            **figures, **_report(summary, results).files()})
     return summary
 
 
-def _write_parquet(path: Path, results: list[ExperimentResult]) -> None:
+def _parquet(results: list[ExperimentResult]) -> bytes:
     import pandas as pd  # lazy: only the job writes tables
 
     table = pd.concat([history_table(r.case, r.kind, r.time_s, r.loads) for r in results], ignore_index=True)
     buffer = io.BytesIO()
     table.to_parquet(buffer, index=False, engine="pyarrow")
-    write_bytes_atomic(path, buffer.getvalue())
+    return buffer.getvalue()
 
 
 def _static_summary(design: Design, models: dict[str, ExactModel], quick: bool, seed: int, progress: bool) -> dict:
@@ -228,16 +229,10 @@ def _png(draw: Callable, size: tuple[float, float], margins: dict[str, float]) -
     The layout is fixed by ``margins`` (``Figure.subplots_adjust``): the constrained layout engine would
     double the job's run time for figures whose layout never changes.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=size)
-    FigureCanvasAgg(figure)
+    figure = new_figure(size, layout=None)
     draw(figure)
     figure.subplots_adjust(**margins)
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=150)
-    return buffer.getvalue()
+    return png_bytes(figure)
 
 
 def history_figure(result: ExperimentResult) -> bytes:
@@ -286,12 +281,6 @@ def peaks_figure(summary: dict) -> bytes:
         figure.suptitle("Peak joint loads per leg")
 
     return _png(draw, (10, 11), dict(left=0.08, right=0.98, top=0.935, bottom=0.05, hspace=0.45, wspace=0.22))
-
-
-def _write_figures(folder: Path, results: list[ExperimentResult], summary: dict) -> None:
-    for result in results:
-        write_bytes_atomic(folder / f"loads_{result.name}.png", history_figure(result))
-    write_bytes_atomic(folder / "loads_peaks.png", peaks_figure(summary))
 
 
 # ----------------------------------------------------------------------------- report
