@@ -65,6 +65,7 @@ from rss6_pin.kinematics import (
     platform_points,
     track_rotations,
 )
+from rss6_pin.loads import JointLoads, joint_loads, joint_loads_from_motion, static_loads
 from rss6_pin.paper import CASE_PAYLOAD_KG
 from rss6_pin.trajectory import SineTrajectory, paper_trajectory
 from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
@@ -291,12 +292,6 @@ def exact_model(design: Design) -> ExactModel:
     return ExactModel(design)
 
 
-@pytest.fixture(scope="module")
-def loads_api():
-    """The module under test; tests of the reference itself do not need it."""
-    return pytest.importorskip("rss6_pin.loads", reason="rss6_pin.loads (issue 12) is not on this branch yet")
-
-
 @pytest.fixture(scope="module", params=list(MOTIONS))
 def motion_case(request):
     """(design, pose samples, Motion) along one period of one motion of MOTIONS."""
@@ -307,10 +302,10 @@ def motion_case(request):
 
 
 @pytest.fixture(scope="module")
-def moving_loads(motion_case, loads_api):
+def moving_loads(motion_case):
     """``joint_loads_from_motion`` along the motion of ``motion_case``."""
     _, design, state, _ = motion_case
-    return loads_api.joint_loads_from_motion(exact_model(design), *state)
+    return joint_loads_from_motion(exact_model(design), *state)
 
 
 def worst(residual: np.ndarray) -> float:
@@ -375,10 +370,10 @@ def test_loads_equal_the_reference_along_motions(motion_case, moving_loads):
         assert worst(got - want) <= TOL_N, f"{name}, {field.name}: off by {worst(got - want):.3g}"
 
 
-def test_one_state_gives_one_record(motion_case, moving_loads, loads_api):
+def test_one_state_gives_one_record(motion_case, moving_loads):
     """One state in, one state's loads out ((6, 3) and (6,)), equal to that row of the batch."""
     _, design, state, _ = motion_case
-    single = loads_api.joint_loads_from_motion(exact_model(design), *(x[1] for x in state))
+    single = joint_loads_from_motion(exact_model(design), *(x[1] for x in state))
     for field in dataclasses.fields(ReferenceLoads):
         got, batch = np.asarray(getattr(single, field.name)), np.asarray(getattr(moving_loads, field.name))[1]
         assert got.shape == batch.shape
@@ -408,10 +403,10 @@ def rest_case(request):
 
 
 @pytest.fixture(scope="module")
-def resting_loads(rest_case, loads_api):
+def resting_loads(rest_case):
     """``static_loads`` at the poses of ``rest_case``."""
     _, design, pose, _ = rest_case
-    return loads_api.static_loads(exact_model(design), *pose)
+    return static_loads(exact_model(design), *pose)
 
 
 def virtual_work_torques(design: Design, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
@@ -494,11 +489,11 @@ def test_reference_torques_at_rest_equal_virtual_work(rest_case):
 
 
 @pytest.mark.parametrize("name", ["paper", "case II"])
-def test_static_loads_at_home_have_the_closed_forms(name, loads_api):
+def test_static_loads_at_home_have_the_closed_forms(name):
     """``static_loads`` at home: every leg the same, the hand-derived values (see ``home_closed_forms``)."""
     design = REST_DESIGNS[name]
     position, rotation = home_pose(design)
-    check_home_closed_forms(design, loads_api.static_loads(exact_model(design), position[None], rotation[None]), 0)
+    check_home_closed_forms(design, static_loads(exact_model(design), position[None], rotation[None]), 0)
 
 
 def test_static_torques_equal_virtual_work(rest_case, resting_loads):
@@ -536,11 +531,12 @@ def as_batch(loads) -> ReferenceLoads:
                              for f in dataclasses.fields(ReferenceLoads)})
 
 
-def test_joint_loads_under_given_torques(loads_api):
+def test_joint_loads_under_given_torques():
     """``joint_loads(exact, state, tau)`` for torques that are not those of a prescribed motion: the platform then
     accelerates as the exact forward dynamics say, and every balance holds along that acceleration, with the
     motor torques the ones given.  States of the fast motion with the offset payload; τ is its inverse dynamics
-    plus a seeded perturbation of ±0.3 N·m, so the accelerations differ from the prescribed ones by O(10 m/s²)."""
+    plus a seeded perturbation of ±0.3 N·m, so the accelerations differ from the prescribed ones.  The method
+    ``ExactModel.joint_loads(state, tau)`` of the issue gives the same record."""
     design, trajectory = MOTIONS["fast, offset payload"]
     exact = exact_model(design)
     samples = trajectory.sample(design, np.linspace(0.1, 0.5, 3) * trajectory.period_s)
@@ -549,8 +545,19 @@ def test_joint_loads_under_given_torques(loads_api):
         pose_twist = (samples.position[k], samples.rotation[k], samples.twist[k])
         tau = exact.inverse_dynamics(*pose_twist, samples.twist_dot[k]) + rng.uniform(-0.3, 0.3, 6)
         twist_dot = exact.forward_dynamics(*pose_twist, tau)
-        loads = as_batch(loads_api.joint_loads(exact, exact.assemble(*pose_twist), tau))
+        state = exact.assemble(*pose_twist)
+        loads = as_batch(joint_loads(exact, state, tau))
+        method = as_batch(exact.joint_loads(state, tau))
         motion = body_motion(design, *(x[None] for x in pose_twist), twist_dot[None])
         np.testing.assert_allclose(loads.motor_torque_nm[0], tau, rtol=0, atol=TOL_NM)
+        for field in dataclasses.fields(ReferenceLoads):
+            assert worst(getattr(method, field.name) - getattr(loads, field.name)) <= TOL_N, field.name
         for balance, (residual, tol) in balance_residuals(design, motion, loads).items():
             assert worst(residual) <= tol, f"state {k}, {balance}: residual {worst(residual):.3g} > {tol:g}"
+
+
+def test_joint_loads_record_is_frozen_and_named():
+    """The record is a frozen dataclass holding (at least) the fields this check relies on."""
+    assert dataclasses.is_dataclass(JointLoads) and JointLoads.__dataclass_params__.frozen
+    names = {f.name for f in dataclasses.fields(JointLoads)}
+    assert {f.name for f in dataclasses.fields(ReferenceLoads)} <= names
