@@ -79,7 +79,7 @@ CASE_II = dataclasses.replace(DESIGN, payload_mass=CASE_PAYLOAD_KG["II"])
 #: A payload off the platform origin, so that its moment arm and its own ω × (ω × R o) count.
 OFFSET_PAYLOAD = dataclasses.replace(DESIGN, payload_mass=0.3, payload_offset=(0.03, -0.02, 0.05))
 #: A motion 30 times faster than the paper's case I (1.5 Hz), on five axes at once (±20 mm, ±15 mm, 5 mm;
-#: ±3.4°, ±2.9°, ±4.6°): accelerations up to 1.8 m/s² and 6 rad/s², so that every inertial term is far above
+#: ±3.4°, ±2.9°, ±4.6°): accelerations up to 1.8 m/s² and 10 rad/s², so that every inertial term is far above
 #: the tolerance, while every Γ_i stays above 0.005 m² (far from type I) and cond J below 30.
 FAST = SineTrajectory((0.02, -0.015, 0.005), (0.06, -0.05, 0.08), 3.0 * np.pi)
 #: Poses well inside the workspace for the checks at rest.
@@ -116,9 +116,9 @@ class Motion:
     theta_dot: np.ndarray
     theta_ddot: np.ndarray
     link_dir: np.ndarray       # e_i, unit O_i → A_i
-    a_m: np.ndarray            # A_i
     b_m: np.ndarray            # B_i
     u: np.ndarray              # unit A_i → B_i
+    u_dot: np.ndarray          # u̇_i
     u_ddot: np.ndarray         # ü_i
     link_com_acc: np.ndarray   # acceleration of the input link's centre
     coupler_com_acc: np.ndarray
@@ -160,18 +160,19 @@ def body_motion(design: Design, position, rotation, twist, twist_dot) -> Motion:
     momentum_rate = (euler_rate(disc_world, w, w_dot) + np.cross(position - com, design.m_p * twist_dot[:, :3])
                      + np.cross(position + offset - com, design.payload_mass * payload_acc))
     return Motion(
-        theta_dot=theta_dot, theta_ddot=theta_ddot, link_dir=e, a_m=a_m, b_m=b_m, u=u,
-        u_ddot=(b_ddot - a_ddot) / design.l2, link_com_acc=0.5 * a_ddot, coupler_com_acc=0.5 * (a_ddot + b_ddot),
+        theta_dot=theta_dot, theta_ddot=theta_ddot, link_dir=e, b_m=b_m, u=u,
+        u_dot=(b_dot - a_dot) / design.l2, u_ddot=(b_ddot - a_ddot) / design.l2,
+        link_com_acc=0.5 * a_ddot, coupler_com_acc=0.5 * (a_ddot + b_ddot),
         com_m=com, com_acc=(design.m_p * twist_dot[:, :3] + design.payload_mass * payload_acc) / total,
         momentum_rate=momentum_rate,
     )
 
 
 def coupler_momentum_rate(design: Design, motion: Motion) -> np.ndarray:
-    """dH/dt of each coupler about its centre, I ω̇_c + ω_c × I ω_c with ω̇_c = u × ü; the (N, 6, 3) ω_c = u × u̇
-    is ⟂ u, so I ω_c = I_t ω_c and the gyroscopic term vanishes: this is I_t u × ü."""
+    """dH/dt of each coupler about its centre, I ω̇_c + ω_c × I ω_c with ω_c = u × u̇ and ω̇_c = u × ü, shape
+    (N, 6, 3).  (ω_c is ⟂ u, so I ω_c = I_t ω_c and the gyroscopic term vanishes: this is I_t u × ü.)"""
     inertia = cylinder_inertia(design.m_l2, design.coupler_radius, design.l2, motion.u)
-    return np.einsum("...ij,...j->...i", inertia, np.cross(motion.u, motion.u_ddot))
+    return euler_rate(inertia, np.cross(motion.u, motion.u_dot), np.cross(motion.u, motion.u_ddot))
 
 
 def link_momentum_rate(design: Design, motion: Motion) -> np.ndarray:
@@ -201,13 +202,13 @@ def reference_loads(design: Design, motion: Motion) -> ReferenceLoads:
     """Solve the Newton-Euler equations of every body for the loads.
 
     A coupler's force balance gives F_A = F_B + m_l2 (a_c − g); its moment balance about its centre,
-    (A − c) × F_A − (B − c) × F_B = −(l2/2) u × (F_A + F_B) = I_t u × ü, fixes F_B's part across u:
-    u × F_B = k = −(I_t/l2) u × ü − (m_l2/2) u × (a_c − g), hence F_B = s u + k × u with an unknown axial s.
+    (A − c) × F_A − (B − c) × F_B = −(l2/2) u × (F_A + F_B) = dH₂/dt (= I_t u × ü), fixes F_B's part across u:
+    u × F_B = k = −(dH₂/dt)/l2 − (m_l2/2) u × (a_c − g), hence F_B = s u + k × u with an unknown axial s.
     The platform's six balances, Σ s_i u_i = M (a_com − g) − Σ k_i × u_i and
-    Σ s_i (B_i − c) × u_i = dH_c/dt − Σ (B_i − c) × (k_i × u_i), then give the six s_i (the matrix is J_xᵀ of
-    Eq. 10 about c, invertible away from type II singularities).  The input link gives F_O = F_A + m_l1 (a_c₁ − g)
-    and, about O, M_O + (τ − K_v θ̇) z = dH_O/dt − l1 e × (−F_A) − (l1/2) e × m_l1 g: its part ⟂ z is M_O, its
-    part along z gives τ.
+    Σ s_i (B_i − c) × u_i = dH_c/dt − Σ (B_i − c) × (k_i × u_i), then give the six s_i (the matrix has the rows
+    of J_x of Eq. 10 over l2, moments about c: invertible away from type II singularities).  The input link
+    gives F_O = F_A + m_l1 (a_c₁ − g) and, about O, M_O + (τ − K_v θ̇) z = dH_O/dt − l1 e × (−F_A)
+    − (l1/2) e × m_l1 g: its part ⟂ z is M_O, its part along z gives τ.
     """
     g = gravity(design)
     total = design.m_p + design.payload_mass
@@ -294,7 +295,7 @@ def exact_model(design: Design) -> ExactModel:
 
 @pytest.fixture(scope="module", params=list(MOTIONS))
 def motion_case(request):
-    """(design, pose samples, Motion) along one period of one motion of MOTIONS."""
+    """(name, design, (position, rotation, twist, twist_dot), Motion) along one period of a motion of MOTIONS."""
     design, trajectory = MOTIONS[request.param]
     samples = trajectory.sample(design, (np.arange(SAMPLES) + 0.25) * trajectory.period_s / SAMPLES)
     state = (samples.position, samples.rotation, samples.twist, samples.twist_dot)
