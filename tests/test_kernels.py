@@ -1,0 +1,174 @@
+"""The compiled kernels (rss6_pin.kernels) against their NumPy reference implementations.
+
+Each kernel does the arithmetic of a NumPy function in another order (loops instead of einsum, a hand-written
+LU instead of LAPACK's), so the two agree to rounding, not bit for bit.  Tolerances are 1e-12 of the scale of
+the quantity: angles are O(1) rad, Γ is O(0.03) m², and J, J̇ are compared relative to their largest entry
+(J up to ~50 rad/m here, J̇ up to ~1e4 for the 1 m/s twists drawn), since rounding is relative.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rss6_pin import jacobian as reference_jacobian
+from rss6_pin import kernels, kinematics
+from rss6_pin.errors import ConvergenceError, UnreachablePoseError
+
+#: Agreement of a kernel with its NumPy reference, relative to the quantity's scale (see module docstring).
+ROUNDING = 1e-12
+POSES = 200
+
+
+def _relative_error(value: np.ndarray, reference: np.ndarray) -> float:
+    return float(np.abs(value - reference).max() / max(1.0, np.abs(reference).max()))
+
+
+@pytest.fixture(scope="module")
+def arrays(design):
+    return kernels.design_arrays(design)
+
+
+@pytest.fixture(scope="module")
+def poses(design, reachable_poses):
+    p, r = reachable_poses(design, np.random.default_rng(8), POSES, half_width_m=0.02, half_angle_rad=0.1)
+    return kinematics.as_poses(p, r)[:2]
+
+
+def test_design_arrays_hold_the_reference_geometry(design, arrays):
+    """The packed rows are O_i, b_i and R_i of rss6_pin.kinematics, exactly."""
+    np.testing.assert_array_equal(arrays.packed[:, :3], kinematics.base_points(design))
+    np.testing.assert_array_equal(arrays.packed[:, 3:6], kinematics.platform_points(design))
+    np.testing.assert_array_equal(arrays.packed[:, 6:].reshape(6, 3, 3), kinematics.track_rotations(design))
+    assert kernels.design_arrays(design) is arrays  # derived once per design
+
+
+@pytest.mark.parametrize("branch", [-1, 1])
+def test_inverse_kinematics_matches_numpy(design, arrays, poses, branch):
+    p, r = poses
+    theta = kernels.inverse_kinematics(arrays, p, r, branch)
+    assert np.abs(theta - kinematics.inverse_kinematics(design, p, r, branch)).max() <= ROUNDING
+    single = kernels.inverse_kinematics(arrays, p[:1], r[:1], branch, single=True)[0]
+    assert np.abs(single - kinematics.inverse_kinematics(design, p[0], r[0], branch)).max() <= ROUNDING
+
+
+def test_gamma_matches_numpy_and_does_not_raise(design, arrays, poses):
+    p, r = poses
+    far = p + np.array([-0.06, 0.03, 0.0])  # out of reach of some legs: Γ < 0 is returned, not raised
+    for position in (p, far):
+        assert np.abs(kernels.gamma(arrays, position, r) - kinematics.gamma(design, position, r)).max() <= ROUNDING
+    assert kernels.gamma(arrays, far, r).min() < 0
+
+
+def test_unreachable_pose_raises_the_reference_error(design, arrays, poses):
+    """The same UnreachablePoseError (legs, Γ, pose index, message) as kinematics.inverse_kinematics."""
+    p, r = poses
+    p = p[:4].copy()
+    p[2] += np.array([-0.06, 0.03, 0.0])
+    for single, (position, rotation) in ((False, (p, r[:4])), (True, (p[2:3], r[2:3]))):
+        with pytest.raises(UnreachablePoseError) as ours:
+            kernels.inverse_kinematics(arrays, position, rotation, single=single)
+        with pytest.raises(UnreachablePoseError) as theirs:
+            kinematics.inverse_kinematics(design, position[0] if single else position,
+                                          rotation[0] if single else rotation)
+        assert str(ours.value) == str(theirs.value)
+        assert ours.value.legs == theirs.value.legs and ours.value.pose_index == theirs.value.pose_index
+
+
+def test_jacobians_match_numpy(design, arrays, poses):
+    p, r = poses
+    theta, jx, jq, jac = kernels.jacobians(arrays, p, r)
+    assert np.abs(theta - kinematics.inverse_kinematics(design, p, r)).max() <= ROUNDING
+    assert _relative_error(jx, reference_jacobian.jacobian_x(design, p, r)) <= ROUNDING
+    jq_reference = reference_jacobian.jacobian_q(design, p, r)
+    assert _relative_error(jq[..., None] * np.eye(6), jq_reference) <= ROUNDING
+    assert _relative_error(jac, reference_jacobian.jacobian(design, p, r)) <= ROUNDING
+
+
+def test_jacobian_rate_matches_numpy(design, arrays, poses):
+    p, r = poses
+    twist = np.random.default_rng(9).uniform(-1.0, 1.0, (len(p), 6))  # [m/s, rad/s]
+    jac, jac_dot, _ = kernels.jacobian_rate(arrays, p, r, twist)
+    jac_ref, jac_dot_ref = reference_jacobian.jacobian_rate(design, p, r, twist)
+    assert _relative_error(jac, jac_ref) <= ROUNDING
+    assert _relative_error(jac_dot, jac_dot_ref) <= ROUNDING
+
+
+def test_jacobian_rate_is_the_derivative_of_the_jacobian(design, arrays, poses):
+    """Independent check: J̇ ξ against a central difference of J along the motion p + t v, exp(t ω) R.
+
+    Step 1e-6 s: the truncation error (~h² |J'''|) and the rounding (~1e-16 |J| / h) are both below 1e-8
+    relative to |J̇|.
+    """
+    from scipy.spatial.transform import Rotation
+
+    p, r = poses
+    p, r = p[:5], r[:5]
+    twist = np.random.default_rng(10).uniform(-0.2, 0.2, (5, 6))
+    h = 1e-6
+
+    def moved(t):
+        rot = Rotation.from_rotvec(t * twist[:, 3:]).as_matrix() @ r
+        return kernels.jacobians(arrays, p + t * twist[:, :3], rot)[3]
+
+    numeric = (moved(h) - moved(-h)) / (2 * h)
+    jac_dot = kernels.jacobian_rate(arrays, p, r, twist)[1]
+    assert _relative_error(jac_dot, numeric) <= 1e-8
+
+
+def test_forward_kinematics_matches_numpy_pose_by_pose(design, arrays, poses):
+    """Same Newton iteration, same trust region: each pose agrees with the single-pose reference to rounding."""
+    p, r = poses
+    theta = kinematics.inverse_kinematics(design, p, r)
+    home = kinematics.home_pose(design)
+    p_fk, r_fk = kernels.forward_kinematics(arrays, theta, *home)
+    for n in range(0, POSES, 20):
+        p_ref, r_ref = kinematics.forward_kinematics(design, theta[n])
+        assert np.abs(p_fk[n] - p_ref).max() <= ROUNDING
+        assert np.abs(r_fk[n] - r_ref).max() <= ROUNDING
+    # and it found the poses IK started from (closure tolerance 1e-12 m, J_x well conditioned here)
+    assert np.abs(p_fk - p).max() <= 1e-9
+
+
+def test_forward_kinematics_warm_start_matches_numpy(design, arrays, poses):
+    p, r = poses
+    theta = kinematics.inverse_kinematics(design, p[:10], r[:10])
+    guess = (p[10:20], r[10:20])
+    p_fk, r_fk = kernels.forward_kinematics(arrays, theta, *guess)
+    for n in range(10):
+        p_ref, r_ref = kinematics.forward_kinematics(design, theta[n], guess=(guess[0][n], guess[1][n]))
+        assert np.abs(p_fk[n] - p_ref).max() <= ROUNDING and np.abs(r_fk[n] - r_ref).max() <= ROUNDING
+
+
+def _same_error(call_kernel, call_reference, kind=ConvergenceError):
+    with pytest.raises(kind) as ours:
+        call_kernel()
+    with pytest.raises(kind) as theirs:
+        call_reference()
+    assert str(ours.value) == str(theirs.value)
+
+
+def test_forward_kinematics_raises_the_reference_errors(design, arrays, poses):
+    """Not converged within max_iterations, and converged on another elbow branch: the same errors."""
+    p, r = poses
+    theta = kinematics.inverse_kinematics(design, p[:1], r[:1])
+    home = kinematics.home_pose(design)
+    _same_error(lambda: kernels.forward_kinematics(arrays, theta, *home, max_iterations=1, single=True),
+                lambda: kinematics.forward_kinematics(design, theta[0], max_iterations=1))
+    flipped = kinematics.inverse_kinematics(design, p[:1], r[:1], branch=1)
+    _same_error(lambda: kernels.forward_kinematics(arrays, flipped, p[:1], r[:1], single=True),
+                lambda: kinematics.forward_kinematics(design, flipped[0], guess=(p[0], r[0])))
+    # on the branch it asks for, the flipped assembly is accepted
+    p_fk, _ = kernels.forward_kinematics(arrays, flipped, p[:1], r[:1], branch=1)
+    assert np.abs(p_fk[0] - p[0]).max() <= 1e-9
+
+
+def test_import_compiles_nothing():
+    """Compilation happens at the first call (and is cached on disk), never at import."""
+    code = ("import rss6_pin.kernels as k; "
+            "print(sum(len(f.signatures) for f in (k.ik_kernel, k.jacobian_kernel, k.fk_kernel)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
