@@ -295,6 +295,21 @@ def _add_view_command(subparsers: argparse._SubParsersAction, common: argparse.A
     parser.set_defaults(func=_run_view)
 
 
+def _add_export_mjcf_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "export-mjcf", "write the mechanism as a MuJoCo MJCF model",
+        "Write the closed mechanism for MuJoCo: motor hinges (armature J_m, damping K_v), ball joints at\n"
+        "A_i, the platform as a free body, connect equalities at the B_i, SPEC's masses and inertias,\n"
+        "contacts off, stiff closures (solref time constant 2 × timestep).  Units SI.",
+    )
+    parser.add_argument("--out", required=True, type=output_file, metavar="FILE.xml", help="file to write")
+    parser.add_argument("--timestep", type=positive_float, default=1.0, metavar="MS",
+                        help="MuJoCo time step [ms] (default 1)")
+    parser.add_argument("--integrator", choices=("Euler", "implicit", "implicitfast", "RK4"), default="RK4",
+                        help="MuJoCo integrator (default RK4)")
+    parser.set_defaults(func=_run_export_mjcf)
+
+
 #: The subcommands, in the order ``rss6 --help`` lists them.  To add one, write
 #: ``_add_<name>_command(subparsers, common)`` and append it here.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], None], ...] = (
@@ -305,6 +320,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
     _add_view_command,
     _add_model_error_command,
     _add_reproduce_command,
+    _add_export_mjcf_command,
 )
 
 
@@ -620,5 +636,13 @@ def _run_view(args: argparse.Namespace, design: Design) -> int:
     theta = None if args.theta is None else np.radians(args.theta)
     pose = None if theta is not None else _pose_from_args(args, design)
     path = write_scene_html(design, args.out, theta_rad=theta, pose=pose)
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _run_export_mjcf(args: argparse.Namespace, design: Design) -> int:
+    from .mjcf import write_mjcf  # lazy: only this command needs the MJCF writer
+
+    path = write_mjcf(design, args.out, timestep_s=args.timestep * 1e-3, integrator=args.integrator)
     print(f"wrote {path}")
     return EXIT_OK
