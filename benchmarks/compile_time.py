@@ -1,0 +1,51 @@
+"""Cold-start compile time of the Numba kernels, measured in a fresh process with an empty on-disk cache.
+
+``@njit(cache=True)`` compiles each kernel on its first call and writes the machine code to the cache; later
+processes load it.  This runs the first call of each public kernel function in two fresh processes that share one
+empty cache directory (``NUMBA_CACHE_DIR``): the first process compiles, the second loads.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+_PROBE = r"""
+import json, time
+t0 = time.perf_counter()
+import numpy as np
+from rss6_pin import Design, kernels, kinematics
+design = Design.paper()
+arrays = kernels.design_arrays(design)
+p, r = kinematics.home_pose(design)
+p, r, _ = kinematics.as_poses(p, r)
+imported = time.perf_counter()
+seconds = {"import": imported - t0}
+calls = {
+    "inverse_kinematics": lambda: kernels.inverse_kinematics(arrays, p, r),
+    "jacobians": lambda: kernels.jacobians(arrays, p, r),
+    "jacobian_rate": lambda: kernels.jacobian_rate(arrays, p, r, np.zeros((1, 6))),
+    "forward_kinematics": lambda: kernels.forward_kinematics(arrays, np.zeros((1, 6)), p, r),
+}
+for name, call in calls.items():
+    start = time.perf_counter()
+    call()
+    seconds[name] = time.perf_counter() - start
+print(json.dumps(seconds))
+"""
+
+
+def measure(cache_dir: str) -> dict:
+    """Seconds per first call: {"cold": {...}, "cached": {...}} (compile, then load from the disk cache).
+
+    ``cache_dir`` must be empty: the first process compiles into it, the second loads from it (and so can
+    the calling process, if it sets ``NUMBA_CACHE_DIR`` to it before it imports numba).
+    """
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    out = {}
+    for label in ("cold", "cached"):
+        done = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, check=True)
+        out[label] = json.loads(done.stdout.strip().splitlines()[-1])
+    return out

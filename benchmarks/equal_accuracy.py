@@ -1,0 +1,148 @@
+"""Simulation at equal accuracy: the project's simulator against MuJoCo on the exported MJCF.
+
+The paper's case I translation (x_d = y_d = 30 mm sin(πt/10)) is tracked for ``duration_s`` by the same joint PD
+(:class:`rss6_pin.controllers.base.PD`, τ_ff = the exact holding torques at home) sampled every 1 ms with a
+zero-order hold, in both engines:
+
+- the project: :func:`rss6_pin.simulation.simulate` with ``substeps`` plant steps per sample;
+- MuJoCo: the MJCF of :mod:`rss6_pin.mjcf` stepped ``substeps`` times per sample, per integrator.
+
+Both loops see the same measurement: encoders fine enough (2⁴⁰ counts/rev) that quantisation is far below the
+accuracy asked, rates by backward difference, and an ideal drive (current loop at 1 GHz, no torque limit), so
+that the engines, not the drive or encoder models, are compared.  The reference is the project's own run at
+``reference_substeps`` (its own error is estimated as its distance to the run at half that many substeps:
+semi-implicit Euler is first order).  For each engine the largest step (fewest substeps) whose platform stays
+within ``tolerance_m`` of the reference at every sample is kept, and its wall time per simulated second is
+reported; MuJoCo's best integrator is the one fastest at equal accuracy.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+import rss6_pin
+from rss6_pin import mjcf
+from rss6_pin.control import JointReference, Measurement
+from rss6_pin.controllers.base import PD
+from rss6_pin.exact import ExactModel
+from rss6_pin.motor import Drive
+from rss6_pin.simulation import SimulationSettings, simulate
+from rss6_pin.trajectory import joint_reference, paper_trajectory
+
+SAMPLE_TIME_S = 1e-3
+COUNTS_PER_REV = 2**40
+KP_NM_PER_RAD, KD_NMS_PER_RAD = 20.0, 0.5  # ω_n ≈ 90 rad/s on ~2.4e-3 kg·m², damping ratio ≈ 1.1
+OURS_SUBSTEPS = (1, 2, 4, 8, 16, 32)
+MUJOCO_SUBSTEPS = (1, 2, 4, 8, 16)
+MUJOCO_INTEGRATORS = ("implicitfast", "RK4")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    engine: str
+    substeps: int
+    max_error_m: float
+    wall_s_per_sim_s: float
+
+
+@dataclass(frozen=True)
+class Setup:
+    design: rss6_pin.Design
+    exact: ExactModel
+    references: object
+    controller: PD
+    drive: Drive
+    duration_s: float
+
+
+def make_setup(duration_s: float) -> Setup:
+    design = rss6_pin.Design.paper()
+    exact = ExactModel(design)
+    times = np.arange(round(duration_s / SAMPLE_TIME_S)) * SAMPLE_TIME_S
+    references = joint_reference(design, paper_trajectory("I", "translation").sample(design, times))
+    controller = PD(KP_NM_PER_RAD, KD_NMS_PER_RAD, exact.gravity_torque(np.zeros(6)), SAMPLE_TIME_S)
+    drive = Drive.from_design(design, bandwidth_hz=1e9, torque_limit_nm=1e3)
+    return Setup(design, exact, references, controller, drive, duration_s)
+
+
+def run_ours(setup: Setup, substeps: int) -> tuple[np.ndarray, float]:
+    """Platform positions (K, 3) at the samples and the wall time [s] of the project's simulator."""
+    settings = SimulationSettings(sample_time_s=SAMPLE_TIME_S, substeps=substeps, counts_per_rev=COUNTS_PER_REV)
+    start = time.perf_counter()
+    result = simulate(setup.design, setup.controller, setup.references, settings, drive=setup.drive)
+    return result.position, time.perf_counter() - start
+
+
+def run_mujoco(setup: Setup, substeps: int, integrator: str) -> tuple[np.ndarray, float]:
+    """The same closed loop in MuJoCo: positions (K, 3) at the samples and the wall time [s]."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(mjcf.mjcf_string(setup.design, SAMPLE_TIME_S / substeps, integrator))
+    data = mujoco.MjData(model)
+    poses, refs = setup.references.poses, setup.references
+    data.qpos[:], data.qvel[:] = mjcf.mujoco_state(setup.exact, setup.exact.assemble(poses.position[0],
+                                                                                       poses.rotation[0]))
+    motor = np.array([model.jnt_qposadr[model.joint(f"motor_{n}").id] for n in mjcf.LEGS])
+    resolution = 2 * np.pi / COUNTS_PER_REV
+    positions = np.zeros((len(poses.time_s), 3))
+    previous = None
+    setup.controller.reset()
+    start = time.perf_counter()
+    for k, t in enumerate(poses.time_s):
+        measured = np.round(data.qpos[motor] / resolution) * resolution
+        rate = np.zeros(6) if previous is None else (measured - previous) / SAMPLE_TIME_S
+        previous = measured
+        reference = JointReference(theta_rad=refs.theta_rad[k], theta_dot=refs.theta_dot[k],
+                                   theta_ddot=refs.theta_ddot[k], position=poses.position[k],
+                                   rotation=poses.rotation[k])
+        data.ctrl[:] = setup.controller(Measurement(t, measured, rate), reference)
+        positions[k] = data.qpos[30:33]
+        mujoco.mj_step(model, data, nstep=substeps)
+    return positions, time.perf_counter() - start
+
+
+def _largest_step(label, run, substeps_list, reference, tolerance_m, duration_s, bar) -> list[Candidate]:
+    """Candidates from the coarsest step down, until one holds the tolerance (that one is last)."""
+    found = []
+    for substeps in substeps_list:
+        positions, wall = run(substeps)
+        bar.update()
+        found.append(Candidate(label, substeps, float(np.abs(positions - reference).max()), wall / duration_s))
+        if found[-1].max_error_m <= tolerance_m:
+            break
+    return found
+
+
+def compare(duration_s: float, reference_substeps: int, tolerance_m: float = 1e-6) -> dict:
+    """Run the comparison; returns the candidates tried, the winners and the ratio (see module docstring)."""
+    setup = make_setup(duration_s)
+    total = 2 + len(OURS_SUBSTEPS) + len(MUJOCO_SUBSTEPS) * len(MUJOCO_INTEGRATORS)
+    with tqdm(total=total, desc="simulation at equal accuracy", unit="run", leave=False) as bar:
+        reference, reference_wall = run_ours(setup, reference_substeps)
+        bar.update()
+        half, _ = run_ours(setup, reference_substeps // 2)
+        bar.update()
+        ours = _largest_step("rss6_pin.simulate (semi-implicit Euler)", lambda n: run_ours(setup, n), OURS_SUBSTEPS,
+                             reference, tolerance_m, duration_s, bar)
+        theirs = []
+        for integrator in MUJOCO_INTEGRATORS:
+            theirs += _largest_step(f"MuJoCo {integrator}", lambda n, i=integrator: run_mujoco(setup, n, i),
+                                    MUJOCO_SUBSTEPS, reference, tolerance_m, duration_s, bar)
+    holding = [c for c in ours + theirs if c.max_error_m <= tolerance_m]
+    best_ours = min((c for c in holding if c in ours), key=lambda c: c.wall_s_per_sim_s, default=None)
+    best_mujoco = min((c for c in holding if c in theirs), key=lambda c: c.wall_s_per_sim_s, default=None)
+    ratio = (best_ours.wall_s_per_sim_s / best_mujoco.wall_s_per_sim_s
+             if best_ours is not None and best_mujoco is not None else None)
+    return {
+        "duration_s": duration_s, "sample_time_s": SAMPLE_TIME_S, "tolerance_m": tolerance_m,
+        "reference_substeps": reference_substeps, "reference_wall_s": reference_wall,
+        "reference_error_estimate_m": float(np.abs(half - reference).max()),
+        "candidates": [c.__dict__ for c in ours + theirs],
+        "best_ours": None if best_ours is None else best_ours.__dict__,
+        "best_mujoco": None if best_mujoco is None else best_mujoco.__dict__,
+        "ratio_ours_to_mujoco": ratio, "target_ratio": 0.33,
+    }

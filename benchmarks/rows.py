@@ -1,0 +1,218 @@
+"""The rows of issue 8's table: each call as a multiple of one bare ``pinocchio.constraintDynamics``.
+
+Every row times the public API as it is today ("now") and, where a compiled kernel of ``rss6_pin.kernels``
+covers the call, the kernel behind today's input checks ("kernel + checks": what the call would cost once
+wired in) and the kernel alone on validated arrays.  Each figure is measured against the same bare
+``constraintDynamics`` (the closed chain of ExactModel at a random state, τ = 0), interleaved in the same
+run, so the machine's speed and load cancel from the ratio.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from timing import Row, Subject, measure
+
+import rss6_pin
+from rss6_pin import jacobian as jac_module
+from rss6_pin import kernels, kinematics
+from rss6_pin.control import JointReference, Measurement
+from rss6_pin.controllers.smc import SMC
+from rss6_pin.decoupled import DecoupledModel
+from rss6_pin.exact import ExactModel
+from rss6_pin.motor import Drive
+from rss6_pin.simulation import Plant, SimulationSettings
+from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
+
+N_STATES = 32
+BATCH_IK = 100_000
+BATCH_FK = 10_000
+#: Well inside the reachable workspace (as tests/test_exact.py).
+BOX = PoseBox(((-0.02, 0.02), (-0.02, 0.02), (-0.01, 0.015)), ((-0.08, 0.08), (-0.08, 0.08), (-0.05, 0.05)))
+TWIST_SCALE = np.array([0.1, 0.1, 0.1, 0.5, 0.5, 0.5])  # [m/s, rad/s]
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """One row of the issue's table: ratios to the bare constraintDynamics (None where not applicable)."""
+
+    call: str
+    target: float
+    now: Row
+    kernel_checked: Row | None = None
+    kernel_alone: Row | None = None
+
+
+@dataclass(frozen=True)
+class Context:
+    design: rss6_pin.Design
+    exact: ExactModel
+    states: list
+    bare: Subject
+
+
+def make_context(seed: int = 0) -> Context:
+    rng = np.random.default_rng(seed)
+    design = rss6_pin.Design.paper()
+    exact = ExactModel(design)
+    p, r = poses_from_coordinates(design, sample_poses(design, BOX, N_STATES, rng))
+    twist = rng.uniform(-1.0, 1.0, (N_STATES, 6)) * TWIST_SCALE
+    states = [exact.assemble(*args) for args in zip(p, r, twist, strict=True)]
+    zero = np.zeros(exact.model.nv)
+    state = states[0]
+
+    def bare():
+        return pin.constraintDynamics(exact.model, exact.data, state.q, state.v, zero, exact.chain.constraints,
+                                      exact.constraint_data, exact.prox_settings)
+
+    return Context(design, exact, states, Subject("constraintDynamics", bare))
+
+
+def _cycled(items: list) -> Callable[[], object]:
+    return itertools.cycle(items).__next__
+
+
+def _row(ctx: Context, call: str, target: float, now: Callable, units: int = 1, checked: Callable | None = None,
+         alone: Callable | None = None, repeats: int = 5, min_repeat_s: float = 0.05) -> TableRow:
+    def timed(label, function):
+        return None if function is None else measure(Subject(label, function, units), ctx.bare, repeats,
+                                                     min_repeat_s, f"≤ {target:g}×")
+
+    return TableRow(call, target, timed("now", now), timed("kernel + checks", checked), timed("kernel", alone))
+
+
+def dynamics_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow]:
+    """Plant step and the ExactModel calls (no kernel covers them yet)."""
+    design, exact = ctx.design, ctx.exact
+    settings = SimulationSettings()
+    drive = Drive.from_design(design)
+    plant = Plant(design, drive, settings)
+    home = exact.assemble(*kinematics.home_pose(design))
+    hold = exact.gravity_torque(np.zeros(6))
+    current = drive.current_reference(hold)
+    state = _cycled(ctx.states)
+    rng = np.random.default_rng(1)
+    accelerations = _cycled(list(rng.uniform(-1.0, 1.0, (N_STATES, 6))))
+    common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
+
+    def inverse_dynamics():
+        s = state()
+        return exact.inverse_dynamics(s.position, s.rotation, s.twist, accelerations())
+
+    def forward_dynamics():
+        s = state()
+        return exact.forward_dynamics(s.position, s.rotation, s.twist, hold)
+
+    def motor_dynamics():
+        s = state()
+        return exact.motor_dynamics(s.theta, s.theta_dot)
+
+    return [
+        _row(ctx, "Plant step (drive + KKT + integration)", 1.2,
+             lambda: plant.run(home.q, home.v, hold, current), settings.substeps, **common),
+        _row(ctx, "ExactModel.motor_terms(state)", 3.0, lambda: exact.motor_terms(state()), **common),
+        _row(ctx, "ExactModel.inverse_dynamics(p, R, ξ, ξ̇)", 3.0, inverse_dynamics, **common),
+        _row(ctx, "ExactModel.forward_dynamics(p, R, ξ, τ)", 3.0, forward_dynamics, **common),
+        _row(ctx, "ExactModel.motor_dynamics(θ, θ̇) (FK included)", 4.0, motor_dynamics, **common),
+    ]
+
+
+def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow]:
+    """Single-pose FK, IK and J: today's functions, and the kernels with and without today's checks."""
+    design, arrays = ctx.design, kernels.design_arrays(ctx.design)
+    home_p, home_r = kinematics.home_pose(design)
+    state = _cycled(ctx.states)
+    validated = _cycled([(s.position[None], s.rotation[None], s.theta[None]) for s in ctx.states])
+    common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
+
+    def fk_checked():
+        theta, _ = kinematics.as_angles(state().theta)
+        return kernels.forward_kinematics(arrays, theta, home_p, home_r, single=True)
+
+    def ik_checked():
+        s = state()
+        p, r, single = kinematics.as_poses(s.position, s.rotation)
+        return kernels.inverse_kinematics(arrays, p, r, single=single)
+
+    def jacobian_checked():
+        s = state()
+        p, r, single = kinematics.as_poses(s.position, s.rotation)
+        _, _, jq, jac = kernels.jacobians(arrays, p, r, single=single)
+        jac_module._check_type_one(design, jq)
+        return jac
+
+    def s_pose():
+        s = state()
+        return s.position, s.rotation
+
+    return [
+        _row(ctx, "forward_kinematics, one pose, cold start from home", 2.0,
+             lambda: kinematics.forward_kinematics(design, state().theta), checked=fk_checked,
+             alone=lambda: kernels.forward_kinematics(arrays, validated()[2], home_p, home_r), **common),
+        _row(ctx, "inverse_kinematics, one pose", 0.2, lambda: kinematics.inverse_kinematics(design, *s_pose()),
+             checked=ik_checked, alone=lambda: kernels.inverse_kinematics(arrays, *validated()[:2]), **common),
+        _row(ctx, "jacobian, one pose", 0.3, lambda: jac_module.jacobian(design, *s_pose()),
+             checked=jacobian_checked, alone=lambda: kernels.jacobians(arrays, *validated()[:2]), **common),
+    ]
+
+
+def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow]:
+    """The decoupled model at one state and one SMC control period (warm-started FK along a path)."""
+    design = ctx.design
+    decoupled = DecoupledModel(design)
+    state = _cycled(ctx.states)
+    smc = SMC.paper(design)
+    smc.reset()
+    path = sorted(ctx.states, key=lambda s: s.position[0])  # neighbours: the warm start is a near pose
+    calls = _cycled([(Measurement(0.0, s.theta, s.theta_dot),
+                      JointReference(theta_rad=s.theta, theta_dot=s.theta_dot, theta_ddot=np.zeros(6),
+                                     position=s.position, rotation=s.rotation)) for s in path + path[::-1]])
+
+    def decoupled_one():
+        s = state()
+        return decoupled.evaluate(s.theta, s.theta_dot, pose=(s.position, s.rotation))
+
+    common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
+    return [
+        _row(ctx, "DecoupledModel.evaluate, one state", 0.5, decoupled_one, **common),
+        _row(ctx, "one SMC control period (FK warm start + decoupled model + law)", 2.0,
+             lambda: smc(*calls()), **common),
+    ]
+
+
+def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow]:
+    """Batched IK + J (10⁵ poses) and batched FK (10⁴ poses from home), per pose."""
+    design, arrays = ctx.design, kernels.design_arrays(ctx.design)
+    rng = np.random.default_rng(2)
+    p, r = poses_from_coordinates(design, sample_poses(design, BOX, BATCH_IK, rng))
+    p, r, _ = kinematics.as_poses(p, r)
+    theta = kinematics.inverse_kinematics(design, p[:BATCH_FK], r[:BATCH_FK])
+    home_p, home_r = kinematics.home_pose(design)
+
+    def ik_j_now():
+        return kinematics.inverse_kinematics(design, p, r), jac_module.jacobian(design, p, r)
+
+    def ik_j_checked():
+        q, rot, _ = kinematics.as_poses(p, r)
+        _, _, jq, jac = kernels.jacobians(arrays, q, rot)
+        jac_module._check_type_one(design, jq)
+        return jac
+
+    def fk_checked():
+        angles, _ = kinematics.as_angles(theta)
+        return kernels.forward_kinematics(arrays, angles, home_p, home_r)
+
+    few = max(1, repeats // 3)  # a batch call lasts seconds: few repeats
+    return [
+        _row(ctx, f"batched IK + J, per pose ({BATCH_IK:.0e} poses)", 0.04, ik_j_now, BATCH_IK,
+             checked=ik_j_checked, alone=lambda: kernels.jacobians(arrays, p, r), repeats=few,
+             min_repeat_s=min_repeat_s),
+        _row(ctx, f"batched FK, per pose ({BATCH_FK:.0e} poses from home)", 0.2,
+             lambda: kinematics.forward_kinematics(design, theta), BATCH_FK, checked=fk_checked,
+             alone=lambda: kernels.forward_kinematics(arrays, theta, home_p, home_r), repeats=few,
+             min_repeat_s=min_repeat_s),
+    ]
