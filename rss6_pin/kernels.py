@@ -82,17 +82,15 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 @njit(cache=True)
 def _leg_local(geometry, k, p, r):
-    """B_k − O_k in track frame k (x, y, |·|²) and the world B_k − O_k, r_CB (Eqs. 3-4)."""
-    rcb = np.empty(3)
-    d = np.empty(3)
-    for i in range(3):
-        rcb[i] = r[i, 0] * geometry[k, 3] + r[i, 1] * geometry[k, 4] + r[i, 2] * geometry[k, 5]
-        d[i] = p[i] + rcb[i] - geometry[k, i]
+    """x, y and |·|² of B_k − O_k in track frame k (Eqs. 3-4), for the pose p, r."""
+    d0 = p[0] + r[0, 0] * geometry[k, 3] + r[0, 1] * geometry[k, 4] + r[0, 2] * geometry[k, 5] - geometry[k, 0]
+    d1 = p[1] + r[1, 0] * geometry[k, 3] + r[1, 1] * geometry[k, 4] + r[1, 2] * geometry[k, 5] - geometry[k, 1]
+    d2 = p[2] + r[2, 0] * geometry[k, 3] + r[2, 1] * geometry[k, 4] + r[2, 2] * geometry[k, 5] - geometry[k, 2]
     # track R_k is stored row-major at columns 6..14: entry (i, j) at 6 + 3 i + j; local = R_kᵀ d
-    x = geometry[k, 6] * d[0] + geometry[k, 9] * d[1] + geometry[k, 12] * d[2]
-    y = geometry[k, 7] * d[0] + geometry[k, 10] * d[1] + geometry[k, 13] * d[2]
-    z = geometry[k, 8] * d[0] + geometry[k, 11] * d[1] + geometry[k, 14] * d[2]
-    return x, y, x * x + y * y + z * z, rcb
+    x = geometry[k, 6] * d0 + geometry[k, 9] * d1 + geometry[k, 12] * d2
+    y = geometry[k, 7] * d0 + geometry[k, 10] * d1 + geometry[k, 13] * d2
+    z = geometry[k, 8] * d0 + geometry[k, 11] * d1 + geometry[k, 14] * d2
+    return x, y, x * x + y * y + z * z
 
 
 @njit(cache=True)
@@ -104,7 +102,7 @@ def ik_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma):
     first_bad = -1
     for n in range(position.shape[0]):
         for k in range(6):
-            x, y, rho2, _ = _leg_local(geometry, k, position[n], rotation[n])
+            x, y, rho2 = _leg_local(geometry, k, position[n], rotation[n])
             p_i = (rho2 + l1 * l1 - l2 * l2) / (2.0 * l1)
             g = x * x + y * y - p_i * p_i
             gamma[n, k] = g
@@ -116,24 +114,21 @@ def ik_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma):
 
 
 @njit(cache=True)
-def _tip(geometry, l1, k, theta_k):
-    """A_k − O_k = l1 R_k (cos θ_k, sin θ_k, 0) in the world frame."""
+def _tip(geometry, l1, k, theta_k, out):
+    """out[k] ← A_k − O_k = l1 R_k (cos θ_k, sin θ_k, 0) in the world frame (element-wise: no array copies)."""
     c, s = np.cos(theta_k), np.sin(theta_k)
-    out = np.empty(3)
     for i in range(3):
-        out[i] = l1 * (c * geometry[k, 6 + 3 * i] + s * geometry[k, 7 + 3 * i])
-    return out
+        out[k, i] = l1 * (c * geometry[k, 6 + 3 * i] + s * geometry[k, 7 + 3 * i])
 
 
 @njit(cache=True)
 def _legs(geometry, l1, p, r, theta, rcb, roa, rab):
     """Leg vectors r_CB, r_OA, r_AB (6, 3) of one pose at the motor angles θ (world frame)."""
     for k in range(6):
-        tip = _tip(geometry, l1, k, theta[k])
+        _tip(geometry, l1, k, theta[k], roa)
         for i in range(3):
             rcb[k, i] = r[i, 0] * geometry[k, 3] + r[i, 1] * geometry[k, 4] + r[i, 2] * geometry[k, 5]
-            roa[k, i] = tip[i]
-            rab[k, i] = p[i] + rcb[k, i] - geometry[k, i] - tip[i]
+            rab[k, i] = p[i] + rcb[k, i] - geometry[k, i] - roa[k, i]
 
 
 @njit(cache=True)
@@ -249,7 +244,7 @@ def _fk_one(geometry, l1, l2, theta, p, r, tol, max_iterations, branch, elbow):
     """Newton on the closures of one pose, in place on p, r; returns (status, iterations, residual)."""
     tips = np.empty((6, 3))
     for k in range(6):
-        tips[k] = _tip(geometry, l1, k, theta[k])
+        _tip(geometry, l1, k, theta[k], tips)
         for i in range(3):
             tips[k, i] += geometry[k, i]
     leg, bw, jx, phi = np.empty((6, 3)), np.empty((6, 3)), np.empty((6, 6)), np.empty(6)
@@ -270,7 +265,10 @@ def _fk_one(geometry, l1, l2, theta, p, r, tol, max_iterations, branch, elbow):
             break
         if not _solve6(jx, phi):
             return FK_SINGULAR, iteration, residual
-        norm = np.sqrt(np.sum(phi * phi))
+        norm = 0.0
+        for i in range(6):
+            norm += phi[i] * phi[i]
+        norm = np.sqrt(norm)
         scale = min(1.0, FK_TRUST_RADIUS / max(norm, 1e-300))
         for i in range(3):
             p[i] += scale * phi[i]
