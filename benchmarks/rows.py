@@ -25,6 +25,7 @@ from rss6_pin.controllers.smc import SMC
 from rss6_pin.decoupled import DecoupledModel
 from rss6_pin.exact import ExactModel
 from rss6_pin.motor import Drive
+from rss6_pin.rotations import ORTHONORMAL_TOL
 from rss6_pin.simulation import Plant, SimulationSettings
 from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
 
@@ -45,6 +46,7 @@ class TableRow:
     now: Row
     kernel_checked: Row | None = None
     kernel_alone: Row | None = None
+    kernel_compiled_checks: Row | None = None
 
 
 @dataclass(frozen=True)
@@ -77,12 +79,31 @@ def _cycled(items: list) -> Callable[[], object]:
 
 
 def _row(ctx: Context, call: str, target: float, now: Callable, units: int = 1, checked: Callable | None = None,
-         alone: Callable | None = None, repeats: int = 5, min_repeat_s: float = 0.05) -> TableRow:
+         alone: Callable | None = None, compiled: Callable | None = None, repeats: int = 5,
+         min_repeat_s: float = 0.05) -> TableRow:
     def timed(label, function):
         return None if function is None else measure(Subject(label, function, units), ctx.bare, repeats,
                                                      min_repeat_s, f"≤ {target:g}×")
 
-    return TableRow(call, target, timed("now", now), timed("kernel + checks", checked), timed("kernel", alone))
+    return TableRow(call, target, timed("now", now), timed("kernel + checks", checked), timed("kernel", alone),
+                    timed("kernel + compiled checks", compiled))
+
+
+def compiled_checks(position, rotation) -> tuple[np.ndarray, np.ndarray]:
+    """What ``as_poses`` costs once its finiteness and rotation tests use the compiled kernels.
+
+    The shape tests of ``as_poses`` (cheap attribute reads) and ``kernels.all_finite``,
+    ``kernels.first_non_rotation`` (the fast paths of its NumPy tests); a failing pose would fall back to
+    today's NumPy path for its message, so only the passing path is modelled.
+    """
+    p, r = np.asarray(position, dtype=float), np.asarray(rotation, dtype=float)
+    if p.ndim == 1:
+        p, r = p[None], r[None]
+    if p.shape[-1] != 3 or r.shape[-2:] != (3, 3) or not kernels.all_finite(p):
+        raise ValueError("position")
+    if kernels.first_non_rotation(r, ORTHONORMAL_TOL) >= 0:
+        raise ValueError("rotation")
+    return p, r
 
 
 def dynamics_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow]:
@@ -149,14 +170,31 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
         s = state()
         return s.position, s.rotation
 
+    def fk_compiled():
+        theta = np.asarray(state().theta, dtype=float)[None]
+        if theta.shape[-1] != 6 or not kernels.all_finite(theta):
+            raise ValueError("theta")
+        return kernels.forward_kinematics(arrays, theta, home_p, home_r, single=True)
+
+    def ik_compiled():
+        return kernels.inverse_kinematics(arrays, *compiled_checks(*s_pose()), single=True)
+
+    def jacobian_compiled():
+        _, _, jq, jac = kernels.jacobians(arrays, *compiled_checks(*s_pose()), single=True)
+        jac_module._check_type_one(design, jq)
+        return jac
+
     return [
         _row(ctx, "forward_kinematics, one pose, cold start from home", 2.0,
              lambda: kinematics.forward_kinematics(design, state().theta), checked=fk_checked,
-             alone=lambda: kernels.forward_kinematics(arrays, validated()[2], home_p, home_r), **common),
+             alone=lambda: kernels.forward_kinematics(arrays, validated()[2], home_p, home_r), compiled=fk_compiled,
+             **common),
         _row(ctx, "inverse_kinematics, one pose", 0.2, lambda: kinematics.inverse_kinematics(design, *s_pose()),
-             checked=ik_checked, alone=lambda: kernels.inverse_kinematics(arrays, *validated()[:2]), **common),
+             checked=ik_checked, alone=lambda: kernels.inverse_kinematics(arrays, *validated()[:2]),
+             compiled=ik_compiled, **common),
         _row(ctx, "jacobian, one pose", 0.3, lambda: jac_module.jacobian(design, *s_pose()),
-             checked=jacobian_checked, alone=lambda: kernels.jacobians(arrays, *validated()[:2]), **common),
+             checked=jacobian_checked, alone=lambda: kernels.jacobians(arrays, *validated()[:2]),
+             compiled=jacobian_compiled, **common),
     ]
 
 
@@ -206,10 +244,15 @@ def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow
         angles, _ = kinematics.as_angles(theta)
         return kernels.forward_kinematics(arrays, angles, home_p, home_r)
 
+    def ik_j_compiled():
+        _, _, jq, jac = kernels.jacobians(arrays, *compiled_checks(p, r))
+        jac_module._check_type_one(design, jq)
+        return jac
+
     few = max(1, repeats // 3)  # a batch call lasts seconds: few repeats
     return [
         _row(ctx, f"batched IK + J, per pose ({BATCH_IK:.0e} poses)", 0.04, ik_j_now, BATCH_IK,
-             checked=ik_j_checked, alone=lambda: kernels.jacobians(arrays, p, r), repeats=few,
+             checked=ik_j_checked, alone=lambda: kernels.jacobians(arrays, p, r), compiled=ik_j_compiled, repeats=few,
              min_repeat_s=min_repeat_s),
         _row(ctx, f"batched FK, per pose ({BATCH_FK:.0e} poses from home)", 0.2,
              lambda: kinematics.forward_kinematics(design, theta), BATCH_FK, checked=fk_checked,

@@ -36,10 +36,12 @@ def print_table(table: list) -> None:
     width = max(len(r.call) for r in table)
     peer = table[0].now.peer_s
     print(f"\nPer call, as a multiple of one bare constraintDynamics ({format_time(peer).strip()} in this run)")
-    print(f"{'call':<{width}}  {'now':>8}  {'kernel + checks':>15}  {'kernel':>8}  target   now per call")
+    print(f"{'call':<{width}}  {'now':>8}  {'kernel + checks':>15}  {'+ compiled checks':>17}  {'kernel':>8}  "
+          "target   now per call")
     for r in table:
-        print(f"{r.call:<{width}}  {_ratio(r.now):>8}  {_ratio(r.kernel_checked):>15}  {_ratio(r.kernel_alone):>8}"
-              f"  ≤ {r.target:<5g}  {format_time(r.now.subject_s)}")
+        print(f"{r.call:<{width}}  {_ratio(r.now):>8}  {_ratio(r.kernel_checked):>15}  "
+              f"{_ratio(r.kernel_compiled_checks):>17}  {_ratio(r.kernel_alone):>8}  ≤ {r.target:<5g}  "
+              f"{format_time(r.now.subject_s)}")
 
 
 def print_simulation(result: dict) -> None:

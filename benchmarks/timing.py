@@ -89,10 +89,8 @@ def machine_line() -> str:
 
 def mujoco_line() -> str:
     installed = importlib.util.find_spec("mujoco") is not None
-    return ("MuJoCo peer on the same mechanism: planned, not measured here "
-            f"(mujoco {'is' if installed else 'is not'} installed).")
-
-
+    return ("MuJoCo peer on the same mechanism: benchmarks/run.py (simulation at equal accuracy; "
+            f"mujoco {'is' if installed else 'is not'} installed).")
 
 
 def report(title: str, run: Callable[[], Sequence[Row]]) -> int:

@@ -304,6 +304,32 @@ def fk_kernel(geometry, l1, l2, theta, position, rotation, tol, max_iterations, 
     return first_bad
 
 
+@njit(cache=True)
+def rotation_check_kernel(rotation, tol):
+    """Index of the first of N matrices (N, 3, 3) with max |RᵀR − I| or |det R − 1| above tol (NaN too), or −1."""
+    for n in range(rotation.shape[0]):
+        r = rotation[n]
+        worst = 0.0
+        for i in range(3):
+            for j in range(3):
+                gram = r[0, i] * r[0, j] + r[1, i] * r[1, j] + r[2, i] * r[2, j] - (1.0 if i == j else 0.0)
+                worst = max(worst, abs(gram))
+        det = (r[0, 0] * (r[1, 1] * r[2, 2] - r[1, 2] * r[2, 1]) - r[0, 1] * (r[1, 0] * r[2, 2] - r[1, 2] * r[2, 0])
+               + r[0, 2] * (r[1, 0] * r[2, 1] - r[1, 1] * r[2, 0]))
+        if not (worst <= tol and abs(det - 1.0) <= tol):  # NaN fails both comparisons
+            return n
+    return -1
+
+
+@njit(cache=True)
+def finite_kernel(values):
+    """True if every entry of a 1-D array is finite."""
+    for x in values:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
 # ============================================================================ public functions
 def inverse_kinematics(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int = -1,
                        single: bool = False) -> np.ndarray:
@@ -395,6 +421,20 @@ def forward_kinematics(arrays: DesignArrays, theta: np.ndarray, position: np.nda
         _raise_for_fk(bad, int(status[bad]), int(iterations[bad]), float(residual[bad]), elbow[bad], tol_m,
                       branch, single)
     return p, r
+
+
+def first_non_rotation(rotation: np.ndarray, tol: float) -> int:
+    """Index of the first matrix of a float stack (N, 3, 3) that is not a rotation to ``tol``, or −1.
+
+    The test of :func:`rss6_pin.rotations.check_rotation` (max |RᵀR − I| and |det R − 1| ≤ tol; NaN fails),
+    compiled: its fast path, without the per-call cost of five NumPy calls.
+    """
+    return int(rotation_check_kernel(np.ascontiguousarray(rotation, dtype=float), float(tol)))
+
+
+def all_finite(values: np.ndarray) -> bool:
+    """True if every entry of a float array is finite (``np.all(np.isfinite(values))``, compiled)."""
+    return bool(finite_kernel(np.ascontiguousarray(values, dtype=float).reshape(-1)))
 
 
 def _raise_unreachable(g: np.ndarray, n: int, single: bool) -> None:

@@ -16,7 +16,7 @@ import pytest
 
 from rss6_pin import jacobian as reference_jacobian
 from rss6_pin import kernels, kinematics
-from rss6_pin.errors import ConvergenceError, UnreachablePoseError
+from rss6_pin.errors import ConvergenceError, InvalidInputError, UnreachablePoseError
 
 #: Agreement of a kernel with its NumPy reference, relative to the quantity's scale (see module docstring).
 ROUNDING = 1e-12
@@ -172,3 +172,33 @@ def test_import_compiles_nothing():
             "print(sum(len(f.signatures) for f in (k.ik_kernel, k.jacobian_kernel, k.fk_kernel)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+def test_rotation_check_matches_check_rotation(poses):
+    """first_non_rotation accepts what rotations.check_rotation accepts and finds the first matrix it refuses."""
+    from rss6_pin.rotations import ORTHONORMAL_TOL, check_rotation
+
+    _, r = poses
+    assert kernels.first_non_rotation(r, ORTHONORMAL_TOL) == -1
+    check_rotation(r)  # the reference accepts them too
+    for bad_entry in (1e-8, np.nan, np.inf):
+        bent = r[:5].copy()
+        bent[3, 0, 1] += bad_entry
+        assert kernels.first_non_rotation(bent, ORTHONORMAL_TOL) == 3
+        with pytest.raises(InvalidInputError):
+            check_rotation(bent)
+    mirrored = r[:2].copy()
+    mirrored[1] = -mirrored[1]  # orthogonal, det −1
+    assert kernels.first_non_rotation(mirrored, ORTHONORMAL_TOL) == 1
+    within = r[:1] + 1e-12  # inside the tolerance: accepted by both
+    assert kernels.first_non_rotation(within, ORTHONORMAL_TOL) == -1
+    check_rotation(within)
+
+
+def test_all_finite_matches_numpy(poses):
+    p, _ = poses
+    assert kernels.all_finite(p)
+    for bad in (np.nan, np.inf, -np.inf):
+        q = p.copy()
+        q[7, 1] = bad
+        assert not kernels.all_finite(q) and not np.all(np.isfinite(q))
