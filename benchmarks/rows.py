@@ -181,7 +181,8 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
 
     def jacobian_compiled():
         _, _, jq, jac = kernels.jacobians(arrays, *compiled_checks(*s_pose()), single=True)
-        jac_module._check_type_one(design, jq)
+        if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / jac_module.TYPE_ONE_LIMIT:
+            raise ValueError("type I")  # today's _check_type_one, with its np.min(np.abs(...)) compiled
         return jac
 
     return [
@@ -246,7 +247,8 @@ def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow
 
     def ik_j_compiled():
         _, _, jq, jac = kernels.jacobians(arrays, *compiled_checks(p, r))
-        jac_module._check_type_one(design, jq)
+        if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / jac_module.TYPE_ONE_LIMIT:
+            raise ValueError("type I")
         return jac
 
     few = max(1, repeats // 3)  # a batch call lasts seconds: few repeats

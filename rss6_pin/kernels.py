@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from .design import Design
-from .errors import ConvergenceError, UnreachablePoseError
+from .errors import ConvergenceError, SingularPoseError, UnreachablePoseError
 
 #: Trust region of the FK Newton step (as rss6_pin.kinematics.forward_kinematics): 5 cm / 0.05 rad.
 FK_TRUST_RADIUS = 0.05
@@ -156,6 +156,30 @@ def jacobian_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma, 
 
 
 @njit(cache=True)
+def _jacobian_dot_pose(geometry, rcb, roa, rab, jq, jac, twist, jac_dot):
+    """J̇ of one pose along its world twist [v; ω] from its leg vectors, J and diag J_q (Eq. 9 differentiated)."""
+    v0, v1, v2, w0, w1, w2 = twist[0], twist[1], twist[2], twist[3], twist[4], twist[5]
+    row = np.empty(6)
+    for k in range(6):
+        rate = 0.0
+        for j in range(6):
+            rate += jac[k, j] * twist[j]
+        z0, z1, z2 = geometry[k, 8], geometry[k, 11], geometry[k, 14]
+        a0, a1, a2 = _cross(z0, z1, z2, roa[k, 0], roa[k, 1], roa[k, 2])
+        a0, a1, a2 = rate * a0, rate * a1, rate * a2
+        d0, d1, d2 = _cross(w0, w1, w2, rcb[k, 0], rcb[k, 1], rcb[k, 2])
+        b0, b1, b2 = v0 + d0 - a0, v1 + d1 - a1, v2 + d2 - a2
+        e0, e1, e2 = _cross(d0, d1, d2, rab[k, 0], rab[k, 1], rab[k, 2])
+        f0, f1, f2 = _cross(rcb[k, 0], rcb[k, 1], rcb[k, 2], b0, b1, b2)
+        row[0], row[1], row[2], row[3], row[4], row[5] = b0, b1, b2, e0 + f0, e1 + f1, e2 + f2
+        g0, g1, g2 = _cross(a0, a1, a2, rab[k, 0], rab[k, 1], rab[k, 2])
+        h0, h1, h2 = _cross(roa[k, 0], roa[k, 1], roa[k, 2], b0, b1, b2)
+        jq_dot = z0 * (g0 + h0) + z1 * (g1 + h1) + z2 * (g2 + h2)
+        for j in range(6):
+            jac_dot[k, j] = (row[j] - jq_dot * jac[k, j]) / jq[k]
+
+
+@njit(cache=True)
 def jacobian_rate_kernel(geometry, l1, l2, position, rotation, twist, branch, theta, gamma, jq, jac, jac_dot):
     """J and J̇ along the world twist [v; ω] for N poses (the derivative of the rows of Eq. 9).
 
@@ -165,28 +189,52 @@ def jacobian_rate_kernel(geometry, l1, l2, position, rotation, twist, branch, th
     jx = np.empty((position.shape[0], 6, 6))
     first_bad = jacobian_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma, jx, jq, jac)
     rcb, roa, rab = np.empty((6, 3)), np.empty((6, 3)), np.empty((6, 3))
-    row = np.empty(6)
     for n in range(position.shape[0]):
         _legs(geometry, l1, position[n], rotation[n], theta[n], rcb, roa, rab)
-        v0, v1, v2, w0, w1, w2 = twist[n, 0], twist[n, 1], twist[n, 2], twist[n, 3], twist[n, 4], twist[n, 5]
-        for k in range(6):
-            rate = 0.0
-            for j in range(6):
-                rate += jac[n, k, j] * twist[n, j]
-            z0, z1, z2 = geometry[k, 8], geometry[k, 11], geometry[k, 14]
-            a0, a1, a2 = _cross(z0, z1, z2, roa[k, 0], roa[k, 1], roa[k, 2])
-            a0, a1, a2 = rate * a0, rate * a1, rate * a2
-            d0, d1, d2 = _cross(w0, w1, w2, rcb[k, 0], rcb[k, 1], rcb[k, 2])
-            b0, b1, b2 = v0 + d0 - a0, v1 + d1 - a1, v2 + d2 - a2
-            e0, e1, e2 = _cross(d0, d1, d2, rab[k, 0], rab[k, 1], rab[k, 2])
-            f0, f1, f2 = _cross(rcb[k, 0], rcb[k, 1], rcb[k, 2], b0, b1, b2)
-            row[0], row[1], row[2], row[3], row[4], row[5] = b0, b1, b2, e0 + f0, e1 + f1, e2 + f2
-            g0, g1, g2 = _cross(a0, a1, a2, rab[k, 0], rab[k, 1], rab[k, 2])
-            h0, h1, h2 = _cross(roa[k, 0], roa[k, 1], roa[k, 2], b0, b1, b2)
-            jq_dot = z0 * (g0 + h0) + z1 * (g1 + h1) + z2 * (g2 + h2)
-            for j in range(6):
-                jac_dot[n, k, j] = (row[j] - jq_dot * jac[n, k, j]) / jq[n, k]
+        _jacobian_dot_pose(geometry, rcb, roa, rab, jq[n], jac[n], twist[n], jac_dot[n])
     return first_bad
+
+
+@njit(cache=True)
+def _inverse6(a, out):
+    """out ← a⁻¹ for a 6 × 6 ``a`` (Gauss-Jordan, partial pivoting; ``a`` is not changed); False if singular."""
+    work = a.copy()
+    for i in range(6):
+        for j in range(6):
+            out[i, j] = 1.0 if i == j else 0.0
+    for c in range(6):
+        pivot = c
+        for i in range(c + 1, 6):
+            if abs(work[i, c]) > abs(work[pivot, c]):
+                pivot = i
+        if work[pivot, c] == 0.0:
+            return False
+        for j in range(6):
+            work[c, j], work[pivot, j] = work[pivot, j], work[c, j]
+            out[c, j], out[pivot, j] = out[pivot, j], out[c, j]
+        scale = 1.0 / work[c, c]
+        for j in range(6):
+            work[c, j] *= scale
+            out[c, j] *= scale
+        for i in range(6):
+            if i != c and work[i, c] != 0.0:
+                factor = work[i, c]
+                for j in range(6):
+                    work[i, j] -= factor * work[c, j]
+                    out[i, j] -= factor * out[c, j]
+    return True
+
+
+@njit(cache=True)
+def _one_norm(a):
+    """max column sum of |a| (the 1-norm of a 6 × 6 matrix)."""
+    worst = 0.0
+    for j in range(6):
+        column = 0.0
+        for i in range(6):
+            column += abs(a[i, j])
+        worst = max(worst, column)
+    return worst
 
 
 @njit(cache=True)
@@ -305,6 +353,90 @@ def fk_kernel(geometry, l1, l2, theta, position, rotation, tol, max_iterations, 
 
 
 @njit(cache=True)
+def _matmul6(a, b, out, transpose_a=False):
+    """out ← a b (or aᵀ b) for 6 × 6 matrices."""
+    for i in range(6):
+        for j in range(6):
+            total = 0.0
+            for k in range(6):
+                total += (a[k, i] if transpose_a else a[i, k]) * b[k, j]
+            out[i, j] = total
+
+
+@njit(cache=True)
+def _platform_inertia_world(k_platform, r, rotate, out):
+    """K in the world frame: diag(R, R) K_p diag(R, R)ᵀ, or K_p itself when ``rotate`` is False."""
+    for i in range(6):
+        for j in range(6):
+            if not rotate:
+                out[i, j] = k_platform[i, j]
+                continue
+            total = 0.0
+            for a in range(3):
+                for b in range(3):
+                    total += r[i % 3, a] * k_platform[3 * (i // 3) + a, 3 * (j // 3) + b] * r[j % 3, b]
+            out[i, j] = total
+
+
+@njit(cache=True)
+def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, out6, out66,
+                     out1):
+    """The decoupled model (Eqs. 20, 25-26) at N states (θ, θ̇) with their platform poses.
+
+    ``constants`` = [I_J (+ J_m), k_g, c_d, K_v, g, rotate K (0/1)].  Fills, per state n,
+    out6[n] = [ξ = J⁻¹ θ̇, G, N̂, diag J_q] (4, 6), out66[n] = [J, J⁻¹, d/dt J⁻¹, K, M̂, C] (6, 6, 6) and
+    out1[n] = [closure residual max_i ||B_i − A_i| − l2| (m), κ₁(J) = ‖J‖₁ ‖J⁻¹‖₁ (inf if J is singular)],
+    as :meth:`rss6_pin.decoupled.DecoupledModel.evaluate`.
+    """
+    joint_inertia, link_gravity, damping, viscous, g = constants[0], constants[1], constants[2], constants[3], \
+        constants[4]
+    rotate = constants[5] != 0.0
+    rcb, roa, rab = np.empty((6, 3)), np.empty((6, 3)), np.empty((6, 3))
+    jx, jac_dot, work, work2 = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
+    for n in range(theta.shape[0]):
+        twist, gravity, bias, jq = out6[n, 0], out6[n, 1], out6[n, 2], out6[n, 3]
+        jac, jac_inv, jac_inv_dot, k, mass, coriolis = (out66[n, 0], out66[n, 1], out66[n, 2], out66[n, 3],
+                                                        out66[n, 4], out66[n, 5])
+        _legs(geometry, l1, position[n], rotation[n], theta[n], rcb, roa, rab)
+        residual = 0.0
+        for i in range(6):
+            residual = max(residual, abs(np.sqrt(rab[i, 0] ** 2 + rab[i, 1] ** 2 + rab[i, 2] ** 2) - l2))
+        out1[n, 0] = residual
+        _jx_jq(geometry, rcb, roa, rab, jx, jq)
+        for i in range(6):
+            for j in range(6):
+                jac[i, j] = jx[i, j] / jq[i]
+        if not _inverse6(jac, jac_inv):
+            out1[n, 1] = np.inf
+            continue
+        out1[n, 1] = _one_norm(jac) * _one_norm(jac_inv)
+        for i in range(6):
+            twist[i] = 0.0
+            for j in range(6):
+                twist[i] += jac_inv[i, j] * theta_dot[n, j]
+        _jacobian_dot_pose(geometry, rcb, roa, rab, jq, jac, twist, jac_dot)
+        _matmul6(jac_inv, jac_dot, work)
+        _matmul6(work, jac_inv, jac_inv_dot)
+        for i in range(6):
+            for j in range(6):
+                jac_inv_dot[i, j] = -jac_inv_dot[i, j]
+        _platform_inertia_world(k_platform, rotation[n], rotate, k)
+        _matmul6(jac_inv, k, work, True)  # J⁻ᵀ K
+        _matmul6(work, jac_inv, work2)
+        _matmul6(work, jac_inv_dot, coriolis)
+        for i in range(6):
+            coriolis[i, i] += damping
+            gravity[i] = link_gravity * np.cos(theta[n, i])
+            for j in range(6):
+                mass[i, j] = (joint_inertia if i == j else 0.0) + 0.5 * (work2[i, j] + work2[j, i])
+                gravity[i] += jac_inv[j, i] * g * k[j, 2]  # J⁻ᵀ K [0 0 g 0 0 0]ᵀ
+        for i in range(6):
+            bias[i] = viscous * theta_dot[n, i] + gravity[i]
+            for j in range(6):
+                bias[i] += coriolis[i, j] * theta_dot[n, j]
+
+
+@njit(cache=True)
 def rotation_check_kernel(rotation, tol):
     """Index of the first of N matrices (N, 3, 3) with max |RᵀR − I| or |det R − 1| above tol (NaN too), or −1."""
     for n in range(rotation.shape[0]):
@@ -319,6 +451,17 @@ def rotation_check_kernel(rotation, tol):
         if not (worst <= tol and abs(det - 1.0) <= tol):  # NaN fails both comparisons
             return n
     return -1
+
+
+@njit(cache=True)
+def smallest_abs_kernel(values):
+    """min |x| over a 1-D array (NaN if one is NaN, as np.min(np.abs(...)))."""
+    smallest = np.inf
+    for x in values:
+        if np.isnan(x):
+            return np.nan
+        smallest = min(smallest, abs(x))
+    return smallest
 
 
 @njit(cache=True)
@@ -435,6 +578,62 @@ def first_non_rotation(rotation: np.ndarray, tol: float) -> int:
 def all_finite(values: np.ndarray) -> bool:
     """True if every entry of a float array is finite (``np.all(np.isfinite(values))``, compiled)."""
     return bool(finite_kernel(np.ascontiguousarray(values, dtype=float).reshape(-1)))
+
+
+def smallest_abs(values: np.ndarray) -> float:
+    """``np.min(np.abs(values))`` of a float array, compiled (the type I test of ``rss6_pin.jacobian``)."""
+    return float(smallest_abs_kernel(np.ascontiguousarray(values, dtype=float).reshape(-1)))
+
+
+def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
+                    rotation: np.ndarray) -> dict[str, np.ndarray]:
+    """The terms of :meth:`rss6_pin.decoupled.DecoupledModel.evaluate` at validated states (N, 6) and poses.
+
+    Parameters
+    ----------
+    model : rss6_pin.decoupled.DecoupledModel
+        Supplies K_p, I_J, k_g and the variant; its design supplies c_d, K_v, g and the geometry.
+    theta, theta_dot : ndarray (N, 6)
+    position, rotation : ndarray (N, 3), (N, 3, 3)
+        The platform poses of θ (the closure residual is returned for the caller's check).
+
+    Returns
+    -------
+    dict
+        The arrays of ``DecoupledTerms`` that depend on the state, keyed by its field names (twist, jacobian,
+        jacobian_inverse, jacobian_inverse_dot, platform_inertia, mass_matrix, coriolis, gravity_torque, bias,
+        closure_residual_m), each with the leading N.
+
+    Raises
+    ------
+    SingularPoseError
+        At a type I singularity or where J is not invertible, as ``evaluate`` (the exact condition number decides
+        only when the cheap bound κ₂ ≤ 6 κ₁ cannot).
+    """
+    from . import jacobian as jacobian_module  # lazy: rss6_pin.jacobian is to import this module
+
+    design, n = model.design, len(theta)
+    arrays = design_arrays(design)
+    constants = np.array([model.joint_inertia_kg_m2, model.link_gravity_nm, design.link_damping,
+                          design.viscous_friction, design.gravity_mps2, float(model.variant != "paper")])
+    out6, out66, out1 = np.empty((n, 4, 6)), np.empty((n, 6, 6, 6)), np.empty((n, 2))
+    decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(theta, dtype=float),
+                     np.ascontiguousarray(theta_dot, dtype=float), position, rotation,
+                     np.ascontiguousarray(model.platform_inertia_platform_frame()), constants, out6, out66, out1)
+    jacobian_module._check_type_one(design, out6[:, 3])
+    if not np.all(out1[:, 1] <= jacobian_module.SINGULAR_CONDITION / 6):
+        jacobian_module._checked_inverse(out66[:, 0])  # decides exactly: raises, or J is invertible
+        bad = ~(out1[:, 1] <= jacobian_module.SINGULAR_CONDITION / 6)
+        if np.any(~np.isfinite(out1[bad, 1])):  # singular in the kernel's pivoting yet not refused above
+            raise SingularPoseError("type II (J = J_q⁻¹ J_x not invertible)", np.inf,
+                                                    jacobian_module.SINGULAR_CONDITION)
+    names6 = ("twist", "gravity_torque", "bias")
+    names66 = ("jacobian", "jacobian_inverse", "jacobian_inverse_dot", "platform_inertia", "mass_matrix",
+               "coriolis")
+    terms = {name: out6[:, i] for i, name in enumerate(names6)}
+    terms.update({name: out66[:, i] for i, name in enumerate(names66)})
+    terms["closure_residual_m"] = out1[:, 0]
+    return terms
 
 
 def _raise_unreachable(g: np.ndarray, n: int, single: bool) -> None:

@@ -202,3 +202,27 @@ def test_all_finite_matches_numpy(poses):
         q = p.copy()
         q[7, 1] = bad
         assert not kernels.all_finite(q) and not np.all(np.isfinite(q))
+
+
+def test_smallest_abs_matches_numpy(design, arrays, poses):
+    p, r = poses
+    jq = kernels.jacobians(arrays, p, r)[2]
+    assert kernels.smallest_abs(jq) == np.min(np.abs(jq))
+    jq[3, 2] = np.nan
+    assert np.isnan(kernels.smallest_abs(jq)) and np.isnan(np.min(np.abs(jq)))
+
+
+@pytest.mark.parametrize("variant", ["paper", "consistent"])
+def test_decoupled_terms_match_the_decoupled_model(design, poses, variant):
+    """Every state-dependent term of DecoupledModel.evaluate (M̂, N̂, C, G, J⁻¹, d/dt J⁻¹, K, ξ) to rounding."""
+    from rss6_pin.decoupled import DecoupledModel
+
+    p, r = poses
+    p, r = p[:50], r[:50]
+    theta = kinematics.inverse_kinematics(design, p, r)
+    theta_dot = np.random.default_rng(11).uniform(-2.0, 2.0, theta.shape)  # [rad/s]
+    model = DecoupledModel(design, variant)
+    reference = model.evaluate(theta, theta_dot, pose=(p, r))
+    terms = kernels.decoupled_terms(model, theta, theta_dot, p, r)
+    for name, value in terms.items():
+        assert _relative_error(value, getattr(reference, name)) <= ROUNDING, name
