@@ -215,9 +215,19 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         s = state()
         return decoupled.evaluate(s.theta, s.theta_dot, pose=(s.position, s.rotation))
 
+    def decoupled_checked():
+        s = state()
+        theta, _ = kinematics.as_angles(s.theta)
+        rate, _ = kinematics.as_angles(s.theta_dot, "theta_dot_rad_s")
+        return kernels.decoupled_terms(decoupled, theta, rate, *kinematics.as_poses(s.position, s.rotation)[:2])
+
+    validated = _cycled([(s.theta[None], s.theta_dot[None], s.position[None], s.rotation[None])
+                         for s in ctx.states])
+
     common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
     return [
-        _row(ctx, "DecoupledModel.evaluate, one state", 0.5, decoupled_one, **common),
+        _row(ctx, "DecoupledModel.evaluate, one state", 0.5, decoupled_one, checked=decoupled_checked,
+             alone=lambda: kernels.decoupled_terms(decoupled, *validated()), **common),
         _row(ctx, "one SMC control period (FK warm start + decoupled model + law)", 2.0,
              lambda: smc(*calls()), **common),
     ]

@@ -585,6 +585,15 @@ def smallest_abs(values: np.ndarray) -> float:
     return float(smallest_abs_kernel(np.ascontiguousarray(values, dtype=float).reshape(-1)))
 
 
+@functools.lru_cache(maxsize=16)
+def _decoupled_constants(model) -> tuple[np.ndarray, np.ndarray]:
+    """K_p (6, 6) and [I_J, k_g, c_d, K_v, g, rotate] of a DecoupledModel (frozen, hashable), once per model."""
+    design = model.design
+    constants = np.array([model.joint_inertia_kg_m2, model.link_gravity_nm, design.link_damping,
+                          design.viscous_friction, design.gravity_mps2, float(model.variant != "paper")])
+    return np.ascontiguousarray(model.platform_inertia_platform_frame(), dtype=float), constants
+
+
 def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
                     rotation: np.ndarray) -> dict[str, np.ndarray]:
     """The terms of :meth:`rss6_pin.decoupled.DecoupledModel.evaluate` at validated states (N, 6) and poses.
@@ -614,14 +623,14 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
 
     design, n = model.design, len(theta)
     arrays = design_arrays(design)
-    constants = np.array([model.joint_inertia_kg_m2, model.link_gravity_nm, design.link_damping,
-                          design.viscous_friction, design.gravity_mps2, float(model.variant != "paper")])
+    k_platform, constants = _decoupled_constants(model)
     out6, out66, out1 = np.empty((n, 4, 6)), np.empty((n, 6, 6, 6)), np.empty((n, 2))
     decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(theta, dtype=float),
-                     np.ascontiguousarray(theta_dot, dtype=float), position, rotation,
-                     np.ascontiguousarray(model.platform_inertia_platform_frame()), constants, out6, out66, out1)
-    jacobian_module._check_type_one(design, out6[:, 3])
-    if not np.all(out1[:, 1] <= jacobian_module.SINGULAR_CONDITION / 6):
+                     np.ascontiguousarray(theta_dot, dtype=float), position, rotation, k_platform, constants,
+                     out6, out66, out1)
+    if not smallest_abs(out6[:, 3]) / (design.l1 * design.l2) > 1.0 / jacobian_module.TYPE_ONE_LIMIT:
+        jacobian_module._check_type_one(design, out6[:, 3])  # raises, with its message
+    if not out1[:, 1].max() <= jacobian_module.SINGULAR_CONDITION / 6:
         jacobian_module._checked_inverse(out66[:, 0])  # decides exactly: raises, or J is invertible
         bad = ~(out1[:, 1] <= jacobian_module.SINGULAR_CONDITION / 6)
         if np.any(~np.isfinite(out1[bad, 1])):  # singular in the kernel's pivoting yet not refused above
