@@ -17,7 +17,9 @@ import json, time
 t0 = time.perf_counter()
 import numpy as np
 from rss6_pin import Design, kernels, kinematics
+from rss6_pin.decoupled import DecoupledModel
 design = Design.paper()
+model = DecoupledModel(design)
 arrays = kernels.design_arrays(design)
 p, r = kinematics.home_pose(design)
 p, r, _ = kinematics.as_poses(p, r)
@@ -28,6 +30,7 @@ calls = {
     "jacobians": lambda: kernels.jacobians(arrays, p, r),
     "jacobian_rate": lambda: kernels.jacobian_rate(arrays, p, r, np.zeros((1, 6))),
     "forward_kinematics": lambda: kernels.forward_kinematics(arrays, np.zeros((1, 6)), p, r),
+    "decoupled_terms": lambda: kernels.decoupled_terms(model, np.zeros((1, 6)), np.zeros((1, 6)), p, r),
 }
 for name, call in calls.items():
     start = time.perf_counter()
