@@ -21,7 +21,7 @@ import rss6_pin
 from rss6_pin import jacobian as jac_module
 from rss6_pin import kernels, kinematics
 from rss6_pin.control import JointReference, Measurement
-from rss6_pin.controllers.smc import SMC
+from rss6_pin.controllers.smc import FK_TOLERANCE_M, SMC, smc_torque
 from rss6_pin.decoupled import DecoupledModel
 from rss6_pin.exact import ExactModel
 from rss6_pin.motor import Drive
@@ -215,6 +215,18 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         s = state()
         return decoupled.evaluate(s.theta, s.theta_dot, pose=(s.position, s.rotation))
 
+    arrays = kernels.design_arrays(design)
+    warm = [kinematics.as_poses(path[0].position, path[0].rotation)[:2]]
+
+    def smc_kernels():
+        """The SMC law on the kernels: FK warm-started at the last pose, the decoupled kernel, smc_torque."""
+        measurement, reference = calls()
+        theta, rate = measurement.theta_rad[None], measurement.theta_dot[None]
+        warm[0] = kernels.forward_kinematics(arrays, theta, *warm[0], tol_m=FK_TOLERANCE_M, single=True)
+        terms = kernels.decoupled_terms(smc.model, theta, rate, *warm[0])
+        return smc_torque(terms["mass_matrix"][0], terms["bias"][0], measurement.theta_rad - reference.theta_rad,
+                          measurement.theta_dot - reference.theta_dot, reference.theta_ddot, smc.gains)
+
     def decoupled_checked():
         s = state()
         theta, _ = kinematics.as_angles(s.theta)
@@ -229,7 +241,7 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         _row(ctx, "DecoupledModel.evaluate, one state", 0.5, decoupled_one, checked=decoupled_checked,
              alone=lambda: kernels.decoupled_terms(decoupled, *validated()), **common),
         _row(ctx, "one SMC control period (FK warm start + decoupled model + law)", 2.0,
-             lambda: smc(*calls()), **common),
+             lambda: smc(*calls()), alone=smc_kernels, **common),
     ]
 
 
