@@ -12,6 +12,7 @@ shapes (N, 3) and (N, 3, 3), and returns arrays with the matching leading axis.
 from __future__ import annotations
 
 import functools
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -21,6 +22,8 @@ from .design import Design, as_design
 from .errors import AssemblyModeError, ConvergenceError, InvalidInputError, UnreachablePoseError
 from .rotations import check_rotation, cross, exp_so3
 
+#: How forward kinematics runs: the compiled kernel (rss6_pin.kernels) or the NumPy reference it is tested on.
+Engine = Literal["numba", "numpy"]
 #: Branch index δ_i of Eq. (5) that gives θ_i = 0 at home (SPEC); −δ is the flipped elbow.
 HOME_BRANCH = -1
 #: Positions farther than this from the base centre are refused [m]: Γ_i (Eq. 4) grows as the fourth power of a
@@ -222,6 +225,7 @@ def forward_kinematics(
     tol_m: float = 1e-12,
     max_iterations: int = 30,
     branch: int = HOME_BRANCH,
+    engine: Engine = "numba",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Platform pose for motor angles, by Newton iteration on the leg closures.
 
@@ -239,6 +243,10 @@ def forward_kinematics(
     branch : {-1, +1}
         The elbow branch the result must lie on; a converged pose on another
         branch (a different assembly mode) is refused, never returned.
+    engine : {"numba", "numpy"}
+        The compiled kernel (default; :func:`rss6_pin.kernels.forward_kinematics`) or the NumPy reference it is
+        tested against to rounding.  The kernel serves single poses (a controller's FK every period); a batch runs
+        the vectorised NumPy loop either way, which iterates until its slowest pose has converged.
 
     Returns
     -------
@@ -262,6 +270,14 @@ def forward_kinematics(
     p, r, _ = as_poses(*guess)
     p = np.array(np.broadcast_to(p, (len(theta), 3)))
     r = np.array(np.broadcast_to(r, (len(theta), 3, 3)))
+    if engine not in ("numba", "numpy"):
+        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+    if engine == "numba" and single:
+        from . import kernels  # lazy: numba is imported (and the kernel loaded from its disk cache) on first use
+
+        p, r = kernels.forward_kinematics(kernels.design_arrays(design), theta, p, r, tol_m, max_iterations, branch,
+                                          single)
+        return p[0], r[0]
     tips = input_link_tips(design, theta)
     p, r, leg, residual, iteration = _newton(design, tips, p, r, tol_m, max_iterations)
     failed = np.flatnonzero(~(residual <= tol_m))

@@ -126,7 +126,7 @@ def test_forward_kinematics_matches_numpy_pose_by_pose(design, arrays, poses):
     home = kinematics.home_pose(design)
     p_fk, r_fk = kernels.forward_kinematics(arrays, theta, *home)
     for n in range(0, POSES, 20):
-        p_ref, r_ref = kinematics.forward_kinematics(design, theta[n])
+        p_ref, r_ref = kinematics.forward_kinematics(design, theta[n], engine="numpy")
         assert np.abs(p_fk[n] - p_ref).max() <= ROUNDING
         assert np.abs(r_fk[n] - r_ref).max() <= ROUNDING
     # and it found the poses IK started from (closure tolerance 1e-12 m, J_x well conditioned here)
@@ -139,7 +139,8 @@ def test_forward_kinematics_warm_start_matches_numpy(design, arrays, poses):
     guess = (p[10:20], r[10:20])
     p_fk, r_fk = kernels.forward_kinematics(arrays, theta, *guess)
     for n in range(10):
-        p_ref, r_ref = kinematics.forward_kinematics(design, theta[n], guess=(guess[0][n], guess[1][n]))
+        p_ref, r_ref = kinematics.forward_kinematics(design, theta[n], guess=(guess[0][n], guess[1][n]),
+                                                     engine="numpy")
         assert np.abs(p_fk[n] - p_ref).max() <= ROUNDING and np.abs(r_fk[n] - r_ref).max() <= ROUNDING
 
 
@@ -157,10 +158,10 @@ def test_forward_kinematics_raises_the_reference_errors(design, arrays, poses):
     theta = kinematics.inverse_kinematics(design, p[:1], r[:1])
     home = kinematics.home_pose(design)
     _same_error(lambda: kernels.forward_kinematics(arrays, theta, *home, max_iterations=1, single=True),
-                lambda: kinematics.forward_kinematics(design, theta[0], max_iterations=1))
+                lambda: kinematics.forward_kinematics(design, theta[0], max_iterations=1, engine="numpy"))
     flipped = kinematics.inverse_kinematics(design, p[:1], r[:1], branch=1)
     _same_error(lambda: kernels.forward_kinematics(arrays, flipped, p[:1], r[:1], single=True),
-                lambda: kinematics.forward_kinematics(design, flipped[0], guess=(p[0], r[0])))
+                lambda: kinematics.forward_kinematics(design, flipped[0], guess=(p[0], r[0]), engine="numpy"))
     # on the branch it asks for, the flipped assembly is accepted
     p_fk, _ = kernels.forward_kinematics(arrays, flipped, p[:1], r[:1], branch=1)
     assert np.abs(p_fk[0] - p[0]).max() <= 1e-9
