@@ -6,20 +6,25 @@ Subcommands::
     rss6 fk        --theta T1 .. T6     platform pose from motor angles (Newton, closure residual)
     rss6 jacobian  [pose] [--json]      J of Eq. (11), det J_q, det J_x, condition number
     rss6 urdf      [--out PATH]         open-tree URDF of the design
-    rss6 view      --out FILE.html      meshcat scene of the assembled machine (a standalone page)
+    rss6 view      --html FILE | --png FILE [--check | --trajectory | --run | --workspace | --live]
+                                        framed meshcat scenes, closure checks, replays, sliders
     rss6 model-error --out DIR [--quick]  bounds F_i of the decoupled model's torque error, and a report
     rss6 reproduce --out DIR [--quick]  the paper's experiments on the exact plant (the main job)
+    rss6 loads     --out DIR [--quick]  joint loads along the paper's experiments, peaks, static worst case
+    rss6 export-mjcf --out FILE.xml     the mechanism for MuJoCo
 
 where ``[pose]`` is ``--position X Y Z`` (world frame, mm) or ``--offset DX DY DZ`` (from home, mm),
 and ``--rpy ROLL PITCH YAW`` or ``--zyz PHI THETA PSI`` (degrees).  Every subcommand takes
-``--design FILE.toml`` (a file written by :meth:`rss6_pin.Design.to_toml`) and ``--payload KG``.
+``--design FILE.toml`` (a file written by :meth:`rss6_pin.Design.to_toml`), ``--payload KG`` and
+``--json`` (JSON results where a command has them, and errors as one JSON object on stderr).
 
 The command line speaks mm and degrees; ``--json`` output is SI (m, rad, m²) with degrees beside
 the radians, each key naming its unit.
 
 Exit codes: 0 success; 1 a file could not be read or written; 2 a usage error, or any
 :class:`~rss6_pin.errors.Rss6Error` (unreachable or singular pose, bad design file...),
-printed as one line ``rss6: error: <message>`` on stderr, never a traceback.
+printed as one line ``rss6: error: <message>`` on stderr (or a JSON object with ``--json``), never a
+traceback.
 
 Adding a subcommand
 -------------------
