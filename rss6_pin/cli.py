@@ -351,6 +351,70 @@ def _add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.
     parser.set_defaults(func=_run_loads)
 
 
+def _add_workspace_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "workspace", "position, orientation and dexterous workspaces, GCI, holding torque",
+        "Sweep the constant-orientation position workspace (a 3-D grid at --rpy), the orientation\n"
+        "workspace at the home position (a roll-pitch-yaw grid) and the dexterous workspace (positions\n"
+        "reachable at every orientation of a tilt cone of half-angle --tilt), with the condition number\n"
+        "of J, Gosselin's global conditioning index and the static holding torque (exact model, on a\n"
+        "coarser sub-grid).  Writes DIR/summary.json, DIR/points.parquet and PNG slices; finished chunks\n"
+        "are kept in DIR/chunks, so rerunning the same command resumes.",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="coarse grids (5 mm, 3°): a smoke run under 30 s")
+    parser.add_argument("--rpy", nargs=3, type=finite_float, metavar=("ROLL", "PITCH", "YAW"), default=None,
+                        help="orientation of the position workspace [deg] (default 0 0 0)")
+    parser.add_argument("--tilt", type=nonnegative_float, metavar="DEG", default=None,
+                        help="half-angle of the dexterous workspace's tilt cone [deg] (default 10)")
+    parser.add_argument("--resolution", type=positive_float, metavar="MM", default=None,
+                        help="step of the position grid [mm] (default 1, --quick 5)")
+    parser.add_argument("--condition-limit", type=positive_float, metavar="K", default=None,
+                        help="filter: usable only where the condition number of J is <= K")
+    parser.add_argument("--torque-limit", type=positive_float, metavar="NM", default=None,
+                        help="filter: usable only where the peak holding torque is <= NM [N·m]")
+    parser.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: all cores)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run the chunks on a Dask distributed scheduler (tcp://host:8786) instead")
+    parser.set_defaults(func=_run_workspace)
+
+
+def _add_singularity_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "singularity", "type I / II singularity maps, nearest type II, singularity-free ball",
+        "Map det J_q (type I) and det J_x, σ_min/σ_max of J_x (type II) over x-y, x-z and roll-pitch\n"
+        "slices; find the nearest type II singularity to home by constrained optimisation from many\n"
+        "starts and the largest singularity-free ball of positions around home.  Writes\n"
+        "DIR/summary.json and PNG maps; rerunning the same command resumes from DIR/chunks.",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="coarse maps and 12 starts: under 30 s")
+    parser.add_argument("--starts", type=int, default=None, metavar="N", help="starts per search (default 48)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: all cores)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run the chunks on a Dask distributed scheduler (tcp://host:8786) instead")
+    parser.set_defaults(func=_run_singularity)
+
+
+def _add_design_sweep_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = _new_command(
+        subparsers, common, "design-sweep", "vary Design fields over ranges: workspace, GCI, conditioning, torque",
+        "Vary Design fields over the ranges of a TOML config (a grid or a seeded Latin hypercube) and\n"
+        "compute per design the workspace volume, GCI, worst condition number in a task box and the\n"
+        "peak holding torque.  Writes DIR/designs.parquet (designs that cannot be built or assembled\n"
+        "are recorded with a status and a reason) and a Pareto plot with the paper's design marked.\n"
+        "The config's [base] table (or --design) gives the fields that are not varied.",
+    )
+    parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="coarse per-design grids: a smoke run under 30 s")
+    parser.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: all cores)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run the chunks on a Dask distributed scheduler (tcp://host:8786) instead")
+    parser.set_defaults(func=_run_design_sweep)
+
+
 #: The subcommands, in the order ``rss6 --help`` lists them.  To add one, write
 #: ``_add_<name>_command(subparsers, common)`` and append it here.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], None], ...] = (
@@ -362,6 +426,9 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
     _add_model_error_command,
     _add_reproduce_command,
     _add_loads_command,
+    _add_workspace_command,
+    _add_singularity_command,
+    _add_design_sweep_command,
 )
 
 
@@ -720,4 +787,59 @@ def _run_loads(args: argparse.Namespace, design: Design) -> int:
     header, rows = peaks_rows(summary)
     print(console_table(header, rows))
     print(f"\nwrote {args.out / 'histories.parquet'}, {args.out / 'peaks.json'} and {args.out / 'report.md'}")
+
+
+def _run_workspace(args: argparse.Namespace, design: Design) -> int:
+    from .analysis import workspace_sweep as ws  # lazy: heavy (pyarrow, matplotlib, Pinocchio)
+    from .analysis.sweep_executor import executor_from_args
+
+    settings = ws.QUICK if args.quick else ws.FULL
+    changes = {"rotation_rpy_rad": None if args.rpy is None else tuple(math.radians(a) for a in args.rpy),
+               "tilt_rad": None if args.tilt is None else math.radians(args.tilt),
+               "resolution_m": None if args.resolution is None else args.resolution * _MM,
+               "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit}
+    settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
+    summary = ws.run_workspace(args.out, design, settings, executor_from_args(args))
+    rows = []
+    for name, unit, scale in (("position_workspace", "volume_m3", 1e9), ("orientation_workspace", "volume_rad3", 1.0),
+                              ("dexterous_workspace", "volume_m3", 1e9)):
+        part = summary[name]
+        shown = "mm³" if unit == "volume_m3" else "rad³"
+        gci = part.get("gci")
+        rows.append([name, f"{part[unit] * scale:.4g} {shown}", "—" if gci is None else f"{gci:.3f}"])
+    print(_table(["workspace", "volume", "GCI"], rows))
+    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'} and PNG slices")
+    return EXIT_OK
+
+
+def _run_singularity(args: argparse.Namespace, design: Design) -> int:
+    from .analysis import singularity_sweep as ss  # lazy: heavy (SciPy, matplotlib)
+    from .analysis.sweep_executor import executor_from_args
+
+    settings = ss.QUICK if args.quick else ss.FULL
+    settings = dataclasses.replace(settings, seed=args.seed, **({} if args.starts is None else {"starts": args.starts}))
+    summary = ss.run_singularity(args.out, design, settings, executor_from_args(args))
+    nearest, ball = summary["nearest_type_ii"], summary["singularity_free_ball"]
+    if nearest.get("position_m") is None:
+        print(f"no type II singularity found from {nearest['starts']} starts")
+    else:
+        print(f"nearest type II singularity: {nearest['distance_m'] / _MM:.4g} mm and "
+              f"{math.degrees(nearest['distance_rad']):.4g}° from home, "
+              f"σ_min/σ_max = {nearest['sigma_min_relative']:.3g}")
+    if ball["radius_m"] is not None:
+        print(f"singularity-free ball of positions around home: radius {ball['radius_m'] / _MM:.4g} mm "
+              f"(limited by {ball['limited_by']})")
+    print(f"\nwrote {args.out / 'summary.json'} and PNG maps")
+    return EXIT_OK
+
+
+def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
+    from .analysis import design_sweep as ds  # lazy: heavy (pyarrow, matplotlib, Pinocchio)
+    from .analysis.sweep_executor import executor_from_args
+
+    config = ds.load_config(args.config, base=design if args.design_file or args.payload_kg is not None else None)
+    table = ds.run_design_sweep(args.out, config, quick=args.quick, executor=executor_from_args(args))
+    ok = sum(1 for status in table["status"] if status == "ok")
+    print(f"{len(table['status'])} designs, {ok} ok, {len(table['status']) - ok} failed (see status and reason)")
+    print(f"\nwrote {args.out / 'designs.parquet'} and {args.out / 'pareto.png'}")
     return EXIT_OK

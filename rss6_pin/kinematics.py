@@ -188,6 +188,40 @@ def inverse_kinematics(
     return theta[0] if single else theta
 
 
+def inverse_kinematics_masked(
+    design: Design,
+    position: ArrayLike,
+    rotation: ArrayLike,
+    branch: int = HOME_BRANCH,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Motor angles of many poses (Eqs. 3-6) that never raise for an unreachable pose: for sweeps.
+
+    Parameters are those of :func:`inverse_kinematics`.
+
+    Returns
+    -------
+    theta : ndarray, shape (6,) or (N, 6)
+        θ_i [rad] in (−π, π]; NaN for each leg that cannot reach its pose (Γ_i < 0).
+    reachable : ndarray of bool, shape (6,) or (N, 6)
+        Γ_i ≥ 0 per pose and leg (Eq. 4); a pose is reachable iff its whole row is True.
+    gamma : ndarray, shape (6,) or (N, 6)
+        Γ_i of Eq. (4) [m²].
+
+    Raises
+    ------
+    InvalidInputError
+        For a malformed position or rotation or a bad ``branch`` (never for an unreachable pose).
+    """
+    if branch not in (-1, 1):
+        raise InvalidInputError("branch", branch, "must be -1 or +1")
+    p, r, single = as_poses(position, rotation)
+    g, p_i, x, y = _gamma_terms(design, p, r)
+    ok = g >= 0.0
+    root = branch * np.sqrt(np.where(ok, g, 0.0))
+    theta = np.where(ok, np.arctan2(p_i * y + x * root, p_i * x - y * root), np.nan)
+    return (theta[0], ok[0], g[0]) if single else (theta, ok, g)
+
+
 def _solve_ik(design: Design, p: np.ndarray, r: np.ndarray, branch: int, single: bool) -> np.ndarray:
     """Eqs. (3)-(6) for validated (N, 3), (N, 3, 3) poses; returns (N, 6)."""
     g, p_i, x, y = _gamma_terms(design, p, r)

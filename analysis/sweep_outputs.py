@@ -1,0 +1,203 @@
+"""Files of the sweeps: Parquet tables written atomically, and PNG slices of gridded values.
+
+Tables go through pyarrow (one row group per chunk, so a grid of millions of points is never held
+as one table) to a temporary sibling that is renamed when complete.  Figures use matplotlib's
+object-oriented API at 150 dpi, lengths in mm and angles in degrees.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from matplotlib.colors import LogNorm, Normalize
+from matplotlib.figure import Figure
+
+from rss6_pin.design import Design
+from rss6_pin.kinematics import home_pose
+
+from .sweep_executor import Grid
+
+DPI = 150
+#: Rows per row group of points.parquet.
+ROWS_PER_GROUP = 1_000_000
+
+
+def write_parquet_atomic(path: Path, tables: Iterable[pa.Table]) -> Path:
+    """Write the row groups ``tables`` (one schema) to ``path`` through a temporary sibling and a rename."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    writer = None
+    try:
+        for table in tables:
+            writer = writer or pq.ParquetWriter(tmp, table.schema)
+            writer.write_table(table)
+        if writer is None:
+            raise ValueError(f"no rows to write to {path}")
+        writer.close()
+        writer = None
+        os.replace(tmp, path)
+    finally:
+        if writer is not None:
+            writer.close()
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _point_tables(kind: str, coordinates: np.ndarray, data: dict[str, np.ndarray], columns: Sequence[str]):
+    """Row groups of points.parquet for (N, 6) pose coordinates [x y z roll pitch yaw] and their measures."""
+    for start in range(0, len(coordinates), ROWS_PER_GROUP):
+        rows = slice(start, start + ROWS_PER_GROUP)
+        condition = data["condition"][rows]
+        arrays = [pa.array(coordinates[rows, k]) for k in range(6)] + [
+            pa.array(data["reachable"][rows]), pa.array(data["min_gamma_m2"][rows]),
+            pa.array(condition, mask=~np.isfinite(condition)), pa.array(np.full(len(condition), kind))]
+        yield pa.Table.from_arrays(arrays, names=list(columns))
+
+
+POINT_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable", "min_gamma_m2",
+                 "condition", "workspace")
+
+
+def write_workspace_points(path: Path, design: Design, settings, position: dict, orientation: dict) -> Path:
+    """DIR/points.parquet: one row per pose of the position and orientation grids (world frame, SI).
+
+    ``condition`` is null where the pose is out of reach; ``workspace`` says which grid the row is of.
+    """
+    home = home_pose(design)[0]
+    grid = position["grid"]
+    xyz = home + grid.points()
+    pos = np.concatenate([xyz, np.broadcast_to(settings.rotation_rpy_rad, xyz.shape)], axis=1)
+    rpy_grid = orientation["grid"]
+    at = np.asarray(orientation["summary"]["position_m"])
+    angles = rpy_grid.points()
+    ori = np.concatenate([np.broadcast_to(at, angles.shape), angles], axis=1)
+
+    def tables():
+        yield from _point_tables("position", pos, position["data"], POINT_COLUMNS)
+        yield from _point_tables("orientation", ori, orientation["data"], POINT_COLUMNS)
+
+    return write_parquet_atomic(path, tables())
+
+
+# ----------------------------------------------------------------------------- slices
+@dataclass(frozen=True)
+class Panel:
+    """One slice of a gridded value: plane axes (i, j) of the grid, the index along the third axis."""
+
+    grid: Grid
+    values: np.ndarray
+    plane: tuple[int, int]
+    fixed_index: int
+    scale: tuple[float, float, float]
+    labels: tuple[str, str, str]
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def image(self) -> np.ndarray:
+        cube = self.values.reshape(self.grid.counts)
+        other = 3 - sum(self.plane)
+        taken = np.take(cube, self.fixed_index, axis=other)
+        return taken if self.plane[0] < self.plane[1] else taken.T
+
+    def title(self) -> str:
+        other = 3 - sum(self.plane)
+        value = (self.grid.lo[other] + self.fixed_index * self.grid.step[other] + self.offset[other])
+        name, unit = self.labels[other].rstrip("]").split(" [")
+        return f"{name} = {round(value * self.scale[other], 6):.4g} {unit}"
+
+
+def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: bool, title: str,
+                columns: int = 3) -> Path:
+    """A PNG of ``panels`` sharing one colour scale (unreachable or missing values left white)."""
+    finite = np.concatenate([p.image()[np.isfinite(p.image())].ravel() for p in panels])
+    if log:
+        finite = finite[finite > 0]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (1.0, 10.0)
+    norm = LogNorm(lo, max(hi, lo * 1.001)) if log else Normalize(lo, max(hi, lo + 1e-12))
+    rows = -(-len(panels) // columns)
+    fig = Figure(figsize=(4.2 * columns, 3.6 * rows), dpi=DPI, layout="constrained")
+    axes = fig.subplots(rows, columns, squeeze=False)
+    image = None
+    for ax, panel in zip(axes.ravel(), panels, strict=False):
+        i, j = panel.plane
+        grid = panel.grid
+        extent = [(grid.lo[k] + panel.offset[k] + d * grid.step[k] * (grid.counts[k] - 1)) * panel.scale[k]
+                  for k in (i, j) for d in (0, 1)]
+        data = np.where(np.isfinite(panel.image()), panel.image(), np.nan)
+        image = ax.imshow(data.T, origin="lower", extent=extent, aspect="auto", norm=norm, cmap="viridis",
+                          interpolation="nearest")
+        ax.set_xlabel(panel.labels[i])
+        ax.set_ylabel(panel.labels[j])
+        ax.set_title(panel.title(), fontsize=9)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    fig.colorbar(image, ax=axes.ravel().tolist(), label=colour_label, shrink=0.9)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+_XYZ_LABELS = ("x [mm]", "y [mm]", "z [mm]")
+_RPY_LABELS = ("roll [deg]", "pitch [deg]", "yaw [deg]")
+
+
+def _nearest_index(grid: Grid, axis: int, value: float) -> int:
+    return int(np.clip(np.round((value - grid.lo[axis]) / grid.step[axis]), 0, grid.counts[axis] - 1))
+
+
+def workspace_panels(position: tuple[Grid, np.ndarray], orientation: tuple[Grid, np.ndarray],
+                     home_m: np.ndarray, reachable_z: tuple[float, float], heights: int = 4) -> list[Panel]:
+    """x-y slices at ``heights`` heights over the reachable z range, x-z at y = home, roll-pitch at yaw 0."""
+    grid, values = position
+    offset = tuple(float(v) for v in home_m)
+    mm, deg = (1e3,) * 3, (180.0 / np.pi,) * 3
+    z_values = np.linspace(*reachable_z, heights + 2)[1:-1]
+    panels = [Panel(grid, values, (0, 1), _nearest_index(grid, 2, z), mm, _XYZ_LABELS, offset) for z in z_values]
+    panels.append(Panel(grid, values, (0, 2), _nearest_index(grid, 1, 0.0), mm, _XYZ_LABELS, offset))
+    rpy_grid, rpy_values = orientation
+    panels.append(Panel(rpy_grid, rpy_values, (0, 1), _nearest_index(rpy_grid, 2, 0.0), deg, _RPY_LABELS))
+    return panels
+
+
+def write_workspace_figures(out: Path, position: dict, orientation: dict) -> list[Path]:
+    """workspace_condition.png (κ on the fine grids) and workspace_torque.png (peak holding torque)."""
+    home = position["home_m"]
+    box = np.asarray(position["summary"]["bounding_box_m"])[2] - home[2]
+    paths = []
+    for name, pick, label, log in (
+        ("workspace_condition.png", lambda s: (s["grid"], s["data"]["condition"]),
+         "condition number κ of [J_v, J_ω / r_p]", True),
+        ("workspace_torque.png", lambda s: (s["torque"][0], s["torque"][2]),
+         "peak static holding torque max |τ_i| [N·m]", False),
+    ):
+        panels = workspace_panels(pick(position), pick(orientation), home, (box[0], box[1]))
+        rot = np.degrees(position["summary"]["rotation_rpy_rad"])
+        title = (f"Position workspace at rpy = ({rot[0]:.3g}, {rot[1]:.3g}, {rot[2]:.3g})° (x-y, x-z slices) "
+                 "and orientation workspace at its position (roll-pitch at yaw 0); white: out of reach")
+        paths.append(plot_panels(out / name, panels, label, log, title))
+    return paths
+
+
+def write_singularity_figures(out: Path, design: Design, maps: dict, nearest: dict) -> list[Path]:
+    """singularity_det_jq.png, singularity_det_jx.png, singularity_sigma_min.png over the three slices."""
+    home = tuple(float(v) for v in home_pose(design)[0])
+    mm, deg = (1e3,) * 3, (180.0 / np.pi,) * 3
+    layout = {"xy": ((0, 1), mm, _XYZ_LABELS, home), "xz": ((0, 2), mm, _XYZ_LABELS, home),
+              "rp": ((0, 1), deg, _RPY_LABELS, (0.0, 0.0, 0.0))}
+    paths = []
+    for key, name, label in (
+        ("det_jq", "singularity_det_jq.png", "|det J_q| [m¹²] (type I: zero on the Γ_i = 0 boundary)"),
+        ("det_jx", "singularity_det_jx.png", "|det J_x| [m⁹] (type II)"),
+        ("sigma_min_relative", "singularity_sigma_min.png", "σ_min / σ_max of J_x,h (type II)"),
+    ):
+        panels = [Panel(grid, np.abs(data[key]), layout[slice_name][0], 0, *layout[slice_name][1:])
+                  for slice_name, (grid, data) in maps.items()]
+        distance = nearest.get("weighted_distance_m")
+        where = "" if distance is None else f"; nearest type II at {distance * 1e3:.3g} mm (weighted) from home"
+        title = f"Singularity measures: x-y at home height and x-z (R = I), roll-pitch at home{where}"
+        paths.append(plot_panels(out / name, panels, label, True, title))
+    return paths
