@@ -291,7 +291,7 @@ def connect(address: str, timeout_s: float = SCHEDULER_TIMEOUT_S):
         raise InvalidInputError("scheduler", address,
                                 "needs Dask distributed: pip install 'rss6-pin[distributed]'") from exc
     try:
-        return Client(address, timeout=f"{timeout_s}s", set_as_default=False)
+        return Client(address, timeout=f"{timeout_s}s")
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         raise InvalidInputError("scheduler", address,
                                 f"cannot be reached within {timeout_s:g} s ({type(exc).__name__}: {exc})") from exc

@@ -119,8 +119,9 @@ def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: boo
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (1.0, 10.0)
     norm = LogNorm(lo, max(hi, lo * 1.001)) if log else Normalize(lo, max(hi, lo + 1e-12))
     rows = -(-len(panels) // columns)
-    fig = Figure(figsize=(4.2 * columns, 3.6 * rows), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(4.2 * columns + 1.2, 3.6 * rows + 0.6), dpi=DPI)  # fixed margins: no layout engine
     axes = fig.subplots(rows, columns, squeeze=False)
+    fig.subplots_adjust(left=0.06, right=0.86, bottom=0.1, top=0.9, wspace=0.3, hspace=0.4)
     image = None
     for ax, panel in zip(axes.ravel(), panels, strict=False):
         i, j = panel.plane
@@ -135,8 +136,8 @@ def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: boo
         ax.set_title(panel.title(), fontsize=9)
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
-    fig.colorbar(image, ax=axes.ravel().tolist(), label=colour_label, shrink=0.9)
-    fig.suptitle(title)
+    fig.colorbar(image, cax=fig.add_axes((0.89, 0.12, 0.015, 0.76)), label=colour_label)
+    fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=DPI)
     return path
 
@@ -201,3 +202,31 @@ def write_singularity_figures(out: Path, design: Design, maps: dict, nearest: di
         title = f"Singularity measures: x-y at home height and x-z (R = I), roll-pitch at home{where}"
         paths.append(plot_panels(out / name, panels, label, True, title))
     return paths
+
+
+def write_design_outputs(out: Path, table: dict[str, np.ndarray], fields: Sequence[str]) -> list[Path]:
+    """DIR/designs.parquet (one row per design) and DIR/pareto.png (volume against peak holding torque)."""
+    columns = {key: pa.array(value) for key, value in table.items()}
+    parquet = write_parquet_atomic(out / "designs.parquet", [pa.table(columns)])
+    ok = table["status"] == "ok"
+    fig = Figure(figsize=(7.5, 5.0), dpi=DPI, layout="constrained")
+    ax = fig.subplots()
+    volume_cm3 = table["volume_m3"] * 1e6
+    torque = table["peak_holding_torque_nm"]
+    points = ax.scatter(torque[ok], volume_cm3[ok], c=table["gci"][ok], cmap="viridis", s=28, label="designs")
+    fig.colorbar(points, ax=ax, label="GCI (global conditioning index)")
+    front = table["pareto"]
+    order = np.argsort(torque[front])
+    ax.plot(torque[front][order], volume_cm3[front][order], "k--", lw=1, label="Pareto front")
+    paper = table["is_paper"]
+    if np.any(paper & ok):
+        ax.plot(torque[paper], volume_cm3[paper], marker="*", ms=16, color="tab:red", ls="none",
+                label="the paper's design")
+    ax.set_xlabel("peak static holding torque over the task box [N·m]")
+    ax.set_ylabel("workspace volume at R = I [cm³]")
+    failed = int(np.count_nonzero(~ok))
+    ax.set_title(f"{int(np.count_nonzero(ok))} designs varying {', '.join(fields)}"
+                 + (f"; {failed} could not be built or assembled" if failed else ""), fontsize=9)
+    ax.legend(loc="best", fontsize=8)
+    fig.savefig(out / "pareto.png", dpi=DPI)
+    return [parquet, out / "pareto.png"]

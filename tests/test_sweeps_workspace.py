@@ -1,0 +1,168 @@
+"""Workspace sweeps: the non-raising IK, volumes against Monte Carlo, reachability against the single-pose IK.
+
+References: the raising single-pose ``inverse_kinematics`` and ``gamma`` (another code path of Eqs. 3-4);
+an independent Monte-Carlo volume estimate drawn with the core's ``gamma``; the condition number of the
+core's ``singularity_measures`` (J assembled another way, condition by ``np.linalg.cond``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from rss6_pin import Design
+from rss6_pin.analysis import workspace_sweep as ws
+from rss6_pin.analysis.sweep_executor import Executor, Grid
+from rss6_pin.errors import InvalidInputError, UnreachablePoseError
+from rss6_pin.jacobian import singularity_measures
+from rss6_pin.kinematics import gamma, home_pose, inverse_kinematics, inverse_kinematics_masked
+from rss6_pin.rotations import rpy
+
+DESIGN = Design.paper()
+HOME = home_pose(DESIGN)[0]
+SERIAL = Executor(workers=1, progress=False)
+#: Coarse settings for tests: every grid a few thousand points.
+TINY = ws.WorkspaceSettings(resolution_m=0.01, search_resolution_m=0.02, orientation_step_rad=math.radians(4.0),
+                            orientation_search_step_rad=math.radians(8.0), dexterous_resolution_m=0.02,
+                            cone_rings=1, cone_azimuths=4, torque_resolution_m=0.06,
+                            torque_step_rad=math.radians(16.0))
+
+
+def _box_poses(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Poses around home, about half of them out of reach."""
+    position = HOME + rng.uniform(-0.12, 0.12, size=(n, 3))
+    rotation = rpy(*rng.uniform(-0.3, 0.3, size=(3, n)))
+    return position, rotation
+
+
+def test_masked_ik_matches_the_raising_ik_and_gamma() -> None:
+    position, rotation = _box_poses(np.random.default_rng(1), 400)
+    theta, ok, g = inverse_kinematics_masked(DESIGN, position, rotation)
+    np.testing.assert_array_equal(g, gamma(DESIGN, position, rotation))  # same Eq. (4), bit for bit
+    np.testing.assert_array_equal(ok, g >= 0.0)
+    assert np.array_equal(np.isnan(theta), ~ok)
+    good = np.all(ok, axis=1)
+    assert 0 < good.sum() < len(good)
+    # 1e-12 rad: both evaluate the same closed form; only the order of operations may differ.
+    np.testing.assert_allclose(theta[good], inverse_kinematics(DESIGN, position[good], rotation[good]), atol=1e-12)
+    one = inverse_kinematics_masked(DESIGN, HOME, np.eye(3))
+    assert one[0].shape == (6,) and np.all(one[1]) and np.allclose(one[0], 0.0, atol=1e-12)
+    with pytest.raises(InvalidInputError, match="branch"):
+        inverse_kinematics_masked(DESIGN, HOME, np.eye(3), branch=0)
+
+
+def test_reported_reachable_passes_the_single_pose_ik_and_unreachable_fails_it() -> None:
+    grid = ws.position_grid(DESIGN, np.eye(3), TINY)
+    data = ws.position_chunk(DESIGN, np.eye(3)[None], grid, (0, grid.size))
+    offsets = grid.points()
+    rng = np.random.default_rng(2)
+    reachable = rng.choice(np.flatnonzero(data["reachable"]), 20, replace=False)
+    unreachable = rng.choice(np.flatnonzero(~data["reachable"]), 20, replace=False)
+    for k in reachable:
+        inverse_kinematics(DESIGN, HOME + offsets[k], np.eye(3))
+    for k in unreachable:
+        with pytest.raises(UnreachablePoseError):
+            inverse_kinematics(DESIGN, HOME + offsets[k], np.eye(3))
+    # κ against singularity_measures (J built by the core, κ by np.linalg.cond): both are SVD ratios of
+    # the same matrix, so they agree to rounding, ~κ ε ≤ 1e-12 relative for κ < 1e3 here.
+    inside = reachable[data["condition"][reachable] < 1e3]
+    reference = singularity_measures(DESIGN, HOME + offsets[inside], np.eye(3)).condition
+    np.testing.assert_allclose(data["condition"][inside], reference, rtol=1e-9)
+    assert np.all(np.isnan(data["condition"][~data["reachable"]]))
+
+
+#: The box of offsets from home in which the volumes are compared: it cuts through the workspace's
+#: boundary on every side (SPEC: at R = I it spans about −59…+45 mm in x and −33…+155 mm in z).
+VOLUME_BOX = np.array([[-0.07, 0.05], [-0.06, 0.06], [-0.04, 0.08]])
+
+
+def _volume(step: float) -> tuple[float, float]:
+    """Reachable volume in VOLUME_BOX on a cell-centred grid of ``step``, and the grid's error bound."""
+    grid = Grid.over("volume box", VOLUME_BOX + np.array([step / 2, -step / 2]), step)  # cells tile the box
+    reachable = ws.position_chunk(DESIGN, np.eye(3)[None], grid, (0, grid.size), with_condition=False)["reachable"]
+    cube = reachable.reshape(grid.counts)
+    # Cells whose status differs from a neighbour's: only these can be misclassified by the grid.
+    boundary = np.zeros_like(cube)
+    for axis in range(3):
+        change = np.diff(cube, axis=axis) != 0
+        boundary |= np.pad(change, [(0, 1) if a == axis else (0, 0) for a in range(3)])
+        boundary |= np.pad(change, [(1, 0) if a == axis else (0, 0) for a in range(3)])
+    return float(reachable.sum() * step**3), float(boundary.sum() * step**3)
+
+
+def test_volume_converges_and_matches_monte_carlo() -> None:
+    results = {h: _volume(h) for h in (0.008, 0.004, 0.002)}
+    n = 400_000
+    samples = np.random.default_rng(3).uniform(VOLUME_BOX[:, 0], VOLUME_BOX[:, 1], size=(n, 3))
+    inside = np.all(gamma(DESIGN, HOME + samples, np.eye(3)) >= 0.0, axis=1)
+    box = float(np.prod(np.diff(VOLUME_BOX, axis=1)))
+    p = inside.mean()
+    assert 0.2 < p < 0.9  # the box really cuts the boundary
+    v_mc, sigma_mc = box * p, box * math.sqrt(p * (1 - p) / n)
+    for h, (volume, grid_error) in results.items():
+        # Grid error: at most the volume of the boundary cells; Monte Carlo: 4 standard errors.
+        assert abs(volume - v_mc) <= grid_error + 4 * sigma_mc, (h, volume, v_mc)
+    bounds = [results[h][1] for h in (0.008, 0.004, 0.002)]
+    assert bounds[0] > 1.6 * bounds[1] > 2.56 * bounds[2]  # the bound shrinks like h (ratio ≈ 2 per halving)
+    assert abs(results[0.002][0] - v_mc) < 0.01 * v_mc  # and the finest grid is within 1 % of Monte Carlo
+
+
+def test_dexterous_workspace_at_zero_tilt_is_the_position_workspace() -> None:
+    flat = ws.tilt_cone(0.0, 3, 8)
+    assert flat.shape == (1, 3, 3)
+    cone = ws.tilt_cone(math.radians(10.0), 2, 6)
+    assert cone.shape == (13, 3, 3)
+    tilt = np.degrees(np.arccos(np.clip(cone[:, 2, 2], -1, 1)))
+    np.testing.assert_allclose(np.sort(tilt)[[0, 1, -1]], [0.0, 5.0, 10.0], atol=1e-9)
+    grid = ws.position_grid(DESIGN, np.eye(3), TINY)
+    one = ws.position_chunk(DESIGN, np.eye(3)[None], grid, (0, grid.size), with_condition=False)
+    two = ws.position_chunk(DESIGN, np.stack([np.eye(3), np.eye(3)]), grid, (0, grid.size))
+    np.testing.assert_array_equal(one["reachable"], two["reachable"])
+    tilted = ws.position_chunk(DESIGN, cone, grid, (0, grid.size))
+    assert np.all(one["reachable"][tilted["reachable"]])  # the cone holds R = I: a subset
+    assert tilted["reachable"].sum() < one["reachable"].sum()
+
+
+def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
+    summary = ws.run_workspace(tmp_path, DESIGN, TINY, SERIAL)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["position_workspace"]["volume_m3"] == summary["position_workspace"]["volume_m3"]
+    position = on_disk["position_workspace"]
+    assert position["rotation_rpy_rad"] == [0.0, 0.0, 0.0] and position["resolution_m"] == TINY.resolution_m
+    assert np.asarray(position["bounding_box_m"]).shape == (3, 2)
+    assert 0.0 < position["gci"] <= 1.0
+    # The home pose is usable, so the largest ball and cube around it have a positive size.
+    assert 0 < position["largest_cube_half_width"] <= position["largest_ball_radius"] * math.sqrt(3) + 1e-12
+    assert 0.0 < on_disk["dexterous_workspace"]["volume_m3"] < position["volume_m3"]
+    assert on_disk["orientation_workspace"]["volume_rad3"] > 0
+    assert position["peak_holding_torque_nm"] > 0.2  # ≥ the 0.207 N·m of home (exact model, Table I)
+    table = pq.read_table(tmp_path / "points.parquet").to_pandas()
+    assert list(table.columns)[:9] == ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable",
+                                       "min_gamma_m2", "condition"]
+    assert len(table) == position["points"] + on_disk["orientation_workspace"]["points"]
+    assert table["condition"].isna().equals(~table["reachable"])
+    rows = table[table["workspace"] == "position"]
+    assert rows["reachable"].sum() * TINY.resolution_m**3 == pytest.approx(position["volume_m3"], rel=1e-12)
+    for name in ("workspace_condition.png", "workspace_torque.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_filters_shrink_the_usable_workspace(tmp_path) -> None:
+    settings = ws.WorkspaceSettings(**{**TINY.__dict__, "condition_limit": 5.0, "torque_limit_nm": 0.25})
+    position = ws.sweep_position(DESIGN, settings, tmp_path, SERIAL)
+    summary, data = position["summary"], position["data"]
+    assert summary["usable_volume_m3"] < summary["volume_m3"]
+    assert not np.any(position["usable"] & ~(data["condition"] <= 5.0))
+
+
+def test_bad_settings_and_absurd_grids_are_refused() -> None:
+    with pytest.raises(InvalidInputError, match="resolution_m"):
+        ws.WorkspaceSettings(resolution_m=-1.0)
+    with pytest.raises(InvalidInputError, match="tilt_rad"):
+        ws.WorkspaceSettings(tilt_rad=2.0)
+    with pytest.raises(InvalidInputError, match=r"position grid \(resolution_m\).*GB"):
+        ws.position_grid(DESIGN, np.eye(3), ws.WorkspaceSettings(resolution_m=1e-6, search_resolution_m=0.02))
