@@ -153,10 +153,11 @@ def check_memory(field: str, count: int, bytes_per_item: float, limit_bytes: flo
     limit = MEMORY_FRACTION * physical_memory_bytes() if limit_bytes is None else float(limit_bytes)
     estimate = float(count) * float(bytes_per_item)
     if not estimate <= limit:
+        share = f" ({MEMORY_FRACTION:g} of the physical memory)" if limit_bytes is None else ""
         raise InvalidInputError(
             field, f"{float(count):.4g} points",
             f"needs about {estimate / 1e9:.4g} GB ({bytes_per_item:g} bytes per point), more than the "
-            f"{limit / 1e9:.4g} GB allowed ({MEMORY_FRACTION:g} of the physical memory): use a coarser grid",
+            f"{limit / 1e9:.4g} GB allowed{share}: use a coarser grid",
         )
     return estimate
 

@@ -85,7 +85,7 @@ def test_memory_estimate_refuses_an_absurd_grid() -> None:
     assert sx.check_memory("grid", 1000, 100) == 1e5
     with pytest.raises(InvalidInputError, match=r"grid = '1e\+12 points'.*GB"):
         sx.check_memory("grid", 10**12, 96)
-    with pytest.raises(InvalidInputError, match=r"more than the 1e-06 GB allowed"):
+    with pytest.raises(InvalidInputError, match=r"about 1e-06 GB .* more than the 9.99e-07 GB allowed: use"):
         sx.check_memory("grid", 100, 10, limit_bytes=999)
 
 
