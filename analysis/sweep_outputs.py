@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from matplotlib.colors import LogNorm, Normalize
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from rss6_pin.design import Design
@@ -112,23 +112,32 @@ class Panel:
 
 def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: bool, title: str,
                 columns: int = 3) -> Path:
-    """A PNG of ``panels`` sharing one colour scale (unreachable or missing values left white)."""
-    finite = np.concatenate([p.image()[np.isfinite(p.image())].ravel() for p in panels])
-    if log:
-        finite = finite[finite > 0]
-    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (1.0, 10.0)
-    norm = LogNorm(lo, max(hi, lo * 1.001)) if log else Normalize(lo, max(hi, lo + 1e-12))
+    """A PNG of ``panels`` sharing one colour scale (unreachable or missing values left white).
+
+    With ``log`` the colours are log₁₀ of the values (plain tick labels: no mathtext, which is slow).
+    """
+    def shown(panel: Panel) -> np.ndarray:
+        image = panel.image()
+        if not log:
+            return np.where(np.isfinite(image), image, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(np.isfinite(image) & (image > 0), np.log10(image), np.nan)
+
+    images = [shown(p) for p in panels]
+    finite = np.concatenate([image[np.isfinite(image)].ravel() for image in images])
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    norm = Normalize(lo, max(hi, lo + 1e-12))
+    colour_label = f"log₁₀ {colour_label}" if log else colour_label
     rows = -(-len(panels) // columns)
     fig = Figure(figsize=(4.2 * columns + 1.2, 3.6 * rows + 0.6), dpi=DPI)  # fixed margins: no layout engine
     axes = fig.subplots(rows, columns, squeeze=False)
     fig.subplots_adjust(left=0.06, right=0.86, bottom=0.1, top=0.9, wspace=0.3, hspace=0.4)
     image = None
-    for ax, panel in zip(axes.ravel(), panels, strict=False):
+    for ax, panel, data in zip(axes.ravel(), panels, images, strict=False):
         i, j = panel.plane
         grid = panel.grid
         extent = [(grid.lo[k] + panel.offset[k] + d * grid.step[k] * (grid.counts[k] - 1)) * panel.scale[k]
                   for k in (i, j) for d in (0, 1)]
-        data = np.where(np.isfinite(panel.image()), panel.image(), np.nan)
         image = ax.imshow(data.T, origin="lower", extent=extent, aspect="auto", norm=norm, cmap="viridis",
                           interpolation="nearest")
         ax.set_xlabel(panel.labels[i])

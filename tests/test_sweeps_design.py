@@ -1,0 +1,101 @@
+"""Design sweeps: configs are checked, failed designs are recorded, the Pareto front is right; the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from rss6_pin import Design
+from rss6_pin.analysis import design_sweep as ds
+from rss6_pin.analysis.sweep_executor import Executor
+from rss6_pin.cli import main
+from rss6_pin.errors import InvalidInputError
+
+SERIAL = Executor(workers=1, progress=False)
+
+
+def _config(tmp_path, text: str):
+    path = tmp_path / "sweep.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_design_that_cannot_be_built_is_recorded_and_the_sweep_goes_on(tmp_path) -> None:
+    # l2 = 0.15 m is shorter than the 0.224 m from A_i to B_i at θ = 0: Design refuses it.
+    config = ds.load_config(_config(tmp_path, """
+method = "grid"
+[fields.l2]
+range = [0.15, 0.285]
+points = 2
+[fields.r_p]
+range = [0.135, 0.145]
+points = 2
+"""))
+    table = ds.run_design_sweep(tmp_path / "out", config, quick=True, executor=SERIAL)
+    assert list(table["status"]) == ["invalid", "invalid", "ok", "ok", "ok"]
+    assert "'l2'" in table["reason"][0] and table["reason"][2] == ""
+    assert np.isnan(table["volume_m3"][0]) and np.all(table["volume_m3"][2:] > 0)
+    paper = table["is_paper"]
+    assert list(paper) == [False] * 4 + [True]
+    # The last grid design is the paper's (l2 = 0.285, r_p = 0.145): the same metrics as the base row.
+    for name in ds.METRICS:
+        assert table[name][3] == table[name][4]
+    rows = pq.read_table(tmp_path / "out" / "designs.parquet").to_pandas()
+    assert list(rows["status"]) == list(table["status"])
+    assert {"l2", "r_p", "volume_m3", "gci", "worst_condition", "peak_holding_torque_nm", "status",
+            "reason"} <= set(rows.columns)
+    assert (tmp_path / "out" / "pareto.png").stat().st_size > 10_000
+
+
+def test_latin_hypercube_is_seeded_and_spans_the_ranges(tmp_path) -> None:
+    text = 'method = "lhs"\nsamples = 8\nseed = 3\n[fields.r_p]\nrange = [0.12, 0.17]\n' \
+           '[fields."payload_offset[2]"]\nrange = [0.0, 0.05]\n'
+    one, two = (ds.load_config(_config(tmp_path, text)) for _ in range(2))
+    np.testing.assert_array_equal(one.values, two.values)
+    assert one.values.shape == (8, 2)
+    # Latin hypercube: exactly one sample in each eighth of each range.
+    for k, (lo, hi) in enumerate([(0.12, 0.17), (0.0, 0.05)]):
+        bins = np.floor((one.values[:, k] - lo) / (hi - lo) * 8).astype(int)
+        assert sorted(bins) == list(range(8))
+    design = ds.apply_values(Design.paper(), one.fields, one.values[0])
+    assert design.payload_offset == (0.0, 0.0, one.values[0, 1]) and design.r_p == one.values[0, 0]
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("[fields.l3]\nrange = [0.1, 0.2]\n", "fields.l3 = 'l3': is not a Design field"),
+    ("[fields.l2]\nrange = [0.3, 0.2]\n", r"fields.l2.range = \[0.3, 0.2\]: is empty or inverted"),
+    ("[fields.l2]\nrange = [0.2, 0.2]\n", "is empty or inverted"),
+    ("[fields.lambda_p]\nrange = [0.2, 0.3]\n", "is a sequence"),
+    ("[fields.l2]\nrange = [0.2]\n", r"must be \[lo, hi\]"),
+    ('method = "sobol"\n[fields.l2]\nrange = [0.2, 0.3]\n', "method = 'sobol'"),
+    ("sample = 3\n[fields.l2]\nrange = [0.2, 0.3]\n", "sample = 3: unknown key"),
+    ("[base]\nl9 = 1.0\n[fields.l2]\nrange = [0.2, 0.3]\n", "base.l9"),
+    ("method = 'lhs'\nsamples = 0\n[fields.l2]\nrange = [0.2, 0.3]\n", "samples = 0"),
+    ("", "the config must vary at least one field"),
+])
+def test_bad_configs_name_the_field_and_value(tmp_path, text, match) -> None:
+    with pytest.raises(InvalidInputError, match=match):
+        ds.load_config(_config(tmp_path, text))
+
+
+def test_pareto_front_against_brute_force() -> None:
+    rng = np.random.default_rng(5)
+    volume, torque = rng.uniform(size=40), rng.uniform(size=40)
+    volume[3] = np.nan
+    front = ds.pareto_front(volume, torque)
+    for k in range(40):
+        others = [j for j in range(40) if j != k and np.isfinite(volume[j])]
+        dominated = any(volume[j] >= volume[k] and torque[j] <= torque[k] for j in others)
+        assert front[k] == (np.isfinite(volume[k]) and not dominated)
+
+
+def test_cli_design_sweep_and_a_clear_error(tmp_path, capsys) -> None:
+    good = _config(tmp_path, 'method = "lhs"\nsamples = 1\n[fields.r_p]\nrange = [0.14, 0.15]\n')
+    assert main(["design-sweep", "--config", str(good), "--out", str(tmp_path / "cli"), "--quick",
+                 "--workers", "1"]) == 0
+    assert "2 designs, 2 ok" in capsys.readouterr().out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[fields.r_q]\nrange = [0.1, 0.2]\n")
+    assert main(["design-sweep", "--config", str(bad), "--out", str(tmp_path / "bad")]) == 2
+    assert "fields.r_q = 'r_q': is not a Design field" in capsys.readouterr().err
