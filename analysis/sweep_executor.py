@@ -45,6 +45,9 @@ MEMORY_FRACTION = 0.5
 #: that an interrupted sweep loses little and that both cores get many chunks.
 POSES_PER_CHUNK = 100_000
 
+#: Recorded in every fingerprint: bump it when a task's output changes, so that old chunks are refused.
+CHUNK_FORMAT = 1
+
 Task = Callable[[object], dict[str, np.ndarray]]
 
 
@@ -239,7 +242,7 @@ def run_sweep(
     """
     directory = Path(directory)
     (directory / "chunks").mkdir(parents=True, exist_ok=True)
-    _check_fingerprint(directory, {**fingerprint, "chunks": len(arguments)})
+    _check_fingerprint(directory, {**fingerprint, "chunks": len(arguments), "format": CHUNK_FORMAT})
     paths = [directory / "chunks" / f"{k:05d}.npz" for k in range(len(arguments))]
     missing = [k for k, path in enumerate(paths) if not path.exists()]
     reused = len(paths) - len(missing)

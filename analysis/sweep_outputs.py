@@ -48,19 +48,20 @@ def write_parquet_atomic(path: Path, tables: Iterable[pa.Table]) -> Path:
     return path
 
 
-def _point_tables(kind: str, coordinates: np.ndarray, data: dict[str, np.ndarray], columns: Sequence[str]):
-    """Row groups of points.parquet for (N, 6) pose coordinates [x y z roll pitch yaw] and their measures."""
-    for start in range(0, len(coordinates), ROWS_PER_GROUP):
-        rows = slice(start, start + ROWS_PER_GROUP)
-        condition = data["condition"][rows]
-        arrays = [pa.array(coordinates[rows, k]) for k in range(6)] + [
-            pa.array(data["reachable"][rows]), pa.array(data["min_gamma_m2"][rows]),
-            pa.array(condition, mask=~np.isfinite(condition)), pa.array(np.full(len(condition), kind))]
-        yield pa.Table.from_arrays(arrays, names=list(columns))
-
-
 POINT_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable", "min_gamma_m2",
                  "condition", "workspace")
+
+
+def _point_tables(kind: str, grid: Grid, coordinates, data: dict[str, np.ndarray]):
+    """Row groups of points.parquet; ``coordinates(points)`` maps grid points to (n, 6) [x y z roll pitch yaw]."""
+    for start in range(0, grid.size, ROWS_PER_GROUP):
+        rows = slice(start, min(start + ROWS_PER_GROUP, grid.size))
+        pose = coordinates(grid.points(rows.start, rows.stop))
+        condition = data["condition"][rows]
+        arrays = [pa.array(pose[:, k]) for k in range(6)] + [
+            pa.array(data["reachable"][rows]), pa.array(data["min_gamma_m2"][rows]),
+            pa.array(condition, mask=~np.isfinite(condition)), pa.array(np.full(len(condition), kind))]
+        yield pa.Table.from_arrays(arrays, names=list(POINT_COLUMNS))
 
 
 def write_workspace_points(path: Path, design: Design, settings, position: dict, orientation: dict) -> Path:
@@ -69,17 +70,17 @@ def write_workspace_points(path: Path, design: Design, settings, position: dict,
     ``condition`` is null where the pose is out of reach; ``workspace`` says which grid the row is of.
     """
     home = home_pose(design)[0]
-    grid = position["grid"]
-    xyz = home + grid.points()
-    pos = np.concatenate([xyz, np.broadcast_to(settings.rotation_rpy_rad, xyz.shape)], axis=1)
-    rpy_grid = orientation["grid"]
     at = np.asarray(orientation["summary"]["position_m"])
-    angles = rpy_grid.points()
-    ori = np.concatenate([np.broadcast_to(at, angles.shape), angles], axis=1)
+
+    def position_rows(offsets):
+        return np.concatenate([home + offsets, np.broadcast_to(settings.rotation_rpy_rad, offsets.shape)], axis=1)
+
+    def orientation_rows(angles):
+        return np.concatenate([np.broadcast_to(at, angles.shape), angles], axis=1)
 
     def tables():
-        yield from _point_tables("position", pos, position["data"], POINT_COLUMNS)
-        yield from _point_tables("orientation", ori, orientation["data"], POINT_COLUMNS)
+        yield from _point_tables("position", position["grid"], position_rows, position["data"])
+        yield from _point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"])
 
     return write_parquet_atomic(path, tables())
 

@@ -298,6 +298,10 @@ def sub_grid(grid: Grid, step: float) -> tuple[Grid, np.ndarray]:
 
 
 # ----------------------------------------------------------------------------- measures
+#: Grid points handled at once by the measures and the Parquet writer (bounded memory on large grids).
+BLOCK = 1_000_000
+
+
 def workspace_measures(grid: Grid, data: dict[str, np.ndarray], usable: np.ndarray, unit: str) -> dict:
     """Volume, bounding box and GCI of a swept grid, and the largest ball and cube around 0 wholly usable.
 
@@ -307,18 +311,26 @@ def workspace_measures(grid: Grid, data: dict[str, np.ndarray], usable: np.ndarr
     """
     cell = float(np.prod(grid.step))
     reachable = data["reachable"]
-    points = grid.points()
-    inside = points[reachable]
-    nearest = points[~usable] if np.any(~usable) else np.empty((0, grid.points(0, 1).shape[1]))
+    cube = reachable.reshape(grid.counts)
+    box = []
+    for axis in range(len(grid.counts)):
+        present = np.flatnonzero(np.any(cube, axis=tuple(a for a in range(cube.ndim) if a != axis)))
+        box.append([float(grid.axis(axis)[present[0]]), float(grid.axis(axis)[present[-1]])] if present.size else None)
+    ball, half_width = math.inf, math.inf
+    for start, stop in chunk_bounds(grid.size, BLOCK):
+        outside = grid.points(start, stop)[~usable[start:stop]]
+        if len(outside):
+            ball = min(ball, float(np.linalg.norm(outside, axis=1).min()))
+            half_width = min(half_width, float(np.abs(outside).max(axis=1).min()))
     result = {
         f"volume_{unit}": float(np.count_nonzero(reachable) * cell),
         f"usable_volume_{unit}": float(np.count_nonzero(usable) * cell),
         "grid": grid.to_dict(),
         "points": int(grid.size),
         "reachable_points": int(np.count_nonzero(reachable)),
-        "bounding_box": np.stack([inside.min(axis=0), inside.max(axis=0)], axis=1).tolist() if len(inside) else None,
-        "largest_ball_radius": float(np.linalg.norm(nearest, axis=1).min()) if len(nearest) else None,
-        "largest_cube_half_width": float(np.abs(nearest).max(axis=1).min()) if len(nearest) else None,
+        "bounding_box": box if box[0] is not None else None,
+        "largest_ball_radius": None if math.isinf(ball) else ball,
+        "largest_cube_half_width": None if math.isinf(half_width) else half_width,
     }
     if "condition" in data and np.any(reachable):
         kappa = data["condition"][reachable]
@@ -330,9 +342,12 @@ def workspace_measures(grid: Grid, data: dict[str, np.ndarray], usable: np.ndarr
 
 def nearest_sample(grid: Grid, sub: Grid, stride: np.ndarray, values: np.ndarray) -> np.ndarray:
     """For each point of ``grid``, the value of the nearest point of its sub-grid ``sub``."""
-    index = np.stack(np.unravel_index(np.arange(grid.size), grid.counts), axis=1)
-    nearest = np.minimum(np.round(index / stride).astype(int), np.asarray(sub.counts) - 1)
-    return values[np.ravel_multi_index(tuple(nearest.T), sub.counts)]
+    result = np.empty(grid.size)
+    for start, stop in chunk_bounds(grid.size, BLOCK):
+        index = np.stack(np.unravel_index(np.arange(start, stop), grid.counts), axis=1)
+        nearest = np.minimum(np.round(index / stride).astype(int), np.asarray(sub.counts) - 1)
+        result[start:stop] = values[np.ravel_multi_index(tuple(nearest.T), sub.counts)]
+    return result
 
 
 def usable_mask(grid: Grid, data: dict[str, np.ndarray], settings: WorkspaceSettings,
