@@ -46,7 +46,7 @@ MEMORY_FRACTION = 0.5
 POSES_PER_CHUNK = 100_000
 
 #: Recorded in every fingerprint: bump it when a task's output changes, so that old chunks are refused.
-CHUNK_FORMAT = 1
+CHUNK_FORMAT = 2
 
 Task = Callable[[object], dict[str, np.ndarray]]
 

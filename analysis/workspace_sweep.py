@@ -44,7 +44,7 @@ from rss6_pin.kinematics import (
     platform_points,
 )
 from rss6_pin.motor import DEFAULT_TORQUE_LIMIT_NM
-from rss6_pin.rotations import cross, exp_so3, rpy
+from rss6_pin.rotations import exp_so3, rpy
 
 from .sweep_executor import LOCAL, POSES_PER_CHUNK, Executor, Grid, SweepRun, check_memory, chunk_bounds, run_sweep
 
@@ -139,11 +139,12 @@ def homogeneous_jacobian(design: Design, position: np.ndarray, rotation: np.ndar
     ``rotation`` is one (3, 3) rotation for every pose or (N, 3, 3).
     """
     r_cb = platform_points(design) @ rotation.T if rotation.ndim == 2 else (
-        np.einsum("nij,kj->nki", rotation, platform_points(design)))
+        np.matmul(rotation[:, None], platform_points(design)[None, :, :, None])[..., 0])
     tips = input_link_tips(design, theta)
     r_ab = position[:, None, :] + r_cb - tips
-    diagonal = np.einsum("kj,nkj->nk", motor_axes(design), cross(tips - base_points(design), r_ab))
-    rows = np.concatenate([r_ab, cross(np.broadcast_to(r_cb, r_ab.shape), r_ab) / design.r_p], axis=-1)
+    # np.cross and a plain product-sum: on large batches faster than the core's small-stack einsum helpers.
+    diagonal = np.sum(motor_axes(design) * np.cross(tips - base_points(design), r_ab), axis=-1)
+    rows = np.concatenate([r_ab, np.cross(np.broadcast_to(r_cb, r_ab.shape), r_ab) / design.r_p], axis=-1)
     return rows / diagonal[..., None]
 
 
@@ -176,14 +177,19 @@ def position_chunk(design: Design, rotations: np.ndarray, grid: Grid, bounds: tu
     """Measures of the positions ``grid`` points[start:stop] (offsets from home) at every rotation.
 
     With several rotations (a dexterous check) a position counts as reachable only if it is at each
-    of them, and min Γ is the minimum over them; κ is then not computed.
+    of them; each rotation is checked only at the positions that passed the ones before, so min Γ is
+    the minimum over the rotations checked (negative, but not the minimum over all, where one failed).
+    κ is then not computed.
     """
     position = home_pose(design)[0] + grid.points(*bounds)
     if len(rotations) == 1:
         return pose_measures(design, position, rotations[0], with_condition)
     worst = np.full(len(position), np.inf)
+    alive = np.arange(len(position))
     for rotation in rotations:
-        worst = np.minimum(worst, inverse_kinematics_masked(design, position, rotation)[2].min(axis=1))
+        worst[alive] = np.minimum(worst[alive],
+                                  inverse_kinematics_masked(design, position[alive], rotation)[2].min(axis=1))
+        alive = alive[worst[alive] >= 0.0]
     return {"min_gamma_m2": worst, "reachable": worst >= 0.0}
 
 

@@ -214,8 +214,20 @@ def inverse_kinematics_masked(
     """
     if branch not in (-1, 1):
         raise InvalidInputError("branch", branch, "must be -1 or +1")
-    p, r, single = as_poses(position, rotation)
-    g, p_i, x, y = _gamma_terms(design, p, r)
+    r = check_rotation(rotation)
+    if r.ndim == 2:  # one rotation for every pose: R b_i once, no (N, 3, 3) stack
+        p, _, single = as_poses(np.asarray(position, dtype=float), np.eye(3))
+        r_cb = (platform_points(design) @ r.T)[None]
+    else:
+        p, r, single = as_poses(position, r)
+        r_cb = np.matmul(r[:, None], platform_points(design)[None, :, :, None])[..., 0]
+    # Eqs. (3)-(4) in the track frames, one coordinate at a time (elementwise: fast on large batches).
+    d = p[:, None, :] + r_cb - base_points(design)
+    axes = track_rotations(design)
+    x = d[..., 0] * axes[:, 0, 0] + d[..., 1] * axes[:, 1, 0] + d[..., 2] * axes[:, 2, 0]
+    y = d[..., 0] * axes[:, 0, 1] + d[..., 1] * axes[:, 1, 1] + d[..., 2] * axes[:, 2, 1]
+    p_i = (d[..., 0] ** 2 + d[..., 1] ** 2 + d[..., 2] ** 2 + design.l1**2 - design.l2**2) / (2.0 * design.l1)
+    g = x**2 + y**2 - p_i**2
     ok = g >= 0.0
     root = branch * np.sqrt(np.where(ok, g, 0.0))
     theta = np.where(ok, np.arctan2(p_i * y + x * root, p_i * x - y * root), np.nan)

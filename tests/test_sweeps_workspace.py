@@ -42,8 +42,12 @@ def _box_poses(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray
 def test_masked_ik_matches_the_raising_ik_and_gamma() -> None:
     position, rotation = _box_poses(np.random.default_rng(1), 400)
     theta, ok, g = inverse_kinematics_masked(DESIGN, position, rotation)
-    np.testing.assert_array_equal(g, gamma(DESIGN, position, rotation))  # same Eq. (4), bit for bit
+    # Eq. (4) evaluated another way by the core (einsum in the track frames): terms up to ~0.15 m², each
+    # rounded to ~3e-17 m², so 1e-15 m² leaves a margin of ~30.
+    np.testing.assert_allclose(g, gamma(DESIGN, position, rotation), rtol=0, atol=1e-15)
     np.testing.assert_array_equal(ok, g >= 0.0)
+    one_rotation = inverse_kinematics_masked(DESIGN, position, rotation[0])[2]
+    np.testing.assert_allclose(one_rotation, gamma(DESIGN, position, rotation[0]), rtol=0, atol=1e-15)
     assert np.array_equal(np.isnan(theta), ~ok)
     good = np.all(ok, axis=1)
     assert 0 < good.sum() < len(good)
