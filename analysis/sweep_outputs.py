@@ -130,9 +130,11 @@ def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: boo
     norm = Normalize(lo, max(hi, lo + 1e-12))
     colour_label = f"log₁₀ {colour_label}" if log else colour_label
     rows = -(-len(panels) // columns)
-    fig = Figure(figsize=(4.2 * columns + 1.2, 3.6 * rows + 0.6), dpi=DPI)  # fixed margins: no layout engine
+    width, height = 4.2 * columns + 1.2, 3.6 * rows + 0.8
+    fig = Figure(figsize=(width, height), dpi=DPI)  # margins in inches, no layout engine (it is slow)
     axes = fig.subplots(rows, columns, squeeze=False)
-    fig.subplots_adjust(left=0.06, right=0.86, bottom=0.1, top=0.9, wspace=0.3, hspace=0.4)
+    fig.subplots_adjust(left=0.75 / width, right=1 - 1.9 / width, bottom=0.55 / height, top=1 - 0.75 / height,
+                        wspace=0.3, hspace=0.4)
     image = None
     for ax, panel, data in zip(axes.ravel(), panels, images, strict=False):
         i, j = panel.plane
@@ -146,7 +148,8 @@ def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: boo
         ax.set_title(panel.title(), fontsize=9)
     for ax in axes.ravel()[len(panels):]:
         ax.set_visible(False)
-    fig.colorbar(image, cax=fig.add_axes((0.89, 0.12, 0.015, 0.76)), label=colour_label)
+    fig.colorbar(image, cax=fig.add_axes((1 - 1.45 / width, 0.55 / height, 0.2 / width, 1 - 1.3 / height)),
+                 label=colour_label)
     fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=DPI)
     return path

@@ -13,7 +13,8 @@ import numpy as np
 
 from rss6_pin import Design
 from rss6_pin.analysis import singularity_sweep as ss
-from rss6_pin.analysis.sweep_executor import Executor
+from rss6_pin.analysis import workspace_sweep as ws
+from rss6_pin.analysis.sweep_executor import Executor, Grid
 from rss6_pin.jacobian import jacobian_x
 from rss6_pin.kinematics import gamma, home_pose
 from rss6_pin.rotations import log_so3
@@ -59,6 +60,13 @@ def test_the_singularity_free_ball_is_free(tmp_path) -> None:
     assert np.all(gamma(DESIGN, inside, np.eye(3)) > 0)  # no type I inside the ball
     sign = np.sign(np.linalg.det(jacobian_x(DESIGN, inside, np.eye(3))))
     assert np.all(sign == 1)  # and no type II (det J_x keeps home's sign)
+    # The workspace sweep's ball (distance to the nearest unreachable grid point) agrees: it cannot be
+    # smaller than the true radius, and a smooth boundary has an unreachable grid point within ~h√3/2 + h.
+    h = 0.002
+    grid = Grid.over("ball box", [[-0.04, 0.04]] * 3, h)
+    data = ws.position_chunk(DESIGN, np.eye(3)[None], grid, (0, grid.size), with_condition=False)
+    grid_ball = ws.workspace_measures(grid, data, data["reachable"], "m3")["largest_ball_radius"]
+    assert radius - 1e-12 <= grid_ball <= radius + 2 * h
 
 
 def test_maps_match_the_closed_form_of_det_jq() -> None:
