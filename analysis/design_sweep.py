@@ -152,7 +152,7 @@ def design_values(table: dict) -> tuple[tuple[str, ...], np.ndarray]:
             raise InvalidInputError("samples", samples, "must be an integer >= 1")
         if not isinstance(seed, int) or isinstance(seed, bool):
             raise InvalidInputError("seed", seed, "must be an integer")
-        unit = qmc.LatinHypercube(d=len(names), seed=np.random.default_rng(seed)).random(samples)
+        unit = qmc.LatinHypercube(d=len(names), rng=np.random.default_rng(seed)).random(samples)
         return names, qmc.scale(unit, ranges[:, 0], ranges[:, 1])
     raise InvalidInputError("method", method, 'must be "grid" or "lhs"')
 

@@ -220,8 +220,7 @@ def nearest_start(design: Design, kind: str, dims: int, seed: int, start: int) -
         segment = _opposite_pair(design, dims, rng)
     start_point = None if segment is None else _first_crossing(measure, *segment, weights)
     if start_point is None:
-        return {"c": np.full(dims, np.nan), "distance": np.array(np.nan), "residual": np.array(np.nan),
-                "found": np.array(False)}
+        return _not_found(dims)
     reach = Measure(design, "I")
     gamma_scale = reach(np.zeros(dims))
     constraints = [{"type": "eq", "fun": measure, "jac": measure.gradient}]
@@ -235,10 +234,18 @@ def nearest_start(design: Design, kind: str, dims: int, seed: int, start: int) -
     with np.errstate(invalid="ignore"):
         result = minimize(objective, start_point, jac=lambda c: 2 * weights**2 * c, method="SLSQP",
                           constraints=constraints, options={"ftol": 1e-14, "maxiter": 100})
-    candidates = [start_point, _polish(measure, result.x)]
-    best = min(candidates, key=lambda c: objective(c) if _on_surface(kind, measure, reach, c) else math.inf)
+    candidates = [c for c in (_polish(measure, start_point), _polish(measure, result.x))
+                  if _on_surface(kind, measure, reach, c)]
+    if not candidates:
+        return _not_found(dims)
+    best = min(candidates, key=objective)
     return {"c": best, "distance": np.array(math.sqrt(objective(best))), "residual": np.array(abs(measure(best))),
             "found": np.array(True)}
+
+
+def _not_found(dims: int) -> dict[str, np.ndarray]:
+    return {"c": np.full(dims, np.nan), "distance": np.array(np.nan), "residual": np.array(np.nan),
+            "found": np.array(False)}
 
 
 def _on_surface(kind: str, measure: Measure, reach: Measure, c: np.ndarray) -> bool:

@@ -81,7 +81,8 @@ class WorkspaceSettings:
     condition_limit : float or None
         Filter: a pose is usable only if κ ≤ this limit.
     torque_limit_nm : float or None
-        Filter: a pose is usable only if the peak holding torque of the nearest torque sample is ≤ this.
+        Filter: a pose is usable only if the peak holding torque of the nearest torque sample is ≤ this
+        (a sample out of reach or not assembled counts as over the limit).
     motor_limit_nm : float
         Motor torque limit the torque statistics are reported against (an assumption of
         :mod:`rss6_pin.motor`: the paper gives none).
