@@ -60,7 +60,7 @@ def _point_tables(kind: str, grid: Grid, coordinates, data: dict[str, np.ndarray
         condition = data["condition"][rows]
         arrays = [pa.array(pose[:, k]) for k in range(6)] + [
             pa.array(data["reachable"][rows]), pa.array(data["min_gamma_m2"][rows]),
-            pa.array(condition, mask=~np.isfinite(condition)), pa.array(np.full(len(condition), kind))]
+            pa.array(condition, mask=np.isnan(condition)), pa.array(np.full(len(condition), kind))]
         yield pa.Table.from_arrays(arrays, names=list(POINT_COLUMNS))
 
 

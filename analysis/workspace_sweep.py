@@ -146,14 +146,21 @@ def homogeneous_jacobian(design: Design, position: np.ndarray, rotation: np.ndar
     # np.cross and a plain product-sum: on large batches faster than the core's small-stack einsum helpers.
     diagonal = np.sum(motor_axes(design) * np.cross(tips - base_points(design), r_ab), axis=-1)
     rows = np.concatenate([r_ab, np.cross(np.broadcast_to(r_cb, r_ab.shape), r_ab) / design.r_p], axis=-1)
-    return rows / diagonal[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return rows / diagonal[..., None]
 
 
 def condition_numbers(jac: np.ndarray) -> np.ndarray:
-    """2-norm condition numbers σ_max / σ_min of a stack of square matrices (inf where σ_min = 0)."""
-    sigma = np.linalg.svd(jac, compute_uv=False)
+    """2-norm condition numbers σ_max / σ_min of a stack of square matrices.
+
+    inf where σ_min = 0 or an entry is not finite (a leg exactly at Γ_i = 0 has J_q,ii = 0: type I).
+    """
+    finite = np.all(np.isfinite(jac), axis=(-2, -1))
+    kappa = np.full(jac.shape[:-2], np.inf)
+    sigma = np.linalg.svd(jac[finite], compute_uv=False)
     with np.errstate(divide="ignore"):
-        return sigma[..., 0] / sigma[..., -1]
+        kappa[finite] = sigma[..., 0] / sigma[..., -1]
+    return kappa
 
 
 def pose_measures(design: Design, position: np.ndarray, rotation: np.ndarray,

@@ -77,6 +77,11 @@ def test_reported_reachable_passes_the_single_pose_ik_and_unreachable_fails_it()
     reference = singularity_measures(DESIGN, HOME + offsets[inside], np.eye(3)).condition
     np.testing.assert_allclose(data["condition"][inside], reference, rtol=1e-9)
     assert np.all(np.isnan(data["condition"][~data["reachable"]]))
+    # A leg exactly on the type I boundary (J_q,ii = 0) gives κ = inf, not an exception or a NaN.
+    singular = np.ones((2, 6, 6))
+    singular[1] = np.eye(6)
+    singular[0, 0, 0] = np.inf
+    np.testing.assert_array_equal(ws.condition_numbers(singular), [np.inf, 1.0])
 
 
 #: The box of offsets from home in which the volumes are compared: it cuts through the workspace's
