@@ -807,7 +807,7 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
         shown = "mm³" if unit == "volume_m3" else "rad³"
         gci = part.get("gci")
         rows.append([name, f"{part[unit] * scale:.4g} {shown}", "—" if gci is None else f"{gci:.3f}"])
-    print(_table(["workspace", "volume", "GCI"], rows))
+    print(console_table(["workspace", "volume", "GCI"], rows))
     print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'} and PNG slices")
     return EXIT_OK
 
