@@ -1,8 +1,10 @@
 """Files of the sweeps: Parquet tables written atomically, and PNG slices of gridded values.
 
 Tables go through pyarrow (one row group per chunk, so a grid of millions of points is never held
-as one table) to a temporary sibling that is renamed when complete.  Figures use matplotlib's
-object-oriented API at 150 dpi, lengths in mm and angles in degrees.
+as one table) to a temporary sibling that is renamed when complete.  Figures are rendered by the
+reports' back-end (:mod:`rss6_pin.analysis.figures`, 150 dpi) and written atomically, lengths in mm
+and angles in degrees.  (Not :func:`rss6_pin.files.write_file_set`: a sweep's folder also keeps its
+chunks, which a file set would replace.)
 """
 
 from __future__ import annotations
@@ -19,11 +21,12 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from rss6_pin.design import Design
+from rss6_pin.files import write_bytes_atomic
 from rss6_pin.kinematics import home_pose
 
+from .figures import DPI, png_bytes
 from .sweep_executor import Grid
 
-DPI = 150
 #: Rows per row group of points.parquet.
 ROWS_PER_GROUP = 1_000_000
 
@@ -151,8 +154,7 @@ def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: boo
     fig.colorbar(image, cax=fig.add_axes((1 - 1.45 / width, 0.55 / height, 0.2 / width, 1 - 1.3 / height)),
                  label=colour_label)
     fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=DPI)
-    return path
+    return write_bytes_atomic(path, png_bytes(fig))
 
 
 _XYZ_LABELS = ("x [mm]", "y [mm]", "z [mm]")
@@ -241,5 +243,4 @@ def write_design_outputs(out: Path, table: dict[str, np.ndarray], fields: Sequen
     ax.set_title(f"{int(np.count_nonzero(ok))} designs varying {', '.join(fields)}"
                  + (f"; {failed} could not be built or assembled" if failed else ""), fontsize=9)
     ax.legend(loc="best", fontsize=8)
-    fig.savefig(out / "pareto.png", dpi=DPI)
-    return [parquet, out / "pareto.png"]
+    return [parquet, write_bytes_atomic(out / "pareto.png", png_bytes(fig))]
