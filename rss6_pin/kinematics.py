@@ -191,6 +191,52 @@ def inverse_kinematics(
     return theta[0] if single else theta
 
 
+def inverse_kinematics_masked(
+    design: Design,
+    position: ArrayLike,
+    rotation: ArrayLike,
+    branch: int = HOME_BRANCH,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Motor angles of many poses (Eqs. 3-6) that never raise for an unreachable pose: for sweeps.
+
+    Parameters are those of :func:`inverse_kinematics`.
+
+    Returns
+    -------
+    theta : ndarray, shape (6,) or (N, 6)
+        θ_i [rad] in (−π, π]; NaN for each leg that cannot reach its pose (Γ_i < 0).
+    reachable : ndarray of bool, shape (6,) or (N, 6)
+        Γ_i ≥ 0 per pose and leg (Eq. 4); a pose is reachable iff its whole row is True.
+    gamma : ndarray, shape (6,) or (N, 6)
+        Γ_i of Eq. (4) [m²].
+
+    Raises
+    ------
+    InvalidInputError
+        For a malformed position or rotation or a bad ``branch`` (never for an unreachable pose).
+    """
+    if branch not in (-1, 1):
+        raise InvalidInputError("branch", branch, "must be -1 or +1")
+    r = check_rotation(rotation)
+    if r.ndim == 2:  # one rotation for every pose: R b_i once, no (N, 3, 3) stack
+        p, _, single = as_poses(np.asarray(position, dtype=float), np.eye(3))
+        r_cb = (platform_points(design) @ r.T)[None]
+    else:
+        p, r, single = as_poses(position, r)
+        r_cb = np.matmul(r[:, None], platform_points(design)[None, :, :, None])[..., 0]
+    # Eqs. (3)-(4) in the track frames, one coordinate at a time (elementwise: fast on large batches).
+    d = p[:, None, :] + r_cb - base_points(design)
+    axes = track_rotations(design)
+    x = d[..., 0] * axes[:, 0, 0] + d[..., 1] * axes[:, 1, 0] + d[..., 2] * axes[:, 2, 0]
+    y = d[..., 0] * axes[:, 0, 1] + d[..., 1] * axes[:, 1, 1] + d[..., 2] * axes[:, 2, 1]
+    p_i = (d[..., 0] ** 2 + d[..., 1] ** 2 + d[..., 2] ** 2 + design.l1**2 - design.l2**2) / (2.0 * design.l1)
+    g = x**2 + y**2 - p_i**2
+    ok = g >= 0.0
+    root = branch * np.sqrt(np.where(ok, g, 0.0))
+    theta = np.where(ok, np.arctan2(p_i * y + x * root, p_i * x - y * root), np.nan)
+    return (theta[0], ok[0], g[0]) if single else (theta, ok, g)
+
+
 def _solve_ik(design: Design, p: np.ndarray, r: np.ndarray, branch: int, single: bool) -> np.ndarray:
     """Eqs. (3)-(6) for validated (N, 3), (N, 3, 3) poses; returns (N, 6)."""
     g, p_i, x, y = _gamma_terms(design, p, r)
