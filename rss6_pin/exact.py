@@ -333,6 +333,56 @@ class ExactModel:
         potential = pin.computePotentialEnergy(self.model, self.data, state.q)
         return 0.5 * state.v @ mass @ state.v, float(potential)
 
+    # ------------------------------------------------- time stepping (the simulator's public calls)
+    def constrained_acceleration(
+        self, q: np.ndarray, v: np.ndarray, motor_torque_nm: np.ndarray, baumgarte_frequency_hz: float
+    ) -> np.ndarray:
+        """Tree acceleration of a plant step under net motor torques, closures held by Baumgarte stabilisation.
+
+        The model owns the stabilised constraints: its own copy of the six closures, critically damped at
+        natural frequency ``baumgarte_frequency_hz`` (K_p = ω², K_d = 2ω), so that the frozen
+        :class:`~rss6_pin.model.ClosedChainModel` is never changed.  ``motor_torque_nm`` (6,) is every
+        torque at the motor shafts except the viscous friction K_v θ̇, which is added here (as in
+        :meth:`tree_torque`).  Exact KKT solve (mu = 0).  After the call, :meth:`motor_inverse_inertia`
+        and :meth:`step_closure_residual_m` describe this solve.
+        """
+        constraints, datas = self._stepping_constraints(float(baumgarte_frequency_hz))
+        tau_tree = np.zeros(self.model.nv)
+        tau_tree[self.chain.motor_v] = motor_torque_nm - self.design.viscous_friction * v[self.chain.motor_v]
+        return pin.constraintDynamics(self.model, self.data, q, v, tau_tree, constraints, datas, self.prox_settings)
+
+    def motor_inverse_inertia(self) -> np.ndarray:
+        """∂θ̈/∂τ_motor (6, 6) at the configuration of the last :meth:`constrained_acceleration` [1/(kg·m²)].
+
+        The motor block of the constrained inverse inertia, read from the inverse of the KKT matrix that
+        the last solve factorised: exactly M(θ)⁻¹ of :meth:`motor_dynamics` at that configuration.
+        """
+        chol = self.data.constraint_chol
+        size = chol.constraintDim()
+        motors = self.chain.motor_v
+        return chol.inverse()[size:, size:][np.ix_(motors, motors)]
+
+    def step_closure_residual_m(self) -> float:
+        """Largest closure residual |B_i(coupler) − B_i(platform)| at the last :meth:`constrained_acceleration` [m]."""
+        _, datas = self._stepping[1]
+        return max(float(np.linalg.norm(cd.contact_placement_error.linear)) for cd in datas)
+
+    def _stepping_constraints(self, frequency_hz: float):
+        """This model's own stabilised copy of the closures (rebuilt when the frequency changes)."""
+        cached = getattr(self, "_stepping", None)
+        if cached is None or cached[0] != frequency_hz:
+            if not (np.isfinite(frequency_hz) and frequency_hz > 0):
+                raise InvalidInputError("baumgarte_frequency_hz", frequency_hz, "must be finite and > 0")
+            chain = build_model(self.design, self.chain.a_joint)
+            w = 2 * np.pi * frequency_hz
+            gains = pin.BaumgarteCorrectorParameters(w * w, 2 * w)
+            for constraint in chain.constraints:
+                constraint.setBaumgarteCorrectorParameters(gains)
+            datas = chain.create_constraint_data()
+            pin.initConstraintDynamics(self.model, self.data, chain.constraints, datas)
+            self._stepping = (frequency_hz, (chain.constraints, datas))
+        return self._stepping[1]
+
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)

@@ -70,6 +70,10 @@ from .paper import TORQUE_CONSTANT_NM_PER_A
 #: Default current-loop bandwidth of :class:`Drive` [Hz] (assumption).
 DEFAULT_BANDWIDTH_HZ = 500.0
 
+#: Electrical models of :class:`Drive`: an ideal current source behind a first-order current loop, or the
+#: stepper's d-q equations (Eq. 23, derived signs) behind the same loop.
+ELECTRICAL_MODELS = ("current-source", "dq")
+
 #: Default torque limit of :class:`Drive` [N·m]: an assumed typical NEMA-17/23
 #: hybrid-stepper holding torque.  The paper gives no limit.
 DEFAULT_TORQUE_LIMIT_NM = 1.2
@@ -315,6 +319,7 @@ class DriveStep:
     i_q_a: np.ndarray
     torque_nm: np.ndarray
     mean_torque_nm: np.ndarray
+    i_d_a: np.ndarray | float = 0.0
 
 
 @dataclass(frozen=True)
@@ -344,6 +349,10 @@ class Drive:
         NEMA-17/23 hybrid-stepper holding torque; the paper gives none.  It is
         a torque limit and not K_m × a current rating, because the printed K_m
         would need hundreds of amperes to hold the platform (SPEC).
+    electrical : {"current-source", "dq"}
+        What the loop drives: an ideal current source (the default), or the stepper's d-q electrical
+        equations (Eq. 23 with the derived sign), so that back-EMF and the rotating-frame coupling
+        perturb the currents (:meth:`step`).
 
     Raises
     ------
@@ -354,10 +363,13 @@ class Drive:
     params: MotorParameters
     bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ
     torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM
+    electrical: str = "current-source"
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, MotorParameters):
             raise InvalidInputError("params", self.params, "must be a MotorParameters")
+        if self.electrical not in ELECTRICAL_MODELS:
+            raise InvalidInputError("electrical", self.electrical, f"must be one of {ELECTRICAL_MODELS}")
         for name in ("bandwidth_hz", "torque_limit_nm"):
             object.__setattr__(self, name, finite_number(name, getattr(self, name), positive=True))
 
@@ -367,9 +379,10 @@ class Drive:
         design: Design,
         bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
         torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM,
+        electrical: str = "current-source",
     ) -> Drive:
         """Drive for the motor of a :class:`~rss6_pin.Design`."""
-        return cls(MotorParameters.from_design(design), bandwidth_hz, torque_limit_nm)
+        return cls(MotorParameters.from_design(design), bandwidth_hz, torque_limit_nm, electrical)
 
     @property
     def pole_rad_s(self) -> float:
@@ -403,32 +416,47 @@ class Drive:
         """di_q/dt = ω_c (i_q* − i_q) [A/s], for use inside an ODE right-hand side."""
         return self.pole_rad_s * (self.current_reference(tau_cmd_nm) - finite_array("i_q_a", i_q_a))
 
-    def step(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike, dt_s: float) -> DriveStep:
-        """Advance the current loop exactly by dt with the command held constant.
+    def step(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike, dt_s: float, omega_rad_s: ArrayLike = 0.0,
+             i_d_a: ArrayLike = 0.0) -> DriveStep:
+        """Advance the current loop exactly by dt with the command (and the rotor speed ω) held constant.
 
-        i_q(dt) = i_q* + (i_q(0) − i_q*) e^{−ω_c dt} (exact, not Euler), and the
-        mean torque over the step is K_m [i_q* + (i_q(0) − i_q*)(1 − e^{−ω_c dt})/(ω_c dt)].
+        ``electrical="current-source"``: i_q(dt) = i_q* + (i_q(0) − i_q*) e^{−ω_c dt} (exact, not Euler), and
+        the mean torque over the step is K_m [i_q* + (i_q(0) − i_q*)(1 − e^{−ω_c dt})/(ω_c dt)]; i_d stays 0.
+
+        ``electrical="dq"``: the stepper's d-q equations (Eq. 23, derived signs) driven by the current loop
+        U_dq = R i_dq + L ω_c (i*_dq − i_dq) (resistive drop compensated, no back-EMF or cross-coupling
+        compensation).  With z = i_d + j i_q they are dz/dt = −(ω_c + j N ω) z + ω_c z* − j K_m ω / L,
+        solved in closed form for ω constant over the step (the same formula as above with a complex
+        pole); at ω = 0 the two models coincide.
 
         Parameters
         ----------
-        i_q_a : array_like
-            q current at the start of the step [A].
+        i_q_a, i_d_a : array_like
+            q and d currents at the start of the step [A].
         tau_cmd_nm : array_like
             Torque command, held over the step [N·m]; broadcast with ``i_q_a``.
         dt_s : float
             Step length [s], >= 0.
+        omega_rad_s : array_like
+            Rotor speed over the step [rad/s] (used by the d-q model only).
         """
         dt = finite_number("dt_s", dt_s, non_negative=True)
-        i0 = finite_array("i_q_a", i_q_a)
-        ref = self.current_reference(tau_cmd_nm)
-        i0, ref = np.broadcast_arrays(i0, ref)
-        x = self.pole_rad_s * dt
-        decay = math.exp(-x)
-        i1 = ref + (i0 - ref) * decay
-        mean_factor = 1.0 if x == 0.0 else -math.expm1(-x) / x
-        mean = ref + (i0 - ref) * mean_factor
+        i0 = finite_array("i_d_a", i_d_a) + 1j * finite_array("i_q_a", i_q_a)
+        ref = 1j * self.current_reference(tau_cmd_nm)
+        pole, forcing = self.pole_rad_s + 0j, self.pole_rad_s * ref
+        if self.electrical == "dq":
+            omega = finite_array("omega_rad_s", omega_rad_s)
+            pole = pole + 1j * self.params.N * omega
+            forcing = forcing - 1j * self.params.K_m * omega / self.params.L
+        i0, pole, forcing = np.broadcast_arrays(i0, pole, forcing)
+        final = forcing / pole
+        x = pole * dt
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean_factor = np.where(x == 0, 1.0, -np.expm1(-x) / np.where(x == 0, 1.0, x))
+        i1 = final + (i0 - final) * np.exp(-x)
+        mean = final + (i0 - final) * mean_factor
         k = self.params.K_m
-        return DriveStep(i_q_a=i1, torque_nm=k * i1, mean_torque_nm=k * mean)
+        return DriveStep(i_q_a=i1.imag, torque_nm=k * i1.imag, mean_torque_nm=k * mean.imag, i_d_a=i1.real)
 
     def describe(self) -> str:
         """One-line summary naming K_m and the assumed limits."""

@@ -11,12 +11,15 @@ our assumption):
 
     every sample_time_s:  encoders (4096 lines × 4 = 16384 counts/rev, 0.022°)
                           → backward-difference rates → controller → torque command
-    every plant step:     drive (first-order current loop, torque limit; held command)
-                          → unmodelled effects → constrained dynamics
+    after latency_s:      the command reaches the drive (a delay of whole samples plus a fraction)
+    every plant step:     drive (:class:`~rss6_pin.motor.Drive`: current loop, torque limit, optionally the
+                          stepper's d-q electrical equations) → unmodelled effects → constrained dynamics
+                          (:meth:`~rss6_pin.exact.ExactModel.constrained_acceleration`)
 
 Optional unmodelled effects (:class:`UnmodelledEffects`, all off by default):
-Coulomb friction at the motors, the stepper's detent torque, encoder noise.  A
-payload unknown to the controller is simply a plant design with ``payload_mass``
+Coulomb friction at the motors (solved exactly as a box-constrained QP with proxsuite at
+every plant step, :func:`coulomb_friction_torque`), the stepper's detent torque, encoder
+noise.  A payload unknown to the controller is simply a plant design with ``payload_mass``
 set while the controller keeps the nominal design.
 """
 
@@ -27,21 +30,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+import proxsuite
 
 from .control import Controller, JointReference, Measurement
 from .design import Design
 from .errors import InvalidInputError, SimulationDivergedError
 from .exact import ExactModel
-from .kinematics import home_pose
 from .motor import Drive
 from .paper import ASSUMED_SAMPLE_TIME_S, ENCODER_COUNTS_PER_REV
 from .trajectory import JointReferences
 
 #: The closure residual is read every this many control periods (reading it costs more than a plant step).
 RESIDUAL_EVERY = 10
-#: Projected-Jacobi sweeps of the implicit Coulomb friction (the motor-space inverse inertia is
-#: diagonally dominant: off-diagonal row sums ≈ 0.55 of the diagonal at home).
-FRICTION_SWEEPS = 4
+#: Absolute tolerance of the friction QP's KKT residual [N·m and rad/s mixed, as proxsuite scales it]: far below
+#: a rate quantum of the encoders (0.38 rad/s / 16384 per count at 1 ms) and a micro-N·m of torque.
+FRICTION_QP_TOLERANCE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -53,10 +56,10 @@ class UnmodelledEffects:
     coulomb_friction_nm : float
         Coulomb (dry) friction torque at each motor [N·m].  It is set-valued (stiction
         included) and applied implicitly at every plant step: the friction torques solve
-        the box problem |τ_f,i| ≤ τ_c of maximal dissipation for the rates the step would
-        reach without it (projected Jacobi with the motor-space inverse inertia of the start
-        pose), then enter a second, exact constrained solve: a stuck motor stays stuck
-        without the chatter of an explicit smooth sign, and the closures stay exact.
+        the box-constrained QP of maximal dissipation for the rates the step would reach
+        without it, with the step's exact motor-space inverse inertia
+        (:func:`coulomb_friction_torque`, proxsuite), then enter a second, exact constrained
+        solve: a stuck motor stays stuck without the chatter of an explicit smooth sign.
     detent_torque_nm : float
         Amplitude of the hybrid stepper's detent torque [N·m], −T_d sin(4 N θ) with N rotor teeth.
     encoder_noise_counts : float
@@ -99,6 +102,9 @@ class SimulationSettings:
         A joint error above this stops the run as diverged.
     closure_limit_m : float
         A closure residual above this stops the run.
+    latency_s : float
+        Loop latency [s]: the command computed at t_k reaches the drive at t_k + latency_s
+        (:attr:`latency_samples` whole samples plus :attr:`latency_fraction` of one).
     """
 
     sample_time_s: float = ASSUMED_SAMPLE_TIME_S
@@ -107,6 +113,7 @@ class SimulationSettings:
     baumgarte_frequency_hz: float = 40.0
     max_error_rad: float = 0.35
     closure_limit_m: float = 1e-6
+    latency_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.sample_time_s > 0 and np.isfinite(self.sample_time_s)):
@@ -115,10 +122,22 @@ class SimulationSettings:
             raise InvalidInputError("substeps", self.substeps, "must be a positive integer")
         if self.counts_per_rev < 1:
             raise InvalidInputError("counts_per_rev", self.counts_per_rev, "must be >= 1")
+        if not (np.isfinite(self.latency_s) and 0 <= self.latency_s <= 0.1):
+            raise InvalidInputError("latency_s", self.latency_s, "must be in [0, 0.1] s")
 
     @property
     def plant_step_s(self) -> float:
         return self.sample_time_s / self.substeps
+
+    @property
+    def latency_samples(self) -> int:
+        """Whole samples of the latency."""
+        return int(np.floor(self.latency_s / self.sample_time_s + 1e-9))
+
+    @property
+    def latency_fraction(self) -> float:
+        """The latency's fraction of a sample beyond :attr:`latency_samples`, in [0, 1)."""
+        return max(0.0, self.latency_s / self.sample_time_s - self.latency_samples)
 
 
 @dataclass(frozen=True)
@@ -156,75 +175,96 @@ class SimulationResult:
         return self.theta_measured_rad - self.theta_ref_rad
 
 
+def coulomb_friction_torque(inverse_inertia: np.ndarray, rate_free: np.ndarray, step_s: float,
+                            limit_nm: float) -> np.ndarray:
+    """Implicit Coulomb friction of one step: the box-constrained QP of maximal dissipation (proxsuite).
+
+    With W the motor-space inverse inertia (∂θ̈/∂τ) and u the rates the step would reach without friction,
+    the rates with friction are θ̇⁺ = u + h W τ_f.  The friction torques solve
+
+        min_τ ½ h τᵀ W τ + uᵀ τ   subject to  −τ_c ≤ τ_i ≤ τ_c,
+
+    whose KKT conditions are Coulomb's law: θ̇⁺_i = 0 where |τ_f,i| < τ_c (stick), and τ_f,i = −τ_c sgn θ̇⁺_i
+    otherwise (slip).  For one joint (W = 1/J) it is τ_f = clip(−J u / h, −τ_c, τ_c).
+
+    Returns
+    -------
+    numpy.ndarray, shape (6,)
+        τ_f [N·m].
+    """
+    hessian = step_s * 0.5 * (inverse_inertia + inverse_inertia.T)
+    bound = np.full(len(rate_free), float(limit_nm))
+    result = proxsuite.proxqp.dense.solve(
+        H=hessian, g=np.asarray(rate_free, dtype=float), l_box=-bound, u_box=bound,
+        eps_abs=FRICTION_QP_TOLERANCE, eps_rel=0.0)
+    return np.clip(np.asarray(result.x), -bound, bound)
+
+
 class Plant:
     """The exact constrained plant and its drive, stepped by :func:`simulate`.
 
-    It owns one :class:`~rss6_pin.exact.ExactModel` (model and data are built once)
-    and sets its closures' Baumgarte gains.  ``start_pose`` (position, rotation), home by
-    default, is where the Coulomb friction's inertia is evaluated.
+    It owns one :class:`~rss6_pin.exact.ExactModel` (which owns the closures' stabilisation) and
+    steps the :class:`~rss6_pin.motor.Drive` through its public :meth:`~rss6_pin.motor.Drive.step`.
+    The d-axis current of the d-q drive model is plant state kept here.
     """
 
     def __init__(self, design: Design, drive: Drive, settings: SimulationSettings,
-                 effects: UnmodelledEffects | None = None, start_pose=None) -> None:
+                 effects: UnmodelledEffects | None = None) -> None:
         self.exact = ExactModel(design)
         self.drive = drive
         self.settings = settings
         self.effects = effects or UnmodelledEffects()
-        w = 2 * np.pi * settings.baumgarte_frequency_hz
-        gains = pin.BaumgarteCorrectorParameters(w * w, 2 * w)
-        for constraint in self.exact.chain.constraints:
-            constraint.setBaumgarteCorrectorParameters(gains)
-        h, pole = settings.plant_step_s, drive.pole_rad_s
-        steps = np.arange(settings.substeps)[:, None]
-        # Exact first-order current loop with the command held: i(t) = i* + (i0 − i*) e^{−ω_c t}.
-        self._decay = np.exp(-pole * h * settings.substeps)
-        self._mean_weights = np.exp(-pole * h * steps) * (-np.expm1(-pole * h) / (pole * h))
-        self._inverse_inertia = None
-        if self.effects.coulomb_friction_nm > 0:
-            state = self.exact.assemble(*(start_pose or home_pose(design)))
-            self._inverse_inertia = np.linalg.inv(self.exact.motor_terms(state)[0])
+        self._i_d = np.zeros(6)
 
-    def _coulomb(self, rate_free: np.ndarray) -> np.ndarray:
-        """Friction torques τ_f, |τ_f,i| ≤ τ_c, that stop what they can of ``rate_free`` in one step."""
-        inverse_inertia = self._inverse_inertia
-        h, limit = self.settings.plant_step_s, self.effects.coulomb_friction_nm
-        diagonal = h * np.diag(inverse_inertia)
-        torque = np.zeros(6)
-        for _ in range(FRICTION_SWEEPS):
-            torque = np.clip(torque - (rate_free + h * inverse_inertia @ torque) / diagonal, -limit, limit)
-        return torque
+    def _motor_torque(self, q: np.ndarray, drive_nm: np.ndarray) -> np.ndarray:
+        """Net motor-shaft torque of a step but the viscous and Coulomb friction: drive plus detent."""
+        if not self.effects.detent_torque_nm:
+            return drive_nm
+        return drive_nm + self.effects.detent(q[self.exact.chain.motor_q], self.exact.design.rotor_teeth)
 
-    def run(self, q: np.ndarray, v: np.ndarray, command_nm: np.ndarray, current_a: np.ndarray):
-        """Advance one control period with the command held.
+    def _drive_torque(self, current_a, command_nm, held_nm, start_s, rate) -> tuple[np.ndarray, np.ndarray]:
+        """Mean drive torque over one plant step and the q current at its end; the command switches from
+        ``held_nm`` to ``command_nm`` at the latency's fraction of the period."""
+        h = self.settings.plant_step_s
+        switch_s = self.settings.latency_fraction * self.settings.sample_time_s
+        pieces = [(command_nm, h)]
+        if held_nm is not None and switch_s > start_s:
+            first = min(h, switch_s - start_s)
+            pieces = [(held_nm, first), (command_nm, h - first)]
+        mean = np.zeros(6)
+        for command, length in pieces:
+            if length <= 0:
+                continue
+            out = self.drive.step(current_a, command, length, rate, self._i_d)
+            mean += out.mean_torque_nm * (length / h)
+            current_a, self._i_d = out.i_q_a, out.i_d_a * np.ones(6)
+        return mean, current_a
 
-        Returns the new (q, v), the drive current at the end and the mean delivered torque over
-        the period.
+    def run(self, q: np.ndarray, v: np.ndarray, command_nm: np.ndarray, current_a: np.ndarray,
+            held_nm: np.ndarray | None = None):
+        """Advance one control period: ``held_nm`` (if given) until the latency's fraction, then ``command_nm``.
+
+        Returns the new (q, v), the drive q current at the end and the mean delivered torque over the period.
         """
-        exact, chain = self.exact, self.exact.chain
-        model, data, constraints, datas, prox = (
-            exact.model, exact.data, chain.constraints, exact.constraint_data, exact.prox_settings)
-        h, motor_q, motor_v = self.settings.plant_step_s, chain.motor_q, chain.motor_v
-        friction, teeth = exact.design.viscous_friction, exact.design.rotor_teeth
-        limit, k_m = self.drive.torque_limit_nm, self.drive.params.K_m
-        target = np.clip(command_nm, -limit, limit) / k_m
-        torques = k_m * (target + (current_a - target) * self._mean_weights)
-        tau_tree = np.zeros(model.nv)
-        for torque in torques:
-            tau_tree[motor_v] = torque - friction * v[motor_v]
-            if self.effects.detent_torque_nm:
-                tau_tree[motor_v] += self.effects.detent(q[motor_q], teeth)
-            a = pin.constraintDynamics(model, data, q, v, tau_tree, constraints, datas, prox)
-            if self._inverse_inertia is not None:  # implicit Coulomb friction: a second, exact solve
-                tau_tree[motor_v] += self._coulomb(v[motor_v] + h * a[motor_v])
-                a = pin.constraintDynamics(model, data, q, v, tau_tree, constraints, datas, prox)
+        exact, settings = self.exact, self.settings
+        h, motors, frequency = settings.plant_step_s, exact.chain.motor_v, settings.baumgarte_frequency_hz
+        delivered = np.zeros(6)
+        for step in range(settings.substeps):
+            drive_nm, current_a = self._drive_torque(current_a, command_nm, held_nm, step * h, v[motors])
+            delivered += drive_nm / settings.substeps
+            torque = self._motor_torque(q, drive_nm)
+            a = exact.constrained_acceleration(q, v, torque, frequency)
+            if self.effects.coulomb_friction_nm > 0:  # implicit Coulomb friction: a second, exact solve
+                friction = coulomb_friction_torque(exact.motor_inverse_inertia(), v[motors] + h * a[motors], h,
+                                                   self.effects.coulomb_friction_nm)
+                a = exact.constrained_acceleration(q, v, torque + friction, frequency)
             v = v + h * a
-            q = pin.integrate(model, q, h * v)
-        current_a = target + (current_a - target) * self._decay
-        return q, v, current_a, torques.mean(axis=0)
+            q = pin.integrate(exact.model, q, h * v)
+        return q, v, current_a, delivered
 
     def closure_residual(self) -> float:
-        """Largest closure residual |B_i(coupler) − B_i(platform)| after the last plant step [m]."""
-        return max(float(np.linalg.norm(cd.contact_placement_error.linear)) for cd in self.exact.constraint_data)
+        """Largest closure residual |B_i(coupler) − B_i(platform)| at the last plant step [m]."""
+        return self.exact.step_closure_residual_m()
 
 
 def simulate(
@@ -266,7 +306,7 @@ def simulate(
     if len(times) > 1 and not np.allclose(np.diff(times), settings.sample_time_s, rtol=1e-9, atol=1e-12):
         raise InvalidInputError("references", "time step", f"must be the sample time {settings.sample_time_s} s")
     poses = references.poses
-    plant = Plant(plant_design, drive, settings, effects, (poses.position[0], poses.rotation[0]))
+    plant = Plant(plant_design, drive, settings, effects)
     start = plant.exact.assemble(poses.position[0], poses.rotation[0])
     q, v = start.q, start.v
     count = len(times)
@@ -277,7 +317,7 @@ def simulate(
     chain = plant.exact.chain
     home = plant.exact.chain.model.jointPlacements[chain.platform_joint].translation
     controller.reset()
-    current, previous, worst_residual = None, None, 0.0
+    current, previous, worst_residual, commands = None, None, 0.0, []
     for k in range(count):
         theta = q[chain.motor_q]
         noisy = theta + effects.encoder_noise_counts * resolution * rng.standard_normal(6)
@@ -291,11 +331,14 @@ def simulate(
         command = np.asarray(controller(Measurement(times[k], measured, rate), reference), dtype=float)
         if current is None:
             current = drive.current_reference(command)
+        commands.append(command)
         positions[k] = q[chain.platform_q][:3] + home
         rotations[k] = pin.Quaternion(q[chain.platform_q][3:]).normalized().toRotationMatrix()
         log["theta"][k], log["measured"][k], log["command"][k] = theta, measured, command
         _check(times[k], theta, references.theta_rad[k], command, worst_residual, settings)
-        q, v, current, log["torque"][k] = plant.run(q, v, command, current)
+        delay = settings.latency_samples
+        q, v, current, log["torque"][k] = plant.run(
+            q, v, commands[max(0, k - delay)], current, commands[max(0, k - delay - 1)])
         if k % RESIDUAL_EVERY == 0 or k == count - 1:
             worst_residual = max(worst_residual, plant.closure_residual())
         if progress is not None and (k + 1) % 100 == 0:
