@@ -57,6 +57,9 @@ PAPER_KEY = {name: "_".join(name.split("_")[:2]) if name.startswith("mse") else 
 SERIES_EVERY = 10
 #: Plant steps per control period of the full runs (numerical: the plant step is T/2 = 0.5 ms).
 SUBSTEPS = 2
+#: A closure residual above this stops a run [m]: a tenth of the 31 µm that one encoder count moves an input-link
+#: tip (2π/16384 × l1), so no table figure is affected below it; violent limit cycles (long latency) reach 1e-6.
+CLOSURE_LIMIT_M = 1e-5
 
 
 @dataclass(frozen=True)
@@ -175,7 +178,7 @@ def make_controller(spec: RunSpec):
 def simulation_inputs(assumptions: Assumptions, substeps: int) -> tuple[SimulationSettings, UnmodelledEffects]:
     """The simulator's settings and unmodelled effects under a set of assumptions."""
     settings = SimulationSettings(sample_time_s=assumptions.sample_time_s, substeps=substeps,
-                                  latency_s=assumptions.latency_s)
+                                  latency_s=assumptions.latency_s, closure_limit_m=CLOSURE_LIMIT_M)
     effects = UnmodelledEffects(coulomb_friction_nm=assumptions.coulomb_friction_nm,
                                 detent_torque_nm=assumptions.detent_torque_nm,
                                 encoder_noise_counts=assumptions.encoder_noise_counts)

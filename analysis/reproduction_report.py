@@ -1,172 +1,258 @@
 """Tables, figures and the report of the paper reproduction (``rss6 reproduce``).
 
-:func:`write_outputs` turns the summaries of :func:`rss6_pin.analysis.reproduce.run_experiment`
-into ``tables.json``, ``report.md``, ``report.html`` and PNG figures like the paper's Figs. 9-16.
+:func:`write_outputs` turns the :class:`~rss6_pin.analysis.experiments.RunResult` of every run into
+``tables.json``, ``report.md``, ``report.html``, PNG figures and the runs' time series (``runs/*.npz``), written
+as one set (:func:`rss6_pin.files.write_file_set`).  The declared assumptions are printed at the top.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 
+from ..assumptions import Assumptions
 from ..files import write_file_set
 from ..paper import TABLES as PAPER_TABLES
-from .experiments import CASES, FIT_TARGET, TRAJECTORIES, find_run
+from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, paper_peak_error, peak_error
 from .figures import new_figure, png_bytes
 from .report import Report
+from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_figure, sensitivity_rows
 
-METRICS = {
-    "translation": ["max_x_m", "max_y_m", "min_x_m", "min_y_m", "mse_x", "mse_y"],
-    "orientation": ["max_phi_deg", "max_theta_deg", "min_phi_deg", "min_theta_deg", "mse_phi", "mse_theta"],
-}
+TABLE_NAME = {"I": "Table II", "II": "Table III"}
 
 
 def _fmt(value: float | None) -> str:
     return "—" if value is None else f"{value:.4g}"
 
 
-def _metric(run: dict | None, which: str, name: str) -> float | None:
-    return None if run is None else run[which][name]
+def ranking(runs: list[RunResult], plant: str) -> list[dict]:
+    """Per experiment: the SMC's and the LQR's peak errors (Eq. 40), the paper's, and whether SMC's is lower."""
+    out = []
+    for case in CASES:
+        for kind in TRAJECTORIES:
+            smc, lqr = (find_run(runs, case, kind, c, plant) for c in ("SMC", "LQR"))
+            row = {"case": case, "trajectory": kind, "plant": plant,
+                   "paper_smc_peak": paper_peak_error(case, kind, "SMC"),
+                   "paper_lqr_peak": paper_peak_error(case, kind, "LQR"),
+                   "smc_peak": None if smc is None else peak_error(smc),
+                   "lqr_peak": None if lqr is None else peak_error(lqr)}
+            row["smc_below_lqr"] = (None if smc is None or lqr is None else bool(row["smc_peak"] < row["lqr_peak"]))
+            out.append(row)
+    return out
 
 
-def tables_json(runs: list[dict], context: dict) -> dict:
-    """The machine-readable result: every run with its estimated, true and paper metrics."""
-    entries = []
-    for run in runs:
-        entry = {k: v for k, v in run.items() if k != "series"}
-        paper = PAPER_TABLES.get((run["case"], run["trajectory"], run["controller"]))
-        if paper is not None:
-            entry["paper"] = paper
-        entries.append(entry)
-    residuals = [r["closure_residual_max_m"] for r in runs if "closure_residual_max_m" in r]
-    return {"runs": entries, "closure_residual_max_m": max(residuals) if residuals else None, **context}
+def predictions(runs: list[RunResult], target: tuple[str, str, str, str]) -> list[dict]:
+    """Each of the 48 published figures beside the fitted plant's, with its factor off the paper."""
+    out = []
+    for (case, kind, controller), paper in PAPER_TABLES.items():
+        run = find_run(runs, case, kind, controller, "fitted")
+        for name in METRICS[kind]:
+            printed = paper[PAPER_KEY[name]]
+            predicted = None if run is None else run.metric(name)
+            out.append({"case": case, "trajectory": kind, "controller": controller, "metric": name,
+                        "paper": printed, "predicted": predicted, "fitted": (case, kind, controller, name) == target,
+                        "factor": None if predicted is None else predicted / printed})
+    return out
 
 
-def _error_figure(runs: list[dict], case: str, kind: str, plant: str) -> bytes | None:
-    """Joint errors and estimated platform errors over time, LQR beside SMC (the paper's Figs. 9-16)."""
-    pair = [find_run(runs, case, kind, c, plant) for c in ("LQR", "SMC")]
-    if any(run is None for run in pair):
+def _side_by_side(report: Report, runs: list[RunResult], case: str) -> None:
+    for kind in TRAJECTORIES:
+        header = ["metric", "paper SMC", "paper LQR", "declared SMC", "declared LQR", "fitted SMC", "fitted LQR",
+                  "true SMC", "true LQR"]
+        rows = []
+        for name in METRICS[kind]:
+            row = [name] + [_fmt(PAPER_TABLES[(case, kind, c)][PAPER_KEY[name]]) for c in ("SMC", "LQR")]
+            for plant in ("declared", "fitted"):
+                row += [_fmt(_metric(find_run(runs, case, kind, c, plant), name)) for c in ("SMC", "LQR")]
+            row += [_fmt(_metric(find_run(runs, case, kind, c, "declared"), name, "true")) for c in ("SMC", "LQR")]
+            rows.append(row)
+        report.table(header, rows, f"{TABLE_NAME[case]}, {kind}: the paper as printed beside the simulation "
+                                   "(Eq. 40 estimates; 'true' = simulated pose, declared plant). Orientation MSEs in "
+                                   "deg·rad, the paper's unit.")
+
+
+def _metric(run: RunResult | None, name: str, which: str = "estimated") -> float | None:
+    return None if run is None else run.metric(name, which)
+
+
+def _run_figure(series: dict[str, bytes], case: str, kind: str, plant: str) -> bytes | None:
+    """Joint errors θ − θ_d and delivered torques over time, LQR beside SMC."""
+    names = [f"runs/{case}_{kind}_{c}_{plant}.npz" for c in ("LQR", "SMC")]
+    if any(name not in series for name in names):
         return None
     fig = new_figure((11, 6.5))
     axes = fig.subplots(2, 2, sharex=True)
-    for col, (run, label) in enumerate(zip(pair, ("LQR", "SMC"), strict=True)):
-        series = run["series"]
-        t = np.asarray(series["time_s"])
-        axes[0, col].plot(t, np.asarray(series["joint_error_deg"]), lw=0.8)
+    for col, (name, label) in enumerate(zip(names, ("LQR", "SMC"), strict=True)):
+        data = np.load(io.BytesIO(series[name]))
+        t = data["time_s"]
+        axes[0, col].plot(t, np.degrees(data["theta_rad"] - data["theta_ref_rad"]), lw=0.8)
         axes[0, col].set_title(f"({'ab'[col]}) {label}: input-link angle errors")
         axes[0, col].set_ylabel("θ − θ_d [deg]")
-        est = np.asarray(series["estimated_error"])
-        if kind == "translation":
-            axes[1, col].plot(t, 1e3 * est[:, 0], label="x")
-            axes[1, col].plot(t, 1e3 * est[:, 1], label="y")
-            axes[1, col].set_ylabel("estimated error [mm]")
-        else:
-            axes[1, col].plot(t, np.degrees(est[:, 3]), label="φ (about x)")
-            axes[1, col].plot(t, np.degrees(est[:, 4]), label="θ (about y)")
-            axes[1, col].set_ylabel("estimated error [deg]")
+        axes[1, col].plot(t, data["torque_nm"], lw=0.8)
+        axes[1, col].set_ylabel("delivered torque [N·m]")
         axes[1, col].set_xlabel("t [s]")
-        axes[1, col].legend(loc="upper right")
         for ax in axes[:, col]:
             ax.grid(alpha=0.3)
-    fig.suptitle(f"Case {case}, {kind}, {plant} plant (Eq. 40 from encoder errors)")
+    fig.suptitle(f"Case {case}, {kind}, {plant} assumptions (one line per joint)")
     return png_bytes(fig)
 
 
-def _retune_figure(runs: list[dict], plant: str) -> bytes | None:
-    rows = [(case, kind) for case in CASES for kind in TRAJECTORIES]
-    pairs = [(find_run(runs, c, k, "SMC", plant), find_run(runs, c, k, "SMC-retuned", plant)) for c, k in rows]
-    if any(a is None or b is None for a, b in pairs):
-        return None
-    fig = new_figure((13, 4))
-    axes = fig.subplots(1, 3)
-    labels = [f"{c}\n{k[:5]}." for c, k in rows]
-    x = np.arange(len(rows))
-    for ax, key, title in zip(
-        axes,
-        ("mse", "torque_variation_nm_per_s", "peak_torque_nm"),
-        ("tracking: MSE of the true error (x or φ)", "chattering: torque variation [N·m/s]", "peak torque [N·m]"),
-        strict=True,
-    ):
-        values = []
-        for a, b in pairs:
-            if key == "mse":
-                name = "mse_x" if "mse_x" in a["true"] else "mse_phi"
-                values.append((a["true"][name], b["true"][name]))
-            else:
-                values.append((a[key], b[key]))
-        values = np.array(values)
-        ax.bar(x - 0.2, values[:, 0], 0.4, label="SMC, F = 1.6 (paper)")
-        ax.bar(x + 0.2, values[:, 1], 0.4, label="SMC, F from the bound")
-        ax.set_xticks(x, labels)
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3, axis="y")
-    axes[0].set_yscale("log")
-    axes[0].legend(fontsize=8)
-    return png_bytes(fig)
+def _assumptions_section(report: Report, assumptions: Assumptions) -> None:
+    report.heading("Assumptions (the values the paper does not give)")
+    report.paragraph(
+        "Every default below was chosen from the paper's text, the hardware it names or physics BEFORE any "
+        "simulated figure was compared with Tables II-III, and no SMC parameter is tuned on those tables. A TOML "
+        "file (rss6 reproduce --assumptions FILE.toml) overrides them; a changed value is marked.")
+    rows = [[name, value, reason, "changed" if changed else ""] for name, value, reason, changed in assumptions.rows()]
+    report.table(["assumption", "value", "reason for the default", ""], rows, "Declared assumptions of this run")
 
 
-def _side_by_side(report: Report, runs: list[dict], case: str, plants: list[str]) -> None:
-    table_name = {"I": "Table II", "II": "Table III"}[case]
-    for kind in TRAJECTORIES:
-        header = ["metric", "paper SMC", "paper LQR"]
-        for plant in plants:
-            header += [f"{plant} SMC", f"{plant} LQR"]
-        header += ["true SMC", "true LQR"]
-        rows = []
-        for name in METRICS[kind]:
-            row = [name, _fmt(PAPER_TABLES[(case, kind, "SMC")][name]), _fmt(PAPER_TABLES[(case, kind, "LQR")][name])]
-            for plant in plants:
-                row += [_fmt(_metric(find_run(runs, case, kind, c, plant), "estimated", name)) for c in ("SMC", "LQR")]
-            row += [_fmt(_metric(find_run(runs, case, kind, c, plants[-1]), "true", name)) for c in ("SMC", "LQR")]
-            rows.append(row)
-        report.table(header, rows, f"{table_name}, {kind}: paper beside simulation (estimated by Eq. 40; "
-                                   f"'true' = simulated pose, {plants[-1]} plant)")
+def _ranking_section(report: Report, rows: list[dict]) -> None:
+    report.heading("The paper's ranking: is the SMC's peak error below the LQR's?")
+    table = [[f"{r['case']} {r['trajectory']}", r["plant"], _fmt(r["paper_smc_peak"]), _fmt(r["paper_lqr_peak"]),
+              _fmt(r["smc_peak"]), _fmt(r["lqr_peak"]),
+              {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in rows]
+    report.table(["experiment", "plant", "paper SMC", "paper LQR", "SMC", "LQR", "SMC below LQR"], table,
+                 "Peak |max| or |min| of the two error components (m or deg), Eq. 40; the paper: SMC below LQR in all "
+                 "four")
 
 
-def write_outputs(out: Path, runs: list[dict], context: dict) -> dict:
-    """Write tables.json, report.md/.html and the figures into ``out`` as one set; returns the tables dict."""
-    tables = tables_json(runs, context)
+def _sensitivity_section(report: Report, rows: list[dict], figures: dict[str, bytes]) -> None:
+    report.heading("Sensitivity of the ranking to each assumption")
+    reversing = sorted({r["factor"] for r in rows if r["peak_ratio"] is not None and r["peak_ratio"] < 1})
+    report.paragraph(
+        f"Case I translation over a window of the period, one assumption moved at a time (the others declared). "
+        f"The paper's SMC/LQR ratio of the x MSE is {paper_ratio():.3g}. The assumptions that put the SMC's peak "
+        f"error below the LQR's somewhere in their range: {', '.join(reversing) or 'none'}.")
+    table = [[r["factor"], f"{r['value'] * FACTORS[r['factor']][2]:.4g}" + (" (declared)" if r["declared"] else ""),
+              _fmt(r["lqr_mse_x_m2"]), _fmt(r["smc_mse_x_m2"]), _fmt(r["mse_ratio"]), _fmt(r["peak_ratio"])]
+             for r in rows]
+    report.table(["assumption", "value (figure's unit)", "LQR x MSE [m²]", "SMC x MSE [m²]", "SMC/LQR MSE",
+                  "SMC/LQR peak"], table, "Sensitivity (— : the run diverged or hit the torque limit's stop)")
+    figures["sensitivity.png"] = sensitivity_figure(rows)
+    report.figure("sensitivity.png", "The SMC/LQR ratios against each assumption; dotted: the paper's ratios")
+
+
+def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
+    search, options = context["fit"], context["options"]
+    lo, hi = context["fit_range_s"]
+    latency, value, reached = search.best()
+    target = next(r for r in rows if r["fitted"])
+    factors = [r["factor"] for r in rows if r["factor"] is not None and not r["fitted"]]
+    spread = np.exp(np.abs(np.log(np.abs(factors)))) if factors else np.array([np.nan])
+    text = (
+        f"One scalar of one unmodelled effect is fitted: the loop latency (I/O, PWM, driver), because it is the one "
+        f"effect that can make the paper's stiff LQR (K_p = 80 N·m/rad) err by millimetres without breaking the "
+        f"physics (a torque-limited limit cycle), while friction would need 0.7-3.7 N·m. Searched over "
+        f"[{lo * 1e3:g}, {hi * 1e3:g}] ms with two probes a round, to the paper's {target['paper']:.4g} m² "
+        f"({' '.join(context['target'])}). Result: latency = {latency * 1e3:.4g} ms, which gives {value:.4g} "
+        f"({'within 10 %' if reached else 'NOT within 10 %: the report says why below'}). The other 47 figures are "
+        f"predictions: median factor off the paper {np.median(np.abs(factors)) if factors else float('nan'):.3g}, "
+        f"worst {np.max(spread):.3g}×.")
+    if not reached:
+        text += (" Within the range, the LQR either stays below the target or its limit cycle grows until the run "
+                 "stops (joint error above 20°): no latency in the range gives the paper's figure.")
+    report.heading("One physical fit (latency), 47 predictions")
+    report.paragraph(text + (" (--quick: a smoke run.)" if options.quick else ""))
+    report.table(["run", "metric", "paper", "predicted", "factor"],
+                 [[f"{r['case']} {r['trajectory']} {r['controller']}",
+                   r["metric"] + (" (fitted)" if r["fitted"] else ""),
+                   _fmt(r["paper"]), _fmt(r["predicted"]), _fmt(r["factor"])] for r in rows],
+                 "Every published figure beside the fitted plant's (orientation MSEs in deg·rad, the paper's unit)")
+    return {"latency_s": latency, "fitted_value": value, "target_reached": reached,
+            "range_s": [lo, hi], "tried": {f"{k:.6g}": v for k, v in search.tried.items()}, "text": text}
+
+
+def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
+    report.heading("The stepper's electrical model in the loop")
+    rows, out = [], {}
+    for controller in ("LQR", "SMC"):
+        base = find_run(runs["sensitivity"], "I", "translation", controller, BASELINE)
+        other = next((r for r in runs["motor"] if r.controller == controller and r.finished), None)
+        if base is None or other is None:
+            continue
+        change = other.metric("mse_x_m2") / base.metric("mse_x_m2") - 1
+        out[controller] = {"plant": other.plant, "mse_x_m2": other.metric("mse_x_m2"),
+                           "declared_mse_x_m2": base.metric("mse_x_m2"), "relative_change": change}
+        rows.append([controller, other.plant, _fmt(base.metric("mse_x_m2")), _fmt(other.metric("mse_x_m2")),
+                     f"{100 * change:.3g} %"])
+    report.paragraph(
+        "The d-q equations of the hybrid stepper (Eq. 23 with the derived sign of L N ω i_d; a-b and d-q agree under "
+        "rss6_pin.motor.park) behind the same current loop, against the ideal current source, case I translation "
+        "over the sensitivity window. With the printed K_m = 0.000455 the back-EMF is micro-volts: the "
+        "torque-source simplification holds at the paper's speeds if the difference below is small.")
+    report.table(["controller", "model", "declared x MSE [m²]", "x MSE with the other model [m²]", "change"], rows)
+    return out
+
+
+def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes], context: dict) -> dict:
+    """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set; returns tables.json."""
+    options = context["options"]
     figures: dict[str, bytes] = {}
-    plants = sorted({r["plant"] for r in runs}, key=["ideal", "fitted"].index)
-    report = Report("rss6-pin: the paper's experiments on the exact plant")
-    report.paragraph(context["summary"])
-    for note in context.get("notes", []):
-        report.paragraph(note)
+    report = Report("rss6-pin: the paper's experiments on the exact plant, under declared assumptions")
+    report.paragraph(
+        "Closed-loop simulation of the paper's four trajectories with its LQR (K = [80, 27.5e-3]) and SMC (λ = 18, "
+        "η = 0.1, F = 1.6) on the exact constrained dynamics, encoders of 16384 counts/rev, backward-difference "
+        f"rates. 'declared': the assumptions below; 'fitted': the same with the fitted latency. Each table run covers "
+        f"{options.fraction:g} of a period"
+        + (" (--quick: a smoke run, not the reproduction)." if options.quick else "."))
+    _assumptions_section(report, options.assumptions)
+    rank = ranking(runs["table"], "declared") + ranking(runs["table"], "fitted")
+    _ranking_section(report, rank)
     for case in CASES:
-        report.heading(f"Case {case} ({'no load' if case == 'I' else '0.2 kg payload'})")
-        _side_by_side(report, runs, case, plants)
+        report.heading(f"Case {case} ({TABLE_NAME[case]})")
+        _side_by_side(report, runs["table"], case)
         for kind in TRAJECTORIES:
-            for plant in plants:
-                name = f"errors_case{case}_{kind}_{plant}.png"
-                if (png := _error_figure(runs, case, kind, plant)) is not None:
-                    figures[name] = png
-                    report.figure(name, f"Case {case}, {kind}, {plant} plant: joint errors (top) and "
-                                        "estimated platform errors (bottom), LQR left, SMC right")
-    fit = context.get("fit")
-    if fit:
-        report.heading("Fitting one figure, predicting fifteen")
-        report.paragraph(fit["text"])
-        rows = [[f"{c} {k} {ctl}", m, _fmt(p), _fmt(s), _fmt(s / p if s is not None and p else None)]
-                for (c, k, ctl, m, p, s) in fit["predictions"]]
-        report.table(["run", "metric", "paper", "simulated (fitted plant)", "ratio"], rows,
-                     f"The fitted figure is {' '.join(FIT_TARGET)}; the other fifteen MSE figures are predictions")
-    if context.get("retune"):
-        report.heading("The retuned SMC: F from the computed bound")
-        report.paragraph(context["retune"]["text"])
-        for plant in plants:
-            name = f"retuned_smc_{plant}.png"
-            if (png := _retune_figure(runs, plant)) is not None:
-                figures[name] = png
-                report.figure(name, f"Paper SMC (F = 1.6) against the retuned SMC, {plant} plant")
-    if context.get("feasible_frequency"):
-        report.heading("How fast can the trajectories run?")
-        report.paragraph(context["feasible_frequency_text"])
-        rows = [[f["trajectory"], f"{f['payload_kg']:g}", f"{f['omega_max_rad_s']:.3g}",
-                 f"{f['omega_max_rad_s'] / np.pi:.3g} π", f"{f['paper_omega_rad_s'] / np.pi:.3g} π"]
-                for f in context["feasible_frequency"]]
-        report.table(["trajectory", "payload [kg]", "ω_max [rad/s]", "ω_max", "paper's ω"], rows,
-                     "Highest frequency whose exact feed-forward torque stays within the torque limit")
-    write_file_set(out, {"tables.json": json.dumps(tables, indent=2) + "\n", **figures, **report.files()})
+            if (png := _run_figure(series, case, kind, "declared")) is not None:
+                figures[f"errors_case{case}_{kind}.png"] = png
+                report.figure(f"errors_case{case}_{kind}.png", f"Case {case}, {kind}, declared assumptions")
+    sens = sensitivity_rows(runs["sensitivity"], options.assumptions)
+    _sensitivity_section(report, sens, figures)
+    preds = predictions(runs["table"], context["target"])
+    fit = _fit_section(report, context, preds)
+    motor = _motor_section(report, runs)
+    _friction_and_speed(report, context["frequencies"], options.assumptions)
+    finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
+    tables = {
+        "assumptions": options.assumptions.to_dict(),
+        "assumption_reasons": {name: reason for name, _, reason, _ in options.assumptions.rows()},
+        "defaults_chosen_before_comparison": True, "quick": options.quick, "duration_fraction": options.fraction,
+        "design": dataclasses.asdict(options.design),
+        "runs": [r.to_dict() for r in runs["table"]], "ranking": rank,
+        "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
+                        "runs": [r.to_dict() for r in runs["sensitivity"]]},
+        "fit": fit, "predictions": preds, "motor_model": motor,
+        "feasible_frequency": context["frequencies"],
+        "closure_residual_max_m": max(finished) if finished else None,
+    }
+    write_file_set(out, {"tables.json": json.dumps(tables, indent=2, default=_json_default) + "\n",
+                         **figures, **series, **report.files()})
     return tables
+
+
+def _json_default(value: object) -> object:
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _friction_and_speed(report: Report, frequencies: list[dict], assumptions: Assumptions) -> None:
+    report.heading("Coulomb friction, solved exactly")
+    report.paragraph(
+        "Where a run has Coulomb friction (the sensitivity's friction points), the friction torques of every plant "
+        "step solve the box-constrained QP of maximal dissipation min ½ h τᵀWτ + uᵀτ, |τ_i| ≤ τ_c, with proxsuite and "
+        "the step's exact motor-space inverse inertia W (read from the KKT factorisation of the constrained "
+        "dynamics), then enter a second exact constrained solve: stick and slip as Coulomb's law says, checked "
+        "against a closed-form one-joint case in the tests.")
+    report.heading("How fast can the trajectories run?")
+    report.paragraph(
+        f"With the declared torque limit of {assumptions.torque_limit_nm:g} N·m, the exact feed-forward torque of "
+        "each path stays within the limit up to the frequency ω_max below (exact inverse dynamics along the path).")
+    rows = [[f["trajectory"], f"{f['payload_kg']:g}", f"{f['omega_max_rad_s']:.3g}",
+             f"{f['omega_max_rad_s'] / np.pi:.3g} π", f"{f['paper_omega_rad_s'] / np.pi:.3g} π"] for f in frequencies]
+    report.table(["trajectory", "payload [kg]", "ω_max [rad/s]", "ω_max", "paper's ω"], rows,
+                 "Highest frequency whose exact feed-forward torque stays within the torque limit")

@@ -443,16 +443,14 @@ class Drive:
         dt = finite_number("dt_s", dt_s, non_negative=True)
         i0 = finite_array("i_d_a", i_d_a) + 1j * finite_array("i_q_a", i_q_a)
         ref = 1j * self.current_reference(tau_cmd_nm)
-        pole, forcing = self.pole_rad_s + 0j, self.pole_rad_s * ref
+        pole, forcing = self.pole_rad_s, self.pole_rad_s * ref
         if self.electrical == "dq":
             omega = finite_array("omega_rad_s", omega_rad_s)
             pole = pole + 1j * self.params.N * omega
             forcing = forcing - 1j * self.params.K_m * omega / self.params.L
-        i0, pole, forcing = np.broadcast_arrays(i0, pole, forcing)
         final = forcing / pole
         x = pole * dt
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean_factor = np.where(x == 0, 1.0, -np.expm1(-x) / np.where(x == 0, 1.0, x))
+        mean_factor = 1.0 if dt == 0.0 else -np.expm1(-x) / x  # the pole is never 0 (Re = ω_c > 0)
         i1 = final + (i0 - final) * np.exp(-x)
         mean = final + (i0 - final) * mean_factor
         k = self.params.K_m
