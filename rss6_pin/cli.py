@@ -265,18 +265,21 @@ def _add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpa
     parser = _new_command(
         subparsers, common, "reproduce", "reproduce the paper's Tables II-III on the exact plant (the main job)",
         "Simulate the paper's four tracking experiments (§5) with its LQR and SMC on the exact\n"
-        "constrained dynamics, fit one unmodelled effect to one published figure and predict the\n"
-        "others, run the SMC retuned from the computed model-error bound, and find how fast each path\n"
-        "can run within the torque limit.  Writes DIR/tables.json, DIR/report.md, DIR/report.html and\n"
-        "PNG figures.  The paper's design is used (--design/--payload do not apply).",
+        "constrained dynamics under declared assumptions (sample time, the SMC's A and Φ, torque limit,\n"
+        "latency, friction...: rss6_pin.assumptions, printed at the top of the report), show how the\n"
+        "SMC/LQR ranking moves with each, fit the loop latency to one published figure and predict the\n"
+        "other 47, and put the stepper's d-q model in the loop.  Writes DIR/tables.json, report.md,\n"
+        "report.html, PNG figures and runs/<case>_<trajectory>_<controller>_<plant>.npz.\n"
+        "--design FILE.toml is the nominal machine the controllers know; --payload KG is a payload on it\n"
+        "that the controllers do not know, and the cases' payloads (0, 0.2 kg) are added on top of it.",
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true",
-                        help="a smoke run: a tenth of each period, a short fit (under a minute)")
+                        help="a smoke run: 5 %% of each period, a short sensitivity window and fit (about a minute)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="processes of the local pool (default: the number of cores)")
-    parser.add_argument("--bounds", type=Path, default=None, metavar="FILE",
-                        help="bounds.json of `rss6 model-error` for the retuned SMC (default: computed)")
+    parser.add_argument("--assumptions", type=Path, default=None, metavar="FILE.toml",
+                        help="TOML file overriding declared assumptions (keys of rss6_pin.assumptions.Assumptions)")
     parser.set_defaults(func=_run_reproduce)
 
 
@@ -591,26 +594,25 @@ def _run_model_error(args: argparse.Namespace, design: Design) -> int:
 
 def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     from .analysis.reproduce import ReproduceOptions, reproduce  # lazy: heavy
+    from .assumptions import Assumptions
 
-    bounds = None
-    if args.bounds is not None:
-        from .analysis.model_error import load_bounds
-
-        bounds = tuple(load_bounds(args.bounds, variant="paper").F_per_joint_nm)
+    assumptions = Assumptions() if args.assumptions is None else Assumptions.from_toml(args.assumptions)
     started = time.perf_counter()
-    options = ReproduceOptions(quick=args.quick, workers=args.workers, bounds_F_nm=bounds)
+    # The controllers ignore Design.payload_mass, so --payload is a payload they do not know, under the cases'.
+    options = ReproduceOptions(quick=args.quick, workers=args.workers, assumptions=assumptions, design=design)
     tables = reproduce(args.out, options, progress=lambda message: print(
         f"[{time.perf_counter() - started:6.1f} s] {message}", file=sys.stderr, flush=True))
-    rows = []
-    for run in tables["runs"]:
-        if run["plant"] != "fitted" or "estimated" not in run:
-            continue
-        name = "mse_x" if run["trajectory"] == "translation" else "mse_phi"
-        paper = run.get("paper", {}).get(name)
-        rows.append([run["case"], run["trajectory"], run["controller"], f"{run['estimated'][name]:.3g}",
-                     "—" if paper is None else f"{paper:.3g}"])
-    print(_table(["case", "trajectory", "controller", "MSE x [m²] or φ [deg²], fitted plant", "paper"], rows))
-    print(f"\nwrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
+
+    def text(value: float | None) -> str:
+        return "—" if value is None else f"{value:.3g}"
+
+    rows = [[r["case"], r["trajectory"], r["plant"], text(r["smc_peak"]), text(r["lqr_peak"]),
+             text(r["paper_smc_peak"]), text(r["paper_lqr_peak"]), str(r["smc_below_lqr"])]
+            for r in tables["ranking"]]
+    print(_table(["case", "trajectory", "plant", "SMC peak", "LQR peak", "paper SMC", "paper LQR", "SMC < LQR"], rows))
+    fit = tables["fit"]
+    print(f"\nfitted latency {fit['latency_s'] * 1e3:.4g} ms (target reached: {fit['target_reached']})")
+    print(f"wrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
     return EXIT_OK
 
 

@@ -335,3 +335,62 @@ def test_bad_array_inputs() -> None:
     with pytest.raises(InvalidInputError) as info:
         ab_torque(PAPER, [[1.0, 2.0, 3.0]], 0.0)
     assert info.value.field == "i_ab"
+
+
+# ------------------------------------------------------------------- the d-q drive in the loop
+def _dq_drive(params: MotorParameters) -> Drive:
+    return Drive(params, bandwidth_hz=500.0, torque_limit_nm=2.0, electrical="dq")
+
+
+def test_dq_drive_at_rest_is_the_current_source_drive() -> None:
+    """With the rotor at rest (ω = 0) the d-q equations behind the loop are the first-order loop exactly."""
+    rng = np.random.default_rng(3)
+    ideal, dq = Drive(STRONG, 500.0, 2.0), _dq_drive(STRONG)
+    i0, tau = rng.uniform(-2, 2, 6), rng.uniform(-1.5, 1.5, 6)
+    a, b = ideal.step(i0, tau, 7e-4), dq.step(i0, tau, 7e-4, np.zeros(6))
+    np.testing.assert_allclose(b.i_q_a, a.i_q_a, rtol=1e-13)
+    np.testing.assert_allclose(b.mean_torque_nm, a.mean_torque_nm, rtol=1e-13)
+    np.testing.assert_allclose(b.i_d_a, 0.0, atol=1e-15)
+
+
+@BOTH
+def test_dq_drive_step_is_the_ab_model_under_the_current_loop(params: MotorParameters) -> None:
+    """The closed-form d-q step against Eq. (21) integrated in the a-b frame (corrected b-phase sign).
+
+    The rotor turns at a constant ω; the loop's voltages U_dq = R i + L ω_c (i* − i) are applied in the a-b
+    frame through the inverse Park transform.  Reference: an RK45 integration (rtol 1e-10) of the a-b
+    equations; agreement to 1e-7 relative shows the two frames and the signs of Eqs. (21), (23) agree.
+    """
+    drive = _dq_drive(params)
+    omega, theta0, dt, tau = 3.0, 0.2, 2e-3, 0.8
+    i_ref = np.array([0.0, float(drive.current_reference(tau))])
+    w_c = drive.pole_rad_s
+
+    def rhs(t, i_ab):
+        theta = theta0 + omega * t
+        i_dq = park(i_ab, theta, params.N)
+        u_ab = inverse_park(params.R * i_dq + params.L * w_c * (i_ref - i_dq), theta, params.N)
+        return ab_current_derivatives(params, i_ab, u_ab, theta, omega)
+
+    i0_dq = np.array([0.1, 0.5 * i_ref[1]])
+    sol = solve_ivp(rhs, (0.0, dt), inverse_park(i0_dq, theta0, params.N), rtol=1e-10, atol=1e-12 * i_ref[1],
+                    dense_output=True)
+    end = park(sol.y[:, -1], theta0 + omega * dt, params.N)
+    step = drive.step(i0_dq[1], tau, dt, omega, i0_dq[0])
+    np.testing.assert_allclose([step.i_d_a, step.i_q_a], end, rtol=1e-7, atol=1e-9 * i_ref[1])
+    torque = quad(lambda t: float(ab_torque(params, sol.sol(t), theta0 + omega * t)), 0.0, dt, epsrel=1e-10)[0]
+    assert float(step.mean_torque_nm) == pytest.approx(torque / dt, rel=1e-7)
+
+
+def test_back_emf_lowers_the_dq_drive_torque_when_moving() -> None:
+    """Turning forward, back-EMF and the rotating frame lower i_q: the d-q drive delivers less than the source.
+
+    Steady state of di_d/dt = ω_c(0 − i_d) + Nω i_q, di_q/dt = ω_c(i* − i_q) − Nω i_d − K_m ω/L, solved by hand:
+    i_q = ω_c (ω_c i* − K_m ω/L) / (ω_c² + N²ω²).
+    """
+    ideal, dq = Drive(STRONG, 500.0, 2.0), _dq_drive(STRONG)
+    i_ss, w_c, omega = float(ideal.current_reference(1.0)), ideal.pole_rad_s, 10.0
+    slow = dq.step(i_ss, 1.0, 1.0, omega)  # 1 s ≫ the loop's time constant: the steady state
+    expected = w_c * (w_c * i_ss - STRONG.K_m * omega / STRONG.L) / (w_c**2 + (STRONG.N * omega) ** 2)
+    assert float(slow.i_q_a) == pytest.approx(expected, rel=1e-12)
+    assert float(slow.i_q_a) < i_ss

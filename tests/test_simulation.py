@@ -14,7 +14,7 @@ from rss6_pin.controllers.smc import SMC
 from rss6_pin.errors import InvalidInputError, SimulationDivergedError
 from rss6_pin.exact import ExactModel
 from rss6_pin.motor import Drive
-from rss6_pin.simulation import SimulationSettings, UnmodelledEffects, simulate
+from rss6_pin.simulation import SimulationSettings, UnmodelledEffects, coulomb_friction_torque, simulate
 from rss6_pin.trajectory import SineTrajectory, joint_reference, paper_trajectory
 
 DESIGN = Design.paper()
@@ -129,7 +129,7 @@ def test_coulomb_friction_sticks_a_motor_that_the_torque_cannot_break_away():
     weak = PD(kp_nm_per_rad=1e-6, kd_nms_per_rad=0.0, feedforward_nm=hold + 0.02)
     effects = UnmodelledEffects(coulomb_friction_nm=0.05)
     result = simulate(DESIGN, weak, references(HOLD, 0.3), SimulationSettings(**FINE), effects, drive)
-    assert np.abs(result.theta_rad).max() < 1e-7  # four Jacobi sweeps leave a creep of ~1e-8 rad
+    assert np.abs(result.theta_rad).max() < 1e-9  # the exact QP: only the closures' Baumgarte drift remains
     free = simulate(DESIGN, weak, references(HOLD, 0.3), SimulationSettings(**FINE), drive=drive)
     assert np.abs(free.theta_rad).max() > 1e-4  # without friction the 0.02 N·m excess moves it
 
@@ -152,3 +152,77 @@ def test_bad_settings_are_refused():
         UnmodelledEffects(coulomb_friction_nm=-1.0)
     with pytest.raises(InvalidInputError, match="references"):
         simulate(DESIGN, LQR.paper(DESIGN), references(HOLD, 0.1, 2e-3), SimulationSettings())
+
+
+# ----------------------------------------------------------------- Coulomb friction as a QP (proxsuite)
+def test_friction_qp_is_the_closed_form_for_one_joint():
+    """One joint (W = 1/J): τ_f = clip(−J u / h, ±τ_c): stick below breakaway, slip at ∓τ_c above it."""
+    inertia, h, limit = 2e-3, 5e-4, 0.3
+    for rate in (-2.0, -0.05, 0.0, 0.04, 1.0):
+        torque = coulomb_friction_torque(np.array([[1 / inertia]]), np.array([rate]), h, limit)
+        assert float(torque[0]) == pytest.approx(np.clip(-inertia * rate / h, -limit, limit), abs=1e-9)
+
+
+def test_friction_qp_satisfies_coulombs_law_on_six_coupled_joints():
+    """KKT of the box QP: a stuck joint (|τ| < τ_c) ends at rest, a slipping one opposes its new rate at τ_c."""
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(6, 6))
+    inverse_inertia = a @ a.T + 3 * np.eye(6)
+    rate, h, limit = np.array([1e-4, -2e-4, 3.0, -2.0, 5e-5, 1.0]), 1e-3, 0.3
+    torque = coulomb_friction_torque(inverse_inertia, rate, h, limit)
+    after = rate + h * inverse_inertia @ torque
+    stuck = np.abs(torque) < limit - 1e-9
+    assert stuck.any() and (~stuck).any()  # the draw exercises both branches
+    np.testing.assert_allclose(after[stuck], 0.0, atol=1e-10)
+    assert np.all(np.sign(torque[~stuck]) == -np.sign(after[~stuck]))
+
+
+def test_stick_slip_of_one_joint_follows_the_closed_form():
+    """J θ̈ = τ₀ sin t − τ_f with Coulomb friction τ_c < τ₀: stuck until τ₀ sin t₁ = τ_c, then
+    ω(t) = (τ₀ (cos t₁ − cos t) − τ_c (t − t₁)) / J until ω returns to 0 at t₂, where τ₀ sin t₂ < τ_c: stuck again.
+
+    The implicit step (:func:`coulomb_friction_torque` with W = 1/J) against that closed form: the step's error is
+    O(h) in the switching instants, so the rate may differ by about (τ₀/J) h = 1e-3 rad/s at h = 1e-3 s.
+    Compared up to π + t₁, where the torque breaks the joint away backwards.
+    """
+    inertia, tau0, limit, h = 1.0, 1.0, 0.5, 1e-3
+    t1 = np.arcsin(limit / tau0)
+    times = np.arange(0.0, 2 * np.pi, h)
+    exact = np.maximum(0.0, (tau0 * (np.cos(t1) - np.cos(times)) - limit * (times - t1)) / inertia)
+    exact[times < t1] = 0.0
+    t2 = times[(times > t1 + 0.1) & (exact == 0.0)][0]
+    exact[times >= t2] = 0.0  # stuck again: from t₂ on |τ₀ sin t| < τ_c until π + t₁
+    assert tau0 * np.sin(t2) < limit
+    rate, simulated = 0.0, np.zeros_like(times)
+    for k, t in enumerate(times):
+        simulated[k] = rate
+        free = rate + h * tau0 * np.sin(t) / inertia
+        rate = free + h * float(coulomb_friction_torque(np.array([[1 / inertia]]), np.array([free]), h, limit)[0])
+    window = times < np.pi + t1 - 0.01
+    np.testing.assert_allclose(simulated[window], exact[window], atol=2 * tau0 / inertia * h)
+
+
+# ------------------------------------------------------------------------------------ latency
+def test_latency_delays_the_delivered_torque_by_whole_samples_plus_a_fraction():
+    """A torque step commanded at t = 10 T reaches the drive at 10 T + L; delivered torque = Drive.step exactly."""
+
+    class Step:
+        name, sample_time_s = "step", 1e-3
+
+        def reset(self) -> None:
+            pass
+
+        def __call__(self, measurement, reference):
+            hold = np.full(6, 0.2071)
+            return hold + (0.05 if measurement.time_s >= 10e-3 - 1e-12 else 0.0)
+
+    drive = Drive.from_design(DESIGN, bandwidth_hz=500.0)
+    latency = 2.4e-3
+    result = simulate(DESIGN, Step(), references(HOLD, 0.02),
+                      SimulationSettings(substeps=5, latency_s=latency, **FINE), drive=drive)
+    first = int(np.argmax(np.abs(result.torque_nm[:, 0] - 0.2071) > 1e-12))
+    assert first == 12  # the command of sample 10 arrives 2.4 samples later, inside period 12
+    start = drive.current_reference(np.full(1, 0.2071))
+    late = drive.step(start, np.full(1, 0.2571), 0.6e-3)  # the part of period 12 after the switch at 0.4 T
+    np.testing.assert_allclose(result.torque_nm[12, 0], 0.2071 * 0.4 + float(late.mean_torque_nm[0]) * 0.6,
+                               rtol=1e-12)
