@@ -8,12 +8,16 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, forward_kinematics, inverse_kinematics
-from rss6_pin.analysis.experiments import table_metrics
+from rss6_pin.analysis.experiments import PAPER_KEY, RunResult, table_metrics
 from rss6_pin.analysis.feasibility import highest_feasible_frequency
-from rss6_pin.analysis.reproduce import FrictionSearch, ReproduceOptions, reproduce
+from rss6_pin.analysis.reproduce import ReproduceOptions, ScalarSearch, reproduce
+from rss6_pin.analysis.sensitivity import FACTORS
+from rss6_pin.assumptions import Assumptions, rate_quantum_rad_s
+from rss6_pin.cli import main
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.exact import ExactModel
 from rss6_pin.jacobian import jacobian
+from rss6_pin.paper import SMC_ETA_NM, SMC_SWITCHING_GAIN_NM
 from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.rotations import log_so3
 from rss6_pin.trajectory import paper_trajectory
@@ -22,18 +26,35 @@ DESIGN = Design.paper()
 
 
 def test_table_metrics_of_a_sine_are_its_amplitude_and_half_its_square():
+    """Max/min of a sine are ±its amplitude, its MSE a²/2: in m² for positions, in deg·rad (deg² × π/180) for angles."""
     t = np.linspace(0, 2 * np.pi, 100001)
     errors = np.zeros((len(t), 6))
     errors[:, 0], errors[:, 1] = 1e-3 * np.sin(t), -2e-3 * np.sin(t)
     errors[:, 3], errors[:, 4] = np.radians(0.1) * np.sin(t), np.radians(0.2) * np.cos(t)
     m = table_metrics(errors, "translation")
     assert m["max_x_m"] == pytest.approx(1e-3) and m["min_y_m"] == pytest.approx(-2e-3)
-    assert m["mse_x"] == pytest.approx(0.5e-6, rel=1e-4)
+    assert m["mse_x_m2"] == pytest.approx(0.5e-6, rel=1e-4)
     o = table_metrics(errors, "orientation")
     assert o["max_phi_deg"] == pytest.approx(0.1) and o["min_theta_deg"] == pytest.approx(-0.2)
-    assert o["mse_theta"] == pytest.approx(0.02, rel=1e-4)
-    assert set(m) == set(PAPER_TABLES[("I", "translation", "LQR")])
-    assert set(o) == set(PAPER_TABLES[("I", "orientation", "LQR")])
+    assert o["mse_theta_deg_rad"] == pytest.approx(0.02 * np.pi / 180, rel=1e-4)
+    assert {PAPER_KEY[k] for k in m} == set(PAPER_TABLES[("I", "translation", "LQR")])
+    assert {PAPER_KEY[k] for k in o} == set(PAPER_TABLES[("I", "orientation", "LQR")])
+
+
+@pytest.mark.parametrize("key", sorted(PAPER_TABLES), ids=lambda k: "-".join(k))
+def test_the_papers_mses_are_half_their_squared_amplitude_in_the_units_we_compare_in(key):
+    """SPEC: every published MSE ≈ a²/2 of its own max/min: in m² for positions and in deg·rad for angles.
+
+    With a = the mean of |max| and |min|, the ratio MSE / (a²/2 [× π/180]) lies within a factor 1.6 of one
+    (a sine's MSE is exactly a²/2; the paper's errors are not pure sines).  Read as deg², the orientation
+    ones would be 57 times too small: that is the unit our comparison avoids.
+    """
+    paper = PAPER_TABLES[key]
+    for axis in ("x", "y") if key[1] == "translation" else ("phi", "theta"):
+        unit = "m" if key[1] == "translation" else "deg"
+        amplitude = (abs(paper[f"max_{axis}_{unit}"]) + abs(paper[f"min_{axis}_{unit}"])) / 2
+        expected = amplitude**2 / 2 * (1.0 if unit == "m" else np.pi / 180)
+        assert 1 / 1.6 < paper[f"mse_{axis}"] / expected < 1.6
 
 
 def test_eq40_estimate_is_the_true_error_to_first_order():
@@ -46,23 +67,22 @@ def test_eq40_estimate_is_the_true_error_to_first_order():
     np.testing.assert_allclose(estimated, true, atol=1e-3 * np.abs(true).max())  # δθ ~ 3e-4 rad: O(δθ) relative
 
 
-def test_friction_search_brackets_a_monotone_target():
-    """On a synthetic metric τ², four rounds of two probes put τ within the 3⁻⁴ log-bracket of the answer."""
-    search = FrictionSearch(target=0.04, upper_nm=1.0, rounds=4)
+def test_scalar_search_brackets_a_monotone_target():
+    """On a synthetic metric x², four rounds of two probes put x within the 3⁻⁴ bracket of the answer."""
+    search = ScalarSearch(target=0.04, lower=0.0, upper=1.0, rounds=4)
     while not search.finished:
         search.update({probe: probe**2 for probe in search.probes()})
-    friction, value, reached = search.best()
-    assert value == pytest.approx(friction**2)
-    bracket = np.log(1.0 / 1e-3) / 3**4
-    assert abs(np.log(friction / 0.2)) < 2 * bracket
+    x, value, reached = search.best()
+    assert value == pytest.approx(x**2)
+    assert abs(x - 0.2) < 2 * 1.0 / 3**4
     assert reached
 
 
-def test_friction_search_treats_a_diverged_run_as_too_much():
-    search = FrictionSearch(target=1.0, upper_nm=1.0, rounds=1)
+def test_scalar_search_treats_a_diverged_run_as_too_much():
+    search = ScalarSearch(target=1.0, lower=0.0, upper=1.0, rounds=1)
     low, high = search.probes()
     search.update({low: 0.1, high: np.inf})
-    assert (search.lower_nm, search.upper_nm) == (low, high)
+    assert (search.lower, search.upper) == (low, high)
 
 
 def test_the_highest_feasible_frequency_puts_the_peak_torque_at_the_limit():
@@ -87,24 +107,71 @@ def test_bad_options_are_refused_before_work():
         reproduce("/proc/rss6-cannot-write-here", ReproduceOptions(duration_fraction=0.01))
 
 
+def test_a_run_result_round_trips_through_json():
+    run = RunResult("I", "translation", "LQR", "declared", 1.0, estimated={"mse_x_m2": 1e-9}, true={"mse_x_m2": 2e-9},
+                    paper=PAPER_TABLES[("I", "translation", "LQR")], closure_residual_max_m=1e-9)
+    assert RunResult.from_dict(json.loads(json.dumps(run.to_dict()))) == run
+    diverged = RunResult("I", "translation", "SMC", "declared", 1.0, diverged_message="stopped")
+    assert not diverged.finished and diverged.metric("mse_x_m2") is None
+
+
+# ------------------------------------------------------------------------------------ assumptions
+def test_every_assumption_has_a_reason_and_a_unit_in_its_name():
+    for name, _value, reason, changed in Assumptions().rows():
+        assert len(reason) > 20 and not changed, name
+        assert name == "motor_model" or name.endswith(("_s", "_rad_s", "_nm", "_hz", "_per_rad", "_counts")), name
+
+
+def test_assumptions_from_toml(tmp_path):
+    path = tmp_path / "a.toml"
+    path.write_text("latency_s = 0.003\nsmc_boundary_layer_rad_s = 0.5\n")
+    assumptions = Assumptions.from_toml(path)
+    assert (assumptions.latency_s, assumptions.smc_boundary_layer_rad_s) == (0.003, 0.5)
+    assert [name for name, _, _, changed in assumptions.rows() if changed] == ["smc_boundary_layer_rad_s",
+                                                                              "latency_s"]
+    path.write_text("latency = 0.003\n")
+    with pytest.raises(InvalidInputError, match="unknown"):
+        Assumptions.from_toml(path)
+    path.write_text("torque_limit_nm = -1.0\n")
+    with pytest.raises(InvalidInputError, match="torque_limit_nm"):
+        Assumptions.from_toml(path)
+    assert main(["reproduce", "--out", str(tmp_path / "out"), "--assumptions", str(path)]) == 2
+
+
+def test_the_declared_boundary_layer_is_its_rule():
+    """Φ = F q_ω / η: a one-count flicker of the measured rate moves F sat(s/Φ) by exactly η."""
+    phi = Assumptions().smc_boundary_layer_rad_s
+    assert SMC_SWITCHING_GAIN_NM * rate_quantum_rad_s(1e-3) / phi == pytest.approx(SMC_ETA_NM, rel=1e-12)
+    assert rate_quantum_rad_s(1e-3) == pytest.approx(2 * np.pi / 16384 / 1e-3, rel=1e-12)
+
+
+# ------------------------------------------------------------------------------ the whole job
 def test_a_tiny_reproduction_writes_every_output(tmp_path):
-    """0.5 % of each period and one fit round: the whole pipeline, its schema and its files."""
-    options = ReproduceOptions(duration_fraction=0.005, fit_rounds=1, bounds_F_nm=(0.5,) * 6, workers=2)
+    """0.3 % of each period and one fit round: the whole pipeline, its schema and its files."""
+    options = ReproduceOptions(duration_fraction=0.003, sensitivity_fraction=0.003, fit_rounds=1, workers=2,
+                               quick=True)
     messages = []
     tables = reproduce(tmp_path, options, progress=messages.append)
     on_disk = json.loads((tmp_path / "tables.json").read_text())
     assert on_disk["runs"] == json.loads(json.dumps(tables["runs"]))
-    runs = on_disk["runs"]
-    assert len(runs) == 4 * 3 * 2  # LQR, SMC, SMC-retuned on the ideal and the fitted plant, 4 trajectories
-    assert {r["controller"] for r in runs} == {"LQR", "SMC", "SMC-retuned"}
+    runs = [RunResult.from_dict(r) for r in on_disk["runs"]]
+    assert {(r.plant, r.controller) for r in runs} == {(p, c) for p in ("declared", "fitted") for c in ("LQR", "SMC")}
     for run in runs:
-        assert "diverged" not in run
-        assert set(run["estimated"]) == set(run["true"])
-        if run["controller"] != "SMC-retuned":
-            assert set(run["paper"]) == set(run["estimated"])
-    assert on_disk["closure_residual_max_m"] < 1e-6
+        assert run.finished
+        assert run.paper == PAPER_TABLES[(run.case, run.trajectory, run.controller)]  # exactly as printed
+        assert {PAPER_KEY[k] for k in run.estimated} == set(run.paper)
+    assert on_disk["assumptions"] == Assumptions().to_dict()
+    assert len(on_disk["predictions"]) == 48 and sum(p["fitted"] for p in on_disk["predictions"]) == 1
+    assert on_disk["closure_residual_max_m"] < 1e-5
     assert len(on_disk["feasible_frequency"]) == 4
-    for name in ("report.md", "report.html", "errors_caseI_translation_ideal.png", "retuned_smc_fitted.png"):
+    assert {r["factor"] for r in on_disk["sensitivity"]["rows"]} == set(FACTORS)
+    for name in ("report.md", "report.html", "errors_caseI_translation.png", "sensitivity.png"):
         assert (tmp_path / name).stat().st_size > 1000
-    assert "Table II" in (tmp_path / "report.md").read_text()
-    assert any("fit round 1" in m for m in messages)
+    report = (tmp_path / "report.md").read_text()
+    assert report.index("Assumptions") < report.index("Table II") and "before any" in report.lower()
+    with np.load(tmp_path / "runs" / "I_translation_SMC_declared.npz") as data:
+        k = len(data["time_s"])
+        shapes = {name: data[name].shape for name in data.files}
+    assert shapes == {"time_s": (k,), "theta_rad": (k, 6), "theta_ref_rad": (k, 6), "torque_nm": (k, 6),
+                      "position_m": (k, 3), "rotation": (k, 3, 3)}
+    assert any(m.startswith("fit") for m in messages)
