@@ -221,20 +221,25 @@ def series_npz(result: SimulationResult) -> bytes:
     return buffer.getvalue()
 
 
+def plant_design(spec: RunSpec) -> Design:
+    """The simulated machine: the nominal design with the case's payload added to the design's own payload."""
+    return dataclasses.replace(spec.design, payload_mass=spec.design.payload_mass + CASE_PAYLOAD_KG[spec.case])
+
+
 def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
     """Simulate one run (picklable, for a process pool): its summary and its time series (None if diverged)."""
-    plant_design = dataclasses.replace(spec.design, payload_mass=spec.design.payload_mass + CASE_PAYLOAD_KG[spec.case])
+    plant = plant_design(spec)
     trajectory = paper_trajectory(spec.case, spec.trajectory)
     settings, effects = simulation_inputs(spec.assumptions, spec.substeps)
     times = np.arange(0.0, spec.duration_s, settings.sample_time_s)
     references = joint_reference(spec.design, trajectory.sample(spec.design, times))
-    drive = Drive.from_design(plant_design, spec.assumptions.current_loop_bandwidth_hz,
+    drive = Drive.from_design(plant, spec.assumptions.current_loop_bandwidth_hz,
                               spec.assumptions.torque_limit_nm, spec.assumptions.motor_model)
     summary = dict(case=spec.case, trajectory=spec.trajectory, controller=spec.controller, plant=spec.plant,
                    duration_s=spec.duration_s,
                    paper=PAPER_TABLES.get((spec.case, spec.trajectory, spec.controller)))
     try:
-        result = simulate(plant_design, make_controller(spec), references, settings, effects, drive)
+        result = simulate(plant, make_controller(spec), references, settings, effects, drive)
     except SimulationDivergedError as exc:
         return RunResult(**summary, diverged_message=str(exc)), None
     estimated, true = platform_errors(spec.design, result, references)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
 from rss6_pin import Design, forward_kinematics, inverse_kinematics
-from rss6_pin.analysis.experiments import PAPER_KEY, RunResult, table_metrics
+from rss6_pin.analysis.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
 from rss6_pin.analysis.feasibility import highest_feasible_frequency
 from rss6_pin.analysis.reproduce import ReproduceOptions, ScalarSearch, reproduce
 from rss6_pin.analysis.sensitivity import FACTORS
@@ -175,3 +176,45 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path):
     assert shapes == {"time_s": (k,), "theta_rad": (k, 6), "theta_ref_rad": (k, 6), "torque_nm": (k, 6),
                       "position_m": (k, 3), "rotation": (k, 3, 3)}
     assert any(m.startswith("fit") for m in messages)
+
+
+# ------------------------------------------------------------------------------ sensitivity's direction
+def test_a_thinner_boundary_layer_makes_the_smc_stiffer():
+    """The sensitivity's direction: holding home, the SMC's offset is the model error over its stiffness (A + F/Φ) λ.
+
+    Reference: the closed form e = (Ĝ − G) / ((A + F/Φ) λ) per joint (G exact holding torque, Ĝ the decoupled
+    model's), within 5 % (the encoders are made fine so that only the dynamics speak); the thinner Φ gives the
+    smaller offset, by the ratio of the two stiffnesses.
+    """
+    from rss6_pin import home_pose
+    from rss6_pin.analysis.experiments import make_controller
+    from rss6_pin.exact import ExactModel
+    from rss6_pin.simulation import SimulationSettings, simulate
+    from rss6_pin.trajectory import SineTrajectory, joint_reference
+
+    refs = joint_reference(DESIGN, SineTrajectory(frequency_rad_s=1.0).sample(DESIGN, np.arange(0.0, 1.5, 1e-3)))
+    exact = ExactModel(DESIGN).gravity_torque(np.zeros(6))
+    offsets = []
+    for phi in (2.0, 15.0):
+        spec = RunSpec("I", "translation", "SMC", 1.5, dataclasses.replace(Assumptions(), smc_boundary_layer_rad_s=phi))
+        controller = make_controller(spec)
+        result = simulate(DESIGN, controller, refs, SimulationSettings(counts_per_rev=2**40, substeps=2))
+        gains = controller.gains
+        model = controller.model.gravity_torque(np.zeros(6), pose=home_pose(DESIGN))
+        predicted = (model - exact) / (gains.linear_gain_nms_per_rad * gains.lambda_per_s)
+        np.testing.assert_allclose(result.joint_error_rad[-1], predicted, rtol=0.05, atol=2e-6)
+        offsets.append(np.abs(result.joint_error_rad[-1]).max())
+    assert offsets[0] < offsets[1] / 3  # (0.2 + 1.6/2) / (0.2 + 1.6/15) = 3.3 times stiffer
+
+
+def test_the_cases_payloads_are_added_to_the_designs_own():
+    """`rss6 reproduce --payload KG`: the machine carries KG, the cases add 0 or 0.2 kg; controllers know neither."""
+    from rss6_pin.analysis.experiments import make_controller, plant_design
+
+    heavy = dataclasses.replace(DESIGN, payload_mass=0.1)
+    specs = {s.case: s for s in ReproduceOptions(design=heavy).table_specs(Assumptions(), "declared")}
+    assert plant_design(specs["I"]).payload_mass == pytest.approx(0.1)
+    assert plant_design(specs["II"]).payload_mass == pytest.approx(0.3)
+    lqr = make_controller(dataclasses.replace(specs["II"], controller="LQR"))
+    assert lqr.gain_design.u_op == pytest.approx(make_controller(
+        dataclasses.replace(specs["II"], controller="LQR", design=DESIGN)).gain_design.u_op)
