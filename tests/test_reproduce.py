@@ -218,3 +218,28 @@ def test_the_cases_payloads_are_added_to_the_designs_own():
     lqr = make_controller(dataclasses.replace(specs["II"], controller="LQR"))
     assert lqr.gain_design.u_op == pytest.approx(make_controller(
         dataclasses.replace(specs["II"], controller="LQR", design=DESIGN)).gain_design.u_op)
+
+
+# ------------------------------------------------------------------------------ the headline claims
+def _peak(case: str, kind: str, controller: str, latency_s: float, duration_s: float) -> float:
+    from rss6_pin.analysis.experiments import peak_error, run_experiment
+
+    spec = RunSpec(case, kind, controller, duration_s, dataclasses.replace(Assumptions(), latency_s=latency_s))
+    run, _ = run_experiment(spec)
+    assert run.finished, run.diverged_message
+    return peak_error(run)
+
+
+def test_under_the_declared_assumptions_the_smc_does_not_beat_the_lqr_in_case_ii_orientation():
+    """The headline: on the rigid plant under the declared assumptions the paper's ranking fails (here case II
+    orientation, over the first 2 s: SMC 0.023° against LQR 0.015°; the full period in tables.json: 0.058° against
+    0.020°).  The margin asked for, 1.3×, is well inside the 1.6× the run gives and far from the paper's 0.28×."""
+    smc, lqr = (_peak("II", "orientation", c, Assumptions().latency_s, 2.0) for c in ("SMC", "LQR"))
+    assert smc > 1.3 * lqr
+
+
+def test_at_the_fitted_latency_the_lqr_errs_by_the_papers_millimetres():
+    """With 2.59 ms of loop latency (the fit's best) the LQR (K_p = 80 N·m/rad) falls into a limit cycle whose peak
+    is of the paper's order (2.0-2.2 mm in Table II) within 2 s, while at the declared 1 ms it stays ten times below."""
+    assert _peak("I", "translation", "LQR", 2.5926e-3, 2.0) > 1e-3
+    assert _peak("I", "translation", "LQR", Assumptions().latency_s, 2.0) < 2e-4
