@@ -153,9 +153,12 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
         f"({'within 10 %' if reached else 'NOT within 10 %: the report says why below'}). The other 47 figures are "
         f"predictions: median factor off the paper {np.median(np.abs(factors)) if factors else float('nan'):.3g}, "
         f"worst {np.max(spread):.3g}×.")
+    stopped = sorted((r for r in context.get("fit_runs", []) if not r.finished), key=lambda r: r.plant)
     if not reached:
-        text += (" Within the range, the LQR either stays below the target or its limit cycle grows until the run "
-                 "stops (joint error above 20°): no latency in the range gives the paper's figure.")
+        text += (" The target is not reached: below the best latency the LQR's error stays below the paper's, and "
+                 "above it the LQR's torque-limited limit cycle grows until the simulator stops the run"
+                 + (f" (first stop: {stopped[0].plant}, {stopped[0].diverged_message})" if stopped else "")
+                 + ". The search is therefore bounded by where the runs stop, not by the 10 ms range.")
     report.heading("One physical fit (latency), 47 predictions")
     report.paragraph(text + (" (--quick: a smoke run.)" if options.quick else ""))
     report.table(["run", "metric", "paper", "predicted", "factor"],
@@ -213,7 +216,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     sens = sensitivity_rows(runs["sensitivity"], options.assumptions)
     _sensitivity_section(report, sens, figures)
     preds = predictions(runs["table"], context["target"])
-    fit = _fit_section(report, context, preds)
+    fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
     motor = _motor_section(report, runs)
     _friction_and_speed(report, context["frequencies"], options.assumptions)
     finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
