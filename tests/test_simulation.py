@@ -226,3 +226,16 @@ def test_latency_delays_the_delivered_torque_by_whole_samples_plus_a_fraction():
     late = drive.step(start, np.full(1, 0.2571), 0.6e-3)  # the part of period 12 after the switch at 0.4 T
     np.testing.assert_allclose(result.torque_nm[12, 0], 0.2071 * 0.4 + float(late.mean_torque_nm[0]) * 0.6,
                                rtol=1e-12)
+
+
+def test_the_plant_steps_through_the_exact_models_public_calls():
+    """ExactModel.constrained_acceleration owns its stabilised closures (the frozen chain's stay untouched) and
+    motor_inverse_inertia is M(θ)⁻¹ of the independent null-space projection (motor_terms), to rounding error."""
+    exact = ExactModel(DESIGN)
+    before = [np.copy(c.m_baumgarte_parameters.Kp) for c in exact.chain.constraints]
+    state = exact.assemble(*home_pose(DESIGN), np.array([0.01, -0.02, 0.0, 0.05, 0.0, 0.0]))
+    exact.constrained_acceleration(state.q, state.v, np.full(6, 0.2), 40.0)
+    mass, _ = exact.motor_terms(state)
+    np.testing.assert_allclose(exact.motor_inverse_inertia(), np.linalg.inv(mass), rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal([np.copy(c.m_baumgarte_parameters.Kp) for c in exact.chain.constraints], before)
+    assert exact.step_closure_residual_m() < 1e-12
