@@ -48,7 +48,7 @@ class ReproduceOptions:
     Parameters
     ----------
     quick : bool
-        A smoke run: 5 % of each period, a short sensitivity window, two fit rounds, one plant step per sample;
+        A smoke run: 3 % of each period, a short sensitivity window, two fit rounds, one plant step per sample;
         its tables are not the reproduction.
     workers : int or None
         Size of the local process pool (default: the number of cores).
@@ -57,8 +57,8 @@ class ReproduceOptions:
     design : Design
         The nominal manipulator (default: the paper's); the cases' payloads are added on top of its payload.
     duration_fraction, sensitivity_fraction : float or None
-        Fraction of each period simulated by the table runs (default 1, quick 0.05) and by the sensitivity
-        runs (default 0.25, quick 0.02).
+        Fraction of each period simulated by the table runs (default 1, quick 0.03) and by the sensitivity
+        runs (default 0.25, quick 0.01).
     fit_rounds : int or None
         Rounds of the latency search (default 4, quick 2).
     """
@@ -87,13 +87,13 @@ class ReproduceOptions:
 
     @property
     def fraction(self) -> float:
-        return self.duration_fraction if self.duration_fraction is not None else (0.05 if self.quick else 1.0)
+        return self.duration_fraction if self.duration_fraction is not None else (0.03 if self.quick else 1.0)
 
     @property
     def window(self) -> float:
         if self.sensitivity_fraction is not None:
             return self.sensitivity_fraction
-        return 0.02 if self.quick else 0.25
+        return 0.01 if self.quick else 0.25
 
     @property
     def rounds(self) -> int:

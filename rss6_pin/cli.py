@@ -275,7 +275,7 @@ def _add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpa
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true",
-                        help="a smoke run: 5 %% of each period, a short sensitivity window and fit (about a minute)")
+                        help="a smoke run: 3 %% of each period, a short sensitivity window and fit (about a minute)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="processes of the local pool (default: the number of cores)")
     parser.add_argument("--assumptions", type=Path, default=None, metavar="FILE.toml",
