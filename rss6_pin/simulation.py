@@ -315,7 +315,7 @@ def simulate(
     rng = np.random.default_rng(effects.seed)
     resolution = 2 * np.pi / settings.counts_per_rev
     chain = plant.exact.chain
-    home = plant.exact.chain.model.jointPlacements[chain.platform_joint].translation
+    home = chain.model.jointPlacements[chain.platform_joint].translation
     controller.reset()
     current, previous, worst_residual, commands = None, None, 0.0, []
     for k in range(count):
@@ -324,11 +324,7 @@ def simulate(
         measured = np.round(noisy / resolution) * resolution
         rate = np.zeros(6) if previous is None else (measured - previous) / settings.sample_time_s
         previous = measured
-        reference = JointReference(
-            theta_rad=references.theta_rad[k], theta_dot=references.theta_dot[k],
-            theta_ddot=references.theta_ddot[k], position=poses.position[k], rotation=poses.rotation[k],
-        )
-        command = np.asarray(controller(Measurement(times[k], measured, rate), reference), dtype=float)
+        command = np.asarray(controller(Measurement(times[k], measured, rate), _reference(references, k)), dtype=float)
         if current is None:
             current = drive.current_reference(command)
         commands.append(command)
@@ -336,9 +332,9 @@ def simulate(
         rotations[k] = pin.Quaternion(q[chain.platform_q][3:]).normalized().toRotationMatrix()
         log["theta"][k], log["measured"][k], log["command"][k] = theta, measured, command
         _check(times[k], theta, references.theta_rad[k], command, worst_residual, settings)
-        delay = settings.latency_samples
-        q, v, current, log["torque"][k] = plant.run(
-            q, v, commands[max(0, k - delay)], current, commands[max(0, k - delay - 1)])
+        delay = settings.latency_samples  # the command of sample k − delay, after the one before it
+        q, v, current, log["torque"][k] = plant.run(q, v, commands[max(0, k - delay)], current,
+                                                    commands[max(0, k - delay - 1)])
         if k % RESIDUAL_EVERY == 0 or k == count - 1:
             worst_residual = max(worst_residual, plant.closure_residual())
         if progress is not None and (k + 1) % 100 == 0:
@@ -348,6 +344,13 @@ def simulate(
         theta_measured_rad=log["measured"], torque_command_nm=log["command"], torque_nm=log["torque"],
         position=positions, rotation=rotations, closure_residual_max_m=worst_residual, settings=settings,
     )
+
+
+def _reference(references: JointReferences, k: int) -> JointReference:
+    """The controller's view of the k-th reference sample."""
+    poses = references.poses
+    return JointReference(theta_rad=references.theta_rad[k], theta_dot=references.theta_dot[k],
+                          theta_ddot=references.theta_ddot[k], position=poses.position[k], rotation=poses.rotation[k])
 
 
 def _check(time_s, theta, theta_ref, command, residual, settings: SimulationSettings) -> None:
