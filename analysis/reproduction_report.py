@@ -113,6 +113,10 @@ def _assumptions_section(report: Report, assumptions: Assumptions) -> None:
 
 def _ranking_section(report: Report, rows: list[dict]) -> None:
     report.heading("The paper's ranking: is the SMC's peak error below the LQR's?")
+    report.paragraph(
+        "What the verdicts rest on: the 'declared' rows on the declared latency, boundary layer Φ and damping A "
+        "and on the absence of friction (the sensitivity below shows how far each moves the ratio); the 'fitted' "
+        "rows on the fitted latency being the only unmodelled effect.")
     table = [[f"{r['case']} {r['trajectory']}", r["plant"], _fmt(r["paper_smc_peak"]), _fmt(r["paper_lqr_peak"]),
               _fmt(r["smc_peak"]), _fmt(r["lqr_peak"]),
               {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in rows]
