@@ -107,3 +107,22 @@ def test_no_attribute_of_the_package_shadows_a_submodule():
     for info in pkgutil.iter_modules(rss6_pin.__path__):
         module = importlib.import_module(f"rss6_pin.{info.name}")
         assert getattr(rss6_pin, info.name, module) is module, f"rss6_pin.{info.name} is not the module"
+
+
+#: Functions made mostly of report prose (paragraphs of text with numbers in them), exempt from the size rule.
+PROSE = {"analysis.model_error_report": {"verdict", "_region_section", "_region_errors_section", "_home_section"}}
+#: The size rule: no library function longer than this, its docstring aside [lines].
+MAX_FUNCTION_LINES = 60
+
+
+@pytest.mark.parametrize("name", sorted(_modules()))
+def test_no_function_is_longer_than_the_rule(name):
+    tree = ast.parse(_modules()[name].read_text(encoding="utf-8"))
+    long = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) or node.name in PROSE.get(name, ()):
+            continue
+        body = node.body[1:] if ast.get_docstring(node) is not None else node.body
+        if body and body[-1].end_lineno - body[0].lineno + 1 > MAX_FUNCTION_LINES:
+            long.append(f"{node.name} ({body[-1].end_lineno - body[0].lineno + 1} lines)")
+    assert not long, f"rss6_pin.{name}: " + ", ".join(long)
