@@ -25,6 +25,7 @@ set while the controller keeps the nominal design.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -32,8 +33,9 @@ import numpy as np
 import pinocchio as pin
 import proxsuite
 
+from .checks import count, finite_number, vector
 from .control import Controller, JointReference, Measurement
-from .design import Design
+from .design import Design, as_design
 from .errors import InvalidInputError, SimulationDivergedError
 from .exact import ExactModel
 from .motor import Drive
@@ -120,8 +122,10 @@ class SimulationSettings:
             raise InvalidInputError("sample_time_s", self.sample_time_s, "must be > 0")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise InvalidInputError("substeps", self.substeps, "must be a positive integer")
-        if self.counts_per_rev < 1:
-            raise InvalidInputError("counts_per_rev", self.counts_per_rev, "must be >= 1")
+        count("counts_per_rev", self.counts_per_rev, minimum=1)
+        for name in ("max_error_rad", "closure_limit_m"):
+            finite_number(name, getattr(self, name), positive=True)
+        finite_number("baumgarte_frequency_hz", self.baumgarte_frequency_hz, non_negative=True)
         if not (np.isfinite(self.latency_s) and 0 <= self.latency_s <= 0.1):
             raise InvalidInputError("latency_s", self.latency_s, "must be in [0, 0.1] s")
 
@@ -267,6 +271,21 @@ class Plant:
         return self.exact.step_closure_residual_m()
 
 
+def _check_inputs(plant_design, controller, references, settings: SimulationSettings) -> None:
+    """The arguments of :func:`simulate`, refused with the field and the rule before any model is built."""
+    as_design(plant_design, "plant_design")
+    if not isinstance(references, JointReferences):
+        raise InvalidInputError("references", type(references).__name__,
+                                "must be JointReferences (rss6_pin.trajectory.joint_reference)")
+    if not (callable(controller) and all(hasattr(controller, a) for a in ("name", "sample_time_s", "reset"))):
+        raise InvalidInputError("controller", type(controller).__name__, "must follow rss6_pin.control.Controller: "
+                                "name, sample_time_s, reset() and __call__(measurement, reference)")
+    period = finite_number("controller.sample_time_s", controller.sample_time_s, positive=True)
+    if not math.isclose(period, settings.sample_time_s, rel_tol=1e-9):
+        raise InvalidInputError("controller.sample_time_s", period, f"must equal the simulation's sample time "
+                                f"{settings.sample_time_s:g} s (the controller was designed for another rate)")
+
+
 def simulate(
     plant_design: Design,
     controller: Controller,
@@ -300,6 +319,7 @@ def simulate(
         the time and the state.
     """
     settings = settings or SimulationSettings()
+    _check_inputs(plant_design, controller, references, settings)
     effects = effects or UnmodelledEffects()
     drive = drive or Drive.from_design(plant_design)
     times = references.poses.time_s
@@ -324,7 +344,8 @@ def simulate(
         measured = np.round(noisy / resolution) * resolution
         rate = np.zeros(6) if previous is None else (measured - previous) / settings.sample_time_s
         previous = measured
-        command = np.asarray(controller(Measurement(times[k], measured, rate), _reference(references, k)), dtype=float)
+        command = vector("controller output [N·m]", controller(Measurement(times[k], measured, rate),
+                                                               _reference(references, k)), 6)
         if current is None:
             current = drive.current_reference(command)
         commands.append(command)

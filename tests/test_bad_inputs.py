@@ -17,6 +17,7 @@ import pytest
 from rss6_pin import Design, forward_kinematics, gamma, home_pose, inverse_kinematics, rpy, zyz
 from rss6_pin.analysis.error_bounds import load_bounds
 from rss6_pin.cli import main
+from rss6_pin.controllers.base import PD
 from rss6_pin.decoupled import DecoupledModel
 from rss6_pin.errors import (
     AssemblyModeError,
@@ -33,6 +34,7 @@ from rss6_pin.exact import ExactModel
 from rss6_pin.files import check_output_folder, write_file_set
 from rss6_pin.jacobian import jacobian, jacobian_inverse_rate, jacobian_rate, singularity_measures
 from rss6_pin.rotations import check_rotation, exp_so3, log_so3
+from rss6_pin.simulation import SimulationSettings, simulate
 from rss6_pin.single_link import linearize, single_link_torque
 from rss6_pin.trajectory import SineTrajectory, joint_reference, paper_trajectory
 from rss6_pin.urdf import urdf_string
@@ -216,6 +218,25 @@ CATALOGUE = [
      "theta_rad"),
     ("two operating angles", lambda t: lambda: linearize(D, [0.0, 1.0]), InvalidInputError, "scalar"),
     ("URDF with a ball joint", lambda t: lambda: urdf_string(D, "ball"), InvalidInputError, "'universal'"),
+    # ------------------------------------------------------------------ the closed loop
+    ("NaN divergence limit", lambda t: lambda: SimulationSettings(max_error_rad=np.nan), InvalidInputError,
+     "max_error_rad"),
+    ("negative closure limit", lambda t: lambda: SimulationSettings(closure_limit_m=-1.0), InvalidInputError,
+     "closure_limit_m"),
+    ("no reference samples", lambda t: lambda: joint_reference(D, SineTrajectory().sample(D, [])),
+     InvalidInputError, "holds no pose"),
+    ("references as a list", lambda t: lambda: simulate(D, PD(1.0, 0.01), [1, 2, 3]), InvalidInputError,
+     "JointReferences"),
+    ("plant as a name", lambda t: lambda: simulate("paper", PD(1.0, 0.01), _references()), InvalidInputError,
+     "plant_design"),
+    ("controller of another rate", lambda t: lambda: simulate(D, PD(1.0, 0.01, sample_time_s=2e-3), _references()),
+     InvalidInputError, "must equal the simulation's sample time"),
+    ("controller giving five torques", lambda t: lambda: simulate(D, _Returning(np.zeros(5)), _references()),
+     InvalidInputError, "controller output"),
+    ("controller giving NaN", lambda t: lambda: simulate(D, _Returning(np.full(6, np.nan)), _references()),
+     InvalidInputError, "must be finite"),
+    ("not a controller", lambda t: lambda: simulate(D, object(), _references()), InvalidInputError,
+     "rss6_pin.control.Controller"),
     # ------------------------------------------------------------------ files
     ("output over other files", lambda t: _foreign_folder(t), OutputError, "did not write"),
     ("output where a file is", lambda t: _file_as_folder(t), OutputError, "is a file"),
@@ -234,6 +255,25 @@ CATALOGUE = [
      "exit 2"),
     ("CLI unreachable pose", lambda t: _cli("ik", "--offset", "0", "0", "900"), _Exit, "exit 2"),
 ]
+
+
+class _Returning:
+    """A controller that returns a fixed (possibly malformed) output."""
+
+    name, sample_time_s = "fixed", 1e-3
+
+    def __init__(self, output) -> None:
+        self.output = output
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, measurement, reference):
+        return self.output
+
+
+def _references():
+    return joint_reference(D, paper_trajectory("I", "translation").sample(D, np.arange(0.0, 0.005, 1e-3)))
 
 
 def _bounds_file(tmp, values):
