@@ -23,16 +23,13 @@ from ..control import JointReference, Measurement
 from ..errors import InvalidInputError
 from ..paper import ASSUMED_SAMPLE_TIME_S, LEGS
 
-#: Number of motors (legs).
-N_JOINTS = LEGS
-
 VelocityMeasurement = Literal["exact", "backward_difference"]
 
 
 # ------------------------------------------------------------------------ validation helpers
 def per_joint(field: str, value: ArrayLike, *, positive: bool = False, non_negative: bool = False) -> np.ndarray:
     """A scalar or six values as a read-only (6,) array, checked finite (and > 0 or >= 0)."""
-    return vector(field, value, N_JOINTS, broadcast=True, positive=positive, non_negative=non_negative)
+    return vector(field, value, LEGS, broadcast=True, positive=positive, non_negative=non_negative)
 
 
 def positive_scalar(field: str, value: float) -> float:

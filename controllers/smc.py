@@ -67,9 +67,8 @@ from ..design import Design
 from ..errors import ConvergenceError, InvalidInputError, SingularPoseError
 from ..kinematics import forward_kinematics
 from ..paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
-from ..paper import SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
+from ..paper import LEGS, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
 from .base import (
-    N_JOINTS,
     VelocityMeasurement,
     per_joint,
     positive_scalar,
@@ -186,7 +185,7 @@ class SMCGains:
         """F_i = bound_i + η from a per-joint model-error bound |Δf_i| ≤ bound_i [N·m] (Eq. 37)."""
         if np.ndim(bounds_F_per_joint_nm) != 1:
             raise InvalidInputError("bounds_F_per_joint_nm", np.shape(bounds_F_per_joint_nm),
-                                    f"must hold {N_JOINTS} bounds, one per joint")
+                                    f"must hold {LEGS} bounds, one per joint")
         bounds = per_joint("bounds_F_per_joint_nm", bounds_F_per_joint_nm, non_negative=True)
         eta_nm = per_joint("eta", eta, positive=True)
         return cls.from_switching_gain(bounds + eta_nm, eta_nm=eta_nm, **kwargs)
