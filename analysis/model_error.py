@@ -44,7 +44,7 @@ from .error_bounds import Bounds, load_bounds
 from .error_region import ErrorRegion, SafetyFactors, check_region, default_region, experiment_envelope
 from .error_terms import ErrorEvaluator, pose_supremum
 from .model_comparison import error_map, home_comparison
-from .model_error_report import ModelErrorReport, render_report
+from .model_error_report import ModelErrorReport, index_page, render_report
 from .search_settings import FULL, QUICK, SENSITIVITY, SearchSettings
 
 #: The public names, with those the CLI and the reproduce job import from here.
@@ -138,7 +138,7 @@ def run_model_error(
     text, figures = render_report(report)
     payload = [b.to_dict() for b in bounds]
     encoded = json.dumps(payload[0] if len(payload) == 1 else payload, indent=2, allow_nan=False) + "\n"
-    write_file_set(out, {**figures, "report.md": text, "bounds.json": encoded})
+    write_file_set(out, {**figures, "report.md": text, "bounds.json": encoded, **index_page(report, figures, design)})
     return bounds
 
 

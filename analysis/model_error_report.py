@@ -11,12 +11,14 @@ from ..design import Design
 from ..motor import MotorParameters
 from ..paper import SMC_SWITCHING_GAIN_NM as PAPER_F_NM
 from ..tables import markdown_table
+from ..viewer import scene_html
 from .bounds_search import SearchResult
 from .error_bounds import Bounds
 from .error_region import DOF
 from .error_terms import PoseSupremum
 from .model_comparison import ErrorMap, HomeComparison
 from .model_error_figures import AXIS_LABELS, AXIS_SCALE, figure_bounds, figure_histograms, figure_maps
+from .report import Report
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare fields explicitly
@@ -285,3 +287,18 @@ def render_report(report: ModelErrorReport) -> tuple[str, dict[str, bytes]]:
     text = "\n".join([*header, _bounds_section(report), _sensitivity_section(report), _region_section(report),
                       _home_section(report), _region_errors_section(report)])
     return text, figures
+
+
+def index_page(report: ModelErrorReport, figures: dict[str, bytes], design: Design) -> dict[str, str]:
+    """``index.html`` (the verdict, the bounds, every figure and an embedded scene, linking report.md) and the scene."""
+    page = Report("Model error of the decoupled model (Eqs. 26, 34-37)")
+    page.paragraph(verdict(report))
+    bounds = report.result.bounds
+    page.table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)],
+               [[str(i + 1), *(f"{b.F_per_joint_nm[i]:.4f}" for b in bounds)] for i in range(DOF)],
+               "F_i = sup |Δf_i| over the region (Eq. 37); the full report is report.md")
+    for name in figures:
+        page.figure(name, name.removesuffix(".png").replace("_", " "))
+    page.scene("scene.html", "The machine at home (a meshcat scene: drag to turn, scroll to zoom)")
+    return {"index.html": page.index_html("report", other_files=("bounds.json",), with_html=False),
+            "scene.html": scene_html(design, design_label="the bounded design")}

@@ -149,13 +149,17 @@ class Report:
     def html(self) -> str:
         return self._page(self.title, [f"<h1>{html.escape(self.title)}</h1>", *self._body()])
 
-    def index_html(self, stem: str = "report", other_files: tuple[str, ...] = ()) -> str:
-        """The report as ``index.html``: a table of contents, the blocks, and links to every file of the set."""
+    def index_html(self, stem: str = "report", other_files: tuple[str, ...] = (), with_html: bool = True) -> str:
+        """The report as ``index.html``: a table of contents, the blocks, and links to every file of the set.
+
+        The links are ``stem.md``, ``stem.html`` (unless ``with_html`` is False), ``other_files`` and every figure
+        and scene of the report.
+        """
         esc = html.escape
         sections = [content[1] for kind, content in self.blocks if kind == "heading" and content[0] == 2]
         toc = "".join(f'<li><a href="#{_anchor(text)}">{esc(text)}</a></li>' for text in sections)
         figures = [c[0] for k, c in self.blocks if k in ("figure", "scene")]
-        files = [f"{stem}.md", f"{stem}.html", *other_files, *figures]
+        files = [f"{stem}.md", *([f"{stem}.html"] if with_html else []), *other_files, *figures]
         links = " · ".join(f'<a href="{esc(name)}">{esc(name)}</a>' for name in dict.fromkeys(files))
         nav = f"<nav><h2>Contents</h2><ul>{toc}</ul><p>Files: {links}</p></nav>" if toc else f"<p>Files: {links}</p>"
         return self._page(self.title, [f"<h1>{esc(self.title)}</h1>", nav, *self._body()])

@@ -16,7 +16,9 @@ import numpy as np
 
 from ..assumptions import Assumptions
 from ..files import write_file_set
+from ..paper import ENCODER_COUNTS_PER_REV, LQR_GAIN, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
 from ..paper import TABLES as PAPER_TABLES
+from ..viewer import scene_html
 from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, paper_peak_error, peak_error
 from .figures import new_figure, png_bytes
 from .report import Report
@@ -202,11 +204,13 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     figures: dict[str, bytes] = {}
     report = Report("rss6-pin: the paper's experiments on the exact plant, under declared assumptions")
     report.paragraph(
-        "Closed-loop simulation of the paper's four trajectories with its LQR (K = [80, 27.5e-3]) and SMC (λ = 18, "
-        "η = 0.1, F = 1.6) on the exact constrained dynamics, encoders of 16384 counts/rev, backward-difference "
+        f"Closed-loop simulation of the paper's four trajectories with its LQR (K = {list(LQR_GAIN)}) and SMC "
+        f"(λ = {SMC_LAMBDA_PER_S:g}, η = {SMC_ETA_NM:g}, F = {SMC_SWITCHING_GAIN_NM:g}) on the exact constrained "
+        f"dynamics, encoders of {ENCODER_COUNTS_PER_REV} counts/rev, backward-difference "
         f"rates. 'declared': the assumptions below; 'fitted': the same with the fitted latency. Each table run covers "
         f"{options.fraction:g} of a period"
         + (" (--quick: a smoke run, not the reproduction)." if options.quick else "."))
+    report.scene("scene.html", "The simulated machine at home (a meshcat scene: drag to turn, scroll to zoom)")
     _assumptions_section(report, options.assumptions)
     rank = ranking(runs["table"], "declared") + ranking(runs["table"], "fitted")
     _ranking_section(report, rank)
@@ -237,7 +241,8 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "closure_residual_max_m": max(finished) if finished else None,
     }
     write_file_set(out, {"tables.json": json.dumps(tables, indent=2, default=_json_default) + "\n",
-                         **figures, **series, **report.files()})
+                         **figures, **series, **report.files(),
+                         "scene.html": scene_html(options.design, design_label="the reproduction's design")})
     return tables
 
 

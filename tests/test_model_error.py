@@ -412,6 +412,9 @@ def test_cli_quick_writes_bounds_report_and_figures(tmp_path, capsys):
     assert (out / "report.md").stat().st_size > 0
     for name in ("bounds.png", "maps_mass.png", "maps_gravity.png", "histograms.png"):
         assert (out / name).stat().st_size > 1000
+    index = (out / "index.html").read_text()  # gathers the verdict, the bounds, every figure and the scene
+    assert all(f'src="{name}"' in index for name in ("bounds.png", "histograms.png", "scene.html"))
+    assert 'href="report.md"' in index and 'href="report.html"' not in index and (out / "scene.html").is_file()
     # fresh random states of the default region stay within the coarse bound
     paper = load_bounds(out / "bounds.json", variant="paper")
     region = paper.region

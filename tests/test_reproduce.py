@@ -166,8 +166,10 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path):
     assert on_disk["closure_residual_max_m"] < 1e-5
     assert len(on_disk["feasible_frequency"]) == 4
     assert {r["factor"] for r in on_disk["sensitivity"]["rows"]} == set(FACTORS)
-    for name in ("report.md", "report.html", "errors_caseI_translation.png", "sensitivity.png"):
+    for name in ("report.md", "report.html", "index.html", "scene.html", "errors_caseI_translation.png",
+                 "sensitivity.png"):
         assert (tmp_path / name).stat().st_size > 1000
+    assert 'src="scene.html"' in (tmp_path / "index.html").read_text()
     report = (tmp_path / "report.md").read_text()
     assert report.index("Assumptions") < report.index("Table II") and "before any" in report.lower()
     with np.load(tmp_path / "runs" / "I_translation_SMC_declared.npz") as data:
