@@ -243,7 +243,7 @@ def run_design_sweep(out: str | os.PathLike, config: SweepConfig, quick: bool = 
 
     Returns the table as a dict of columns.
     """
-    from .sweep_outputs import write_design_outputs  # lazy: pyarrow, matplotlib
+    from .sweep_outputs import write_design_outputs, write_index  # lazy: pyarrow, matplotlib
 
     if quick and "metrics" not in config.source:
         config = dataclasses.replace(config, metrics=QUICK_METRICS)
@@ -262,9 +262,11 @@ def run_design_sweep(out: str | os.PathLike, config: SweepConfig, quick: bool = 
     table["task_box_reachable"] = table["task_box_reachable"] == 1.0
     table["pareto"] = pareto_front(table["volume_m3"], table["peak_holding_torque_nm"])
     write_design_outputs(out, table, config.fields)
-    write_json_atomic(out / "summary.json", {
+    summary = {
         "designs": len(indices), "ok": int(np.sum(table["status"] == "ok")), "fields": list(config.fields),
-        "metrics": dataclasses.asdict(config.metrics), "computed_chunks": run.computed, "reused_chunks": run.reused})
+        "metrics": dataclasses.asdict(config.metrics), "computed_chunks": run.computed, "reused_chunks": run.reused}
+    write_json_atomic(out / "summary.json", summary)
+    write_index(out, "Design sweep", {"sweep": summary}, ["pareto.png"], config.base)
     return table
 
 

@@ -317,7 +317,7 @@ def _design_key(design: Design) -> dict:
 def run_singularity(out: str | os.PathLike, design: Design | None = None, settings: SingularitySettings = FULL,
                     executor: Executor = LOCAL) -> dict:
     """Maps, the nearest type II singularity and the singularity-free ball; writes DIR/summary.json and PNGs."""
-    from .sweep_outputs import write_singularity_figures  # lazy: matplotlib
+    from .sweep_outputs import write_index, write_singularity_figures  # lazy: matplotlib
 
     design = design or Design.paper()
     out = Path(out)
@@ -347,6 +347,7 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
     summary["figures"] = [p.name for p in write_singularity_figures(out, design, maps, nearest)]
     summary["runtime_s"] = time.perf_counter() - started
     write_json_atomic(out / "summary.json", summary)
+    write_index(out, "Singularities of the 6-RSS design", summary, summary["figures"], design)
     return summary
 
 

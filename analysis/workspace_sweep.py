@@ -482,7 +482,7 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     dict
         The content of summary.json.
     """
-    from .sweep_outputs import write_workspace_figures, write_workspace_points  # lazy: pyarrow, matplotlib
+    from .sweep_outputs import write_index, write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
 
     design = design or Design.paper()
     out = Path(out)
@@ -498,4 +498,5 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
                "settings": {k: v for k, v in dataclasses.asdict(settings).items()},
                "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
     write_json_atomic(out / "summary.json", summary)
+    write_index(out, "Workspace of the 6-RSS design", summary, summary["figures"], design)
     return summary

@@ -149,6 +149,9 @@ def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     assert 0.0 < on_disk["dexterous_workspace"]["volume_m3"] < position["volume_m3"]
     assert on_disk["orientation_workspace"]["volume_rad3"] > 0
     assert position["peak_holding_torque_nm"] > 0.2  # ≥ the 0.207 N·m of home (exact model, Table I)
+    index = (tmp_path / "index.html").read_text()  # a page gathering the numbers, the slices and the scene
+    assert "volume_m3" in index and 'src="scene.html"' in index
+    assert all(f'src="{name}"' in index for name in on_disk["figures"])
     table = pq.read_table(tmp_path / "points.parquet").to_pandas()
     assert list(table.columns)[:9] == ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable",
                                        "min_gamma_m2", "condition"]
