@@ -38,11 +38,12 @@ def figure_bounds(result: SearchResult, design: Design) -> bytes:
         joints = np.arange(1, DOF + 1)
         for v, b in enumerate(bounds):
             ax_f.bar(joints + (v - (len(bounds) - 1) / 2) * width, b.F_per_joint_nm, width, label=f"F, {b.variant}")
-            ax_f.plot(joints + (v - (len(bounds) - 1) / 2) * width, b.sample_max_per_joint_nm, "k_", ms=12)
+            ax_f.plot(joints + (v - (len(bounds) - 1) / 2) * width, b.sample_max_per_joint_nm, "k_", ms=12,
+                      label="largest sampled value" if v == 0 else None)
         ax_f.set_xlabel("joint")
-        ax_f.set_ylabel("F_i = sup |Δf_i| [N·m]")
-        ax_f.set_title("bounds (black: largest sampled value)")
-        ax_f.legend()
+        ax_f.set_ylabel("Fᵢ = sup |Δfᵢ| [N·m]")
+        ax_f.set_title("bounds per joint")
+        ax_f.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
         evaluated = result.evaluated
         coords = np.array([s.coordinates for s in evaluated])
         gammas = gamma(design, *poses_from_coordinates(design, coords))                     # (K, 6)
@@ -50,10 +51,10 @@ def figure_bounds(result: SearchResult, design: Design) -> bytes:
             values = np.array([s.value_nm[v] for s in evaluated])                          # (K, 6)
             ax_g.loglog(gammas.ravel() * 1e6, values.ravel(), ".", color=f"C{v}", ms=4, label=b.variant)
         ax_g.axvline(bounds[0].region.gamma_margin_m2 * 1e6, color="k", ls=":", label="margin")
-        ax_g.set_xlabel("Γ_i of the leg [mm²]")
-        ax_g.set_ylabel("exact sup over (ξ, ξ̇, m) of |Δf_i| [N·m]")
+        ax_g.set_xlabel("Γᵢ of the leg [mm²]")
+        ax_g.set_ylabel("exact sup over (ξ, ξ̇, m) of |Δfᵢ| [N·m]")
         ax_g.set_title("per-pose suprema vs distance to type I")
-        ax_g.legend()
+        ax_g.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     return _png(draw, (12.0, 4.5))
 
 
@@ -68,11 +69,14 @@ def figure_maps(maps: Sequence[ErrorMap], variants: Sequence[Bounds], quantity: 
             for col, bounds in enumerate(variants):
                 ax = axes[row, col]
                 data = getattr(emap, quantity)[col]
-                mesh = ax.pcolormesh(x, y, data, shading="nearest", cmap="viridis")
+                data = np.where(np.abs(data) <= 1e-12 * max(np.nanmax(np.abs(data)), 1.0), 0.0, data)  # noise: 0
+                top = float(np.nanmax(data)) if np.isfinite(data).any() else 1.0
+                mesh = ax.pcolormesh(x, y, data, shading="nearest", cmap="viridis", vmin=0.0, vmax=max(top, 1e-9))
                 figure.colorbar(mesh, ax=ax, label=label)
                 ax.set_xlabel(AXIS_LABELS[a])
                 ax.set_ylabel(AXIS_LABELS[b])
-                ax.set_title(f"{bounds.variant} variant")
+                ax.set_title(f"{bounds.variant} variant ({AXIS_LABELS[a].split()[0]}–{AXIS_LABELS[b].split()[0]} "
+                             "slice; white: outside the region)", fontsize=9)
     return _png(draw, (5.2 * len(variants), 4.0 * len(maps)))
 
 
@@ -84,14 +88,17 @@ def figure_histograms(result: SearchResult) -> bytes:
         axes = figure.subplots(2, 3).ravel()
         for i, ax in enumerate(axes):
             reach = 1.05 * max(float(b.F_per_joint_nm[i]) for b in result.bounds)
-            bins = np.linspace(-reach, reach, 121)  # shared by the variants: same scale, ±F_i inside
+            values = samples.delta_f_nm[:, :, i]
+            bins = np.linspace(values.min(), values.max(), 81)  # fine bins over the data, the axis out to ±F_i
             for v, bounds in enumerate(result.bounds):
                 data = samples.delta_f_nm[v, :, i]
                 ax.hist(data, bins=bins, histtype="stepfilled", alpha=0.55, label=f"{bounds.variant}", color=f"C{v}")
                 for sign in (-1, 1):
                     ax.axvline(sign * bounds.F_per_joint_nm[i], color=f"C{v}", ls="--", lw=1)
             ax.set_title(f"joint {i + 1}")
-            ax.set_xlabel("Δf_i [N·m]")
+            ax.set_xlabel("Δfᵢ [N·m]")
+            ax.set_ylabel("samples (log scale)")
             ax.set_yscale("log")
-        axes[0].legend(title="dashed: ±F_i")
+            ax.set_xlim(-reach, reach)
+        figure.legend(*axes[0].get_legend_handles_labels(), title="dashed: ±Fᵢ", loc="outside right upper")
     return _png(draw, (12.0, 6.5))

@@ -267,9 +267,10 @@ def render_report(report: ModelErrorReport) -> tuple[str, dict[str, bytes]]:
     """The markdown of report.md and its figures (file name -> PNG bytes), computed in memory."""
     figures = {
         "bounds.png": figure_bounds(report.result, report.design),
-        "maps_mass.png": figure_maps(report.maps, report.result.bounds, "mass_relative_error", "‖M̂ − M‖_F / ‖M‖_F"),
+        "maps_mass.png": figure_maps(report.maps, report.result.bounds, "mass_relative_error",
+                                     "‖M̂ − M‖ / ‖M‖ (Frobenius)"),
         "maps_gravity.png": figure_maps(report.maps, report.result.bounds, "gravity_error_nm",
-                                        "max_i |Ĝ_i − g_i| [N·m]"),
+                                        "maxᵢ |Ĝᵢ − gᵢ| [N·m]"),
         "histograms.png": figure_histograms(report.result),
     }
     result = report.result

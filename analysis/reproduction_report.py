@@ -91,7 +91,7 @@ def _run_figure(series: dict[str, bytes], case: str, kind: str, plant: str) -> b
     for col, (name, label) in enumerate(zip(names, ("LQR", "SMC"), strict=True)):
         data = np.load(io.BytesIO(series[name]))
         t = data["time_s"]
-        axes[0, col].plot(t, np.degrees(data["theta_rad"] - data["theta_ref_rad"]), lw=0.8)
+        lines = axes[0, col].plot(t, np.degrees(data["theta_rad"] - data["theta_ref_rad"]), lw=0.8)
         axes[0, col].set_title(f"({'ab'[col]}) {label}: input-link angle errors")
         axes[0, col].set_ylabel("θ − θ_d [deg]")
         axes[1, col].plot(t, data["torque_nm"], lw=0.8)
@@ -99,7 +99,8 @@ def _run_figure(series: dict[str, bytes], case: str, kind: str, plant: str) -> b
         axes[1, col].set_xlabel("t [s]")
         for ax in axes[:, col]:
             ax.grid(alpha=0.3)
-    fig.suptitle(f"Case {case}, {kind}, {plant} assumptions (one line per joint)")
+    fig.suptitle(f"Case {case}, {kind}, {plant} assumptions")
+    fig.legend(lines, [f"joint {i}" for i in range(1, len(lines) + 1)], loc="outside lower center", ncol=len(lines))
     return png_bytes(fig)
 
 
