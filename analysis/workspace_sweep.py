@@ -43,6 +43,7 @@ from rss6_pin.kinematics import (
     motor_axes,
     platform_points,
 )
+from rss6_pin.loads import PEAK_QUANTITIES, load_magnitudes, static_loads
 from rss6_pin.motor import DEFAULT_TORQUE_LIMIT_NM
 from rss6_pin.rotations import exp_so3, rpy
 
@@ -215,20 +216,24 @@ def _exact_model(design: Design) -> ExactModel:
 
 
 def torque_chunk(design: Design, poses: tuple[np.ndarray, np.ndarray]) -> dict[str, np.ndarray]:
-    """Peak static holding torque max_i |τ_i| [N·m] (gravity, payload; exact model) of each pose.
+    """Peak static holding torque max_i |τ_i| [N·m] and peak static joint loads of each pose (exact model).
 
-    NaN where the pose is out of reach or the exact model cannot assemble it (next to a singularity).
+    The loads at rest (:func:`rss6_pin.loads.static_loads`: gravity and payload) give the holding torques
+    (their motor torques) and, per quantity of :data:`rss6_pin.loads.PEAK_QUANTITIES`, the largest over the six
+    legs (``peak_<quantity>``).  NaN where the pose is out of reach or the exact model cannot assemble it.
     """
     position, rotation = poses
-    theta, ok, _ = inverse_kinematics_masked(design, position, rotation)
-    peak = np.full(len(position), np.nan)
+    _, ok, _ = inverse_kinematics_masked(design, position, rotation)
+    out = {f"peak_{name}": np.full(len(position), np.nan) for name in PEAK_QUANTITIES}
     model = _exact_model(design)
     for k in np.flatnonzero(np.all(ok, axis=1)):
         try:
-            peak[k] = np.max(np.abs(model.gravity_torque(theta[k])))
+            magnitudes = load_magnitudes(static_loads(model, position[k], rotation[k]))
         except Rss6Error:
             continue
-    return {"peak_torque_nm": peak}
+        for name, value in magnitudes.items():
+            out[f"peak_{name}"][k] = np.max(value)
+    return {"peak_torque_nm": out["peak_motor_torque_nm"], **out}
 
 
 # ----------------------------------------------------------------------------- grids
@@ -384,16 +389,20 @@ def _pose_sweep(task, grid: Grid, directory: Path, fingerprint: dict, executor: 
 
 
 def _torque_sweep(design: Design, position: np.ndarray, rotation: np.ndarray, directory: Path,
-                  fingerprint: dict, executor: Executor, label: str) -> np.ndarray:
+                  fingerprint: dict, executor: Executor, label: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     chunks = [(position[a:b], rotation[a:b]) for a, b in chunk_bounds(len(position), TORQUE_POSES_PER_CHUNK)]
     run = run_sweep(functools.partial(torque_chunk, design), chunks, directory,
                     {**fingerprint, "poses": len(position)}, executor, label)
-    return run.concatenated()["peak_torque_nm"]
+    joined = run.concatenated()
+    return joined["peak_torque_nm"], {name: joined[f"peak_{name}"] for name in PEAK_QUANTITIES}
 
 
-def _torque_measures(peak: np.ndarray, settings: WorkspaceSettings, sub: Grid) -> dict:
+def _torque_measures(peak: np.ndarray, loads: dict[str, np.ndarray], settings: WorkspaceSettings,
+                     sub: Grid) -> dict:
     finite = peak[np.isfinite(peak)]
     return {
+        "peak_static_joint_loads": {f"{name}": float(np.nanmax(value)) if np.isfinite(value).any() else None
+                                    for name, value in loads.items()},
         "torque_grid": sub.to_dict(),
         "torque_points": int(finite.size),
         "peak_holding_torque_nm": float(finite.max()) if finite.size else None,
@@ -413,9 +422,9 @@ def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, execu
                        out / "chunks" / "position", base, executor, "position workspace").concatenated()
     sub, stride = sub_grid(grid, settings.torque_resolution_m)
     position = home_pose(design)[0] + sub.points()
-    peak = _torque_sweep(design, position, np.broadcast_to(rotation, (len(position), 3, 3)),
-                         out / "chunks" / "position_torque", {**base, "grid": sub.to_dict()}, executor,
-                         "position holding torque")
+    peak, loads = _torque_sweep(design, position, np.broadcast_to(rotation, (len(position), 3, 3)),
+                                out / "chunks" / "position_torque", {**base, "grid": sub.to_dict()}, executor,
+                                "position holding torque")
     usable = usable_mask(grid, data, settings, (sub, stride, peak))
     measures = workspace_measures(grid, data, usable, "m3")
     home = home_pose(design)[0]
@@ -423,7 +432,7 @@ def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, execu
     summary = {"rotation_rpy_rad": list(settings.rotation_rpy_rad), "volume_m3": measures.pop("volume_m3"),
                "resolution_m": settings.resolution_m,
                "bounding_box_m": None if box is None else (np.asarray(box) + home[:, None]).tolist(),
-               "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, settings, sub)}
+               "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, loads, settings, sub)}
     return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable,
             "home_m": home}
 
@@ -438,15 +447,15 @@ def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, ex
                        out / "chunks" / "orientation", base, executor, "orientation workspace").concatenated()
     sub, stride = sub_grid(grid, settings.torque_step_rad)
     angles = sub.points()
-    peak = _torque_sweep(design, np.broadcast_to(position, (len(angles), 3)),
-                         rpy(angles[:, 0], angles[:, 1], angles[:, 2]), out / "chunks" / "orientation_torque",
-                         {**base, "grid": sub.to_dict()}, executor, "orientation holding torque")
+    peak, loads = _torque_sweep(design, np.broadcast_to(position, (len(angles), 3)),
+                                rpy(angles[:, 0], angles[:, 1], angles[:, 2]), out / "chunks" / "orientation_torque",
+                                {**base, "grid": sub.to_dict()}, executor, "orientation holding torque")
     usable = usable_mask(grid, data, settings, (sub, stride, peak))
     measures = workspace_measures(grid, data, usable, "rad3")
     box = measures.pop("bounding_box")
     summary = {"position_m": position.tolist(), "volume_rad3": measures.pop("volume_rad3"),
                "resolution_rad": settings.orientation_step_rad, "bounding_box_rpy_rad": box,
-               "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, settings, sub),
+               "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, loads, settings, sub),
                "note": "volume in rad³ of roll-pitch-yaw coordinates (R = Rz(yaw) Ry(pitch) Rx(roll)); "
                        "ball and cube around zero rotation"}
     return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable}

@@ -149,6 +149,9 @@ def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     assert 0.0 < on_disk["dexterous_workspace"]["volume_m3"] < position["volume_m3"]
     assert on_disk["orientation_workspace"]["volume_rad3"] > 0
     assert position["peak_holding_torque_nm"] > 0.2  # ≥ the 0.207 N·m of home (exact model, Table I)
+    loads = position["peak_static_joint_loads"]  # from the exact static loads, as rss6 loads computes them
+    assert loads["motor_torque_nm"] == pytest.approx(position["peak_holding_torque_nm"], rel=1e-12)
+    assert loads["platform_force_n"] > 0 and loads["bearing_force_n"] > loads["platform_force_n"]
     index = (tmp_path / "index.html").read_text()  # a page gathering the numbers, the slices and the scene
     assert "volume_m3" in index and 'src="scene.html"' in index
     assert all(f'src="{name}"' in index for name in on_disk["figures"])
