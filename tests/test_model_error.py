@@ -437,7 +437,7 @@ def test_cli_reversed_payload_range_is_a_usage_error(tmp_path, capsys, no_work):
 
 # ------------------------------------------------------------------------------- the code
 #: The model-error modules of rss6_pin.analysis, lowest layer first.
-LAYERS = ("figures", "error_region", "error_terms", "error_bounds", "search_settings", "pose_refinement",
+LAYERS = ("figures", "report", "error_region", "error_terms", "error_bounds", "search_settings", "pose_refinement",
           "bounds_search", "model_comparison", "model_error_figures", "model_error_report", "model_error")
 
 
