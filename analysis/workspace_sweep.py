@@ -151,16 +151,31 @@ def homogeneous_jacobian(design: Design, position: np.ndarray, rotation: np.ndar
         return rows / diagonal[..., None]
 
 
+#: Above this condition number κ is recomputed from the singular values (see :func:`condition_numbers`).
+EXACT_CONDITION_ABOVE = 100.0
+
+
 def condition_numbers(jac: np.ndarray) -> np.ndarray:
     """2-norm condition numbers σ_max / σ_min of a stack of square matrices.
 
-    inf where σ_min = 0 or an entry is not finite (a leg exactly at Γ_i = 0 has J_q,ii = 0: type I).
+    κ = √(λ_max / λ_min) of JᵀJ (symmetric eigenvalues: three times faster than the SVD on 6 × 6 stacks), whose
+    rounding error in λ_min is ~ε σ_max², so κ carries a relative error ~ε κ² (< 1e-11 for κ ≤ 100).  Where κ
+    exceeds :data:`EXACT_CONDITION_ABOVE` (a few per cent of a workspace, next to its singular boundaries) it is
+    recomputed from the singular values.  inf where σ_min = 0 or an entry is not finite (a leg exactly at
+    Γ_i = 0 has J_q,ii = 0: type I).
     """
     finite = np.all(np.isfinite(jac), axis=(-2, -1))
     kappa = np.full(jac.shape[:-2], np.inf)
-    sigma = np.linalg.svd(jac[finite], compute_uv=False)
-    with np.errstate(divide="ignore"):
-        kappa[finite] = sigma[..., 0] / sigma[..., -1]
+    stack = jac[finite]
+    eig = np.linalg.eigvalsh(np.swapaxes(stack, -1, -2) @ stack)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fast = np.sqrt(eig[..., -1] / eig[..., 0])
+    redo = ~(fast <= EXACT_CONDITION_ABOVE)  # large, inf or NaN (λ_min ≤ 0 by rounding): exactly
+    if np.any(redo):
+        sigma = np.linalg.svd(stack[redo], compute_uv=False)
+        with np.errstate(divide="ignore"):
+            fast[redo] = sigma[..., 0] / sigma[..., -1]
+    kappa[finite] = fast
     return kappa
 
 

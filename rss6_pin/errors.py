@@ -36,6 +36,18 @@ class Rss6Error(Exception):
         return {"error": type(self).__name__, "field": self.field, "value": _jsonable(self.value),
                 "rule": self.rule, "message": str(self)}
 
+    def __reduce__(self):
+        # Errors cross process boundaries (a sweep's workers, a process pool): rebuild them from their state,
+        # not by calling __init__ again with the message alone.
+        return _rebuild, (type(self), str(self), dict(self.__dict__))
+
+
+def _rebuild(cls: type, message: str, state: dict) -> Rss6Error:
+    error = cls.__new__(cls)
+    Exception.__init__(error, message)
+    error.__dict__.update(state)
+    return error
+
 
 class _Refusal(Rss6Error):
     """An input refused by a rule: ``field = value: rule``."""

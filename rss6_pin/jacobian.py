@@ -86,7 +86,7 @@ class PoseKinematics:
         SingularPoseError
             With the worst l1 l2 / |J_q,ii| as its condition number.
         """
-        worst = np.min(np.abs(self.jacobian_q_diagonal)) / (design.l1 * design.l2)
+        worst = np.min(np.abs(self.jacobian_q_diagonal), initial=np.inf) / (design.l1 * design.l2)
         if not worst > 1.0 / TYPE_ONE_LIMIT:
             raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300),
                                     TYPE_ONE_LIMIT)

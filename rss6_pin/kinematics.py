@@ -99,8 +99,6 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
     p = finite_array("position", position)
     if p.ndim not in (1, 2) or p.shape[-1] != 3:
         raise InvalidInputError("position", p.shape, "must have shape (3,) or (N, 3)")
-    if p.size == 0:
-        raise InvalidInputError("position", p.shape, "holds no pose: at least one is needed")
     if np.abs(p).max(initial=0.0) > MAX_COORDINATE_M:
         raise InvalidInputError("position", float(np.abs(p).max()), f"must lie within ±{MAX_COORDINATE_M:g} m of "
                                 "the base centre (beyond it the model's fourth powers of lengths overflow)")
@@ -119,8 +117,6 @@ def as_angles(theta_rad: ArrayLike, field: str = "theta_rad") -> tuple[np.ndarra
     theta = finite_array(field, theta_rad)
     if theta.ndim not in (1, 2) or theta.shape[-1] != 6:
         raise InvalidInputError(field, theta.shape, "must have shape (6,) or (N, 6)")
-    if theta.size == 0:
-        raise InvalidInputError(field, theta.shape, "holds no motor angles: at least one set of six is needed")
     return (theta[None], True) if theta.ndim == 1 else (theta, False)
 
 

@@ -148,7 +148,7 @@ def check_rotation(rotation: ArrayLike, field: str = "rotation") -> np.ndarray:
     if r.ndim not in (2, 3) or r.shape[-2:] != (3, 3):
         raise InvalidInputError(field, r.shape, "must have shape (3, 3) or (N, 3, 3)")
     if r.size == 0:
-        raise InvalidInputError(field, r.shape, "holds no rotation: at least one is needed")
+        return r  # an empty batch (a sweep's chunk with nothing left to check): nothing to refuse
     with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf input fails the test below, then is named
         gram = np.swapaxes(r, -1, -2) @ r - np.eye(3)
         det = np.einsum("ijk,...i,...j,...k->...", _LEVI_CIVITA, r[..., 0, :], r[..., 1, :], r[..., 2, :])

@@ -277,6 +277,8 @@ def _check_inputs(plant_design, controller, references, settings: SimulationSett
     if not isinstance(references, JointReferences):
         raise InvalidInputError("references", type(references).__name__,
                                 "must be JointReferences (rss6_pin.trajectory.joint_reference)")
+    if len(references.poses.time_s) == 0:
+        raise InvalidInputError("references", "0 samples", "must hold at least one sample to start from")
     if not (callable(controller) and all(hasattr(controller, a) for a in ("name", "sample_time_s", "reset"))):
         raise InvalidInputError("controller", type(controller).__name__, "must follow rss6_pin.control.Controller: "
                                 "name, sample_time_s, reset() and __call__(measurement, reference)")

@@ -223,8 +223,8 @@ CATALOGUE = [
      "max_error_rad"),
     ("negative closure limit", lambda t: lambda: SimulationSettings(closure_limit_m=-1.0), InvalidInputError,
      "closure_limit_m"),
-    ("no reference samples", lambda t: lambda: joint_reference(D, SineTrajectory().sample(D, [])),
-     InvalidInputError, "holds no pose"),
+    ("no reference samples", lambda t: lambda: simulate(D, PD(1.0, 0.01), joint_reference(
+        D, SineTrajectory().sample(D, np.zeros(0)))), InvalidInputError, "at least one sample"),
     ("references as a list", lambda t: lambda: simulate(D, PD(1.0, 0.01), [1, 2, 3]), InvalidInputError,
      "JointReferences"),
     ("plant as a name", lambda t: lambda: simulate("paper", PD(1.0, 0.01), _references()), InvalidInputError,
