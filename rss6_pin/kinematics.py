@@ -215,8 +215,8 @@ def inverse_kinematics_masked(
     InvalidInputError
         For a malformed position or rotation or a bad ``branch`` (never for an unreachable pose).
     """
-    if branch not in (-1, 1):
-        raise InvalidInputError("branch", branch, "must be -1 or +1")
+    check_branch(branch)
+    design = as_design(design)
     r = check_rotation(rotation)
     if r.ndim == 2:  # one rotation for every pose: R b_i once, no (N, 3, 3) stack
         p, _, single = as_poses(np.asarray(position, dtype=float), np.eye(3))
