@@ -55,8 +55,8 @@ PAPER_KEY = {name: "_".join(name.split("_")[:2]) if name.startswith("mse") else 
 
 #: Every how many control samples a run's time series is kept in ``runs/*.npz`` (100 Hz at 1 ms).
 SERIES_EVERY = 10
-#: Plant steps per control period of the full runs (numerical: the plant step is T/2 = 0.5 ms).
-SUBSTEPS = 2
+#: Plant steps per control period (numerical: the second-order plant step holds 2e-7 m at one step per sample).
+SUBSTEPS = 1
 #: A closure residual above this stops a run [m]: a tenth of the 31 µm that one encoder count moves an input-link
 #: tip (2π/16384 × l1), so no table figure is affected below it; violent limit cycles (long latency) reach 1e-6.
 CLOSURE_LIMIT_M = 1e-5

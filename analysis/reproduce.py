@@ -31,7 +31,7 @@ from ..files import check_output_folder
 from ..paper import CASE_PAYLOAD_KG
 from ..paper import TABLES as PAPER_TABLES
 from ..trajectory import paper_trajectory
-from .experiments import CASES, PAPER_KEY, TRAJECTORIES, RunResult, RunSpec, run_experiment
+from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, run_experiment
 from .feasibility import highest_feasible_frequency
 from .sensitivity import motor_model_specs, sensitivity_specs
 
@@ -48,7 +48,7 @@ class ReproduceOptions:
     Parameters
     ----------
     quick : bool
-        A smoke run: 3 % of each period, a short sensitivity window, two fit rounds, one plant step per sample;
+        A smoke run: 3 % of each period, a short sensitivity window, two fit rounds;
         its tables are not the reproduction.
     workers : int or None
         Size of the local process pool (default: the number of cores).
@@ -83,7 +83,7 @@ class ReproduceOptions:
 
     @property
     def substeps(self) -> int:
-        return 1 if self.quick else 2
+        return SUBSTEPS
 
     @property
     def fraction(self) -> float:

@@ -4,14 +4,15 @@ The paper's case I translation (x_d = y_d = 30 mm sin(πt/10)) is tracked for ``
 (:class:`rss6_pin.controllers.base.PD`, τ_ff = the exact holding torques at home) sampled every 1 ms with a
 zero-order hold, in both engines:
 
-- the project: :func:`rss6_pin.simulation.simulate` with ``substeps`` plant steps per sample;
+- the project: :func:`rss6_pin.simulation.simulate` with ``substeps`` plant steps per sample, per integrator
+  (its second-order default ``"ab2"`` and semi-implicit Euler);
 - MuJoCo: the MJCF of :mod:`rss6_pin.mjcf` stepped ``substeps`` times per sample, per integrator.
 
 Both loops see the same measurement: encoders fine enough (2⁴⁰ counts/rev) that quantisation is far below the
 accuracy asked, rates by backward difference, and an ideal drive (current loop at 1 GHz, no torque limit), so
 that the engines, not the drive or encoder models, are compared.  The reference is the project's own run at
-``reference_substeps`` (its own error is estimated as its distance to the run at half that many substeps:
-semi-implicit Euler is first order).  For each engine the largest step (fewest substeps) whose platform stays
+``reference_substeps`` of the default integrator (its own error is estimated as its distance to the run at half
+that many substeps divided by 3: the scheme is second order).  For each engine the largest step (fewest substeps) whose platform stays
 within ``tolerance_m`` of the reference at every sample is kept, and its wall time per simulated second is
 reported; MuJoCo's best integrator is the one fastest at equal accuracy.
 """
@@ -37,6 +38,7 @@ SAMPLE_TIME_S = 1e-3
 COUNTS_PER_REV = 2**40
 KP_NM_PER_RAD, KD_NMS_PER_RAD = 20.0, 0.5  # ω_n ≈ 90 rad/s on ~2.4e-3 kg·m², damping ratio ≈ 1.1
 OURS_SUBSTEPS = (1, 2, 4, 8, 16, 32)
+OURS_INTEGRATORS = ("ab2", "euler")
 MUJOCO_SUBSTEPS = (1, 2, 4, 8, 16)
 MUJOCO_INTEGRATORS = ("implicitfast", "RK4")
 
@@ -69,9 +71,10 @@ def make_setup(duration_s: float) -> Setup:
     return Setup(design, exact, references, controller, drive, duration_s)
 
 
-def run_ours(setup: Setup, substeps: int) -> tuple[np.ndarray, float]:
+def run_ours(setup: Setup, substeps: int, integrator: str = "ab2") -> tuple[np.ndarray, float]:
     """Platform positions (K, 3) at the samples and the wall time [s] of the project's simulator."""
-    settings = SimulationSettings(sample_time_s=SAMPLE_TIME_S, substeps=substeps, counts_per_rev=COUNTS_PER_REV)
+    settings = SimulationSettings(sample_time_s=SAMPLE_TIME_S, substeps=substeps, counts_per_rev=COUNTS_PER_REV,
+                                  integrator=integrator)
     start = time.perf_counter()
     result = simulate(setup.design, setup.controller, setup.references, settings, drive=setup.drive)
     return result.position, time.perf_counter() - start
@@ -120,14 +123,16 @@ def _largest_step(label, run, substeps_list, reference, tolerance_m, duration_s,
 def compare(duration_s: float, reference_substeps: int, tolerance_m: float = 1e-6) -> dict:
     """Run the comparison; returns the candidates tried, the winners and the ratio (see module docstring)."""
     setup = make_setup(duration_s)
-    total = 2 + len(OURS_SUBSTEPS) + len(MUJOCO_SUBSTEPS) * len(MUJOCO_INTEGRATORS)
+    total = 2 + len(OURS_SUBSTEPS) * len(OURS_INTEGRATORS) + len(MUJOCO_SUBSTEPS) * len(MUJOCO_INTEGRATORS)
     with tqdm(total=total, desc="simulation at equal accuracy", unit="run", leave=False) as bar:
         reference, reference_wall = run_ours(setup, reference_substeps)
         bar.update()
         half, _ = run_ours(setup, reference_substeps // 2)
         bar.update()
-        ours = _largest_step("rss6_pin.simulate (semi-implicit Euler)", lambda n: run_ours(setup, n), OURS_SUBSTEPS,
-                             reference, tolerance_m, duration_s, bar)
+        ours = []
+        for integrator in OURS_INTEGRATORS:
+            ours += _largest_step(f"rss6_pin.simulate {integrator}", lambda n, i=integrator: run_ours(setup, n, i),
+                                  OURS_SUBSTEPS, reference, tolerance_m, duration_s, bar)
         theirs = []
         for integrator in MUJOCO_INTEGRATORS:
             theirs += _largest_step(f"MuJoCo {integrator}", lambda n, i=integrator: run_mujoco(setup, n, i),
@@ -140,7 +145,7 @@ def compare(duration_s: float, reference_substeps: int, tolerance_m: float = 1e-
     return {
         "duration_s": duration_s, "sample_time_s": SAMPLE_TIME_S, "tolerance_m": tolerance_m,
         "reference_substeps": reference_substeps, "reference_wall_s": reference_wall,
-        "reference_error_estimate_m": float(np.abs(half - reference).max()),
+        "reference_error_estimate_m": float(np.abs(half - reference).max()) / 3,
         "candidates": [c.__dict__ for c in ours + theirs],
         "best_ours": None if best_ours is None else best_ours.__dict__,
         "best_mujoco": None if best_mujoco is None else best_mujoco.__dict__,

@@ -125,8 +125,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     parser.add_argument("--min-repeat", type=float, default=0.05, help="least duration of one repeat [s]")
     parser.add_argument("--duration", type=float, default=5.0,
                         help="simulated time of the equal-accuracy comparison [s] (default 5; 0 skips it)")
-    parser.add_argument("--reference-substeps", type=int, default=64,
-                        help="plant steps per 1 ms sample of the reference run (default 64)")
+    parser.add_argument("--reference-substeps", type=int, default=16,
+                        help="plant steps per 1 ms sample of the reference run (default 16)")
     parser.add_argument("--skip-compile", action="store_true", help="do not measure the cold-start compile time")
     parser.add_argument("--jobs", action="store_true", help="also time the full reproduce and model-error runs")
     return parser

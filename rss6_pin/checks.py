@@ -71,6 +71,11 @@ def vector(field: str, value: ArrayLike, size: int, *, broadcast: bool = False, 
 
     With ``broadcast`` a scalar stands for ``size`` equal values (one per joint).
     """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and not (
+            positive or non_negative) and math.isfinite(value.sum()):  # the common case, in a few µs
+        array = value.copy()
+        array.setflags(write=False)
+        return array
     array = np.array(numeric(field, value))
     if broadcast and array.ndim == 0:
         array = np.full(size, float(array))

@@ -97,6 +97,19 @@ class JointReference:
         return cls(theta_rad, zeros, zeros, position, rotation)
 
 
+def prechecked(record_type: type, **values):
+    """A :class:`Measurement` or :class:`JointReference` from values that already pass its checks, unchecked.
+
+    For a loop that checked a whole run's inputs at once (the simulator checks every reference sample before its
+    first period): the values must be read-only float arrays of the documented shapes (and a float time), as
+    the checks would have made them.  Building the record this way costs about a microsecond instead of tens.
+    """
+    record = object.__new__(record_type)
+    for name, value in values.items():
+        object.__setattr__(record, name, value)
+    return record
+
+
 @runtime_checkable
 class Controller(Protocol):
     """A sampled joint-space controller: (Measurement, JointReference) → six torques [N·m].

@@ -378,7 +378,8 @@ class ExactModel:
         """
         constraints, datas = self._stepping_constraints(float(baumgarte_frequency_hz))
         tau_tree = np.zeros(self.model.nv)
-        tau_tree[self.chain.motor_v] = motor_torque_nm - self.design.viscous_friction * v[self.chain.motor_v]
+        motors = self.chain.motor_v
+        tau_tree[motors] = motor_torque_nm - self.design.viscous_friction * v[motors]
         return pin.constraintDynamics(self.model, self.data, q, v, tau_tree, constraints, datas, self.prox_settings)
 
     def motor_inverse_inertia(self) -> np.ndarray:
@@ -391,6 +392,21 @@ class ExactModel:
         size = chol.constraintDim()
         motors = self.chain.motor_v
         return chol.inverse()[size:, size:][np.ix_(motors, motors)]
+
+    def acceleration_response(self, motor_torque_nm: np.ndarray) -> np.ndarray:
+        """Tree acceleration added by extra motor torques at the state of the last :meth:`constrained_acceleration`.
+
+        The constrained acceleration is affine in the torques, so this is exactly the difference of two solves,
+        ``constrained_acceleration(q, v, τ + δτ) − constrained_acceleration(q, v, τ)``, from one back-substitution
+        with the KKT factorisation that solve left (about a twentieth of a solve).  ``motor_torque_nm`` is
+        (6,) or (6, k) for k torque vectors at once; returns (nv,) or (nv, k) [rad/s² and m/s²].
+        """
+        chol = self.data.constraint_chol
+        size = chol.constraintDim()
+        torque = np.asarray(motor_torque_nm, dtype=float)
+        rhs = np.zeros((chol.size(), *torque.shape[1:]))
+        rhs[size + self.chain.motor_v] = torque
+        return chol.solve(rhs)[size:]
 
     def step_closure_residual_m(self) -> float:
         """Largest closure residual |B_i(coupler) − B_i(platform)| at the last :meth:`constrained_acceleration` [m]."""

@@ -1,4 +1,5 @@
-"""Compiled per-pose geometry of the 6-RSS (Numba): inverse kinematics, Γ, the Jacobians, J̇ and FK.
+"""Compiled per-pose geometry of the 6-RSS (Numba): inverse kinematics, Γ, the Jacobians, J̇ and FK; and the
+simulator's per-step arithmetic (the current-source drive, the second-order step's update).
 
 NumPy pays 1-12 µs per call on 3-vectors and 6 × 6 matrices, which is most of the cost of one pose.  These
 kernels do the same arithmetic as the NumPy reference implementations in :mod:`rss6_pin.kinematics` and
@@ -471,6 +472,38 @@ def finite_kernel(values):
         if not np.isfinite(x):
             return False
     return True
+
+
+# ============================================================================ the simulator's step
+@njit(cache=True)
+def current_source_kernel(i_q, command, limit, k_m, decay, mean_factor, position_factor, out):
+    """The current-source drive of one step (:meth:`rss6_pin.motor.Drive.step`, ω-free), per motor.
+
+    With the reference i* = clip(τ_cmd, ±limit)/K_m and the start offset i_q − i*: out[0] = i_q at the end,
+    out[1] = its torque K_m i_q, out[2] = the step's mean torque, out[3] = its position-weighted mean torque.
+    """
+    for j in range(i_q.shape[0]):
+        reference = min(max(command[j], -limit), limit) / k_m
+        start = i_q[j] - reference
+        out[0, j] = reference + start * decay
+        out[1, j] = k_m * out[0, j]
+        out[2, j] = k_m * (reference + start * mean_factor)
+        out[3, j] = k_m * (reference + start * position_factor)
+
+
+@njit(cache=True)
+def second_order_step_kernel(a, response, previous_a, v, h, first, out):
+    """The update of :mod:`rss6_pin.simulation`'s ``"ab2"`` step, per tree velocity.
+
+    ``response`` (nv, 2) holds W Δτ (the torque's jump since the previous step) and W (τ̃ − τ̄).  out[0] = the
+    smooth part's rate ḟ = (a − W Δτ − a_prev)/h (0 on the first step), out[1] = the configuration increment
+    h v + ½ h² (a + W (τ̃ − τ̄)) + ⅙ h³ ḟ, out[2] = the new velocity v + h a + ½ h² ḟ.
+    """
+    for j in range(a.shape[0]):
+        rate = 0.0 if first else (a[j] - response[j, 0] - previous_a[j]) / h
+        out[0, j] = rate
+        out[1, j] = h * v[j] + 0.5 * h * h * (a[j] + response[j, 1]) + h * h * h / 6.0 * rate
+        out[2, j] = v[j] + h * a[j] + 0.5 * h * h * rate
 
 
 # ============================================================================ public functions

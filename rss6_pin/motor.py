@@ -312,13 +312,19 @@ class DriveStep:
     torque_nm : numpy.ndarray
         Electromagnetic torque K_m i_q at the end of the step [N·m].
     mean_torque_nm : numpy.ndarray
-        Exact mean of the torque over the step [N·m] (the impulse divided by dt),
-        for integrating a plant with a zero-order-held torque.
+        Exact mean of the torque over the step [N·m] (the impulse divided by dt): what the step adds to
+        the rates is dt W τ̄ for a plant of inverse inertia W.
+    position_torque_nm : numpy.ndarray
+        The torque's mean weighted by 2 (dt − t) / dt² [N·m]: what the step adds to the angles is
+        ½ dt² W τ̃ (the weight of a torque at time t on the position at the end of the step).
+    i_d_a : numpy.ndarray or float
+        d-axis current at the end of the step [A].
     """
 
     i_q_a: np.ndarray
     torque_nm: np.ndarray
     mean_torque_nm: np.ndarray
+    position_torque_nm: np.ndarray
     i_d_a: np.ndarray | float = 0.0
 
 
@@ -421,7 +427,8 @@ class Drive:
         """Advance the current loop exactly by dt with the command (and the rotor speed ω) held constant.
 
         ``electrical="current-source"``: i_q(dt) = i_q* + (i_q(0) − i_q*) e^{−ω_c dt} (exact, not Euler), and
-        the mean torque over the step is K_m [i_q* + (i_q(0) − i_q*)(1 − e^{−ω_c dt})/(ω_c dt)]; i_d stays 0.
+        with x = ω_c dt the mean torque over the step is K_m [i_q* + (i_q(0) − i_q*)(1 − e^{−x})/x] and its
+        position-weighted mean K_m [i_q* + (i_q(0) − i_q*) 2(x − 1 + e^{−x})/x²]; i_d stays 0.
 
         ``electrical="dq"``: the stepper's d-q equations (Eq. 23, derived signs) driven by the current loop
         U_dq = R i_dq + L ω_c (i*_dq − i_dq) (resistive drop compensated, no back-EMF or cross-coupling
@@ -450,11 +457,31 @@ class Drive:
             forcing = forcing - 1j * self.params.K_m * omega / self.params.L
         final = forcing / pole
         x = pole * dt
-        mean_factor = 1.0 if dt == 0.0 else -np.expm1(-x) / x  # the pole is never 0 (Re = ω_c > 0)
+        mean_factor, position_factor = _decay_moments(x)
         i1 = final + (i0 - final) * np.exp(-x)
-        mean = final + (i0 - final) * mean_factor
         k = self.params.K_m
-        return DriveStep(i_q_a=i1.imag, torque_nm=k * i1.imag, mean_torque_nm=k * mean.imag, i_d_a=i1.real)
+        return DriveStep(i_q_a=i1.imag, torque_nm=k * i1.imag,
+                         mean_torque_nm=k * (final + (i0 - final) * mean_factor).imag,
+                         position_torque_nm=k * (final + (i0 - final) * position_factor).imag, i_d_a=i1.real)
+
+    def advance(self, i_q_a: np.ndarray, tau_cmd_nm: np.ndarray, dt_s: float, omega_rad_s: np.ndarray,
+                i_d_a: np.ndarray) -> DriveStep:
+        """:meth:`step` for checked float arrays of shape (6,) and dt >= 0, unchecked: the simulator's inner loop.
+
+        The current source runs on a compiled kernel (:func:`rss6_pin.kernels.current_source_kernel`, tested
+        against :meth:`step` to rounding); the d-q model is :meth:`step` itself.
+        """
+        if self.electrical == "dq":
+            return self.step(i_q_a, tau_cmd_nm, dt_s, omega_rad_s, i_d_a)
+        from . import kernels  # lazy: numba is imported on first use
+
+        x = self.pole_rad_s * dt_s
+        mean_factor, position_factor = _decay_moments(x)
+        out = np.empty((4, len(i_q_a)))
+        kernels.current_source_kernel(i_q_a, tau_cmd_nm, self.torque_limit_nm, self.params.K_m, math.exp(-x),
+                                      mean_factor, position_factor, out)
+        return DriveStep(i_q_a=out[0], torque_nm=out[1], mean_torque_nm=out[2], position_torque_nm=out[3],
+                         i_d_a=np.zeros(len(i_q_a)))
 
     def describe(self) -> str:
         """One-line summary naming K_m and the assumed limits."""
@@ -465,3 +492,22 @@ class Drive:
             f"K_m = {self.params.K_m:g} N·m/A ({self.params.k_m_note}) → "
             f"current limit {self.current_limit_a:.4g} A (bookkeeping)"
         )
+
+
+def _decay_moments(x: np.ndarray | float) -> tuple[np.ndarray | float, np.ndarray | float]:
+    """The two moments of e^{−x t/dt} over a step: (1 − e^{−x})/x and 2(x − 1 + e^{−x})/x² (both 1 at x = 0).
+
+    Below |x| = 1e-3 the closed forms lose digits to cancellation, and their series (error < 1e-13) is used.
+    The pole is never 0 for a step of positive length (Re x = ω_c dt > 0).
+    """
+    if isinstance(x, float):
+        if abs(x) < 1e-3:
+            return 1 - x / 2 + x * x / 6 - x**3 / 24, 1 - x / 3 + x * x / 12 - x**3 / 60
+        return -math.expm1(-x) / x, 2 * (x + math.expm1(-x)) / (x * x)
+    x = np.asarray(x)
+    small = np.abs(x) < 1e-3
+    safe = np.where(small, 1.0, x)
+    mean = np.where(small, 1 - x / 2 + x * x / 6 - x**3 / 24, -np.expm1(-safe) / safe)
+    position = np.where(small, 1 - x / 3 + x * x / 12 - x**3 / 60, 2 * (safe + np.expm1(-safe)) / (safe * safe))
+    return mean, position
+

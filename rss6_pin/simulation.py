@@ -1,13 +1,25 @@
 """Closed-loop simulation on the exact constrained plant.
 
-The plant is the open tree of :mod:`rss6_pin.model` with its six loop closures,
-integrated by ``pinocchio.constraintDynamics`` (exact KKT, mu = 0) and a
-semi-implicit Euler step on the tree state (v ← v + h a, q ← q ⊕ h v).  The
-closures are held by Baumgarte stabilisation inside the KKT solve, and the
-worst closure residual over the run is reported.
+The plant is the open tree of :mod:`rss6_pin.model` with its six loop closures, whose constrained acceleration
+a = f(q, v) + W(q) τ comes from ``pinocchio.constraintDynamics`` (exact KKT, mu = 0; the closures held by
+Baumgarte stabilisation inside the solve).  It is integrated by one of two schemes (:data:`INTEGRATORS`):
 
-The loop, as in the paper's section 5 (its sample time is not given; 1 ms is
-our assumption):
+- ``"ab2"`` (the default): second order with ONE constrained solve per step.  The smooth part's rate of change
+  ḟ is estimated from the previous step, ḟ ≈ (a_n − W_n (τ_n − τ_{n−1}) − a_{n−1}) / h, so that the torque's jump
+  at each sample (the zero-order hold) never enters the extrapolation (W Δτ is one back-substitution with the
+  step's KKT factorisation, :meth:`~rss6_pin.exact.ExactModel.acceleration_response`); then
+
+      v ← v + h a + ½ h² ḟ,     q ← q ⊕ (h v + ½ h² (a + W (τ̃ − τ̄)) + ⅙ h³ ḟ),
+
+  with τ̄ the step's mean drive torque and τ̃ its position-weighted mean (:class:`~rss6_pin.motor.DriveStep`:
+  the current loop's exponential within the step, and the latency's switch, are integrated exactly).  One step
+  per 1 ms sample keeps the platform within 2e-7 m of a converged run over the paper's case I translation (the
+  first step, with no history, is the Taylor step with ḟ = 0);
+- ``"euler"``: semi-implicit Euler (v ← v + h a, q ← q ⊕ h v), first order, kept as the simple reference.
+
+The closure residual is read every :data:`RESIDUAL_EVERY` samples and its worst value over the run reported.
+
+The loop, as in the paper's section 5 (its sample time is not given; 1 ms is our assumption):
 
     every sample_time_s:  encoders (4096 lines × 4 = 16384 counts/rev, 0.022°)
                           → backward-difference rates → controller → torque command
@@ -33,8 +45,9 @@ import numpy as np
 import pinocchio as pin
 import proxsuite
 
-from .checks import count, finite_number, vector
-from .control import Controller, JointReference, Measurement
+from . import kernels
+from .checks import count, finite_array, finite_number, vector
+from .control import Controller, JointReference, Measurement, prechecked
 from .design import Design, as_design
 from .errors import InvalidInputError, SimulationDivergedError
 from .exact import ExactModel
@@ -44,6 +57,8 @@ from .trajectory import JointReferences
 
 #: The closure residual is read every this many control periods (reading it costs more than a plant step).
 RESIDUAL_EVERY = 10
+#: Integration schemes of the plant (module docstring).
+INTEGRATORS = ("ab2", "euler")
 #: Absolute tolerance of the friction QP's KKT residual [N·m and rad/s mixed, as proxsuite scales it]: far below
 #: a rate quantum of the encoders (0.38 rad/s / 16384 per count at 1 ms) and a micro-N·m of torque.
 FRICTION_QP_TOLERANCE = 1e-12
@@ -95,7 +110,10 @@ class SimulationSettings:
     sample_time_s : float
         Control period [s]; 1 ms by default (an assumption: the paper does not say).
     substeps : int
-        Plant steps per control period (plant step = sample_time_s / substeps).
+        Plant steps per control period (plant step = sample_time_s / substeps); one by default (the ``"ab2"``
+        scheme holds 2e-7 m at one step per 1 ms sample).
+    integrator : {"ab2", "euler"}
+        The plant's integration scheme (module docstring).
     counts_per_rev : int
         Encoder resolution after quadrature (paper: 4096 × 4).
     baumgarte_frequency_hz : float
@@ -110,7 +128,8 @@ class SimulationSettings:
     """
 
     sample_time_s: float = ASSUMED_SAMPLE_TIME_S
-    substeps: int = 5
+    substeps: int = 1
+    integrator: str = "ab2"
     counts_per_rev: int = ENCODER_COUNTS_PER_REV
     baumgarte_frequency_hz: float = 40.0
     max_error_rad: float = 0.35
@@ -122,6 +141,8 @@ class SimulationSettings:
             raise InvalidInputError("sample_time_s", self.sample_time_s, "must be > 0")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise InvalidInputError("substeps", self.substeps, "must be a positive integer")
+        if self.integrator not in INTEGRATORS:
+            raise InvalidInputError("integrator", self.integrator, f"must be one of {INTEGRATORS}")
         count("counts_per_rev", self.counts_per_rev, minimum=1)
         for name in ("max_error_rad", "closure_limit_m"):
             finite_number(name, getattr(self, name), positive=True)
@@ -209,7 +230,8 @@ class Plant:
 
     It owns one :class:`~rss6_pin.exact.ExactModel` (which owns the closures' stabilisation) and
     steps the :class:`~rss6_pin.motor.Drive` through its public :meth:`~rss6_pin.motor.Drive.step`.
-    The d-axis current of the d-q drive model is plant state kept here.
+    The d-axis current of the d-q drive model, and the ``"ab2"`` scheme's previous step (acceleration and
+    drive torque), are plant state kept here.
     """
 
     def __init__(self, design: Design, drive: Drive, settings: SimulationSettings,
@@ -219,6 +241,7 @@ class Plant:
         self.settings = settings
         self.effects = effects or UnmodelledEffects()
         self._i_d = np.zeros(6)
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
 
     def _motor_torque(self, q: np.ndarray, drive_nm: np.ndarray) -> np.ndarray:
         """Net motor-shaft torque of a step but the viscous and Coulomb friction: drive plus detent."""
@@ -226,23 +249,30 @@ class Plant:
             return drive_nm
         return drive_nm + self.effects.detent(q[self.exact.chain.motor_q], self.exact.design.rotor_teeth)
 
-    def _drive_torque(self, current_a, command_nm, held_nm, start_s, rate) -> tuple[np.ndarray, np.ndarray]:
-        """Mean drive torque over one plant step and the q current at its end; the command switches from
-        ``held_nm`` to ``command_nm`` at the latency's fraction of the period."""
+    def _drive_torque(self, current_a, command_nm, held_nm, start_s, rate):
+        """Mean and position-weighted mean drive torque over one plant step (:class:`~rss6_pin.motor.DriveStep`)
+        and the q current at its end; the command switches from ``held_nm`` to ``command_nm`` at the latency's
+        fraction of the period."""
         h = self.settings.plant_step_s
         switch_s = self.settings.latency_fraction * self.settings.sample_time_s
-        pieces = [(command_nm, h)]
-        if held_nm is not None and switch_s > start_s:
-            first = min(h, switch_s - start_s)
-            pieces = [(held_nm, first), (command_nm, h - first)]
-        mean = np.zeros(6)
+        if held_nm is None or switch_s <= start_s:  # one piece: the step's moments are the drive's
+            out = self.drive.advance(current_a, command_nm, h, rate, self._i_d)
+            self._i_d = out.i_d_a
+            return out.mean_torque_nm, out.position_torque_nm, out.i_q_a
+        first = min(h, switch_s - start_s)
+        pieces = [(held_nm, first), (command_nm, h - first)]
+        mean, position, offset = np.zeros(6), np.zeros(6), 0.0
         for command, length in pieces:
             if length <= 0:
                 continue
-            out = self.drive.step(current_a, command, length, rate, self._i_d)
+            out = self.drive.advance(current_a, command, length, rate, self._i_d)
             mean += out.mean_torque_nm * (length / h)
-            current_a, self._i_d = out.i_q_a, out.i_d_a * np.ones(6)
-        return mean, current_a
+            # ∫ over the piece of 2 (h − t)/h² τ(t) dt, the piece starting at `offset`
+            position += (2 * (h - offset - length) * length * out.mean_torque_nm
+                         + length**2 * out.position_torque_nm) / h**2
+            offset += length
+            current_a, self._i_d = out.i_q_a, out.i_d_a
+        return mean, position, current_a
 
     def run(self, q: np.ndarray, v: np.ndarray, command_nm: np.ndarray, current_a: np.ndarray,
             held_nm: np.ndarray | None = None):
@@ -250,21 +280,44 @@ class Plant:
 
         Returns the new (q, v), the drive q current at the end and the mean delivered torque over the period.
         """
-        exact, settings = self.exact, self.settings
-        h, motors, frequency = settings.plant_step_s, exact.chain.motor_v, settings.baumgarte_frequency_hz
+        settings = self.settings
+        h, motors = settings.plant_step_s, self.exact.chain.motor_v
         delivered = np.zeros(6)
         for step in range(settings.substeps):
-            drive_nm, current_a = self._drive_torque(current_a, command_nm, held_nm, step * h, v[motors])
-            delivered += drive_nm / settings.substeps
-            torque = self._motor_torque(q, drive_nm)
-            a = exact.constrained_acceleration(q, v, torque, frequency)
-            if self.effects.coulomb_friction_nm > 0:  # implicit Coulomb friction: a second, exact solve
-                friction = coulomb_friction_torque(exact.motor_inverse_inertia(), v[motors] + h * a[motors], h,
-                                                   self.effects.coulomb_friction_nm)
-                a = exact.constrained_acceleration(q, v, torque + friction, frequency)
-            v = v + h * a
-            q = pin.integrate(exact.model, q, h * v)
+            mean_nm, position_nm, current_a = self._drive_torque(current_a, command_nm, held_nm, step * h,
+                                                                 v[motors])
+            delivered += mean_nm / settings.substeps
+            q, v = self._step(q, v, mean_nm, position_nm)
         return q, v, current_a, delivered
+
+    def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray, position_nm: np.ndarray):
+        """One plant step of length h under the drive's mean and position-weighted torques (module docstring)."""
+        exact, h = self.exact, self.settings.plant_step_s
+        a = exact.constrained_acceleration(q, v, self._motor_torque(q, mean_nm), self.settings.baumgarte_frequency_hz)
+        if self.settings.integrator == "euler":
+            if self.effects.coulomb_friction_nm > 0:  # implicit: the rates the step would reach, then exactly W τ_f
+                a = a + exact.acceleration_response(self._friction(v + h * a))
+            v = v + h * a
+            return pin.integrate(exact.model, q, h * v), v
+        first = self._previous is None
+        jump = mean_nm - (mean_nm if first else self._previous[1])
+        torques = np.empty((len(jump), 2))
+        torques[:, 0], torques[:, 1] = jump, position_nm - mean_nm
+        responses = exact.acceleration_response(torques)
+        out = np.empty((3, len(a)))
+        kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
+        self._previous = (a, mean_nm)
+        step_q, v_next = out[1], out[2]
+        if self.effects.coulomb_friction_nm > 0:  # implicit: the rates the step would reach, then exactly W τ_f
+            extra = exact.acceleration_response(self._friction(v_next))
+            step_q, v_next = step_q + 0.5 * h * h * extra, v_next + h * extra
+        return pin.integrate(exact.model, q, step_q), v_next
+
+    def _friction(self, v_free: np.ndarray) -> np.ndarray:
+        """Implicit Coulomb friction torques of the step for the tree rates it would reach without them."""
+        motors = self.exact.chain.motor_v
+        return coulomb_friction_torque(self.exact.motor_inverse_inertia(), v_free[motors],
+                                       self.settings.plant_step_s, self.effects.coulomb_friction_nm)
 
     def closure_residual(self) -> float:
         """Largest closure residual |B_i(coupler) − B_i(platform)| at the last plant step [m]."""
@@ -327,34 +380,36 @@ def simulate(
     times = references.poses.time_s
     if len(times) > 1 and not np.allclose(np.diff(times), settings.sample_time_s, rtol=1e-9, atol=1e-12):
         raise InvalidInputError("references", "time step", f"must be the sample time {settings.sample_time_s} s")
-    poses = references.poses
+    samples = _reference_samples(references)
     plant = Plant(plant_design, drive, settings, effects)
-    start = plant.exact.assemble(poses.position[0], poses.rotation[0])
+    start = plant.exact.assemble(samples["position"][0], samples["rotation"][0])
     q, v = start.q, start.v
     count = len(times)
     log = {name: np.zeros((count, 6)) for name in ("theta", "measured", "command", "torque")}
-    positions, rotations = np.zeros((count, 3)), np.zeros((count, 3, 3))
+    platform_q = np.zeros((count, 7))
     rng = np.random.default_rng(effects.seed)
     resolution = 2 * np.pi / settings.counts_per_rev
     chain = plant.exact.chain
-    home = chain.model.jointPlacements[chain.platform_joint].translation
     controller.reset()
     current, previous, worst_residual, commands = None, None, 0.0, []
     for k in range(count):
         theta = q[chain.motor_q]
-        noisy = theta + effects.encoder_noise_counts * resolution * rng.standard_normal(6)
+        noisy = theta if not effects.encoder_noise_counts else (
+            theta + effects.encoder_noise_counts * resolution * rng.standard_normal(6))
         measured = np.round(noisy / resolution) * resolution
         rate = np.zeros(6) if previous is None else (measured - previous) / settings.sample_time_s
         previous = measured
-        command = vector("controller output [N·m]", controller(Measurement(times[k], measured, rate),
-                                                               _reference(references, k)), 6)
+        measured.setflags(write=False)
+        rate.setflags(write=False)
+        measurement = prechecked(Measurement, time_s=float(times[k]), theta_rad=measured, theta_dot=rate)
+        reference = prechecked(JointReference, **{name: value[k] for name, value in samples.items()})
+        command = vector("controller output [N·m]", controller(measurement, reference), 6)
         if current is None:
             current = drive.current_reference(command)
         commands.append(command)
-        positions[k] = q[chain.platform_q][:3] + home
-        rotations[k] = pin.Quaternion(q[chain.platform_q][3:]).normalized().toRotationMatrix()
+        platform_q[k] = q[chain.platform_q]
         log["theta"][k], log["measured"][k], log["command"][k] = theta, measured, command
-        _check(times[k], theta, references.theta_rad[k], command, worst_residual, settings)
+        _check(times[k], theta, samples["theta_rad"][k], command, worst_residual, settings)
         delay = settings.latency_samples  # the command of sample k − delay, after the one before it
         q, v, current, log["torque"][k] = plant.run(q, v, commands[max(0, k - delay)], current,
                                                     commands[max(0, k - delay - 1)])
@@ -362,25 +417,38 @@ def simulate(
             worst_residual = max(worst_residual, plant.closure_residual())
         if progress is not None and (k + 1) % 100 == 0:
             progress(100)
+    home = chain.model.jointPlacements[chain.platform_joint].translation
+    rotations = np.array([pin.Quaternion(x[3:]).normalized().toRotationMatrix() for x in platform_q])
     return SimulationResult(
         time_s=times, theta_rad=log["theta"], theta_ref_rad=references.theta_rad,
         theta_measured_rad=log["measured"], torque_command_nm=log["command"], torque_nm=log["torque"],
-        position=positions, rotation=rotations, closure_residual_max_m=worst_residual, settings=settings,
+        position=platform_q[:, :3] + home, rotation=rotations, closure_residual_max_m=worst_residual,
+        settings=settings,
     )
 
 
-def _reference(references: JointReferences, k: int) -> JointReference:
-    """The controller's view of the k-th reference sample."""
-    poses = references.poses
-    return JointReference(theta_rad=references.theta_rad[k], theta_dot=references.theta_dot[k],
-                          theta_ddot=references.theta_ddot[k], position=poses.position[k], rotation=poses.rotation[k])
+def _reference_samples(references: JointReferences) -> dict[str, np.ndarray]:
+    """The references' arrays, checked once for the whole run (shapes, finite) and read-only, keyed by the fields
+    of :class:`~rss6_pin.control.JointReference`: each sample is then handed to the controller unchecked."""
+    count = len(references.poses.time_s)
+    arrays = {"theta_rad": (references.theta_rad, (count, 6)), "theta_dot": (references.theta_dot, (count, 6)),
+              "theta_ddot": (references.theta_ddot, (count, 6)), "position": (references.poses.position, (count, 3)),
+              "rotation": (references.poses.rotation, (count, 3, 3))}
+    samples = {}
+    for name, (value, shape) in arrays.items():
+        array = np.array(finite_array(f"references.{name}", value))
+        if array.shape != shape:
+            raise InvalidInputError(f"references.{name}", array.shape, f"must have shape {shape}")
+        array.setflags(write=False)
+        samples[name] = array
+    return samples
 
 
 def _check(time_s, theta, theta_ref, command, residual, settings: SimulationSettings) -> None:
     """Stop a run that has left the meaningful region, with a message naming time and state."""
     error = theta - theta_ref
-    worst = np.max(np.abs(error))
-    if worst <= settings.max_error_rad and residual <= settings.closure_limit_m and np.isfinite(command).all():
+    worst = np.abs(error).max()
+    if worst <= settings.max_error_rad and residual <= settings.closure_limit_m and math.isfinite(command.sum()):
         return
     if not (np.isfinite(worst) and np.isfinite(command).all()):
         reason = "the state or the torque command is not finite"

@@ -254,6 +254,33 @@ def test_mean_torque_is_the_exact_average(dt: float) -> None:
     assert float(drive.step(i0, tau_cmd, dt).mean_torque_nm) == pytest.approx(impulse / dt, rel=1e-10)
 
 
+@pytest.mark.parametrize("electrical", ["current-source", "dq"])
+@pytest.mark.parametrize("dt", [1e-7, 3e-4, 1e-3, 5e-3])
+def test_position_weighted_torque_is_the_exact_moment(dt: float, electrical: str) -> None:
+    """τ̃ = ∫ 2 (dt − t)/dt² τ(t) dt, the torque's weight on the end position, against quadrature of the drive's own
+    torque at intermediate times (for the d-q model the rotor speed is held, as in the step)."""
+    drive = Drive(PAPER, electrical=electrical)
+    i0, tau_cmd, omega = np.array([0.2 * drive.current_limit_a]), np.array([-0.7]), np.array([3.0])
+
+    def torque(t: float) -> float:
+        return float(drive.step(i0, tau_cmd, t, omega, 0.01).torque_nm[0])
+
+    moment, _ = quad(lambda t: 2 * (dt - t) / dt**2 * torque(t), 0.0, dt, epsabs=1e-15, epsrel=1e-12, limit=200)
+    out = drive.step(i0, tau_cmd, dt, omega, 0.01)
+    assert float(out.position_torque_nm[0]) == pytest.approx(moment, rel=1e-9)
+
+
+@pytest.mark.parametrize("dt", [0.0, 1e-7, 1e-3])
+def test_the_compiled_drive_step_is_the_reference_step(dt: float) -> None:
+    """Drive.advance (the simulator's compiled current source) equals Drive.step (NumPy) to rounding."""
+    rng = np.random.default_rng(3)
+    drive = Drive(PAPER, torque_limit_nm=0.8)
+    i_q, command = rng.uniform(-1, 1, 6) * drive.current_limit_a, rng.uniform(-2, 2, 6)
+    fast, reference = drive.advance(i_q, command, dt, np.zeros(6), np.zeros(6)), drive.step(i_q, command, dt)
+    for name in ("i_q_a", "torque_nm", "mean_torque_nm", "position_torque_nm", "i_d_a"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(reference, name), rtol=1e-12, atol=1e-14)
+
+
 def test_zero_step_and_continuous_derivative() -> None:
     drive = Drive(PAPER)
     i0 = np.array([10.0, -20.0, 0.0])

@@ -200,7 +200,7 @@ def test_a_thinner_boundary_layer_makes_the_smc_stiffer():
     for phi in (2.0, 15.0):
         spec = RunSpec("I", "translation", "SMC", 1.5, dataclasses.replace(Assumptions(), smc_boundary_layer_rad_s=phi))
         controller = make_controller(spec)
-        result = simulate(DESIGN, controller, refs, SimulationSettings(counts_per_rev=2**40, substeps=2))
+        result = simulate(DESIGN, controller, refs, SimulationSettings(counts_per_rev=2**40))
         gains = controller.gains
         model = controller.model.gravity_torque(np.zeros(6), pose=home_pose(DESIGN))
         predicted = (model - exact) / (gains.linear_gain_nms_per_rad * gains.lambda_per_s)
@@ -234,9 +234,12 @@ def _peak(case: str, kind: str, controller: str, latency_s: float, duration_s: f
 
 def test_under_the_declared_assumptions_the_smc_does_not_beat_the_lqr_in_case_ii_orientation():
     """The headline: on the rigid plant under the declared assumptions the paper's ranking fails (here case II
-    orientation, over the first 2 s: SMC 0.023° against LQR 0.015°; the full period in tables.json: 0.058° against
-    0.020°).  The margin asked for, 1.3×, is well inside the 1.6× the run gives and far from the paper's 0.28×."""
-    smc, lqr = (_peak("II", "orientation", c, Assumptions().latency_s, 2.0) for c in ("SMC", "LQR"))
+    orientation over its full period, as in tables.json: SMC 0.057° against LQR 0.022°).  The margin asked for,
+    1.3×, is well inside the 2.6× the run gives and far from the paper's 0.28×.  (Over the first 2 s only, the
+    LQR's peak is a few encoder counts, and the ratio moves between 1.28 and 1.56 with the plant's integrator and
+    step: quantisation, not the ranking; the full period is not that sensitive.)"""
+    period = paper_trajectory("II", "orientation").period_s
+    smc, lqr = (_peak("II", "orientation", c, Assumptions().latency_s, period) for c in ("SMC", "LQR"))
     assert smc > 1.3 * lqr
 
 
