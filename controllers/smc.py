@@ -25,9 +25,11 @@ default, as the paper used; or ``"consistent"``) evaluated at the MEASURED state
 (θ, θ̇).  The platform pose it needs comes from forward kinematics of the measured
 θ, warm-started from the pose of the previous sample (the reference pose after a
 :meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
-assembly mode being tracked.  If forward kinematics fails (``ConvergenceError``)
-or the measured pose is singular (``SingularPoseError``), the model is evaluated
-at the reference angles θ_d with the reference pose (which closes by
+assembly mode being tracked.  Every period runs on the compiled kernels
+(:func:`rss6_pin.kernels.forward_kinematics`, :func:`rss6_pin.kernels.decoupled_terms`: about 40 µs, against
+about a millisecond through the checked NumPy path they are tested against to rounding).
+If forward kinematics fails (``ConvergenceError``) or the measured pose is singular
+(``SingularPoseError``), the model is evaluated at the reference angles θ_d with the reference pose (which closes by
 construction) and the measured rates; the event is logged as a warning, counted in
 :attr:`SMC.fallback_count`, and the next sample warm-starts from the reference pose.
 
@@ -61,11 +63,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import kernels
 from ..control import JointReference, Measurement
 from ..decoupled import VARIANTS, DecoupledModel, Variant
 from ..design import Design
 from ..errors import ConvergenceError, InvalidInputError, SingularPoseError
-from ..kinematics import forward_kinematics
 from ..paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
 from ..paper import LEGS, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
 from .base import (
@@ -291,6 +293,7 @@ class SMC:
         if variant not in VARIANTS:
             raise InvalidInputError("variant", variant, f"must be one of {VARIANTS}")
         self.model = DecoupledModel(design, variant)
+        self._arrays = kernels.design_arrays(self.model.design)
         self.gains = gains
         self.name = name
         self.reset()
@@ -340,9 +343,7 @@ class SMC:
         theta, theta_dot = measurement.theta_rad, measurement.theta_dot
         guess = self._pose if self._pose is not None else (reference.position, reference.rotation)
         try:
-            pose = forward_kinematics(self.model.design, theta, guess=guess, tol_m=FK_TOLERANCE_M)
-            mass, bias = _model_terms(self.model, theta, theta_dot, pose)
-            self._pose = pose
+            mass, bias, self._pose = self._measured_model(theta, theta_dot, guess)
         except (ConvergenceError, SingularPoseError) as exc:
             self.fallback_count += 1
             self._pose = None
@@ -354,4 +355,12 @@ class SMC:
                                reference.theta_ddot, self.gains)
         self.last_sliding_variable = s
         return torque
+
+    def _measured_model(self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray]):
+        """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model (kernels)."""
+        theta, theta_dot = np.array(theta[None]), np.array(theta_dot[None])  # writable: the kernels' one signature
+        position, rotation = kernels.forward_kinematics(self._arrays, theta, guess[0], guess[1], FK_TOLERANCE_M,
+                                                        single=True)
+        terms = kernels.decoupled_terms(self.model, theta, theta_dot, position, rotation)
+        return terms["mass_matrix"][0], terms["bias"][0], (position[0], rotation[0])
 

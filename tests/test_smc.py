@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rss6_pin import ConvergenceError, Design, InvalidInputError, forward_kinematics, home_pose
+from rss6_pin import ConvergenceError, Design, InvalidInputError, forward_kinematics, home_pose, kernels
 from rss6_pin import controllers as ctl
 from rss6_pin.decoupled import DecoupledModel
 from rss6_pin.exact import ExactModel
@@ -263,29 +263,30 @@ def test_bad_variant_and_gains_type() -> None:
 
 # ------------------------------------------------------------------ model at the measured state
 class _RecordingFK:
-    """Wraps forward_kinematics, recording the guesses; optionally raising instead."""
+    """Wraps the FK kernel the SMC calls every period, recording the start poses; optionally raising instead."""
 
     def __init__(self, fail: bool = False) -> None:
         self.guesses: list = []
         self.fail = fail
+        self.kernel = kernels.forward_kinematics
 
-    def __call__(self, design, theta, guess=None, **kwargs):
-        self.guesses.append(guess)
+    def __call__(self, arrays, theta, position, rotation, *args, **kwargs):
+        self.guesses.append((position, rotation))
         if self.fail:
             raise ConvergenceError("forward kinematics (test)", 30, 1e-3, 1e-12)
-        return forward_kinematics(design, theta, guess=guess, **kwargs)
+        return self.kernel(arrays, theta, position, rotation, *args, **kwargs)
 
 
 def _measurement_and_reference(k: int = 0):
     theta_d = np.array([0.02, -0.01, 0.03, 0.0, -0.02, 0.01])
-    reference = ctl.JointReference.at_rest(theta_d, *forward_kinematics(PAPER, theta_d))
+    reference = ctl.JointReference.at_rest(theta_d, *forward_kinematics(PAPER, theta_d, engine="numpy"))
     theta = theta_d + 0.004 * np.array([1, -1, 1, -1, 1, -1]) * (k + 1)
     return ctl.Measurement(k * T_S, theta, np.full(6, 0.3)), reference
 
 
 def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None:
     fk = _RecordingFK()
-    monkeypatch.setattr(smc_module, "forward_kinematics", fk)
+    monkeypatch.setattr(smc_module.kernels, "forward_kinematics", fk)
     controller = ctl.SMC.paper(PAPER)
     assert isinstance(controller, ctl.Controller) and controller.sample_time_s == T_S
     m0, reference = _measurement_and_reference(0)
@@ -294,7 +295,8 @@ def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None
     controller(m1, reference)
     # first sample: warm start from the reference pose; then from the previous sample's pose
     assert fk.guesses[0][0] is reference.position
-    np.testing.assert_allclose(fk.guesses[1][0], forward_kinematics(PAPER, m0.theta_rad)[0], atol=1e-12)
+    np.testing.assert_allclose(fk.guesses[1][0], forward_kinematics(PAPER, m0.theta_rad, engine="numpy")[0],
+                               atol=1e-12)
     controller.reset()
     controller(m0, reference)
     assert fk.guesses[2][0] is reference.position
@@ -306,7 +308,7 @@ def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None
 
 
 def test_fk_failure_falls_back_to_the_reference_pose(monkeypatch, caplog) -> None:
-    monkeypatch.setattr(smc_module, "forward_kinematics", _RecordingFK(fail=True))
+    monkeypatch.setattr(smc_module.kernels, "forward_kinematics", _RecordingFK(fail=True))
     controller = ctl.SMC.paper(PAPER)
     measurement, reference = _measurement_and_reference(0)
     with caplog.at_level(logging.WARNING, logger=smc_module.__name__):
