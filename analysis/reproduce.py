@@ -60,7 +60,7 @@ class ReproduceOptions:
         Fraction of each period simulated by the table runs (default 1, quick 0.03) and by the sensitivity
         runs (default 0.25, quick 0.01).
     fit_rounds : int or None
-        Rounds of the latency search (default 4, quick 2).
+        Rounds of the latency search (default 6: the 10 ms range to 14 µs; quick 2).
     """
 
     quick: bool = False
@@ -97,7 +97,7 @@ class ReproduceOptions:
 
     @property
     def rounds(self) -> int:
-        return self.fit_rounds if self.fit_rounds is not None else (2 if self.quick else 4)
+        return self.fit_rounds if self.fit_rounds is not None else (2 if self.quick else 6)
 
     def table_specs(self, assumptions: Assumptions, plant: str) -> list[RunSpec]:
         """The paper's eight runs under ``assumptions``, labelled ``plant``."""

@@ -259,7 +259,8 @@ def _friction_and_speed(report: Report, frequencies: list[dict], assumptions: As
         "Where a run has Coulomb friction (the sensitivity's friction points), the friction torques of every plant "
         "step solve the box-constrained QP of maximal dissipation min ½ h τᵀWτ + uᵀτ, |τ_i| ≤ τ_c, with proxsuite and "
         "the step's exact motor-space inverse inertia W (read from the KKT factorisation of the constrained "
-        "dynamics), then enter a second exact constrained solve: stick and slip as Coulomb's law says, checked "
+        "dynamics), and their accelerations W τ_f are added exactly from that factorisation (the constrained "
+        "acceleration is affine in the torques): stick and slip as Coulomb's law says, checked "
         "against a closed-form one-joint case in the tests.")
     report.heading("How fast can the trajectories run?")
     report.paragraph(

@@ -12,9 +12,9 @@ Both loops see the same measurement: encoders fine enough (2⁴⁰ counts/rev) t
 accuracy asked, rates by backward difference, and an ideal drive (current loop at 1 GHz, no torque limit), so
 that the engines, not the drive or encoder models, are compared.  The reference is the project's own run at
 ``reference_substeps`` of the default integrator (its own error is estimated as its distance to the run at half
-that many substeps divided by 3: the scheme is second order).  For each engine the largest step (fewest substeps) whose platform stays
-within ``tolerance_m`` of the reference at every sample is kept, and its wall time per simulated second is
-reported; MuJoCo's best integrator is the one fastest at equal accuracy.
+that many substeps divided by 3: the scheme is second order).  For each engine the largest step (fewest
+substeps) whose platform stays within ``tolerance_m`` of the reference at every sample is kept, and its wall
+time per simulated second is reported; each engine's best integrator is the one fastest at equal accuracy.
 """
 
 from __future__ import annotations

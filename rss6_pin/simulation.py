@@ -75,8 +75,9 @@ class UnmodelledEffects:
         included) and applied implicitly at every plant step: the friction torques solve
         the box-constrained QP of maximal dissipation for the rates the step would reach
         without it, with the step's exact motor-space inverse inertia
-        (:func:`coulomb_friction_torque`, proxsuite), then enter a second, exact constrained
-        solve: a stuck motor stays stuck without the chatter of an explicit smooth sign.
+        (:func:`coulomb_friction_torque`, proxsuite), and their accelerations are added exactly
+        from the step's KKT factorisation (:meth:`~rss6_pin.exact.ExactModel.acceleration_response`):
+        a stuck motor stays stuck without the chatter of an explicit smooth sign.
     detent_torque_nm : float
         Amplitude of the hybrid stepper's detent torque [N·m], −T_d sin(4 N θ) with N rotor teeth.
     encoder_noise_counts : float

@@ -244,7 +244,25 @@ def test_under_the_declared_assumptions_the_smc_does_not_beat_the_lqr_in_case_ii
 
 
 def test_at_the_fitted_latency_the_lqr_errs_by_the_papers_millimetres():
-    """With 2.59 ms of loop latency (the fit's best) the LQR (K_p = 80 N·m/rad) falls into a limit cycle whose peak
-    is of the paper's order (2.0-2.2 mm in Table II) within 2 s, while at the declared 1 ms it stays ten times below."""
-    assert _peak("I", "translation", "LQR", 2.5926e-3, 2.0) > 1e-3
+    """With 5.25 ms of loop latency (about the fit's result) the LQR (K_p = 80 N·m/rad) falls into a limit cycle
+    whose peak is of the paper's order (2.0-2.2 mm in Table II) within 2 s, while at the declared 1 ms it stays ten
+    times below."""
+    assert _peak("I", "translation", "LQR", 5.25e-3, 2.0) > 1e-3
     assert _peak("I", "translation", "LQR", Assumptions().latency_s, 2.0) < 2e-4
+
+
+def test_the_latency_search_range_holds_the_fit_target():
+    """The fit can reach its target: over the full case I translation period the LQR's x MSE (Eq. 40) rises with the
+    loop latency through Table II's 1.96e-6 m², below it at 5 ms (1.5e-6) and above it at 6 ms (2.3e-6), both inside
+    the search range, and both runs finish (the second-order plant step holds the closures to about 4e-6 m through
+    the torque-limited limit cycle, below the runs' 1e-5 m check)."""
+    from rss6_pin.analysis.experiments import run_experiment
+    from rss6_pin.analysis.reproduce import FIT_RANGE_S, FIT_TARGET, fit_spec
+
+    case, kind, controller, metric = FIT_TARGET
+    target = PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]]
+    below, above = 5e-3, 6e-3
+    assert FIT_RANGE_S[0] < below < above < FIT_RANGE_S[1]
+    runs = [run_experiment(fit_spec(latency, ReproduceOptions()))[0] for latency in (below, above)]
+    assert all(run.finished for run in runs), [run.diverged_message for run in runs]
+    assert runs[0].metric(metric) < target < runs[1].metric(metric)
