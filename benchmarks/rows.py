@@ -163,7 +163,7 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
         s = state()
         p, r, single = kinematics.as_poses(s.position, s.rotation)
         _, _, jq, jac = kernels.jacobians(arrays, p, r, single=single)
-        jac_module._check_type_one(design, jq)
+        jac_module.check_type_one(design, jq)
         return jac
 
     def s_pose():
@@ -182,7 +182,7 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
     def jacobian_compiled():
         _, _, jq, jac = kernels.jacobians(arrays, *compiled_checks(*s_pose()), single=True)
         if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / jac_module.TYPE_ONE_LIMIT:
-            raise ValueError("type I")  # today's _check_type_one, with its np.min(np.abs(...)) compiled
+            raise ValueError("type I")  # today's check_type_one, with its np.min(np.abs(...)) compiled
         return jac
 
     return [
@@ -260,7 +260,7 @@ def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow
     def ik_j_checked():
         q, rot, _ = kinematics.as_poses(p, r)
         _, _, jq, jac = kernels.jacobians(arrays, q, rot)
-        jac_module._check_type_one(design, jq)
+        jac_module.check_type_one(design, jq)
         return jac
 
     def fk_checked():

@@ -86,10 +86,7 @@ class PoseKinematics:
         SingularPoseError
             With the worst l1 l2 / |J_q,ii| as its condition number.
         """
-        worst = np.min(np.abs(self.jacobian_q_diagonal), initial=np.inf) / (design.l1 * design.l2)
-        if not worst > 1.0 / TYPE_ONE_LIMIT:
-            raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300),
-                                    TYPE_ONE_LIMIT)
+        check_type_one(design, self.jacobian_q_diagonal)
 
     def jacobian_inverse(self) -> np.ndarray:
         """J⁻¹ (N, 6, 6), ξ = J⁻¹ θ̇, refusing a J whose condition number exceeds :data:`SINGULAR_CONDITION`.
@@ -99,7 +96,7 @@ class PoseKinematics:
         SingularPoseError
             Type II (J not invertible), with the 2-norm condition number and the limit.
         """
-        return _checked_inverse(self.jacobian)
+        return checked_inverse(self.jacobian)
 
     def with_twist(self, design: Design, twist: np.ndarray) -> PoseKinematics:
         """The same poses with their rates along the world twists ``twist`` (N, 6): :attr:`jacobian_dot` set."""
@@ -284,7 +281,20 @@ def _jacobian_rate(design: Design, kin: PoseKinematics, twist: np.ndarray) -> np
     return (jx_dot - jq_dot[..., None] * jac) / kin.jacobian_q_diagonal[..., None]
 
 
-def _checked_inverse(jac: np.ndarray) -> np.ndarray:
+def check_type_one(design: Design, jacobian_q_diagonal: np.ndarray) -> None:
+    """Refuse a type I singularity: some l1 l2 / |J_q,ii| of the diagonals (..., 6) above :data:`TYPE_ONE_LIMIT`.
+
+    Raises
+    ------
+    SingularPoseError
+        With the worst l1 l2 / |J_q,ii| as its condition number.
+    """
+    worst = np.min(np.abs(jacobian_q_diagonal), initial=np.inf) / (design.l1 * design.l2)
+    if not worst > 1.0 / TYPE_ONE_LIMIT:
+        raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300), TYPE_ONE_LIMIT)
+
+
+def checked_inverse(jac: np.ndarray) -> np.ndarray:
     """J⁻¹ of a stack (N, 6, 6), refusing a J whose condition number exceeds SINGULAR_CONDITION."""
     # The 1-norm condition number κ₁ is cheap once J⁻¹ exists, and κ₂ ≤ n κ₁ (n = 6): κ₁ ≤ limit / 6
     # proves κ₂ ≤ limit without an SVD; only a doubtful J pays for the exact κ₂.

@@ -536,7 +536,7 @@ def jacobians(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, 
               single: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """θ (N, 6), J_x (N, 6, 6) [m], diag J_q (N, 6) [m²] and J = J_q⁻¹ J_x (N, 6, 6) (Eqs. 9-11).
 
-    The type I check on diag J_q is the caller's (``rss6_pin.jacobian._check_type_one``).
+    The type I check on diag J_q is the caller's (``rss6_pin.jacobian.check_type_one``).
 
     Raises
     ------
@@ -662,9 +662,9 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
                      np.ascontiguousarray(theta_dot, dtype=float), position, rotation, k_platform, constants,
                      out6, out66, out1)
     if not smallest_abs(out6[:, 3]) / (design.l1 * design.l2) > 1.0 / jacobian_module.TYPE_ONE_LIMIT:
-        jacobian_module._check_type_one(design, out6[:, 3])  # raises, with its message
+        jacobian_module.check_type_one(design, out6[:, 3])  # raises, with its message
     if not out1[:, 1].max() <= jacobian_module.SINGULAR_CONDITION / 6:
-        jacobian_module._checked_inverse(out66[:, 0])  # decides exactly: raises, or J is invertible
+        jacobian_module.checked_inverse(out66[:, 0])  # decides exactly: raises, or J is invertible
         bad = ~(out1[:, 1] <= jacobian_module.SINGULAR_CONDITION / 6)
         if np.any(~np.isfinite(out1[bad, 1])):  # singular in the kernel's pivoting yet not refused above
             raise SingularPoseError("type II (J = J_q⁻¹ J_x not invertible)", np.inf,

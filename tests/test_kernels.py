@@ -227,3 +227,27 @@ def test_decoupled_terms_match_the_decoupled_model(design, poses, variant):
     terms = kernels.decoupled_terms(model, theta, theta_dot, p, r)
     for name, value in terms.items():
         assert _relative_error(value, getattr(reference, name)) <= ROUNDING, name
+
+
+def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():
+    """At a pose where leg 6's input link and coupler align (Γ₆ = 0, found by bisection along x from home), the
+    compiled decoupled model raises the reference's SingularPoseError (the SMC's fallback catches exactly that)."""
+    from rss6_pin import Design, SingularPoseError, gamma, home_pose, inverse_kinematics
+    from rss6_pin.decoupled import DecoupledModel
+
+    design = Design.paper()
+    home_p, home_r = home_pose(design)
+    along_x = np.array([1.0, 0.0, 0.0])
+    inside, outside = 0.0, 0.5
+    for _ in range(200):
+        middle = 0.5 * (inside + outside)
+        reachable = gamma(design, home_p + middle * along_x, home_r).min() > 0
+        inside, outside = (middle, outside) if reachable else (inside, middle)
+    position = home_p + inside * along_x
+    theta = inverse_kinematics(design, position, home_r)[None]
+    model = DecoupledModel(design)
+    with pytest.raises(SingularPoseError, match="type I") as reference:
+        model.evaluate(theta, np.zeros((1, 6)), (position[None], home_r[None]))
+    with pytest.raises(SingularPoseError, match="type I") as compiled:
+        kernels.decoupled_terms(model, theta, np.zeros((1, 6)), position[None], home_r[None])
+    assert str(compiled.value) == str(reference.value)
