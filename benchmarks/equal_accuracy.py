@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 import rss6_pin
 from rss6_pin import mjcf
-from rss6_pin.control import JointReference, Measurement
+from rss6_pin.control import JointReference, Measurement, prechecked
 from rss6_pin.controllers.base import PD
 from rss6_pin.exact import ExactModel
 from rss6_pin.motor import Drive
@@ -93,16 +93,26 @@ def run_mujoco(setup: Setup, substeps: int, integrator: str) -> tuple[np.ndarray
     resolution = 2 * np.pi / COUNTS_PER_REV
     positions = np.zeros((len(poses.time_s), 3))
     previous = None
+    samples = {name: np.array(value) for name, value in (
+        ("theta_rad", refs.theta_rad), ("theta_dot", refs.theta_dot), ("theta_ddot", refs.theta_ddot),
+        ("position", poses.position), ("rotation", poses.rotation))}
+    for value in samples.values():
+        value.setflags(write=False)
     setup.controller.reset()
     start = time.perf_counter()
     for k, t in enumerate(poses.time_s):
         measured = np.round(data.qpos[motor] / resolution) * resolution
         rate = np.zeros(6) if previous is None else (measured - previous) / SAMPLE_TIME_S
         previous = measured
-        reference = JointReference(theta_rad=refs.theta_rad[k], theta_dot=refs.theta_dot[k],
-                                   theta_ddot=refs.theta_ddot[k], position=poses.position[k],
-                                   rotation=poses.rotation[k])
-        data.ctrl[:] = setup.controller(Measurement(t, measured, rate), reference)
+        measured.setflags(write=False)
+        rate.setflags(write=False)
+        # the records built as simulate() builds them (its references checked once per run), so that the two
+        # loops around the engines cost the same
+        reference = prechecked(JointReference, theta_rad=samples["theta_rad"][k], theta_dot=samples["theta_dot"][k],
+                               theta_ddot=samples["theta_ddot"][k], position=samples["position"][k],
+                               rotation=samples["rotation"][k])
+        data.ctrl[:] = setup.controller(prechecked(Measurement, time_s=float(t), theta_rad=measured, theta_dot=rate),
+                                        reference)
         positions[k] = data.qpos[30:33]
         mujoco.mj_step(model, data, nstep=substeps)
     return positions, time.perf_counter() - start
