@@ -315,6 +315,8 @@ class LQR:
     def __post_init__(self) -> None:
         if not isinstance(self.gain_design, LQRDesign):
             raise InvalidInputError("gain_design", type(self.gain_design).__name__, "must be an LQRDesign")
+        k_theta, k_rate = self.gain_design.K[0]  # as floats, once: the law runs every period
+        object.__setattr__(self, "_law", (float(self.gain_design.u_op), float(k_theta), float(k_rate)))
 
     @property
     def sample_time_s(self) -> float:
@@ -336,7 +338,6 @@ class LQR:
 
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
         """τ = u* − K_θ (θ − θ_d) − K_θ̇ (θ̇ − θ̇_d) [N·m], shape (6,)."""
-        k_theta, k_rate = self.gain_design.K[0]
-        error = measurement.theta_rad - reference.theta_rad
-        error_rate = measurement.theta_dot - reference.theta_dot
-        return self.gain_design.u_op - k_theta * error - k_rate * error_rate
+        u_op, k_theta, k_rate = self._law
+        return u_op - k_theta * (measurement.theta_rad - reference.theta_rad) - k_rate * (
+            measurement.theta_dot - reference.theta_dot)

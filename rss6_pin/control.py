@@ -105,8 +105,7 @@ def prechecked(record_type: type, **values):
     the checks would have made them.  Building the record this way costs about a microsecond instead of tens.
     """
     record = object.__new__(record_type)
-    for name, value in values.items():
-        object.__setattr__(record, name, value)
+    record.__dict__.update(values)
     return record
 
 

@@ -23,6 +23,7 @@ and the payload.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,8 +32,8 @@ from numpy.typing import ArrayLike
 
 from .checks import finite_array, finite_result
 from .design import Design, as_design
-from .errors import InvalidInputError, SingularPoseError
-from .jacobian import SINGULAR_CONDITION, PoseKinematics, pose_kinematics
+from .errors import InvalidInputError
+from .jacobian import PoseKinematics, checked_inverse, pose_kinematics
 from .kinematics import (
     as_angles,
     as_poses,
@@ -115,6 +116,10 @@ class ExactModel:
         self._not_platform = np.setdiff1d(np.arange(nv), self.chain.platform_v)
         self._home_position = home_pose(design)[0]
         self._coupler_home = coupler_frames(design)
+        self._stepping = None  # this model's stabilised closures (constrained_acceleration), built on first use
+        self._motor_rows = None  # rows of the motor torques in their KKT system (after the closure rows)
+        self._rhs: dict[tuple, np.ndarray] = {}  # right-hand sides of acceleration_response, per torque shape
+        self._tau_tree = np.zeros(self.model.nv)  # generalised forces of constrained_acceleration
         self._coupler_bodies = np.array(
             [self.model.frames[int(f)].parentJoint for f in self.chain.coupler_frames]
         )
@@ -240,18 +245,14 @@ class ExactModel:
         if independent == "motor":
             free, dependent = chain.motor_v, self._not_motor
             to_tree, offset = np.eye(6), np.zeros(6)
-            kind = "type II (closure Jacobian of the passive joints)"
+            kind = "type II (closure Jacobian of the passive joints"
         else:
             free, dependent = chain.platform_v, self._not_platform
             to_tree = np.kron(np.eye(2), rotation.T)
             v_local = v[free]
             offset = np.concatenate([-cross(v_local[3:], v_local[:3]), np.zeros(3)])
-            kind = "type I (closure Jacobian of the legs)"
-        g_dep = g[:, dependent]
-        cond = np.linalg.cond(g_dep)
-        if not cond < SINGULAR_CONDITION:
-            raise SingularPoseError(kind, cond, SINGULAR_CONDITION)
-        solve = np.linalg.solve(g_dep, np.hstack([g[:, free], drift[:, None]]))
+            kind = "type I (closure Jacobian of the legs"
+        solve = checked_inverse(g[None, :, dependent], kind)[0] @ np.hstack([g[:, free], drift[:, None]])
         s_free = np.zeros((nv, 6))
         s_free[free] = np.eye(6)
         s_free[dependent] = -solve[:, :6]
@@ -376,9 +377,10 @@ class ExactModel:
         :meth:`tree_torque`).  Exact KKT solve (mu = 0).  After the call, :meth:`motor_inverse_inertia`
         and :meth:`step_closure_residual_m` describe this solve.
         """
-        constraints, datas = self._stepping_constraints(float(baumgarte_frequency_hz))
-        tau_tree = np.zeros(self.model.nv)
-        motors = self.chain.motor_v
+        cached = self._stepping
+        constraints, datas = (cached[1] if cached is not None and cached[0] == baumgarte_frequency_hz
+                              else self._stepping_constraints(float(baumgarte_frequency_hz)))
+        tau_tree, motors = self._tau_tree, self.chain.motor_v  # the buffer's other entries stay zero
         tau_tree[motors] = motor_torque_nm - self.design.viscous_friction * v[motors]
         return pin.constraintDynamics(self.model, self.data, q, v, tau_tree, constraints, datas, self.prox_settings)
 
@@ -404,18 +406,22 @@ class ExactModel:
         chol = self.data.constraint_chol
         size = chol.constraintDim()
         torque = np.asarray(motor_torque_nm, dtype=float)
-        rhs = np.zeros((chol.size(), *torque.shape[1:]))
-        rhs[size + self.chain.motor_v] = torque
+        if self._motor_rows is None:
+            self._motor_rows = size + self.chain.motor_v
+        rhs = self._rhs.get(torque.shape)
+        if rhs is None:  # one zero buffer per shape: only the motor rows are ever written
+            rhs = self._rhs[torque.shape] = np.zeros((size + self.model.nv, *torque.shape[1:]))
+        rhs[self._motor_rows] = torque
         return chol.solve(rhs)[size:]
 
     def step_closure_residual_m(self) -> float:
         """Largest closure residual |B_i(coupler) − B_i(platform)| at the last :meth:`constrained_acceleration` [m]."""
         _, datas = self._stepping[1]
-        return max(float(np.linalg.norm(cd.contact_placement_error.linear)) for cd in datas)
+        return math.sqrt(max(float(e @ e) for e in (cd.contact_placement_error.linear for cd in datas)))
 
     def _stepping_constraints(self, frequency_hz: float):
         """This model's own stabilised copy of the closures (rebuilt when the frequency changes)."""
-        cached = getattr(self, "_stepping", None)
+        cached = self._stepping
         if cached is None or cached[0] != frequency_hz:
             if not (np.isfinite(frequency_hz) and frequency_hz > 0):
                 raise InvalidInputError("baumgarte_frequency_hz", frequency_hz, "must be finite and > 0")

@@ -56,8 +56,10 @@ which value it is (:meth:`MotorParameters.describe`, :meth:`Drive.describe`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -301,8 +303,7 @@ def dq_torque(params: MotorParameters, i_dq: ArrayLike) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- drive
-@dataclass(frozen=True)
-class DriveStep:
+class DriveStep(NamedTuple):
     """Result of :meth:`Drive.step`.
 
     Attributes
@@ -473,15 +474,11 @@ class Drive:
         """
         if self.electrical == "dq":
             return self.step(i_q_a, tau_cmd_nm, dt_s, omega_rad_s, i_d_a)
-        from . import kernels  # lazy: numba is imported on first use
-
-        x = self.pole_rad_s * dt_s
-        mean_factor, position_factor = _decay_moments(x)
+        decay, mean_factor, position_factor = _step_factors(self.pole_rad_s * dt_s)
         out = np.empty((4, len(i_q_a)))
-        kernels.current_source_kernel(i_q_a, tau_cmd_nm, self.torque_limit_nm, self.params.K_m, math.exp(-x),
-                                      mean_factor, position_factor, out)
-        return DriveStep(i_q_a=out[0], torque_nm=out[1], mean_torque_nm=out[2], position_torque_nm=out[3],
-                         i_d_a=np.zeros(len(i_q_a)))
+        _compiled().current_source_kernel(i_q_a, tau_cmd_nm, self.torque_limit_nm, self.params.K_m, decay,
+                                          mean_factor, position_factor, out)
+        return DriveStep(out[0], out[1], out[2], out[3], _ZEROS)
 
     def describe(self) -> str:
         """One-line summary naming K_m and the assumed limits."""
@@ -492,6 +489,31 @@ class Drive:
             f"K_m = {self.params.K_m:g} N·m/A ({self.params.k_m_note}) → "
             f"current limit {self.current_limit_a:.4g} A (bookkeeping)"
         )
+
+
+#: The d-axis current of the current source (always zero; read-only, shared).
+_ZEROS = np.zeros(6)
+_ZEROS.setflags(write=False)
+
+
+@functools.lru_cache(maxsize=64)
+def _step_factors(x: float) -> tuple[float, float, float]:
+    """e^{−x} and the two moments of :func:`_decay_moments` for a real pole (cached: a run uses one or two steps)."""
+    mean_factor, position_factor = _decay_moments(float(x))
+    return math.exp(-x), mean_factor, position_factor
+
+
+_KERNELS = None
+
+
+def _compiled():
+    """:mod:`rss6_pin.kernels`, imported on first use (numba's import is not paid by every user of this module)."""
+    global _KERNELS
+    if _KERNELS is None:
+        from . import kernels
+
+        _KERNELS = kernels
+    return _KERNELS
 
 
 def _decay_moments(x: np.ndarray | float) -> tuple[np.ndarray | float, np.ndarray | float]:

@@ -243,6 +243,8 @@ class Plant:
         self.effects = effects or UnmodelledEffects()
         self._i_d = np.zeros(6)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._step_s = settings.plant_step_s
+        self._switch_s = settings.latency_fraction * settings.sample_time_s  # when the new command reaches the drive
 
     def _motor_torque(self, q: np.ndarray, drive_nm: np.ndarray) -> np.ndarray:
         """Net motor-shaft torque of a step but the viscous and Coulomb friction: drive plus detent."""
@@ -254,8 +256,7 @@ class Plant:
         """Mean and position-weighted mean drive torque over one plant step (:class:`~rss6_pin.motor.DriveStep`)
         and the q current at its end; the command switches from ``held_nm`` to ``command_nm`` at the latency's
         fraction of the period."""
-        h = self.settings.plant_step_s
-        switch_s = self.settings.latency_fraction * self.settings.sample_time_s
+        h, switch_s = self._step_s, self._switch_s
         if held_nm is None or switch_s <= start_s:  # one piece: the step's moments are the drive's
             out = self.drive.advance(current_a, command_nm, h, rate, self._i_d)
             self._i_d = out.i_d_a
@@ -281,19 +282,18 @@ class Plant:
 
         Returns the new (q, v), the drive q current at the end and the mean delivered torque over the period.
         """
-        settings = self.settings
-        h, motors = settings.plant_step_s, self.exact.chain.motor_v
-        delivered = np.zeros(6)
-        for step in range(settings.substeps):
+        substeps, h, motors = self.settings.substeps, self._step_s, self.exact.chain.motor_v
+        delivered = 0.0
+        for step in range(substeps):
             mean_nm, position_nm, current_a = self._drive_torque(current_a, command_nm, held_nm, step * h,
                                                                  v[motors])
-            delivered += mean_nm / settings.substeps
+            delivered = delivered + mean_nm
             q, v = self._step(q, v, mean_nm, position_nm)
-        return q, v, current_a, delivered
+        return q, v, current_a, delivered / substeps if substeps > 1 else delivered
 
     def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray, position_nm: np.ndarray):
         """One plant step of length h under the drive's mean and position-weighted torques (module docstring)."""
-        exact, h = self.exact, self.settings.plant_step_s
+        exact, h = self.exact, self._step_s
         a = exact.constrained_acceleration(q, v, self._motor_torque(q, mean_nm), self.settings.baumgarte_frequency_hz)
         if self.settings.integrator == "euler":
             if self.effects.coulomb_friction_nm > 0:  # implicit: the rates the step would reach, then exactly W τ_f
@@ -393,25 +393,27 @@ def simulate(
     chain = plant.exact.chain
     controller.reset()
     current, previous, worst_residual, commands = None, None, 0.0, []
+    delay = settings.latency_samples  # the command of sample k − delay, after the one before it
+    per_sample = [dict(zip(samples, values, strict=True)) for values in zip(*samples.values(), strict=True)]
+    no_noise = np.zeros(6)
     for k in range(count):
-        theta = q[chain.motor_q]
-        noisy = theta if not effects.encoder_noise_counts else (
-            theta + effects.encoder_noise_counts * resolution * rng.standard_normal(6))
-        measured = np.round(noisy / resolution) * resolution
-        rate = np.zeros(6) if previous is None else (measured - previous) / settings.sample_time_s
-        previous = measured
+        noise = no_noise if not effects.encoder_noise_counts else (
+            effects.encoder_noise_counts * resolution * rng.standard_normal(6))
+        theta, measured, rate = log["theta"][k], log["measured"][k], np.empty(6)
+        kernels.encoder_kernel(q, chain.motor_q, noise, resolution, no_noise if previous is None else previous,
+                               settings.sample_time_s, previous is None, theta, measured, rate)
+        previous = measured = measured.view()
         measured.setflags(write=False)
         rate.setflags(write=False)
         measurement = prechecked(Measurement, time_s=float(times[k]), theta_rad=measured, theta_dot=rate)
-        reference = prechecked(JointReference, **{name: value[k] for name, value in samples.items()})
+        reference = prechecked(JointReference, **per_sample[k])
         command = vector("controller output [N·m]", controller(measurement, reference), 6)
         if current is None:
             current = drive.current_reference(command)
         commands.append(command)
         platform_q[k] = q[chain.platform_q]
-        log["theta"][k], log["measured"][k], log["command"][k] = theta, measured, command
+        log["command"][k] = command
         _check(times[k], theta, samples["theta_rad"][k], command, worst_residual, settings)
-        delay = settings.latency_samples  # the command of sample k − delay, after the one before it
         q, v, current, log["torque"][k] = plant.run(q, v, commands[max(0, k - delay)], current,
                                                     commands[max(0, k - delay - 1)])
         if k % RESIDUAL_EVERY == 0 or k == count - 1:
@@ -448,7 +450,7 @@ def _reference_samples(references: JointReferences) -> dict[str, np.ndarray]:
 def _check(time_s, theta, theta_ref, command, residual, settings: SimulationSettings) -> None:
     """Stop a run that has left the meaningful region, with a message naming time and state."""
     error = theta - theta_ref
-    worst = np.abs(error).max()
+    worst = max(error.max(), -error.min())
     if worst <= settings.max_error_rad and residual <= settings.closure_limit_m and math.isfinite(command.sum()):
         return
     if not (np.isfinite(worst) and np.isfinite(command).all()):
