@@ -8,8 +8,8 @@ The job, on a local process pool (one model per worker, the critical path first)
 2. the sensitivity of the SMC/LQR ranking to Φ, A, the sample time, the torque limit, the latency and the
    Coulomb friction, one at a time over a physical range (:mod:`.sensitivity`);
 3. one scalar fitted to ONE published figure: the loop latency, to the LQR's x MSE of Table II
-   (:data:`FIT_TARGET`), by a parallel search of two probes per round; then the eight runs again at the fitted
-   latency predict the other 47 published figures;
+   (:data:`FIT_TARGET`), by a parallel search of two probes per round (:class:`ScalarSearch`); then the eight
+   runs again at the fitted latency predict the other 47 published figures;
 4. the stepper's d-q electrical model in the loop against the current source (case I translation);
 5. the highest feasible frequency of each path (:mod:`.feasibility`).
 """
@@ -60,7 +60,7 @@ class ReproduceOptions:
         Fraction of each period simulated by the table runs (default 1, quick 0.03) and by the sensitivity
         runs (default 0.25, quick 0.01).
     fit_rounds : int or None
-        Rounds of the latency search (default 6: the 10 ms range to 14 µs; quick 2).
+        Rounds of the latency search (default 4; quick 2): thirds, then interpolation (:class:`ScalarSearch`).
     """
 
     quick: bool = False
@@ -97,7 +97,7 @@ class ReproduceOptions:
 
     @property
     def rounds(self) -> int:
-        return self.fit_rounds if self.fit_rounds is not None else (2 if self.quick else 6)
+        return self.fit_rounds if self.fit_rounds is not None else (2 if self.quick else 4)
 
     def table_specs(self, assumptions: Assumptions, plant: str) -> list[RunSpec]:
         """The paper's eight runs under ``assumptions``, labelled ``plant``."""
@@ -110,8 +110,10 @@ class ReproduceOptions:
 class ScalarSearch:
     """Search of one scalar x in [lower, upper] whose (increasing) metric reaches ``target``, two probes a round.
 
-    A run that diverges counts as "too much".  Each round splits the interval in three with two probes run in
-    parallel, so r rounds shrink it 3^r times.
+    A run that diverges counts as "too much".  While the metric is not known at both ends of the bracket, a
+    round splits it in three with two probes run in parallel.  Once it is, the next probes sit on either side of
+    the point where log(metric) interpolated linearly between the ends meets log(target), a tenth of the bracket
+    apart (regula falsi with a safety margin), so that a smooth metric's bracket shrinks about tenfold a round.
     """
 
     target: float
@@ -122,7 +124,13 @@ class ScalarSearch:
     done_rounds: int = 0
 
     def probes(self) -> list[float]:
-        return [self.lower + (self.upper - self.lower) * k / 3 for k in (1, 2)]
+        low, high = self.tried.get(self.lower), self.tried.get(self.upper)
+        width = self.upper - self.lower
+        if not (low is not None and high is not None and 0 < low < self.target < high < np.inf):
+            return [self.lower + width * k / 3 for k in (1, 2)]
+        share = np.log(self.target / low) / np.log(high / low)
+        centre = self.lower + width * float(np.clip(share, 0.1, 0.9))
+        return [centre - width / 20, centre + width / 20]
 
     def update(self, results: dict[float, float]) -> None:
         """Narrow the interval with the two probes' metric values (inf for a diverged run)."""

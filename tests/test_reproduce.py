@@ -69,7 +69,7 @@ def test_eq40_estimate_is_the_true_error_to_first_order():
 
 
 def test_scalar_search_brackets_a_monotone_target():
-    """On a synthetic metric x², four rounds of two probes put x within the 3⁻⁴ bracket of the answer."""
+    """On a synthetic metric x², four rounds of two probes put x at least within the 3⁻⁴ bracket of thirds alone."""
     search = ScalarSearch(target=0.04, lower=0.0, upper=1.0, rounds=4)
     while not search.finished:
         search.update({probe: probe**2 for probe in search.probes()})
@@ -77,6 +77,17 @@ def test_scalar_search_brackets_a_monotone_target():
     assert value == pytest.approx(x**2)
     assert abs(x - 0.2) < 2 * 1.0 / 3**4
     assert reached
+
+
+def test_scalar_search_interpolates_once_both_ends_are_known():
+    """After the first round of thirds brackets the answer of x² = 0.04 in [0, 1/3] (0 untried: thirds again), then
+    [1/9, 2/9] with both ends known, each interpolating round shrinks the bracket about tenfold: three of them put x
+    within 1e-3 of 0.2, where thirds would leave a bracket of 3⁻⁵ ≈ 4e-3."""
+    search = ScalarSearch(target=0.04, lower=0.0, upper=1.0, rounds=5)
+    while not search.finished:
+        search.update({probe: probe**2 for probe in search.probes()})
+    x, _, reached = search.best()
+    assert abs(x - 0.2) < 1e-3 and reached
 
 
 def test_scalar_search_treats_a_diverged_run_as_too_much():
