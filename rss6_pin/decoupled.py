@@ -71,7 +71,7 @@ from .checks import finite_result
 from .design import Design
 from .errors import InvalidInputError
 from .jacobian import pose_kinematics_at
-from .kinematics import as_angles, as_poses, forward_kinematics, platform_points
+from .kinematics import Engine, as_angles, as_poses, closure_residual, forward_kinematics, platform_points
 from .rotations import skew
 
 Variant = Literal["paper", "consistent"]
@@ -233,6 +233,7 @@ class DecoupledModel:
         theta_rad: ArrayLike,
         theta_dot_rad_s: ArrayLike,
         pose: tuple[ArrayLike, ArrayLike] | None = None,
+        engine: Engine = "numba",
     ) -> DecoupledTerms:
         """Every term of the model at the states (q, q̇), computing FK, J and d/dt(J⁻¹) once.
 
@@ -246,6 +247,9 @@ class DecoupledModel:
             The platform pose for these q, shapes (3,), (3, 3) or (N, 3), (N, 3, 3);
             by default it is computed with :func:`rss6_pin.forward_kinematics`
             (Newton from home).  It must close the legs to ``POSE_TOLERANCE_M``.
+        engine : {"numba", "numpy"}
+            The compiled kernel (default; :func:`rss6_pin.kernels.decoupled_terms`) or the NumPy reference it is
+            tested against to rounding.
 
         Returns
         -------
@@ -263,9 +267,43 @@ class DecoupledModel:
         """
         theta, single = as_angles(theta_rad, "theta_rad")
         theta_dot = _like_theta(theta_dot_rad_s, "theta_dot_rad_s", theta, single)
+        if engine not in ("numba", "numpy"):
+            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+        position, rotation = self._pose(theta, pose, single)
+        if engine == "numba":
+            from . import kernels  # lazy: numba is imported on first use
+
+            values = kernels.decoupled_terms(self, *(kernels.plain(x) for x in (theta, theta_dot, position, rotation)))
+        else:
+            values = self._terms(theta, theta_dot, position, rotation)
+        finite_result("decoupled model bias N̂", values["bias"])
+        values.update(theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation)
+        if single:
+            values = {name: value[0] for name, value in values.items()}
+        return DecoupledTerms(**values)
+
+    def _pose(self, theta: np.ndarray, pose, single: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The platform poses of N states: FK from home, or the given ones, checked to close the legs."""
+        if pose is None:
+            return forward_kinematics(self.design, theta)
+        position, rotation = _checked_pose(pose, len(theta))
+        residual = np.abs(closure_residual(self.design, theta, position, rotation)).max(axis=-1)
+        if np.any(residual > POSE_TOLERANCE_M):
+            k = int(np.argmax(residual))
+            where = "pose" if single else f"pose[{k}]"
+            raise InvalidInputError(
+                where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
+                f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
+            )
+        return position, rotation
+
+    def _terms(self, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray, rotation: np.ndarray) -> dict:
+        """The state-dependent terms of N states at their poses, in NumPy (the reference of the compiled kernel)."""
         d = self.design
-        position, rotation, residual, jac, jac_inv, twist, jac_inv_dot = self._kinematics(theta, theta_dot, pose,
-                                                                                         single)
+        kin = pose_kinematics_at(d, theta, position, rotation)
+        jac, jac_inv = kin.jacobian, kin.jacobian_inverse()
+        twist = np.einsum("nij,nj->ni", jac_inv, theta_dot)
+        jac_inv_dot = -jac_inv @ kin.with_twist(d, twist).jacobian_dot @ jac_inv  # Eq. (18)
         k = self._platform_inertia_world(rotation)
         jac_inv_t = np.swapaxes(jac_inv, -1, -2)
         eye = np.eye(6)
@@ -276,39 +314,11 @@ class DecoupledModel:
             "nij,nj->ni", jac_inv_t, d.gravity_mps2 * k[:, :, 2]
         )
         bias = np.einsum("nij,nj->ni", coriolis, theta_dot) + d.viscous_friction * theta_dot + gravity
-        finite_result("decoupled model bias N̂", bias)
-        values = dict(
-            theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation,
-            closure_residual_m=residual, twist=twist, jacobian=jac, jacobian_inverse=jac_inv,
-            jacobian_inverse_dot=jac_inv_dot, platform_inertia=np.array(k), mass_matrix=mass,
-            coriolis=coriolis, gravity_torque=gravity, bias=bias,
+        return dict(
+            closure_residual_m=np.max(np.abs(np.linalg.norm(kin.r_ab, axis=-1) - d.l2), axis=-1), twist=twist,
+            jacobian=jac, jacobian_inverse=jac_inv, jacobian_inverse_dot=jac_inv_dot, platform_inertia=np.array(k),
+            mass_matrix=mass, coriolis=coriolis, gravity_torque=gravity, bias=bias,
         )
-        if single:
-            values = {name: value[0] for name, value in values.items()}
-        return DecoupledTerms(**values)
-
-    def _kinematics(self, theta: np.ndarray, theta_dot: np.ndarray, pose, single: bool):
-        """Pose (FK or given, checked), closure residual, J, J⁻¹, ξ = J⁻¹ q̇ and d/dt(J⁻¹) (Eq. 18) of N states."""
-        d = self.design
-        if pose is None:
-            position, rotation = forward_kinematics(d, theta)
-        else:
-            position, rotation = _checked_pose(pose, len(theta))
-        kin = pose_kinematics_at(d, theta, position, rotation, check_type_one=False)
-        residual = np.max(np.abs(np.linalg.norm(kin.r_ab, axis=-1) - d.l2), axis=-1)
-        if pose is not None and np.any(residual > POSE_TOLERANCE_M):
-            k = int(np.argmax(residual))
-            where = "pose" if single else f"pose[{k}]"
-            raise InvalidInputError(
-                where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
-                f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
-            )
-        kin.check_type_one(d)
-        jac, jac_inv = kin.jacobian, kin.jacobian_inverse()
-        twist = np.einsum("nij,nj->ni", jac_inv, theta_dot)
-        jac_dot = kin.with_twist(d, twist).jacobian_dot
-        jac_inv_dot = -jac_inv @ jac_dot @ jac_inv
-        return position, rotation, residual, jac, jac_inv, twist, jac_inv_dot
 
     def mass_matrix(self, theta_rad: ArrayLike, pose: tuple[ArrayLike, ArrayLike] | None = None) -> np.ndarray:
         """M̂(q) = I_J I + (Jᵀ)⁻¹ K J⁻¹ (Eq. 20), plus J_m I for ``"paper"`` (Eq. 25) [kg·m²].

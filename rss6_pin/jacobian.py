@@ -22,9 +22,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .checks import SINGULAR_CONDITION, finite_number, finite_result
-from .design import Design
+from .design import Design, as_design
 from .errors import InvalidInputError, SingularPoseError
 from .kinematics import (
+    Engine,
     as_poses,
     base_points,
     input_link_tips,
@@ -179,18 +180,31 @@ def jacobian_q(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.n
     return kin.squeeze(kin.jacobian_q_diagonal[..., None] * np.eye(6))
 
 
-def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
+def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike, engine: Engine = "numba") -> np.ndarray:
     """J = J_q⁻¹ J_x of Eq. (11), mapping the world twist [v; ω] to θ̇.
 
-    Returns shape (6, 6) or (N, 6, 6); columns 0-2 in rad/m, 3-5 in rad/rad.
+    Returns shape (6, 6) or (N, 6, 6); columns 0-2 in rad/m, 3-5 in rad/rad.  ``engine`` is the compiled kernel
+    (default; :func:`rss6_pin.kernels.jacobians`) or the NumPy reference (:class:`PoseKinematics`) it is tested
+    against to rounding.
 
     Raises
     ------
     SingularPoseError
         At a type I singularity (some l1 l2 / |J_q,ii| above TYPE_ONE_LIMIT).
     """
-    kin = pose_kinematics(design, position, rotation)
-    return kin.squeeze(kin.jacobian)
+    if engine == "numpy":
+        kin = pose_kinematics(design, position, rotation)
+        return kin.squeeze(kin.jacobian)
+    if engine != "numba":
+        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+    from . import kernels  # lazy: numba is imported on first use
+
+    design = as_design(design)
+    p, r, single = as_poses(position, rotation)
+    _, _, jq, jac = kernels.jacobians(kernels.design_arrays(design), kernels.plain(p), kernels.plain(r),
+                                      single=single)
+    check_type_one(design, jq)
+    return jac[0] if single else jac
 
 
 @dataclass(frozen=True)
@@ -294,27 +308,31 @@ def check_type_one(design: Design, jacobian_q_diagonal: np.ndarray) -> None:
         raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300), TYPE_ONE_LIMIT)
 
 
-def checked_inverse(jac: np.ndarray) -> np.ndarray:
-    """J⁻¹ of a stack (N, 6, 6), refusing a J whose condition number exceeds SINGULAR_CONDITION."""
-    # The 1-norm condition number κ₁ is cheap once J⁻¹ exists, and κ₂ ≤ n κ₁ (n = 6): κ₁ ≤ limit / 6
-    # proves κ₂ ≤ limit without an SVD; only a doubtful J pays for the exact κ₂.
+def checked_inverse(matrix: np.ndarray, kind: str = "type II (J = J_q⁻¹ J_x not invertible") -> np.ndarray:
+    """The inverses of a stack (N, n, n), refusing a matrix whose condition number exceeds SINGULAR_CONDITION.
+
+    ``kind`` names the singularity in the error, without its closing parenthesis (the pose index is added for a
+    batch).  The 1-norm condition number κ₁ is cheap once the inverse exists, and κ₂ ≤ n κ₁: κ₁ ≤ limit / n
+    proves κ₂ ≤ limit without an SVD; only a doubtful matrix pays for the exact κ₂.
+    """
+    size = matrix.shape[-1]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         try:
-            inverse = np.linalg.inv(jac)
-            cheap = np.abs(jac).sum(axis=-2).max(axis=-1) * np.abs(inverse).sum(axis=-2).max(axis=-1)
+            inverse = np.linalg.inv(matrix)
+            cheap = np.abs(matrix).sum(axis=-2).max(axis=-1) * np.abs(inverse).sum(axis=-2).max(axis=-1)
         except np.linalg.LinAlgError:
-            inverse, cheap = None, np.full(len(jac), np.inf)
-    if inverse is not None and np.all(cheap <= SINGULAR_CONDITION / 6):
+            inverse, cheap = None, np.full(len(matrix), np.inf)
+    if inverse is not None and np.all(cheap <= SINGULAR_CONDITION / size):
         return inverse
     with np.errstate(divide="ignore", invalid="ignore"):
-        cond = np.linalg.cond(jac)
+        cond = np.linalg.cond(matrix)
     cond = np.where(np.isfinite(cond), cond, np.inf)
     bad = np.flatnonzero(cond > SINGULAR_CONDITION)
     if bad.size:
         k = int(bad[0])
-        where = "" if len(jac) == 1 else f", pose {k}"
-        raise SingularPoseError(f"type II (J = J_q⁻¹ J_x not invertible{where})", cond[k], SINGULAR_CONDITION)
-    return np.linalg.inv(jac)
+        where = "" if len(matrix) == 1 else f", pose {k}"
+        raise SingularPoseError(f"{kind}{where})", cond[k], SINGULAR_CONDITION)
+    return np.linalg.inv(matrix)
 
 
 def jacobian_rate(

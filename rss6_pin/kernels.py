@@ -10,6 +10,9 @@ Inputs are validated arrays with a leading pose axis, shapes (N, 3), (N, 3, 3), 
 geometry as a :class:`DesignArrays`, derived once per design by :func:`design_arrays`.  The public functions
 raise the same typed errors, with the same messages, as the reference implementations.
 
+Division follows NumPy's rules (``error_model="numpy"``: x/0 is ±inf or NaN, never an exception), as in the
+references, so that a singular or unreachable pose reaches the wrappers' checks and their typed errors.
+
 The kernels are compiled on their first call (``@njit(cache=True)``: the machine code is cached on disk
 beside this module, so later processes load it instead of compiling); importing this module compiles nothing.
 """
@@ -76,12 +79,12 @@ def design_arrays(design: Design) -> DesignArrays:
 
 
 # ============================================================================ compiled helpers
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _leg_local(geometry, k, p, r):
     """x, y and |·|² of B_k − O_k in track frame k (Eqs. 3-4), for the pose p, r."""
     d0 = p[0] + r[0, 0] * geometry[k, 3] + r[0, 1] * geometry[k, 4] + r[0, 2] * geometry[k, 5] - geometry[k, 0]
@@ -94,7 +97,7 @@ def _leg_local(geometry, k, p, r):
     return x, y, x * x + y * y + z * z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ik_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma):
     """Eqs. (3)-(6) for N poses: fills θ (N, 6) [rad] and Γ (N, 6) [m²]; θ is meaningless where Γ < 0.
 
@@ -114,7 +117,7 @@ def ik_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma):
     return first_bad
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tip(geometry, l1, k, theta_k, out):
     """out[k] ← A_k − O_k = l1 R_k (cos θ_k, sin θ_k, 0) in the world frame (element-wise: no array copies)."""
     c, s = np.cos(theta_k), np.sin(theta_k)
@@ -122,7 +125,7 @@ def _tip(geometry, l1, k, theta_k, out):
         out[k, i] = l1 * (c * geometry[k, 6 + 3 * i] + s * geometry[k, 7 + 3 * i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _legs(geometry, l1, p, r, theta, rcb, roa, rab):
     """Leg vectors r_CB, r_OA, r_AB (6, 3) of one pose at the motor angles θ (world frame)."""
     for k in range(6):
@@ -132,7 +135,7 @@ def _legs(geometry, l1, p, r, theta, rcb, roa, rab):
             rab[k, i] = p[i] + rcb[k, i] - geometry[k, i] - roa[k, i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jx_jq(geometry, rcb, roa, rab, jx, jq):
     """Rows of J_x (Eq. 10) and the diagonal of J_q of one pose from its leg vectors."""
     for k in range(6):
@@ -142,7 +145,7 @@ def _jx_jq(geometry, rcb, roa, rab, jx, jq):
         jq[k] = geometry[k, 8] * e0 + geometry[k, 11] * e1 + geometry[k, 14] * e2  # z⁽ᵏ⁾ · (r_OA × r_AB)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def jacobian_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma, jx, jq, jac):
     """IK, then J_x, diag J_q and J = J_q⁻¹ J_x (Eqs. 9-11) for N poses; returns ik_kernel's first bad pose."""
     first_bad = ik_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma)
@@ -156,7 +159,7 @@ def jacobian_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma, 
     return first_bad
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jacobian_dot_pose(geometry, rcb, roa, rab, jq, jac, twist, jac_dot):
     """J̇ of one pose along its world twist [v; ω] from its leg vectors, J and diag J_q (Eq. 9 differentiated)."""
     v0, v1, v2, w0, w1, w2 = twist[0], twist[1], twist[2], twist[3], twist[4], twist[5]
@@ -180,7 +183,7 @@ def _jacobian_dot_pose(geometry, rcb, roa, rab, jq, jac, twist, jac_dot):
             jac_dot[k, j] = (row[j] - jq_dot * jac[k, j]) / jq[k]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def jacobian_rate_kernel(geometry, l1, l2, position, rotation, twist, branch, theta, gamma, jq, jac, jac_dot):
     """J and J̇ along the world twist [v; ω] for N poses (the derivative of the rows of Eq. 9).
 
@@ -196,7 +199,7 @@ def jacobian_rate_kernel(geometry, l1, l2, position, rotation, twist, branch, th
     return first_bad
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inverse6(a, out):
     """out ← a⁻¹ for a 6 × 6 ``a`` (Gauss-Jordan, partial pivoting; ``a`` is not changed); False if singular."""
     work = a.copy()
@@ -226,7 +229,7 @@ def _inverse6(a, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _one_norm(a):
     """max column sum of |a| (the 1-norm of a 6 × 6 matrix)."""
     worst = 0.0
@@ -238,7 +241,7 @@ def _one_norm(a):
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve6(a, b):
     """x with a x = b for a 6 × 6 ``a`` (LU, partial pivoting, as LAPACK's gesv); ``a``, ``b`` overwritten.
 
@@ -268,7 +271,7 @@ def _solve6(a, b):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rotate_by(w0, w1, w2, r):
     """r ← exp([w]×) r, Rodrigues with the series of rss6_pin.rotations.exp_so3 below |w| = 1e-4."""
     angle2 = w0 * w0 + w1 * w1 + w2 * w2
@@ -288,7 +291,7 @@ def _rotate_by(w0, w1, w2, r):
             r[i, j] = e[i, 0] * c0 + e[i, 1] * c1 + e[i, 2] * c2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fk_one(geometry, l1, l2, theta, p, r, tol, max_iterations, branch, elbow):
     """Newton on the closures of one pose, in place on p, r; returns (status, iterations, residual)."""
     tips = np.empty((6, 3))
@@ -333,7 +336,7 @@ def _fk_one(geometry, l1, l2, theta, p, r, tol, max_iterations, branch, elbow):
     return (FK_CONVERGED if wrong == 0 else FK_OTHER_BRANCH), iteration, residual
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fk_kernel(geometry, l1, l2, theta, position, rotation, tol, max_iterations, branch, status, iterations,
               residual, elbow):
     """Forward kinematics of N poses in place on the start poses ``position`` (N, 3), ``rotation`` (N, 3, 3).
@@ -353,7 +356,7 @@ def fk_kernel(geometry, l1, l2, theta, position, rotation, tol, max_iterations, 
     return first_bad
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _matmul6(a, b, out, transpose_a=False):
     """out ← a b (or aᵀ b) for 6 × 6 matrices."""
     for i in range(6):
@@ -364,7 +367,7 @@ def _matmul6(a, b, out, transpose_a=False):
             out[i, j] = total
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _platform_inertia_world(k_platform, r, rotate, out):
     """K in the world frame: diag(R, R) K_p diag(R, R)ᵀ, or K_p itself when ``rotate`` is False."""
     for i in range(6):
@@ -379,7 +382,7 @@ def _platform_inertia_world(k_platform, r, rotate, out):
             out[i, j] = total
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, out6, out66,
                      out1):
     """The decoupled model (Eqs. 20, 25-26) at N states (θ, θ̇) with their platform poses.
@@ -437,7 +440,7 @@ def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_p
                 bias[i] += coriolis[i, j] * theta_dot[n, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotation_check_kernel(rotation, tol):
     """Index of the first of N matrices (N, 3, 3) with max |RᵀR − I| or |det R − 1| above tol (NaN too), or −1."""
     for n in range(rotation.shape[0]):
@@ -454,7 +457,7 @@ def rotation_check_kernel(rotation, tol):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smallest_abs_kernel(values):
     """min |x| over a 1-D array (NaN if one is NaN, as np.min(np.abs(...)))."""
     smallest = np.inf
@@ -465,7 +468,7 @@ def smallest_abs_kernel(values):
     return smallest
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def finite_kernel(values):
     """True if every entry of a 1-D array is finite."""
     for x in values:
@@ -475,7 +478,7 @@ def finite_kernel(values):
 
 
 # ============================================================================ the simulator's step
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def current_source_kernel(i_q, command, limit, k_m, decay, mean_factor, position_factor, out):
     """The current-source drive of one step (:meth:`rss6_pin.motor.Drive.step`, ω-free), per motor.
 
@@ -491,7 +494,17 @@ def current_source_kernel(i_q, command, limit, k_m, decay, mean_factor, position
         out[3, j] = k_m * (reference + start * position_factor)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def encoder_kernel(q, motor_q, noise_rad, resolution_rad, previous, sample_time_s, first, theta, measured, rate):
+    """The encoders of one sample (:func:`rss6_pin.simulation.simulate`): θ = q[motor_q], the quantised reading
+    rint((θ + noise)/resolution)·resolution and its backward-difference rate (0 at the first sample)."""
+    for j in range(motor_q.shape[0]):
+        theta[j] = q[motor_q[j]]
+        measured[j] = np.rint((theta[j] + noise_rad[j]) / resolution_rad) * resolution_rad
+        rate[j] = 0.0 if first else (measured[j] - previous[j]) / sample_time_s
+
+
+@njit(cache=True, error_model="numpy")
 def second_order_step_kernel(a, response, previous_a, v, h, first, out):
     """The update of :mod:`rss6_pin.simulation`'s ``"ab2"`` step, per tree velocity.
 
@@ -518,10 +531,17 @@ def inverse_kinematics(arrays: DesignArrays, position: np.ndarray, rotation: np.
     """
     n = len(position)
     theta, g = np.empty((n, 6)), np.empty((n, 6))
+    position, rotation = plain(position), plain(rotation)
     bad = ik_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, float(branch), theta, g)
     if bad >= 0:
         _raise_unreachable(g, bad, single)
     return theta
+
+
+def plain(values: np.ndarray) -> np.ndarray:
+    """A C-contiguous, writable float array (a copy only if needed): the one array type the kernels are compiled
+    for, so that a read-only or strided input does not compile (and cache) another specialisation."""
+    return np.require(values, dtype=float, requirements=("C", "W"))
 
 
 def gamma(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
@@ -605,17 +625,17 @@ def first_non_rotation(rotation: np.ndarray, tol: float) -> int:
     The test of :func:`rss6_pin.rotations.check_rotation` (max |RᵀR − I| and |det R − 1| ≤ tol; NaN fails),
     compiled: its fast path, without the per-call cost of five NumPy calls.
     """
-    return int(rotation_check_kernel(np.ascontiguousarray(rotation, dtype=float), float(tol)))
+    return int(rotation_check_kernel(plain(rotation), float(tol)))
 
 
 def all_finite(values: np.ndarray) -> bool:
     """True if every entry of a float array is finite (``np.all(np.isfinite(values))``, compiled)."""
-    return bool(finite_kernel(np.ascontiguousarray(values, dtype=float).reshape(-1)))
+    return bool(finite_kernel(plain(values).reshape(-1)))
 
 
 def smallest_abs(values: np.ndarray) -> float:
     """``np.min(np.abs(values))`` of a float array, compiled (the type I test of ``rss6_pin.jacobian``)."""
-    return float(smallest_abs_kernel(np.ascontiguousarray(values, dtype=float).reshape(-1)))
+    return float(smallest_abs_kernel(plain(values).reshape(-1)))
 
 
 @functools.lru_cache(maxsize=16)

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 from .checks import count, finite_array, finite_number
 from .design import Design, as_design
 from .errors import AssemblyModeError, ConvergenceError, InvalidInputError, UnreachablePoseError
-from .rotations import check_rotation, cross, exp_so3
+from .rotations import ORTHONORMAL_TOL, check_rotation, cross, exp_so3
 
 #: How forward kinematics runs: the compiled kernel (rss6_pin.kernels) or the NumPy reference it is tested on.
 Engine = Literal["numba", "numpy"]
@@ -96,6 +96,8 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
     single : bool
         True when one pose was given (callers then drop the leading axis).
     """
+    if _one_valid_pose(position, rotation):
+        return position[None], rotation[None], True
     p = finite_array("position", position)
     if p.ndim not in (1, 2) or p.shape[-1] != 3:
         raise InvalidInputError("position", p.shape, "must have shape (3,) or (N, 3)")
@@ -110,6 +112,19 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
     if len(p2) != len(r2):
         raise InvalidInputError("position", p.shape, f"holds {len(p2)} poses but rotation holds {len(r2)}")
     return np.ascontiguousarray(p2), np.ascontiguousarray(r2), False
+
+
+def _one_valid_pose(position: ArrayLike, rotation: ArrayLike) -> bool:
+    """True for the common case, one pose as float arrays that pass every check of :func:`as_poses`, decided by
+    the compiled checks (:func:`rss6_pin.kernels.all_finite`, :func:`rss6_pin.kernels.first_non_rotation`) in a
+    few µs; anything else (False) goes through the NumPy checks, which name what is wrong."""
+    if not (type(position) is np.ndarray and type(rotation) is np.ndarray and position.shape == (3,)
+            and rotation.shape == (3, 3) and position.dtype == np.float64 and rotation.dtype == np.float64):
+        return False
+    from . import kernels  # lazy: numba is imported on first use
+
+    return (kernels.all_finite(position) and max(position.max(), -position.min()) <= MAX_COORDINATE_M
+            and kernels.first_non_rotation(rotation[None], ORTHONORMAL_TOL) < 0)
 
 
 def as_angles(theta_rad: ArrayLike, field: str = "theta_rad") -> tuple[np.ndarray, bool]:
@@ -159,6 +174,7 @@ def inverse_kinematics(
     position: ArrayLike,
     rotation: ArrayLike,
     branch: int = HOME_BRANCH,
+    engine: Engine = "numba",
 ) -> np.ndarray:
     """Motor angles θ [rad] for platform poses, in closed form (Eqs. 3-6).
 
@@ -172,6 +188,9 @@ def inverse_kinematics(
     branch : {-1, +1}
         Branch index δ_i of Eq. (5), the same for every leg; −1 (default) is the
         assembly that has θ = 0 at home (SPEC).
+    engine : {"numba", "numpy"}
+        The compiled kernel (default; :func:`rss6_pin.kernels.inverse_kinematics`, one pose at a time) or the
+        vectorised NumPy reference it is tested against to rounding.
 
     Returns
     -------
@@ -186,8 +205,16 @@ def inverse_kinematics(
         For a malformed position, a non-orthonormal rotation or a NaN.
     """
     check_branch(branch)
+    design = as_design(design)
     p, r, single = as_poses(position, rotation)
-    theta = _solve_ik(as_design(design), p, r, branch, single)
+    if engine == "numba":
+        from . import kernels  # lazy: numba is imported (and the kernel loaded from its disk cache) on first use
+
+        theta = kernels.inverse_kinematics(kernels.design_arrays(design), p, r, branch, single)
+    elif engine == "numpy":
+        theta = _solve_ik(design, p, r, branch, single)
+    else:
+        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
     return theta[0] if single else theta
 
 

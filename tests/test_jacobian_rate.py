@@ -62,7 +62,7 @@ def test_jacobian_rate_matches_central_differences():
     positions, rotations, twists = _random_states(np.random.default_rng(1), 8)
     for p0, r0, xi in zip(positions, rotations, twists, strict=True):
         jac, jac_dot = jacobian_rate(DESIGN, p0, r0, xi)
-        np.testing.assert_allclose(jac, jacobian(DESIGN, p0, r0), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(jac, jacobian(DESIGN, p0, r0, engine="numpy"), rtol=0, atol=1e-14)
         forward = jacobian(DESIGN, *_motion(p0, r0, xi, STEP_S))
         backward = jacobian(DESIGN, *_motion(p0, r0, xi, -STEP_S))
         assert _relative_error((forward - backward) / (2 * STEP_S), jac_dot) < FD_RTOL

@@ -50,9 +50,9 @@ def test_design_arrays_hold_the_reference_geometry(design, arrays):
 def test_inverse_kinematics_matches_numpy(design, arrays, poses, branch):
     p, r = poses
     theta = kernels.inverse_kinematics(arrays, p, r, branch)
-    assert np.abs(theta - kinematics.inverse_kinematics(design, p, r, branch)).max() <= ROUNDING
+    assert np.abs(theta - kinematics.inverse_kinematics(design, p, r, branch, engine="numpy")).max() <= ROUNDING
     single = kernels.inverse_kinematics(arrays, p[:1], r[:1], branch, single=True)[0]
-    assert np.abs(single - kinematics.inverse_kinematics(design, p[0], r[0], branch)).max() <= ROUNDING
+    assert np.abs(single - kinematics.inverse_kinematics(design, p[0], r[0], branch, engine="numpy")).max() <= ROUNDING
 
 
 def test_gamma_matches_numpy_and_does_not_raise(design, arrays, poses):
@@ -73,7 +73,7 @@ def test_unreachable_pose_raises_the_reference_error(design, arrays, poses):
             kernels.inverse_kinematics(arrays, position, rotation, single=single)
         with pytest.raises(UnreachablePoseError) as theirs:
             kinematics.inverse_kinematics(design, position[0] if single else position,
-                                          rotation[0] if single else rotation)
+                                          rotation[0] if single else rotation, engine="numpy")
         assert str(ours.value) == str(theirs.value)
         assert ours.value.legs == theirs.value.legs and ours.value.pose_index == theirs.value.pose_index
 
@@ -81,11 +81,11 @@ def test_unreachable_pose_raises_the_reference_error(design, arrays, poses):
 def test_jacobians_match_numpy(design, arrays, poses):
     p, r = poses
     theta, jx, jq, jac = kernels.jacobians(arrays, p, r)
-    assert np.abs(theta - kinematics.inverse_kinematics(design, p, r)).max() <= ROUNDING
+    assert np.abs(theta - kinematics.inverse_kinematics(design, p, r, engine="numpy")).max() <= ROUNDING
     assert _relative_error(jx, reference_jacobian.jacobian_x(design, p, r)) <= ROUNDING
     jq_reference = reference_jacobian.jacobian_q(design, p, r)
     assert _relative_error(jq[..., None] * np.eye(6), jq_reference) <= ROUNDING
-    assert _relative_error(jac, reference_jacobian.jacobian(design, p, r)) <= ROUNDING
+    assert _relative_error(jac, reference_jacobian.jacobian(design, p, r, engine="numpy")) <= ROUNDING
 
 
 def test_jacobian_rate_matches_numpy(design, arrays, poses):
@@ -223,7 +223,7 @@ def test_decoupled_terms_match_the_decoupled_model(design, poses, variant):
     theta = kinematics.inverse_kinematics(design, p, r)
     theta_dot = np.random.default_rng(11).uniform(-2.0, 2.0, theta.shape)  # [rad/s]
     model = DecoupledModel(design, variant)
-    reference = model.evaluate(theta, theta_dot, pose=(p, r))
+    reference = model.evaluate(theta, theta_dot, pose=(p, r), engine="numpy")
     terms = kernels.decoupled_terms(model, theta, theta_dot, p, r)
     for name, value in terms.items():
         assert _relative_error(value, getattr(reference, name)) <= ROUNDING, name
@@ -247,7 +247,30 @@ def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():
     theta = inverse_kinematics(design, position, home_r)[None]
     model = DecoupledModel(design)
     with pytest.raises(SingularPoseError, match="type I") as reference:
-        model.evaluate(theta, np.zeros((1, 6)), (position[None], home_r[None]))
+        model.evaluate(theta, np.zeros((1, 6)), (position[None], home_r[None]), engine="numpy")
     with pytest.raises(SingularPoseError, match="type I") as compiled:
         kernels.decoupled_terms(model, theta, np.zeros((1, 6)), position[None], home_r[None])
     assert str(compiled.value) == str(reference.value)
+
+
+@pytest.mark.parametrize("given_pose", [True, False])
+def test_decoupled_model_engines_agree_field_by_field(design, poses, given_pose):
+    """DecoupledModel.evaluate on its compiled default and on the NumPy reference: every field to rounding, for a
+    batch and for one state, with the pose given or found by forward kinematics."""
+    from rss6_pin.decoupled import DecoupledModel
+
+    p, r = poses
+    p, r = p[:20], r[:20]
+    theta = kinematics.inverse_kinematics(design, p, r, engine="numpy")
+    theta_dot = np.random.default_rng(12).uniform(-2.0, 2.0, theta.shape)
+    model = DecoupledModel(design, "consistent")
+    for args in ((theta, theta_dot, (p, r)), (theta[3], theta_dot[3], (p[3], r[3]))):
+        pose = args[2] if given_pose else None
+        compiled, reference = (model.evaluate(args[0], args[1], pose, engine=e) for e in ("numba", "numpy"))
+        for name in reference.__dataclass_fields__:
+            value, expected = getattr(compiled, name), getattr(reference, name)
+            assert np.shape(value) == np.shape(expected), name
+            if name == "closure_residual_m":  # both are rounding (~1e-17 m) of a pose that closes: no relative scale
+                assert np.abs(np.asarray(value) - expected).max() <= 1e-15
+            else:
+                assert _relative_error(np.asarray(value), np.asarray(expected)) <= ROUNDING, name

@@ -301,7 +301,7 @@ def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None
     controller(m0, reference)
     assert fk.guesses[2][0] is reference.position
     # the torque is built from M̂, N̂ at the measured θ, θ̇
-    terms = controller.model.evaluate(m0.theta_rad, m0.theta_dot)
+    terms = controller.model.evaluate(m0.theta_rad, m0.theta_dot, engine="numpy")
     expected, _ = ctl.smc_torque(terms.mass_matrix, terms.bias, m0.theta_rad - reference.theta_rad,
                                  m0.theta_dot - reference.theta_dot, reference.theta_ddot, controller.gains)
     np.testing.assert_allclose(tau0, expected, rtol=1e-9, atol=1e-12)
@@ -316,7 +316,7 @@ def test_fk_failure_falls_back_to_the_reference_pose(monkeypatch, caplog) -> Non
     assert controller.fallback_count == 1
     assert "reference angles and pose" in caplog.text
     terms = controller.model.evaluate(reference.theta_rad, measurement.theta_dot,
-                                      (reference.position, reference.rotation))
+                                      (reference.position, reference.rotation), engine="numpy")
     expected, _ = ctl.smc_torque(terms.mass_matrix, terms.bias, measurement.theta_rad - reference.theta_rad,
                                  measurement.theta_dot - reference.theta_dot, reference.theta_ddot, controller.gains)
     np.testing.assert_allclose(tau, expected, rtol=1e-12)
