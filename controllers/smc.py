@@ -95,7 +95,7 @@ DAMPING_SHARE = 1.0 / 3.0
 
 def sat(x: ArrayLike) -> np.ndarray:
     """Saturation sat(x) = x for |x| ≤ 1, sgn(x) for |x| > 1 (the smooth stand-in for sgn of Eq. 35)."""
-    return np.clip(np.asarray(x, dtype=float), -1.0, 1.0)
+    return np.minimum(np.maximum(np.asarray(x, dtype=float), -1.0), 1.0)
 
 
 def sliding_variable(theta_error_rad: ArrayLike, theta_dot_error: ArrayLike, lambda_per_s: ArrayLike) -> np.ndarray:

@@ -541,7 +541,10 @@ def inverse_kinematics(arrays: DesignArrays, position: np.ndarray, rotation: np.
 def plain(values: np.ndarray) -> np.ndarray:
     """A C-contiguous, writable float array (a copy only if needed): the one array type the kernels are compiled
     for, so that a read-only or strided input does not compile (and cache) another specialisation."""
-    return np.require(values, dtype=float, requirements=("C", "W"))
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.flags.c_contiguous and (
+            values.flags.writeable):
+        return values
+    return np.array(values, dtype=float, order="C")
 
 
 def gamma(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
@@ -638,6 +641,14 @@ def smallest_abs(values: np.ndarray) -> float:
     return float(smallest_abs_kernel(plain(values).reshape(-1)))
 
 
+@functools.cache
+def _jacobian_module():
+    """:mod:`rss6_pin.jacobian`, imported on first use (it imports this module)."""
+    from . import jacobian
+
+    return jacobian
+
+
 @functools.lru_cache(maxsize=16)
 def _decoupled_constants(model) -> tuple[np.ndarray, np.ndarray]:
     """K_p (6, 6) and [I_J, k_g, c_d, K_v, g, rotate] of a DecoupledModel (frozen, hashable), once per model."""
@@ -672,8 +683,7 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
         At a type I singularity or where J is not invertible, as ``evaluate`` (the exact condition number decides
         only when the cheap bound κ₂ ≤ 6 κ₁ cannot).
     """
-    from . import jacobian as jacobian_module  # lazy: rss6_pin.jacobian is to import this module
-
+    jacobian_module = _jacobian_module()
     design, n = model.design, len(theta)
     arrays = design_arrays(design)
     k_platform, constants = _decoupled_constants(model)
@@ -681,7 +691,7 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
     decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(theta, dtype=float),
                      np.ascontiguousarray(theta_dot, dtype=float), position, rotation, k_platform, constants,
                      out6, out66, out1)
-    if not smallest_abs(out6[:, 3]) / (design.l1 * design.l2) > 1.0 / jacobian_module.TYPE_ONE_LIMIT:
+    if not np.abs(out6[:, 3]).min() / (design.l1 * design.l2) > 1.0 / jacobian_module.TYPE_ONE_LIMIT:
         jacobian_module.check_type_one(design, out6[:, 3])  # raises, with its message
     if not out1[:, 1].max() <= jacobian_module.SINGULAR_CONDITION / 6:
         jacobian_module.checked_inverse(out66[:, 0])  # decides exactly: raises, or J is invertible
