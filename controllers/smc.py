@@ -358,7 +358,7 @@ class SMC:
 
     def _measured_model(self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray]):
         """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model (kernels)."""
-        theta, theta_dot = np.array(theta[None]), np.array(theta_dot[None])  # writable: the kernels' one signature
+        theta, theta_dot = theta[None], theta_dot[None]
         position, rotation = kernels.forward_kinematics(self._arrays, theta, guess[0], guess[1], FK_TOLERANCE_M,
                                                         single=True)
         terms = kernels.decoupled_terms(self.model, theta, theta_dot, position, rotation)

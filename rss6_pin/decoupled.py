@@ -273,7 +273,7 @@ class DecoupledModel:
         if engine == "numba":
             from . import kernels  # lazy: numba is imported on first use
 
-            values = kernels.decoupled_terms(self, *(kernels.plain(x) for x in (theta, theta_dot, position, rotation)))
+            values = kernels.decoupled_terms(self, theta, theta_dot, position, rotation)
         else:
             values = self._terms(theta, theta_dot, position, rotation)
         finite_result("decoupled model bias N̂", values["bias"])

@@ -201,8 +201,7 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike, engine: E
 
     design = as_design(design)
     p, r, single = as_poses(position, rotation)
-    _, _, jq, jac = kernels.jacobians(kernels.design_arrays(design), kernels.plain(p), kernels.plain(r),
-                                      single=single)
+    _, _, jq, jac = kernels.jacobians(kernels.design_arrays(design), p, r, single=single)
     check_type_one(design, jq)
     return jac[0] if single else jac
 

@@ -531,14 +531,14 @@ def inverse_kinematics(arrays: DesignArrays, position: np.ndarray, rotation: np.
     """
     n = len(position)
     theta, g = np.empty((n, 6)), np.empty((n, 6))
-    position, rotation = plain(position), plain(rotation)
+    position, rotation = _plain(position), _plain(rotation)
     bad = ik_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, float(branch), theta, g)
     if bad >= 0:
         _raise_unreachable(g, bad, single)
     return theta
 
 
-def plain(values: np.ndarray) -> np.ndarray:
+def _plain(values: np.ndarray) -> np.ndarray:
     """A C-contiguous, writable float array (a copy only if needed): the one array type the kernels are compiled
     for, so that a read-only or strided input does not compile (and cache) another specialisation."""
     if type(values) is np.ndarray and values.dtype == np.float64 and values.flags.c_contiguous and (
@@ -551,7 +551,7 @@ def gamma(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray) -> n
     """Reachability Γ_i of Eq. (4) [m²], (N, 6), of validated poses; no error for Γ < 0."""
     n = len(position)
     theta, out = np.empty((n, 6)), np.empty((n, 6))
-    ik_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, -1.0, theta, out)
+    ik_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(position), _plain(rotation), -1.0, theta, out)
     return out
 
 
@@ -569,7 +569,7 @@ def jacobians(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, 
     n = len(position)
     theta, g, jq = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
     jx, jac = np.empty((n, 6, 6)), np.empty((n, 6, 6))
-    bad = jacobian_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, float(branch),
+    bad = jacobian_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(position), _plain(rotation), float(branch),
                           theta, g, jx, jq, jac)
     if bad >= 0:
         _raise_unreachable(g, bad, single)
@@ -588,8 +588,8 @@ def jacobian_rate(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarr
     n = len(position)
     theta, g, jq = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
     jac, jac_dot = np.empty((n, 6, 6)), np.empty((n, 6, 6))
-    bad = jacobian_rate_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, twist,
-                               float(branch), theta, g, jq, jac, jac_dot)
+    bad = jacobian_rate_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(position), _plain(rotation),
+                               _plain(twist), float(branch), theta, g, jq, jac, jac_dot)
     if bad >= 0:
         _raise_unreachable(g, bad, single)
     return jac, jac_dot, jq
@@ -614,7 +614,7 @@ def forward_kinematics(arrays: DesignArrays, theta: np.ndarray, position: np.nda
     p[:], r[:] = position, rotation
     status, iterations = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
     residual, elbow = np.empty(n), np.empty((n, 6))
-    bad = fk_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, p, r, float(tol_m), int(max_iterations),
+    bad = fk_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(theta), p, r, float(tol_m), int(max_iterations),
                     float(branch), status, iterations, residual, elbow)
     if bad >= 0:
         _raise_for_fk(bad, int(status[bad]), int(iterations[bad]), float(residual[bad]), elbow[bad], tol_m,
@@ -628,17 +628,17 @@ def first_non_rotation(rotation: np.ndarray, tol: float) -> int:
     The test of :func:`rss6_pin.rotations.check_rotation` (max |RᵀR − I| and |det R − 1| ≤ tol; NaN fails),
     compiled: its fast path, without the per-call cost of five NumPy calls.
     """
-    return int(rotation_check_kernel(plain(rotation), float(tol)))
+    return int(rotation_check_kernel(_plain(rotation), float(tol)))
 
 
 def all_finite(values: np.ndarray) -> bool:
     """True if every entry of a float array is finite (``np.all(np.isfinite(values))``, compiled)."""
-    return bool(finite_kernel(plain(values).reshape(-1)))
+    return bool(finite_kernel(_plain(values).reshape(-1)))
 
 
 def smallest_abs(values: np.ndarray) -> float:
     """``np.min(np.abs(values))`` of a float array, compiled (the type I test of ``rss6_pin.jacobian``)."""
-    return float(smallest_abs_kernel(plain(values).reshape(-1)))
+    return float(smallest_abs_kernel(_plain(values).reshape(-1)))
 
 
 @functools.cache
@@ -688,8 +688,8 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
     arrays = design_arrays(design)
     k_platform, constants = _decoupled_constants(model)
     out6, out66, out1 = np.empty((n, 4, 6)), np.empty((n, 6, 6, 6)), np.empty((n, 2))
-    decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(theta, dtype=float),
-                     np.ascontiguousarray(theta_dot, dtype=float), position, rotation, k_platform, constants,
+    decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(theta), _plain(theta_dot), _plain(position),
+                     _plain(rotation), k_platform, constants,
                      out6, out66, out1)
     if not np.abs(out6[:, 3]).min() / (design.l1 * design.l2) > 1.0 / jacobian_module.TYPE_ONE_LIMIT:
         jacobian_module.check_type_one(design, out6[:, 3])  # raises, with its message

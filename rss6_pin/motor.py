@@ -503,17 +503,12 @@ def _step_factors(x: float) -> tuple[float, float, float]:
     return math.exp(-x), mean_factor, position_factor
 
 
-_KERNELS = None
-
-
+@functools.cache
 def _compiled():
     """:mod:`rss6_pin.kernels`, imported on first use (numba's import is not paid by every user of this module)."""
-    global _KERNELS
-    if _KERNELS is None:
-        from . import kernels
+    from . import kernels
 
-        _KERNELS = kernels
-    return _KERNELS
+    return kernels
 
 
 def _decay_moments(x: np.ndarray | float) -> tuple[np.ndarray | float, np.ndarray | float]:
