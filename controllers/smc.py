@@ -293,7 +293,6 @@ class SMC:
         if variant not in VARIANTS:
             raise InvalidInputError("variant", variant, f"must be one of {VARIANTS}")
         self.model = DecoupledModel(design, variant)
-        self._arrays = kernels.design_arrays(self.model.design)
         self.gains = gains
         self.name = name
         self.reset()
@@ -357,10 +356,8 @@ class SMC:
         return torque
 
     def _measured_model(self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray]):
-        """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model (kernels)."""
-        theta, theta_dot = theta[None], theta_dot[None]
-        position, rotation = kernels.forward_kinematics(self._arrays, theta, guess[0], guess[1], FK_TOLERANCE_M,
-                                                        single=True)
-        terms = kernels.decoupled_terms(self.model, theta, theta_dot, position, rotation)
-        return terms["mass_matrix"][0], terms["bias"][0], (position[0], rotation[0])
+        """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model, in one
+        compiled call (:func:`rss6_pin.kernels.measured_model`)."""
+        mass, bias, position, rotation = kernels.measured_model(self.model, theta, theta_dot, *guess, FK_TOLERANCE_M)
+        return mass, bias, (position, rotation)
 

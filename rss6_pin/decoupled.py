@@ -61,6 +61,7 @@ N states (no loops over legs or states).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -151,6 +152,14 @@ class DecoupledModel:
             raise InvalidInputError("design", type(self.design).__name__, "must be a rss6_pin.Design")
         if self.variant not in VARIANTS:
             raise InvalidInputError("variant", self.variant, f"must be one of {VARIANTS}")
+
+    @functools.cached_property
+    def kernel_inputs(self) -> tuple:
+        """The design's :class:`~rss6_pin.kernels.DesignArrays`, K_p and the constants as the compiled kernels
+        read them (:func:`rss6_pin.kernels.decoupled_constants`), computed once per model."""
+        from . import kernels  # lazy: numba is imported on first use
+
+        return (kernels.design_arrays(self.design), *kernels.decoupled_constants(self))
 
     # ---------------------------------------------------------------- lumped constants
     @property

@@ -24,7 +24,8 @@ and the payload.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -116,9 +117,7 @@ class ExactModel:
         self._not_platform = np.setdiff1d(np.arange(nv), self.chain.platform_v)
         self._home_position = home_pose(design)[0]
         self._coupler_home = coupler_frames(design)
-        self._stepping = None  # this model's stabilised closures (constrained_acceleration), built on first use
-        self._motor_rows = None  # rows of the motor torques in their KKT system (after the closure rows)
-        self._rhs: dict[tuple, np.ndarray] = {}  # right-hand sides of acceleration_response, per torque shape
+        self._stepping: _Stepping | None = None  # constrained_acceleration's stabilised closures, built on first use
         self._tau_tree = np.zeros(self.model.nv)  # generalised forces of constrained_acceleration
         self._coupler_bodies = np.array(
             [self.model.frames[int(f)].parentJoint for f in self.chain.coupler_frames]
@@ -377,12 +376,13 @@ class ExactModel:
         :meth:`tree_torque`).  Exact KKT solve (mu = 0).  After the call, :meth:`motor_inverse_inertia`
         and :meth:`step_closure_residual_m` describe this solve.
         """
-        cached = self._stepping
-        constraints, datas = (cached[1] if cached is not None and cached[0] == baumgarte_frequency_hz
-                              else self._stepping_constraints(float(baumgarte_frequency_hz)))
-        tau_tree, motors = self._tau_tree, self.chain.motor_v  # the buffer's other entries stay zero
-        tau_tree[motors] = motor_torque_nm - self.design.viscous_friction * v[motors]
-        return pin.constraintDynamics(self.model, self.data, q, v, tau_tree, constraints, datas, self.prox_settings)
+        stepping = self._stepping
+        if stepping is None or stepping.frequency_hz != baumgarte_frequency_hz:
+            stepping = self._stepping_constraints(float(baumgarte_frequency_hz))
+        # the buffer's entries but the motors' stay zero
+        stepping.load(self._tau_tree, self.chain.motor_v, motor_torque_nm, self.design.viscous_friction, v)
+        return pin.constraintDynamics(self.model, self.data, q, v, self._tau_tree, stepping.constraints,
+                                      stepping.datas, self.prox_settings)
 
     def motor_inverse_inertia(self) -> np.ndarray:
         """∂θ̈/∂τ_motor (6, 6) at the configuration of the last :meth:`constrained_acceleration` [1/(kg·m²)].
@@ -403,37 +403,53 @@ class ExactModel:
         with the KKT factorisation that solve left (about a twentieth of a solve).  ``motor_torque_nm`` is
         (6,) or (6, k) for k torque vectors at once; returns (nv,) or (nv, k) [rad/s² and m/s²].
         """
-        chol = self.data.constraint_chol
-        size = chol.constraintDim()
+        stepping = self._stepping
         torque = np.asarray(motor_torque_nm, dtype=float)
-        if self._motor_rows is None:
-            self._motor_rows = size + self.chain.motor_v
-        rhs = self._rhs.get(torque.shape)
-        if rhs is None:  # one zero buffer per shape: only the motor rows are ever written
-            rhs = self._rhs[torque.shape] = np.zeros((size + self.model.nv, *torque.shape[1:]))
-        rhs[self._motor_rows] = torque
-        return chol.solve(rhs)[size:]
+        columns = 1 if torque.ndim == 1 else torque.shape[1]
+        rhs = stepping.rhs.get(columns)
+        if rhs is None:  # one zero buffer per column count: only the motor rows are ever written
+            rhs = stepping.rhs[columns] = np.zeros((stepping.size + self.model.nv, columns))
+        stepping.scatter(rhs, stepping.motor_rows, torque.reshape(len(torque), columns))
+        response = self.data.constraint_chol.solve(rhs)[stepping.size:]
+        return response.reshape((self.model.nv, *torque.shape[1:]))  # one column comes back as a vector
 
     def step_closure_residual_m(self) -> float:
         """Largest closure residual |B_i(coupler) − B_i(platform)| at the last :meth:`constrained_acceleration` [m]."""
-        _, datas = self._stepping[1]
-        return math.sqrt(max(float(e @ e) for e in (cd.contact_placement_error.linear for cd in datas)))
+        return math.sqrt(max(float(e @ e) for e in (cd.contact_placement_error.linear for cd in self._stepping.datas)))
 
-    def _stepping_constraints(self, frequency_hz: float):
+    def _stepping_constraints(self, frequency_hz: float) -> _Stepping:
         """This model's own stabilised copy of the closures (rebuilt when the frequency changes)."""
-        cached = self._stepping
-        if cached is None or cached[0] != frequency_hz:
-            if not (np.isfinite(frequency_hz) and frequency_hz > 0):
-                raise InvalidInputError("baumgarte_frequency_hz", frequency_hz, "must be finite and > 0")
-            chain = build_model(self.design, self.chain.a_joint)
-            w = 2 * np.pi * frequency_hz
-            gains = pin.BaumgarteCorrectorParameters(w * w, 2 * w)
-            for constraint in chain.constraints:
-                constraint.setBaumgarteCorrectorParameters(gains)
-            datas = chain.create_constraint_data()
-            pin.initConstraintDynamics(self.model, self.data, chain.constraints, datas)
-            self._stepping = (frequency_hz, (chain.constraints, datas))
-        return self._stepping[1]
+        if not (np.isfinite(frequency_hz) and frequency_hz > 0):
+            raise InvalidInputError("baumgarte_frequency_hz", frequency_hz, "must be finite and > 0")
+        from . import kernels  # lazy: numba is imported on first use
+
+        chain = build_model(self.design, self.chain.a_joint)
+        w = 2 * np.pi * frequency_hz
+        gains = pin.BaumgarteCorrectorParameters(w * w, 2 * w)
+        for constraint in chain.constraints:
+            constraint.setBaumgarteCorrectorParameters(gains)
+        datas = chain.create_constraint_data()
+        pin.initConstraintDynamics(self.model, self.data, chain.constraints, datas)
+        size = self.data.constraint_chol.constraintDim()
+        self._stepping = _Stepping(frequency_hz, chain.constraints, datas, size, size + self.chain.motor_v,
+                                   kernels.motor_load_kernel, kernels.scatter_rows_kernel)
+        return self._stepping
+
+
+@dataclass
+class _Stepping:
+    """The time stepping's own closures (Baumgarte-stabilised at ``frequency_hz``), the size of their KKT block,
+    the motor torques' rows after it, the right-hand-side buffers of
+    :meth:`ExactModel.acceleration_response` (one per column count) and the two compiled fills."""
+
+    frequency_hz: float
+    constraints: object
+    datas: object
+    size: int
+    motor_rows: np.ndarray
+    load: Callable
+    scatter: Callable
+    rhs: dict[int, np.ndarray] = field(default_factory=dict)
 
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:

@@ -1,5 +1,5 @@
 """Compiled per-pose geometry of the 6-RSS (Numba): inverse kinematics, Γ, the Jacobians, J̇ and FK; and the
-simulator's per-step arithmetic (the current-source drive, the second-order step's update).
+simulator's per-step arithmetic (the drive, the encoders, the second-order step's update).
 
 NumPy pays 1-12 µs per call on 3-vectors and 6 × 6 matrices, which is most of the cost of one pose.  These
 kernels do the same arithmetic as the NumPy reference implementations in :mod:`rss6_pin.kinematics` and
@@ -20,6 +20,7 @@ beside this module, so later processes load it instead of compiling); importing 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -441,6 +442,24 @@ def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_p
 
 
 @njit(cache=True, error_model="numpy")
+def measured_model_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, tol, max_iterations, branch,
+                          k_platform, constants, fk_out, elbow, out6, out66, out1):
+    """:func:`fk_kernel` from the start poses (overwritten with the solutions), then :func:`decoupled_kernel` at
+    them, in one call (an SMC period).  fk_out (N, 3) receives status, iterations and residual; returns the
+    first pose whose FK failed, or −1 (then the decoupled terms are set)."""
+    n = theta.shape[0]
+    status, iterations, residual = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)
+    bad = fk_kernel(geometry, l1, l2, theta, position, rotation, tol, max_iterations, branch, status, iterations,
+                    residual, elbow)
+    for k in range(n):
+        fk_out[k, 0], fk_out[k, 1], fk_out[k, 2] = status[k], iterations[k], residual[k]
+    if bad < 0:
+        decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, out6,
+                         out66, out1)
+    return bad
+
+
+@njit(cache=True, error_model="numpy")
 def rotation_check_kernel(rotation, tol):
     """Index of the first of N matrices (N, 3, 3) with max |RᵀR − I| or |det R − 1| above tol (NaN too), or −1."""
     for n in range(rotation.shape[0]):
@@ -469,6 +488,17 @@ def smallest_abs_kernel(values):
 
 
 @njit(cache=True, error_model="numpy")
+def largest_kernel(values):
+    """max x over a 1-D array (NaN if one is NaN, as np.max(...))."""
+    largest = -np.inf
+    for x in values:
+        if np.isnan(x):
+            return np.nan
+        largest = max(largest, x)
+    return largest
+
+
+@njit(cache=True, error_model="numpy")
 def finite_kernel(values):
     """True if every entry of a 1-D array is finite."""
     for x in values:
@@ -479,19 +509,59 @@ def finite_kernel(values):
 
 # ============================================================================ the simulator's step
 @njit(cache=True, error_model="numpy")
-def current_source_kernel(i_q, command, limit, k_m, decay, mean_factor, position_factor, out):
-    """The current-source drive of one step (:meth:`rss6_pin.motor.Drive.step`, ω-free), per motor.
+def _expm1_complex(a, b):
+    """e^{a + ib} − 1 without cancellation near 0: (expm1(a) cos b − 2 sin²(b/2)) + i e^a sin b."""
+    return complex(math.expm1(a) * math.cos(b) - 2.0 * math.sin(0.5 * b) ** 2, math.exp(a) * math.sin(b))
 
-    With the reference i* = clip(τ_cmd, ±limit)/K_m and the start offset i_q − i*: out[0] = i_q at the end,
-    out[1] = its torque K_m i_q, out[2] = the step's mean torque, out[3] = its position-weighted mean torque.
+
+@njit(cache=True, error_model="numpy")
+def _decay_factors(x):
+    """e^{−x}, (1 − e^{−x})/x and 2(x − 1 + e^{−x})/x² of a complex x (the series below |x| = 1e-3), as
+    :func:`rss6_pin.motor._decay_moments`."""
+    m1 = _expm1_complex(-x.real, -x.imag)  # e^{−x} − 1
+    if abs(x) < 1e-3:
+        return m1 + 1.0, 1 - x / 2 + x * x / 6 - x**3 / 24, 1 - x / 3 + x * x / 12 - x**3 / 60
+    return m1 + 1.0, -m1 / x, 2 * (x + m1) / (x * x)
+
+
+@njit(cache=True, error_model="numpy")
+def drive_kernel(i_q, i_d, held, command, switch_s, h, limit, k_m, pole_rad_s, teeth, inductance, omega, dq,
+                 out):
+    """The drive over one step of length h (:meth:`rss6_pin.motor.Drive.advance`), per motor.
+
+    The command is ``held`` until ``switch_s`` into the step, then ``command`` (a piece of zero length is
+    skipped); each piece is :meth:`rss6_pin.motor.Drive.step` in closed form, with z = i_d + j i_q, the
+    reference j clip(τ, ±limit)/K_m, the pole ω_c (+ j N ω for the d-q model, ``dq``) and the back-EMF forcing.
+    out[0] = i_q at the end, out[1] = its torque K_m i_q, out[2] = the step's mean torque, out[3] = its
+    position-weighted mean torque (the pieces' moments combined), out[4] = i_d at the end.
     """
+    first_length = min(h, max(switch_s, 0.0))
     for j in range(i_q.shape[0]):
-        reference = min(max(command[j], -limit), limit) / k_m
-        start = i_q[j] - reference
-        out[0, j] = reference + start * decay
-        out[1, j] = k_m * out[0, j]
-        out[2, j] = k_m * (reference + start * mean_factor)
-        out[3, j] = k_m * (reference + start * position_factor)
+        z = complex(i_d[j], i_q[j])
+        pole = complex(pole_rad_s, teeth * omega[j] if dq else 0.0)
+        emf = complex(0.0, k_m * omega[j] / inductance if dq else 0.0)
+        mean, position, offset = 0.0, 0.0, 0.0
+        for piece in range(2):
+            length = first_length if piece == 0 else h - first_length
+            if piece == 1 or length > 0.0:  # the second piece always runs (for h = 0 it is the identity)
+                reference = complex(0.0, min(max(held[j] if piece == 0 else command[j], -limit), limit) / k_m)
+                final = (pole_rad_s * reference - emf) / pole
+                decay, mean_factor, position_factor = _decay_factors(pole * length)
+                piece_mean = k_m * (final + (z - final) * mean_factor).imag
+                piece_position = k_m * (final + (z - final) * position_factor).imag
+                z = final + (z - final) * decay
+                if h > 0.0:  # ∫ over the piece of τ(t)/h and of 2 (h − t)/h² τ(t), the piece starting at `offset`
+                    mean += piece_mean * (length / h)
+                    position += (2 * (h - offset - length) * length * piece_mean
+                                 + length * length * piece_position) / (h * h)
+                else:
+                    mean, position = piece_mean, piece_position
+                offset += length
+        out[0, j] = z.imag
+        out[1, j] = k_m * z.imag
+        out[2, j] = mean
+        out[3, j] = position
+        out[4, j] = z.real
 
 
 @njit(cache=True, error_model="numpy")
@@ -502,6 +572,40 @@ def encoder_kernel(q, motor_q, noise_rad, resolution_rad, previous, sample_time_
         theta[j] = q[motor_q[j]]
         measured[j] = np.rint((theta[j] + noise_rad[j]) / resolution_rad) * resolution_rad
         rate[j] = 0.0 if first else (measured[j] - previous[j]) / sample_time_s
+
+
+@njit(cache=True, error_model="numpy")
+def motor_load_kernel(tau_tree, motor_v, torque, viscous, v):
+    """tau_tree[motor_v] = torque − viscous · v[motor_v]: the generalised forces of a plant step
+    (:meth:`rss6_pin.exact.ExactModel.constrained_acceleration`; the other entries are left as they are)."""
+    for j in range(motor_v.shape[0]):
+        tau_tree[motor_v[j]] = torque[j] - viscous * v[motor_v[j]]
+
+
+@njit(cache=True, error_model="numpy")
+def scatter_rows_kernel(target, rows, values):
+    """target[rows[j], :] = values[j, :] for 2-D arrays (the motor rows of a KKT right-hand side)."""
+    for j in range(rows.shape[0]):
+        for c in range(values.shape[1]):
+            target[rows[j], c] = values[j, c]
+
+
+@njit(cache=True, error_model="numpy")
+def torque_pair_kernel(mean, position, previous_mean, out):
+    """The two torque columns of the ``"ab2"`` step: out[:, 0] = mean − previous_mean (the jump since the
+    previous step), out[:, 1] = position − mean (the position weighting's excess)."""
+    for j in range(mean.shape[0]):
+        out[j, 0] = mean[j] - previous_mean[j]
+        out[j, 1] = position[j] - mean[j]
+
+
+@njit(cache=True, error_model="numpy")
+def within_limits_kernel(theta, theta_ref, command, max_error):
+    """True if every |θ − θ_d| <= max_error and every command is finite (NaN fails): a sample may go on."""
+    for j in range(theta.shape[0]):
+        if not (abs(theta[j] - theta_ref[j]) <= max_error and np.isfinite(command[j])):
+            return False
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -531,14 +635,14 @@ def inverse_kinematics(arrays: DesignArrays, position: np.ndarray, rotation: np.
     """
     n = len(position)
     theta, g = np.empty((n, 6)), np.empty((n, 6))
-    position, rotation = _plain(position), _plain(rotation)
+    position, rotation = plain(position), plain(rotation)
     bad = ik_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, float(branch), theta, g)
     if bad >= 0:
         _raise_unreachable(g, bad, single)
     return theta
 
 
-def _plain(values: np.ndarray) -> np.ndarray:
+def plain(values: np.ndarray) -> np.ndarray:
     """A C-contiguous, writable float array (a copy only if needed): the one array type the kernels are compiled
     for, so that a read-only or strided input does not compile (and cache) another specialisation."""
     if type(values) is np.ndarray and values.dtype == np.float64 and values.flags.c_contiguous and (
@@ -551,7 +655,7 @@ def gamma(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray) -> n
     """Reachability Γ_i of Eq. (4) [m²], (N, 6), of validated poses; no error for Γ < 0."""
     n = len(position)
     theta, out = np.empty((n, 6)), np.empty((n, 6))
-    ik_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(position), _plain(rotation), -1.0, theta, out)
+    ik_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(position), plain(rotation), -1.0, theta, out)
     return out
 
 
@@ -569,7 +673,7 @@ def jacobians(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, 
     n = len(position)
     theta, g, jq = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
     jx, jac = np.empty((n, 6, 6)), np.empty((n, 6, 6))
-    bad = jacobian_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(position), _plain(rotation), float(branch),
+    bad = jacobian_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(position), plain(rotation), float(branch),
                           theta, g, jx, jq, jac)
     if bad >= 0:
         _raise_unreachable(g, bad, single)
@@ -577,8 +681,9 @@ def jacobians(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, 
 
 
 def jacobian_rate(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray,
-                  branch: int = -1, single: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """J (N, 6, 6), its derivative J̇ along validated world twists (N, 6), and diag J_q (N, 6).
+                  branch: int = -1, single: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """θ (N, 6), J (N, 6, 6), its derivative J̇ along validated world twists (N, 6), and diag J_q (N, 6).
 
     Raises
     ------
@@ -588,11 +693,11 @@ def jacobian_rate(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarr
     n = len(position)
     theta, g, jq = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
     jac, jac_dot = np.empty((n, 6, 6)), np.empty((n, 6, 6))
-    bad = jacobian_rate_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(position), _plain(rotation),
-                               _plain(twist), float(branch), theta, g, jq, jac, jac_dot)
+    bad = jacobian_rate_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(position), plain(rotation),
+                               plain(twist), float(branch), theta, g, jq, jac, jac_dot)
     if bad >= 0:
         _raise_unreachable(g, bad, single)
-    return jac, jac_dot, jq
+    return theta, jac, jac_dot, jq
 
 
 def forward_kinematics(arrays: DesignArrays, theta: np.ndarray, position: np.ndarray, rotation: np.ndarray,
@@ -614,7 +719,7 @@ def forward_kinematics(arrays: DesignArrays, theta: np.ndarray, position: np.nda
     p[:], r[:] = position, rotation
     status, iterations = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
     residual, elbow = np.empty(n), np.empty((n, 6))
-    bad = fk_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(theta), p, r, float(tol_m), int(max_iterations),
+    bad = fk_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), p, r, float(tol_m), int(max_iterations),
                     float(branch), status, iterations, residual, elbow)
     if bad >= 0:
         _raise_for_fk(bad, int(status[bad]), int(iterations[bad]), float(residual[bad]), elbow[bad], tol_m,
@@ -628,17 +733,17 @@ def first_non_rotation(rotation: np.ndarray, tol: float) -> int:
     The test of :func:`rss6_pin.rotations.check_rotation` (max |RᵀR − I| and |det R − 1| ≤ tol; NaN fails),
     compiled: its fast path, without the per-call cost of five NumPy calls.
     """
-    return int(rotation_check_kernel(_plain(rotation), float(tol)))
+    return int(rotation_check_kernel(plain(rotation), float(tol)))
 
 
 def all_finite(values: np.ndarray) -> bool:
     """True if every entry of a float array is finite (``np.all(np.isfinite(values))``, compiled)."""
-    return bool(finite_kernel(_plain(values).reshape(-1)))
+    return bool(finite_kernel(plain(values).reshape(-1)))
 
 
 def smallest_abs(values: np.ndarray) -> float:
     """``np.min(np.abs(values))`` of a float array, compiled (the type I test of ``rss6_pin.jacobian``)."""
-    return float(smallest_abs_kernel(_plain(values).reshape(-1)))
+    return float(smallest_abs_kernel(plain(values).reshape(-1)))
 
 
 @functools.cache
@@ -649,15 +754,6 @@ def _jacobian_module():
     return jacobian
 
 
-@functools.lru_cache(maxsize=16)
-def _decoupled_constants(model) -> tuple[np.ndarray, np.ndarray]:
-    """K_p (6, 6) and [I_J, k_g, c_d, K_v, g, rotate] of a DecoupledModel (frozen, hashable), once per model."""
-    design = model.design
-    constants = np.array([model.joint_inertia_kg_m2, model.link_gravity_nm, design.link_damping,
-                          design.viscous_friction, design.gravity_mps2, float(model.variant != "paper")])
-    return np.ascontiguousarray(model.platform_inertia_platform_frame(), dtype=float), constants
-
-
 def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
                     rotation: np.ndarray) -> dict[str, np.ndarray]:
     """The terms of :meth:`rss6_pin.decoupled.DecoupledModel.evaluate` at validated states (N, 6) and poses.
@@ -665,7 +761,8 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
     Parameters
     ----------
     model : rss6_pin.decoupled.DecoupledModel
-        Supplies K_p, I_J, k_g and the variant; its design supplies c_d, K_v, g and the geometry.
+        Supplies the geometry, K_p, I_J, k_g, c_d, K_v, g and the variant as the kernels read them
+        (:attr:`~rss6_pin.decoupled.DecoupledModel.kernel_inputs`, :func:`decoupled_constants`).
     theta, theta_dot : ndarray (N, 6)
     position, rotation : ndarray (N, 3), (N, 3, 3)
         The platform poses of θ (the closure residual is returned for the caller's check).
@@ -683,22 +780,11 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
         At a type I singularity or where J is not invertible, as ``evaluate`` (the exact condition number decides
         only when the cheap bound κ₂ ≤ 6 κ₁ cannot).
     """
-    jacobian_module = _jacobian_module()
-    design, n = model.design, len(theta)
-    arrays = design_arrays(design)
-    k_platform, constants = _decoupled_constants(model)
-    out6, out66, out1 = np.empty((n, 4, 6)), np.empty((n, 6, 6, 6)), np.empty((n, 2))
-    decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, _plain(theta), _plain(theta_dot), _plain(position),
-                     _plain(rotation), k_platform, constants,
-                     out6, out66, out1)
-    if not np.abs(out6[:, 3]).min() / (design.l1 * design.l2) > 1.0 / jacobian_module.TYPE_ONE_LIMIT:
-        jacobian_module.check_type_one(design, out6[:, 3])  # raises, with its message
-    if not out1[:, 1].max() <= jacobian_module.SINGULAR_CONDITION / 6:
-        jacobian_module.checked_inverse(out66[:, 0])  # decides exactly: raises, or J is invertible
-        bad = ~(out1[:, 1] <= jacobian_module.SINGULAR_CONDITION / 6)
-        if np.any(~np.isfinite(out1[bad, 1])):  # singular in the kernel's pivoting yet not refused above
-            raise SingularPoseError("type II (J = J_q⁻¹ J_x not invertible)", np.inf,
-                                                    jacobian_module.SINGULAR_CONDITION)
+    arrays, k_platform, constants = model.kernel_inputs
+    out6, out66, out1 = _decoupled_outputs(len(theta))
+    decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot), plain(position),
+                     plain(rotation), k_platform, constants, out6, out66, out1)
+    _check_decoupled(model.design, out6, out66, out1)
     names6 = ("twist", "gravity_torque", "bias")
     names66 = ("jacobian", "jacobian_inverse", "jacobian_inverse_dot", "platform_inertia", "mass_matrix",
                "coriolis")
@@ -706,6 +792,58 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
     terms.update({name: out66[:, i] for i, name in enumerate(names66)})
     terms["closure_residual_m"] = out1[:, 0]
     return terms
+
+
+def measured_model(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray, rotation: np.ndarray,
+                   tol_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """M̂ (6, 6) and N̂ (6,) of the decoupled model at ONE measured state (6,), (6,), and its pose (3,), (3, 3).
+
+    Forward kinematics warm-started at the pose (``position``, ``rotation``) to ``tol_m``, then the decoupled
+    model there: :func:`forward_kinematics` and :func:`decoupled_terms` in one compiled call (an SMC period).
+
+    Raises
+    ------
+    ConvergenceError
+        As :func:`forward_kinematics`.
+    SingularPoseError
+        As :func:`decoupled_terms`.
+    """
+    arrays, k_platform, constants = model.kernel_inputs
+    p, r = np.empty((1, 3)), np.empty((1, 3, 3))
+    p[0], r[0] = position, rotation
+    fk_out, elbow = np.empty((1, 3)), np.empty((1, 6))
+    out6, out66, out1 = _decoupled_outputs(1)
+    if measured_model_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta[None]), plain(theta_dot[None]),
+                             p, r, float(tol_m), 30, -1.0, k_platform, constants, fk_out, elbow, out6, out66,
+                             out1) >= 0:
+        _raise_for_fk(0, int(fk_out[0, 0]), int(fk_out[0, 1]), float(fk_out[0, 2]), elbow[0], tol_m, -1, True)
+    _check_decoupled(model.design, out6, out66, out1)
+    return out66[0, 4], out6[0, 2], p[0], r[0]
+
+
+def decoupled_constants(model) -> tuple[np.ndarray, np.ndarray]:
+    """K_p (6, 6) and [I_J, k_g, c_d, K_v, g, rotate] of a DecoupledModel, as :func:`decoupled_kernel` reads them."""
+    design = model.design
+    constants = np.array([model.joint_inertia_kg_m2, model.link_gravity_nm, design.link_damping,
+                          design.viscous_friction, design.gravity_mps2, float(model.variant != "paper")])
+    return np.ascontiguousarray(model.platform_inertia_platform_frame(), dtype=float), constants
+
+
+def _decoupled_outputs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return np.empty((n, 4, 6)), np.empty((n, 6, 6, 6)), np.empty((n, 2))
+
+
+def _check_decoupled(design: Design, out6: np.ndarray, out66: np.ndarray, out1: np.ndarray) -> None:
+    """The refusals of ``evaluate`` on the kernel's outputs: a type I pose, or J not invertible."""
+    jacobian_module = _jacobian_module()
+    if not smallest_abs(out6[:, 3]) / (design.l1 * design.l2) > 1.0 / jacobian_module.TYPE_ONE_LIMIT:
+        jacobian_module.check_type_one(design, out6[:, 3])  # raises, with its message
+    if not largest_kernel(out1[:, 1].copy()) <= jacobian_module.SINGULAR_CONDITION / 6:
+        jacobian_module.checked_inverse(out66[:, 0])  # decides exactly: raises, or J is invertible
+        bad = ~(out1[:, 1] <= jacobian_module.SINGULAR_CONDITION / 6)
+        if np.any(~np.isfinite(out1[bad, 1])):  # singular in the kernel's pivoting yet not refused above
+            raise SingularPoseError("type II (J = J_q⁻¹ J_x not invertible)", np.inf,
+                                    jacobian_module.SINGULAR_CONDITION)
 
 
 def _raise_unreachable(g: np.ndarray, n: int, single: bool) -> None:

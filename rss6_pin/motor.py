@@ -466,19 +466,21 @@ class Drive:
                          position_torque_nm=k * (final + (i0 - final) * position_factor).imag, i_d_a=i1.real)
 
     def advance(self, i_q_a: np.ndarray, tau_cmd_nm: np.ndarray, dt_s: float, omega_rad_s: np.ndarray,
-                i_d_a: np.ndarray) -> DriveStep:
+                i_d_a: np.ndarray, held_nm: np.ndarray | None = None, switch_s: float = 0.0) -> DriveStep:
         """:meth:`step` for checked float arrays of shape (6,) and dt >= 0, unchecked: the simulator's inner loop.
 
-        The current source runs on a compiled kernel (:func:`rss6_pin.kernels.current_source_kernel`, tested
-        against :meth:`step` to rounding); the d-q model is :meth:`step` itself.
+        With ``held_nm``, the command is ``held_nm`` until ``switch_s`` into the step and ``tau_cmd_nm`` after
+        (the loop latency's fraction of a sample); the returned moments are those of the whole step.  Both
+        electrical models run on one compiled kernel (:func:`rss6_pin.kernels.drive_kernel`), tested against
+        :meth:`step` (one piece) and against quadrature of :meth:`step` (two pieces).
         """
-        if self.electrical == "dq":
-            return self.step(i_q_a, tau_cmd_nm, dt_s, omega_rad_s, i_d_a)
-        decay, mean_factor, position_factor = _step_factors(self.pole_rad_s * dt_s)
-        out = np.empty((4, len(i_q_a)))
-        _compiled().current_source_kernel(i_q_a, tau_cmd_nm, self.torque_limit_nm, self.params.K_m, decay,
-                                          mean_factor, position_factor, out)
-        return DriveStep(out[0], out[1], out[2], out[3], _ZEROS)
+        out = np.empty((5, len(i_q_a)))
+        params = self.params
+        _compiled().drive_kernel(i_q_a, i_d_a, tau_cmd_nm if held_nm is None else held_nm, tau_cmd_nm,
+                                 switch_s if held_nm is not None else 0.0, dt_s, self.torque_limit_nm, params.K_m,
+                                 self.pole_rad_s, float(params.N), params.L, omega_rad_s, self.electrical == "dq",
+                                 out)
+        return DriveStep(out[0], out[1], out[2], out[3], out[4])
 
     def describe(self) -> str:
         """One-line summary naming K_m and the assumed limits."""
@@ -489,18 +491,6 @@ class Drive:
             f"K_m = {self.params.K_m:g} N·m/A ({self.params.k_m_note}) → "
             f"current limit {self.current_limit_a:.4g} A (bookkeeping)"
         )
-
-
-#: The d-axis current of the current source (always zero; read-only, shared).
-_ZEROS = np.zeros(6)
-_ZEROS.setflags(write=False)
-
-
-@functools.lru_cache(maxsize=64)
-def _step_factors(x: float) -> tuple[float, float, float]:
-    """e^{−x} and the two moments of :func:`_decay_moments` for a real pole (cached: a run uses one or two steps)."""
-    mean_factor, position_factor = _decay_moments(float(x))
-    return math.exp(-x), mean_factor, position_factor
 
 
 @functools.cache

@@ -105,6 +105,17 @@ def exp_so3(rotation_vector: ArrayLike) -> np.ndarray:
             + b * w[..., :, None] * w[..., None, :])
 
 
+def from_quaternion(quaternion_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4) in Pinocchio's (x, y, z, w) order, normalised first."""
+    q = np.asarray(quaternion_xyzw, dtype=float)
+    x, y, z, w = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=-2)
+
+
 def log_so3(rotation: ArrayLike) -> np.ndarray:
     """Rotation vector w with exp_so3(w) = R and |w| ≤ π, for R of shape (..., 3, 3).
 

@@ -53,10 +53,12 @@ from .errors import InvalidInputError, SimulationDivergedError
 from .exact import ExactModel
 from .motor import Drive
 from .paper import ASSUMED_SAMPLE_TIME_S, ENCODER_COUNTS_PER_REV
+from .rotations import from_quaternion
 from .trajectory import JointReferences
 
-#: The closure residual is read every this many control periods (reading it costs more than a plant step).
-RESIDUAL_EVERY = 10
+#: The closure residual is read every this many control periods (50 ms at 1 ms; reading it costs about two plant
+#: steps).  A run that diverges between two readings is stopped by its joint errors.
+RESIDUAL_EVERY = 50
 #: Integration schemes of the plant (module docstring).
 INTEGRATORS = ("ab2", "euler")
 #: Absolute tolerance of the friction QP's KKT residual [N·m and rad/s mixed, as proxsuite scales it]: far below
@@ -252,30 +254,6 @@ class Plant:
             return drive_nm
         return drive_nm + self.effects.detent(q[self.exact.chain.motor_q], self.exact.design.rotor_teeth)
 
-    def _drive_torque(self, current_a, command_nm, held_nm, start_s, rate):
-        """Mean and position-weighted mean drive torque over one plant step (:class:`~rss6_pin.motor.DriveStep`)
-        and the q current at its end; the command switches from ``held_nm`` to ``command_nm`` at the latency's
-        fraction of the period."""
-        h, switch_s = self._step_s, self._switch_s
-        if held_nm is None or switch_s <= start_s:  # one piece: the step's moments are the drive's
-            out = self.drive.advance(current_a, command_nm, h, rate, self._i_d)
-            self._i_d = out.i_d_a
-            return out.mean_torque_nm, out.position_torque_nm, out.i_q_a
-        first = min(h, switch_s - start_s)
-        pieces = [(held_nm, first), (command_nm, h - first)]
-        mean, position, offset = np.zeros(6), np.zeros(6), 0.0
-        for command, length in pieces:
-            if length <= 0:
-                continue
-            out = self.drive.advance(current_a, command, length, rate, self._i_d)
-            mean += out.mean_torque_nm * (length / h)
-            # ∫ over the piece of 2 (h − t)/h² τ(t) dt, the piece starting at `offset`
-            position += (2 * (h - offset - length) * length * out.mean_torque_nm
-                         + length**2 * out.position_torque_nm) / h**2
-            offset += length
-            current_a, self._i_d = out.i_q_a, out.i_d_a
-        return mean, position, current_a
-
     def run(self, q: np.ndarray, v: np.ndarray, command_nm: np.ndarray, current_a: np.ndarray,
             held_nm: np.ndarray | None = None):
         """Advance one control period: ``held_nm`` (if given) until the latency's fraction, then ``command_nm``.
@@ -285,10 +263,11 @@ class Plant:
         substeps, h, motors = self.settings.substeps, self._step_s, self.exact.chain.motor_v
         delivered = 0.0
         for step in range(substeps):
-            mean_nm, position_nm, current_a = self._drive_torque(current_a, command_nm, held_nm, step * h,
-                                                                 v[motors])
-            delivered = delivered + mean_nm
-            q, v = self._step(q, v, mean_nm, position_nm)
+            drive = self.drive.advance(current_a, command_nm, h, v[motors], self._i_d, held_nm,
+                                       self._switch_s - step * h)
+            current_a, self._i_d = drive.i_q_a, drive.i_d_a
+            delivered = delivered + drive.mean_torque_nm
+            q, v = self._step(q, v, drive.mean_torque_nm, drive.position_torque_nm)
         return q, v, current_a, delivered / substeps if substeps > 1 else delivered
 
     def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray, position_nm: np.ndarray):
@@ -301,9 +280,8 @@ class Plant:
             v = v + h * a
             return pin.integrate(exact.model, q, h * v), v
         first = self._previous is None
-        jump = mean_nm - (mean_nm if first else self._previous[1])
-        torques = np.empty((len(jump), 2))
-        torques[:, 0], torques[:, 1] = jump, position_nm - mean_nm
+        torques = np.empty((len(mean_nm), 2))  # the torque's jump since the previous step, τ̃ − τ̄
+        kernels.torque_pair_kernel(mean_nm, position_nm, mean_nm if first else self._previous[1], torques)
         responses = exact.acceleration_response(torques)
         out = np.empty((3, len(a)))
         kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
@@ -386,42 +364,43 @@ def simulate(
     start = plant.exact.assemble(samples["position"][0], samples["rotation"][0])
     q, v = start.q, start.v
     count = len(times)
-    log = {name: np.zeros((count, 6)) for name in ("theta", "measured", "command", "torque")}
+    log = {name: np.zeros((count, 6)) for name in ("theta", "measured", "rate", "command", "torque")}
+    seen = {name: _read_only(log[name]) for name in ("measured", "rate")}  # what the controller is handed
     platform_q = np.zeros((count, 7))
     rng = np.random.default_rng(effects.seed)
     resolution = 2 * np.pi / settings.counts_per_rev
     chain = plant.exact.chain
     controller.reset()
-    current, previous, worst_residual, commands = None, None, 0.0, []
+    current, worst_residual = None, 0.0
     delay = settings.latency_samples  # the command of sample k − delay, after the one before it
-    per_sample = [dict(zip(samples, values, strict=True)) for values in zip(*samples.values(), strict=True)]
-    no_noise = np.zeros(6)
+    time_s, theta_ref = times.tolist(), samples["theta_rad"]
+    noise = np.zeros(6)
     for k in range(count):
-        noise = no_noise if not effects.encoder_noise_counts else (
-            effects.encoder_noise_counts * resolution * rng.standard_normal(6))
-        theta, measured, rate = log["theta"][k], log["measured"][k], np.empty(6)
-        kernels.encoder_kernel(q, chain.motor_q, noise, resolution, no_noise if previous is None else previous,
-                               settings.sample_time_s, previous is None, theta, measured, rate)
-        previous = measured = measured.view()
-        measured.setflags(write=False)
-        rate.setflags(write=False)
-        measurement = prechecked(Measurement, time_s=float(times[k]), theta_rad=measured, theta_dot=rate)
-        reference = prechecked(JointReference, **per_sample[k])
-        command = vector("controller output [N·m]", controller(measurement, reference), 6)
+        if effects.encoder_noise_counts:
+            noise = effects.encoder_noise_counts * resolution * rng.standard_normal(6)
+        theta = log["theta"][k]
+        kernels.encoder_kernel(q, chain.motor_q, noise, resolution, log["measured"][k - 1], settings.sample_time_s,
+                               k == 0, theta, log["measured"][k], log["rate"][k])
+        measurement = prechecked(Measurement, time_s=time_s[k], theta_rad=seen["measured"][k],
+                                 theta_dot=seen["rate"][k])
+        target = prechecked(JointReference, theta_rad=theta_ref[k], theta_dot=samples["theta_dot"][k],
+                            theta_ddot=samples["theta_ddot"][k], position=samples["position"][k],
+                            rotation=samples["rotation"][k])
+        command = _command(controller(measurement, target), log["command"][k])
         if current is None:
             current = drive.current_reference(command)
-        commands.append(command)
         platform_q[k] = q[chain.platform_q]
-        log["command"][k] = command
-        _check(times[k], theta, samples["theta_rad"][k], command, worst_residual, settings)
-        q, v, current, log["torque"][k] = plant.run(q, v, commands[max(0, k - delay)], current,
-                                                    commands[max(0, k - delay - 1)])
+        if not (kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
+                and worst_residual <= settings.closure_limit_m):
+            _stop(time_s[k], theta, theta_ref[k], command, worst_residual, settings)
+        q, v, current, log["torque"][k] = plant.run(q, v, log["command"][max(0, k - delay)], current,
+                                                    log["command"][max(0, k - delay - 1)])
         if k % RESIDUAL_EVERY == 0 or k == count - 1:
             worst_residual = max(worst_residual, plant.closure_residual())
         if progress is not None and (k + 1) % 100 == 0:
             progress(100)
     home = chain.model.jointPlacements[chain.platform_joint].translation
-    rotations = np.array([pin.Quaternion(x[3:]).normalized().toRotationMatrix() for x in platform_q])
+    rotations = from_quaternion(platform_q[:, 3:])
     return SimulationResult(
         time_s=times, theta_rad=log["theta"], theta_ref_rad=references.theta_rad,
         theta_measured_rad=log["measured"], torque_command_nm=log["command"], torque_nm=log["torque"],
@@ -447,12 +426,26 @@ def _reference_samples(references: JointReferences) -> dict[str, np.ndarray]:
     return samples
 
 
-def _check(time_s, theta, theta_ref, command, residual, settings: SimulationSettings) -> None:
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """A read-only view of ``array`` (its rows are read-only views too)."""
+    view = array.view()
+    view.setflags(write=False)
+    return view
+
+
+def _command(value: object, row: np.ndarray) -> np.ndarray:
+    """The controller's output written into its log ``row`` (6,), refused unless it is six numbers."""
+    if type(value) is np.ndarray and value.shape == (6,):
+        row[:] = value
+    else:
+        row[:] = vector("controller output [N·m]", value, 6)
+    return row
+
+
+def _stop(time_s, theta, theta_ref, command, residual, settings: SimulationSettings) -> None:
     """Stop a run that has left the meaningful region, with a message naming time and state."""
     error = theta - theta_ref
     worst = max(error.max(), -error.min())
-    if worst <= settings.max_error_rad and residual <= settings.closure_limit_m and math.isfinite(command.sum()):
-        return
     if not (np.isfinite(worst) and np.isfinite(command).all()):
         reason = "the state or the torque command is not finite"
     elif worst > settings.max_error_rad:

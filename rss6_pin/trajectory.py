@@ -18,8 +18,8 @@ from numpy.typing import ArrayLike
 from .checks import finite_array, finite_number, finite_result
 from .design import Design, as_design
 from .errors import InvalidInputError
-from .jacobian import pose_kinematics
-from .kinematics import home_pose
+from .jacobian import as_twists, check_type_one, pose_kinematics
+from .kinematics import Engine, as_poses, home_pose
 from .paper import CASE_FREQUENCY_RAD_S, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_AMPLITUDE_M
 from .rotations import cross, rot_y, rot_z, rpy
 
@@ -117,14 +117,33 @@ class JointReferences:
     theta_ddot: np.ndarray
 
 
-def joint_reference(design: Design, poses: PoseSamples) -> JointReferences:
-    """θ_d = IK(pose), θ̇_d = J ξ, θ̈_d = J ξ̇ + J̇ ξ for every sample (vectorised)."""
+def joint_reference(design: Design, poses: PoseSamples, engine: Engine = "numba") -> JointReferences:
+    """θ_d = IK(pose), θ̇_d = J ξ, θ̈_d = J ξ̇ + J̇ ξ for every sample (vectorised).
+
+    ``engine``: the compiled kernels (default; :func:`rss6_pin.kernels.jacobian_rate`) or the NumPy reference
+    (:func:`rss6_pin.jacobian.pose_kinematics`) they are tested against.
+
+    Raises
+    ------
+    UnreachablePoseError, SingularPoseError
+        If a sample is out of reach or at a type I singularity.
+    """
     if not isinstance(poses, PoseSamples):
         raise InvalidInputError("poses", type(poses).__name__, "must be PoseSamples (SineTrajectory.sample)")
-    kin = pose_kinematics(design, poses.position, poses.rotation, poses.twist)
-    theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
-    theta_dot = np.einsum("kij,kj->ki", jac, poses.twist)
-    theta_ddot = np.einsum("kij,kj->ki", jac, poses.twist_dot) + np.einsum("kij,kj->ki", jac_dot, poses.twist)
+    if engine == "numpy":
+        kin = pose_kinematics(design, poses.position, poses.rotation, poses.twist)
+        theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
+    elif engine == "numba":
+        from . import kernels  # lazy: numba is imported on first use
+
+        p, r, single = as_poses(poses.position, poses.rotation)
+        twist, _ = as_twists(poses.twist, len(p), single)
+        theta, jac, jac_dot, jq = kernels.jacobian_rate(kernels.design_arrays(design), p, r, twist)
+        check_type_one(design, jq)
+    else:
+        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+    theta_dot = (jac @ poses.twist[:, :, None])[:, :, 0]
+    theta_ddot = (jac @ poses.twist_dot[:, :, None] + jac_dot @ poses.twist[:, :, None])[:, :, 0]
     finite_result("joint_reference θ̈_d", theta_ddot)
     return JointReferences(poses=poses, theta_rad=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
 

@@ -91,7 +91,7 @@ def test_jacobians_match_numpy(design, arrays, poses):
 def test_jacobian_rate_matches_numpy(design, arrays, poses):
     p, r = poses
     twist = np.random.default_rng(9).uniform(-1.0, 1.0, (len(p), 6))  # [m/s, rad/s]
-    jac, jac_dot, _ = kernels.jacobian_rate(arrays, p, r, twist)
+    _, jac, jac_dot, _ = kernels.jacobian_rate(arrays, p, r, twist)
     jac_ref, jac_dot_ref = reference_jacobian.jacobian_rate(design, p, r, twist)
     assert _relative_error(jac, jac_ref) <= ROUNDING
     assert _relative_error(jac_dot, jac_dot_ref) <= ROUNDING
@@ -115,7 +115,7 @@ def test_jacobian_rate_is_the_derivative_of_the_jacobian(design, arrays, poses):
         return kernels.jacobians(arrays, p + t * twist[:, :3], rot)[3]
 
     numeric = (moved(h) - moved(-h)) / (2 * h)
-    jac_dot = kernels.jacobian_rate(arrays, p, r, twist)[1]
+    jac_dot = kernels.jacobian_rate(arrays, p, r, twist)[2]
     assert _relative_error(jac_dot, numeric) <= 1e-8
 
 
@@ -227,6 +227,44 @@ def test_decoupled_terms_match_the_decoupled_model(design, poses, variant):
     terms = kernels.decoupled_terms(model, theta, theta_dot, p, r)
     for name, value in terms.items():
         assert _relative_error(value, getattr(reference, name)) <= ROUNDING, name
+
+
+@pytest.mark.parametrize("variant", ["paper", "consistent"])
+def test_measured_model_is_fk_then_the_decoupled_model(design, poses, variant):
+    """The SMC period's fused call: FK warm-started a few mm and mrad away, then M̂ and N̂ there, equal to the NumPy
+    model evaluated with its own (NumPy) forward kinematics, and the pose to FK's tolerance."""
+    from rss6_pin.decoupled import DecoupledModel
+    from rss6_pin.rotations import exp_so3
+
+    p, r = poses
+    model = DecoupledModel(design, variant)
+    rng = np.random.default_rng(5)
+    for k in range(5):
+        theta = kinematics.inverse_kinematics(design, p[k], r[k])
+        theta_dot = rng.uniform(-2.0, 2.0, 6)
+        start_p, start_r = p[k] + rng.uniform(-3e-3, 3e-3, 3), exp_so3(rng.uniform(-3e-3, 3e-3, 3)) @ r[k]
+        mass, bias, position, rotation = kernels.measured_model(model, theta, theta_dot, start_p, start_r, 1e-12)
+        reference = model.evaluate(theta, theta_dot, engine="numpy")
+        assert _relative_error(mass, reference.mass_matrix) <= ROUNDING
+        assert _relative_error(bias, reference.bias) <= ROUNDING
+        np.testing.assert_allclose(position, p[k], atol=1e-10)
+        np.testing.assert_allclose(rotation, r[k], atol=1e-9)
+
+
+@pytest.mark.parametrize("swing_rad", [(0, 0, 0, 0, 0, 2.5), (2, -2, 2, -2, 2, -2)])
+def test_measured_model_raises_fk_errors_as_forward_kinematics(design, arrays, swing_rad):
+    """Input links swung from home until FK from home fails (no convergence in 30 steps; another assembly mode):
+    the fused call raises forward kinematics' error, with its message."""
+    from rss6_pin import ConvergenceError, home_pose
+    from rss6_pin.decoupled import DecoupledModel
+
+    home_p, home_r = home_pose(design)
+    theta = kinematics.inverse_kinematics(design, home_p, home_r) + np.array(swing_rad, dtype=float)
+    with pytest.raises(ConvergenceError) as alone:
+        kernels.forward_kinematics(arrays, theta[None], home_p, home_r, 1e-12, single=True)
+    with pytest.raises(ConvergenceError) as fused:
+        kernels.measured_model(DecoupledModel(design), theta, np.zeros(6), home_p, home_r, 1e-12)
+    assert type(fused.value) is type(alone.value) and str(fused.value) == str(alone.value)
 
 
 def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():

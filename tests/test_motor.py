@@ -270,15 +270,47 @@ def test_position_weighted_torque_is_the_exact_moment(dt: float, electrical: str
     assert float(out.position_torque_nm[0]) == pytest.approx(moment, rel=1e-9)
 
 
+@pytest.mark.parametrize("electrical", ["current-source", "dq"])
 @pytest.mark.parametrize("dt", [0.0, 1e-7, 1e-3])
-def test_the_compiled_drive_step_is_the_reference_step(dt: float) -> None:
-    """Drive.advance (the simulator's compiled current source) equals Drive.step (NumPy) to rounding."""
+def test_the_compiled_drive_step_is_the_reference_step(dt: float, electrical: str) -> None:
+    """Drive.advance (the simulator's compiled drive) equals Drive.step (NumPy) to rounding, both models, with
+    rotor speeds and a d current for the d-q model."""
     rng = np.random.default_rng(3)
-    drive = Drive(PAPER, torque_limit_nm=0.8)
+    drive = Drive(PAPER, torque_limit_nm=0.8, electrical=electrical)
     i_q, command = rng.uniform(-1, 1, 6) * drive.current_limit_a, rng.uniform(-2, 2, 6)
-    fast, reference = drive.advance(i_q, command, dt, np.zeros(6), np.zeros(6)), drive.step(i_q, command, dt)
+    omega = rng.uniform(-5, 5, 6) if electrical == "dq" else np.zeros(6)
+    i_d = rng.uniform(-0.1, 0.1, 6) if electrical == "dq" else np.zeros(6)
+    fast, reference = drive.advance(i_q, command, dt, omega, i_d), drive.step(i_q, command, dt, omega, i_d)
     for name in ("i_q_a", "torque_nm", "mean_torque_nm", "position_torque_nm", "i_d_a"):
         np.testing.assert_allclose(getattr(fast, name), getattr(reference, name), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("electrical", ["current-source", "dq"])
+@pytest.mark.parametrize("switch_s", [-1e-4, 0.0, 2.7e-4, 1e-3, 2e-3])
+def test_the_drive_step_with_a_command_switch_is_exact(switch_s: float, electrical: str) -> None:
+    """A step whose command changes at ``switch_s`` (the latency's fraction): the end currents are those of two
+    Drive.step calls in a row, and the mean and position-weighted torques are the quadratures of the piecewise
+    torque (switches at or before the start, or beyond the end, are one piece)."""
+    drive = Drive(PAPER, electrical=electrical)
+    dt, held, command = 1e-3, np.array([0.3]), np.array([-0.9])
+    i_q, i_d, omega = np.array([0.1 * drive.current_limit_a]), np.array([0.01]), np.array([4.0])
+    first = min(dt, max(switch_s, 0.0))
+    one = drive.step(i_q, held, first, omega, i_d)
+    two = drive.step(one.i_q_a, command, dt - first, omega, one.i_d_a)
+
+    def torque(t: float) -> float:
+        if t <= first:
+            return float(drive.step(i_q, held, t, omega, i_d).torque_nm[0])
+        return float(drive.step(one.i_q_a, command, t - first, omega, one.i_d_a).torque_nm[0])
+
+    points = [first] if 0 < first < dt else None
+    mean, _ = quad(torque, 0.0, dt, points=points, epsabs=1e-15, epsrel=1e-12, limit=200)
+    moment, _ = quad(lambda t: 2 * (dt - t) / dt**2 * torque(t), 0.0, dt, points=points, epsabs=1e-15,
+                     epsrel=1e-12, limit=200)
+    out = drive.advance(i_q, command, dt, omega, i_d, held, switch_s)
+    np.testing.assert_allclose([out.i_q_a[0], out.i_d_a[0]], [two.i_q_a[0], two.i_d_a[0]], rtol=1e-12, atol=1e-15)
+    assert float(out.mean_torque_nm[0]) == pytest.approx(mean / dt, rel=1e-9)
+    assert float(out.position_torque_nm[0]) == pytest.approx(moment, rel=1e-9)
 
 
 def test_zero_step_and_continuous_derivative() -> None:

@@ -18,6 +18,7 @@ from rss6_pin import InvalidInputError
 from rss6_pin.rotations import (
     check_rotation,
     exp_so3,
+    from_quaternion,
     log_so3,
     rot_x,
     rot_y,
@@ -268,3 +269,14 @@ def test_check_rotation_refuses_non_finite(bad):
     with pytest.raises(InvalidInputError, match="finite") as info:
         check_rotation(rotation, field="rotation")
     assert "rotation" in str(info.value)
+
+
+def test_from_quaternion_is_pinocchios_conversion_and_normalises():
+    """Stacks of quaternions (x, y, z, w), scaled away from unit length, give Pinocchio's rotation matrices."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(2)
+    quaternions = rng.normal(size=(20, 4)) * rng.uniform(0.5, 2.0, (20, 1))
+    expected = [pin.Quaternion(q).normalized().toRotationMatrix() for q in quaternions]
+    np.testing.assert_allclose(from_quaternion(quaternions), expected, atol=1e-15)
+    np.testing.assert_allclose(from_quaternion(quaternions[3]), expected[3], atol=1e-15)

@@ -263,18 +263,19 @@ def test_bad_variant_and_gains_type() -> None:
 
 # ------------------------------------------------------------------ model at the measured state
 class _RecordingFK:
-    """Wraps the FK kernel the SMC calls every period, recording the start poses; optionally raising instead."""
+    """Wraps the compiled measured model (FK warm start + decoupled model) the SMC calls every period, recording
+    the start poses; optionally raising FK's error instead."""
 
     def __init__(self, fail: bool = False) -> None:
         self.guesses: list = []
         self.fail = fail
-        self.kernel = kernels.forward_kinematics
+        self.kernel = kernels.measured_model
 
-    def __call__(self, arrays, theta, position, rotation, *args, **kwargs):
+    def __call__(self, model, theta, theta_dot, position, rotation, *args):
         self.guesses.append((position, rotation))
         if self.fail:
             raise ConvergenceError("forward kinematics (test)", 30, 1e-3, 1e-12)
-        return self.kernel(arrays, theta, position, rotation, *args, **kwargs)
+        return self.kernel(model, theta, theta_dot, position, rotation, *args)
 
 
 def _measurement_and_reference(k: int = 0):
@@ -286,7 +287,7 @@ def _measurement_and_reference(k: int = 0):
 
 def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None:
     fk = _RecordingFK()
-    monkeypatch.setattr(smc_module.kernels, "forward_kinematics", fk)
+    monkeypatch.setattr(smc_module.kernels, "measured_model", fk)
     controller = ctl.SMC.paper(PAPER)
     assert isinstance(controller, ctl.Controller) and controller.sample_time_s == T_S
     m0, reference = _measurement_and_reference(0)
@@ -308,7 +309,7 @@ def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None
 
 
 def test_fk_failure_falls_back_to_the_reference_pose(monkeypatch, caplog) -> None:
-    monkeypatch.setattr(smc_module.kernels, "forward_kinematics", _RecordingFK(fail=True))
+    monkeypatch.setattr(smc_module.kernels, "measured_model", _RecordingFK(fail=True))
     controller = ctl.SMC.paper(PAPER)
     measurement, reference = _measurement_and_reference(0)
     with caplog.at_level(logging.WARNING, logger=smc_module.__name__):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, home_pose, inverse_kinematics
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import InvalidInputError, UnreachablePoseError
 from rss6_pin.rotations import log_so3
 from rss6_pin.trajectory import SineTrajectory, joint_reference, paper_trajectory
 
@@ -36,6 +36,18 @@ def test_joint_reference_is_the_derivative_of_the_inverse_kinematics():
     np.testing.assert_allclose(ref.theta_dot, (ahead.theta_rad - behind.theta_rad) / (2 * H), atol=1e-7)
     np.testing.assert_allclose(ref.theta_ddot, (ahead.theta_dot - behind.theta_dot) / (2 * H), atol=1e-7)
     np.testing.assert_allclose(ref.theta_rad, inverse_kinematics(DESIGN, ref.poses.position, ref.poses.rotation))
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_joint_reference_engines_agree_and_refuse_the_same_poses(engine):
+    """The compiled path (default) equals the NumPy reference to rounding; both refuse an out-of-reach sample."""
+    poses = MIXED.sample(DESIGN, np.linspace(0.0, 7.0, 50))
+    ref, compiled = joint_reference(DESIGN, poses, engine="numpy"), joint_reference(DESIGN, poses)
+    for name in ("theta_rad", "theta_dot", "theta_ddot"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(ref, name), rtol=1e-12, atol=1e-13)
+    far = SineTrajectory((0.5, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0).sample(DESIGN, np.array([0.0, np.pi / 2]))
+    with pytest.raises(UnreachablePoseError):
+        joint_reference(DESIGN, far, engine=engine)
 
 
 def test_paper_trajectories_start_at_home_and_have_the_papers_periods():
