@@ -11,7 +11,8 @@ The job, on a local process pool (one model per worker, the critical path first)
    (:data:`FIT_TARGET`), by a parallel search of two probes per round (:class:`ScalarSearch`); then the eight
    runs again at the fitted latency predict the other 47 published figures;
 4. the stepper's d-q electrical model in the loop against the current source (case I translation);
-5. the highest feasible frequency of each path (:mod:`.feasibility`).
+5. the highest feasible frequency of each path (:mod:`.feasibility`);
+6. the figures, each as soon as its runs are in.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from ..paper import TABLES as PAPER_TABLES
 from ..trajectory import paper_trajectory
 from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, run_experiment
 from .feasibility import highest_feasible_frequency
-from .sensitivity import motor_model_specs, sensitivity_specs
+from .sensitivity import motor_model_specs, sensitivity_figure, sensitivity_rows, sensitivity_specs
 
 #: The one published figure the latency is fitted to: Table II, case I translation, LQR, "X Position MSE Value".
 FIT_TARGET = ("I", "translation", "LQR", "mse_x_m2")
@@ -166,35 +167,45 @@ def fit_spec(latency_s: float, options: ReproduceOptions) -> RunSpec:
 
 
 class _Scheduler:
-    """A process pool fed from a priority list, so that a new fit round never queues behind the long runs."""
+    """A process pool fed from a priority list, so that a new fit round never queues behind the long runs.
+
+    A task is a picklable function and its arguments (a run, a figure, the feasible frequencies); among equal
+    priorities the costliest starts first.
+    """
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
-        self.ready: list[tuple[tuple[int, float], str, RunSpec]] = []
+        self.ready: list[tuple[tuple[int, float], str, Callable, tuple]] = []
 
-    def queue(self, priority: int, tag: str, spec: RunSpec) -> None:
-        # Among equals, the longest first (an SMC sample costs about five LQR samples).
-        cost = spec.duration_s * (5.0 if "SMC" in spec.controller else 1.0)
-        self.ready.append(((priority, -cost), tag, spec))
+    def queue(self, priority: int, tag: str, cost: float, function: Callable, *args) -> None:
+        self.ready.append(((priority, -cost), tag, function, args))
         self.ready.sort(key=lambda task: task[0])
 
-    def run(self, on_result: Callable[[str, RunSpec, RunResult, bytes | None], None]) -> None:
+    def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
+        # An SMC sample costs about two LQR samples.
+        self.queue(priority, tag, spec.duration_s * (2.0 if "SMC" in spec.controller else 1.0), run_experiment, spec)
+
+    def run(self, on_result: Callable[[str, tuple, object], None]) -> None:
         with ProcessPoolExecutor(max_workers=self.workers) as pool:
-            running: dict[Future, tuple[str, RunSpec]] = {}
+            running: dict[Future, tuple[str, tuple]] = {}
             while self.ready or running:
                 while self.ready and len(running) < self.workers:
-                    _, tag, spec = self.ready.pop(0)
-                    running[pool.submit(run_experiment, spec)] = (tag, spec)
+                    _, tag, function, args = self.ready.pop(0)
+                    running[pool.submit(function, *args)] = (tag, args)
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    tag, spec = running.pop(future)
-                    on_result(tag, spec, *future.result())
+                    tag, args = running.pop(future)
+                    on_result(tag, args, future.result())
 
 
 def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
               progress: Callable[[str], None] | None = None) -> dict:
-    """The main job (module docstring): writes tables.json, report.md/.html, PNG figures and runs/*.npz."""
-    from .reproduction_report import write_outputs
+    """The main job (module docstring): writes tables.json, report.md/.html, PNG figures and runs/*.npz.
+
+    The figures are drawn in the pool as soon as their runs are in (a run figure when both controllers of an
+    experiment are; the sensitivity figure after the last sensitivity run), beside the remaining runs.
+    """
+    from .reproduction_report import run_figure, write_outputs
 
     options = options or ReproduceOptions()
     folder = check_output_folder(out)
@@ -203,15 +214,26 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S, options.rounds)
     runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": []}
     series: dict[str, bytes] = {}
+    figures: dict[str, bytes] = {}
+    frequencies: list[dict] = []
     scheduler = _Scheduler(options.workers or os.cpu_count() or 1)
+    sensitivity = sensitivity_specs(options.assumptions, options.design, options.window, options.substeps)
     round_results: dict[float, float] = {}
 
-    def on_result(tag: str, spec: RunSpec, result: RunResult, npz: bytes | None) -> None:
+    def on_run(tag: str, spec: RunSpec, result: RunResult, npz: bytes | None) -> None:
         nonlocal round_results
         runs[tag].append(result)
         if npz is not None and tag in ("table", "motor"):
             series[f"runs/{spec.name}.npz"] = npz
         say(f"{tag:11s} {spec.name:45s} {'ok' if result.finished else 'diverged'}")
+        if tag == "table" and spec.plant == "declared":
+            names = [f"runs/{spec.case}_{spec.trajectory}_{c}_declared.npz" for c in ("LQR", "SMC")]
+            if all(name in series for name in names):
+                scheduler.queue(0, f"figure errors_case{spec.case}_{spec.trajectory}.png", 0.0, run_figure,
+                                *(series[name] for name in names), spec.case, spec.trajectory, "declared")
+        if tag == "sensitivity" and len(runs[tag]) == len(sensitivity):
+            scheduler.queue(0, "figure sensitivity.png", 0.0, sensitivity_figure,
+                            sensitivity_rows(runs[tag], options.assumptions))
         if tag != "fit":
             return
         round_results[spec.assumptions.latency_s] = result.metric(metric) if result.finished else np.inf
@@ -221,27 +243,35 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
         round_results = {}
         if not search.finished:
             for probe in search.probes():
-                scheduler.queue(0, "fit", fit_spec(probe, options))
+                scheduler.queue_run(0, "fit", fit_spec(probe, options))
             return
         latency = search.best()[0]
         if np.isfinite(latency):
             fitted = dataclasses.replace(options.assumptions, latency_s=latency)
             for run_spec in options.table_specs(fitted, "fitted"):
-                scheduler.queue(1, "table", run_spec)
+                scheduler.queue_run(1, "table", run_spec)
+
+    def on_result(tag: str, args: tuple, result) -> None:
+        if tag.startswith("figure "):
+            figures[tag.removeprefix("figure ")] = result
+        elif tag == "frequencies":
+            frequencies.extend(result)
+            say("highest feasible frequencies")
+        else:
+            on_run(tag, args[0], *result)
 
     for probe in search.probes():
-        scheduler.queue(0, "fit", fit_spec(probe, options))
+        scheduler.queue_run(0, "fit", fit_spec(probe, options))
     for spec in options.table_specs(options.assumptions, "declared"):
-        scheduler.queue(1, "table", spec)
-    for spec in sensitivity_specs(options.assumptions, options.design, options.window, options.substeps):
-        scheduler.queue(2, "sensitivity", spec)
+        scheduler.queue_run(1, "table", spec)
+    scheduler.queue(2, "frequencies", 0.0, feasible_frequencies, options)
+    for spec in sensitivity:
+        scheduler.queue_run(2, "sensitivity", spec)
     for spec in motor_model_specs(options.assumptions, options.design, options.window, options.substeps):
-        scheduler.queue(2, "motor", spec)
+        scheduler.queue_run(2, "motor", spec)
     scheduler.run(on_result)
-    say("highest feasible frequencies")
-    frequencies = feasible_frequencies(options)
     context = dict(options=options, fit=search, frequencies=frequencies, target=FIT_TARGET, fit_range_s=FIT_RANGE_S)
-    return write_outputs(folder, runs, series, context)
+    return write_outputs(folder, runs, series, figures, context)
 
 
 def feasible_frequencies(options: ReproduceOptions) -> list[dict]:

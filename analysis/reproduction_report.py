@@ -22,7 +22,7 @@ from ..viewer import scene_html
 from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, paper_peak_error, peak_error
 from .figures import new_figure, png_bytes
 from .report import Report
-from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_figure, sensitivity_rows
+from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
 
 TABLE_NAME = {"I": "Table II", "II": "Table III"}
 
@@ -81,15 +81,12 @@ def _metric(run: RunResult | None, name: str, which: str = "estimated") -> float
     return None if run is None else run.metric(name, which)
 
 
-def _run_figure(series: dict[str, bytes], case: str, kind: str, plant: str) -> bytes | None:
-    """Joint errors θ − θ_d and delivered torques over time, LQR beside SMC."""
-    names = [f"runs/{case}_{kind}_{c}_{plant}.npz" for c in ("LQR", "SMC")]
-    if any(name not in series for name in names):
-        return None
+def run_figure(lqr_npz: bytes, smc_npz: bytes, case: str, kind: str, plant: str) -> bytes:
+    """Joint errors θ − θ_d and delivered torques over time, LQR beside SMC, from the two runs' ``.npz`` series."""
     fig = new_figure((11, 6.5))
     axes = fig.subplots(2, 2, sharex=True)
-    for col, (name, label) in enumerate(zip(names, ("LQR", "SMC"), strict=True)):
-        data = np.load(io.BytesIO(series[name]))
+    for col, (npz, label) in enumerate(zip((lqr_npz, smc_npz), ("LQR", "SMC"), strict=True)):
+        data = np.load(io.BytesIO(npz))
         t = data["time_s"]
         lines = axes[0, col].plot(t, np.degrees(data["theta_rad"] - data["theta_ref_rad"]), lw=0.8)
         axes[0, col].set_title(f"({'ab'[col]}) {label}: input-link angle errors")
@@ -140,8 +137,8 @@ def _sensitivity_section(report: Report, rows: list[dict], figures: dict[str, by
              for r in rows]
     report.table(["assumption", "value (figure's unit)", "LQR x MSE [m²]", "SMC x MSE [m²]", "SMC/LQR MSE",
                   "SMC/LQR peak"], table, "Sensitivity (— : the run diverged or hit the torque limit's stop)")
-    figures["sensitivity.png"] = sensitivity_figure(rows)
-    report.figure("sensitivity.png", "The SMC/LQR ratios against each assumption; dotted: the paper's ratios")
+    if "sensitivity.png" in figures:
+        report.figure("sensitivity.png", "The SMC/LQR ratios against each assumption; dotted: the paper's ratios")
 
 
 def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
@@ -199,10 +196,14 @@ def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
     return out
 
 
-def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes], context: dict) -> dict:
-    """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set; returns tables.json."""
+def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes],
+                  figures: dict[str, bytes], context: dict) -> dict:
+    """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set; returns tables.json.
+
+    ``figures`` holds the PNGs drawn beside the runs (:func:`run_figure` of each experiment's declared runs,
+    ``sensitivity.png``); the report shows those present (an experiment with a diverged run has none).
+    """
     options = context["options"]
-    figures: dict[str, bytes] = {}
     report = Report("rss6-pin: the paper's experiments on the exact plant, under declared assumptions")
     report.paragraph(
         f"Closed-loop simulation of the paper's four trajectories with its LQR (K = {list(LQR_GAIN)}) and SMC "
@@ -219,8 +220,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         report.heading(f"Case {case} ({TABLE_NAME[case]})")
         _side_by_side(report, runs["table"], case)
         for kind in TRAJECTORIES:
-            if (png := _run_figure(series, case, kind, "declared")) is not None:
-                figures[f"errors_case{case}_{kind}.png"] = png
+            if f"errors_case{case}_{kind}.png" in figures:
                 report.figure(f"errors_case{case}_{kind}.png", f"Case {case}, {kind}, declared assumptions")
     sens = sensitivity_rows(runs["sensitivity"], options.assumptions)
     _sensitivity_section(report, sens, figures)
