@@ -98,7 +98,8 @@ def sensitivity_rows(runs: list[RunResult], assumptions: Assumptions) -> list[di
 
 def sensitivity_figure(rows: list[dict]) -> bytes:
     """SMC/LQR ratio of the x MSE and of the peak error against each assumption, the paper's ratios marked."""
-    fig = new_figure((13, 7))
+    fig = new_figure((13, 7), layout=None)  # fixed margins: the layout never changes
+    fig.subplots_adjust(left=0.075, right=0.985, top=0.92, bottom=0.16, wspace=0.34, hspace=0.32)
     axes = fig.subplots(2, 3).ravel()
     peak_paper = paper_peak_error(CASE, TRAJECTORY, "SMC") / paper_peak_error(CASE, TRAJECTORY, "LQR")
     for ax, (factor, (_, label, scale)) in zip(axes, FACTORS.items(), strict=True):
@@ -116,6 +117,6 @@ def sensitivity_figure(rows: list[dict]) -> bytes:
         ax.set_ylabel("SMC / LQR [-]")
         ax.grid(alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8)
+    fig.legend(handles, labels, loc="lower center", ncols=4, fontsize=8)
     fig.suptitle("Case I translation: the SMC/LQR ratio against each assumption (below 1: the paper's ranking)")
     return png_bytes(fig)
