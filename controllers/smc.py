@@ -61,6 +61,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from .. import kernels
@@ -257,6 +258,22 @@ def smc_torque(
     return torque, s
 
 
+@njit(cache=True, error_model="numpy")
+def _law_kernel(mass, bias, theta, theta_ref, theta_dot, theta_dot_ref, theta_ddot_ref, gains, out):
+    """:func:`smc_torque` compiled (the SMC's every period; tested against it to rounding): out[0] = τ, out[1] = s,
+    with ``gains`` rows [λ, A, F, Φ] per joint."""
+    n = theta.shape[0]
+    for i in range(n):
+        error_rate = theta_dot[i] - theta_dot_ref[i]
+        out[1, i] = error_rate + gains[0, i] * (theta[i] - theta_ref[i])
+    for i in range(n):
+        torque = bias[i]
+        for j in range(n):
+            torque += mass[i, j] * (theta_ddot_ref[j] - gains[0, j] * (theta_dot[j] - theta_dot_ref[j]))
+        ratio = min(max(out[1, i] / gains[3, i], -1.0), 1.0)
+        out[0, i] = torque - gains[1, i] * out[1, i] - gains[2, i] * ratio
+
+
 def _model_terms(
     model: DecoupledModel, theta: np.ndarray, theta_dot: np.ndarray, pose: tuple[np.ndarray, np.ndarray]
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -294,6 +311,9 @@ class SMC:
             raise InvalidInputError("variant", variant, f"must be one of {VARIANTS}")
         self.model = DecoupledModel(design, variant)
         self.gains = gains
+        # [λ, A, F, Φ] per joint, as _law_kernel reads them
+        self._gains = np.array([gains.lambda_per_s, gains.damping_nms_per_rad, gains.switching_gain_nm,
+                                gains.boundary_layer_rad_s], dtype=float)
         self.name = name
         self.reset()
 
@@ -350,10 +370,11 @@ class SMC:
                            "reference angles and pose", self.name, measurement.time_s, exc)
             mass, bias = _model_terms(self.model, reference.theta_rad, theta_dot,
                                       (reference.position, reference.rotation))
-        torque, s = smc_torque(mass, bias, theta - reference.theta_rad, theta_dot - reference.theta_dot,
-                               reference.theta_ddot, self.gains)
-        self.last_sliding_variable = s
-        return torque
+        out = np.empty((2, 6))
+        _law_kernel(mass, bias, theta, reference.theta_rad, theta_dot, reference.theta_dot, reference.theta_ddot,
+                    self._gains, out)
+        self.last_sliding_variable = out[1]
+        return out[0]
 
     def _measured_model(self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray]):
         """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model, in one

@@ -155,8 +155,8 @@ class DecoupledModel:
 
     @functools.cached_property
     def kernel_inputs(self) -> tuple:
-        """The design's :class:`~rss6_pin.kernels.DesignArrays`, K_p and the constants as the compiled kernels
-        read them (:func:`rss6_pin.kernels.decoupled_constants`), computed once per model."""
+        """The design's :class:`~rss6_pin.kernels.DesignArrays`, K_p, the constants and the singularity tests' limits
+        as the compiled kernels read them (:func:`rss6_pin.kernels.decoupled_constants`), computed once per model."""
         from . import kernels  # lazy: numba is imported on first use
 
         return (kernels.design_arrays(self.design), *kernels.decoupled_constants(self))

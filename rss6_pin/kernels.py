@@ -443,20 +443,30 @@ def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_p
 
 @njit(cache=True, error_model="numpy")
 def measured_model_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, tol, max_iterations, branch,
-                          k_platform, constants, fk_out, elbow, out6, out66, out1):
+                          k_platform, constants, limits, fk_out, elbow, out6, out66, out1):
     """:func:`fk_kernel` from the start poses (overwritten with the solutions), then :func:`decoupled_kernel` at
-    them, in one call (an SMC period).  fk_out (N, 3) receives status, iterations and residual; returns the
-    first pose whose FK failed, or −1 (then the decoupled terms are set)."""
+    them, in one call (an SMC period).  fk_out (N, 3) receives status, iterations and residual.
+
+    Returns the first pose whose FK failed (its decoupled terms are not set); else −1 if every pose passes the
+    quick tests of :func:`_check_decoupled` (min |J_q,ii| > limits[0], bound of κ(J) <= limits[1]), −2 if one
+    does not (the caller decides exactly)."""
     n = theta.shape[0]
     status, iterations, residual = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)
     bad = fk_kernel(geometry, l1, l2, theta, position, rotation, tol, max_iterations, branch, status, iterations,
                     residual, elbow)
     for k in range(n):
         fk_out[k, 0], fk_out[k, 1], fk_out[k, 2] = status[k], iterations[k], residual[k]
-    if bad < 0:
-        decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, out6,
-                         out66, out1)
-    return bad
+    if bad >= 0:
+        return bad
+    decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, out6, out66,
+                     out1)
+    for k in range(n):
+        for j in range(6):
+            if not abs(out6[k, 3, j]) > limits[0]:  # NaN fails
+                return -2
+        if not out1[k, 1] <= limits[1]:
+            return -2
+    return -1
 
 
 @njit(cache=True, error_model="numpy")
@@ -780,7 +790,7 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
         At a type I singularity or where J is not invertible, as ``evaluate`` (the exact condition number decides
         only when the cheap bound κ₂ ≤ 6 κ₁ cannot).
     """
-    arrays, k_platform, constants = model.kernel_inputs
+    arrays, k_platform, constants, _ = model.kernel_inputs
     out6, out66, out1 = _decoupled_outputs(len(theta))
     decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot), plain(position),
                      plain(rotation), k_platform, constants, out6, out66, out1)
@@ -808,25 +818,29 @@ def measured_model(model, theta: np.ndarray, theta_dot: np.ndarray, position: np
     SingularPoseError
         As :func:`decoupled_terms`.
     """
-    arrays, k_platform, constants = model.kernel_inputs
+    arrays, k_platform, constants, limits = model.kernel_inputs
     p, r = np.empty((1, 3)), np.empty((1, 3, 3))
     p[0], r[0] = position, rotation
     fk_out, elbow = np.empty((1, 3)), np.empty((1, 6))
     out6, out66, out1 = _decoupled_outputs(1)
-    if measured_model_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta[None]), plain(theta_dot[None]),
-                             p, r, float(tol_m), 30, -1.0, k_platform, constants, fk_out, elbow, out6, out66,
-                             out1) >= 0:
+    status = measured_model_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta[None]),
+                                   plain(theta_dot[None]), p, r, float(tol_m), 30, -1.0, k_platform, constants,
+                                   limits, fk_out, elbow, out6, out66, out1)
+    if status >= 0:
         _raise_for_fk(0, int(fk_out[0, 0]), int(fk_out[0, 1]), float(fk_out[0, 2]), elbow[0], tol_m, -1, True)
-    _check_decoupled(model.design, out6, out66, out1)
+    if status == -2:  # a quick test failed: decide as decoupled_terms does
+        _check_decoupled(model.design, out6, out66, out1)
     return out66[0, 4], out6[0, 2], p[0], r[0]
 
 
-def decoupled_constants(model) -> tuple[np.ndarray, np.ndarray]:
-    """K_p (6, 6) and [I_J, k_g, c_d, K_v, g, rotate] of a DecoupledModel, as :func:`decoupled_kernel` reads them."""
-    design = model.design
+def decoupled_constants(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K_p (6, 6) and [I_J, k_g, c_d, K_v, g, rotate] of a DecoupledModel, as :func:`decoupled_kernel` reads them,
+    and the quick tests of :func:`_check_decoupled` as numbers, [l1 l2 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6]."""
+    design, jacobian_module = model.design, _jacobian_module()
     constants = np.array([model.joint_inertia_kg_m2, model.link_gravity_nm, design.link_damping,
                           design.viscous_friction, design.gravity_mps2, float(model.variant != "paper")])
-    return np.ascontiguousarray(model.platform_inertia_platform_frame(), dtype=float), constants
+    limits = np.array([design.l1 * design.l2 / jacobian_module.TYPE_ONE_LIMIT, jacobian_module.SINGULAR_CONDITION / 6])
+    return np.ascontiguousarray(model.platform_inertia_platform_frame(), dtype=float), constants, limits
 
 
 def _decoupled_outputs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -269,7 +269,8 @@ def test_measured_model_raises_fk_errors_as_forward_kinematics(design, arrays, s
 
 def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():
     """At a pose where leg 6's input link and coupler align (Γ₆ = 0, found by bisection along x from home), the
-    compiled decoupled model raises the reference's SingularPoseError (the SMC's fallback catches exactly that)."""
+    compiled decoupled model, alone and after FK, raises the reference's SingularPoseError (the SMC's fallback
+    catches exactly that)."""
     from rss6_pin import Design, SingularPoseError, gamma, home_pose, inverse_kinematics
     from rss6_pin.decoupled import DecoupledModel
 
@@ -289,6 +290,9 @@ def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():
     with pytest.raises(SingularPoseError, match="type I") as compiled:
         kernels.decoupled_terms(model, theta, np.zeros((1, 6)), position[None], home_r[None])
     assert str(compiled.value) == str(reference.value)
+    with pytest.raises(SingularPoseError, match="type I") as fused:  # the SMC period's call, warm-started there
+        kernels.measured_model(model, theta[0], np.zeros(6), position, home_r, 1e-9)
+    assert str(fused.value) == str(reference.value)
 
 
 @pytest.mark.parametrize("given_pose", [True, False])

@@ -330,3 +330,23 @@ def test_variants_give_different_models() -> None:
     paper = ctl.SMC.paper(PAPER)(measurement, reference)
     consistent = ctl.SMC.paper(PAPER, variant="consistent")(measurement, reference)
     assert np.abs(paper - consistent).max() > 1e-3
+
+
+@pytest.mark.parametrize("boundary_layer", [0.05, 4.0, 100.0])
+def test_the_compiled_law_is_smc_torque(boundary_layer: float) -> None:
+    """The law the SMC runs every period (compiled) equals smc_torque (NumPy) to rounding, with the sliding
+    variable inside and outside the boundary layer and per-joint gains."""
+    rng = np.random.default_rng(4)
+    gains = ctl.SMCGains(lambda_per_s=rng.uniform(5, 30, 6), switching_gain_nm=rng.uniform(0.5, 2, 6),
+                         damping_nms_per_rad=rng.uniform(0, 0.5, 6), boundary_layer_rad_s=boundary_layer,
+                         eta_nm=0.1, sample_time_s=T_S)
+    controller = ctl.SMC(PAPER, gains)
+    for _ in range(5):
+        a = rng.normal(size=(6, 6))
+        mass, bias = a @ a.T + np.eye(6), rng.normal(size=6)
+        theta, theta_ref, rate, rate_ref, acc_ref = rng.normal(scale=0.05, size=(5, 6))
+        expected, s = ctl.smc_torque(mass, bias, theta - theta_ref, rate - rate_ref, acc_ref, gains)
+        out = np.empty((2, 6))
+        smc_module._law_kernel(mass, bias, theta, theta_ref, rate, rate_ref, acc_ref, controller._gains, out)
+        np.testing.assert_allclose(out[0], expected, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(out[1], s, rtol=1e-12, atol=1e-15)
