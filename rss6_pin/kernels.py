@@ -442,30 +442,30 @@ def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_p
 
 
 @njit(cache=True, error_model="numpy")
-def measured_model_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, tol, max_iterations, branch,
-                          k_platform, constants, limits, fk_out, elbow, out6, out66, out1):
-    """:func:`fk_kernel` from the start poses (overwritten with the solutions), then :func:`decoupled_kernel` at
-    them, in one call (an SMC period).  fk_out (N, 3) receives status, iterations and residual.
+def measured_model_kernel(geometry, l1, l2, theta, theta_dot, start_position, start_rotation, tol, max_iterations,
+                          branch, k_platform, constants, limits, position, rotation, fk_out, elbow, out6, out66, out1):
+    """ONE state θ, θ̇ (6,): :func:`fk_kernel` from the start pose (3,), (3, 3) into ``position`` (1, 3) and
+    ``rotation`` (1, 3, 3), then :func:`decoupled_kernel` there (an SMC period).  fk_out (1, 3) receives status,
+    iterations and residual.
 
-    Returns the first pose whose FK failed (its decoupled terms are not set); else −1 if every pose passes the
-    quick tests of :func:`_check_decoupled` (min |J_q,ii| > limits[0], bound of κ(J) <= limits[1]), −2 if one
-    does not (the caller decides exactly)."""
-    n = theta.shape[0]
-    status, iterations, residual = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)
-    bad = fk_kernel(geometry, l1, l2, theta, position, rotation, tol, max_iterations, branch, status, iterations,
+    Returns 0 if FK failed (the decoupled terms are not set); else −1 if the pose passes the quick tests of
+    :func:`_check_decoupled` (min |J_q,ii| > limits[0], bound of κ(J) <= limits[1]), −2 if not (the caller
+    decides exactly)."""
+    position[0, :] = start_position
+    rotation[0, :, :] = start_rotation
+    angles, rates = theta.reshape(1, 6), theta_dot.reshape(1, 6)
+    status, iterations, residual = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty(1)
+    bad = fk_kernel(geometry, l1, l2, angles, position, rotation, tol, max_iterations, branch, status, iterations,
                     residual, elbow)
-    for k in range(n):
-        fk_out[k, 0], fk_out[k, 1], fk_out[k, 2] = status[k], iterations[k], residual[k]
+    fk_out[0, 0], fk_out[0, 1], fk_out[0, 2] = status[0], iterations[0], residual[0]
     if bad >= 0:
         return bad
-    decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, out6, out66,
-                     out1)
-    for k in range(n):
-        for j in range(6):
-            if not abs(out6[k, 3, j]) > limits[0]:  # NaN fails
-                return -2
-        if not out1[k, 1] <= limits[1]:
+    decoupled_kernel(geometry, l1, l2, angles, rates, position, rotation, k_platform, constants, out6, out66, out1)
+    for j in range(6):
+        if not abs(out6[0, 3, j]) > limits[0]:  # NaN fails
             return -2
+    if not out1[0, 1] <= limits[1]:
+        return -2
     return -1
 
 
@@ -819,13 +819,11 @@ def measured_model(model, theta: np.ndarray, theta_dot: np.ndarray, position: np
         As :func:`decoupled_terms`.
     """
     arrays, k_platform, constants, limits = model.kernel_inputs
-    p, r = np.empty((1, 3)), np.empty((1, 3, 3))
-    p[0], r[0] = position, rotation
-    fk_out, elbow = np.empty((1, 3)), np.empty((1, 6))
+    p, r, fk_out, elbow = np.empty((1, 3)), np.empty((1, 3, 3)), np.empty((1, 3)), np.empty((1, 6))
     out6, out66, out1 = _decoupled_outputs(1)
-    status = measured_model_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta[None]),
-                                   plain(theta_dot[None]), p, r, float(tol_m), 30, -1.0, k_platform, constants,
-                                   limits, fk_out, elbow, out6, out66, out1)
+    status = measured_model_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot),
+                                   plain(position), plain(rotation), float(tol_m), 30, -1.0, k_platform, constants,
+                                   limits, p, r, fk_out, elbow, out6, out66, out1)
     if status >= 0:
         _raise_for_fk(0, int(fk_out[0, 0]), int(fk_out[0, 1]), float(fk_out[0, 2]), elbow[0], tol_m, -1, True)
     if status == -2:  # a quick test failed: decide as decoupled_terms does
