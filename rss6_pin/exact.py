@@ -24,8 +24,7 @@ and the payload.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -117,8 +116,7 @@ class ExactModel:
         self._not_platform = np.setdiff1d(np.arange(nv), self.chain.platform_v)
         self._home_position = home_pose(design)[0]
         self._coupler_home = coupler_frames(design)
-        self._stepping: _Stepping | None = None  # constrained_acceleration's stabilised closures, built on first use
-        self._tau_tree = np.zeros(self.model.nv)  # generalised forces of constrained_acceleration
+        self._stepping: StepSolver | None = None  # the time stepping's stabilised closures, built on first use
         self._coupler_bodies = np.array(
             [self.model.frames[int(f)].parentJoint for f in self.chain.coupler_frames]
         )
@@ -247,7 +245,8 @@ class ExactModel:
             kind = "type II (closure Jacobian of the passive joints"
         else:
             free, dependent = chain.platform_v, self._not_platform
-            to_tree = np.kron(np.eye(2), rotation.T)
+            to_tree = np.zeros((6, 6))  # world twist → the free flyer's local [v; ω]: diag(Rᵀ, Rᵀ)
+            to_tree[:3, :3] = to_tree[3:, 3:] = rotation.T
             v_local = v[free]
             offset = np.concatenate([-cross(v_local[3:], v_local[:3]), np.zeros(3)])
             kind = "type I (closure Jacobian of the legs"
@@ -364,25 +363,40 @@ class ExactModel:
         return joint_loads(self, state, tau_nm)
 
     # ------------------------------------------------- time stepping (the simulator's public calls)
+    def step_solver(self, baumgarte_frequency_hz: float) -> StepSolver:
+        """The time stepping's solver: this model's own copy of the six closures, Baumgarte-stabilised (critically
+        damped at natural frequency ``baumgarte_frequency_hz``: K_p = ω², K_d = 2ω), so that the frozen
+        :class:`~rss6_pin.model.ClosedChainModel` is never changed; built once per frequency."""
+        solver = self._stepping
+        if solver is None or solver.frequency_hz != baumgarte_frequency_hz:
+            frequency_hz = float(baumgarte_frequency_hz)
+            if not (np.isfinite(frequency_hz) and frequency_hz > 0):
+                raise InvalidInputError("baumgarte_frequency_hz", baumgarte_frequency_hz, "must be finite and > 0")
+            chain = build_model(self.design, self.chain.a_joint)
+            w = 2 * np.pi * frequency_hz
+            gains = pin.BaumgarteCorrectorParameters(w * w, 2 * w)
+            for constraint in chain.constraints:
+                constraint.setBaumgarteCorrectorParameters(gains)
+            solver = self._stepping = StepSolver(self, frequency_hz, chain)
+        return solver
+
     def constrained_acceleration(
         self, q: np.ndarray, v: np.ndarray, motor_torque_nm: np.ndarray, baumgarte_frequency_hz: float
     ) -> np.ndarray:
         """Tree acceleration of a plant step under net motor torques, closures held by Baumgarte stabilisation.
 
-        The model owns the stabilised constraints: its own copy of the six closures, critically damped at
-        natural frequency ``baumgarte_frequency_hz`` (K_p = ω², K_d = 2ω), so that the frozen
-        :class:`~rss6_pin.model.ClosedChainModel` is never changed.  ``motor_torque_nm`` (6,) is every
-        torque at the motor shafts except the viscous friction K_v θ̇, which is added here (as in
-        :meth:`tree_torque`).  Exact KKT solve (mu = 0).  After the call, :meth:`motor_inverse_inertia`
-        and :meth:`step_closure_residual_m` describe this solve.
+        ``motor_torque_nm`` (6,) is every torque at the motor shafts except the viscous friction K_v θ̇, which is
+        added here (as in :meth:`tree_torque`).  Exact KKT solve (mu = 0) of :meth:`step_solver`'s closures.
+        After the call, :meth:`acceleration_response`, :meth:`motor_inverse_inertia` and
+        :meth:`step_closure_residual_m` describe this solve.
         """
-        stepping = self._stepping
-        if stepping is None or stepping.frequency_hz != baumgarte_frequency_hz:
-            stepping = self._stepping_constraints(float(baumgarte_frequency_hz))
+        from . import kernels  # lazy: numba is imported on first use
+
+        solver = self.step_solver(baumgarte_frequency_hz)
         # the buffer's entries but the motors' stay zero
-        stepping.load(self._tau_tree, self.chain.motor_v, motor_torque_nm, self.design.viscous_friction, v)
-        return pin.constraintDynamics(self.model, self.data, q, v, self._tau_tree, stepping.constraints,
-                                      stepping.datas, self.prox_settings)
+        kernels.motor_load_kernel(solver.tau_tree, self.chain.motor_v, motor_torque_nm, self.design.viscous_friction,
+                                  v)
+        return solver.acceleration(q, v)
 
     def motor_inverse_inertia(self) -> np.ndarray:
         """∂θ̈/∂τ_motor (6, 6) at the configuration of the last :meth:`constrained_acceleration` [1/(kg·m²)].
@@ -403,53 +417,46 @@ class ExactModel:
         with the KKT factorisation that solve left (about a twentieth of a solve).  ``motor_torque_nm`` is
         (6,) or (6, k) for k torque vectors at once; returns (nv,) or (nv, k) [rad/s² and m/s²].
         """
-        stepping = self._stepping
         torque = np.asarray(motor_torque_nm, dtype=float)
-        columns = 1 if torque.ndim == 1 else torque.shape[1]
-        rhs = stepping.rhs.get(columns)
-        if rhs is None:  # one zero buffer per column count: only the motor rows are ever written
-            rhs = stepping.rhs[columns] = np.zeros((stepping.size + self.model.nv, columns))
-        stepping.scatter(rhs, stepping.motor_rows, torque.reshape(len(torque), columns))
-        response = self.data.constraint_chol.solve(rhs)[stepping.size:]
+        columns = torque.reshape(len(torque), -1)
+        rhs = np.zeros((self._stepping.size + self.model.nv, columns.shape[1]))
+        rhs[self._stepping.motor_rows] = columns
+        response = self.data.constraint_chol.solve(rhs)[self._stepping.size:]
         return response.reshape((self.model.nv, *torque.shape[1:]))  # one column comes back as a vector
 
     def step_closure_residual_m(self) -> float:
         """Largest closure residual |B_i(coupler) − B_i(platform)| at the last :meth:`constrained_acceleration` [m]."""
         return math.sqrt(max(float(e @ e) for e in (cd.contact_placement_error.linear for cd in self._stepping.datas)))
 
-    def _stepping_constraints(self, frequency_hz: float) -> _Stepping:
-        """This model's own stabilised copy of the closures (rebuilt when the frequency changes)."""
-        if not (np.isfinite(frequency_hz) and frequency_hz > 0):
-            raise InvalidInputError("baumgarte_frequency_hz", frequency_hz, "must be finite and > 0")
-        from . import kernels  # lazy: numba is imported on first use
 
-        chain = build_model(self.design, self.chain.a_joint)
-        w = 2 * np.pi * frequency_hz
-        gains = pin.BaumgarteCorrectorParameters(w * w, 2 * w)
-        for constraint in chain.constraints:
-            constraint.setBaumgarteCorrectorParameters(gains)
-        datas = chain.create_constraint_data()
-        pin.initConstraintDynamics(self.model, self.data, chain.constraints, datas)
-        size = self.data.constraint_chol.constraintDim()
-        self._stepping = _Stepping(frequency_hz, chain.constraints, datas, size, size + self.chain.motor_v,
-                                   kernels.motor_load_kernel, kernels.scatter_rows_kernel)
-        return self._stepping
+class StepSolver:
+    """The exact constrained solve of a plant step, on buffers a compiled caller fills in place.
 
+    :meth:`acceleration` is ``pinocchio.constraintDynamics`` with the generalised forces :attr:`tau_tree`
+    (nv,) (zero but at the motors, whose rows a caller writes); :meth:`responses` then back-substitutes the
+    two-column right-hand side :attr:`rhs` with that solve's KKT factorisation, whose rows :attr:`motor_rows`
+    (after the :attr:`size` closure rows) hold two motor-torque vectors: the tree accelerations they add
+    (:meth:`ExactModel.acceleration_response` of both at once).  Made by :meth:`ExactModel.step_solver`.
+    """
 
-@dataclass
-class _Stepping:
-    """The time stepping's own closures (Baumgarte-stabilised at ``frequency_hz``), the size of their KKT block,
-    the motor torques' rows after it, the right-hand-side buffers of
-    :meth:`ExactModel.acceleration_response` (one per column count) and the two compiled fills."""
+    def __init__(self, exact: ExactModel, frequency_hz: float, chain: ClosedChainModel) -> None:
+        self.frequency_hz = frequency_hz
+        self.constraints, self.datas = chain.constraints, chain.create_constraint_data()
+        self._model, self._data, self._settings = exact.model, exact.data, exact.prox_settings
+        pin.initConstraintDynamics(self._model, self._data, self.constraints, self.datas)
+        self.size = self._data.constraint_chol.constraintDim()
+        self.motor_rows = self.size + exact.chain.motor_v
+        self.tau_tree = np.zeros(self._model.nv)
+        self.rhs = np.zeros((self.size + self._model.nv, 2))
 
-    frequency_hz: float
-    constraints: object
-    datas: object
-    size: int
-    motor_rows: np.ndarray
-    load: Callable
-    scatter: Callable
-    rhs: dict[int, np.ndarray] = field(default_factory=dict)
+    def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Tree acceleration (nv,) under :attr:`tau_tree` (exact KKT, mu = 0)."""
+        return pin.constraintDynamics(self._model, self._data, q, v, self.tau_tree, self.constraints, self.datas,
+                                      self._settings)
+
+    def responses(self) -> np.ndarray:
+        """The tree accelerations (nv, 2) the two torque columns of :attr:`rhs` add at the last solve."""
+        return self._data.constraint_chol.solve(self.rhs)[self.size:]
 
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:

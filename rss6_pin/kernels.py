@@ -535,16 +535,18 @@ def _decay_factors(x):
 
 
 @njit(cache=True, error_model="numpy")
-def drive_kernel(i_q, i_d, held, command, switch_s, h, limit, k_m, pole_rad_s, teeth, inductance, omega, dq,
-                 out):
+def drive_kernel(i_q, i_d, held, command, switch_s, h, constants, omega, out):
     """The drive over one step of length h (:meth:`rss6_pin.motor.Drive.advance`), per motor.
 
-    The command is ``held`` until ``switch_s`` into the step, then ``command`` (a piece of zero length is
-    skipped); each piece is :meth:`rss6_pin.motor.Drive.step` in closed form, with z = i_d + j i_q, the
-    reference j clip(τ, ±limit)/K_m, the pole ω_c (+ j N ω for the d-q model, ``dq``) and the back-EMF forcing.
-    out[0] = i_q at the end, out[1] = its torque K_m i_q, out[2] = the step's mean torque, out[3] = its
-    position-weighted mean torque (the pieces' moments combined), out[4] = i_d at the end.
+    ``constants`` = [limit, K_m, ω_c, N, L, d-q?] (:attr:`rss6_pin.motor.Drive.kernel_constants`).  The command
+    is ``held`` until ``switch_s`` into the step, then ``command`` (a piece of zero length is skipped); each
+    piece is :meth:`rss6_pin.motor.Drive.step` in closed form, with z = i_d + j i_q, the reference
+    j clip(τ, ±limit)/K_m, the pole ω_c (+ j N ω for the d-q model) and the back-EMF forcing.  out[0] = i_q at
+    the end, out[1] = its torque K_m i_q, out[2] = the step's mean torque, out[3] = its position-weighted mean
+    torque (the pieces' moments combined), out[4] = i_d at the end.
     """
+    limit, k_m, pole_rad_s, teeth, inductance = constants[0], constants[1], constants[2], constants[3], constants[4]
+    dq = constants[5] != 0.0
     first_length = min(h, max(switch_s, 0.0))
     for j in range(i_q.shape[0]):
         z = complex(i_d[j], i_q[j])
@@ -593,20 +595,24 @@ def motor_load_kernel(tau_tree, motor_v, torque, viscous, v):
 
 
 @njit(cache=True, error_model="numpy")
-def scatter_rows_kernel(target, rows, values):
-    """target[rows[j], :] = values[j, :] for 2-D arrays (the motor rows of a KKT right-hand side)."""
-    for j in range(rows.shape[0]):
-        for c in range(values.shape[1]):
-            target[rows[j], c] = values[j, c]
+def plant_load_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, v, motor_v, viscous, extra_nm,
+                      previous_mean, first, tau_tree, rhs, motor_rows, out):
+    """Everything a plant step needs before its solve (:class:`rss6_pin.simulation.Plant`), in one call.
 
-
-@njit(cache=True, error_model="numpy")
-def torque_pair_kernel(mean, position, previous_mean, out):
-    """The two torque columns of the ``"ab2"`` step: out[:, 0] = mean − previous_mean (the jump since the
-    previous step), out[:, 1] = position − mean (the position weighting's excess)."""
-    for j in range(mean.shape[0]):
-        out[j, 0] = mean[j] - previous_mean[j]
-        out[j, 1] = position[j] - mean[j]
+    The drive's step (:func:`drive_kernel` into ``out``, with the rotor speeds v[motor_v]); the generalised
+    forces tau_tree[motor_v] = τ̄ + extra − K_v θ̇ (:meth:`rss6_pin.exact.ExactModel.constrained_acceleration`);
+    and the ``"ab2"`` step's two torque columns in the KKT right-hand side's motor rows: τ̄ − τ̄_prev (the jump
+    since the previous step; 0 on the ``first``) and τ̃ − τ̄ (the position weighting's excess).
+    """
+    omega = np.empty(motor_v.shape[0])
+    for j in range(motor_v.shape[0]):
+        omega[j] = v[motor_v[j]]
+    drive_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, omega, out)
+    for j in range(motor_v.shape[0]):
+        mean = out[2, j]
+        tau_tree[motor_v[j]] = mean + extra_nm[j] - viscous * omega[j]
+        rhs[motor_rows[j], 0] = 0.0 if first else mean - previous_mean[j]
+        rhs[motor_rows[j], 1] = out[3, j] - mean
 
 
 @njit(cache=True, error_model="numpy")

@@ -471,16 +471,23 @@ class Drive:
 
         With ``held_nm``, the command is ``held_nm`` until ``switch_s`` into the step and ``tau_cmd_nm`` after
         (the loop latency's fraction of a sample); the returned moments are those of the whole step.  Both
-        electrical models run on one compiled kernel (:func:`rss6_pin.kernels.drive_kernel`), tested against
-        :meth:`step` (one piece) and against quadrature of :meth:`step` (two pieces).
+        electrical models run on one compiled kernel (:func:`rss6_pin.kernels.drive_kernel`, which the
+        simulator's plant step calls too), tested against :meth:`step` (one piece) and against quadrature of
+        :meth:`step` (two pieces).
         """
         out = np.empty((5, len(i_q_a)))
-        params = self.params
         _compiled().drive_kernel(i_q_a, i_d_a, tau_cmd_nm if held_nm is None else held_nm, tau_cmd_nm,
-                                 switch_s if held_nm is not None else 0.0, dt_s, self.torque_limit_nm, params.K_m,
-                                 self.pole_rad_s, float(params.N), params.L, omega_rad_s, self.electrical == "dq",
+                                 switch_s if held_nm is not None else 0.0, dt_s, self.kernel_constants, omega_rad_s,
                                  out)
         return DriveStep(out[0], out[1], out[2], out[3], out[4])
+
+    @functools.cached_property
+    def kernel_constants(self) -> np.ndarray:
+        """[torque limit, K_m, ω_c, N, L, 1 for the d-q model else 0], as :func:`rss6_pin.kernels.drive_kernel`
+        reads them."""
+        params = self.params
+        return np.array([self.torque_limit_nm, params.K_m, self.pole_rad_s, float(params.N), params.L,
+                         float(self.electrical == "dq")])
 
     def describe(self) -> str:
         """One-line summary naming K_m and the assumed limits."""

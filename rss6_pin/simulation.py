@@ -231,10 +231,12 @@ def coulomb_friction_torque(inverse_inertia: np.ndarray, rate_free: np.ndarray, 
 class Plant:
     """The exact constrained plant and its drive, stepped by :func:`simulate`.
 
-    It owns one :class:`~rss6_pin.exact.ExactModel` (which owns the closures' stabilisation) and
-    steps the :class:`~rss6_pin.motor.Drive` through its public :meth:`~rss6_pin.motor.Drive.step`.
-    The d-axis current of the d-q drive model, and the ``"ab2"`` scheme's previous step (acceleration and
-    drive torque), are plant state kept here.
+    It owns one :class:`~rss6_pin.exact.ExactModel` and its :class:`~rss6_pin.exact.StepSolver` (the
+    closures' stabilisation).  Each plant step is one compiled call that steps the drive
+    (:func:`rss6_pin.kernels.drive_kernel`, as :meth:`~rss6_pin.motor.Drive.advance`) and fills the solver's
+    generalised forces and torque columns (:func:`rss6_pin.kernels.plant_load_kernel`), the constrained solve
+    and its back-substitution, then the update.  The d-axis current of the d-q drive model, and the ``"ab2"``
+    scheme's previous step (acceleration and drive torque), are plant state kept here.
     """
 
     def __init__(self, design: Design, drive: Drive, settings: SimulationSettings,
@@ -243,16 +245,18 @@ class Plant:
         self.drive = drive
         self.settings = settings
         self.effects = effects or UnmodelledEffects()
+        self._solver = self.exact.step_solver(settings.baumgarte_frequency_hz)
         self._i_d = np.zeros(6)
+        self._zeros = np.zeros(6)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._step_s = settings.plant_step_s
         self._switch_s = settings.latency_fraction * settings.sample_time_s  # when the new command reaches the drive
 
-    def _motor_torque(self, q: np.ndarray, drive_nm: np.ndarray) -> np.ndarray:
-        """Net motor-shaft torque of a step but the viscous and Coulomb friction: drive plus detent."""
+    def _detent(self, q: np.ndarray) -> np.ndarray:
+        """The stepper's detent torque at the motor shafts at the step's start (zeros when it is off)."""
         if not self.effects.detent_torque_nm:
-            return drive_nm
-        return drive_nm + self.effects.detent(q[self.exact.chain.motor_q], self.exact.design.rotor_teeth)
+            return self._zeros
+        return self.effects.detent(q[self.exact.chain.motor_q], self.exact.design.rotor_teeth)
 
     def run(self, q: np.ndarray, v: np.ndarray, command_nm: np.ndarray, current_a: np.ndarray,
             held_nm: np.ndarray | None = None):
@@ -260,29 +264,33 @@ class Plant:
 
         Returns the new (q, v), the drive q current at the end and the mean delivered torque over the period.
         """
-        substeps, h, motors = self.settings.substeps, self._step_s, self.exact.chain.motor_v
+        substeps, h, solver, exact = self.settings.substeps, self._step_s, self._solver, self.exact
+        held = command_nm if held_nm is None else held_nm
         delivered = 0.0
         for step in range(substeps):
-            drive = self.drive.advance(current_a, command_nm, h, v[motors], self._i_d, held_nm,
-                                       self._switch_s - step * h)
-            current_a, self._i_d = drive.i_q_a, drive.i_d_a
-            delivered = delivered + drive.mean_torque_nm
-            q, v = self._step(q, v, drive.mean_torque_nm, drive.position_torque_nm)
+            drive = np.empty((5, 6))  # i_q, torque, mean τ̄, position-weighted τ̃, i_d (kernels.drive_kernel)
+            first = self._previous is None
+            kernels.plant_load_kernel(
+                current_a, self._i_d, held, command_nm, self._switch_s - step * h if held_nm is not None else 0.0,
+                h, self.drive.kernel_constants, v, exact.chain.motor_v, exact.design.viscous_friction,
+                self._detent(q), self._zeros if first else self._previous[1], first, solver.tau_tree, solver.rhs,
+                solver.motor_rows, drive)
+            current_a, self._i_d = drive[0], drive[4]
+            delivered = delivered + drive[2]
+            q, v = self._step(q, v, drive[2])
         return q, v, current_a, delivered / substeps if substeps > 1 else delivered
 
-    def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray, position_nm: np.ndarray):
-        """One plant step of length h under the drive's mean and position-weighted torques (module docstring)."""
+    def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray):
+        """One plant step of length h, the solver's buffers filled (module docstring)."""
         exact, h = self.exact, self._step_s
-        a = exact.constrained_acceleration(q, v, self._motor_torque(q, mean_nm), self.settings.baumgarte_frequency_hz)
+        a = self._solver.acceleration(q, v)
         if self.settings.integrator == "euler":
             if self.effects.coulomb_friction_nm > 0:  # implicit: the rates the step would reach, then exactly W τ_f
                 a = a + exact.acceleration_response(self._friction(v + h * a))
             v = v + h * a
             return pin.integrate(exact.model, q, h * v), v
         first = self._previous is None
-        torques = np.empty((len(mean_nm), 2))  # the torque's jump since the previous step, τ̃ − τ̄
-        kernels.torque_pair_kernel(mean_nm, position_nm, mean_nm if first else self._previous[1], torques)
-        responses = exact.acceleration_response(torques)
+        responses = self._solver.responses()
         out = np.empty((3, len(a)))
         kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
         self._previous = (a, mean_nm)
