@@ -217,11 +217,22 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     figures: dict[str, bytes] = {}
     frequencies: list[dict] = []
     scheduler = _Scheduler(options.workers or os.cpu_count() or 1)
+    done: dict[RunSpec, tuple[RunResult, bytes | None]] = {}  # every finished simulation, its label blanked
     sensitivity = sensitivity_specs(options.assumptions, options.design, options.window, options.substeps)
     round_results: dict[float, float] = {}
 
+    def queue_run(priority: int, tag: str, spec: RunSpec) -> None:
+        """Queue a run, or hand over at once the result of the same simulation under another label (the fitted
+        plant's run of the fitted figure is the fit's best probe)."""
+        same = done.get(dataclasses.replace(spec, plant=""))
+        if same is None:
+            scheduler.queue_run(priority, tag, spec)
+        else:
+            on_run(tag, spec, dataclasses.replace(same[0], plant=spec.plant), same[1])
+
     def on_run(tag: str, spec: RunSpec, result: RunResult, npz: bytes | None) -> None:
         nonlocal round_results
+        done[dataclasses.replace(spec, plant="")] = result, npz
         runs[tag].append(result)
         if npz is not None and tag in ("table", "motor"):
             series[f"runs/{spec.name}.npz"] = npz
@@ -243,13 +254,13 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
         round_results = {}
         if not search.finished:
             for probe in search.probes():
-                scheduler.queue_run(0, "fit", fit_spec(probe, options))
+                queue_run(0, "fit", fit_spec(probe, options))
             return
         latency = search.best()[0]
         if np.isfinite(latency):
             fitted = dataclasses.replace(options.assumptions, latency_s=latency)
             for run_spec in options.table_specs(fitted, "fitted"):
-                scheduler.queue_run(1, "table", run_spec)
+                queue_run(1, "table", run_spec)
 
     def on_result(tag: str, args: tuple, result) -> None:
         if tag.startswith("figure "):
@@ -261,14 +272,14 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
             on_run(tag, args[0], *result)
 
     for probe in search.probes():
-        scheduler.queue_run(0, "fit", fit_spec(probe, options))
+        queue_run(0, "fit", fit_spec(probe, options))
     for spec in options.table_specs(options.assumptions, "declared"):
-        scheduler.queue_run(1, "table", spec)
+        queue_run(1, "table", spec)
     scheduler.queue(2, "frequencies", 0.0, feasible_frequencies, options)
     for spec in sensitivity:
-        scheduler.queue_run(2, "sensitivity", spec)
+        queue_run(2, "sensitivity", spec)
     for spec in motor_model_specs(options.assumptions, options.design, options.window, options.substeps):
-        scheduler.queue_run(2, "motor", spec)
+        queue_run(2, "motor", spec)
     scheduler.run(on_result)
     context = dict(options=options, fit=search, frequencies=frequencies, target=FIT_TARGET, fit_range_s=FIT_RANGE_S)
     return write_outputs(folder, runs, series, figures, context)

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, forward_kinematics, inverse_kinematics
+from rss6_pin.analysis import reproduce as reproduce_module
 from rss6_pin.analysis.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
 from rss6_pin.analysis.feasibility import highest_feasible_frequency
-from rss6_pin.analysis.reproduce import ReproduceOptions, ScalarSearch, reproduce
+from rss6_pin.analysis.reproduce import FIT_TARGET, ReproduceOptions, ScalarSearch, reproduce
 from rss6_pin.analysis.sensitivity import FACTORS
 from rss6_pin.assumptions import Assumptions, rate_quantum_rad_s
 from rss6_pin.cli import main
@@ -158,10 +159,18 @@ def test_the_declared_boundary_layer_is_its_rule():
 
 
 # ------------------------------------------------------------------------------ the whole job
-def test_a_tiny_reproduction_writes_every_output(tmp_path):
+def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch):
     """0.3 % of each period and one fit round: the whole pipeline, its schema and its files."""
     options = ReproduceOptions(duration_fraction=0.003, sensitivity_fraction=0.003, fit_rounds=1, workers=2,
                                quick=True)
+    simulated = []  # the runs sent to the pool
+    queue_run = reproduce_module._Scheduler.queue_run
+
+    def recording_queue_run(scheduler, priority, tag, spec):
+        simulated.append(spec.name)
+        queue_run(scheduler, priority, tag, spec)
+
+    monkeypatch.setattr(reproduce_module._Scheduler, "queue_run", recording_queue_run)
     messages = []
     tables = reproduce(tmp_path, options, progress=messages.append)
     on_disk = json.loads((tmp_path / "tables.json").read_text())
@@ -189,6 +198,11 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path):
     assert shapes == {"time_s": (k,), "theta_rad": (k, 6), "theta_ref_rad": (k, 6), "torque_nm": (k, 6),
                       "position_m": (k, 3), "rotation": (k, 3, 3)}
     assert any(m.startswith("fit") for m in messages)
+    # the fitted plant's run of the fitted figure is the fit's best probe, handed over and not simulated again
+    fitted = next(r for r in runs if r.plant == "fitted" and (r.case, r.trajectory, r.controller) == FIT_TARGET[:3])
+    assert fitted.metric(FIT_TARGET[3]) == on_disk["fit"]["fitted_value"]
+    assert "I_translation_LQR_fitted" not in simulated and len(simulated) == len(set(simulated))
+    assert (tmp_path / "runs" / "I_translation_LQR_fitted.npz").stat().st_size > 1000
 
 
 # ------------------------------------------------------------------------------ sensitivity's direction
