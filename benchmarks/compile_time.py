@@ -31,6 +31,7 @@ calls = {
     "jacobian_rate": lambda: kernels.jacobian_rate(arrays, p, r, np.zeros((1, 6))),
     "forward_kinematics": lambda: kernels.forward_kinematics(arrays, np.zeros((1, 6)), p, r),
     "decoupled_terms": lambda: kernels.decoupled_terms(model, np.zeros((1, 6)), np.zeros((1, 6)), p, r),
+    "measured_model": lambda: kernels.measured_model(model, np.zeros(6), np.zeros(6), p[0], r[0], 1e-12),
 }
 for name, call in calls.items():
     start = time.perf_counter()

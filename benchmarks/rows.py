@@ -21,7 +21,7 @@ import rss6_pin
 from rss6_pin import jacobian as jac_module
 from rss6_pin import kernels, kinematics
 from rss6_pin.control import JointReference, Measurement
-from rss6_pin.controllers.smc import FK_TOLERANCE_M, SMC, smc_torque
+from rss6_pin.controllers.smc import FK_TOLERANCE_M, SMC, smc_torque_kernel
 from rss6_pin.decoupled import DecoupledModel
 from rss6_pin.exact import ExactModel
 from rss6_pin.motor import Drive
@@ -215,17 +215,18 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         s = state()
         return decoupled.evaluate(s.theta, s.theta_dot, pose=(s.position, s.rotation))
 
-    arrays = kernels.design_arrays(design)
-    warm = [kinematics.as_poses(path[0].position, path[0].rotation)[:2]]
+    warm = [(path[0].position, path[0].rotation)]
+    gains, out = smc.gains.kernel_rows, np.empty((2, 6))
 
     def smc_kernels():
-        """The SMC law on the kernels: FK warm-started at the last pose, the decoupled kernel, smc_torque."""
+        """The SMC period's two compiled calls alone: FK warm-started at the last pose with the decoupled model
+        there (kernels.measured_model), then the law (the SMC's compiled smc_torque)."""
         measurement, reference = calls()
-        theta, rate = measurement.theta_rad[None], measurement.theta_dot[None]
-        warm[0] = kernels.forward_kinematics(arrays, theta, *warm[0], tol_m=FK_TOLERANCE_M, single=True)
-        terms = kernels.decoupled_terms(smc.model, theta, rate, *warm[0])
-        return smc_torque(terms["mass_matrix"][0], terms["bias"][0], measurement.theta_rad - reference.theta_rad,
-                          measurement.theta_dot - reference.theta_dot, reference.theta_ddot, smc.gains)
+        mass, bias, *warm[0] = kernels.measured_model(smc.model, measurement.theta_rad, measurement.theta_dot,
+                                                      *warm[0], FK_TOLERANCE_M)
+        smc_torque_kernel(mass, bias, measurement.theta_rad, reference.theta_rad, measurement.theta_dot,
+                          reference.theta_dot, reference.theta_ddot, gains, out)
+        return out[0]
 
     def decoupled_checked():
         s = state()

@@ -148,6 +148,12 @@ class SMCGains:
             object.__setattr__(self, name, per_joint(name, getattr(self, name), **kw))
         object.__setattr__(self, "sample_time_s", positive_scalar("sample_time_s", self.sample_time_s))
 
+    @property
+    def kernel_rows(self) -> np.ndarray:
+        """[λ; A; F; Φ] per joint, (4, 6), as :func:`smc_torque_kernel` reads them."""
+        return np.array([self.lambda_per_s, self.damping_nms_per_rad, self.switching_gain_nm,
+                         self.boundary_layer_rad_s], dtype=float)
+
     # ------------------------------------------------------------------------- presets
     @classmethod
     def from_switching_gain(
@@ -259,9 +265,9 @@ def smc_torque(
 
 
 @njit(cache=True, error_model="numpy")
-def _law_kernel(mass, bias, theta, theta_ref, theta_dot, theta_dot_ref, theta_ddot_ref, gains, out):
+def smc_torque_kernel(mass, bias, theta, theta_ref, theta_dot, theta_dot_ref, theta_ddot_ref, gains, out):
     """:func:`smc_torque` compiled (the SMC's every period; tested against it to rounding): out[0] = τ, out[1] = s,
-    with ``gains`` rows [λ, A, F, Φ] per joint."""
+    with ``gains`` = :attr:`SMCGains.kernel_rows`."""
     n = theta.shape[0]
     for i in range(n):
         error_rate = theta_dot[i] - theta_dot_ref[i]
@@ -311,9 +317,7 @@ class SMC:
             raise InvalidInputError("variant", variant, f"must be one of {VARIANTS}")
         self.model = DecoupledModel(design, variant)
         self.gains = gains
-        # [λ, A, F, Φ] per joint, as _law_kernel reads them
-        self._gains = np.array([gains.lambda_per_s, gains.damping_nms_per_rad, gains.switching_gain_nm,
-                                gains.boundary_layer_rad_s], dtype=float)
+        self._gains = gains.kernel_rows  # once: the law runs every period
         self.name = name
         self.reset()
 
@@ -371,8 +375,8 @@ class SMC:
             mass, bias = _model_terms(self.model, reference.theta_rad, theta_dot,
                                       (reference.position, reference.rotation))
         out = np.empty((2, 6))
-        _law_kernel(mass, bias, theta, reference.theta_rad, theta_dot, reference.theta_dot, reference.theta_ddot,
-                    self._gains, out)
+        smc_torque_kernel(mass, bias, theta, reference.theta_rad, theta_dot, reference.theta_dot,
+                          reference.theta_ddot, self._gains, out)
         self.last_sliding_variable = out[1]
         return out[0]
 

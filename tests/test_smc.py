@@ -340,13 +340,12 @@ def test_the_compiled_law_is_smc_torque(boundary_layer: float) -> None:
     gains = ctl.SMCGains(lambda_per_s=rng.uniform(5, 30, 6), switching_gain_nm=rng.uniform(0.5, 2, 6),
                          damping_nms_per_rad=rng.uniform(0, 0.5, 6), boundary_layer_rad_s=boundary_layer,
                          eta_nm=0.1, sample_time_s=T_S)
-    controller = ctl.SMC(PAPER, gains)
     for _ in range(5):
         a = rng.normal(size=(6, 6))
         mass, bias = a @ a.T + np.eye(6), rng.normal(size=6)
         theta, theta_ref, rate, rate_ref, acc_ref = rng.normal(scale=0.05, size=(5, 6))
         expected, s = ctl.smc_torque(mass, bias, theta - theta_ref, rate - rate_ref, acc_ref, gains)
         out = np.empty((2, 6))
-        smc_module._law_kernel(mass, bias, theta, theta_ref, rate, rate_ref, acc_ref, controller._gains, out)
+        ctl.smc.smc_torque_kernel(mass, bias, theta, theta_ref, rate, rate_ref, acc_ref, gains.kernel_rows, out)
         np.testing.assert_allclose(out[0], expected, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(out[1], s, rtol=1e-12, atol=1e-15)
