@@ -40,6 +40,8 @@ from .sensitivity import motor_model_specs, sensitivity_figure, sensitivity_rows
 FIT_TARGET = ("I", "translation", "LQR", "mse_x_m2")
 #: The latency search range [s]: from none to ten samples at 1 ms, beyond what any real-time I/O chain adds.
 FIT_RANGE_S = (0.0, 10e-3)
+#: What the feasible frequencies cost, in the scheduler's unit (seconds of LQR closed loop): about 30, measured.
+FREQUENCIES_COST = 30.0
 
 
 @dataclass(frozen=True)
@@ -182,8 +184,10 @@ class _Scheduler:
         self.ready.sort(key=lambda task: task[0])
 
     def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
-        # An SMC sample costs about two LQR samples.
-        self.queue(priority, tag, spec.duration_s * (2.0 if "SMC" in spec.controller else 1.0), run_experiment, spec)
+        # Measured: an SMC sample costs about two LQR samples, and a sample with the Coulomb friction QP three.
+        cost = spec.duration_s * (2.0 if "SMC" in spec.controller else 1.0) * (
+            3.0 if spec.assumptions.coulomb_friction_nm > 0 else 1.0)
+        self.queue(priority, tag, cost, run_experiment, spec)
 
     def run(self, on_result: Callable[[str, tuple, object], None]) -> None:
         with ProcessPoolExecutor(max_workers=self.workers) as pool:
@@ -265,6 +269,7 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     def on_result(tag: str, args: tuple, result) -> None:
         if tag.startswith("figure "):
             figures[tag.removeprefix("figure ")] = result
+            say(tag)
         elif tag == "frequencies":
             frequencies.extend(result)
             say("highest feasible frequencies")
@@ -275,7 +280,7 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
         queue_run(0, "fit", fit_spec(probe, options))
     for spec in options.table_specs(options.assumptions, "declared"):
         queue_run(1, "table", spec)
-    scheduler.queue(2, "frequencies", 0.0, feasible_frequencies, options)
+    scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, options)
     for spec in sensitivity:
         queue_run(2, "sensitivity", spec)
     for spec in motor_model_specs(options.assumptions, options.design, options.window, options.substeps):
