@@ -202,6 +202,93 @@ class _Scheduler:
                     on_result(tag, args, future.result())
 
 
+class _Job:
+    """One reproduction while its tasks run: what is done, and what each finished task queues next."""
+
+    def __init__(self, options: ReproduceOptions, say: Callable[[str], None]) -> None:
+        case, kind, controller, metric = FIT_TARGET
+        self.options, self.say, self.metric = options, say, metric
+        self.search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S,
+                                   options.rounds)
+        self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": []}
+        self.series: dict[str, bytes] = {}
+        self.figures: dict[str, bytes] = {}
+        self.frequencies: list[dict] = []
+        self.scheduler = _Scheduler(options.workers or os.cpu_count() or 1)
+        self.done: dict[RunSpec, tuple[RunResult, bytes | None]] = {}  # every finished simulation, label blanked
+        self.sensitivity = sensitivity_specs(options.assumptions, options.design, options.window, options.substeps)
+        self.round_results: dict[float, float] = {}
+
+    def start(self) -> None:
+        """Queue the critical path first: the fit's first round, the declared tables, then the rest."""
+        options = self.options
+        for probe in self.search.probes():
+            self.queue_run(0, "fit", fit_spec(probe, options))
+        for spec in options.table_specs(options.assumptions, "declared"):
+            self.queue_run(1, "table", spec)
+        self.scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, options)
+        for spec in self.sensitivity:
+            self.queue_run(2, "sensitivity", spec)
+        for spec in motor_model_specs(options.assumptions, options.design, options.window, options.substeps):
+            self.queue_run(2, "motor", spec)
+
+    def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
+        """Queue a run, or hand over at once the result of the same simulation under another label (the fitted
+        plant's run of the fitted figure is the fit's best probe)."""
+        same = self.done.get(dataclasses.replace(spec, plant=""))
+        if same is None:
+            self.scheduler.queue_run(priority, tag, spec)
+        else:
+            self._on_run(tag, spec, dataclasses.replace(same[0], plant=spec.plant), same[1])
+
+    def on_result(self, tag: str, args: tuple, result) -> None:
+        """A finished task: a figure, the feasible frequencies or a run."""
+        if tag.startswith("figure "):
+            self.figures[tag.removeprefix("figure ")] = result
+            self.say(tag)
+        elif tag == "frequencies":
+            self.frequencies.extend(result)
+            self.say("highest feasible frequencies")
+        else:
+            self._on_run(tag, args[0], *result)
+
+    def _on_run(self, tag: str, spec: RunSpec, result: RunResult, npz: bytes | None) -> None:
+        from .reproduction_report import run_figure
+
+        self.done[dataclasses.replace(spec, plant="")] = result, npz
+        self.runs[tag].append(result)
+        if npz is not None and tag in ("table", "motor"):
+            self.series[f"runs/{spec.name}.npz"] = npz
+        self.say(f"{tag:11s} {spec.name:45s} {'ok' if result.finished else 'diverged'}")
+        if tag == "table" and spec.plant == "declared":
+            names = [f"runs/{spec.case}_{spec.trajectory}_{c}_declared.npz" for c in ("LQR", "SMC")]
+            if all(name in self.series for name in names):
+                self.scheduler.queue(0, f"figure errors_case{spec.case}_{spec.trajectory}.png", 0.0, run_figure,
+                                     *(self.series[name] for name in names), spec.case, spec.trajectory, "declared")
+        if tag == "sensitivity" and len(self.runs[tag]) == len(self.sensitivity):
+            self.scheduler.queue(0, "figure sensitivity.png", 0.0, sensitivity_figure,
+                                 sensitivity_rows(self.runs[tag], self.options.assumptions))
+        if tag == "fit":
+            self._on_fit_run(spec, result)
+
+    def _on_fit_run(self, spec: RunSpec, result: RunResult) -> None:
+        """Two probes make a round; then the next round, or the fitted plant's tables."""
+        self.round_results[spec.assumptions.latency_s] = result.metric(self.metric) if result.finished else np.inf
+        if len(self.round_results) < 2:
+            return
+        self.search.update(self.round_results)
+        self.round_results = {}
+        if not self.search.finished:
+            for probe in self.search.probes():
+                self.queue_run(0, "fit", fit_spec(probe, self.options))
+            return
+        latency = self.search.best()[0]
+        if np.isfinite(latency):
+            fitted = dataclasses.replace(self.options.assumptions, latency_s=latency)
+            for run_spec in self.options.table_specs(fitted, "fitted"):
+                self.queue_run(1, "table", run_spec)
+
+
 def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
               progress: Callable[[str], None] | None = None) -> dict:
     """The main job (module docstring): writes tables.json, report.md/.html, PNG figures and runs/*.npz.
@@ -209,85 +296,16 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     The figures are drawn in the pool as soon as their runs are in (a run figure when both controllers of an
     experiment are; the sensitivity figure after the last sensitivity run), beside the remaining runs.
     """
-    from .reproduction_report import run_figure, write_outputs
+    from .reproduction_report import write_outputs
 
     options = options or ReproduceOptions()
     folder = check_output_folder(out)
-    say = progress or (lambda message: None)
-    case, kind, controller, metric = FIT_TARGET
-    search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S, options.rounds)
-    runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": []}
-    series: dict[str, bytes] = {}
-    figures: dict[str, bytes] = {}
-    frequencies: list[dict] = []
-    scheduler = _Scheduler(options.workers or os.cpu_count() or 1)
-    done: dict[RunSpec, tuple[RunResult, bytes | None]] = {}  # every finished simulation, its label blanked
-    sensitivity = sensitivity_specs(options.assumptions, options.design, options.window, options.substeps)
-    round_results: dict[float, float] = {}
-
-    def queue_run(priority: int, tag: str, spec: RunSpec) -> None:
-        """Queue a run, or hand over at once the result of the same simulation under another label (the fitted
-        plant's run of the fitted figure is the fit's best probe)."""
-        same = done.get(dataclasses.replace(spec, plant=""))
-        if same is None:
-            scheduler.queue_run(priority, tag, spec)
-        else:
-            on_run(tag, spec, dataclasses.replace(same[0], plant=spec.plant), same[1])
-
-    def on_run(tag: str, spec: RunSpec, result: RunResult, npz: bytes | None) -> None:
-        nonlocal round_results
-        done[dataclasses.replace(spec, plant="")] = result, npz
-        runs[tag].append(result)
-        if npz is not None and tag in ("table", "motor"):
-            series[f"runs/{spec.name}.npz"] = npz
-        say(f"{tag:11s} {spec.name:45s} {'ok' if result.finished else 'diverged'}")
-        if tag == "table" and spec.plant == "declared":
-            names = [f"runs/{spec.case}_{spec.trajectory}_{c}_declared.npz" for c in ("LQR", "SMC")]
-            if all(name in series for name in names):
-                scheduler.queue(0, f"figure errors_case{spec.case}_{spec.trajectory}.png", 0.0, run_figure,
-                                *(series[name] for name in names), spec.case, spec.trajectory, "declared")
-        if tag == "sensitivity" and len(runs[tag]) == len(sensitivity):
-            scheduler.queue(0, "figure sensitivity.png", 0.0, sensitivity_figure,
-                            sensitivity_rows(runs[tag], options.assumptions))
-        if tag != "fit":
-            return
-        round_results[spec.assumptions.latency_s] = result.metric(metric) if result.finished else np.inf
-        if len(round_results) < 2:
-            return
-        search.update(round_results)
-        round_results = {}
-        if not search.finished:
-            for probe in search.probes():
-                queue_run(0, "fit", fit_spec(probe, options))
-            return
-        latency = search.best()[0]
-        if np.isfinite(latency):
-            fitted = dataclasses.replace(options.assumptions, latency_s=latency)
-            for run_spec in options.table_specs(fitted, "fitted"):
-                queue_run(1, "table", run_spec)
-
-    def on_result(tag: str, args: tuple, result) -> None:
-        if tag.startswith("figure "):
-            figures[tag.removeprefix("figure ")] = result
-            say(tag)
-        elif tag == "frequencies":
-            frequencies.extend(result)
-            say("highest feasible frequencies")
-        else:
-            on_run(tag, args[0], *result)
-
-    for probe in search.probes():
-        queue_run(0, "fit", fit_spec(probe, options))
-    for spec in options.table_specs(options.assumptions, "declared"):
-        queue_run(1, "table", spec)
-    scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, options)
-    for spec in sensitivity:
-        queue_run(2, "sensitivity", spec)
-    for spec in motor_model_specs(options.assumptions, options.design, options.window, options.substeps):
-        queue_run(2, "motor", spec)
-    scheduler.run(on_result)
-    context = dict(options=options, fit=search, frequencies=frequencies, target=FIT_TARGET, fit_range_s=FIT_RANGE_S)
-    return write_outputs(folder, runs, series, figures, context)
+    job = _Job(options, progress or (lambda message: None))
+    job.start()
+    job.scheduler.run(job.on_result)
+    context = dict(options=options, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
+                   fit_range_s=FIT_RANGE_S)
+    return write_outputs(folder, job.runs, job.series, job.figures, context)
 
 
 def feasible_frequencies(options: ReproduceOptions) -> list[dict]:
