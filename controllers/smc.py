@@ -25,9 +25,10 @@ default, as the paper used; or ``"consistent"``) evaluated at the MEASURED state
 (θ, θ̇).  The platform pose it needs comes from forward kinematics of the measured
 θ, warm-started from the pose of the previous sample (the reference pose after a
 :meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
-assembly mode being tracked.  Every period runs on the compiled kernels
-(:func:`rss6_pin.kernels.forward_kinematics`, :func:`rss6_pin.kernels.decoupled_terms`: about 40 µs, against
-about a millisecond through the checked NumPy path they are tested against to rounding).
+assembly mode being tracked.  Every period is two compiled calls: FK with the decoupled model at its pose
+(:func:`rss6_pin.kernels.measured_model`), then the law (:func:`smc_torque_kernel`); about one
+``constraintDynamics`` in all, against about a millisecond through the checked NumPy path they are tested against
+to rounding.
 If forward kinematics fails (``ConvergenceError``) or the measured pose is singular
 (``SingularPoseError``), the model is evaluated at the reference angles θ_d with the reference pose (which closes by
 construction) and the measured rates; the event is logged as a warning, counted in
