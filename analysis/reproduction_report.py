@@ -84,7 +84,7 @@ def _metric(run: RunResult | None, name: str, which: str = "estimated") -> float
 def run_figure(lqr_npz: bytes, smc_npz: bytes, case: str, kind: str, plant: str) -> bytes:
     """Joint errors θ − θ_d and delivered torques over time, LQR beside SMC, from the two runs' ``.npz`` series."""
     fig = new_figure((11, 6.5), layout=None)  # fixed margins: the layout never changes
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.9, bottom=0.15, wspace=0.22, hspace=0.12)
+    fig.subplots_adjust(left=0.085, right=0.985, top=0.9, bottom=0.15, wspace=0.25, hspace=0.12)
     axes = fig.subplots(2, 2, sharex=True)
     for col, (npz, label) in enumerate(zip((lqr_npz, smc_npz), ("LQR", "SMC"), strict=True)):
         data = np.load(io.BytesIO(npz))
