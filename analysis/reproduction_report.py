@@ -235,9 +235,9 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "assumption_reasons": {name: reason for name, _, reason, _ in options.assumptions.rows()},
         "defaults_chosen_before_comparison": True, "quick": options.quick, "duration_fraction": options.fraction,
         "design": dataclasses.asdict(options.design),
-        "runs": [r.to_dict() for r in runs["table"]], "ranking": rank,
+        "runs": [r.to_dict() for r in _in_order(runs["table"])], "ranking": rank,
         "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
-                        "runs": [r.to_dict() for r in runs["sensitivity"]]},
+                        "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
         "fit": fit, "predictions": preds, "motor_model": motor,
         "feasible_frequency": context["frequencies"],
         "closure_residual_max_m": max(finished) if finished else None,
@@ -246,6 +246,11 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
                          **figures, **series, **report.files(),
                          "scene.html": scene_html(options.design, design_label="the reproduction's design")})
     return tables
+
+
+def _in_order(runs: list[RunResult]) -> list[RunResult]:
+    """Runs in a fixed order (plant, case, trajectory, controller), not the pool's order of completion."""
+    return sorted(runs, key=lambda r: (r.plant, r.case, r.trajectory, r.controller))
 
 
 def _json_default(value: object) -> object:
