@@ -6,8 +6,8 @@ Baumgarte stabilisation inside the solve).  It is integrated by one of two schem
 
 - ``"ab2"`` (the default): second order with ONE constrained solve per step.  The smooth part's rate of change
   ḟ is estimated from the previous step, ḟ ≈ (a_n − W_n (τ_n − τ_{n−1}) − a_{n−1}) / h, so that the torque's jump
-  at each sample (the zero-order hold) never enters the extrapolation (W Δτ is one back-substitution with the
-  step's KKT factorisation, :meth:`~rss6_pin.exact.ExactModel.acceleration_response`); then
+  at each sample (the zero-order hold) never enters the extrapolation (W Δτ and W (τ̃ − τ̄) are one
+  back-substitution with the step's KKT factorisation, :meth:`~rss6_pin.exact.StepSolver.responses`); then
 
       v ← v + h a + ½ h² ḟ,     q ← q ⊕ (h v + ½ h² (a + W (τ̃ − τ̄)) + ⅙ h³ ḟ),
 
@@ -26,7 +26,8 @@ The loop, as in the paper's section 5 (its sample time is not given; 1 ms is our
     after latency_s:      the command reaches the drive (a delay of whole samples plus a fraction)
     every plant step:     drive (:class:`~rss6_pin.motor.Drive`: current loop, torque limit, optionally the
                           stepper's d-q electrical equations) → unmodelled effects → constrained dynamics
-                          (:meth:`~rss6_pin.exact.ExactModel.constrained_acceleration`)
+                          (:class:`~rss6_pin.exact.StepSolver`; one compiled call fills its buffers,
+                          :func:`rss6_pin.kernels.plant_load_kernel`)
 
 Optional unmodelled effects (:class:`UnmodelledEffects`, all off by default):
 Coulomb friction at the motors (solved exactly as a box-constrained QP with proxsuite at
