@@ -278,11 +278,11 @@ class Plant:
                 solver.motor_rows, drive)
             current_a, self._i_d = drive[0], drive[4]
             delivered = delivered + drive[2]
-            q, v = self._step(q, v, drive[2])
-        return q, v, current_a, delivered / substeps if substeps > 1 else delivered
+            q, v = self._step(q, v, drive[2], first)
+        return q, v, current_a, delivered / substeps
 
-    def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray):
-        """One plant step of length h, the solver's buffers filled (module docstring)."""
+    def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray, first: bool):
+        """One plant step of length h, the solver's buffers filled (module docstring); ``first``: no previous step."""
         exact, h = self.exact, self._step_s
         a = self._solver.acceleration(q, v)
         if self.settings.integrator == "euler":
@@ -290,7 +290,6 @@ class Plant:
                 a = a + exact.acceleration_response(self._friction(v + h * a))
             v = v + h * a
             return pin.integrate(exact.model, q, h * v), v
-        first = self._previous is None
         responses = self._solver.responses()
         out = np.empty((3, len(a)))
         kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
