@@ -137,7 +137,7 @@ class ScalarSearch:
 
     def update(self, results: dict[float, float]) -> None:
         """Narrow the interval with the two probes' metric values (inf for a diverged run)."""
-        self.tried.update(results)
+        self.tried.update(sorted(results.items()))  # in x's order, whichever probe finished first
         low, high = sorted(results)
         if results[high] < self.target:
             self.lower = high

@@ -98,6 +98,18 @@ def test_scalar_search_treats_a_diverged_run_as_too_much():
     assert (search.lower, search.upper) == (low, high)
 
 
+def test_scalar_search_records_probes_in_order_whichever_finished_first():
+    """The pool returns a round's two probes in either order; the record (tables.json's "tried") must not care."""
+    searches = [ScalarSearch(target=0.04, lower=0.0, upper=1.0, rounds=2) for _ in range(2)]
+    for flip, search in enumerate(searches):
+        while not search.finished:
+            results = [(probe, probe**2) for probe in search.probes()]
+            search.update(dict(results[::-1] if flip else results))
+    order = list(searches[0].tried)
+    assert list(searches[1].tried) == order
+    assert order[0] < order[1] and order[2] < order[3]  # each round's pair in x's order
+
+
 def test_the_highest_feasible_frequency_puts_the_peak_torque_at_the_limit():
     """At ω_max the exact feed-forward torque along the path peaks at the torque limit (to the phase grid)."""
     trajectory = paper_trajectory("I", "orientation")
