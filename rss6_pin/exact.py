@@ -23,6 +23,7 @@ and the payload.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -30,11 +31,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .checks import finite_array, finite_result
+from .checks import SINGULAR_CONDITION, finite_array, finite_result
 from .design import Design, as_design
 from .errors import InvalidInputError
-from .jacobian import PoseKinematics, checked_inverse, pose_kinematics
+from .jacobian import TYPE_ONE_LIMIT, PoseKinematics, checked_inverse, pose_kinematics
 from .kinematics import (
+    Engine,
     as_angles,
     as_poses,
     forward_kinematics,
@@ -120,11 +122,63 @@ class ExactModel:
         self._coupler_bodies = np.array(
             [self.model.frames[int(f)].parentJoint for f in self.chain.coupler_frames]
         )
+        # motor_terms' KKT back-substitution: the six unit motor torques, after the closure rows
+        size = self.data.constraint_chol.constraintDim()
+        self._motor_rows = size + self.chain.motor_v
+        self._unit_motor_torques = np.zeros((size + nv, 6))
+        self._unit_motor_torques[self._motor_rows, np.arange(6)] = 1.0
+        self._no_torque = np.zeros(nv)
+
+    def _compiled(self, engine: Engine) -> bool:
+        """Whether a call runs the compiled path (:mod:`rss6_pin.assembly`): asked for, and a universal joint at
+        A_i (the gimbal variant, a check of the model, always runs the NumPy reference)."""
+        if engine not in ("numba", "numpy"):
+            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+        return engine == "numba" and self.chain.a_joint == "universal"
+
+    @functools.cached_property
+    def _tree_inputs(self) -> tuple:
+        """The design's arguments of :func:`rss6_pin.assembly.tree_state_kernel`."""
+        assembly, kernels = _compiled_modules()
+        arrays, chain = kernels.design_arrays(self.design), self.chain
+        return (arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(self._coupler_home),
+                assembly.leg_indices(chain), chain.platform_q.start, int(chain.platform_v[0]),
+                np.ascontiguousarray(self._home_position))
+
+    @functools.cached_property
+    def _quick_limits(self) -> np.ndarray:
+        """The compiled path's quick tests (:func:`rss6_pin.assembly.platform_state_kernel`): past them the
+        reference decides, as its own cheap tests do (1-norm condition numbers within the limit over the size)."""
+        return np.array([self.design.l1 * self.design.l2 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6,
+                         SINGULAR_CONDITION / 18])
 
     # ------------------------------------------------------------------ assembly
-    def assemble(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None) -> State:
-        """Put every joint on the constraint manifold for a platform pose and twist."""
-        return self._assemble(self._pose(position, rotation), twist)
+    def assemble(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None,
+                 engine: Engine = "numba") -> State:
+        """Put every joint on the constraint manifold for a platform pose and twist.
+
+        ``engine`` is the compiled assembly (default; :func:`rss6_pin.assembly.tree_state_kernel`) or the NumPy
+        reference it is tested against to rounding (Pinocchio's frame Jacobians and an 18 × 18 solve).
+        """
+        if not self._compiled(engine):
+            return self._assemble(self._pose(position, rotation), twist)
+        return self._platform_state(position, rotation, twist, type_one=False, type_two=False)[0]
+
+    def _compiled_state(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray, rates: np.ndarray,
+                        motor_rates: bool) -> State | None:
+        """The state of :func:`rss6_pin.assembly.tree_state_kernel` (rates θ̇ if ``motor_rates``, else the world
+        twist), or None where a closure block is too badly conditioned to decide here (the reference decides)."""
+        assembly, kernels = _compiled_modules()
+        plain = kernels.plain
+        q, v, rates = np.empty(self.model.nq), np.zeros(self.model.nv), plain(rates)
+        status, closure_m, closure_mps = assembly.tree_state_kernel(
+            *self._tree_inputs, plain(theta), plain(p), plain(r), rates, motor_rates, self._quick_limits[2], q, v)
+        if status != assembly.ASSEMBLED:
+            return None
+        local = v[self.chain.platform_v]
+        twist = np.concatenate([r @ local[:3], r @ local[3:]]) if motor_rates else rates.copy()
+        return State(q=q, v=v, theta=theta, theta_dot=v[self.chain.motor_v], position=p, rotation=r, twist=twist,
+                     closure_position_m=closure_m, closure_velocity_mps=closure_mps)
 
     def _pose(self, position: ArrayLike, rotation: ArrayLike) -> PoseKinematics:
         """The kinematics of one platform pose (inverse kinematics once, J on demand)."""
@@ -143,12 +197,17 @@ class ExactModel:
         theta_rad: ArrayLike,
         theta_dot: ArrayLike | None = None,
         guess: tuple[ArrayLike, ArrayLike] | None = None,
+        engine: Engine = "numba",
     ) -> State:
-        """Put every joint on the constraint manifold for motor angles and rates (FK by Newton)."""
+        """Put every joint on the constraint manifold for motor angles and rates (FK by Newton); ``engine`` as
+        in :meth:`assemble`."""
         theta, _ = as_angles(theta_rad)
         theta = theta[0]
         rate = np.zeros(6) if theta_dot is None else _vector6(theta_dot, "theta_dot")
         p, r = forward_kinematics(self.design, theta, guess=guess)
+        state = self._compiled_state(theta, p, r, rate, motor_rates=True) if self._compiled(engine) else None
+        if state is not None:
+            return state
         q = self._configuration(theta, p, r)
         s, _, rows = self._projection(q, np.zeros(self.model.nv), "motor", r)
         return self._state(q, s @ rate, theta, p, r, rows)
@@ -266,7 +325,8 @@ class ExactModel:
         bias = pin.rnea(self.model, self.data, state.q, state.v, a0)
         return s.T @ mass @ s, s.T @ bias
 
-    def motor_dynamics(self, theta_rad: ArrayLike, theta_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    def motor_dynamics(self, theta_rad: ArrayLike, theta_dot: ArrayLike,
+                       engine: Engine = "numba") -> tuple[np.ndarray, np.ndarray]:
         """Exact dynamics seen by the motors: τ = M(θ) θ̈ + h(θ, θ̇).
 
         Returns
@@ -276,11 +336,25 @@ class ExactModel:
         h : ndarray, shape (6,)
             Gravity, payload, Coriolis/centrifugal and viscous friction K_v θ̇ [N·m].
         """
-        mass, bias = self.motor_terms(self.assemble_motors(theta_rad, theta_dot))
+        mass, bias = self.motor_terms(self.assemble_motors(theta_rad, theta_dot, engine=engine), engine)
         return mass, finite_result("motor_dynamics bias h", bias)
 
-    def motor_terms(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """(M, h) of :meth:`motor_dynamics` for an already assembled state (no FK)."""
+    def motor_terms(self, state: State, engine: Engine = "numba") -> tuple[np.ndarray, np.ndarray]:
+        """(M, h) of :meth:`motor_dynamics` for an already assembled state (no FK).
+
+        ``engine="numba"`` (default) reads them off one ``constraintDynamics`` at τ = 0 and the back-substitution
+        of the six unit motor torques (:func:`rss6_pin.assembly.motor_space_kernel`); ``"numpy"`` is the
+        reference it is tested against, the tangent-space projection Sᵀ M S, Sᵀ(M a₀ + b).
+        """
+        if self._compiled(engine):
+            assembly = _compiled_modules()[0]
+            acceleration = pin.constraintDynamics(self.model, self.data, state.q, state.v, self._no_torque,
+                                                  self.chain.constraints, self.constraint_data, self.prox_settings)
+            solved = self.data.constraint_chol.solve(self._unit_motor_torques)
+            mass, bias = np.empty((6, 6)), np.empty(6)
+            if assembly.motor_space_kernel(solved, self._motor_rows, acceleration, self.chain.motor_v,
+                                           self.design.viscous_friction, state.theta_dot, mass, bias):
+                return mass, bias
         mass, bias = self._projected(state, "motor")
         return mass, bias + self.design.viscous_friction * state.theta_dot
 
@@ -289,14 +363,49 @@ class ExactModel:
         return self.motor_dynamics(theta_rad, np.zeros(6))[1]
 
     def platform_dynamics(
-        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike
+        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, engine: Engine = "numba"
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Exact dynamics in platform coordinates: Jᵀτ = M_x ξ̇ + h_x (world twist ξ)."""
-        mass, bias, _ = self._platform_terms(self._pose(position, rotation), twist)
-        return mass, bias
+        """Exact dynamics in platform coordinates: Jᵀτ = M_x ξ̇ + h_x (world twist ξ).
+
+        Compiled (default): M_x = Jᵀ M J and h_x = Jᵀ(M J̇ ξ + h) from the motor-space terms (θ̇ = J ξ,
+        θ̈ = J ξ̇ + J̇ ξ); ``engine="numpy"`` projects the tree dynamics on the platform's twist directly.
+        """
+        if not self._compiled(engine):
+            mass, bias, _ = self._platform_terms(self._pose(position, rotation), twist)
+            return mass, bias
+        state, jac, jac_dot = self._platform_state(position, rotation, twist, type_one=True, type_two=False)
+        mass, bias = self.motor_terms(state)
+        return jac.T @ mass @ jac, jac.T @ (mass @ (jac_dot @ state.twist) + bias)
+
+    def _platform_state(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None,
+                        type_one: bool, type_two: bool) -> tuple[State, np.ndarray, np.ndarray]:
+        """The compiled path's state of a platform pose and twist, with J and J̇ there, in one compiled call
+        (:func:`rss6_pin.assembly.platform_state_kernel`).  Refuses a type I pose if ``type_one`` and a type II
+        one (J not invertible) if ``type_two``; where the kernel's quick tests cannot decide, the reference does
+        (and names the singularity)."""
+        assembly, kernels = _compiled_modules()
+        plain = kernels.plain
+        p, r, _ = as_poses(position, rotation)
+        xi = np.zeros(6) if twist is None else _vector6(twist, "twist")
+        theta, gamma, jq, jac, jac_dot = (np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6, 6)),
+                                          np.empty((1, 6, 6)))
+        q, v = np.empty(self.model.nq), np.zeros(self.model.nv)
+        status, closure_m, closure_mps = assembly.platform_state_kernel(
+            *self._tree_inputs, plain(p[0]), plain(r[0]), plain(xi), self._quick_limits, theta, gamma, jq, jac,
+            jac_dot, q, v)
+        if status != assembly.ASSEMBLED:
+            kin = self._pose(p[0], r[0]).with_twist(self.design, xi[None])  # names an unreachable leg
+            if type_one:
+                kin.check_type_one(self.design)
+            if type_two:
+                kin.jacobian_inverse()
+            return self._assemble(kin, xi), kin.jacobian[0], kin.jacobian_dot[0]
+        state = State(q=q, v=v, theta=theta[0], theta_dot=v[self.chain.motor_v], position=p[0], rotation=r[0],
+                      twist=xi, closure_position_m=closure_m, closure_velocity_mps=closure_mps)
+        return state, jac[0], jac_dot[0]
 
     def _platform_terms(self, kin: PoseKinematics, twist: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """M_x, h_x and J of one pose's kinematics ``kin`` and a twist."""
+        """M_x, h_x and J of one pose's kinematics ``kin`` and a twist (the reference: projected tree dynamics)."""
         state = self._assemble(kin, twist)
         mass, bias = self._projected(state, "platform")
         kin.check_type_one(self.design)
@@ -304,9 +413,13 @@ class ExactModel:
         return mass, bias + jac.T @ (self.design.viscous_friction * state.theta_dot), jac
 
     def inverse_dynamics(
-        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, twist_dot: ArrayLike
+        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, twist_dot: ArrayLike,
+        engine: Engine = "numba",
     ) -> np.ndarray:
         """Motor torques [N·m] that produce the platform motion (pose, ξ, ξ̇ = [p̈; ω̇]).
+
+        Compiled (default): τ = M θ̈ + h with θ̈ = J ξ̇ + J̇ ξ (Eq. 18) and the motor-space terms of
+        :meth:`motor_terms`; ``engine="numpy"``: Jᵀτ = M_x ξ̇ + h_x solved for τ with the projected platform terms.
 
         Raises
         ------
@@ -316,6 +429,12 @@ class ExactModel:
             If the torques overflow (rates beyond the float range of the model).
         """
         twist_dot = _vector6(twist_dot, "twist_dot")
+        if self._compiled(engine):
+            state, jac, jac_dot = self._platform_state(position, rotation, twist, type_one=True, type_two=True)
+            mass, bias = self.motor_terms(state)
+            with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+                torque = mass @ (jac @ twist_dot + jac_dot @ state.twist) + bias
+            return finite_result("inverse_dynamics torque", torque)
         kin = self._pose(position, rotation)
         mass, bias, jac = self._platform_terms(kin, twist)
         kin.jacobian_inverse()  # refuses a type II singularity: Jᵀ τ = M_x ξ̇ + h_x has no unique τ there
@@ -335,9 +454,11 @@ class ExactModel:
         )
 
     def forward_dynamics(
-        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, tau: ArrayLike
+        self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike, tau: ArrayLike, engine: Engine = "numba"
     ) -> np.ndarray:
         """Platform acceleration ξ̇ = [p̈; ω̇] (world frame) under motor torques τ [N·m].
+
+        One ``constraintDynamics`` at the assembled state; ``engine`` chooses the assembly (:meth:`assemble`).
 
         Raises
         ------
@@ -347,10 +468,13 @@ class ExactModel:
             If the acceleration overflows (torques or rates beyond the float range of the model).
         """
         tau = _vector6(tau, "tau")
-        kin = self._pose(position, rotation)
-        kin.check_type_one(self.design)
-        kin.jacobian_inverse()  # refuses a type II singularity: the platform is not held there
-        state = self._assemble(kin, twist)
+        if self._compiled(engine):
+            state = self._platform_state(position, rotation, twist, type_one=True, type_two=True)[0]
+        else:
+            kin = self._pose(position, rotation)
+            kin.check_type_one(self.design)
+            kin.jacobian_inverse()  # refuses a type II singularity: the platform is not held there
+            state = self._assemble(kin, twist)
         ddq = self.tree_acceleration(state, tau)
         idx = self.chain.platform_v
         return finite_result("forward_dynamics acceleration", twist_dot_from_local(state.rotation, state.v[idx],
@@ -404,7 +528,7 @@ class ExactModel:
         The motor block of the constrained inverse inertia, read from the inverse of the KKT matrix that
         the last solve factorised: exactly M(θ)⁻¹ of :meth:`motor_dynamics` at that configuration.
         """
-        chol = self.data.constraint_chol
+        chol = self._stepping.data.constraint_chol
         size = chol.constraintDim()
         motors = self.chain.motor_v
         return chol.inverse()[size:, size:][np.ix_(motors, motors)]
@@ -421,7 +545,7 @@ class ExactModel:
         columns = torque.reshape(len(torque), -1)
         rhs = np.zeros((self._stepping.size + self.model.nv, columns.shape[1]))
         rhs[self._stepping.motor_rows] = columns
-        response = self.data.constraint_chol.solve(rhs)[self._stepping.size:]
+        response = self._stepping.data.constraint_chol.solve(rhs)[self._stepping.size:]
         return response.reshape((self.model.nv, *torque.shape[1:]))  # one column comes back as a vector
 
     def step_closure_residual_m(self) -> float:
@@ -442,24 +566,38 @@ class StepSolver:
     def __init__(self, exact: ExactModel, frequency_hz: float, chain: ClosedChainModel) -> None:
         self.frequency_hz = frequency_hz
         self.constraints, self.datas = chain.constraints, chain.create_constraint_data()
-        self._model, self._data, self._settings = exact.model, exact.data, exact.prox_settings
-        pin.initConstraintDynamics(self._model, self._data, self.constraints, self.datas)
-        self.size = self._data.constraint_chol.constraintDim()
+        self._model, self._settings = exact.model, exact.prox_settings
+        self.data = self._model.createData()  # its own: the exact model's solves in between leave it as it was
+        pin.initConstraintDynamics(self._model, self.data, self.constraints, self.datas)
+        self.size = self.data.constraint_chol.constraintDim()
         self.motor_rows = self.size + exact.chain.motor_v
         self.tau_tree = np.zeros(self._model.nv)
         self.rhs = np.zeros((self.size + self._model.nv, 2))
 
     def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Tree acceleration (nv,) under :attr:`tau_tree` (exact KKT, mu = 0)."""
-        return pin.constraintDynamics(self._model, self._data, q, v, self.tau_tree, self.constraints, self.datas,
+        return pin.constraintDynamics(self._model, self.data, q, v, self.tau_tree, self.constraints, self.datas,
                                       self._settings)
 
     def responses(self) -> np.ndarray:
         """The tree accelerations (nv, 2) the two torque columns of :attr:`rhs` add at the last solve."""
-        return self._data.constraint_chol.solve(self.rhs)[self.size:]
+        return self.data.constraint_chol.solve(self.rhs)[self.size:]
+
+
+@functools.cache
+def _compiled_modules():
+    """(rss6_pin.assembly, rss6_pin.kernels), imported on first use (they import numba), then one cached call."""
+    from . import assembly, kernels
+
+    return assembly, kernels
 
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
+    """``value`` as a finite float vector of shape (6,); the common case (such an array already) is checked by a
+    compiled test in well under a µs, anything else by the NumPy checks that name what is wrong."""
+    if type(value) is np.ndarray and value.shape == (6,) and value.dtype == np.float64:
+        if value.flags.c_contiguous and _compiled_modules()[1].finite_kernel(value):
+            return value
     array = finite_array(field, value)
     if array.shape != (6,):
         raise InvalidInputError(field, array.shape, "must have shape (6,)")

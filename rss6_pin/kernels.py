@@ -201,42 +201,46 @@ def jacobian_rate_kernel(geometry, l1, l2, position, rotation, twist, branch, th
 
 
 @njit(cache=True, error_model="numpy")
-def _inverse6(a, out):
-    """out ← a⁻¹ for a 6 × 6 ``a`` (Gauss-Jordan, partial pivoting; ``a`` is not changed); False if singular."""
+def invert(a, out):
+    """out ← a⁻¹ for a square ``a`` (Gauss-Jordan, partial pivoting; ``a`` is not changed); False if singular.
+
+    Row operations skip rows with a zero in the pivot's column, so a block-diagonal or sparse ``a`` is cheap.
+    """
+    n = a.shape[0]
     work = a.copy()
-    for i in range(6):
-        for j in range(6):
+    for i in range(n):
+        for j in range(n):
             out[i, j] = 1.0 if i == j else 0.0
-    for c in range(6):
+    for c in range(n):
         pivot = c
-        for i in range(c + 1, 6):
+        for i in range(c + 1, n):
             if abs(work[i, c]) > abs(work[pivot, c]):
                 pivot = i
         if work[pivot, c] == 0.0:
             return False
-        for j in range(6):
+        for j in range(n):
             work[c, j], work[pivot, j] = work[pivot, j], work[c, j]
             out[c, j], out[pivot, j] = out[pivot, j], out[c, j]
         scale = 1.0 / work[c, c]
-        for j in range(6):
+        for j in range(n):
             work[c, j] *= scale
             out[c, j] *= scale
-        for i in range(6):
+        for i in range(n):
             if i != c and work[i, c] != 0.0:
                 factor = work[i, c]
-                for j in range(6):
+                for j in range(n):
                     work[i, j] -= factor * work[c, j]
                     out[i, j] -= factor * out[c, j]
     return True
 
 
 @njit(cache=True, error_model="numpy")
-def _one_norm(a):
-    """max column sum of |a| (the 1-norm of a 6 × 6 matrix)."""
+def one_norm(a):
+    """max column sum of |a| (the 1-norm of a matrix)."""
     worst = 0.0
-    for j in range(6):
+    for j in range(a.shape[1]):
         column = 0.0
-        for i in range(6):
+        for i in range(a.shape[0]):
             column += abs(a[i, j])
         worst = max(worst, column)
     return worst
@@ -411,10 +415,10 @@ def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_p
         for i in range(6):
             for j in range(6):
                 jac[i, j] = jx[i, j] / jq[i]
-        if not _inverse6(jac, jac_inv):
+        if not invert(jac, jac_inv):
             out1[n, 1] = np.inf
             continue
-        out1[n, 1] = _one_norm(jac) * _one_norm(jac_inv)
+        out1[n, 1] = one_norm(jac) * one_norm(jac_inv)
         for i in range(6):
             twist[i] = 0.0
             for j in range(6):

@@ -25,7 +25,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("ground", ("errors", "files", "checks", "paper", "tables")),
     ("parameters", ("design",)),
     ("geometry and kinematics", ("rotations", "kinematics", "jacobian", "kernels", "workspace", "trajectory", "urdf")),
-    ("models", ("model", "exact", "decoupled", "single_link", "motor", "loads", "mjcf")),
+    ("models", ("model", "assembly", "exact", "decoupled", "single_link", "motor", "loads", "mjcf")),
     ("simulation", ("assumptions", "control", "simulation")),
     ("scenes", ("scene", "meshcat_page", "viewer", "replay", "live", "browser", "pixels", "export", "views")),
     ("controllers", ("controllers.*",)),

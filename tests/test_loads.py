@@ -132,6 +132,7 @@ def test_pinocchio_recursive_newton_euler_agrees_with_the_loads(exact_offset):
         tau = rng.uniform(-0.5, 0.5, 6)
         loads = exact.joint_loads(state, tau)
         ddq = exact.tree_acceleration(state, tau)
+        pin.updateFramePlacements(model, data)  # the solve placed the joints at state.q; the frames follow them
         world = [pin.Force.Zero() for _ in range(model.njoints)]
         for i, (fc, fp) in enumerate(zip(exact.chain.coupler_frames, exact.chain.platform_frames, strict=True)):
             force, point = loads.platform_force_n[i], data.oMf[int(fp)].translation
