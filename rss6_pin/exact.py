@@ -9,9 +9,16 @@ choices of the six independent velocities give the two faces of one model:
 
 Both are tangent-space (null-space) projections of the tree dynamics: with
 v = S u for the independent velocities u (G S = 0) and a = S u̇ + a₀
-(G a₀ = −Ġv), the projected equations are Sᵀ(M a + b) = Sᵀ τ_joints.  Forward
-dynamics go through ``pinocchio.constraintDynamics`` with zero proximal
+(G a₀ = −Ġv), the projected equations are Sᵀ(M a + b) = Sᵀ τ_joints.  The time
+stepping goes through ``pinocchio.constraintDynamics`` with zero proximal
 regularisation (mu = 0), which is then an exact KKT solve.
+
+Two implementations of each call, one idea each: the compiled one (default,
+:mod:`rss6_pin.assembly`: G, S and a₀ from the geometry in one kernel, then one
+RNEA/CRBA, or M and h read off one KKT solve) and the NumPy reference
+(``engine="numpy"``: G from Pinocchio's frame Jacobians, an 18 × 18 solve, the
+projection in NumPy), which the tests compare to rounding.  The gimbal variant
+always runs the reference.
 
 Conventions (SPEC): twists ξ = [v; ω] of the platform origin in the world
 frame, ξ̇ = [p̈; ω̇] their plain time derivative.  Pinocchio's free-flyer
@@ -26,6 +33,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -33,9 +41,10 @@ from numpy.typing import ArrayLike
 
 from .checks import SINGULAR_CONDITION, finite_array, finite_result
 from .design import Design, as_design
-from .errors import InvalidInputError
+from .errors import InvalidInputError, SingularPoseError
 from .jacobian import TYPE_ONE_LIMIT, PoseKinematics, checked_inverse, pose_kinematics
 from .kinematics import (
+    MAX_COORDINATE_M,
     Engine,
     as_angles,
     as_poses,
@@ -46,7 +55,7 @@ from .kinematics import (
     track_rotations,
 )
 from .model import ClosedChainModel, build_model
-from .rotations import cross
+from .rotations import ORTHONORMAL_TOL, cross
 from .urdf import AJoint, coupler_frames
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -81,6 +90,18 @@ class State:
     twist: np.ndarray
     closure_position_m: float
     closure_velocity_mps: float
+
+
+class PlatformState(NamedTuple):
+    """An assembled state of a platform pose and twist with what the platform calls need there: J (6, 6), J⁻¹
+    (None unless a type II pose was refused), and the tangent map S (nv, 6) with its drift a₀ (nv,): v = S ξ and
+    a = S ξ̇ + a₀ on the closures (ξ̇ = [p̈; ω̇])."""
+
+    state: State
+    jacobian: np.ndarray
+    jacobian_inverse: np.ndarray | None
+    tangent: np.ndarray
+    drift: np.ndarray
 
 
 def twist_dot_from_local(rotation: np.ndarray, v_local: np.ndarray, a_local: np.ndarray) -> np.ndarray:
@@ -150,7 +171,7 @@ class ExactModel:
         """The compiled path's quick tests (:func:`rss6_pin.assembly.platform_state_kernel`): past them the
         reference decides, as its own cheap tests do (1-norm condition numbers within the limit over the size)."""
         return np.array([self.design.l1 * self.design.l2 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6,
-                         SINGULAR_CONDITION / 18])
+                         SINGULAR_CONDITION / 18, MAX_COORDINATE_M, ORTHONORMAL_TOL])
 
     # ------------------------------------------------------------------ assembly
     def assemble(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None,
@@ -162,23 +183,37 @@ class ExactModel:
         """
         if not self._compiled(engine):
             return self._assemble(self._pose(position, rotation), twist)
-        return self._platform_state(position, rotation, twist, type_one=False, type_two=False)[0]
+        return self._platform_state(position, rotation, twist, type_one=False, type_two=False).state
 
-    def _compiled_state(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray, rates: np.ndarray,
-                        motor_rates: bool) -> State | None:
-        """The state of :func:`rss6_pin.assembly.tree_state_kernel` (rates θ̇ if ``motor_rates``, else the world
-        twist), or None where a closure block is too badly conditioned to decide here (the reference decides)."""
+    def _compiled_motor_state(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray,
+                              theta_dot: np.ndarray) -> tuple[State, np.ndarray, np.ndarray] | None:
+        """The state of :func:`rss6_pin.assembly.tree_state_kernel` at motor rates θ̇, with its tangent map S
+        (v = S θ̇) and drift a₀; None where a closure block is too badly conditioned to decide here (the reference
+        decides)."""
         assembly, kernels = _compiled_modules()
         plain = kernels.plain
-        q, v, rates = np.empty(self.model.nq), np.zeros(self.model.nv), plain(rates)
+        q, v, rates = np.empty(self.model.nq), np.zeros(self.model.nv), plain(theta_dot)
+        tangent, drift = np.empty((self.model.nv, 6)), np.empty(self.model.nv)
         status, closure_m, closure_mps = assembly.tree_state_kernel(
-            *self._tree_inputs, plain(theta), plain(p), plain(r), rates, motor_rates, self._quick_limits[2], q, v)
+            *self._tree_inputs, plain(theta), plain(p), plain(r), rates, True, self._quick_limits[2], q, v,
+            tangent, drift)
         if status != assembly.ASSEMBLED:
             return None
-        local = v[self.chain.platform_v]
-        twist = np.concatenate([r @ local[:3], r @ local[3:]]) if motor_rates else rates.copy()
-        return State(q=q, v=v, theta=theta, theta_dot=v[self.chain.motor_v], position=p, rotation=r, twist=twist,
-                     closure_position_m=closure_m, closure_velocity_mps=closure_mps)
+        twist = (v[self.chain.platform_v].reshape(2, 3) @ r.T).ravel()  # [R v; R ω] of the local [v; ω]
+        state = State(q=q, v=v, theta=theta, theta_dot=v[self.chain.motor_v], position=p, rotation=r, twist=twist,
+                      closure_position_m=closure_m, closure_velocity_mps=closure_mps)
+        return state, tangent, drift
+
+    def _forward_kinematics(self, theta: np.ndarray, guess: tuple[ArrayLike, ArrayLike] | None,
+                            engine: Engine) -> tuple[np.ndarray, np.ndarray]:
+        """The platform pose at validated θ (6,), by :func:`rss6_pin.kinematics.forward_kinematics` (its
+        defaults), from home straight through the compiled kernel where it can."""
+        if guess is not None or not self._compiled(engine):
+            return forward_kinematics(self.design, theta, guess=guess)
+        kernels = _compiled_modules()[1]
+        p, r = kernels.forward_kinematics(kernels.design_arrays(self.design), kernels.plain(theta[None]),
+                                          self._home_position, np.eye(3), single=True)
+        return p[0], r[0]
 
     def _pose(self, position: ArrayLike, rotation: ArrayLike) -> PoseKinematics:
         """The kinematics of one platform pose (inverse kinematics once, J on demand)."""
@@ -204,10 +239,10 @@ class ExactModel:
         theta, _ = as_angles(theta_rad)
         theta = theta[0]
         rate = np.zeros(6) if theta_dot is None else _vector6(theta_dot, "theta_dot")
-        p, r = forward_kinematics(self.design, theta, guess=guess)
-        state = self._compiled_state(theta, p, r, rate, motor_rates=True) if self._compiled(engine) else None
-        if state is not None:
-            return state
+        p, r = self._forward_kinematics(theta, guess, engine)
+        tree = self._compiled_motor_state(theta, p, r, rate) if self._compiled(engine) else None
+        if tree is not None:
+            return tree[0]
         q = self._configuration(theta, p, r)
         s, _, rows = self._projection(q, np.zeros(self.model.nv), "motor", r)
         return self._state(q, s @ rate, theta, p, r, rows)
@@ -336,7 +371,18 @@ class ExactModel:
         h : ndarray, shape (6,)
             Gravity, payload, Coriolis/centrifugal and viscous friction K_v θ̇ [N·m].
         """
-        mass, bias = self.motor_terms(self.assemble_motors(theta_rad, theta_dot, engine=engine), engine)
+        state = self.assemble_motors(theta_rad, theta_dot, engine="numpy") if not self._compiled(engine) else None
+        if state is None:
+            theta, _ = as_angles(theta_rad)
+            rate = _vector6(theta_dot, "theta_dot")
+            tree = self._compiled_motor_state(theta[0], *self._forward_kinematics(theta[0], None, engine), rate)
+            if tree is None:  # the reference decides
+                state = self.assemble_motors(theta[0], rate, engine="numpy")
+        if state is not None:
+            mass, bias = self.motor_terms(state, engine="numpy")
+            return mass, finite_result("motor_dynamics bias h", bias)
+        mass, bias = np.empty((6, 6)), np.empty(6)
+        self._projected_solve(tree[0], np.eye(6), tree[1], tree[2], np.empty(0), mass, bias)
         return mass, finite_result("motor_dynamics bias h", bias)
 
     def motor_terms(self, state: State, engine: Engine = "numba") -> tuple[np.ndarray, np.ndarray]:
@@ -367,42 +413,65 @@ class ExactModel:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Exact dynamics in platform coordinates: Jᵀτ = M_x ξ̇ + h_x (world twist ξ).
 
-        Compiled (default): M_x = Jᵀ M J and h_x = Jᵀ(M J̇ ξ + h) from the motor-space terms (θ̇ = J ξ,
-        θ̈ = J ξ̇ + J̇ ξ); ``engine="numpy"`` projects the tree dynamics on the platform's twist directly.
+        The tree dynamics projected on the twist (M_x = Sᵀ M S, h_x = Sᵀ(M a₀ + b) + Jᵀ K_v θ̇ with v = S ξ and
+        a = S ξ̇ + a₀ on the closures), S and a₀ compiled (:func:`rss6_pin.assembly.tree_state_kernel`) or, with
+        ``engine="numpy"``, from Pinocchio's frame Jacobians (the reference).
         """
         if not self._compiled(engine):
             mass, bias, _ = self._platform_terms(self._pose(position, rotation), twist)
             return mass, bias
-        state, jac, jac_dot = self._platform_state(position, rotation, twist, type_one=True, type_two=False)
-        mass, bias = self.motor_terms(state)
-        return jac.T @ mass @ jac, jac.T @ (mass @ (jac_dot @ state.twist) + bias)
+        mass_x, bias_x = np.empty((6, 6)), np.empty(6)
+        platform = self._platform_state(position, rotation, twist, type_one=True, type_two=False)
+        self._projected_solve(platform.state, platform.jacobian, platform.tangent, platform.drift, np.empty(0), mass_x,
+                              bias_x)
+        return mass_x, bias_x
 
     def _platform_state(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None,
-                        type_one: bool, type_two: bool) -> tuple[State, np.ndarray, np.ndarray]:
-        """The compiled path's state of a platform pose and twist, with J and J̇ there, in one compiled call
-        (:func:`rss6_pin.assembly.platform_state_kernel`).  Refuses a type I pose if ``type_one`` and a type II
-        one (J not invertible) if ``type_two``; where the kernel's quick tests cannot decide, the reference does
-        (and names the singularity)."""
+                        type_one: bool, type_two: bool) -> PlatformState:
+        """The compiled path's state of a platform pose and twist, with J, J⁻¹, S and a₀ there, in one compiled
+        call (:func:`rss6_pin.assembly.platform_state_kernel`).  Refuses a type I pose if ``type_one`` and a type
+        II one (J not invertible) if ``type_two``; where the kernel's quick tests cannot decide, the reference
+        does (and names the singularity)."""
         assembly, kernels = _compiled_modules()
-        plain = kernels.plain
-        p, r, _ = as_poses(position, rotation)
-        xi = np.zeros(6) if twist is None else _vector6(twist, "twist")
-        theta, gamma, jq, jac, jac_dot = (np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6, 6)),
-                                          np.empty((1, 6, 6)))
-        q, v = np.empty(self.model.nq), np.zeros(self.model.nv)
+        xi = np.zeros(6) if twist is None else twist
+        p, r = (position, rotation) if _plain(position, (3,)) and _plain(rotation, (3, 3)) and _plain(xi, (6,)) else (
+            None, None)
+        if p is None:  # the NumPy checks, which name what is wrong
+            p, r = (kernels.plain(a[0]) for a in as_poses(position, rotation)[:2])
+            xi = kernels.plain(_vector6(xi, "twist"))
+        theta, gamma, jq, jac = np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6, 6))
+        jac_inv, q, v, s, a0 = (np.empty((6, 6)), np.empty(self.model.nq), np.zeros(self.model.nv),
+                                np.zeros((self.model.nv, 6)), np.zeros(self.model.nv))
         status, closure_m, closure_mps = assembly.platform_state_kernel(
-            *self._tree_inputs, plain(p[0]), plain(r[0]), plain(xi), self._quick_limits, theta, gamma, jq, jac,
-            jac_dot, q, v)
+            *self._tree_inputs, p, r, xi, self._quick_limits, theta, gamma, jq, jac, jac_inv, q, v, s, a0)
         if status != assembly.ASSEMBLED:
-            kin = self._pose(p[0], r[0]).with_twist(self.design, xi[None])  # names an unreachable leg
+            p, r = (a[0] for a in as_poses(p, r)[:2])  # names a bad input ...
+            xi = _vector6(xi, "twist")
+            kin = self._pose(p, r)  # ... or an unreachable leg
             if type_one:
                 kin.check_type_one(self.design)
-            if type_two:
-                kin.jacobian_inverse()
-            return self._assemble(kin, xi), kin.jacobian[0], kin.jacobian_dot[0]
-        state = State(q=q, v=v, theta=theta[0], theta_dot=v[self.chain.motor_v], position=p[0], rotation=r[0],
-                      twist=xi, closure_position_m=closure_m, closure_velocity_mps=closure_mps)
-        return state, jac[0], jac_dot[0]
+            jac_inv = kin.jacobian_inverse()[0] if type_two else None
+            state = self._assemble(kin, xi)
+            s, a0, _ = self._projection(state.q, state.v, "platform", state.rotation)
+            return PlatformState(state, kin.jacobian[0], jac_inv, s, a0)
+        state = State(q=q, v=v, theta=theta[0], theta_dot=v[self.chain.motor_v], position=p.copy(), rotation=r.copy(),
+                      twist=xi.copy(), closure_position_m=closure_m, closure_velocity_mps=closure_mps)
+        return PlatformState(state, jac[0], jac_inv, s, a0)
+
+    def _projected_solve(self, state: State, jacobian: np.ndarray, tangent: np.ndarray, drift: np.ndarray,
+                         tau: np.ndarray, mass_out: np.ndarray, bias_out: np.ndarray) -> np.ndarray:
+        """The tree dynamics projected on the rates u of ``tangent`` S (v = S u, a = S u̇ + a₀ with a₀ ``drift``):
+        Sᵀ M S and Sᵀ(M a₀ + b) + Jᵀ K_v θ̇ written into ``mass_out`` and ``bias_out`` (θ̇ = J u; J is the identity
+        for motor rates); for torques ``tau`` (6,), also the u̇ they produce (Sᵀ M S u̇ = Jᵀ τ − bias)."""
+        model, data = self.model, self.data
+        mass = pin.crba(model, data, state.q)
+        force = pin.rnea(model, data, state.q, state.v, drift)
+        rates_dot = np.empty(6)
+        if not _compiled_modules()[0].projected_terms_kernel(tangent, mass, force, jacobian,
+                                                            self.design.viscous_friction, state.theta_dot, tau,
+                                                            mass_out, bias_out, rates_dot):
+            raise SingularPoseError("type II (M_x = Jᵀ M J not invertible)", np.inf, SINGULAR_CONDITION)
+        return rates_dot
 
     def _platform_terms(self, kin: PoseKinematics, twist: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """M_x, h_x and J of one pose's kinematics ``kin`` and a twist (the reference: projected tree dynamics)."""
@@ -430,10 +499,12 @@ class ExactModel:
         """
         twist_dot = _vector6(twist_dot, "twist_dot")
         if self._compiled(engine):
-            state, jac, jac_dot = self._platform_state(position, rotation, twist, type_one=True, type_two=True)
-            mass, bias = self.motor_terms(state)
-            with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
-                torque = mass @ (jac @ twist_dot + jac_dot @ state.twist) + bias
+            platform = self._platform_state(position, rotation, twist, type_one=True, type_two=True)
+            state = platform.state
+            force = pin.rnea(self.model, self.data, state.q, state.v, platform.tangent @ twist_dot + platform.drift)
+            torque = np.empty(6)
+            _compiled_modules()[0].projected_torque_kernel(platform.tangent, force, platform.jacobian_inverse,
+                                                           self.design.viscous_friction, state.theta_dot, torque)
             return finite_result("inverse_dynamics torque", torque)
         kin = self._pose(position, rotation)
         mass, bias, jac = self._platform_terms(kin, twist)
@@ -469,12 +540,14 @@ class ExactModel:
         """
         tau = _vector6(tau, "tau")
         if self._compiled(engine):
-            state = self._platform_state(position, rotation, twist, type_one=True, type_two=True)[0]
-        else:
-            kin = self._pose(position, rotation)
-            kin.check_type_one(self.design)
-            kin.jacobian_inverse()  # refuses a type II singularity: the platform is not held there
-            state = self._assemble(kin, twist)
+            platform = self._platform_state(position, rotation, twist, type_one=True, type_two=True)
+            twist_dot = self._projected_solve(platform.state, platform.jacobian, platform.tangent, platform.drift, tau,
+                                              np.empty((6, 6)), np.empty(6))
+            return finite_result("forward_dynamics acceleration", twist_dot)
+        kin = self._pose(position, rotation)
+        kin.check_type_one(self.design)
+        kin.jacobian_inverse()  # refuses a type II singularity: the platform is not held there
+        state = self._assemble(kin, twist)
         ddq = self.tree_acceleration(state, tau)
         idx = self.chain.platform_v
         return finite_result("forward_dynamics acceleration", twist_dot_from_local(state.rotation, state.v[idx],
@@ -582,6 +655,13 @@ class StepSolver:
     def responses(self) -> np.ndarray:
         """The tree accelerations (nv, 2) the two torque columns of :attr:`rhs` add at the last solve."""
         return self.data.constraint_chol.solve(self.rhs)[self.size:]
+
+
+def _plain(value, shape: tuple[int, ...]) -> bool:
+    """True for a writable, C-contiguous float64 array of ``shape``: one the compiled calls take as it is (and
+    check there; see :data:`rss6_pin.assembly.INVALID`)."""
+    return (type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64
+            and value.flags.c_contiguous and value.flags.writeable)
 
 
 @functools.cache

@@ -247,7 +247,7 @@ def one_norm(a):
 
 
 @njit(cache=True, error_model="numpy")
-def _solve6(a, b):
+def solve6(a, b):
     """x with a x = b for a 6 × 6 ``a`` (LU, partial pivoting, as LAPACK's gesv); ``a``, ``b`` overwritten.
 
     Returns False if a pivot is exactly zero (where ``numpy.linalg.solve`` raises LinAlgError).
@@ -320,7 +320,7 @@ def _fk_one(geometry, l1, l2, theta, p, r, tol, max_iterations, branch, elbow):
             jx[k, 0], jx[k, 1], jx[k, 2], jx[k, 3], jx[k, 4], jx[k, 5] = leg[k, 0], leg[k, 1], leg[k, 2], c0, c1, c2
         if residual <= tol or iteration == max_iterations:
             break
-        if not _solve6(jx, phi):
+        if not solve6(jx, phi):
             return FK_SINGULAR, iteration, residual
         norm = 0.0
         for i in range(6):

@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.assembly import _quaternion
+from rss6_pin.assembly import _quaternion, tree_state_kernel
 from rss6_pin.errors import SingularPoseError, UnreachablePoseError
 from rss6_pin.exact import ExactModel
 from rss6_pin.rotations import exp_so3
@@ -61,6 +61,24 @@ def test_compiled_assembly_from_motor_rates_equals_the_reference(model):
         np.testing.assert_allclose(mine.q, ref.q, rtol=0, atol=TOL)
         np.testing.assert_allclose(mine.v, ref.v, rtol=0, atol=TOL)
         np.testing.assert_allclose(mine.twist, xi, rtol=0, atol=1e-10)  # through FK's 1e-12 m tolerance
+        (mass, bias), (ref_mass, ref_bias) = (model.motor_dynamics(theta, theta_dot, engine=engine)
+                                              for engine in ("numba", "numpy"))
+        assert relative(mass, ref_mass) < TOL and relative(bias, ref_bias) < TOL
+
+
+@pytest.mark.parametrize("motor_rates", [False, True])
+def test_tangent_map_and_drift_equal_the_projection(model, motor_rates):
+    """S (v = S u) and a₀ (a = S u̇ + a₀) from the geometry's G and the analytic drift Ġ v, against
+    ExactModel._projection (Pinocchio's frame Jacobians and classical accelerations), u = θ̇ or the world twist."""
+    for p, r, xi, _, _ in random_states(10, seed=6):
+        ref = model.assemble(p, r, xi, engine="numpy")
+        tangent, drift, _ = model._projection(ref.q, ref.v, "motor" if motor_rates else "platform", r)
+        q, v, s, a0 = np.empty(model.model.nq), np.zeros(model.model.nv), np.zeros((24, 6)), np.zeros(24)
+        status, _, _ = tree_state_kernel(*model._tree_inputs, ref.theta, p, np.ascontiguousarray(r),
+                                         ref.theta_dot if motor_rates else xi, motor_rates, 1e8 / 18, q, v, s, a0)
+        assert status == 0
+        assert relative(s, tangent) < TOL and relative(a0, drift) < TOL
+        np.testing.assert_allclose(v, ref.v, rtol=0, atol=TOL)
 
 
 def test_motor_terms_from_one_kkt_solve_equal_the_projection(model):
