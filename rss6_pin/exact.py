@@ -373,17 +373,17 @@ class ExactModel:
         """
         state = self.assemble_motors(theta_rad, theta_dot, engine="numpy") if not self._compiled(engine) else None
         if state is None:
-            theta, _ = as_angles(theta_rad)
+            theta = theta_rad if _plain(theta_rad, (6,)) and _finite_vector(theta_rad) else as_angles(theta_rad)[0][0]
             rate = _vector6(theta_dot, "theta_dot")
-            tree = self._compiled_motor_state(theta[0], *self._forward_kinematics(theta[0], None, engine), rate)
+            tree = self._compiled_motor_state(theta, *self._forward_kinematics(theta, None, engine), rate)
             if tree is None:  # the reference decides
-                state = self.assemble_motors(theta[0], rate, engine="numpy")
+                state = self.assemble_motors(theta, rate, engine="numpy")
         if state is not None:
             mass, bias = self.motor_terms(state, engine="numpy")
             return mass, finite_result("motor_dynamics bias h", bias)
         mass, bias = np.empty((6, 6)), np.empty(6)
         self._projected_solve(tree[0], np.eye(6), tree[1], tree[2], np.empty(0), mass, bias)
-        return mass, finite_result("motor_dynamics bias h", bias)
+        return mass, _finite("motor_dynamics bias h", bias)
 
     def motor_terms(self, state: State, engine: Engine = "numba") -> tuple[np.ndarray, np.ndarray]:
         """(M, h) of :meth:`motor_dynamics` for an already assembled state (no FK).
@@ -505,7 +505,7 @@ class ExactModel:
             torque = np.empty(6)
             _compiled_modules()[0].projected_torque_kernel(platform.tangent, force, platform.jacobian_inverse,
                                                            self.design.viscous_friction, state.theta_dot, torque)
-            return finite_result("inverse_dynamics torque", torque)
+            return _finite("inverse_dynamics torque", torque)
         kin = self._pose(position, rotation)
         mass, bias, jac = self._platform_terms(kin, twist)
         kin.jacobian_inverse()  # refuses a type II singularity: Jᵀ τ = M_x ξ̇ + h_x has no unique τ there
@@ -543,7 +543,7 @@ class ExactModel:
             platform = self._platform_state(position, rotation, twist, type_one=True, type_two=True)
             twist_dot = self._projected_solve(platform.state, platform.jacobian, platform.tangent, platform.drift, tau,
                                               np.empty((6, 6)), np.empty(6))
-            return finite_result("forward_dynamics acceleration", twist_dot)
+            return _finite("forward_dynamics acceleration", twist_dot)
         kin = self._pose(position, rotation)
         kin.check_type_one(self.design)
         kin.jacobian_inverse()  # refuses a type II singularity: the platform is not held there
@@ -672,11 +672,21 @@ def _compiled_modules():
     return assembly, kernels
 
 
+def _finite_vector(value: np.ndarray) -> bool:
+    """Every entry of a plain float array finite (compiled)."""
+    return bool(_compiled_modules()[1].finite_kernel(value))
+
+
+def _finite(what: str, value: np.ndarray) -> np.ndarray:
+    """:func:`rss6_pin.checks.finite_result` with its common case (all finite) decided by a compiled test."""
+    return value if _finite_vector(value) else finite_result(what, value)
+
+
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
     """``value`` as a finite float vector of shape (6,); the common case (such an array already) is checked by a
     compiled test in well under a µs, anything else by the NumPy checks that name what is wrong."""
     if type(value) is np.ndarray and value.shape == (6,) and value.dtype == np.float64:
-        if value.flags.c_contiguous and _compiled_modules()[1].finite_kernel(value):
+        if value.flags.c_contiguous and _finite_vector(value):
             return value
     array = finite_array(field, value)
     if array.shape != (6,):
