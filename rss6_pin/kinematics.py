@@ -12,6 +12,8 @@ shapes (N, 3) and (N, 3, 3), and returns arrays with the matching leading axis.
 from __future__ import annotations
 
 import functools
+import math
+from types import ModuleType
 from typing import Literal
 
 import numpy as np
@@ -29,6 +31,7 @@ HOME_BRANCH = -1
 #: Positions farther than this from the base centre are refused [m]: Γ_i (Eq. 4) grows as the fourth power of a
 #: length, so 1e6 m keeps it near 1e24, far from the float range's end (and from any machine).
 MAX_COORDINATE_M = 1e6
+_FLOAT64 = np.dtype(np.float64)
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -75,7 +78,17 @@ def motor_axes(design: Design) -> np.ndarray:
 
 def home_pose(design: Design) -> tuple[np.ndarray, np.ndarray]:
     """The home pose (R = I, p = (0, 0, z_home)), at which every θ_i = 0 (SPEC)."""
-    return np.array([0.0, 0.0, as_design(design).z_home]), np.eye(3)
+    position, rotation = _home(as_design(design))
+    return position.copy(), rotation.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _home(design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`home_pose`, computed once per design (read-only arrays)."""
+    position, rotation = np.array([0.0, 0.0, design.z_home]), np.eye(3)
+    position.setflags(write=False)
+    rotation.setflags(write=False)
+    return position, rotation
 
 
 def check_branch(branch: int) -> int:
@@ -83,6 +96,26 @@ def check_branch(branch: int) -> int:
     if isinstance(branch, bool) or not isinstance(branch, int | np.integer) or branch not in (-1, 1):
         raise InvalidInputError("branch", branch, "must be the integer -1 or +1")
     return int(branch)
+
+
+@functools.cache
+def kernels_module() -> ModuleType:
+    """:mod:`rss6_pin.kernels`, imported on first use (numba is imported, and the kernels loaded from their disk
+    cache, only then)."""
+    from . import kernels
+
+    return kernels
+
+
+def plain_float(value: object, shape: tuple[int, ...]) -> bool:
+    """True for a float64 ndarray of ``shape`` that the kernels take as it is (C-contiguous, aligned, writable):
+    the first test of every fast path below (its other tests are compiled)."""
+    return type(value) is np.ndarray and value.shape == shape and value.dtype == _FLOAT64 and value.flags.carray
+
+
+def takes_fast_path(design: object, branch: object, engine: str) -> bool:
+    """True when a call may take the compiled fast path: a Design, the compiled engine and δ = ±1 as an int."""
+    return engine == "numba" and type(branch) is int and branch in (-1, 1) and isinstance(design, Design)
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -96,8 +129,9 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
     single : bool
         True when one pose was given (callers then drop the leading axis).
     """
-    if _one_valid_pose(position, rotation):
-        return position[None], rotation[None], True
+    valid = _valid_poses(position, rotation)
+    if valid is not None:
+        return valid
     p = finite_array("position", position)
     if p.ndim not in (1, 2) or p.shape[-1] != 3:
         raise InvalidInputError("position", p.shape, "must have shape (3,) or (N, 3)")
@@ -114,21 +148,30 @@ def as_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.n
     return np.ascontiguousarray(p2), np.ascontiguousarray(r2), False
 
 
-def _one_valid_pose(position: ArrayLike, rotation: ArrayLike) -> bool:
-    """True for the common case, one pose as float arrays that pass every check of :func:`as_poses`, decided by
-    the compiled checks (:func:`rss6_pin.kernels.all_finite`, :func:`rss6_pin.kernels.first_non_rotation`) in a
-    few µs; anything else (False) goes through the NumPy checks, which name what is wrong."""
-    if not (type(position) is np.ndarray and type(rotation) is np.ndarray and position.shape == (3,)
-            and rotation.shape == (3, 3) and position.dtype == np.float64 and rotation.dtype == np.float64):
-        return False
-    from . import kernels  # lazy: numba is imported on first use
-
-    return (kernels.all_finite(position) and max(position.max(), -position.min()) <= MAX_COORDINATE_M
-            and kernels.first_non_rotation(rotation[None], ORTHONORMAL_TOL) < 0)
+def _valid_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, np.ndarray, bool] | None:
+    """:func:`as_poses`' result for the common case, one pose or N as float arrays (C-contiguous, N >= 1) that pass
+    every one of its tests, decided by one compiled check (:func:`rss6_pin.kernels.valid_poses`); None for
+    anything else, which goes through the NumPy checks, which name what is wrong."""
+    if not (type(position) is np.ndarray and type(rotation) is np.ndarray and position.dtype == np.float64
+            and rotation.dtype == np.float64 and position.flags.c_contiguous and rotation.flags.c_contiguous):
+        return None
+    if position.shape == (3,) and rotation.shape == (3, 3):
+        position, rotation, single = position[None], rotation[None], True
+    elif position.ndim == 2 and len(position) > 0 and position.shape[1:] == (3,) and rotation.shape == (
+            len(position), 3, 3):
+        single = False
+    else:
+        return None
+    if not kernels_module().valid_poses(position, rotation, MAX_COORDINATE_M, ORTHONORMAL_TOL):
+        return None
+    return position, rotation, single
 
 
 def as_angles(theta_rad: ArrayLike, field: str = "theta_rad") -> tuple[np.ndarray, bool]:
     """Validate motor angles of shape (6,) or (N, 6); returns (N, 6) and ``single``."""
+    if (type(theta_rad) is np.ndarray and theta_rad.dtype == _FLOAT64 and theta_rad.shape[-1:] == (6,)
+            and theta_rad.ndim <= 2 and kernels_module().all_finite(theta_rad)):  # the common case, compiled
+        return (theta_rad[None], True) if theta_rad.ndim == 1 else (theta_rad, False)
     theta = finite_array(field, theta_rad)
     if theta.ndim not in (1, 2) or theta.shape[-1] != 6:
         raise InvalidInputError(field, theta.shape, "must have shape (6,) or (N, 6)")
@@ -190,7 +233,9 @@ def inverse_kinematics(
         assembly that has θ = 0 at home (SPEC).
     engine : {"numba", "numpy"}
         The compiled kernel (default; :func:`rss6_pin.kernels.inverse_kinematics`, one pose at a time) or the
-        vectorised NumPy reference it is tested against to rounding.
+        vectorised NumPy reference it is tested against to rounding.  One pose given as float arrays takes one
+        compiled call, its checks included (:func:`rss6_pin.kernels.inverse_kinematics_pose`); whatever that
+        call does not accept goes through the NumPy checks, which name what is wrong.
 
     Returns
     -------
@@ -204,12 +249,17 @@ def inverse_kinematics(
     InvalidInputError
         For a malformed position, a non-orthonormal rotation or a NaN.
     """
+    if takes_fast_path(design, branch, engine) and plain_float(position, (3,)) and plain_float(rotation, (3, 3)):
+        kernels = kernels_module()
+        theta = kernels.inverse_kinematics_pose(kernels.design_arrays(design), position, rotation, branch,
+                                                MAX_COORDINATE_M, ORTHONORMAL_TOL)
+        if theta is not None:
+            return theta
     check_branch(branch)
     design = as_design(design)
     p, r, single = as_poses(position, rotation)
     if engine == "numba":
-        from . import kernels  # lazy: numba is imported (and the kernel loaded from its disk cache) on first use
-
+        kernels = kernels_module()
         theta = kernels.inverse_kinematics(kernels.design_arrays(design), p, r, branch, single)
     elif engine == "numpy":
         theta = _solve_ik(design, p, r, branch, single)
@@ -317,9 +367,12 @@ def forward_kinematics(
         The elbow branch the result must lie on; a converged pose on another
         branch (a different assembly mode) is refused, never returned.
     engine : {"numba", "numpy"}
-        The compiled kernel (default; :func:`rss6_pin.kernels.forward_kinematics`) or the NumPy reference it is
-        tested against to rounding.  The kernel serves single poses (a controller's FK every period); a batch runs
-        the vectorised NumPy loop either way, which iterates until its slowest pose has converged.
+        The compiled kernel (default; :func:`rss6_pin.kernels.forward_kinematics`, one pose at a time, so a
+        batch's converged poses take no further steps) or the vectorised NumPy reference it is tested against to
+        rounding, which iterates a batch until its slowest pose has converged.  One θ given as a float array,
+        with the default or a float-array guess, takes one compiled call, its checks included
+        (:func:`rss6_pin.kernels.forward_kinematics_pose`); whatever that call does not accept (bad input, or
+        a pose that does not converge) goes through the checked path, which names what is wrong.
 
     Returns
     -------
@@ -329,28 +382,71 @@ def forward_kinematics(
     Raises
     ------
     ConvergenceError
-        If a pose does not converge, or converges to another assembly mode.
+        If a pose does not converge, or converges to another assembly mode (AssemblyModeError, naming the
+        legs); in a batch, for the first pose that fails, named by its index.
+    InvalidInputError
+        For malformed angles, guess, tolerance, iteration count, branch or engine.
     """
+    fast = _forward_kinematics_fast(design, theta_rad, guess, tol_m, max_iterations, branch, engine)
+    if fast is not None:
+        return fast
     design = as_design(design)
     check_branch(branch)
     tol_m = finite_number("tol_m", tol_m, positive=True)
     max_iterations = count("max_iterations", max_iterations)
     theta, single = as_angles(theta_rad)
+    p, r = _start_poses(design, guess, len(theta))
+    if engine == "numba":
+        kernels = kernels_module()
+        p, r = kernels.forward_kinematics(kernels.design_arrays(design), theta, p, r, tol_m, max_iterations, branch,
+                                          single)
+    elif engine == "numpy":
+        p, r = _forward_kinematics_numpy(design, theta, p, r, tol_m, max_iterations, branch, single)
+    else:
+        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+    return (p[0], r[0]) if single else (p, r)
+
+
+def _forward_kinematics_fast(design: Design, theta_rad: ArrayLike, guess: tuple[ArrayLike, ArrayLike] | None,
+                             tol_m: float, max_iterations: int, branch: int, engine: str
+                             ) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`forward_kinematics` of one θ in one compiled call when every argument is of the common kind (float
+    arrays, a float tolerance, an int count and branch) and passes the kernel's checks; None otherwise."""
+    if not (takes_fast_path(design, branch, engine) and plain_float(theta_rad, (6,)) and type(tol_m) is float
+            and 0.0 < tol_m < math.inf and type(max_iterations) is int and max_iterations >= 0):
+        return None
     if guess is None:
-        guess = home_pose(design)
+        p, r = _home(design)
+    elif (type(guess) in (tuple, list) and len(guess) == 2 and plain_float(guess[0], (3,))
+          and plain_float(guess[1], (3, 3))):
+        p, r = guess
+    else:
+        return None
+    p, r = p.copy(), r.copy()
+    kernels = kernels_module()
+    if kernels.forward_kinematics_pose(kernels.design_arrays(design), theta_rad, p, r, tol_m, max_iterations,
+                                       branch, MAX_COORDINATE_M, ORTHONORMAL_TOL):
+        return p, r
+    return None
+
+
+def _start_poses(design: Design, guess: tuple[ArrayLike, ArrayLike] | None,
+                 n_theta: int) -> tuple[np.ndarray, np.ndarray]:
+    """FK's start poses for ``n_theta`` sets of angles, (n_theta, 3), (n_theta, 3, 3): home, or the guess (one pose
+    for all or one per θ)."""
+    if guess is None:
+        guess = _home(design)
     elif not isinstance(guess, tuple | list) or len(guess) != 2:
         raise InvalidInputError("guess", type(guess).__name__, "must be a pair (position, rotation) or None")
     p, r, _ = as_poses(*guess)
-    p = np.array(np.broadcast_to(p, (len(theta), 3)))
-    r = np.array(np.broadcast_to(r, (len(theta), 3, 3)))
-    if engine not in ("numba", "numpy"):
-        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-    if engine == "numba" and single:
-        from . import kernels  # lazy: numba is imported (and the kernel loaded from its disk cache) on first use
+    if len(p) not in (1, n_theta):
+        raise InvalidInputError("guess", f"{len(p)} poses", f"must hold one pose or one per θ ({n_theta})")
+    return np.array(np.broadcast_to(p, (n_theta, 3))), np.array(np.broadcast_to(r, (n_theta, 3, 3)))
 
-        p, r = kernels.forward_kinematics(kernels.design_arrays(design), theta, p, r, tol_m, max_iterations, branch,
-                                          single)
-        return p[0], r[0]
+
+def _forward_kinematics_numpy(design: Design, theta: np.ndarray, p: np.ndarray, r: np.ndarray, tol_m: float,
+                              max_iterations: int, branch: int, single: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The NumPy reference of :func:`forward_kinematics` on validated (N, 6) angles and (N, 3), (N, 3, 3) starts."""
     tips = input_link_tips(design, theta)
     p, r, leg, residual, iteration = _newton(design, tips, p, r, tol_m, max_iterations)
     failed = np.flatnonzero(~(residual <= tol_m))
@@ -361,7 +457,7 @@ def forward_kinematics(
             iteration, residual[k], tol_m,
         )
     _check_assembly_mode(design, tips, leg, branch, iteration, single)
-    return (p[0], r[0]) if single else (p, r)
+    return p, r
 
 
 def _newton(design: Design, tips: np.ndarray, p: np.ndarray, r: np.ndarray, tol_m: float, max_iterations: int):

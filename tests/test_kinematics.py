@@ -40,6 +40,10 @@ from rss6_pin.kinematics import (
 #: (the brief's figure) keeps a 10× margin.  Observed: < 1e-12.
 ROUND_TRIP_TOL = 1e-10
 
+#: IK(FK(θ)) = θ [rad]: the pose error above amplified by |J| (≲ 100 rad/m in the sampled boxes; 84 observed
+#: among 4000 poses), i.e. ≲ 1e-10; 1e-9 keeps a 10× margin.
+THETA_ROUND_TRIP_TOL = 1e-9
+
 #: FK's default closure tolerance [m], plus rounding of |B − A| (~0.3 m × eps ≈ 1e-16).
 CLOSURE_TOL = 1e-12 + 1e-15
 
@@ -353,14 +357,14 @@ def test_ik_of_fk_returns_theta(design, theta):
 
 
 def test_round_trips_vectorised_batch(design, reachable_poses):
-    """One batch of 4000 poses: FK(IK(pose)) = pose and IK(FK(θ)) = θ (ROUND_TRIP_TOL)."""
+    """One batch of 4000 poses: FK(IK(pose)) = pose (ROUND_TRIP_TOL) and IK(FK(θ)) = θ (THETA_ROUND_TRIP_TOL)."""
     p, r = reachable_poses(design, np.random.default_rng(27), 4000)
     theta = inverse_kinematics(design, p, r)
     p_back, r_back = forward_kinematics(design, theta)
     assert p_back.shape == (4000, 3) and r_back.shape == (4000, 3, 3)
     np.testing.assert_allclose(p_back, p, atol=ROUND_TRIP_TOL, rtol=0)
     assert rotation_error(r_back, r) <= ROUND_TRIP_TOL
-    np.testing.assert_allclose(inverse_kinematics(design, p_back, r_back), theta, atol=ROUND_TRIP_TOL, rtol=0)
+    np.testing.assert_allclose(inverse_kinematics(design, p_back, r_back), theta, atol=THETA_ROUND_TRIP_TOL, rtol=0)
 
 
 def test_vectorised_fk_equals_single_pose_fk(design, reachable_poses):
@@ -549,3 +553,124 @@ def test_package_exports_match_modules():
     assert rss6_pin.forward_kinematics is forward_kinematics
     assert rss6_pin.gamma is gamma
     assert rss6_pin.home_pose is home_pose
+
+
+# ------------------------------------------- the compiled fast paths against the NumPy reference
+#: A compiled call against the NumPy reference doing the same arithmetic in another order: rounding of O(1)
+#: quantities (θ in rad, p in m, R), far below any tolerance of the algorithms.
+ROUNDING = 1e-12
+
+
+def _other_kinds(array: np.ndarray) -> list:
+    """The same values as a list, read-only, as a non-contiguous view, as a Fortran-ordered copy: inputs the
+    compiled fast paths do not take, which go through the checked path."""
+    frozen = array.copy()
+    frozen.setflags(write=False)
+    strided = np.repeat(array[..., None], 2, axis=-1)[..., 0]
+    return [array.tolist(), frozen, strided, np.asfortranarray(array)]
+
+
+def theta_of(design, position, rotation):
+    """θ of the NumPy reference IK."""
+    return inverse_kinematics(design, position, rotation, engine="numpy")
+
+
+def test_one_pose_ik_and_fk_agree_with_the_numpy_reference(design, reachable_poses):
+    """One pose at a time (the compiled fast path): IK on both branches, FK from home and warm-started, to
+    ROUNDING of engine="numpy"."""
+    p, r = reachable_poses(design, np.random.default_rng(41), 40, half_width_m=0.02, half_angle_rad=0.1)
+    for n in range(len(p)):
+        for branch in (-1, 1):
+            theta = inverse_kinematics(design, p[n], r[n], branch)
+            assert np.abs(theta - inverse_kinematics(design, p[n], r[n], branch, engine="numpy")).max() <= ROUNDING
+        for guess in (None, (p[n - 1], r[n - 1])):
+            ours = forward_kinematics(design, theta_of(design, p[n], r[n]), guess)
+            reference = forward_kinematics(design, theta_of(design, p[n], r[n]), guess, engine="numpy")
+            for value, expected in zip(ours, reference, strict=True):
+                assert value.shape == expected.shape and np.abs(value - expected).max() <= ROUNDING
+
+
+def test_batched_fk_agrees_with_the_numpy_reference(design, reachable_poses):
+    """A batch on the compiled engine is FK pose by pose: exactly the single-pose call, to ROUNDING the NumPy
+    reference pose by pose, and to 1e-11 its vectorised batch (which iterates until the slowest pose has
+    converged, so the others take extra steps; all are within 1e-12 m of closure)."""
+    p, r = reachable_poses(design, np.random.default_rng(42), 30, half_width_m=0.02, half_angle_rad=0.1)
+    theta = theta_of(design, p, r)
+    for guess in (None, (p[0], r[0]), (p[::-1].copy(), r[::-1].copy())):
+        p_fk, r_fk = forward_kinematics(design, theta, guess)
+        p_np, r_np = forward_kinematics(design, theta, guess, engine="numpy")
+        assert np.abs(p_fk - p_np).max() <= 1e-11 and np.abs(r_fk - r_np).max() <= 1e-11
+        for n in range(len(p)):
+            one = None if guess is None else (guess[0] if guess[0].ndim == 1 else guess[0][n],
+                                              guess[1] if guess[1].ndim == 2 else guess[1][n])
+            p_one, r_one = forward_kinematics(design, theta[n], one)
+            assert np.array_equal(p_fk[n], p_one) and np.array_equal(r_fk[n], r_one)
+            p_ref, r_ref = forward_kinematics(design, theta[n], one, engine="numpy")
+            assert np.abs(p_fk[n] - p_ref).max() <= ROUNDING and np.abs(r_fk[n] - r_ref).max() <= ROUNDING
+
+
+@pytest.mark.parametrize("case", ["not converged", "other branch", "out of iterations"])
+def test_batched_fk_raises_the_numpy_reference_errors(design, case):
+    """A batch whose pose 1 fails: the same error, with the same message naming pose 1, on both engines."""
+    theta = np.zeros((3, 6))
+    kwargs = {}
+    if case == "not converged":
+        theta[1, 0] = np.pi / 2
+    elif case == "other branch":
+        theta[1] = inverse_kinematics(design, *home_pose(design), branch=+1)
+    else:
+        theta[1] = 0.5
+        kwargs = {"max_iterations": 2}
+    errors = []
+    for engine in ("numba", "numpy"):
+        with pytest.raises(ConvergenceError, match="pose 1") as info:
+            forward_kinematics(design, theta, engine=engine, **kwargs)
+        errors.append(info.value)
+    assert type(errors[0]) is type(errors[1]) and str(errors[0]) == str(errors[1])
+
+
+@pytest.mark.parametrize("case", ["unreachable", "not converged", "other branch", "bad guess"])
+def test_one_pose_errors_are_the_numpy_reference_errors(design, case):
+    """One pose that the fast path does not accept: the checked path raises the reference's error."""
+    p_home, r_home = home_pose(design)
+    calls = {
+        "unreachable": lambda engine: inverse_kinematics(design, p_home + np.array([-0.06, 0.03, 0.0]), r_home,
+                                                         engine=engine),
+        "not converged": lambda engine: forward_kinematics(design, np.array([np.pi / 2, 0, 0, 0, 0, 0]),
+                                                           engine=engine),
+        "other branch": lambda engine: forward_kinematics(design, inverse_kinematics(design, p_home, r_home, 1),
+                                                          engine=engine),
+        "bad guess": lambda engine: forward_kinematics(design, np.zeros(6), (p_home, 1.01 * r_home),
+                                                       engine=engine),
+    }
+    errors = []
+    for engine in ("numba", "numpy"):
+        with pytest.raises((ConvergenceError, UnreachablePoseError, InvalidInputError)) as info:
+            calls[case](engine)
+        errors.append(info.value)
+    assert type(errors[0]) is type(errors[1]) and str(errors[0]) == str(errors[1])
+
+
+def test_inputs_of_other_kinds_give_the_same_result(design, reachable_poses):
+    """Lists, read-only, strided and Fortran-ordered arrays take the checked path: the same values exactly."""
+    p, r = reachable_poses(design, np.random.default_rng(43), 1)
+    p, r = p[0], r[0]
+    theta = inverse_kinematics(design, p, r)
+    p_fk, r_fk = forward_kinematics(design, theta)
+    for position, rotation in zip(_other_kinds(p), _other_kinds(r), strict=True):
+        assert np.array_equal(inverse_kinematics(design, position, rotation), theta)
+    for angles in _other_kinds(theta):
+        p_other, r_other = forward_kinematics(design, angles)
+        assert np.array_equal(p_other, p_fk) and np.array_equal(r_other, r_fk)
+    for position, rotation in zip(_other_kinds(p_fk), _other_kinds(r_fk), strict=True):
+        p_other, _ = forward_kinematics(design, theta, guess=(position, rotation), tol_m=1e-12, max_iterations=30)
+        assert np.abs(p_other - p_fk).max() <= ROUNDING
+    assert np.array_equal(forward_kinematics(design, theta, tol_m=1e-12, max_iterations=np.int64(30))[0], p_fk)
+
+
+def test_guess_of_another_count_refused(design):
+    """Two guesses for three sets of angles: an InvalidInputError naming the guess (not NumPy's broadcast error)."""
+    p_home, r_home = home_pose(design)
+    with pytest.raises(InvalidInputError, match="one pose or one per θ") as info:
+        forward_kinematics(design, np.zeros((3, 6)), guess=(np.tile(p_home, (2, 1)), np.tile(r_home, (2, 1, 1))))
+    assert info.value.field == "guess"
