@@ -25,15 +25,20 @@ from .checks import SINGULAR_CONDITION, finite_number, finite_result
 from .design import Design, as_design
 from .errors import InvalidInputError, SingularPoseError
 from .kinematics import (
+    HOME_BRANCH,
+    MAX_COORDINATE_M,
     Engine,
     as_poses,
     base_points,
     input_link_tips,
     inverse_kinematics,
+    kernels_module,
     motor_axes,
+    plain_float,
     platform_points,
+    takes_fast_path,
 )
-from .rotations import cross
+from .rotations import ORTHONORMAL_TOL, cross
 
 #: Type I limit on l1 l2 / |J_q,ii| = 1 / sin(angle between input link and coupler).  Γ_i carries a
 #: rounding error of ~1e-16 m², so |J_q,ii| = l1 √Γ_i is accurate to ~1e-16 / Γ_i; at this limit
@@ -185,24 +190,32 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike, engine: E
 
     Returns shape (6, 6) or (N, 6, 6); columns 0-2 in rad/m, 3-5 in rad/rad.  ``engine`` is the compiled kernel
     (default; :func:`rss6_pin.kernels.jacobians`) or the NumPy reference (:class:`PoseKinematics`) it is tested
-    against to rounding.
+    against to rounding.  One pose given as float arrays takes one compiled call, its checks and the type I test
+    included (:func:`rss6_pin.kernels.jacobian_pose`); whatever that call does not accept goes through the
+    checked path, which names what is wrong.
 
     Raises
     ------
     SingularPoseError
         At a type I singularity (some l1 l2 / |J_q,ii| above TYPE_ONE_LIMIT).
     """
+    if takes_fast_path(design, HOME_BRANCH, engine) and plain_float(position, (3,)) and plain_float(rotation, (3, 3)):
+        kernels = kernels_module()
+        jac = kernels.jacobian_pose(kernels.design_arrays(design), position, rotation, HOME_BRANCH, MAX_COORDINATE_M,
+                                    ORTHONORMAL_TOL, 1.0 / TYPE_ONE_LIMIT)
+        if jac is not None:
+            return jac
     if engine == "numpy":
         kin = pose_kinematics(design, position, rotation)
         return kin.squeeze(kin.jacobian)
     if engine != "numba":
         raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-    from . import kernels  # lazy: numba is imported on first use
-
+    kernels = kernels_module()
     design = as_design(design)
     p, r, single = as_poses(position, rotation)
     _, _, jq, jac = kernels.jacobians(kernels.design_arrays(design), p, r, single=single)
-    check_type_one(design, jq)
+    if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / TYPE_ONE_LIMIT:  # check_type_one's test
+        check_type_one(design, jq)  # raises, with its message
     return jac[0] if single else jac
 
 

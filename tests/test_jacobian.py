@@ -236,3 +236,28 @@ def test_jacobian_of_unreachable_batch_names_pose(design):
     p = np.stack([p_home, p_home + np.array([-0.06, 0.03, 0.0])])
     with pytest.raises(UnreachablePoseError, match="pose 1"):
         jacobian(design, p, r)
+
+
+def test_compiled_jacobian_agrees_with_the_numpy_reference(design, reachable_poses):
+    """J on the compiled default, one pose at a time (the fast path) and batched, against engine="numpy":
+    relative to J's largest entry (rounding is relative), to 1e-12."""
+    p, r = reachable_poses(design, np.random.default_rng(44), 40, half_width_m=0.02, half_angle_rad=0.1)
+    reference = jacobian(design, p, r, engine="numpy")
+    scale = np.abs(reference).max()
+    assert np.abs(jacobian(design, p, r) - reference).max() <= 1e-12 * scale
+    for n in range(len(p)):
+        assert np.abs(jacobian(design, p[n], r[n]) - reference[n]).max() <= 1e-12 * scale
+
+
+def test_compiled_jacobian_refuses_type_one_as_the_reference(design):
+    """At the last float before leg 6's type I boundary both engines raise the same SingularPoseError, one pose
+    and in a batch."""
+    _, (p_edge, r_edge) = bisect_to_boundary(design, np.array([1.0, 0.0, 0.0]), 5)
+    p_home, r_home = home_pose(design)
+    for position, rotation in ((p_edge, r_edge), (np.stack([p_home, p_edge]), np.stack([r_home, r_edge]))):
+        errors = []
+        for engine in ("numba", "numpy"):
+            with pytest.raises(SingularPoseError, match="type I") as info:
+                jacobian(design, position, rotation, engine=engine)
+            errors.append(str(info.value))
+        assert errors[0] == errors[1]
