@@ -70,9 +70,18 @@ from numpy.typing import ArrayLike
 
 from .checks import finite_result
 from .design import Design
-from .errors import InvalidInputError
+from .errors import InvalidInputError, SingularPoseError
 from .jacobian import pose_kinematics_at
-from .kinematics import Engine, as_angles, as_poses, closure_residual, forward_kinematics, platform_points
+from .kinematics import (
+    Engine,
+    as_angles,
+    as_poses,
+    closure_residual,
+    forward_kinematics,
+    kernels_module,
+    plain_float,
+    platform_points,
+)
 from .rotations import skew
 
 Variant = Literal["paper", "consistent"]
@@ -276,16 +285,15 @@ class DecoupledModel:
         """
         theta, single = as_angles(theta_rad, "theta_rad")
         theta_dot = _like_theta(theta_dot_rad_s, "theta_dot_rad_s", theta, single)
-        if engine not in ("numba", "numpy"):
-            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-        position, rotation = self._pose(theta, pose, single)
         if engine == "numba":
-            from . import kernels  # lazy: numba is imported on first use
-
-            values = kernels.decoupled_terms(self, theta, theta_dot, position, rotation)
-        else:
+            position, rotation, values = self._compiled_terms(theta, theta_dot, pose, single)
+        elif engine == "numpy":
+            position, rotation = self._pose(theta, pose, single)
             values = self._terms(theta, theta_dot, position, rotation)
-        finite_result("decoupled model bias N̂", values["bias"])
+        else:
+            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+        if not kernels_module().all_finite(values["bias"]):
+            finite_result("decoupled model bias N̂", values["bias"])  # raises, with its message
         values.update(theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation)
         if single:
             values = {name: value[0] for name, value in values.items()}
@@ -296,15 +304,29 @@ class DecoupledModel:
         if pose is None:
             return forward_kinematics(self.design, theta)
         position, rotation = _checked_pose(pose, len(theta))
-        residual = np.abs(closure_residual(self.design, theta, position, rotation)).max(axis=-1)
-        if np.any(residual > POSE_TOLERANCE_M):
-            k = int(np.argmax(residual))
-            where = "pose" if single else f"pose[{k}]"
-            raise InvalidInputError(
-                where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
-                f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
-            )
+        _refuse_open_pose(np.abs(closure_residual(self.design, theta, position, rotation)).max(axis=-1), single)
         return position, rotation
+
+    def _compiled_terms(self, theta: np.ndarray, theta_dot: np.ndarray, pose, single: bool
+                        ) -> tuple[np.ndarray, np.ndarray, dict]:
+        """The poses of N states (as :meth:`_pose`) and the compiled kernel's terms there
+        (:func:`rss6_pin.kernels.decoupled_terms`); a given pose is checked by the residual the kernel returns."""
+        if pose is None and single:
+            position, rotation = forward_kinematics(self.design, theta[0])  # one compiled call
+            position, rotation = position[None], rotation[None]
+        elif pose is None:
+            position, rotation = forward_kinematics(self.design, theta)
+        else:
+            position, rotation = _checked_pose(pose, len(theta))
+        try:
+            values = kernels_module().decoupled_terms(self, theta, theta_dot, position, rotation)
+        except SingularPoseError:
+            if pose is not None:  # a pose that does not fit θ is named as such, not as a singularity
+                self._pose(theta, pose, single)
+            raise
+        if pose is not None:
+            _refuse_open_pose(values["closure_residual_m"], single)
+        return position, rotation, values
 
     def _terms(self, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray, rotation: np.ndarray) -> dict:
         """The state-dependent terms of N states at their poses, in NumPy (the reference of the compiled kernel)."""
@@ -374,10 +396,23 @@ class DecoupledModel:
         return np.einsum("nij,nj->ni", terms.mass_matrix, theta_ddot) + terms.bias
 
 
+def _refuse_open_pose(residual: np.ndarray, single: bool) -> None:
+    """Refuse poses whose closure residual max_i ||B_i − A_i| − l2| (N,) exceeds :data:`POSE_TOLERANCE_M`."""
+    if any(value > POSE_TOLERANCE_M for value in residual.tolist()):  # for one state, in a fraction of a µs
+        k = int(np.argmax(residual))
+        where = "pose" if single else f"pose[{k}]"
+        raise InvalidInputError(
+            where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
+            f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
+        )
+
+
 def _like_theta(value: ArrayLike, field: str, theta: np.ndarray, single: bool) -> np.ndarray:
     """Validate an array that must have the shape of the angles (N, 6), returned as (N, 6)."""
-    array = np.asarray(value, dtype=float)
     expected = (6,) if single else theta.shape
+    if plain_float(value, expected) and kernels_module().all_finite(value):  # the common case, compiled
+        return value[None] if single else value
+    array = np.asarray(value, dtype=float)
     if array.shape != expected:
         raise InvalidInputError(field, array.shape, f"must have the shape of theta_rad, {expected}")
     if not np.all(np.isfinite(array)):

@@ -280,3 +280,33 @@ def test_malformed_input_is_refused_naming_the_field(call, field):
     with pytest.raises(InvalidInputError) as info:
         call(DecoupledModel(DESIGN))
     assert info.value.field == field
+
+
+def test_a_pose_that_does_not_close_is_named_alike_by_both_engines():
+    """In a batch, the pose that does not fit θ is named by its index, with the same message on both engines
+    (the compiled engine checks the closure residual its kernel returns; the reference computes it first)."""
+    p_home, r_home = home_pose(DESIGN)
+    position = np.tile(p_home, (3, 1))
+    position[2, 0] += 1e-3
+    errors = []
+    for engine in ("numba", "numpy"):
+        with pytest.raises(InvalidInputError, match="does not close the legs") as info:
+            DecoupledModel(DESIGN).evaluate(np.zeros((3, 6)), np.zeros((3, 6)), (position, np.tile(r_home, (3, 1, 1))),
+                                            engine=engine)
+        errors.append(info.value)
+    assert errors[0].field == errors[1].field == "pose[2]" and str(errors[0]) == str(errors[1])
+
+
+def test_inputs_of_other_kinds_give_the_same_terms():
+    """Lists and read-only arrays take the checked path: the same terms exactly as float arrays."""
+    p, r = home_pose(DESIGN)
+    p = p + np.array([0.004, -0.003, 0.002])
+    theta = inverse_kinematics(DESIGN, p, r)
+    theta_dot = np.linspace(-1.0, 1.0, 6)
+    model = DecoupledModel(DESIGN, "consistent")
+    frozen = theta_dot.copy()
+    frozen.setflags(write=False)
+    expected = model.evaluate(theta, theta_dot, (p, r))
+    listed = model.evaluate(theta.tolist(), frozen, (p.tolist(), r.tolist()))
+    for name in ("mass_matrix", "bias", "jacobian_inverse_dot"):
+        assert np.array_equal(getattr(listed, name), getattr(expected, name)), name
