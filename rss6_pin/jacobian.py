@@ -189,7 +189,7 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike, engine: E
     """J = J_q⁻¹ J_x of Eq. (11), mapping the world twist [v; ω] to θ̇.
 
     Returns shape (6, 6) or (N, 6, 6); columns 0-2 in rad/m, 3-5 in rad/rad.  ``engine`` is the compiled kernel
-    (default; :func:`rss6_pin.kernels.jacobians`) or the NumPy reference (:class:`PoseKinematics`) it is tested
+    (default; :func:`rss6_pin.kernels.jacobian_matrices`) or the NumPy reference (:class:`PoseKinematics`) it is tested
     against to rounding.  One pose given as float arrays takes one compiled call, its checks and the type I test
     included (:func:`rss6_pin.kernels.jacobian_pose`); whatever that call does not accept goes through the
     checked path, which names what is wrong.
@@ -213,7 +213,7 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike, engine: E
     kernels = kernels_module()
     design = as_design(design)
     p, r, single = as_poses(position, rotation)
-    _, _, jq, jac = kernels.jacobians(kernels.design_arrays(design), p, r, single=single)
+    jq, jac = kernels.jacobian_matrices(kernels.design_arrays(design), p, r, single=single)
     if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / TYPE_ONE_LIMIT:  # check_type_one's test
         check_type_one(design, jq)  # raises, with its message
     return jac[0] if single else jac

@@ -907,7 +907,8 @@ def ik_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branch, the
 
 @njit(cache=True, error_model="numpy")
 def jacobian_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branch, type_one, jac):
-    """ONE pose (3,), (3, 3): the tests of :func:`poses_check_kernel`, then :func:`jacobian_kernel` into J (6, 6).
+    """ONE pose (3,), (3, 3): the tests of :func:`poses_check_kernel`, then :func:`jacobian_only_kernel` into J
+    (6, 6).
 
     Returns True if the pose passed them, is within reach, and every |J_q,ii| / (l1 l2) > ``type_one`` (the
     test of :func:`rss6_pin.jacobian.check_type_one`, in the same arithmetic).
@@ -916,8 +917,7 @@ def jacobian_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branc
     if not poses_check_kernel(p, r, limit, tol):
         return False
     jq = np.empty((1, 6))
-    if jacobian_kernel(geometry, l1, l2, p, r, branch, np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6, 6)), jq,
-                       jac.reshape(1, 6, 6)) >= 0:
+    if jacobian_only_kernel(geometry, l1, l2, p, r, branch, np.empty((1, 6)), jq, jac.reshape(1, 6, 6)) >= 0:
         return False
     for k in range(6):
         if not abs(jq[0, k]) / (l1 * l2) > type_one:  # NaN fails
@@ -981,3 +981,68 @@ def forward_kinematics_pose(arrays: DesignArrays, theta: np.ndarray, position: n
     """
     return bool(fk_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, position, rotation, limit,
                                rotation_tol, tol_m, max_iterations, float(branch)))
+
+
+@njit(cache=True, error_model="numpy")
+def jacobian_only_kernel(geometry, l1, l2, position, rotation, branch, gamma, jq, jac):
+    """J = J_q⁻¹ J_x (Eqs. 9-11) and diag J_q of N poses without θ itself: fills Γ (N, 6), jq (N, 6), J (N, 6, 6).
+
+    The input link's direction is read off Eq. (5) directly: with X = p_i x − y δ√Γ and Y = p_i y + x δ√Γ,
+    X² + Y² = (x² + y²)², so cos θ = X / (x² + y²) and sin θ = Y / (x² + y²), with no arctan2, cos or sin
+    (where x² + y² = 0 they come from θ = arctan2(Y, X), as :func:`ik_kernel`).  Returns the index of the first
+    pose with some Γ_i < 0 (out of reach), or −1.
+    """
+    first_bad = -1
+    for n in range(position.shape[0]):
+        p, r = position[n], rotation[n]
+        for k in range(6):
+            x, y, rho2 = _leg_local(geometry, k, p, r)
+            p_i = (rho2 + l1 * l1 - l2 * l2) / (2.0 * l1)
+            g = x * x + y * y - p_i * p_i
+            gamma[n, k] = g
+            if g < 0.0 and first_bad < 0:
+                first_bad = n
+            root = branch * np.sqrt(max(g, 0.0))
+            c, s, planar = p_i * x - y * root, p_i * y + x * root, x * x + y * y
+            if planar > 0.0:
+                c, s = c / planar, s / planar
+            else:
+                c, s = np.cos(np.arctan2(s, c)), np.sin(np.arctan2(s, c))
+            _jacobian_row(geometry, l1, k, p, r, c, s, jq[n], jac[n])
+    return first_bad
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _jacobian_row(geometry, l1, k, p, r, c, s, jq, jac):
+    """Row k of J and J_q,kk of one pose from cos θ_k, sin θ_k (the leg vectors of :func:`_legs`, Eq. 10)."""
+    g = geometry[k]
+    cb0 = r[0, 0] * g[3] + r[0, 1] * g[4] + r[0, 2] * g[5]
+    cb1 = r[1, 0] * g[3] + r[1, 1] * g[4] + r[1, 2] * g[5]
+    cb2 = r[2, 0] * g[3] + r[2, 1] * g[4] + r[2, 2] * g[5]
+    oa0, oa1, oa2 = l1 * (c * g[6] + s * g[7]), l1 * (c * g[9] + s * g[10]), l1 * (c * g[12] + s * g[13])
+    ab0, ab1, ab2 = p[0] + cb0 - g[0] - oa0, p[1] + cb1 - g[1] - oa1, p[2] + cb2 - g[2] - oa2
+    e0, e1, e2 = _cross(oa0, oa1, oa2, ab0, ab1, ab2)
+    diagonal = g[8] * e0 + g[11] * e1 + g[14] * e2  # z⁽ᵏ⁾ · (r_OA × r_AB)
+    jq[k] = diagonal
+    c0, c1, c2 = _cross(cb0, cb1, cb2, ab0, ab1, ab2)
+    jac[k, 0], jac[k, 1], jac[k, 2] = ab0 / diagonal, ab1 / diagonal, ab2 / diagonal
+    jac[k, 3], jac[k, 4], jac[k, 5] = c0 / diagonal, c1 / diagonal, c2 / diagonal
+
+
+def jacobian_matrices(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int = -1,
+                      single: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """diag J_q (N, 6) [m²] and J = J_q⁻¹ J_x (N, 6, 6) of validated poses (Eqs. 9-11), without θ
+    (:func:`jacobian_only_kernel`: no trigonometry).  The type I check on diag J_q is the caller's.
+
+    Raises
+    ------
+    UnreachablePoseError
+        As :func:`inverse_kinematics`.
+    """
+    n = len(position)
+    g, jq, jac = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6))
+    bad = jacobian_only_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(position), plain(rotation),
+                               float(branch), g, jq, jac)
+    if bad >= 0:
+        _raise_unreachable(g, bad, single)
+    return jq, jac

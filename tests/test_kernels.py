@@ -88,6 +88,20 @@ def test_jacobians_match_numpy(design, arrays, poses):
     assert _relative_error(jac, reference_jacobian.jacobian(design, p, r, engine="numpy")) <= ROUNDING
 
 
+def test_jacobian_matrices_match_numpy(design, arrays, poses):
+    """J and diag J_q without θ (cos θ, sin θ read off Eq. 5, no trigonometry): the reference's to rounding."""
+    p, r = poses
+    jq, jac = kernels.jacobian_matrices(arrays, p, r)
+    assert _relative_error(jq[..., None] * np.eye(6), reference_jacobian.jacobian_q(design, p, r)) <= ROUNDING
+    assert _relative_error(jac, reference_jacobian.jacobian(design, p, r, engine="numpy")) <= ROUNDING
+    flipped = kernels.jacobian_matrices(arrays, p, r, branch=1)[1]
+    assert _relative_error(flipped, kernels.jacobians(arrays, p, r, branch=1)[3]) <= ROUNDING
+    far = p[:4].copy()
+    far[2] += np.array([-0.06, 0.03, 0.0])
+    _same_error(lambda: kernels.jacobian_matrices(arrays, far, r[:4]),
+                lambda: kinematics.inverse_kinematics(design, far, r[:4], engine="numpy"), UnreachablePoseError)
+
+
 def test_jacobian_rate_matches_numpy(design, arrays, poses):
     p, r = poses
     twist = np.random.default_rng(9).uniform(-1.0, 1.0, (len(p), 6))  # [m/s, rad/s]
