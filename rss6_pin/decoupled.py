@@ -68,21 +68,23 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .checks import finite_result
+from .checks import SINGULAR_CONDITION, finite_result
 from .design import Design
 from .errors import InvalidInputError, SingularPoseError
-from .jacobian import pose_kinematics_at
+from .jacobian import TYPE_ONE_LIMIT, pose_kinematics_at
 from .kinematics import (
+    MAX_COORDINATE_M,
     Engine,
     as_angles,
     as_poses,
     closure_residual,
     forward_kinematics,
+    forward_kinematics_fast,
     kernels_module,
     plain_float,
     platform_points,
 )
-from .rotations import skew
+from .rotations import ORTHONORMAL_TOL, skew
 
 Variant = Literal["paper", "consistent"]
 VARIANTS: tuple[str, ...] = ("paper", "consistent")
@@ -169,6 +171,12 @@ class DecoupledModel:
         from . import kernels  # lazy: numba is imported on first use
 
         return (kernels.design_arrays(self.design), *kernels.decoupled_constants(self))
+
+    @functools.cached_property
+    def _state_tests(self) -> np.ndarray:
+        """The bounds :func:`rss6_pin.kernels.decoupled_state` tests one state against, as it reads them."""
+        return np.array([MAX_COORDINATE_M, ORTHONORMAL_TOL, POSE_TOLERANCE_M, 1.0 / TYPE_ONE_LIMIT,
+                         SINGULAR_CONDITION / 6])
 
     # ---------------------------------------------------------------- lumped constants
     @property
@@ -283,6 +291,9 @@ class DecoupledModel:
         ConvergenceError
             If forward kinematics fails (only when ``pose`` is not given).
         """
+        fast = self._one_state(theta_rad, theta_dot_rad_s, pose, engine)
+        if fast is not None:
+            return fast
         theta, single = as_angles(theta_rad, "theta_rad")
         theta_dot = _like_theta(theta_dot_rad_s, "theta_dot_rad_s", theta, single)
         if engine == "numba":
@@ -298,6 +309,24 @@ class DecoupledModel:
         if single:
             values = {name: value[0] for name, value in values.items()}
         return DecoupledTerms(**values)
+
+    def _one_state(self, theta_rad: ArrayLike, theta_dot_rad_s: ArrayLike, pose, engine: str
+                   ) -> DecoupledTerms | None:
+        """:meth:`evaluate` of one state given as float arrays (and its pose, or none), in one compiled call after
+        FK's (:func:`rss6_pin.kernels.decoupled_state`); None for anything else or anything that fails a test:
+        the checked path then names it."""
+        if not (engine == "numba" and plain_float(theta_rad, (6,)) and plain_float(theta_dot_rad_s, (6,))):
+            return None
+        if pose is None:
+            pose = forward_kinematics_fast(self.design, theta_rad)
+        if not (type(pose) in (tuple, list) and len(pose) == 2 and plain_float(pose[0], (3,))
+                and plain_float(pose[1], (3, 3))):
+            return None
+        values = kernels_module().decoupled_state(self, theta_rad, theta_dot_rad_s, *pose, self._state_tests)
+        if values is None:
+            return None
+        return DecoupledTerms(theta_rad=theta_rad, theta_dot_rad_s=theta_dot_rad_s, position_m=pose[0],
+                              rotation=pose[1], **values)
 
     def _pose(self, theta: np.ndarray, pose, single: bool) -> tuple[np.ndarray, np.ndarray]:
         """The platform poses of N states: FK from home, or the given ones, checked to close the legs."""

@@ -387,7 +387,7 @@ def forward_kinematics(
     InvalidInputError
         For malformed angles, guess, tolerance, iteration count, branch or engine.
     """
-    fast = _forward_kinematics_fast(design, theta_rad, guess, tol_m, max_iterations, branch, engine)
+    fast = forward_kinematics_fast(design, theta_rad, guess, tol_m, max_iterations, branch, engine)
     if fast is not None:
         return fast
     design = as_design(design)
@@ -407,11 +407,12 @@ def forward_kinematics(
     return (p[0], r[0]) if single else (p, r)
 
 
-def _forward_kinematics_fast(design: Design, theta_rad: ArrayLike, guess: tuple[ArrayLike, ArrayLike] | None,
-                             tol_m: float, max_iterations: int, branch: int, engine: str
-                             ) -> tuple[np.ndarray, np.ndarray] | None:
+def forward_kinematics_fast(design: Design, theta_rad: ArrayLike, guess: tuple[ArrayLike, ArrayLike] | None = None,
+                            tol_m: float = 1e-12, max_iterations: int = 30, branch: int = HOME_BRANCH,
+                            engine: Engine = "numba") -> tuple[np.ndarray, np.ndarray] | None:
     """:func:`forward_kinematics` of one θ in one compiled call when every argument is of the common kind (float
-    arrays, a float tolerance, an int count and branch) and passes the kernel's checks; None otherwise."""
+    arrays, a float tolerance, an int count and branch) and passes the kernel's checks; None otherwise, for bad
+    input and for a pose that does not converge alike (never raises: :func:`forward_kinematics` names why)."""
     if not (takes_fast_path(design, branch, engine) and plain_float(theta_rad, (6,)) and type(tol_m) is float
             and 0.0 < tol_m < math.inf and type(max_iterations) is int and max_iterations >= 0):
         return None
