@@ -32,6 +32,12 @@ calls = {
     "forward_kinematics": lambda: kernels.forward_kinematics(arrays, np.zeros((1, 6)), p, r),
     "decoupled_terms": lambda: kernels.decoupled_terms(model, np.zeros((1, 6)), np.zeros((1, 6)), p, r),
     "measured_model": lambda: kernels.measured_model(model, np.zeros(6), np.zeros(6), p[0], r[0], 1e-12),
+    "valid_poses": lambda: kernels.valid_poses(p, r, 1e6, 1e-9),
+    "inverse_kinematics_pose": lambda: kernels.inverse_kinematics_pose(arrays, p[0], r[0], -1, 1e6, 1e-9),
+    "jacobian_pose": lambda: kernels.jacobian_pose(arrays, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
+    "jacobian_matrices": lambda: kernels.jacobian_matrices(arrays, p, r),
+    "forward_kinematics_pose": lambda: kernels.forward_kinematics_pose(arrays, np.zeros(6), p[0].copy(),
+                                                                       r[0].copy(), 1e-12, 30, -1, 1e6, 1e-9),
 }
 for name, call in calls.items():
     start = time.perf_counter()
