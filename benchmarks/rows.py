@@ -2,7 +2,9 @@
 
 Every row times the public API as it is today ("now") and, where a compiled kernel of ``rss6_pin.kernels``
 covers the call, the kernel behind today's input checks ("kernel + checks": what the call would cost once
-wired in) and the kernel alone on validated arrays.  Each figure is measured against the same bare
+wired in) and the kernel alone on validated arrays (for one pose or one state, the one-pose call the public
+function runs, whose checks are compiled into it: what is left above it in "now" is the Python around it; for
+batched IK + J, the IK kernel and ``kernels.jacobian_matrices``).  Each figure is measured against the same bare
 ``constraintDynamics`` (the closed chain of ExactModel at a random state, τ = 0), interleaved in the same
 run, so the machine's speed and load cancel from the ratio.
 """
@@ -147,7 +149,6 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
     design, arrays = ctx.design, kernels.design_arrays(ctx.design)
     home_p, home_r = kinematics.home_pose(design)
     state = _cycled(ctx.states)
-    validated = _cycled([(s.position[None], s.rotation[None], s.theta[None]) for s in ctx.states])
     common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
 
     def fk_checked():
@@ -185,16 +186,24 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
             raise ValueError("type I")  # today's check_type_one, with its np.min(np.abs(...)) compiled
         return jac
 
+    limits = (kinematics.MAX_COORDINATE_M, ORTHONORMAL_TOL)
+
+    def fk_alone():
+        """The one-pose call the public function runs (its checks compiled in), on a copy of the home pose."""
+        p, r = home_p.copy(), home_r.copy()
+        kernels.forward_kinematics_pose(arrays, state().theta, p, r, 1e-12, 30, -1, *limits)
+        return p, r
+
     return [
         _row(ctx, "forward_kinematics, one pose, cold start from home", 2.0,
-             lambda: kinematics.forward_kinematics(design, state().theta), checked=fk_checked,
-             alone=lambda: kernels.forward_kinematics(arrays, validated()[2], home_p, home_r), compiled=fk_compiled,
-             **common),
+             lambda: kinematics.forward_kinematics(design, state().theta), checked=fk_checked, alone=fk_alone,
+             compiled=fk_compiled, **common),
         _row(ctx, "inverse_kinematics, one pose", 0.2, lambda: kinematics.inverse_kinematics(design, *s_pose()),
-             checked=ik_checked, alone=lambda: kernels.inverse_kinematics(arrays, *validated()[:2]),
+             checked=ik_checked, alone=lambda: kernels.inverse_kinematics_pose(arrays, *s_pose(), -1, *limits),
              compiled=ik_compiled, **common),
         _row(ctx, "jacobian, one pose", 0.3, lambda: jac_module.jacobian(design, *s_pose()),
-             checked=jacobian_checked, alone=lambda: kernels.jacobians(arrays, *validated()[:2]),
+             checked=jacobian_checked,
+             alone=lambda: kernels.jacobian_pose(arrays, *s_pose(), -1, *limits, 1.0 / jac_module.TYPE_ONE_LIMIT),
              compiled=jacobian_compiled, **common),
     ]
 
@@ -234,13 +243,16 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         rate, _ = kinematics.as_angles(s.theta_dot, "theta_dot_rad_s")
         return kernels.decoupled_terms(decoupled, theta, rate, *kinematics.as_poses(s.position, s.rotation)[:2])
 
-    validated = _cycled([(s.theta[None], s.theta_dot[None], s.position[None], s.rotation[None])
-                         for s in ctx.states])
+    def decoupled_alone():
+        """The one-state call evaluate runs (its checks compiled in), without building DecoupledTerms."""
+        s = state()
+        return kernels.decoupled_state(decoupled, s.theta, s.theta_dot, s.position, s.rotation,
+                                       decoupled._state_tests)
 
     common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
     return [
         _row(ctx, "DecoupledModel.evaluate, one state", 0.5, decoupled_one, checked=decoupled_checked,
-             alone=lambda: kernels.decoupled_terms(decoupled, *validated()), **common),
+             alone=decoupled_alone, **common),
         _row(ctx, "one SMC control period (FK warm start + decoupled model + law)", 2.0,
              lambda: smc(*calls()), alone=smc_kernels, **common),
     ]
@@ -274,11 +286,14 @@ def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow
             raise ValueError("type I")
         return jac
 
+    def ik_j_alone():
+        """The kernels the public calls run: IK, and J without θ (kernels.jacobian_matrices)."""
+        return kernels.inverse_kinematics(arrays, p, r), kernels.jacobian_matrices(arrays, p, r)[1]
+
     few = max(1, repeats // 3)  # a batch call lasts seconds: few repeats
     return [
         _row(ctx, f"batched IK + J, per pose ({BATCH_IK:.0e} poses)", 0.04, ik_j_now, BATCH_IK,
-             checked=ik_j_checked, alone=lambda: kernels.jacobians(arrays, p, r), compiled=ik_j_compiled, repeats=few,
-             min_repeat_s=min_repeat_s),
+             checked=ik_j_checked, alone=ik_j_alone, compiled=ik_j_compiled, repeats=few, min_repeat_s=min_repeat_s),
         _row(ctx, f"batched FK, per pose ({BATCH_FK:.0e} poses from home)", 0.2,
              lambda: kinematics.forward_kinematics(design, theta), BATCH_FK, checked=fk_checked,
              alone=lambda: kernels.forward_kinematics(arrays, theta, home_p, home_r), repeats=few,
