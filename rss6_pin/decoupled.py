@@ -340,10 +340,7 @@ class DecoupledModel:
                         ) -> tuple[np.ndarray, np.ndarray, dict]:
         """The poses of N states (as :meth:`_pose`) and the compiled kernel's terms there
         (:func:`rss6_pin.kernels.decoupled_terms`); a given pose is checked by the residual the kernel returns."""
-        if pose is None and single:
-            position, rotation = forward_kinematics(self.design, theta[0])  # one compiled call
-            position, rotation = position[None], rotation[None]
-        elif pose is None:
+        if pose is None:
             position, rotation = forward_kinematics(self.design, theta)
         else:
             position, rotation = _checked_pose(pose, len(theta))

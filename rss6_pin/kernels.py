@@ -906,84 +906,6 @@ def ik_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branch, the
 
 
 @njit(cache=True, error_model="numpy")
-def jacobian_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branch, type_one, jac):
-    """ONE pose (3,), (3, 3): the tests of :func:`poses_check_kernel`, then :func:`jacobian_only_kernel` into J
-    (6, 6).
-
-    Returns True if the pose passed them, is within reach, and every |J_q,ii| / (l1 l2) > ``type_one`` (the
-    test of :func:`rss6_pin.jacobian.check_type_one`, in the same arithmetic).
-    """
-    p, r = position.reshape(1, 3), rotation.reshape(1, 3, 3)
-    if not poses_check_kernel(p, r, limit, tol):
-        return False
-    jq = np.empty((1, 6))
-    if jacobian_only_kernel(geometry, l1, l2, p, r, branch, np.empty((1, 6)), jq, jac.reshape(1, 6, 6)) >= 0:
-        return False
-    for k in range(6):
-        if not abs(jq[0, k]) / (l1 * l2) > type_one:  # NaN fails
-            return False
-    return True
-
-
-@njit(cache=True, error_model="numpy")
-def fk_pose_kernel(geometry, l1, l2, theta, position, rotation, limit, rotation_tol, tol, max_iterations, branch):
-    """ONE θ (6,) from the start pose ``position`` (3,), ``rotation`` (3, 3), in place: :func:`fk_kernel`'s Newton.
-
-    Returns True if θ is finite, the start pose passes :func:`poses_check_kernel` and the iteration converged on
-    the elbow branch ``branch``.
-    """
-    for x in theta:
-        if not np.isfinite(x):
-            return False
-    if not poses_check_kernel(position.reshape(1, 3), rotation.reshape(1, 3, 3), limit, rotation_tol):
-        return False
-    status, _, _ = _fk_one(geometry, l1, l2, theta, position, rotation, tol, max_iterations, branch, np.empty(6))
-    return status == FK_CONVERGED
-
-
-def valid_poses(position: np.ndarray, rotation: np.ndarray, limit: float, tol: float) -> bool:
-    """True if float poses (N, 3), (N, 3, 3) pass every test of :func:`rss6_pin.kinematics.as_poses` (compiled:
-    :func:`poses_check_kernel`); False says only that the NumPy checks must run to name what is wrong."""
-    return bool(poses_check_kernel(plain(position), plain(rotation), float(limit), float(tol)))
-
-
-def inverse_kinematics_pose(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int,
-                            limit: float, tol: float) -> np.ndarray | None:
-    """θ (6,) [rad] of ONE pose given as plain float arrays (3,), (3, 3) (:func:`plain`), its checks included.
-
-    None if the pose fails a test of ``as_poses`` (``limit``, ``tol``) or is out of reach: the caller's checked
-    path then raises the error that names it.
-    """
-    theta = np.empty(6)
-    ok = ik_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, limit, tol, float(branch), theta)
-    return theta if ok else None
-
-
-def jacobian_pose(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int, limit: float,
-                  tol: float, type_one: float) -> np.ndarray | None:
-    """J (6, 6) of ONE pose given as plain float arrays (3,), (3, 3), its checks and the type I test included.
-
-    None if the pose fails a test, is out of reach or is doubtful for type I: the caller's checked path then
-    raises the error that names it.
-    """
-    jac = np.empty((6, 6))
-    ok = jacobian_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, limit, tol, float(branch),
-                              type_one, jac)
-    return jac if ok else None
-
-
-def forward_kinematics_pose(arrays: DesignArrays, theta: np.ndarray, position: np.ndarray, rotation: np.ndarray,
-                            tol_m: float, max_iterations: int, branch: int, limit: float, rotation_tol: float) -> bool:
-    """FK of ONE θ (6,) in place on a copy of the start pose (3,), (3, 3), all plain float arrays.
-
-    True if θ and the start pose pass the checks and FK converged on ``branch``; False otherwise (the caller's
-    checked path then raises the error that names the input or the failure).
-    """
-    return bool(fk_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, position, rotation, limit,
-                               rotation_tol, tol_m, max_iterations, float(branch)))
-
-
-@njit(cache=True, error_model="numpy")
 def jacobian_only_kernel(geometry, l1, l2, position, rotation, branch, gamma, jq, jac):
     """J = J_q⁻¹ J_x (Eqs. 9-11) and diag J_q of N poses without θ itself: fills Γ (N, 6), jq (N, 6), J (N, 6, 6).
 
@@ -1029,23 +951,40 @@ def _jacobian_row(geometry, l1, k, p, r, c, s, jq, jac):
     jac[k, 3], jac[k, 4], jac[k, 5] = c0 / diagonal, c1 / diagonal, c2 / diagonal
 
 
-def jacobian_matrices(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int = -1,
-                      single: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """diag J_q (N, 6) [m²] and J = J_q⁻¹ J_x (N, 6, 6) of validated poses (Eqs. 9-11), without θ
-    (:func:`jacobian_only_kernel`: no trigonometry).  The type I check on diag J_q is the caller's.
+@njit(cache=True, error_model="numpy")
+def jacobian_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branch, type_one, jac):
+    """ONE pose (3,), (3, 3): the tests of :func:`poses_check_kernel`, then :func:`jacobian_only_kernel` into J
+    (6, 6).
 
-    Raises
-    ------
-    UnreachablePoseError
-        As :func:`inverse_kinematics`.
+    Returns True if the pose passed them, is within reach, and every |J_q,ii| / (l1 l2) > ``type_one`` (the
+    test of :func:`rss6_pin.jacobian.check_type_one`, in the same arithmetic).
     """
-    n = len(position)
-    g, jq, jac = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6))
-    bad = jacobian_only_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(position), plain(rotation),
-                               float(branch), g, jq, jac)
-    if bad >= 0:
-        _raise_unreachable(g, bad, single)
-    return jq, jac
+    p, r = position.reshape(1, 3), rotation.reshape(1, 3, 3)
+    if not poses_check_kernel(p, r, limit, tol):
+        return False
+    jq = np.empty((1, 6))
+    if jacobian_only_kernel(geometry, l1, l2, p, r, branch, np.empty((1, 6)), jq, jac.reshape(1, 6, 6)) >= 0:
+        return False
+    for k in range(6):
+        if not abs(jq[0, k]) / (l1 * l2) > type_one:  # NaN fails
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def fk_pose_kernel(geometry, l1, l2, theta, position, rotation, limit, rotation_tol, tol, max_iterations, branch):
+    """ONE θ (6,) from the start pose ``position`` (3,), ``rotation`` (3, 3), in place: :func:`fk_kernel`'s Newton.
+
+    Returns True if θ is finite, the start pose passes :func:`poses_check_kernel` and the iteration converged on
+    the elbow branch ``branch``.
+    """
+    for x in theta:
+        if not np.isfinite(x):
+            return False
+    if not poses_check_kernel(position.reshape(1, 3), rotation.reshape(1, 3, 3), limit, rotation_tol):
+        return False
+    status, _, _ = _fk_one(geometry, l1, l2, theta, position, rotation, tol, max_iterations, branch, np.empty(6))
+    return status == FK_CONVERGED
 
 
 @njit(cache=True, error_model="numpy")
@@ -1073,6 +1012,67 @@ def decoupled_state_kernel(geometry, l1, l2, theta, theta_dot, position, rotatio
         if not (abs(out6[3, j]) / (l1 * l2) > tests[3] and np.isfinite(out6[2, j])):
             return False
     return True
+
+
+def valid_poses(position: np.ndarray, rotation: np.ndarray, limit: float, tol: float) -> bool:
+    """True if float poses (N, 3), (N, 3, 3) pass every test of :func:`rss6_pin.kinematics.as_poses` (compiled:
+    :func:`poses_check_kernel`); False says only that the NumPy checks must run to name what is wrong."""
+    return bool(poses_check_kernel(plain(position), plain(rotation), float(limit), float(tol)))
+
+
+def inverse_kinematics_pose(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int,
+                            limit: float, tol: float) -> np.ndarray | None:
+    """θ (6,) [rad] of ONE pose given as plain float arrays (3,), (3, 3) (:func:`plain`), its checks included.
+
+    None if the pose fails a test of ``as_poses`` (``limit``, ``tol``) or is out of reach: the caller's checked
+    path then raises the error that names it.
+    """
+    theta = np.empty(6)
+    ok = ik_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, limit, tol, float(branch), theta)
+    return theta if ok else None
+
+
+def jacobian_matrices(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int = -1,
+                      single: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """diag J_q (N, 6) [m²] and J = J_q⁻¹ J_x (N, 6, 6) of validated poses (Eqs. 9-11), without θ
+    (:func:`jacobian_only_kernel`: no trigonometry).  The type I check on diag J_q is the caller's.
+
+    Raises
+    ------
+    UnreachablePoseError
+        As :func:`inverse_kinematics`.
+    """
+    n = len(position)
+    g, jq, jac = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6))
+    bad = jacobian_only_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(position), plain(rotation),
+                               float(branch), g, jq, jac)
+    if bad >= 0:
+        _raise_unreachable(g, bad, single)
+    return jq, jac
+
+
+def jacobian_pose(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int, limit: float,
+                  tol: float, type_one: float) -> np.ndarray | None:
+    """J (6, 6) of ONE pose given as plain float arrays (3,), (3, 3), its checks and the type I test included.
+
+    None if the pose fails a test, is out of reach or is doubtful for type I: the caller's checked path then
+    raises the error that names it.
+    """
+    jac = np.empty((6, 6))
+    ok = jacobian_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, limit, tol, float(branch),
+                              type_one, jac)
+    return jac if ok else None
+
+
+def forward_kinematics_pose(arrays: DesignArrays, theta: np.ndarray, position: np.ndarray, rotation: np.ndarray,
+                            tol_m: float, max_iterations: int, branch: int, limit: float, rotation_tol: float) -> bool:
+    """FK of ONE θ (6,) in place on a copy of the start pose (3,), (3, 3), all plain float arrays.
+
+    True if θ and the start pose pass the checks and FK converged on ``branch``; False otherwise (the caller's
+    checked path then raises the error that names the input or the failure).
+    """
+    return bool(fk_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, position, rotation, limit,
+                               rotation_tol, tol_m, max_iterations, float(branch)))
 
 
 def decoupled_state(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray, rotation: np.ndarray,

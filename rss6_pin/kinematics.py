@@ -109,7 +109,7 @@ def kernels_module() -> ModuleType:
 
 def plain_float(value: object, shape: tuple[int, ...]) -> bool:
     """True for a float64 ndarray of ``shape`` that the kernels take as it is (C-contiguous, aligned, writable):
-    the first test of every fast path below (its other tests are compiled)."""
+    the first test of every one-pose fast path (their other tests are compiled into the kernels)."""
     return type(value) is np.ndarray and value.shape == shape and value.dtype == _FLOAT64 and value.flags.carray
 
 
@@ -152,8 +152,8 @@ def _valid_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, 
     """:func:`as_poses`' result for the common case, one pose or N as float arrays (C-contiguous, N >= 1) that pass
     every one of its tests, decided by one compiled check (:func:`rss6_pin.kernels.valid_poses`); None for
     anything else, which goes through the NumPy checks, which name what is wrong."""
-    if not (type(position) is np.ndarray and type(rotation) is np.ndarray and position.dtype == np.float64
-            and rotation.dtype == np.float64 and position.flags.c_contiguous and rotation.flags.c_contiguous):
+    if not (type(position) is np.ndarray and type(rotation) is np.ndarray and position.dtype == _FLOAT64
+            and rotation.dtype == _FLOAT64 and position.flags.c_contiguous and rotation.flags.c_contiguous):
         return None
     if position.shape == (3,) and rotation.shape == (3, 3):
         position, rotation, single = position[None], rotation[None], True
