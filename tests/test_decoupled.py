@@ -13,7 +13,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rss6_pin import Design, InvalidInputError, SingularPoseError, forward_kinematics, inverse_kinematics
+from rss6_pin import (
+    ConvergenceError,
+    Design,
+    InvalidInputError,
+    SingularPoseError,
+    forward_kinematics,
+    inverse_kinematics,
+)
 from rss6_pin.decoupled import DecoupledModel, DecoupledTerms
 from rss6_pin.jacobian import jacobian
 from rss6_pin.kinematics import gamma, home_pose
@@ -314,8 +321,8 @@ def test_inputs_of_other_kinds_give_the_same_terms():
 
 def test_one_state_refusals_are_the_reference_refusals():
     """One state as float arrays (the compiled fast path) where it must be refused: a type I pose (leg 6's input
-    link and coupler aligned, found by bisection along x from home), a NaN rate, a pose 1 mm off: the same error
-    and message as engine="numpy"."""
+    link and coupler aligned, found by bisection along x from home), a NaN rate, a pose 1 mm off, angles that
+    forward kinematics cannot close: the same error and message as engine="numpy"."""
     p_home, r_home = home_pose(DESIGN)
     inside, outside = 0.0, 0.5
     for _ in range(200):
@@ -325,11 +332,12 @@ def test_one_state_refusals_are_the_reference_refusals():
     edge = p_home + np.array([inside, 0.0, 0.0])
     theta_edge = inverse_kinematics(DESIGN, edge, r_home)
     cases = [(theta_edge, np.zeros(6), (edge, r_home)), (np.zeros(6), np.full(6, np.nan), None),
-             (np.zeros(6), np.zeros(6), (p_home + 1e-3, r_home))]
+             (np.zeros(6), np.zeros(6), (p_home + 1e-3, r_home)),
+             (np.array([np.pi / 2, 0, 0, 0, 0, 0]), np.zeros(6), None)]
     for theta, theta_dot, pose in cases:
         errors = []
         for engine in ("numba", "numpy"):
-            with pytest.raises((SingularPoseError, InvalidInputError)) as info:
+            with pytest.raises((SingularPoseError, InvalidInputError, ConvergenceError)) as info:
                 DecoupledModel(DESIGN).evaluate(theta, theta_dot, pose, engine=engine)
             errors.append(info.value)
         assert type(errors[0]) is type(errors[1]) and str(errors[0]) == str(errors[1])
