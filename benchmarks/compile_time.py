@@ -2,7 +2,8 @@
 
 ``@njit(cache=True)`` compiles each kernel on its first call and writes the machine code to the cache; later
 processes load it.  This runs the first call of each public kernel function in two fresh processes that share one
-empty cache directory (``NUMBA_CACHE_DIR``): the first process compiles, the second loads.
+empty cache directory (``NUMBA_CACHE_DIR``): the first process compiles, the second loads.  A kernel that an
+earlier one calls is compiled with it, so each figure is what that first call adds.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ design = Design.paper()
 model = DecoupledModel(design)
 arrays = kernels.design_arrays(design)
 p, r = kinematics.home_pose(design)
-p, r, _ = kinematics.as_poses(p, r)
+p, r = p[None], r[None]  # not as_poses: it would compile valid_poses before its first call is timed
 imported = time.perf_counter()
 seconds = {"import": imported - t0}
 calls = {
@@ -34,8 +35,8 @@ calls = {
     "measured_model": lambda: kernels.measured_model(model, np.zeros(6), np.zeros(6), p[0], r[0], 1e-12),
     "valid_poses": lambda: kernels.valid_poses(p, r, 1e6, 1e-9),
     "inverse_kinematics_pose": lambda: kernels.inverse_kinematics_pose(arrays, p[0], r[0], -1, 1e6, 1e-9),
-    "jacobian_pose": lambda: kernels.jacobian_pose(arrays, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
     "jacobian_matrices": lambda: kernels.jacobian_matrices(arrays, p, r),
+    "jacobian_pose": lambda: kernels.jacobian_pose(arrays, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
     "forward_kinematics_pose": lambda: kernels.forward_kinematics_pose(arrays, np.zeros(6), p[0].copy(),
                                                                        r[0].copy(), 1e-12, 30, -1, 1e6, 1e-9),
 }
