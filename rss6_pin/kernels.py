@@ -929,7 +929,8 @@ def jacobian_only_kernel(geometry, l1, l2, position, rotation, branch, gamma, jq
             if planar > 0.0:
                 c, s = c / planar, s / planar
             else:
-                c, s = np.cos(np.arctan2(s, c)), np.sin(np.arctan2(s, c))
+                angle = np.arctan2(s, c)
+                c, s = np.cos(angle), np.sin(angle)
             _jacobian_row(geometry, l1, k, p, r, c, s, jq[n], jac[n])
     return first_bad
 
