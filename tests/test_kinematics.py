@@ -674,3 +674,24 @@ def test_guess_of_another_count_refused(design):
     with pytest.raises(InvalidInputError, match="one pose or one per θ") as info:
         forward_kinematics(design, np.zeros((3, 6)), guess=(np.tile(p_home, (2, 1)), np.tile(r_home, (2, 1, 1))))
     assert info.value.field == "guess"
+
+
+@pytest.mark.parametrize(("field", "spoil"), [
+    ("position", lambda p, r: p.__setitem__((5, 1), np.nan)),
+    ("position", lambda p, r: p.__setitem__((5, 2), 2e6)),
+    ("rotation[7]", lambda p, r: r.__setitem__((7, 0, 1), r[7, 0, 1] + 1e-6)),
+    ("rotation[7]", lambda p, r: r.__setitem__(7, -r[7])),
+])
+def test_batched_checks_refuse_what_the_numpy_checks_refuse(design, reachable_poses, field, spoil):
+    """A batch decided by the compiled checks: a good one is taken as it is (no copy); one bad entry (a NaN, a
+    coordinate beyond MAX_COORDINATE_M, a rotation off by 1e-6, a mirror) is refused by the NumPy checks, which
+    name the field (and the pose, for a rotation)."""
+    from rss6_pin.kinematics import as_poses
+
+    p, r = reachable_poses(design, np.random.default_rng(45), 10)
+    p_checked, r_checked, single = as_poses(p, r)
+    assert p_checked is p and r_checked is r and not single
+    spoil(p, r)
+    with pytest.raises(InvalidInputError) as info:
+        as_poses(p, r)
+    assert info.value.field == field
