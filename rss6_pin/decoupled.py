@@ -68,12 +68,23 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .checks import finite_result
+from .checks import SINGULAR_CONDITION, finite_result
 from .design import Design
-from .errors import InvalidInputError
-from .jacobian import pose_kinematics_at
-from .kinematics import Engine, as_angles, as_poses, closure_residual, forward_kinematics, platform_points
-from .rotations import skew
+from .errors import InvalidInputError, SingularPoseError
+from .jacobian import TYPE_ONE_LIMIT, pose_kinematics_at
+from .kinematics import (
+    MAX_COORDINATE_M,
+    Engine,
+    as_angles,
+    as_poses,
+    closure_residual,
+    forward_kinematics,
+    forward_kinematics_fast,
+    kernels_module,
+    plain_float,
+    platform_points,
+)
+from .rotations import ORTHONORMAL_TOL, skew
 
 Variant = Literal["paper", "consistent"]
 VARIANTS: tuple[str, ...] = ("paper", "consistent")
@@ -160,6 +171,12 @@ class DecoupledModel:
         from . import kernels  # lazy: numba is imported on first use
 
         return (kernels.design_arrays(self.design), *kernels.decoupled_constants(self))
+
+    @functools.cached_property
+    def _state_tests(self) -> np.ndarray:
+        """The bounds :func:`rss6_pin.kernels.decoupled_state` tests one state against, as it reads them."""
+        return np.array([MAX_COORDINATE_M, ORTHONORMAL_TOL, POSE_TOLERANCE_M, 1.0 / TYPE_ONE_LIMIT,
+                         SINGULAR_CONDITION / 6])
 
     # ---------------------------------------------------------------- lumped constants
     @property
@@ -274,37 +291,68 @@ class DecoupledModel:
         ConvergenceError
             If forward kinematics fails (only when ``pose`` is not given).
         """
+        fast = self._one_state(theta_rad, theta_dot_rad_s, pose, engine)
+        if fast is not None:
+            return fast
         theta, single = as_angles(theta_rad, "theta_rad")
         theta_dot = _like_theta(theta_dot_rad_s, "theta_dot_rad_s", theta, single)
-        if engine not in ("numba", "numpy"):
-            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-        position, rotation = self._pose(theta, pose, single)
         if engine == "numba":
-            from . import kernels  # lazy: numba is imported on first use
-
-            values = kernels.decoupled_terms(self, theta, theta_dot, position, rotation)
-        else:
+            position, rotation, values = self._compiled_terms(theta, theta_dot, pose, single)
+        elif engine == "numpy":
+            position, rotation = self._pose(theta, pose, single)
             values = self._terms(theta, theta_dot, position, rotation)
-        finite_result("decoupled model bias N̂", values["bias"])
+        else:
+            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+        if not kernels_module().all_finite(values["bias"]):
+            finite_result("decoupled model bias N̂", values["bias"])  # raises, with its message
         values.update(theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation)
         if single:
             values = {name: value[0] for name, value in values.items()}
         return DecoupledTerms(**values)
+
+    def _one_state(self, theta_rad: ArrayLike, theta_dot_rad_s: ArrayLike, pose, engine: str
+                   ) -> DecoupledTerms | None:
+        """:meth:`evaluate` of one state given as float arrays (and its pose, or none), in one compiled call after
+        FK's (:func:`rss6_pin.kernels.decoupled_state`); None for anything else or anything that fails a test:
+        the checked path then names it."""
+        if not (engine == "numba" and plain_float(theta_rad, (6,)) and plain_float(theta_dot_rad_s, (6,))):
+            return None
+        if pose is None:
+            pose = forward_kinematics_fast(self.design, theta_rad)
+        if not (type(pose) in (tuple, list) and len(pose) == 2 and plain_float(pose[0], (3,))
+                and plain_float(pose[1], (3, 3))):
+            return None
+        values = kernels_module().decoupled_state(self, theta_rad, theta_dot_rad_s, *pose, self._state_tests)
+        if values is None:
+            return None
+        return DecoupledTerms(theta_rad=theta_rad, theta_dot_rad_s=theta_dot_rad_s, position_m=pose[0],
+                              rotation=pose[1], **values)
 
     def _pose(self, theta: np.ndarray, pose, single: bool) -> tuple[np.ndarray, np.ndarray]:
         """The platform poses of N states: FK from home, or the given ones, checked to close the legs."""
         if pose is None:
             return forward_kinematics(self.design, theta)
         position, rotation = _checked_pose(pose, len(theta))
-        residual = np.abs(closure_residual(self.design, theta, position, rotation)).max(axis=-1)
-        if np.any(residual > POSE_TOLERANCE_M):
-            k = int(np.argmax(residual))
-            where = "pose" if single else f"pose[{k}]"
-            raise InvalidInputError(
-                where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
-                f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
-            )
+        _refuse_open_pose(np.abs(closure_residual(self.design, theta, position, rotation)).max(axis=-1), single)
         return position, rotation
+
+    def _compiled_terms(self, theta: np.ndarray, theta_dot: np.ndarray, pose, single: bool
+                        ) -> tuple[np.ndarray, np.ndarray, dict]:
+        """The poses of N states (as :meth:`_pose`) and the compiled kernel's terms there
+        (:func:`rss6_pin.kernels.decoupled_terms`); a given pose is checked by the residual the kernel returns."""
+        if pose is None:
+            position, rotation = forward_kinematics(self.design, theta)
+        else:
+            position, rotation = _checked_pose(pose, len(theta))
+        try:
+            values = kernels_module().decoupled_terms(self, theta, theta_dot, position, rotation)
+        except SingularPoseError:
+            if pose is not None:  # a pose that does not fit θ is named as such, not as a singularity
+                self._pose(theta, pose, single)
+            raise
+        if pose is not None:
+            _refuse_open_pose(values["closure_residual_m"], single)
+        return position, rotation, values
 
     def _terms(self, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray, rotation: np.ndarray) -> dict:
         """The state-dependent terms of N states at their poses, in NumPy (the reference of the compiled kernel)."""
@@ -374,10 +422,23 @@ class DecoupledModel:
         return np.einsum("nij,nj->ni", terms.mass_matrix, theta_ddot) + terms.bias
 
 
+def _refuse_open_pose(residual: np.ndarray, single: bool) -> None:
+    """Refuse poses whose closure residual max_i ||B_i − A_i| − l2| (N,) exceeds :data:`POSE_TOLERANCE_M`."""
+    if any(value > POSE_TOLERANCE_M for value in residual.tolist()):  # for one state, in a fraction of a µs
+        k = int(np.argmax(residual))
+        where = "pose" if single else f"pose[{k}]"
+        raise InvalidInputError(
+            where, f"max ||B_i − A_i| − l2| = {residual[k]:.3g} m",
+            f"does not close the legs for theta_rad (limit {POSE_TOLERANCE_M:g} m)",
+        )
+
+
 def _like_theta(value: ArrayLike, field: str, theta: np.ndarray, single: bool) -> np.ndarray:
     """Validate an array that must have the shape of the angles (N, 6), returned as (N, 6)."""
-    array = np.asarray(value, dtype=float)
     expected = (6,) if single else theta.shape
+    if plain_float(value, expected) and kernels_module().all_finite(value):  # the common case, compiled
+        return value[None] if single else value
+    array = np.asarray(value, dtype=float)
     if array.shape != expected:
         raise InvalidInputError(field, array.shape, f"must have the shape of theta_rad, {expected}")
     if not np.all(np.isfinite(array)):

@@ -883,3 +883,216 @@ def _raise_for_fk(k, status, iterations, residual, elbow, tol_m, branch, single)
         raise ConvergenceError(f"forward kinematics{where} (closure |B_i − A_i| − l2, m)", iterations, residual, tol_m)
     legs = np.flatnonzero(np.sign(elbow) != -branch) + 1
     raise AssemblyModeError(f"forward kinematics{where}", legs, branch, iterations)
+
+
+# ============================================================================ fast paths of the public calls
+@njit(cache=True, error_model="numpy")
+def poses_check_kernel(position, rotation, limit, tol):
+    """True if the poses (N, 3), (N, 3, 3) pass every test of :func:`rss6_pin.kinematics.as_poses`: each
+    |p_j| <= limit (NaN and inf fail) and each R a rotation to ``tol`` (:func:`rotation_check_kernel`)."""
+    for n in range(position.shape[0]):
+        for j in range(3):
+            if not abs(position[n, j]) <= limit:
+                return False
+    return rotation_check_kernel(rotation, tol) < 0
+
+
+@njit(cache=True, error_model="numpy")
+def ik_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branch, theta):
+    """ONE pose (3,), (3, 3): the tests of :func:`poses_check_kernel`, then :func:`ik_kernel` into θ (6,).
+
+    Returns True if the pose passed them and is within reach of every leg.
+    """
+    p, r = position.reshape(1, 3), rotation.reshape(1, 3, 3)
+    if not poses_check_kernel(p, r, limit, tol):
+        return False
+    return ik_kernel(geometry, l1, l2, p, r, branch, theta.reshape(1, 6), np.empty((1, 6))) < 0
+
+
+@njit(cache=True, error_model="numpy")
+def jacobian_only_kernel(geometry, l1, l2, position, rotation, branch, gamma, jq, jac):
+    """J = J_q⁻¹ J_x (Eqs. 9-11) and diag J_q of N poses without θ itself: fills Γ (N, 6), jq (N, 6), J (N, 6, 6).
+
+    The input link's direction is read off Eq. (5) directly: with X = p_i x − y δ√Γ and Y = p_i y + x δ√Γ,
+    X² + Y² = (x² + y²)², so cos θ = X / (x² + y²) and sin θ = Y / (x² + y²), with no arctan2, cos or sin
+    (where x² + y² = 0 they come from θ = arctan2(Y, X), as :func:`ik_kernel`).  Returns the index of the first
+    pose with some Γ_i < 0 (out of reach), or −1.
+    """
+    first_bad = -1
+    for n in range(position.shape[0]):
+        p, r = position[n], rotation[n]
+        for k in range(6):
+            x, y, rho2 = _leg_local(geometry, k, p, r)
+            p_i = (rho2 + l1 * l1 - l2 * l2) / (2.0 * l1)
+            g = x * x + y * y - p_i * p_i
+            gamma[n, k] = g
+            if g < 0.0 and first_bad < 0:
+                first_bad = n
+            root = branch * np.sqrt(max(g, 0.0))
+            c, s, planar = p_i * x - y * root, p_i * y + x * root, x * x + y * y
+            if planar > 0.0:
+                c, s = c / planar, s / planar
+            else:
+                angle = np.arctan2(s, c)
+                c, s = np.cos(angle), np.sin(angle)
+            _jacobian_row(geometry, l1, k, p, r, c, s, jq[n], jac[n])
+    return first_bad
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _jacobian_row(geometry, l1, k, p, r, c, s, jq, jac):
+    """Row k of J and J_q,kk of one pose from cos θ_k, sin θ_k (the leg vectors of :func:`_legs`, Eq. 10)."""
+    g = geometry[k]
+    cb0 = r[0, 0] * g[3] + r[0, 1] * g[4] + r[0, 2] * g[5]
+    cb1 = r[1, 0] * g[3] + r[1, 1] * g[4] + r[1, 2] * g[5]
+    cb2 = r[2, 0] * g[3] + r[2, 1] * g[4] + r[2, 2] * g[5]
+    oa0, oa1, oa2 = l1 * (c * g[6] + s * g[7]), l1 * (c * g[9] + s * g[10]), l1 * (c * g[12] + s * g[13])
+    ab0, ab1, ab2 = p[0] + cb0 - g[0] - oa0, p[1] + cb1 - g[1] - oa1, p[2] + cb2 - g[2] - oa2
+    e0, e1, e2 = _cross(oa0, oa1, oa2, ab0, ab1, ab2)
+    diagonal = g[8] * e0 + g[11] * e1 + g[14] * e2  # z⁽ᵏ⁾ · (r_OA × r_AB)
+    jq[k] = diagonal
+    c0, c1, c2 = _cross(cb0, cb1, cb2, ab0, ab1, ab2)
+    jac[k, 0], jac[k, 1], jac[k, 2] = ab0 / diagonal, ab1 / diagonal, ab2 / diagonal
+    jac[k, 3], jac[k, 4], jac[k, 5] = c0 / diagonal, c1 / diagonal, c2 / diagonal
+
+
+@njit(cache=True, error_model="numpy")
+def jacobian_pose_kernel(geometry, l1, l2, position, rotation, limit, tol, branch, type_one, jac):
+    """ONE pose (3,), (3, 3): the tests of :func:`poses_check_kernel`, then :func:`jacobian_only_kernel` into J
+    (6, 6).
+
+    Returns True if the pose passed them, is within reach, and every |J_q,ii| / (l1 l2) > ``type_one`` (the
+    test of :func:`rss6_pin.jacobian.check_type_one`, in the same arithmetic).
+    """
+    p, r = position.reshape(1, 3), rotation.reshape(1, 3, 3)
+    if not poses_check_kernel(p, r, limit, tol):
+        return False
+    jq = np.empty((1, 6))
+    if jacobian_only_kernel(geometry, l1, l2, p, r, branch, np.empty((1, 6)), jq, jac.reshape(1, 6, 6)) >= 0:
+        return False
+    for k in range(6):
+        if not abs(jq[0, k]) / (l1 * l2) > type_one:  # NaN fails
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def fk_pose_kernel(geometry, l1, l2, theta, position, rotation, limit, rotation_tol, tol, max_iterations, branch):
+    """ONE θ (6,) from the start pose ``position`` (3,), ``rotation`` (3, 3), in place: :func:`fk_kernel`'s Newton.
+
+    Returns True if θ is finite, the start pose passes :func:`poses_check_kernel` and the iteration converged on
+    the elbow branch ``branch``.
+    """
+    for x in theta:
+        if not np.isfinite(x):
+            return False
+    if not poses_check_kernel(position.reshape(1, 3), rotation.reshape(1, 3, 3), limit, rotation_tol):
+        return False
+    status, _, _ = _fk_one(geometry, l1, l2, theta, position, rotation, tol, max_iterations, branch, np.empty(6))
+    return status == FK_CONVERGED
+
+
+@njit(cache=True, error_model="numpy")
+def decoupled_state_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, tests, out6,
+                           out66, out1):
+    """ONE state θ, θ̇ (6,) at its pose (3,), (3, 3): :func:`decoupled_kernel` into out6 (4, 6), out66 (6, 6, 6),
+    out1 (2,), with every test of :meth:`rss6_pin.decoupled.DecoupledModel.evaluate`'s checked path.
+
+    ``tests`` = [coordinate limit [m], rotation tolerance, pose tolerance [m], type I bound on |J_q,ii| / (l1 l2),
+    bound on κ₁(J)].  Returns True if θ and θ̇ are finite, the pose passes :func:`poses_check_kernel` and closes
+    the legs to the pose tolerance, every |J_q,ii| / (l1 l2) and κ₁(J) are within their bounds (the quick tests
+    of :func:`_check_decoupled`, in the same arithmetic) and N̂ is finite.
+    """
+    for j in range(6):
+        if not (np.isfinite(theta[j]) and np.isfinite(theta_dot[j])):
+            return False
+    p, r = position.reshape(1, 3), rotation.reshape(1, 3, 3)
+    if not poses_check_kernel(p, r, tests[0], tests[1]):
+        return False
+    decoupled_kernel(geometry, l1, l2, theta.reshape(1, 6), theta_dot.reshape(1, 6), p, r, k_platform, constants,
+                     out6.reshape(1, 4, 6), out66.reshape(1, 6, 6, 6), out1.reshape(1, 2))
+    if not (out1[0] <= tests[2] and out1[1] <= tests[4]):  # NaN fails
+        return False
+    for j in range(6):
+        if not (abs(out6[3, j]) / (l1 * l2) > tests[3] and np.isfinite(out6[2, j])):
+            return False
+    return True
+
+
+def valid_poses(position: np.ndarray, rotation: np.ndarray, limit: float, tol: float) -> bool:
+    """True if float poses (N, 3), (N, 3, 3) pass every test of :func:`rss6_pin.kinematics.as_poses` (compiled:
+    :func:`poses_check_kernel`); False says only that the NumPy checks must run to name what is wrong."""
+    return bool(poses_check_kernel(plain(position), plain(rotation), float(limit), float(tol)))
+
+
+def inverse_kinematics_pose(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int,
+                            limit: float, tol: float) -> np.ndarray | None:
+    """θ (6,) [rad] of ONE pose given as plain float arrays (3,), (3, 3) (:func:`plain`), its checks included.
+
+    None if the pose fails a test of ``as_poses`` (``limit``, ``tol``) or is out of reach: the caller's checked
+    path then raises the error that names it.
+    """
+    theta = np.empty(6)
+    ok = ik_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, limit, tol, float(branch), theta)
+    return theta if ok else None
+
+
+def jacobian_matrices(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int = -1,
+                      single: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """diag J_q (N, 6) [m²] and J = J_q⁻¹ J_x (N, 6, 6) of validated poses (Eqs. 9-11), without θ
+    (:func:`jacobian_only_kernel`: no trigonometry).  The type I check on diag J_q is the caller's.
+
+    Raises
+    ------
+    UnreachablePoseError
+        As :func:`inverse_kinematics`.
+    """
+    n = len(position)
+    g, jq, jac = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6))
+    bad = jacobian_only_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(position), plain(rotation),
+                               float(branch), g, jq, jac)
+    if bad >= 0:
+        _raise_unreachable(g, bad, single)
+    return jq, jac
+
+
+def jacobian_pose(arrays: DesignArrays, position: np.ndarray, rotation: np.ndarray, branch: int, limit: float,
+                  tol: float, type_one: float) -> np.ndarray | None:
+    """J (6, 6) of ONE pose given as plain float arrays (3,), (3, 3), its checks and the type I test included.
+
+    None if the pose fails a test, is out of reach or is doubtful for type I: the caller's checked path then
+    raises the error that names it.
+    """
+    jac = np.empty((6, 6))
+    ok = jacobian_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, position, rotation, limit, tol, float(branch),
+                              type_one, jac)
+    return jac if ok else None
+
+
+def forward_kinematics_pose(arrays: DesignArrays, theta: np.ndarray, position: np.ndarray, rotation: np.ndarray,
+                            tol_m: float, max_iterations: int, branch: int, limit: float, rotation_tol: float) -> bool:
+    """FK of ONE θ (6,) in place on a copy of the start pose (3,), (3, 3), all plain float arrays.
+
+    True if θ and the start pose pass the checks and FK converged on ``branch``; False otherwise (the caller's
+    checked path then raises the error that names the input or the failure).
+    """
+    return bool(fk_pose_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, position, rotation, limit,
+                               rotation_tol, tol_m, max_iterations, float(branch)))
+
+
+def decoupled_state(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray, rotation: np.ndarray,
+                    tests: np.ndarray) -> dict[str, np.ndarray] | None:
+    """The terms of :func:`decoupled_terms` at ONE state (6,), (6,) and its pose (3,), (3, 3), plain float arrays,
+    in one compiled call with every check (:func:`decoupled_state_kernel`; ``tests`` as it reads them).
+
+    Returns the terms without the leading axis, keyed as :func:`decoupled_terms` keys them, or None if a test
+    failed: the caller's checked path then raises the error that names it.
+    """
+    arrays, k_platform, constants, _ = model.kernel_inputs
+    out6, out66, out1 = np.empty((4, 6)), np.empty((6, 6, 6)), np.empty(2)
+    if not decoupled_state_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, theta_dot, position, rotation,
+                                  k_platform, constants, tests, out6, out66, out1):
+        return None
+    return dict(twist=out6[0], gravity_torque=out6[1], bias=out6[2], jacobian=out66[0], jacobian_inverse=out66[1],
+                jacobian_inverse_dot=out66[2], platform_inertia=out66[3], mass_matrix=out66[4], coriolis=out66[5],
+                closure_residual_m=out1[0])

@@ -13,7 +13,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rss6_pin import Design, InvalidInputError, forward_kinematics, inverse_kinematics
+from rss6_pin import (
+    ConvergenceError,
+    Design,
+    InvalidInputError,
+    SingularPoseError,
+    forward_kinematics,
+    inverse_kinematics,
+)
 from rss6_pin.decoupled import DecoupledModel, DecoupledTerms
 from rss6_pin.jacobian import jacobian
 from rss6_pin.kinematics import gamma, home_pose
@@ -280,3 +287,57 @@ def test_malformed_input_is_refused_naming_the_field(call, field):
     with pytest.raises(InvalidInputError) as info:
         call(DecoupledModel(DESIGN))
     assert info.value.field == field
+
+
+def test_a_pose_that_does_not_close_is_named_alike_by_both_engines():
+    """In a batch, the pose that does not fit θ is named by its index, with the same message on both engines
+    (the compiled engine checks the closure residual its kernel returns; the reference computes it first)."""
+    p_home, r_home = home_pose(DESIGN)
+    position = np.tile(p_home, (3, 1))
+    position[2, 0] += 1e-3
+    errors = []
+    for engine in ("numba", "numpy"):
+        with pytest.raises(InvalidInputError, match="does not close the legs") as info:
+            DecoupledModel(DESIGN).evaluate(np.zeros((3, 6)), np.zeros((3, 6)), (position, np.tile(r_home, (3, 1, 1))),
+                                            engine=engine)
+        errors.append(info.value)
+    assert errors[0].field == errors[1].field == "pose[2]" and str(errors[0]) == str(errors[1])
+
+
+def test_inputs_of_other_kinds_give_the_same_terms():
+    """Lists and read-only arrays take the checked path: the same terms exactly as float arrays."""
+    p, r = home_pose(DESIGN)
+    p = p + np.array([0.004, -0.003, 0.002])
+    theta = inverse_kinematics(DESIGN, p, r)
+    theta_dot = np.linspace(-1.0, 1.0, 6)
+    model = DecoupledModel(DESIGN, "consistent")
+    frozen = theta_dot.copy()
+    frozen.setflags(write=False)
+    expected = model.evaluate(theta, theta_dot, (p, r))
+    listed = model.evaluate(theta.tolist(), frozen, (p.tolist(), r.tolist()))
+    for name in ("mass_matrix", "bias", "jacobian_inverse_dot"):
+        assert np.array_equal(getattr(listed, name), getattr(expected, name)), name
+
+
+def test_one_state_refusals_are_the_reference_refusals():
+    """One state as float arrays (the compiled fast path) where it must be refused: a type I pose (leg 6's input
+    link and coupler aligned, found by bisection along x from home), a NaN rate, a pose 1 mm off, angles that
+    forward kinematics cannot close: the same error and message as engine="numpy"."""
+    p_home, r_home = home_pose(DESIGN)
+    inside, outside = 0.0, 0.5
+    for _ in range(200):
+        middle = 0.5 * (inside + outside)
+        reachable = gamma(DESIGN, p_home + np.array([middle, 0.0, 0.0]), r_home).min() > 0
+        inside, outside = (middle, outside) if reachable else (inside, middle)
+    edge = p_home + np.array([inside, 0.0, 0.0])
+    theta_edge = inverse_kinematics(DESIGN, edge, r_home)
+    cases = [(theta_edge, np.zeros(6), (edge, r_home)), (np.zeros(6), np.full(6, np.nan), None),
+             (np.zeros(6), np.zeros(6), (p_home + 1e-3, r_home)),
+             (np.array([np.pi / 2, 0, 0, 0, 0, 0]), np.zeros(6), None)]
+    for theta, theta_dot, pose in cases:
+        errors = []
+        for engine in ("numba", "numpy"):
+            with pytest.raises((SingularPoseError, InvalidInputError, ConvergenceError)) as info:
+                DecoupledModel(DESIGN).evaluate(theta, theta_dot, pose, engine=engine)
+            errors.append(info.value)
+        assert type(errors[0]) is type(errors[1]) and str(errors[0]) == str(errors[1])
