@@ -19,8 +19,10 @@ t0 = time.perf_counter()
 import numpy as np
 from rss6_pin import Design, kernels, kinematics
 from rss6_pin.decoupled import DecoupledModel
+from rss6_pin.exact import ExactModel
 design = Design.paper()
 model = DecoupledModel(design)
+exact = ExactModel(design)
 arrays = kernels.design_arrays(design)
 p, r = kinematics.home_pose(design)
 p, r = p[None], r[None]  # not as_poses: it would compile valid_poses before its first call is timed
@@ -39,6 +41,12 @@ calls = {
     "jacobian_pose": lambda: kernels.jacobian_pose(arrays, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
     "forward_kinematics_pose": lambda: kernels.forward_kinematics_pose(arrays, np.zeros(6), p[0].copy(),
                                                                        r[0].copy(), 1e-12, 30, -1, 1e6, 1e-9),
+    # rss6_pin.assembly, through the ExactModel calls that run it
+    "assembly (assemble)": lambda: exact.assemble(p[0].copy(), r[0].copy()),
+    "motor_terms (KKT)": lambda: exact.motor_terms(exact.assemble(p[0].copy(), r[0].copy())),
+    "inverse_dynamics": lambda: exact.inverse_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
+    "forward_dynamics": lambda: exact.forward_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
+    "motor_dynamics": lambda: exact.motor_dynamics(np.zeros(6), np.zeros(6)),
 }
 for name, call in calls.items():
     start = time.perf_counter()
