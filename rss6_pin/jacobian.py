@@ -316,8 +316,9 @@ def check_type_one(design: Design, jacobian_q_diagonal: np.ndarray) -> None:
         With the worst l1 l2 / |J_q,ii| as its condition number.
     """
     worst = np.min(np.abs(jacobian_q_diagonal), initial=np.inf) / (design.l1 * design.l2)
-    if not worst > 1.0 / TYPE_ONE_LIMIT:
-        raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / max(worst, 1e-300), TYPE_ONE_LIMIT)
+    if not worst > 1.0 / TYPE_ONE_LIMIT:  # NaN (a diagonal that is not a number) fails too, and reads as inf
+        raise SingularPoseError("type I (input link and coupler aligned)", 1.0 / worst if worst > 0 else np.inf,
+                                TYPE_ONE_LIMIT)
 
 
 def checked_inverse(matrix: np.ndarray, kind: str = "type II (J = J_q⁻¹ J_x not invertible") -> np.ndarray:

@@ -19,7 +19,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from rss6_pin import SingularPoseError, UnreachablePoseError
-from rss6_pin.jacobian import TYPE_ONE_LIMIT, jacobian, jacobian_q, jacobian_x, singularity_measures
+from rss6_pin.jacobian import TYPE_ONE_LIMIT, check_type_one, jacobian, jacobian_q, jacobian_x, singularity_measures
 from rss6_pin.kinematics import gamma, home_pose, inverse_kinematics
 
 #: Step of the central differences [m for v, rad for ω].  Truncation ~ε² |θ'''| ≤ 1e-12·(2e3 near
@@ -261,3 +261,13 @@ def test_compiled_jacobian_refuses_type_one_as_the_reference(design):
                 jacobian(design, position, rotation, engine=engine)
             errors.append(str(info.value))
         assert errors[0] == errors[1]
+
+
+def test_type_one_check_names_an_infinite_condition_for_a_zero_or_nan_diagonal(design):
+    """A diagonal of J_q that is zero or not a number is refused with κ = inf, never 'nan' or 1e300."""
+    for bad in (0.0, np.nan):
+        diagonal = np.full(6, 1e-3)
+        diagonal[2] = bad
+        with pytest.raises(SingularPoseError) as caught:
+            check_type_one(design, diagonal)
+        assert caught.value.condition_number == np.inf
