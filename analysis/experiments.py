@@ -181,7 +181,8 @@ def simulation_inputs(assumptions: Assumptions, substeps: int) -> tuple[Simulati
                                   latency_s=assumptions.latency_s, closure_limit_m=CLOSURE_LIMIT_M)
     effects = UnmodelledEffects(coulomb_friction_nm=assumptions.coulomb_friction_nm,
                                 detent_torque_nm=assumptions.detent_torque_nm,
-                                encoder_noise_counts=assumptions.encoder_noise_counts)
+                                encoder_noise_counts=assumptions.encoder_noise_counts,
+                                encoder_phase_counts=assumptions.encoder_phase_counts)
     return settings, effects
 
 
@@ -250,6 +251,11 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
         torque_variation_nm_per_s=float(np.abs(np.diff(torque, axis=0)).sum() / spec.duration_s),
     )
     return run, series_npz(result)
+
+
+def replica_plant(phase_counts: float) -> str:
+    """The plant label of a fitted table run again at another encoder phase (``rss6 reproduce``'s replicas)."""
+    return f"fitted-phase{phase_counts:+.2f}"
 
 
 def find_run(runs: list[RunResult], case: str, kind: str, controller: str, plant: str) -> RunResult | None:

@@ -32,7 +32,16 @@ from ..files import check_output_folder
 from ..paper import CASE_PAYLOAD_KG
 from ..paper import TABLES as PAPER_TABLES
 from ..trajectory import paper_trajectory
-from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, run_experiment
+from .experiments import (
+    CASES,
+    PAPER_KEY,
+    SUBSTEPS,
+    TRAJECTORIES,
+    RunResult,
+    RunSpec,
+    replica_plant,
+    run_experiment,
+)
 from .feasibility import highest_feasible_frequency
 from .sensitivity import motor_model_specs, sensitivity_figure, sensitivity_rows, sensitivity_specs
 
@@ -42,7 +51,11 @@ FIT_TARGET = ("I", "translation", "LQR", "mse_x_m2")
 FIT_RANGE_S = (0.0, 10e-3)
 #: What the feasible frequencies cost, in the scheduler's unit (seconds of LQR closed loop): about 30, measured.
 FREQUENCIES_COST = 30.0
-
+#: The encoders' sub-count phases (Assumptions.encoder_phase_counts) at which the fitted tables run again: with the
+#: declared 0, three phases evenly around the count.  Under the fitted latency the LQR runs in a torque-limited
+#: limit cycle whose figures depend on where the count boundaries fall, so each prediction comes with its range
+#: over the three.
+REPLICA_PHASES_COUNTS = (-1 / 3, 1 / 3)
 
 @dataclass(frozen=True)
 class ReproduceOptions:
@@ -210,7 +223,8 @@ class _Job:
         self.options, self.say, self.metric = options, say, metric
         self.search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S,
                                    options.rounds)
-        self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": []}
+        self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": [],
+                                                 "replica": []}
         self.series: dict[str, bytes] = {}
         self.figures: dict[str, bytes] = {}
         self.frequencies: list[dict] = []
@@ -287,6 +301,10 @@ class _Job:
             fitted = dataclasses.replace(self.options.assumptions, latency_s=latency)
             for run_spec in self.options.table_specs(fitted, "fitted"):
                 self.queue_run(1, "table", run_spec)
+            for phase in REPLICA_PHASES_COUNTS:
+                replica = dataclasses.replace(fitted, encoder_phase_counts=phase)
+                for run_spec in self.options.table_specs(replica, replica_plant(phase)):
+                    self.queue_run(1, "replica", run_spec)
 
 
 def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
@@ -304,7 +322,7 @@ def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
     job.start()
     job.scheduler.run(job.on_result)
     context = dict(options=options, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
-                   fit_range_s=FIT_RANGE_S)
+                   fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS)
     return write_outputs(folder, job.runs, job.series, job.figures, context)
 
 

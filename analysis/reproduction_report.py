@@ -19,7 +19,17 @@ from ..files import write_file_set
 from ..paper import ENCODER_COUNTS_PER_REV, LQR_GAIN, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
 from ..paper import TABLES as PAPER_TABLES
 from ..viewer import scene_html
-from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, paper_peak_error, peak_error
+from .experiments import (
+    CASES,
+    METRICS,
+    PAPER_KEY,
+    TRAJECTORIES,
+    RunResult,
+    find_run,
+    paper_peak_error,
+    peak_error,
+    replica_plant,
+)
 from .figures import new_figure, png_bytes
 from .report import Report
 from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
@@ -47,17 +57,28 @@ def ranking(runs: list[RunResult], plant: str) -> list[dict]:
     return out
 
 
-def predictions(runs: list[RunResult], target: tuple[str, str, str, str]) -> list[dict]:
-    """Each of the 48 published figures beside the fitted plant's, with its factor off the paper."""
+def predictions(runs: list[RunResult], target: tuple[str, str, str, str], replicas: list[RunResult] = (),
+                phases: tuple[float, ...] = ()) -> list[dict]:
+    """Each of the 48 published figures beside the fitted plant's, with its factor off the paper; with the
+    ``replicas`` (the fitted runs again at the encoder ``phases``), each figure's range of factors over the phases
+    (the declared phase 0 included)."""
     out = []
     for (case, kind, controller), paper in PAPER_TABLES.items():
         run = find_run(runs, case, kind, controller, "fitted")
+        again = [find_run(replicas, case, kind, controller, replica_plant(phase)) for phase in phases]
         for name in METRICS[kind]:
             printed = paper[PAPER_KEY[name]]
             predicted = None if run is None else run.metric(name)
-            out.append({"case": case, "trajectory": kind, "controller": controller, "metric": name,
-                        "paper": printed, "predicted": predicted, "fitted": (case, kind, controller, name) == target,
-                        "factor": None if predicted is None else predicted / printed})
+            row = {"case": case, "trajectory": kind, "controller": controller, "metric": name,
+                   "paper": printed, "predicted": predicted, "fitted": (case, kind, controller, name) == target,
+                   "factor": None if predicted is None else predicted / printed}
+            factors = [row["factor"]] + [None if r is None or r.metric(name) is None else r.metric(name) / printed
+                                         for r in again]
+            if phases:
+                row["phase_factors"] = dict(zip([f"{p:+.4g}" for p in phases], factors[1:], strict=True))
+                known = [f for f in factors if f is not None]
+                row["factor_range"] = [min(known), max(known)] if len(known) == len(factors) else None
+            out.append(row)
     return out
 
 
@@ -164,15 +185,34 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
                  "above it the LQR's torque-limited limit cycle grows until the simulator stops the run"
                  + (f" (first stop: {stopped[0].plant}, {stopped[0].diverged_message})" if stopped else "")
                  + ". The search is therefore bounded by where the runs stop, not by the 10 ms range.")
+    text += _phase_spread_text(rows, context.get("replica_phases", ()))
     report.heading("One physical fit (latency), 47 predictions")
     report.paragraph(text + (" (--quick: a smoke run.)" if options.quick else ""))
-    report.table(["run", "metric", "paper", "predicted", "factor"],
+    report.table(["run", "metric", "paper", "predicted", "factor", "factor over the encoder phase"],
                  [[f"{r['case']} {r['trajectory']} {r['controller']}",
                    r["metric"] + (" (fitted)" if r["fitted"] else ""),
-                   _fmt(r["paper"]), _fmt(r["predicted"]), _fmt(r["factor"])] for r in rows],
+                   _fmt(r["paper"]), _fmt(r["predicted"]), _fmt(r["factor"]),
+                   "—" if r.get("factor_range") is None else
+                   f"{_fmt(r['factor_range'][0])} to {_fmt(r['factor_range'][1])}"] for r in rows],
                  "Every published figure beside the fitted plant's (orientation MSEs in deg·rad, the paper's unit)")
     return {"latency_s": latency, "fitted_value": value, "target_reached": reached,
             "range_s": [lo, hi], "tried": {f"{k:.6g}": v for k, v in search.tried.items()}, "text": text}
+
+
+def _phase_spread_text(rows: list[dict], phases: tuple[float, ...]) -> str:
+    """What the replicas at other encoder phases say about the predictions (empty without replicas)."""
+    ranges = [r["factor_range"] for r in rows if r.get("factor_range") is not None and not r["fitted"]]
+    if not phases or not ranges:
+        return ""
+    widths = np.array([hi / lo - 1.0 for lo, hi in ranges])
+    fitted = next(r for r in rows if r["fitted"])
+    shown = ", ".join(f"{p:+.2g}" for p in phases)
+    return (f" Every fitted run was repeated with the encoders' count boundaries shifted by {shown} of a count "
+            f"(Assumptions.encoder_phase_counts): under the fitted latency the loop is chaotic, so where the counts "
+            f"fall moves a figure. Over the three phases a prediction's factor spans a median {np.median(widths):.0%} "
+            f"and at most {np.max(widths):.0%} of its smallest value; the fitted figure itself spans "
+            + (f"{fitted['factor_range'][1] / fitted['factor_range'][0] - 1.0:.1%}."
+               if fitted.get("factor_range") else "—."))
 
 
 def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
@@ -225,7 +265,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
                 report.figure(f"errors_case{case}_{kind}.png", f"Case {case}, {kind}, declared assumptions")
     sens = sensitivity_rows(runs["sensitivity"], options.assumptions)
     _sensitivity_section(report, sens, figures)
-    preds = predictions(runs["table"], context["target"])
+    preds = predictions(runs["table"], context["target"], runs.get("replica", []), context.get("replica_phases", ()))
     fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
     motor = _motor_section(report, runs)
     _friction_and_speed(report, context["frequencies"], options.assumptions)
@@ -239,6 +279,8 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
                         "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
         "fit": fit, "predictions": preds, "motor_model": motor,
+        "replicas": {"encoder_phases_counts": list(context.get("replica_phases", ())),
+                     "runs": [r.to_dict() for r in _in_order(runs.get("replica", []))]},
         "feasible_frequency": context["frequencies"],
         "closure_residual_max_m": max(finished) if finished else None,
     }

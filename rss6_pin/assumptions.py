@@ -72,6 +72,10 @@ class Assumptions:
         0.0, "N·m", "none: Eq. (22) has no detent term", 0.0, 1.0)
     encoder_noise_counts: float = _assumed(
         0.0, "counts", "none beyond the quantisation: optical encoders do not miss counts", 0.0, 10.0)
+    encoder_phase_counts: float = _assumed(
+        0.0, "counts",
+        "home mid-count: homing zeroes the count at home, and where the count boundaries lie around it (within "
+        "half a count) is not known; the reproduction runs its fitted tables again at other phases", -0.49, 0.49)
     motor_model: str = _assumed(
         "current-source", "",
         "the controllers command torque and the paper's K_m = 0.000455 is probably a misprint (SPEC): a current "

@@ -87,18 +87,25 @@ class UnmodelledEffects:
         Standard deviation of the encoder noise, in counts (added before quantisation).
     seed : int
         Seed of the encoder-noise generator.
+    encoder_phase_counts : float
+        Where the count boundaries lie: the reading is rint(θ/q + φ) q for the count q, so that the home pose
+        (θ = 0) reads 0 for any |φ| < ½ (homing zeroes the count there) and the boundaries sit at (k ± ½ − φ) q.
+        0 puts home mid-count.
     """
 
     coulomb_friction_nm: float = 0.0
     detent_torque_nm: float = 0.0
     encoder_noise_counts: float = 0.0
     seed: int = 0
+    encoder_phase_counts: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("coulomb_friction_nm", "detent_torque_nm", "encoder_noise_counts"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(name, value, "must be finite and >= 0")
+        if not abs(self.encoder_phase_counts) < 0.5:  # NaN fails too; at ±½ home would sit on a boundary
+            raise InvalidInputError("encoder_phase_counts", self.encoder_phase_counts, "must be within (-0.5, 0.5)")
 
     def detent(self, theta: np.ndarray, teeth: int) -> np.ndarray:
         """Detent torque on the motor shafts [N·m], shape (6,)."""
@@ -382,10 +389,11 @@ def simulate(
     current, worst_residual = None, 0.0
     delay = settings.latency_samples  # the command of sample k − delay, after the one before it
     time_s, theta_ref = times.tolist(), samples["theta_rad"]
-    noise = np.zeros(6)
+    phase = np.full(6, effects.encoder_phase_counts * resolution)  # added to θ before the rounding, like noise
+    noise = phase
     for k in range(count):
         if effects.encoder_noise_counts:
-            noise = effects.encoder_noise_counts * resolution * rng.standard_normal(6)
+            noise = phase + effects.encoder_noise_counts * resolution * rng.standard_normal(6)
         theta = log["theta"][k]
         kernels.encoder_kernel(q, chain.motor_q, noise, resolution, log["measured"][k - 1], settings.sample_time_s,
                                k == 0, theta, log["measured"][k], log["rate"][k])

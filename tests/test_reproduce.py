@@ -195,6 +195,13 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch):
         assert {PAPER_KEY[k] for k in run.estimated} == set(run.paper)
     assert on_disk["assumptions"] == Assumptions().to_dict()
     assert len(on_disk["predictions"]) == 48 and sum(p["fitted"] for p in on_disk["predictions"]) == 1
+    # the fitted tables again at the other encoder phases, and each prediction's range over the three
+    assert on_disk["replicas"]["encoder_phases_counts"] == list(reproduce_module.REPLICA_PHASES_COUNTS)
+    assert len(on_disk["replicas"]["runs"]) == 8 * len(reproduce_module.REPLICA_PHASES_COUNTS)
+    for row in on_disk["predictions"]:
+        low, high = row["factor_range"]
+        assert low <= row["factor"] <= high and set(row["phase_factors"]) == {
+            f"{p:+.4g}" for p in reproduce_module.REPLICA_PHASES_COUNTS}
     assert on_disk["closure_residual_max_m"] < 1e-5
     assert len(on_disk["feasible_frequency"]) == 4
     assert {r["factor"] for r in on_disk["sensitivity"]["rows"]} == set(FACTORS)

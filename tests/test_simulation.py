@@ -125,6 +125,22 @@ def test_encoders_quantise_to_the_papers_resolution():
     assert np.abs(result.theta_measured_rad - result.theta_rad).max() <= np.pi / 16384 + 1e-12
 
 
+@pytest.mark.parametrize("phase", [-0.49, -1 / 3, 0.3, 0.49])
+def test_the_encoder_phase_moves_the_count_boundaries_and_home_still_reads_zero(phase):
+    """reading = rint(θ/q + φ) q: each sample within (½ + |φ|) q of the truth, at a whole count, and home = 0."""
+    quantum = 2 * np.pi / 16384
+    effects = UnmodelledEffects(encoder_phase_counts=phase)
+    result = simulate(DESIGN, LQR.paper(DESIGN), references(SLOW, 0.2), SimulationSettings(), effects)
+    np.testing.assert_array_equal(result.theta_measured_rad,
+                                  np.rint(result.theta_rad / quantum + phase) * quantum)
+    home = simulate(DESIGN, LQR.paper(DESIGN), references(SineTrajectory((0, 0, 0), (0, 0, 0), 20.0), 0.01),
+                    SimulationSettings(), effects)
+    assert np.all(home.theta_measured_rad[0] == 0.0)
+    for bad in (0.5, -0.5, np.nan):  # at half a count home would sit on a boundary
+        with pytest.raises(InvalidInputError, match="encoder_phase_counts"):
+            UnmodelledEffects(encoder_phase_counts=bad)
+
+
 def test_coulomb_friction_sticks_a_motor_that_the_torque_cannot_break_away():
     """With τ_c above what the controller applies, the mechanism stays where it started."""
     drive = Drive.from_design(DESIGN)
