@@ -98,6 +98,14 @@ def _leg_local(geometry, k, p, r):
     return x, y, x * x + y * y + z * z
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _reach(geometry, l1, l2, k, p, r):
+    """Leg k's x, y (track frame), p_i and Γ_k of Eqs. (3)-(4) at the pose p, r."""
+    x, y, rho2 = _leg_local(geometry, k, p, r)
+    p_i = (rho2 + l1 * l1 - l2 * l2) / (2.0 * l1)
+    return x, y, p_i, x * x + y * y - p_i * p_i
+
+
 @njit(cache=True, error_model="numpy")
 def ik_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma):
     """Eqs. (3)-(6) for N poses: fills θ (N, 6) [rad] and Γ (N, 6) [m²]; θ is meaningless where Γ < 0.
@@ -107,9 +115,7 @@ def ik_kernel(geometry, l1, l2, position, rotation, branch, theta, gamma):
     first_bad = -1
     for n in range(position.shape[0]):
         for k in range(6):
-            x, y, rho2 = _leg_local(geometry, k, position[n], rotation[n])
-            p_i = (rho2 + l1 * l1 - l2 * l2) / (2.0 * l1)
-            g = x * x + y * y - p_i * p_i
+            x, y, p_i, g = _reach(geometry, l1, l2, k, position[n], rotation[n])
             gamma[n, k] = g
             if g < 0.0 and first_bad < 0:
                 first_bad = n
@@ -922,9 +928,7 @@ def jacobian_only_kernel(geometry, l1, l2, position, rotation, branch, gamma, jq
     for n in range(position.shape[0]):
         p, r = position[n], rotation[n]
         for k in range(6):
-            x, y, rho2 = _leg_local(geometry, k, p, r)
-            p_i = (rho2 + l1 * l1 - l2 * l2) / (2.0 * l1)
-            g = x * x + y * y - p_i * p_i
+            x, y, p_i, g = _reach(geometry, l1, l2, k, p, r)
             gamma[n, k] = g
             if g < 0.0 and first_bad < 0:
                 first_bad = n
