@@ -587,12 +587,12 @@ class ExactModel:
         After the call, :meth:`acceleration_response`, :meth:`motor_inverse_inertia` and
         :meth:`step_closure_residual_m` describe this solve.
         """
-        from . import kernels  # lazy: numba is imported on first use
+        from . import step_kernels  # lazy: numba is imported on first use
 
         solver = self.step_solver(baumgarte_frequency_hz)
         # the buffer's entries but the motors' stay zero
-        kernels.motor_load_kernel(solver.tau_tree, self.chain.motor_v, motor_torque_nm, self.design.viscous_friction,
-                                  v)
+        step_kernels.motor_load_kernel(solver.tau_tree, self.chain.motor_v, motor_torque_nm,
+                                       self.design.viscous_friction, v)
         return solver.acceleration(q, v)
 
     def motor_inverse_inertia(self) -> np.ndarray:

@@ -471,7 +471,7 @@ class Drive:
 
         With ``held_nm``, the command is ``held_nm`` until ``switch_s`` into the step and ``tau_cmd_nm`` after
         (the loop latency's fraction of a sample); the returned moments are those of the whole step.  Both
-        electrical models run on one compiled kernel (:func:`rss6_pin.kernels.drive_kernel`, which the
+        electrical models run on one compiled kernel (:func:`rss6_pin.step_kernels.drive_kernel`, which the
         simulator's plant step calls too), tested against :meth:`step` (one piece) and against quadrature of
         :meth:`step` (two pieces).
         """
@@ -483,7 +483,7 @@ class Drive:
 
     @functools.cached_property
     def kernel_constants(self) -> np.ndarray:
-        """[torque limit, K_m, ω_c, N, L, 1 for the d-q model else 0], as :func:`rss6_pin.kernels.drive_kernel`
+        """[torque limit, K_m, ω_c, N, L, 1 for the d-q model else 0], as :func:`rss6_pin.step_kernels.drive_kernel`
         reads them."""
         params = self.params
         return np.array([self.torque_limit_nm, params.K_m, self.pole_rad_s, float(params.N), params.L,
@@ -502,10 +502,11 @@ class Drive:
 
 @functools.cache
 def _compiled():
-    """:mod:`rss6_pin.kernels`, imported on first use (numba's import is not paid by every user of this module)."""
-    from . import kernels
+    """:mod:`rss6_pin.step_kernels`, imported on first use (numba's import is not paid by every user of this
+    module)."""
+    from . import step_kernels
 
-    return kernels
+    return step_kernels
 
 
 def _decay_moments(x: np.ndarray | float) -> tuple[np.ndarray | float, np.ndarray | float]:

@@ -27,7 +27,7 @@ The loop, as in the paper's section 5 (its sample time is not given; 1 ms is our
     every plant step:     drive (:class:`~rss6_pin.motor.Drive`: current loop, torque limit, optionally the
                           stepper's d-q electrical equations) → unmodelled effects → constrained dynamics
                           (:class:`~rss6_pin.exact.StepSolver`; one compiled call fills its buffers,
-                          :func:`rss6_pin.kernels.plant_load_kernel`)
+                          :func:`rss6_pin.step_kernels.plant_load_kernel`)
 
 Optional unmodelled effects (:class:`UnmodelledEffects`, all off by default):
 Coulomb friction at the motors (solved exactly as a box-constrained QP with proxsuite at
@@ -46,7 +46,7 @@ import numpy as np
 import pinocchio as pin
 import proxsuite
 
-from . import kernels
+from . import step_kernels
 from .checks import count, finite_array, finite_number, vector
 from .control import Controller, JointReference, Measurement, prechecked
 from .design import Design, as_design
@@ -241,8 +241,8 @@ class Plant:
 
     It owns one :class:`~rss6_pin.exact.ExactModel` and its :class:`~rss6_pin.exact.StepSolver` (the
     closures' stabilisation).  Each plant step is one compiled call that steps the drive
-    (:func:`rss6_pin.kernels.drive_kernel`, as :meth:`~rss6_pin.motor.Drive.advance`) and fills the solver's
-    generalised forces and torque columns (:func:`rss6_pin.kernels.plant_load_kernel`), the constrained solve
+    (:func:`rss6_pin.step_kernels.drive_kernel`, as :meth:`~rss6_pin.motor.Drive.advance`) and fills the solver's
+    generalised forces and torque columns (:func:`rss6_pin.step_kernels.plant_load_kernel`), the constrained solve
     and its back-substitution, then the update.  The d-axis current of the d-q drive model, and the ``"ab2"``
     scheme's previous step (acceleration and drive torque), are plant state kept here.
     """
@@ -276,9 +276,9 @@ class Plant:
         held = command_nm if held_nm is None else held_nm
         delivered = 0.0
         for step in range(substeps):
-            drive = np.empty((5, 6))  # i_q, torque, mean τ̄, position-weighted τ̃, i_d (kernels.drive_kernel)
+            drive = np.empty((5, 6))  # i_q, torque, mean τ̄, position-weighted τ̃, i_d (step_kernels.drive_kernel)
             first = self._previous is None
-            kernels.plant_load_kernel(
+            step_kernels.plant_load_kernel(
                 current_a, self._i_d, held, command_nm, self._switch_s - step * h if held_nm is not None else 0.0,
                 h, self.drive.kernel_constants, v, exact.chain.motor_v, exact.design.viscous_friction,
                 self._detent(q), self._zeros if first else self._previous[1], first, solver.tau_tree, solver.rhs,
@@ -299,7 +299,7 @@ class Plant:
             return pin.integrate(exact.model, q, h * v), v
         responses = self._solver.responses()
         out = np.empty((3, len(a)))
-        kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
+        step_kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
         self._previous = (a, mean_nm)
         step_q, v_next = out[1], out[2]
         if self.effects.coulomb_friction_nm > 0:  # implicit: the rates the step would reach, then exactly W τ_f
@@ -395,8 +395,8 @@ def simulate(
         if effects.encoder_noise_counts:
             noise = phase + effects.encoder_noise_counts * resolution * rng.standard_normal(6)
         theta = log["theta"][k]
-        kernels.encoder_kernel(q, chain.motor_q, noise, resolution, log["measured"][k - 1], settings.sample_time_s,
-                               k == 0, theta, log["measured"][k], log["rate"][k])
+        step_kernels.encoder_kernel(q, chain.motor_q, noise, resolution, log["measured"][k - 1],
+                                    settings.sample_time_s, k == 0, theta, log["measured"][k], log["rate"][k])
         measurement = prechecked(Measurement, time_s=time_s[k], theta_rad=seen["measured"][k],
                                  theta_dot=seen["rate"][k])
         target = prechecked(JointReference, theta_rad=theta_ref[k], theta_dot=samples["theta_dot"][k],
@@ -406,7 +406,7 @@ def simulate(
         if current is None:
             current = drive.current_reference(command)
         platform_q[k] = q[chain.platform_q]
-        if not (kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
+        if not (step_kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
                 and worst_residual <= settings.closure_limit_m):
             _stop(time_s[k], theta, theta_ref[k], command, worst_residual, settings)
         q, v, current, log["torque"][k] = plant.run(q, v, log["command"][max(0, k - delay)], current,
