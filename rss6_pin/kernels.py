@@ -1,5 +1,6 @@
-"""Compiled per-pose geometry of the 6-RSS (Numba): inverse kinematics, Γ, the Jacobians, J̇ and FK; and the
-simulator's per-step arithmetic (the drive, the encoders, the second-order step's update).
+"""Compiled per-pose geometry of the 6-RSS (Numba): inverse kinematics, Γ, the Jacobians, J̇, FK and the decoupled
+model, and one pose's public calls with their checks compiled in.  (The simulator's per-step arithmetic is in
+:mod:`rss6_pin.step_kernels`, the exact model's in :mod:`rss6_pin.assembly`.)
 
 NumPy pays 1-12 µs per call on 3-vectors and 6 × 6 matrices, which is most of the cost of one pose.  These
 kernels do the same arithmetic as the NumPy reference implementations in :mod:`rss6_pin.kinematics` and
