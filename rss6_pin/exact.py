@@ -180,10 +180,18 @@ class ExactModel:
 
         ``engine`` is the compiled assembly (default; :func:`rss6_pin.assembly.tree_state_kernel`) or the NumPy
         reference it is tested against to rounding (Pinocchio's frame Jacobians and an 18 × 18 solve).
+
+        Raises
+        ------
+        ResultRangeError
+            If the joint rates overflow (a twist beyond the float range of the model).
         """
         if not self._compiled(engine):
-            return self._assemble(self._pose(position, rotation), twist)
-        return self._platform_state(position, rotation, twist, type_one=False, type_two=False).state
+            state = self._assemble(self._pose(position, rotation), twist)
+        else:
+            state = self._platform_state(position, rotation, twist, type_one=False, type_two=False).state
+        _finite_array("assemble joint rates v", state.v)
+        return state
 
     def _compiled_motor_state(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray,
                               theta_dot: np.ndarray) -> tuple[State, np.ndarray, np.ndarray] | None:
@@ -225,7 +233,8 @@ class ExactModel:
         xi = np.zeros(6) if twist is None else _vector6(twist, "twist")
         q = self._configuration(theta, p, r)
         s, _, rows = self._projection(q, np.zeros(self.model.nv), "platform", r)
-        return self._state(q, s @ xi, theta, p, r, rows)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflowing twist is refused by the callers
+            return self._state(q, s @ xi, theta, p, r, rows)
 
     def assemble_motors(
         self,
@@ -241,11 +250,13 @@ class ExactModel:
         rate = np.zeros(6) if theta_dot is None else _vector6(theta_dot, "theta_dot")
         p, r = self._forward_kinematics(theta, guess, engine)
         tree = self._compiled_motor_state(theta, p, r, rate) if self._compiled(engine) else None
-        if tree is not None:
-            return tree[0]
-        q = self._configuration(theta, p, r)
-        s, _, rows = self._projection(q, np.zeros(self.model.nv), "motor", r)
-        return self._state(q, s @ rate, theta, p, r, rows)
+        if tree is None:
+            q = self._configuration(theta, p, r)
+            s, _, rows = self._projection(q, np.zeros(self.model.nv), "motor", r)
+            with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+                tree = (self._state(q, s @ rate, theta, p, r, rows),)
+        _finite_array("assemble_motors joint rates v", tree[0].v)
+        return tree[0]
 
     def _configuration(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Tree configuration: θ, the platform pose, and the A_i joint angles in closed form."""
@@ -675,6 +686,11 @@ def _compiled_modules():
 def _finite_vector(value: np.ndarray) -> bool:
     """Every entry of a plain float array finite (compiled)."""
     return bool(_compiled_modules()[1].finite_kernel(value))
+
+
+def _finite_array(what: str, value: np.ndarray) -> np.ndarray:
+    """:func:`_finite` for an array of any shape."""
+    return _finite(what, value.reshape(-1))
 
 
 def _finite(what: str, value: np.ndarray) -> np.ndarray:

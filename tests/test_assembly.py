@@ -15,7 +15,7 @@ import pytest
 
 from rss6_pin import Design
 from rss6_pin.assembly import _quaternion, tree_state_kernel
-from rss6_pin.errors import SingularPoseError, UnreachablePoseError
+from rss6_pin.errors import ResultRangeError, SingularPoseError, UnreachablePoseError
 from rss6_pin.exact import ExactModel
 from rss6_pin.rotations import exp_so3
 from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
@@ -154,3 +154,17 @@ def test_the_gimbal_variant_runs_the_reference():
     state = gimbal.assemble(p, r, xi)
     np.testing.assert_array_equal(state.v, gimbal.assemble(p, r, xi, engine="numpy").v)
     np.testing.assert_array_equal(gimbal.motor_terms(state)[0], gimbal.motor_terms(state, engine="numpy")[0])
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_an_overflowing_twist_is_refused_not_assembled(model, engine):
+    """Rates beyond the float range give no state with inf or NaN velocities: both engines refuse them alike."""
+    p, r = poses_from_coordinates(DESIGN, np.zeros((1, 6)))
+    with pytest.raises(ResultRangeError, match="joint rates"):
+        model.assemble(p[0], r[0], np.full(6, 1e308), engine=engine)
+    theta = model.assemble(p[0], r[0]).theta
+    for rate in (1e308, 1.7e308):  # finite joint rates, or refused: never inf or NaN ones
+        try:
+            assert np.all(np.isfinite(model.assemble_motors(theta, np.full(6, rate), engine=engine).v))
+        except ResultRangeError as exc:
+            assert "joint rates" in str(exc)

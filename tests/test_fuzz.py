@@ -176,3 +176,33 @@ def test_the_command_line_never_prints_a_traceback(capsys, argv):
     assert "Traceback" not in out + err
     if code:
         assert err.strip().splitlines()[-1].startswith(("rss6", "{")), err
+
+
+EXACT = ExactModel(D)
+
+
+def _outcome(call, engine: str):
+    """``call(engine)``'s result, or the type of the Rss6Error it raised."""
+    try:
+        return call(engine)
+    except Rss6Error as exc:
+        return type(exc)
+
+
+@FUZZ
+@given(offsets(), rotations(), vectors(6, st.one_of(ANY, st.floats(-0.5, 0.5))), vectors(6, st.floats(-5, 5)))
+def test_the_exact_models_two_engines_agree_or_refuse_alike(position, rotation, twist, twist_dot):
+    """Compiled and reference paths of the platform calls: the same refusal, or the same numbers (to 1e-9 of the
+    result's size: near a singularity both lose digits, by the same condition number)."""
+    calls = (lambda e: EXACT.inverse_dynamics(position, rotation, twist, twist_dot, engine=e),
+             lambda e: EXACT.forward_dynamics(position, rotation, twist, 0.1 * twist_dot, engine=e),
+             lambda e: EXACT.assemble(position, rotation, twist, engine=e).v)
+    for call in calls:
+        mine, ref = _outcome(call, "numba"), _outcome(call, "numpy")
+        if isinstance(mine, type) or isinstance(ref, type):
+            assert mine == ref, (mine, ref)
+        else:  # an overflowing twist overflows both alike
+            np.testing.assert_array_equal(np.isfinite(mine), np.isfinite(ref))
+            finite = np.isfinite(ref)
+            np.testing.assert_allclose(mine[finite], ref[finite], rtol=0,
+                                       atol=1e-9 * max(1.0, np.abs(ref[finite]).max(initial=0.0)))
