@@ -20,9 +20,12 @@ A config file (TOML) names the fields and their ranges::
 Per design (one chunk of the executor each): the workspace volume at R = I and its GCI (see
 :mod:`~rss6_pin.analysis.workspace_sweep`), the worst condition number of J over the task box (offsets
 from home at R = I; inf if the box is not wholly reachable), and the peak static holding torque over
-the task box's corners and home (exact model, gravity and payload).  A design that cannot be built
-(:class:`~rss6_pin.errors.DesignError`) or assembled is recorded with its status and reason, and the
-sweep goes on.  The model-error bound F is not computed here.
+the task box's corners and home (exact model, gravity and payload), and the largest model-error bound
+max_i F_i of the paper's decoupled model (the SMC's, Eq. 37) over the experiments' region
+(:func:`~rss6_pin.analysis.model_error.default_region`) with the coarse search of ``rss6 model-error --quick``,
+about a second a design (NaN where that region holds no reachable pose of the design).  A design that cannot be
+built (:class:`~rss6_pin.errors.DesignError`) or assembled is recorded with its status and reason, and the sweep
+goes on.
 """
 
 from __future__ import annotations
@@ -46,6 +49,9 @@ from rss6_pin.files import write_json_atomic
 from rss6_pin.kinematics import home_pose
 from rss6_pin.rotations import rpy
 
+from .bounds_search import compute_bounds
+from .error_region import SafetyFactors, check_region, default_region, experiment_envelope
+from .search_settings import QUICK
 from .sweep_executor import LOCAL, Executor, Grid, check_memory, run_sweep
 from .workspace_sweep import (
     BYTES_PER_POINT,
@@ -57,7 +63,8 @@ from .workspace_sweep import (
     workspace_measures,
 )
 
-METRICS = ("volume_m3", "gci", "worst_condition", "peak_holding_torque_nm", "task_box_reachable")
+METRICS = ("volume_m3", "gci", "worst_condition", "peak_holding_torque_nm", "task_box_reachable",
+           "model_error_f_max_nm")
 _FIELD_KEY = re.compile(r"^(?P<name>[a-z_0-9]+)(\[(?P<index>\d+)\])?$")
 
 
@@ -207,7 +214,20 @@ def design_metrics(design: Design, metrics: MetricSettings) -> dict[str, float]:
     reachable = bool(np.all(inside["reachable"]))
     return {"volume_m3": workspace["volume_m3"], "gci": workspace.get("gci", math.nan),
             "worst_condition": float(np.max(inside["condition"])) if reachable else math.inf,
-            "peak_holding_torque_nm": float(np.nanmax(peak)), "task_box_reachable": float(reachable)}
+            "peak_holding_torque_nm": float(np.nanmax(peak)), "task_box_reachable": float(reachable),
+            "model_error_f_max_nm": model_error_bound(design)}
+
+
+def model_error_bound(design: Design) -> float:
+    """max_i F_i [N·m] of the paper's decoupled model over the experiments' region, by the coarse search of
+    ``rss6 model-error --quick`` (seed 0); NaN if the region holds no reachable pose of ``design``."""
+    region = default_region(SafetyFactors(), experiment_envelope())
+    try:
+        check_region(design, region)
+    except InvalidInputError:
+        return math.nan
+    bounds = compute_bounds(design, region, ("paper",), QUICK, seed=0, progress=False).bounds[0]
+    return float(np.max(bounds.F_per_joint_nm))
 
 
 def design_chunk(config: SweepConfig, index: int) -> dict[str, np.ndarray]:

@@ -48,6 +48,33 @@ points = 2
     assert (tmp_path / "out" / "pareto.png").stat().st_size > 10_000
 
 
+def test_each_design_carries_its_model_error_bound(tmp_path) -> None:
+    """F = max_i F_i of the paper's decoupled model per design: the quick model-error search of that design (the
+    paper's design equal to a direct call), a design whose region of the experiments is out of reach NaN."""
+    import dataclasses
+
+    from rss6_pin.analysis.model_error import QUICK, compute_bounds, default_region, experiment_envelope
+    from rss6_pin.analysis.model_error import SafetyFactors as Safety
+
+    paper = Design.paper()
+    region = default_region(Safety(), experiment_envelope())
+    direct = compute_bounds(paper, region, ("paper",), QUICK, seed=0).bounds[0].F_per_joint_nm
+    assert ds.model_error_bound(paper) == float(np.max(direct))
+    assert 0.1 < ds.model_error_bound(paper) < 2.0  # of the order of the switching gain the paper chose, F = 1.6 N·m
+    # couplers barely longer than the 0.224 m from A_i to B_i at θ = 0: every leg near its type I boundary
+    assert np.isnan(ds.model_error_bound(dataclasses.replace(paper, l2=0.2245)))
+    config = ds.load_config(_config(tmp_path, """
+method = "grid"
+[fields.r_p]
+range = [0.135, 0.145]
+points = 2
+"""))
+    table = ds.run_design_sweep(tmp_path / "out", config, quick=True, executor=SERIAL)
+    assert np.all(np.isfinite(table["model_error_f_max_nm"]))
+    assert table["model_error_f_max_nm"][-1] == ds.model_error_bound(paper)  # the base row is the paper's design
+    assert table["model_error_f_max_nm"][0] != table["model_error_f_max_nm"][1]
+
+
 def test_latin_hypercube_is_seeded_and_spans_the_ranges(tmp_path) -> None:
     text = 'method = "lhs"\nsamples = 8\nseed = 3\n[fields.r_p]\nrange = [0.12, 0.17]\n' \
            '[fields."payload_offset[2]"]\nrange = [0.0, 0.05]\n'
