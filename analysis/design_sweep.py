@@ -218,10 +218,16 @@ def design_metrics(design: Design, metrics: MetricSettings) -> dict[str, float]:
             "model_error_f_max_nm": model_error_bound(design)}
 
 
+@functools.cache
+def _experiments_region():
+    """The default model-error region (the experiments' envelope with the safety factors), made once."""
+    return default_region(SafetyFactors(), experiment_envelope())
+
+
 def model_error_bound(design: Design) -> float:
     """max_i F_i [N·m] of the paper's decoupled model over the experiments' region, by the coarse search of
     ``rss6 model-error --quick`` (seed 0); NaN if the region holds no reachable pose of ``design``."""
-    region = default_region(SafetyFactors(), experiment_envelope())
+    region = _experiments_region()
     try:
         check_region(design, region)
     except InvalidInputError:

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernels import finite_kernel, invert, jacobian_kernel, one_norm, rotation_check_kernel, solve6
+from .kernels import finite_kernel, invert, jacobian_kernel, one_norm, poses_check_kernel, solve6
 
 #: Columns of the per-leg index table (:func:`leg_indices`): q and v indices of the motor and the two A_i joints.
 MOTOR_Q, FIRST_Q, SECOND_Q, MOTOR_V, FIRST_V, SECOND_V = range(6)
@@ -164,8 +164,8 @@ def platform_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v
     within the second and the closure block's within the third.  Returns (status,
     max |B_i(coupler) − B_i(platform)| [m], max |G v| [m/s]).
     """
-    if not (finite_kernel(position) and finite_kernel(twist) and np.abs(position).max() <= limits[3]
-            and rotation_check_kernel(rotation.reshape(1, 3, 3), limits[4]) < 0):
+    if not (finite_kernel(twist)
+            and poses_check_kernel(position.reshape(1, 3), rotation.reshape(1, 3, 3), limits[3], limits[4])):
         return INVALID, np.inf, np.inf
     if jacobian_kernel(geometry, l1, l2, position.reshape(1, 3), rotation.reshape(1, 3, 3), -1.0, theta, gamma,
                        np.empty((1, 6, 6)), jq, jac) >= 0:

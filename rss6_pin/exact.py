@@ -51,6 +51,7 @@ from .kinematics import (
     forward_kinematics,
     home_pose,
     input_link_tips,
+    plain_float,
     platform_points,
     track_rotations,
 )
@@ -190,7 +191,7 @@ class ExactModel:
             state = self._assemble(self._pose(position, rotation), twist)
         else:
             state = self._platform_state(position, rotation, twist, type_one=False, type_two=False).state
-        _finite_array("assemble joint rates v", state.v)
+        _finite("assemble joint rates v", state.v)
         return state
 
     def _compiled_motor_state(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray,
@@ -211,17 +212,6 @@ class ExactModel:
         state = State(q=q, v=v, theta=theta, theta_dot=v[self.chain.motor_v], position=p, rotation=r, twist=twist,
                       closure_position_m=closure_m, closure_velocity_mps=closure_mps)
         return state, tangent, drift
-
-    def _forward_kinematics(self, theta: np.ndarray, guess: tuple[ArrayLike, ArrayLike] | None,
-                            engine: Engine) -> tuple[np.ndarray, np.ndarray]:
-        """The platform pose at validated θ (6,), by :func:`rss6_pin.kinematics.forward_kinematics` (its
-        defaults), from home straight through the compiled kernel where it can."""
-        if guess is not None or not self._compiled(engine):
-            return forward_kinematics(self.design, theta, guess=guess)
-        kernels = _compiled_modules()[1]
-        p, r = kernels.forward_kinematics(kernels.design_arrays(self.design), kernels.plain(theta[None]),
-                                          self._home_position, np.eye(3), single=True)
-        return p[0], r[0]
 
     def _pose(self, position: ArrayLike, rotation: ArrayLike) -> PoseKinematics:
         """The kinematics of one platform pose (inverse kinematics once, J on demand)."""
@@ -248,14 +238,14 @@ class ExactModel:
         theta, _ = as_angles(theta_rad)
         theta = theta[0]
         rate = np.zeros(6) if theta_dot is None else _vector6(theta_dot, "theta_dot")
-        p, r = self._forward_kinematics(theta, guess, engine)
+        p, r = forward_kinematics(self.design, theta, guess=guess)
         tree = self._compiled_motor_state(theta, p, r, rate) if self._compiled(engine) else None
         if tree is None:
             q = self._configuration(theta, p, r)
             s, _, rows = self._projection(q, np.zeros(self.model.nv), "motor", r)
             with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
                 tree = (self._state(q, s @ rate, theta, p, r, rows),)
-        _finite_array("assemble_motors joint rates v", tree[0].v)
+        _finite("assemble_motors joint rates v", tree[0].v)
         return tree[0]
 
     def _configuration(self, theta: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -382,19 +372,20 @@ class ExactModel:
         h : ndarray, shape (6,)
             Gravity, payload, Coriolis/centrifugal and viscous friction K_v θ̇ [N·m].
         """
-        state = self.assemble_motors(theta_rad, theta_dot, engine="numpy") if not self._compiled(engine) else None
-        if state is None:
-            theta = theta_rad if _plain(theta_rad, (6,)) and _finite_vector(theta_rad) else as_angles(theta_rad)[0][0]
-            rate = _vector6(theta_dot, "theta_dot")
-            tree = self._compiled_motor_state(theta, *self._forward_kinematics(theta, None, engine), rate)
-            if tree is None:  # the reference decides
-                state = self.assemble_motors(theta, rate, engine="numpy")
-        if state is not None:
-            mass, bias = self.motor_terms(state, engine="numpy")
-            return mass, finite_result("motor_dynamics bias h", bias)
+        if not self._compiled(engine):
+            return self._motor_dynamics_reference(self.assemble_motors(theta_rad, theta_dot, engine="numpy"))
+        theta = as_angles(theta_rad)[0][0]
+        rate = _vector6(theta_dot, "theta_dot")
+        tree = self._compiled_motor_state(theta, *forward_kinematics(self.design, theta), rate)
+        if tree is None:  # the reference decides
+            return self._motor_dynamics_reference(self.assemble_motors(theta, rate, engine="numpy"))
         mass, bias = np.empty((6, 6)), np.empty(6)
         self._projected_solve(tree[0], np.eye(6), tree[1], tree[2], np.empty(0), mass, bias)
         return mass, _finite("motor_dynamics bias h", bias)
+
+    def _motor_dynamics_reference(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        mass, bias = self.motor_terms(state, engine="numpy")
+        return mass, finite_result("motor_dynamics bias h", bias)
 
     def motor_terms(self, state: State, engine: Engine = "numba") -> tuple[np.ndarray, np.ndarray]:
         """(M, h) of :meth:`motor_dynamics` for an already assembled state (no FK).
@@ -444,11 +435,9 @@ class ExactModel:
         II one (J not invertible) if ``type_two``; where the kernel's quick tests cannot decide, the reference
         does (and names the singularity)."""
         assembly, kernels = _compiled_modules()
-        xi = np.zeros(6) if twist is None else twist
-        p, r = (position, rotation) if _plain(position, (3,)) and _plain(rotation, (3, 3)) and _plain(xi, (6,)) else (
-            None, None)
-        if p is None:  # the NumPy checks, which name what is wrong
-            p, r = (kernels.plain(a[0]) for a in as_poses(position, rotation)[:2])
+        p, r, xi = position, rotation, np.zeros(6) if twist is None else twist
+        if not (plain_float(p, (3,)) and plain_float(r, (3, 3)) and plain_float(xi, (6,))):
+            p, r = (kernels.plain(a[0]) for a in as_poses(p, r)[:2])  # the NumPy checks name what is wrong
             xi = kernels.plain(_vector6(xi, "twist"))
         theta, gamma, jq, jac = np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6, 6))
         jac_inv, q, v, s, a0 = (np.empty((6, 6)), np.empty(self.model.nq), np.zeros(self.model.nv),
@@ -498,8 +487,9 @@ class ExactModel:
     ) -> np.ndarray:
         """Motor torques [N·m] that produce the platform motion (pose, ξ, ξ̇ = [p̈; ω̇]).
 
-        Compiled (default): τ = M θ̈ + h with θ̈ = J ξ̇ + J̇ ξ (Eq. 18) and the motor-space terms of
-        :meth:`motor_terms`; ``engine="numpy"``: Jᵀτ = M_x ξ̇ + h_x solved for τ with the projected platform terms.
+        Compiled (default): one RNEA along the closures, Jᵀ(τ − K_v θ̇) = Sᵀ RNEA(q, v, S ξ̇ + a₀) with S and a₀ of
+        :func:`rss6_pin.assembly.tree_state_kernel`; ``engine="numpy"``: Jᵀτ = M_x ξ̇ + h_x solved for τ with the
+        projected platform terms.
 
         Raises
         ------
@@ -540,7 +530,8 @@ class ExactModel:
     ) -> np.ndarray:
         """Platform acceleration ξ̇ = [p̈; ω̇] (world frame) under motor torques τ [N·m].
 
-        One ``constraintDynamics`` at the assembled state; ``engine`` chooses the assembly (:meth:`assemble`).
+        Compiled (default): M_x ξ̇ = Jᵀτ − h_x with the projected terms of :meth:`platform_dynamics`;
+        ``engine="numpy"``: one ``constraintDynamics`` at the reference's assembled state.
 
         Raises
         ------
@@ -668,13 +659,6 @@ class StepSolver:
         return self.data.constraint_chol.solve(self.rhs)[self.size:]
 
 
-def _plain(value, shape: tuple[int, ...]) -> bool:
-    """True for a writable, C-contiguous float64 array of ``shape``: one the compiled calls take as it is (and
-    check there; see :data:`rss6_pin.assembly.INVALID`)."""
-    return (type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64
-            and value.flags.c_contiguous and value.flags.writeable)
-
-
 @functools.cache
 def _compiled_modules():
     """(rss6_pin.assembly, rss6_pin.kernels), imported on first use (they import numba), then one cached call."""
@@ -683,27 +667,16 @@ def _compiled_modules():
     return assembly, kernels
 
 
-def _finite_vector(value: np.ndarray) -> bool:
-    """Every entry of a plain float array finite (compiled)."""
-    return bool(_compiled_modules()[1].finite_kernel(value))
-
-
-def _finite_array(what: str, value: np.ndarray) -> np.ndarray:
-    """:func:`_finite` for an array of any shape."""
-    return _finite(what, value.reshape(-1))
-
-
 def _finite(what: str, value: np.ndarray) -> np.ndarray:
     """:func:`rss6_pin.checks.finite_result` with its common case (all finite) decided by a compiled test."""
-    return value if _finite_vector(value) else finite_result(what, value)
+    return value if _compiled_modules()[1].all_finite(value) else finite_result(what, value)
 
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
     """``value`` as a finite float vector of shape (6,); the common case (such an array already) is checked by a
     compiled test in well under a µs, anything else by the NumPy checks that name what is wrong."""
-    if type(value) is np.ndarray and value.shape == (6,) and value.dtype == np.float64:
-        if value.flags.c_contiguous and _finite_vector(value):
-            return value
+    if plain_float(value, (6,)) and _compiled_modules()[1].all_finite(value):
+        return value
     array = finite_array(field, value)
     if array.shape != (6,):
         raise InvalidInputError(field, array.shape, "must have shape (6,)")
