@@ -137,6 +137,14 @@ class DecoupledTerms:
     bias: np.ndarray
 
 
+def _terms_record(values: dict[str, np.ndarray]) -> DecoupledTerms:
+    """The :class:`DecoupledTerms` holding ``values`` (every field, by name), without the frozen dataclass's
+    ``__init__``: its per-field ``object.__setattr__`` took 2.2 µs of the one-state call's 7 (issue 8)."""
+    terms = object.__new__(DecoupledTerms)
+    terms.__dict__.update(values)
+    return terms
+
+
 @dataclass(frozen=True)
 class DecoupledModel:
     """The decoupled model M̂(q) q̈ + N̂(q, q̇) = τ̂ of Eqs. (20), (25)-(26); see the module docstring.
@@ -323,10 +331,7 @@ class DecoupledModel:
                 and plain_float(pose[1], (3, 3))):
             return None
         values = kernels_module().decoupled_state(self, theta_rad, theta_dot_rad_s, *pose, self._state_tests)
-        if values is None:
-            return None
-        return DecoupledTerms(theta_rad=theta_rad, theta_dot_rad_s=theta_dot_rad_s, position_m=pose[0],
-                              rotation=pose[1], **values)
+        return None if values is None else _terms_record(values)
 
     def _pose(self, theta: np.ndarray, pose, single: bool) -> tuple[np.ndarray, np.ndarray]:
         """The platform poses of N states: FK from home, or the given ones, checked to close the legs."""

@@ -875,10 +875,13 @@ def fk_pose_kernel(geometry, l1, l2, theta, position, rotation, limit, rotation_
 
 
 @njit(cache=True, error_model="numpy")
-def decoupled_state_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, tests, out6,
-                           out66, out1):
-    """ONE state θ, θ̇ (6,) at its pose (3,), (3, 3): :func:`decoupled_kernel` into out6 (4, 6), out66 (6, 6, 6),
-    out1 (2,), with every test of :meth:`rss6_pin.decoupled.DecoupledModel.evaluate`'s checked path.
+def decoupled_state_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, tests,
+                           out):
+    """ONE state θ, θ̇ (6,) at its pose (3,), (3, 3): :func:`decoupled_kernel` into ``out`` (7, 6, 6), with every
+    test of :meth:`rss6_pin.decoupled.DecoupledModel.evaluate`'s checked path.
+
+    ``out`` holds the kernel's out66 in out[:6], its out6 in out[6, :4] and its out1 in out[6, 4, :2] (one
+    allocation instead of three: the one-state call is a few µs).
 
     ``tests`` = [coordinate limit [m], rotation tolerance, pose tolerance [m], type I bound on |J_q,ii| / (l1 l2),
     bound on κ₁(J)].  Returns True if θ and θ̇ are finite, the pose passes :func:`poses_check_kernel` and closes
@@ -891,8 +894,9 @@ def decoupled_state_kernel(geometry, l1, l2, theta, theta_dot, position, rotatio
     p, r = position.reshape(1, 3), rotation.reshape(1, 3, 3)
     if not poses_check_kernel(p, r, tests[0], tests[1]):
         return False
+    out6, out1 = out[6, :4], out[6, 4, :2]
     decoupled_kernel(geometry, l1, l2, theta.reshape(1, 6), theta_dot.reshape(1, 6), p, r, k_platform, constants,
-                     out6.reshape(1, 4, 6), out66.reshape(1, 6, 6, 6), out1.reshape(1, 2))
+                     out6.reshape(1, 4, 6), out[:6].reshape(1, 6, 6, 6), out1.reshape(1, 2))
     if not (out1[0] <= tests[2] and out1[1] <= tests[4]):  # NaN fails
         return False
     for j in range(6):
@@ -967,14 +971,16 @@ def decoupled_state(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
     """The terms of :func:`decoupled_terms` at ONE state (6,), (6,) and its pose (3,), (3, 3), plain float arrays,
     in one compiled call with every check (:func:`decoupled_state_kernel`; ``tests`` as it reads them).
 
-    Returns the terms without the leading axis, keyed as :func:`decoupled_terms` keys them, or None if a test
-    failed: the caller's checked path then raises the error that names it.
+    Returns every field of ``DecoupledTerms`` without the leading axis, the inputs included, keyed by the field
+    names, or None if a test failed: the caller's checked path then raises the error that names it.
     """
     arrays, k_platform, constants, _ = model.kernel_inputs
-    out6, out66, out1 = np.empty((4, 6)), np.empty((6, 6, 6)), np.empty(2)
+    out = np.empty((7, 6, 6))
     if not decoupled_state_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, theta_dot, position, rotation,
-                                  k_platform, constants, tests, out6, out66, out1):
+                                  k_platform, constants, tests, out):
         return None
-    return dict(twist=out6[0], gravity_torque=out6[1], bias=out6[2], jacobian=out66[0], jacobian_inverse=out66[1],
-                jacobian_inverse_dot=out66[2], platform_inertia=out66[3], mass_matrix=out66[4], coriolis=out66[5],
-                closure_residual_m=out1[0])
+    vectors = out[6]
+    return dict(theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation,
+                closure_residual_m=vectors[4, 0], twist=vectors[0], jacobian=out[0], jacobian_inverse=out[1],
+                jacobian_inverse_dot=out[2], platform_inertia=out[3], mass_matrix=out[4], coriolis=out[5],
+                gravity_torque=vectors[1], bias=vectors[2])

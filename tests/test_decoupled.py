@@ -305,7 +305,8 @@ def test_a_pose_that_does_not_close_is_named_alike_by_both_engines():
 
 
 def test_inputs_of_other_kinds_give_the_same_terms():
-    """Lists and read-only arrays take the checked path: the same terms exactly as float arrays."""
+    """Lists and read-only arrays take the checked path: the same terms exactly as float arrays, in the same
+    frozen record (the fast path builds it without the dataclass's __init__)."""
     p, r = home_pose(DESIGN)
     p = p + np.array([0.004, -0.003, 0.002])
     theta = inverse_kinematics(DESIGN, p, r)
@@ -315,8 +316,12 @@ def test_inputs_of_other_kinds_give_the_same_terms():
     frozen.setflags(write=False)
     expected = model.evaluate(theta, theta_dot, (p, r))
     listed = model.evaluate(theta.tolist(), frozen, (p.tolist(), r.tolist()))
-    for name in ("mass_matrix", "bias", "jacobian_inverse_dot"):
-        assert np.array_equal(getattr(listed, name), getattr(expected, name)), name
+    for field in dataclasses.fields(DecoupledTerms):
+        fast, checked = getattr(expected, field.name), getattr(listed, field.name)
+        assert np.shape(fast) == np.shape(checked) and np.array_equal(fast, checked), field.name
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        expected.bias = checked
+    assert np.array_equal(dataclasses.replace(expected).mass_matrix, expected.mass_matrix)
 
 
 def test_one_state_refusals_are_the_reference_refusals():
