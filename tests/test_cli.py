@@ -12,7 +12,9 @@ import dataclasses
 import json
 import shutil
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -256,8 +258,11 @@ def test_urdf_stdout_and_out(capsys, tmp_path):
 
 # ----------------------------------------------------------------------------- console script
 def test_console_script_help_and_error_exit():
-    exe = shutil.which("rss6")
-    assert exe is not None, "console script rss6 not on PATH: run pip install -e '.[test]'"
+    """The installed ``rss6`` script: found beside this Python (its environment's scripts folder, so the test holds
+    in a virtualenv that is not activated) or else on PATH."""
+    beside = Path(sys.executable).parent / "rss6"
+    exe = str(beside) if beside.is_file() else shutil.which("rss6")
+    assert exe is not None, "console script rss6 not installed: run pip install -e '.[test]'"
     done = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
     for name in ("ik", "fk", "jacobian", "urdf"):
