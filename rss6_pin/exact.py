@@ -562,12 +562,18 @@ class ExactModel:
         return joint_loads(self, state, tau_nm)
 
     # ------------------------------------------------- time stepping (the simulator's public calls)
-    def step_solver(self, baumgarte_frequency_hz: float) -> StepSolver:
+    def step_solver(self, baumgarte_frequency_hz: float, engine: Engine = "numba") -> StepSolver:
         """The time stepping's solver: this model's own copy of the six closures, Baumgarte-stabilised (critically
         damped at natural frequency ``baumgarte_frequency_hz``: K_p = ω², K_d = 2ω), so that the frozen
-        :class:`~rss6_pin.model.ClosedChainModel` is never changed; built once per frequency."""
+        :class:`~rss6_pin.model.ClosedChainModel` is never changed; built once per frequency and engine.
+
+        ``engine="numba"`` (default) solves each step in compiled code (:mod:`rss6_pin.plant_dynamics`);
+        ``"numpy"`` with ``pinocchio.constraintDynamics``, the reference (always, for the gimbal variant).
+        """
+        if not self._compiled(engine):
+            engine = "numpy"
         solver = self._stepping
-        if solver is None or solver.frequency_hz != baumgarte_frequency_hz:
+        if solver is None or (solver.frequency_hz, solver.engine) != (baumgarte_frequency_hz, engine):
             frequency_hz = float(baumgarte_frequency_hz)
             if not (np.isfinite(frequency_hz) and frequency_hz > 0):
                 raise InvalidInputError("baumgarte_frequency_hz", baumgarte_frequency_hz, "must be finite and > 0")
@@ -576,22 +582,23 @@ class ExactModel:
             gains = pin.BaumgarteCorrectorParameters(w * w, 2 * w)
             for constraint in chain.constraints:
                 constraint.setBaumgarteCorrectorParameters(gains)
-            solver = self._stepping = StepSolver(self, frequency_hz, chain)
+            solver = self._stepping = StepSolver(self, frequency_hz, chain, engine)
         return solver
 
     def constrained_acceleration(
-        self, q: np.ndarray, v: np.ndarray, motor_torque_nm: np.ndarray, baumgarte_frequency_hz: float
+        self, q: np.ndarray, v: np.ndarray, motor_torque_nm: np.ndarray, baumgarte_frequency_hz: float,
+        engine: Engine = "numba",
     ) -> np.ndarray:
         """Tree acceleration of a plant step under net motor torques, closures held by Baumgarte stabilisation.
 
         ``motor_torque_nm`` (6,) is every torque at the motor shafts except the viscous friction K_v θ̇, which is
-        added here (as in :meth:`tree_torque`).  Exact KKT solve (mu = 0) of :meth:`step_solver`'s closures.
-        After the call, :meth:`acceleration_response`, :meth:`motor_inverse_inertia` and
+        added here (as in :meth:`tree_torque`).  Exact KKT solve (mu = 0) of :meth:`step_solver`'s closures, with
+        its ``engine``.  After the call, :meth:`acceleration_response`, :meth:`motor_inverse_inertia` and
         :meth:`step_closure_residual_m` describe this solve.
         """
         from . import step_kernels  # lazy: numba is imported on first use
 
-        solver = self.step_solver(baumgarte_frequency_hz)
+        solver = self.step_solver(baumgarte_frequency_hz, engine)
         # the buffer's entries but the motors' stay zero
         step_kernels.motor_load_kernel(solver.tau_tree, self.chain.motor_v, motor_torque_nm,
                                        self.design.viscous_friction, v)
@@ -600,63 +607,93 @@ class ExactModel:
     def motor_inverse_inertia(self) -> np.ndarray:
         """∂θ̈/∂τ_motor (6, 6) at the configuration of the last :meth:`constrained_acceleration` [1/(kg·m²)].
 
-        The motor block of the constrained inverse inertia, read from the inverse of the KKT matrix that
-        the last solve factorised: exactly M(θ)⁻¹ of :meth:`motor_dynamics` at that configuration.
+        The motor block of the constrained inverse inertia, from that solve's factorisation: exactly M(θ)⁻¹ of
+        :meth:`motor_dynamics` at that configuration.
         """
-        chol = self._stepping.data.constraint_chol
-        size = chol.constraintDim()
-        motors = self.chain.motor_v
-        return chol.inverse()[size:, size:][np.ix_(motors, motors)]
+        return self._stepping.response(np.eye(6))[self.chain.motor_v]
 
     def acceleration_response(self, motor_torque_nm: np.ndarray) -> np.ndarray:
         """Tree acceleration added by extra motor torques at the state of the last :meth:`constrained_acceleration`.
 
         The constrained acceleration is affine in the torques, so this is exactly the difference of two solves,
-        ``constrained_acceleration(q, v, τ + δτ) − constrained_acceleration(q, v, τ)``, from one back-substitution
-        with the KKT factorisation that solve left (about a twentieth of a solve).  ``motor_torque_nm`` is
-        (6,) or (6, k) for k torque vectors at once; returns (nv,) or (nv, k) [rad/s² and m/s²].
+        ``constrained_acceleration(q, v, τ + δτ) − constrained_acceleration(q, v, τ)``, from that solve's
+        factorisation (a small fraction of a solve).  ``motor_torque_nm`` is (6,) or (6, k) for k torque vectors
+        at once; returns (nv,) or (nv, k) [rad/s² and m/s²].
         """
         torque = np.asarray(motor_torque_nm, dtype=float)
-        columns = torque.reshape(len(torque), -1)
-        rhs = np.zeros((self._stepping.size + self.model.nv, columns.shape[1]))
-        rhs[self._stepping.motor_rows] = columns
-        response = self._stepping.data.constraint_chol.solve(rhs)[self._stepping.size:]
+        response = self._stepping.response(torque.reshape(len(torque), -1))
         return response.reshape((self.model.nv, *torque.shape[1:]))  # one column comes back as a vector
 
     def step_closure_residual_m(self) -> float:
         """Largest closure residual |B_i(coupler) − B_i(platform)| at the last :meth:`constrained_acceleration` [m]."""
-        return math.sqrt(max(float(e @ e) for e in (cd.contact_placement_error.linear for cd in self._stepping.datas)))
+        return self._stepping.closure_residual_m()
 
 
 class StepSolver:
     """The exact constrained solve of a plant step, on buffers a compiled caller fills in place.
 
-    :meth:`acceleration` is ``pinocchio.constraintDynamics`` with the generalised forces :attr:`tau_tree`
-    (nv,) (zero but at the motors, whose rows a caller writes); :meth:`responses` then back-substitutes the
-    two-column right-hand side :attr:`rhs` with that solve's KKT factorisation, whose rows :attr:`motor_rows`
-    (after the :attr:`size` closure rows) hold two motor-torque vectors: the tree accelerations they add
-    (:meth:`ExactModel.acceleration_response` of both at once).  Made by :meth:`ExactModel.step_solver`.
+    :meth:`acceleration` solves under the generalised forces :attr:`tau_tree` (nv,) (zero but at the motors,
+    whose rows a caller writes); :meth:`responses` then gives the tree accelerations that the two motor-torque
+    columns of :attr:`rhs` (6, 2) add at that solve, and :meth:`response` those of any torques.  Made by
+    :meth:`ExactModel.step_solver`.
+
+    With ``engine="numba"`` one compiled call does the solve and the responses
+    (:func:`rss6_pin.plant_dynamics.solve_kernel`); where it finds the system singular, and with
+    ``engine="numpy"``, ``pinocchio.constraintDynamics`` and its KKT factorisation do.
     """
 
-    def __init__(self, exact: ExactModel, frequency_hz: float, chain: ClosedChainModel) -> None:
-        self.frequency_hz = frequency_hz
+    def __init__(self, exact: ExactModel, frequency_hz: float, chain: ClosedChainModel, engine: Engine) -> None:
+        self.frequency_hz, self.engine = frequency_hz, engine
         self.constraints, self.datas = chain.constraints, chain.create_constraint_data()
-        self._model, self._settings = exact.model, exact.prox_settings
+        self._model, self._settings, self._motor_v = exact.model, exact.prox_settings, exact.chain.motor_v
         self.data = self._model.createData()  # its own: the exact model's solves in between leave it as it was
         pin.initConstraintDynamics(self._model, self.data, self.constraints, self.datas)
         self.size = self.data.constraint_chol.constraintDim()
-        self.motor_rows = self.size + exact.chain.motor_v
+        self.motor_rows = np.arange(6)  # the rows of rhs a compiled caller writes
         self.tau_tree = np.zeros(self._model.nv)
-        self.rhs = np.zeros((self.size + self._model.nv, 2))
+        self.rhs = np.zeros((6, 2))
+        self._compiled = None
+        if engine == "numba":
+            from . import plant_dynamics  # lazy: numba is imported on first use
+
+            w = 2 * np.pi * frequency_hz
+            self._compiled = plant_dynamics
+            self._kernel_inputs = (*plant_dynamics.layout(chain, chain.constraints), np.array([w * w, 2 * w]))
+            self._work = plant_dynamics.work_buffer()
+            self._responses = np.empty((self._model.nv, 2))
+        self._residual_m = math.nan  # the compiled solve's (nan: the last solve was Pinocchio's)
 
     def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Tree acceleration (nv,) under :attr:`tau_tree` (exact KKT, mu = 0)."""
+        """Tree acceleration (nv,) under :attr:`tau_tree` (exact KKT, mu = 0); a new array at every call."""
+        if self._compiled is not None:
+            acceleration = np.empty(self._model.nv)
+            self._residual_m = self._compiled.solve_kernel(*self._kernel_inputs, q, v, self.tau_tree, self.rhs,
+                                                           acceleration, self._responses, self._work)
+            if self._residual_m >= 0:
+                return acceleration
+        self._residual_m = math.nan
         return pin.constraintDynamics(self._model, self.data, q, v, self.tau_tree, self.constraints, self.datas,
                                       self._settings)
 
     def responses(self) -> np.ndarray:
         """The tree accelerations (nv, 2) the two torque columns of :attr:`rhs` add at the last solve."""
-        return self.data.constraint_chol.solve(self.rhs)[self.size:]
+        return self._responses if self._residual_m >= 0 else self.response(self.rhs)
+
+    def response(self, torques: np.ndarray) -> np.ndarray:
+        """The tree accelerations (nv, k) that motor torques (6, k) add at the last solve."""
+        out = np.empty((self._model.nv, torques.shape[1]))
+        if self._residual_m >= 0:
+            self._compiled.response_kernel(self._kernel_inputs[3], self._work, np.ascontiguousarray(torques), out)
+            return out
+        rhs = np.zeros((self.size + self._model.nv, torques.shape[1]))
+        rhs[self.size + self._motor_v] = torques
+        return self.data.constraint_chol.solve(rhs)[self.size:]
+
+    def closure_residual_m(self) -> float:
+        """Largest closure residual |B_i(coupler) − B_i(platform)| at the last solve [m]."""
+        if self._residual_m >= 0:
+            return self._residual_m
+        return math.sqrt(max(float(e @ e) for e in (cd.contact_placement_error.linear for cd in self.datas)))
 
 
 @functools.cache

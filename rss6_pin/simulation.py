@@ -1,13 +1,15 @@
 """Closed-loop simulation on the exact constrained plant.
 
 The plant is the open tree of :mod:`rss6_pin.model` with its six loop closures, whose constrained acceleration
-a = f(q, v) + W(q) τ comes from ``pinocchio.constraintDynamics`` (exact KKT, mu = 0; the closures held by
-Baumgarte stabilisation inside the solve).  It is integrated by one of two schemes (:data:`INTEGRATORS`):
+a = f(q, v) + W(q) τ is the exact KKT solve (mu = 0; the closures held by Baumgarte stabilisation inside the
+solve) of ``pinocchio.constraintDynamics``, computed in compiled code (:mod:`rss6_pin.plant_dynamics`;
+``SimulationSettings.engine="numpy"`` runs Pinocchio's own, the reference).  It is integrated by one of two
+schemes (:data:`INTEGRATORS`):
 
 - ``"ab2"`` (the default): second order with ONE constrained solve per step.  The smooth part's rate of change
   ḟ is estimated from the previous step, ḟ ≈ (a_n − W_n (τ_n − τ_{n−1}) − a_{n−1}) / h, so that the torque's jump
-  at each sample (the zero-order hold) never enters the extrapolation (W Δτ and W (τ̃ − τ̄) are one
-  back-substitution with the step's KKT factorisation, :meth:`~rss6_pin.exact.StepSolver.responses`); then
+  at each sample (the zero-order hold) never enters the extrapolation (W Δτ and W (τ̃ − τ̄) come with
+  the step's solve, :meth:`~rss6_pin.exact.StepSolver.responses`); then
 
       v ← v + h a + ½ h² ḟ,     q ← q ⊕ (h v + ½ h² (a + W (τ̃ − τ̄)) + ⅙ h³ ḟ),
 
@@ -136,6 +138,9 @@ class SimulationSettings:
     latency_s : float
         Loop latency [s]: the command computed at t_k reaches the drive at t_k + latency_s
         (:attr:`latency_samples` whole samples plus :attr:`latency_fraction` of one).
+    engine : {"numba", "numpy"}
+        The plant's constrained solve: compiled (default, :mod:`rss6_pin.plant_dynamics`) or
+        ``pinocchio.constraintDynamics``, the reference it is tested against (:meth:`ExactModel.step_solver`).
     """
 
     sample_time_s: float = ASSUMED_SAMPLE_TIME_S
@@ -146,6 +151,7 @@ class SimulationSettings:
     max_error_rad: float = 0.35
     closure_limit_m: float = 1e-6
     latency_s: float = 0.0
+    engine: str = "numba"
 
     def __post_init__(self) -> None:
         if not (self.sample_time_s > 0 and np.isfinite(self.sample_time_s)):
@@ -154,6 +160,8 @@ class SimulationSettings:
             raise InvalidInputError("substeps", self.substeps, "must be a positive integer")
         if self.integrator not in INTEGRATORS:
             raise InvalidInputError("integrator", self.integrator, f"must be one of {INTEGRATORS}")
+        if self.engine not in ("numba", "numpy"):
+            raise InvalidInputError("engine", self.engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
         count("counts_per_rev", self.counts_per_rev, minimum=1)
         for name in ("max_error_rad", "closure_limit_m"):
             finite_number(name, getattr(self, name), positive=True)
@@ -253,7 +261,7 @@ class Plant:
         self.drive = drive
         self.settings = settings
         self.effects = effects or UnmodelledEffects()
-        self._solver = self.exact.step_solver(settings.baumgarte_frequency_hz)
+        self._solver = self.exact.step_solver(settings.baumgarte_frequency_hz, settings.engine)
         self._i_d = np.zeros(6)
         self._zeros = np.zeros(6)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
@@ -274,7 +282,7 @@ class Plant:
         """
         substeps, h, solver, exact = self.settings.substeps, self._step_s, self._solver, self.exact
         held = command_nm if held_nm is None else held_nm
-        delivered = 0.0
+        delivered = np.zeros(6)  # the period's mean torque, summed by the kernel
         for step in range(substeps):
             drive = np.empty((5, 6))  # i_q, torque, mean τ̄, position-weighted τ̃, i_d (step_kernels.drive_kernel)
             first = self._previous is None
@@ -282,11 +290,10 @@ class Plant:
                 current_a, self._i_d, held, command_nm, self._switch_s - step * h if held_nm is not None else 0.0,
                 h, self.drive.kernel_constants, v, exact.chain.motor_v, exact.design.viscous_friction,
                 self._detent(q), self._zeros if first else self._previous[1], first, solver.tau_tree, solver.rhs,
-                solver.motor_rows, drive)
+                solver.motor_rows, 1.0 / substeps, delivered, drive)
             current_a, self._i_d = drive[0], drive[4]
-            delivered = delivered + drive[2]
             q, v = self._step(q, v, drive[2], first)
-        return q, v, current_a, delivered / substeps
+        return q, v, current_a, delivered
 
     def _step(self, q: np.ndarray, v: np.ndarray, mean_nm: np.ndarray, first: bool):
         """One plant step of length h, the solver's buffers filled (module docstring); ``first``: no previous step."""

@@ -93,13 +93,14 @@ def motor_load_kernel(tau_tree, motor_v, torque, viscous, v):
 
 @njit(cache=True, error_model="numpy")
 def plant_load_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, v, motor_v, viscous, extra_nm,
-                      previous_mean, first, tau_tree, rhs, motor_rows, out):
+                      previous_mean, first, tau_tree, rhs, motor_rows, weight, period_mean, out):
     """Everything a plant step needs before its solve (:class:`rss6_pin.simulation.Plant`), in one call.
 
     The drive's step (:func:`drive_kernel` into ``out``, with the rotor speeds v[motor_v]); the generalised
     forces tau_tree[motor_v] = τ̄ + extra − K_v θ̇ (:meth:`rss6_pin.exact.ExactModel.constrained_acceleration`);
-    and the ``"ab2"`` step's two torque columns in the KKT right-hand side's motor rows: τ̄ − τ̄_prev (the jump
-    since the previous step; 0 on the ``first``) and τ̃ − τ̄ (the position weighting's excess).
+    the ``"ab2"`` step's two torque columns in the solver's right-hand side, rows ``motor_rows``: τ̄ − τ̄_prev
+    (the jump since the previous step; 0 on the ``first``) and τ̃ − τ̄ (the position weighting's excess); and
+    period_mean += weight · τ̄ (the control period's mean torque, weight = 1 / substeps).
     """
     omega = np.empty(motor_v.shape[0])
     for j in range(motor_v.shape[0]):
@@ -110,6 +111,7 @@ def plant_load_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, v, 
         tau_tree[motor_v[j]] = mean + extra_nm[j] - viscous * omega[j]
         rhs[motor_rows[j], 0] = 0.0 if first else mean - previous_mean[j]
         rhs[motor_rows[j], 1] = out[3, j] - mean
+        period_mean[j] += weight * mean
 
 
 @njit(cache=True, error_model="numpy")

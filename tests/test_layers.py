@@ -26,7 +26,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("parameters", ("design",)),
     ("geometry and kinematics", ("rotations", "kinematics", "jacobian", "kernels", "step_kernels", "workspace",
                                  "trajectory", "urdf")),
-    ("models", ("model", "assembly", "exact", "decoupled", "single_link", "motor", "loads", "mjcf")),
+    ("models", ("model", "assembly", "plant_dynamics", "exact", "decoupled", "single_link", "motor", "loads", "mjcf")),
     ("simulation", ("assumptions", "control", "simulation")),
     ("scenes", ("scene", "meshcat_page", "viewer", "replay", "live", "browser", "pixels", "export", "views")),
     ("controllers", ("controllers.*",)),

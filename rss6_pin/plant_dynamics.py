@@ -1,0 +1,484 @@
+"""The plant step's constrained dynamics, compiled: the tree's M and h, and the closures' KKT solve, written from
+the tree's placements (universal joints at A_i).
+
+``pinocchio.constraintDynamics`` (mu = 0), the reference, solves for the tree acceleration a and the closure
+forces λ
+
+    M a + Gᵀ λ = τ − h,      G a = γ,
+
+where closure k's three rows are, in the LOCAL frame of the coupler end c (rotation R_c), the velocity of the
+coupler end minus that of the platform point b, G_k = R_cᵀ (J_c − J_b), and, Baumgarte-stabilised
+(K_p = ω², K_d = 2ω),
+
+    γ_k = −R_cᵀ [(ä⁰_c − ä⁰_b) + K_p (p_c − p_b) + K_d (ṗ_c − ṗ_b)],
+
+ä⁰ being a point's acceleration at zero joint accelerations.  Turning a closure's rows by R_c changes λ, not a,
+so they are written here in the world frame.
+
+- **M and h.**  Each leg and the platform is its own subtree of the base, so M is block diagonal.  A leg's block
+  is Σ_b m_b J_v,bᵀ J_v,b + J_ω,bᵀ I_b J_ω,b over its bodies (plus the rotor's armature), with J_ω,b's columns
+  the joint axes z_j and J_v,b's z_j × (c_b − o_j); its h_j = Σ_b z_j · [(c_b − o_j) × F_b + N_b] with the
+  bodies' Newton-Euler wrenches at zero joint accelerations, F_b = m_b (ä⁰_c,b − g) and
+  N_b = I_b α⁰_b + ω_b × I_b ω_b.  The platform's block is its constant spatial inertia I_p in its own frame
+  and h_p = I_p [−Rᵀ g; 0] + ξ ×* I_p ξ (Pinocchio's free flyer: ξ = [v; ω] local).
+- **The solve.**  Leg k's rows touch only its own three joints and the platform: G_k a = L_k a_k + P_k a_p.
+  Where every L_k is invertible (no leg at a serial singularity) the closures give the legs' accelerations from
+  the platform's, a_k = T_k a_p + c_k with T_k = −L_k⁻¹ P_k and c_k = L_k⁻¹ γ_k, and eliminating λ leaves
+
+      (I_p + Σ_k T_kᵀ M_k T_k) a_p = f_p + Σ_k T_kᵀ (f_k − M_k c_k),       f = τ − h,
+
+  the same a as the KKT solve.  The T_k and the inverse of that 6 × 6 matrix are kept for the accelerations that
+  motor torques add (:func:`response_kernel`).
+
+The tests compare M and h with ``crba`` and ``nonLinearEffects``, and a and the responses with
+``constraintDynamics`` and its KKT factorisation, to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .assembly import MOTOR_V, leg_indices
+
+#: Rows of a leg's entry in :attr:`PlantLayout.legs`: each joint's placement in its parent (rotation rows, then
+#: translation: 4 rows) for the motor, the first and the second joint at A_i (rows 0-11); the coupler end in the
+#: second joint's frame; B_i in the platform's; then per joint body [mass, armature, 0], the centre of mass in the
+#: joint frame and the inertia about it (5 rows each, from :data:`BODIES`).
+COUPLER_POINT, PLATFORM_POINT, BODIES = 12, 13, 14
+#: The solver's work buffer (:func:`work_buffer`): T_k (6, 3, 6), then the inverse of the reduced mass matrix.
+_T, _INVERSE = 6 * 3 * 6, 36
+
+
+class PlantLayout(NamedTuple):
+    """A universal-joint chain as the kernels read it (:func:`layout`)."""
+
+    legs: np.ndarray  #: (6, 29, 3), rows as :data:`COUPLER_POINT` says
+    platform: np.ndarray  #: (4, 3): the platform joint's placement, rotation rows then translation
+    platform_inertia: np.ndarray  #: (6, 6): the platform's spatial inertia in its frame, [linear; angular]
+    indices: np.ndarray  #: (7, 6): :func:`rss6_pin.assembly.leg_indices`, then the platform's first q and v index
+    gravity: np.ndarray  #: (3,) [m/s²], world frame
+
+
+def layout(chain, constraints) -> PlantLayout:
+    """The kernels' view of a universal-joint :class:`rss6_pin.model.ClosedChainModel` and its closures (the leg
+    order of :func:`rss6_pin.assembly.leg_indices`); refused if a closure does not join its leg to the platform."""
+    model = chain.model
+    table = leg_indices(chain)
+    legs = np.zeros((6, 29, 3))
+    for k, constraint in enumerate(constraints):
+        second = constraint.joint1_id
+        joints = [model.parents[model.parents[second]], model.parents[second], second]
+        if ([model.joints[j].idx_q for j in joints] != table[k, :3].tolist() or model.parents[joints[0]] != 0
+                or constraint.joint2_id != chain.platform_joint):
+            raise ValueError(f"closure {k + 1} does not join leg {k + 1}'s coupler to the platform")
+        for j, joint in enumerate(joints):
+            placement, body = model.jointPlacements[joint], model.inertias[joint]
+            legs[k, 4 * j:4 * j + 3], legs[k, 4 * j + 3] = placement.rotation, placement.translation
+            rows = BODIES + 5 * j
+            legs[k, rows, :2] = body.mass, model.armature[model.joints[joint].idx_v]
+            legs[k, rows + 1], legs[k, rows + 2:rows + 5] = body.lever, body.inertia
+        legs[k, COUPLER_POINT] = constraint.joint1_placement.translation
+        legs[k, PLATFORM_POINT] = constraint.joint2_placement.translation
+    home = model.jointPlacements[chain.platform_joint]
+    indices = np.vstack([table, [chain.platform_q.start, chain.platform_v[0], 0, 0, 0, 0]]).astype(np.int64)
+    return PlantLayout(legs, np.vstack([home.rotation, home.translation]),
+                       np.array(model.inertias[chain.platform_joint].matrix()), indices,
+                       np.array(model.gravity.linear))
+
+
+def work_buffer() -> np.ndarray:
+    """A fresh work buffer for :func:`solve_kernel` and :func:`response_kernel`."""
+    return np.zeros(_T + _INVERSE)
+
+
+@njit(cache=True, error_model="numpy")
+def _views(work):
+    """T (6, 3, 6) and the reduced mass matrix's inverse (6, 6) as views of ``work``."""
+    return work[:_T].reshape(6, 3, 6), work[_T:_T + _INVERSE].reshape(6, 6)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cross(a, b, out):
+    out[0], out[1], out[2] = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _apply(r, x, out):
+    """out ← r x for a 3 × 3 r (loops: no BLAS call for three numbers)."""
+    for i in range(3):
+        out[i] = r[i, 0] * x[0] + r[i, 1] * x[1] + r[i, 2] * x[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _turn_z(placement, parent, child, angle):
+    """child ← parent · jointPlacement · Rz(angle), placements (4, 3) as :attr:`PlantLayout.legs` holds them
+    (rotation rows, then origin)."""
+    c, s = math.cos(angle), math.sin(angle)
+    for i in range(3):
+        origin, b0, b1, b2 = parent[3, i], 0.0, 0.0, 0.0
+        for j in range(3):
+            origin += parent[i, j] * placement[3, j]
+            b0 += parent[i, j] * placement[j, 0]
+            b1 += parent[i, j] * placement[j, 1]
+            b2 += parent[i, j] * placement[j, 2]
+        child[3, i] = origin
+        child[i, 0], child[i, 1], child[i, 2] = c * b0 + s * b1, c * b1 - s * b0, b2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _acceleration_at_zero(frames, rates, omegas, origin_rates, j_last, point, rate, out, scratch):
+    """ä⁰ of a point on body j_last: Σ_{j ≤ j_last} q̇_j [(ω_{j−1} × z_j) × (p − o_j) + z_j × (ṗ − ȯ_j)], and
+    α⁰ = Σ_j q̇_j ω_{j−1} × z_j, into out[0] and out[1] (3,) (ω_{−1} = 0); ``scratch`` (4, 3) is work space."""
+    out[:] = 0.0
+    turn, arm, t1, t2 = scratch[0], scratch[1], scratch[2], scratch[3]
+    for j in range(j_last + 1):
+        axis = frames[j + 1, :3, 2]
+        if j > 0:
+            _cross(omegas[j - 1], axis, turn)
+        else:
+            turn[:] = 0.0
+        for i in range(3):
+            arm[i] = point[i] - frames[j + 1, 3, i]
+        _cross(turn, arm, t1)
+        for i in range(3):
+            arm[i] = rate[i] - origin_rates[j, i]
+        _cross(axis, arm, t2)
+        for i in range(3):
+            out[0, i] += rates[j] * (t1[i] + t2[i])
+            out[1, i] += rates[j] * turn[i]
+
+
+@njit(cache=True, error_model="numpy")
+def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
+    """Leg k: its closure's coupler-end terms and its dynamics, in place.
+
+    ``frames`` (4, 4, 3) gets each joint's world placement after the base's (frames[0], the identity);
+    rows[:, :3] (3, 3) the coupler end's d p_c / d q̇_j = z_j × (p_c − o_j); rows[:, 3] its position, rows[:, 4]
+    its velocity and rows[:, 5] its acceleration at zero joint accelerations; ``mass`` (3, 3) and ``bias`` (3,)
+    the leg's M and h (module docstring).  ``scratch`` (28, 3) is work space (allocations inside the step's
+    kernels cost more than their arithmetic).
+    """
+    leg = legs[k]
+    rates, omegas, origin_rates, arm, t, point, rate = (scratch[0], scratch[1:4], scratch[4:7], scratch[7],
+                                                        scratch[8], scratch[9], scratch[10])
+    zero, world_inertia, momentum, wrench = scratch[11:13], scratch[13:16], scratch[16], scratch[17:19]
+    omegas[:], origin_rates[:] = 0.0, 0.0
+    for j in range(3):
+        _turn_z(leg[4 * j:4 * j + 4], frames[j], frames[j + 1], q[indices[k, j]])
+        rates[j] = v[indices[k, MOTOR_V + j]]
+        if j > 0:  # joint j's origin moves with body j − 1: ȯ_j = ȯ_{j−1} + ω_{j−1} × (o_j − o_{j−1})
+            for i in range(3):
+                arm[i] = frames[j + 1, 3, i] - frames[j, 3, i]
+            _cross(omegas[j - 1], arm, t)
+            for i in range(3):
+                origin_rates[j, i] = origin_rates[j - 1, i] + t[i]
+                omegas[j, i] = omegas[j - 1, i]
+        for i in range(3):
+            omegas[j, i] += frames[j + 1, i, 2] * rates[j]
+    mass[:], bias[:] = 0.0, 0.0
+    for body in range(3):  # each body with a mass, and the coupler (body 2) always, for its end
+        r, m = frames[body + 1], leg[BODIES + 5 * body, 0]
+        if m == 0.0 and body < 2:
+            continue
+        _apply(r[:3], leg[BODIES + 5 * body + 1], point)  # its centre of mass: position, velocity, ä⁰ and α⁰
+        point += r[3]
+        for i in range(3):
+            arm[i] = point[i] - r[3, i]
+        _cross(omegas[body], arm, t)
+        for i in range(3):
+            rate[i] = origin_rates[body, i] + t[i]
+        _acceleration_at_zero(frames, rates, omegas, origin_rates, body, point, rate, zero, scratch[19:23])
+        if body == 2:
+            _coupler_end(leg, frames, omegas[2], point, rate, zero, rows, scratch[23:28])
+        if m == 0.0:
+            continue
+        inertia = leg[BODIES + 5 * body + 2:BODIES + 5 * body + 5]
+        for i in range(3):  # I_b in the world frame: R I Rᵀ
+            for j in range(3):
+                total = 0.0
+                for a in range(3):
+                    total += r[i, a] * (inertia[a, 0] * r[j, 0] + inertia[a, 1] * r[j, 1] + inertia[a, 2] * r[j, 2])
+                world_inertia[i, j] = total
+        _apply(world_inertia, omegas[body], momentum)
+        _cross(omegas[body], momentum, t)
+        _apply(world_inertia, zero[1], momentum)
+        for i in range(3):  # F_b = m (ä⁰_c − g), N_b = I α⁰ + ω × I ω
+            wrench[0, i], wrench[1, i] = m * (zero[0, i] - gravity[i]), momentum[i] + t[i]
+        _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scratch[23:28])
+    for j in range(3):
+        mass[j, j] += leg[BODIES + 5 * j, 1]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _coupler_end(leg, frames, omega, centre, centre_rate, centre_zero, rows, scratch):
+    """rows (3, 6) of the coupler end e from the coupler's centre of mass c (same body, module docstring):
+    [d p_e / d q̇_j (3 columns), p_e, ṗ_e = ṗ_c + ω × r, ä⁰_e = ä⁰_c + α⁰ × r + ω × (ω × r)], r = p_e − c."""
+    r, t, u, arm = scratch[0], scratch[1], scratch[2], scratch[3]
+    last = frames[3]
+    for i in range(3):
+        rows[i, 3] = last[3, i] + (last[i, 0] * leg[COUPLER_POINT, 0] + last[i, 1] * leg[COUPLER_POINT, 1]
+                                   + last[i, 2] * leg[COUPLER_POINT, 2])
+        r[i] = rows[i, 3] - centre[i]
+    _cross(omega, r, t)
+    _cross(centre_zero[1], r, u)
+    _cross(omega, t, arm)
+    for i in range(3):
+        rows[i, 4], rows[i, 5] = centre_rate[i] + t[i], centre_zero[0, i] + u[i] + arm[i]
+    for j in range(3):
+        for i in range(3):
+            arm[i] = rows[i, 3] - frames[j + 1, 3, i]
+        _cross(frames[j + 1, :3, 2], arm, t)
+        rows[0, j], rows[1, j], rows[2, j] = t[0], t[1], t[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scratch):
+    """Add body ``body``'s part of the leg's M and h (module docstring): its columns J_v (z_j × (c − o_j)) and
+    J_ω (z_j) for the joints j ≤ body, and its wrench (F, N) at zero joint accelerations; ``scratch`` (5, 3)."""
+    linear, arm, moment = scratch[:3], scratch[3], scratch[4]
+    for j in range(body + 1):
+        for i in range(3):
+            arm[i] = point[i] - frames[j + 1, 3, i]
+        _cross(frames[j + 1, :3, 2], arm, linear[j])
+    for j in range(body + 1):
+        axis = frames[j + 1, :3, 2]
+        for i in range(3):
+            arm[i] = point[i] - frames[j + 1, 3, i]
+        _cross(arm, wrench[0], moment)
+        bias[j] += (axis[0] * (moment[0] + wrench[1, 0]) + axis[1] * (moment[1] + wrench[1, 1])
+                    + axis[2] * (moment[2] + wrench[1, 2]))
+        for n in range(body + 1):
+            other = frames[n + 1, :3, 2]
+            rotational = 0.0
+            for i in range(3):
+                rotational += axis[i] * (world_inertia[i, 0] * other[0] + world_inertia[i, 1] * other[1]
+                                         + world_inertia[i, 2] * other[2])
+            mass[j, n] += m * (linear[j, 0] * linear[n, 0] + linear[j, 1] * linear[n, 1]
+                               + linear[j, 2] * linear[n, 2]) + rotational
+
+
+@njit(cache=True, error_model="numpy")
+def _platform(platform, platform_inertia, gravity, q, v, q0, v0, rotation, origin, bias):
+    """The platform's world rotation and origin from its free flyer's q, and its h_p (6,) (module docstring)."""
+    x, y, z, w = q[q0 + 3], q[q0 + 4], q[q0 + 5], q[q0 + 6]
+    local = np.empty((3, 3))
+    local[0, 0], local[0, 1], local[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    local[1, 0], local[1, 1], local[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    local[2, 0], local[2, 1], local[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    for i in range(3):
+        origin[i] = platform[3, i]
+        for j in range(3):
+            origin[i] += platform[i, j] * q[q0 + j]
+            rotation[i, j] = platform[i, 0] * local[0, j] + platform[i, 1] * local[1, j] + platform[i, 2] * local[2, j]
+    twist, pull, momentum = v[v0:v0 + 6], np.zeros(6), np.empty(6)
+    for i in range(3):  # the base's acceleration −g, in the platform's frame
+        pull[i] = -(rotation[0, i] * gravity[0] + rotation[1, i] * gravity[1] + rotation[2, i] * gravity[2])
+    for i in range(6):
+        total, weight = 0.0, 0.0
+        for j in range(6):
+            total += platform_inertia[i, j] * twist[j]
+            weight += platform_inertia[i, j] * pull[j]
+        momentum[i], bias[i] = total, weight
+    t = np.empty(3)
+    _cross(twist[3:], momentum[:3], t)  # ξ ×* (I ξ) = [ω × p; ω × L + v × p]
+    bias[:3] += t
+    _cross(twist[3:], momentum[3:], t)
+    bias[3:] += t
+    _cross(twist[:3], momentum[:3], t)
+    bias[3:] += t
+
+
+@njit(cache=True, error_model="numpy")
+def tree_terms_kernel(legs, platform, platform_inertia, indices, gravity, q, v, mass, bias):
+    """The tree's M (nv, nv) and h (nv,) in place (zero outside the diagonal blocks): the reference's ``crba``
+    and ``nonLinearEffects``, for the tests."""
+    frames, rows = np.zeros((4, 4, 3)), np.empty((3, 6))
+    frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
+    leg_mass, leg_bias, rotation, origin = np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty(3)
+    scratch = np.empty((28, 3))
+    mass[:] = 0.0
+    for k in range(6):
+        _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias, scratch)
+        for i in range(3):
+            bias[indices[k, MOTOR_V + i]] = leg_bias[i]
+            for j in range(3):
+                mass[indices[k, MOTOR_V + i], indices[k, MOTOR_V + j]] = leg_mass[i, j]
+    v0 = indices[6, 1]
+    _platform(platform, platform_inertia, gravity, q, v, indices[6, 0], v0, rotation, origin, bias[v0:v0 + 6])
+    mass[v0:v0 + 6, v0:v0 + 6] = platform_inertia
+
+
+@njit(cache=True, error_model="numpy")
+def _inverse3(a, out):
+    """out ← a⁻¹ (3, 3) by the adjugate; False if a is singular to working precision (|det| at most 1e-12 of
+    the product of its columns' norms) or not finite."""
+    out[0, 0], out[0, 1], out[0, 2] = (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1], a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2],
+                                       a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1])
+    out[1, 0], out[1, 1], out[1, 2] = (a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2], a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0],
+                                       a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2])
+    out[2, 0], out[2, 1], out[2, 2] = (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0], a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1],
+                                       a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0])
+    det = a[0, 0] * out[0, 0] + a[0, 1] * out[1, 0] + a[0, 2] * out[2, 0]
+    scale = 1.0
+    for j in range(3):
+        scale *= math.sqrt(a[0, j] ** 2 + a[1, j] ** 2 + a[2, j] ** 2)
+    if not abs(det) > 1e-12 * scale:
+        return False
+    for i in range(3):
+        for j in range(3):
+            out[i, j] /= det
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _gauss_inverse6(a, out):
+    """out ← a⁻¹ (6, 6) by Gauss-Jordan with partial pivoting; ``a`` is overwritten.  False if singular."""
+    for i in range(6):
+        for j in range(6):
+            out[i, j] = 1.0 if i == j else 0.0
+    for c in range(6):
+        pivot = c
+        for i in range(c + 1, 6):
+            if abs(a[i, c]) > abs(a[pivot, c]):
+                pivot = i
+        if not abs(a[pivot, c]) > 0.0:
+            return False
+        for j in range(6):
+            a[c, j], a[pivot, j] = a[pivot, j], a[c, j]
+            out[c, j], out[pivot, j] = out[pivot, j], out[c, j]
+        scale = 1.0 / a[c, c]
+        for j in range(6):
+            a[c, j] *= scale
+            out[c, j] *= scale
+        for i in range(6):
+            if i != c:
+                factor = a[i, c]
+                for j in range(6):
+                    a[i, j] -= factor * a[c, j]
+                    out[i, j] -= factor * out[c, j]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _accelerations(indices, transfer, offsets, platform_rate, out):
+    """out (nv,) ← the tree's accelerations from the platform's (6,): a_k = T_k a_p + c_k per leg."""
+    v0 = indices[6, 1]
+    for i in range(6):
+        out[v0 + i] = platform_rate[i]
+    for k in range(6):
+        for i in range(3):
+            total = offsets[k, i]
+            for c in range(6):
+                total += transfer[k, i, c] * platform_rate[c]
+            out[indices[k, MOTOR_V + i]] = total
+
+
+@njit(cache=True, error_model="numpy")
+def response_kernel(indices, work, torques, out):
+    """The tree accelerations (nv, k) that motor torques (6, k) add at the last :func:`solve_kernel`'s state, in
+    place (from the T_k and the reduced inverse it left in ``work``; c_k is zero for them)."""
+    transfer, inverse = _views(work)
+    force, platform_rate, zero = np.empty(6), np.empty(6), np.zeros((6, 3))
+    for column in range(torques.shape[1]):
+        for c in range(6):  # Σ_k T_kᵀ e_motor τ_k: the motor is a leg's first joint
+            total = 0.0
+            for k in range(6):
+                total += transfer[k, 0, c] * torques[k, column]
+            force[c] = total
+        for i in range(6):
+            total = 0.0
+            for c in range(6):
+                total += inverse[i, c] * force[c]
+            platform_rate[i] = total
+        _accelerations(indices, transfer, zero, platform_rate, out[:, column])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _eliminate(indices, k, tau, rotation, arm, gamma, leg_mass, leg_bias, leg_inverse, transfer, offsets, residue,
+               weighted, reduced, force):
+    """Leg k eliminated (module docstring): T_k = −L_k⁻¹ P_k with P_k = [−R, [r]× R] and c_k = L_k⁻¹ γ_k into
+    ``transfer`` and ``offsets``, then reduced += T_kᵀ M_k T_k and force += T_kᵀ (f_k − M_k c_k), from the leg's
+    M_k, h_k and L_k⁻¹, the platform's rotation R and the arm r = R b_k; ``residue``, ``weighted`` are work space."""
+    for i in range(3):
+        offsets[k, i] = leg_inverse[i, 0] * gamma[0] + leg_inverse[i, 1] * gamma[1] + leg_inverse[i, 2] * gamma[2]
+        for c in range(3):
+            total_v, total_w = 0.0, 0.0
+            for n in range(3):
+                j, m = (n + 1) % 3, (n + 2) % 3
+                total_v -= leg_inverse[i, n] * rotation[n, c]
+                total_w += leg_inverse[i, n] * (arm[j] * rotation[m, c] - arm[m] * rotation[j, c])
+            transfer[k, i, c], transfer[k, i, 3 + c] = -total_v, -total_w
+    for i in range(3):  # f_k − M_k c_k, and M_k T_k
+        residue[i] = tau[indices[k, MOTOR_V + i]] - leg_bias[i]
+        for j in range(3):
+            residue[i] -= leg_mass[i, j] * offsets[k, j]
+        for c in range(6):
+            weighted[i, c] = (leg_mass[i, 0] * transfer[k, 0, c] + leg_mass[i, 1] * transfer[k, 1, c]
+                              + leg_mass[i, 2] * transfer[k, 2, c])
+    for c in range(6):
+        force[c] += transfer[k, 0, c] * residue[0] + transfer[k, 1, c] * residue[1] + transfer[k, 2, c] * residue[2]
+        for d in range(6):
+            reduced[c, d] += (transfer[k, 0, c] * weighted[0, d] + transfer[k, 1, c] * weighted[1, d]
+                              + transfer[k, 2, c] * weighted[2, d])
+
+
+@njit(cache=True, error_model="numpy")
+def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v, tau, torques, acceleration,
+                 responses, work):
+    """One plant step's constrained solve: the tree acceleration (nv,) under the generalised forces ``tau``
+    (nv,), and the responses (nv, k) to the motor torque columns ``torques`` (6, k), in place (module docstring).
+
+    The first five arguments are a :class:`PlantLayout`'s, ``gains`` = [K_p, K_d].  Returns max_k |p_c − p_b|
+    [m], or −1 if a leg's L_k or the reduced mass matrix is singular or a term is not finite: the caller then
+    solves with Pinocchio.
+    """
+    transfer, inverse = _views(work)
+    frames, threes, sixes = np.zeros((4, 4, 3)), np.empty((52, 3)), np.empty((14, 6))  # the temporaries, below
+    frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
+    leg_mass, leg_inverse, rotation, offsets = threes[0:3], threes[3:6], threes[6:9], threes[9:15]
+    leg_bias, origin, arm, b_rate, t, gamma, residue, origin_rate, omega = threes[15:24]
+    scratch = threes[24:52]
+    rows, weighted, reduced, force, platform_rate = sixes[0:3], sixes[3:6], sixes[6:12], sixes[12], sixes[13]
+    q0, v0 = indices[6, 0], indices[6, 1]
+    _platform(platform, platform_inertia, gravity, q, v, q0, v0, rotation, origin, force)
+    for i in range(6):
+        force[i] = tau[v0 + i] - force[i]
+        for j in range(6):
+            reduced[i, j] = platform_inertia[i, j]
+    _apply(rotation, v[v0:v0 + 3], origin_rate)
+    _apply(rotation, v[v0 + 3:v0 + 6], omega)
+    residual = 0.0
+    for k in range(6):
+        _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias, scratch)
+        _apply(rotation, legs[k, PLATFORM_POINT], arm)  # the platform point: ṗ_b = ṗ_o + ω × r, ä⁰_b = ω × ṗ_b
+        _cross(omega, arm, t)
+        for i in range(3):
+            b_rate[i] = origin_rate[i] + t[i]
+        _cross(omega, b_rate, t)
+        square = 0.0
+        for i in range(3):
+            error = rows[i, 3] - origin[i] - arm[i]
+            square += error * error
+            gamma[i] = -(rows[i, 5] - t[i]) - gains[0] * error - gains[1] * (rows[i, 4] - b_rate[i])
+        residual = max(residual, math.sqrt(square))
+        if not _inverse3(rows[:, :3], leg_inverse):
+            return -1.0
+        _eliminate(indices, k, tau, rotation, arm, gamma, leg_mass, leg_bias, leg_inverse, transfer, offsets,
+                   residue, weighted, reduced, force)
+    if not _gauss_inverse6(reduced, inverse):
+        return -1.0
+    for i in range(6):
+        total = 0.0
+        for c in range(6):
+            total += inverse[i, c] * force[c]
+        platform_rate[i] = total
+    _accelerations(indices, transfer, offsets, platform_rate, acceleration)
+    response_kernel(indices, work, torques, responses)
+    for i in range(acceleration.shape[0]):
+        if not np.isfinite(acceleration[i]):
+            return -1.0
+    return residual
