@@ -28,6 +28,16 @@ p, r = kinematics.home_pose(design)
 p, r = p[None], r[None]  # not as_poses: it would compile valid_poses before its first call is timed
 imported = time.perf_counter()
 seconds = {"import": imported - t0}
+
+
+def plant_step():
+    from rss6_pin.motor import Drive
+    from rss6_pin.simulation import Plant, SimulationSettings
+
+    state = exact.assemble(p[0].copy(), r[0].copy())
+    Plant(design, Drive.from_design(design), SimulationSettings()).run(state.q, state.v, np.zeros(6), np.zeros(6))
+
+
 calls = {
     "inverse_kinematics": lambda: kernels.inverse_kinematics(arrays, p, r),
     "jacobians": lambda: kernels.jacobians(arrays, p, r),
@@ -47,6 +57,8 @@ calls = {
     "inverse_dynamics": lambda: exact.inverse_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
     "forward_dynamics": lambda: exact.forward_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
     "motor_dynamics": lambda: exact.motor_dynamics(np.zeros(6), np.zeros(6)),
+    # rss6_pin.plant_dynamics and rss6_pin.step_kernels, through one plant step
+    "plant step": plant_step,
 }
 for name, call in calls.items():
     start = time.perf_counter()
