@@ -15,6 +15,8 @@ that the engines, not the drive or encoder models, are compared.  The reference 
 that many substeps divided by 3: the scheme is second order).  For each engine the largest step (fewest
 substeps) whose platform stays within ``tolerance_m`` of the reference at every sample is kept, and its wall
 time per simulated second is reported; each engine's best integrator is the one fastest at equal accuracy.
+Each winner's engine is then timed alone, one 1 ms sample at its step without the loop around it
+(:func:`engines_alone`), to tell the engines' share of the wall time from the Python loop's, which both pay.
 """
 
 from __future__ import annotations
@@ -118,6 +120,35 @@ def run_mujoco(setup: Setup, substeps: int, integrator: str) -> tuple[np.ndarray
     return positions, time.perf_counter() - start
 
 
+def engines_alone(setup: Setup, ours: Candidate, mujoco_best: Candidate, repeats: int = 7) -> dict:
+    """Seconds of one 1 ms sample of each engine alone, at its winning step and integrator, without the loop around
+    it: the project's ``Plant.run`` (drive, solve, update) and MuJoCo's ``mj_step`` (the controls held at the
+    exact holding torques, from the same assembled start)."""
+    import timeit
+
+    import mujoco
+
+    from rss6_pin.simulation import Plant
+
+    hold = setup.exact.gravity_torque(np.zeros(6))
+    poses = setup.references.poses
+    start = setup.exact.assemble(poses.position[0], poses.rotation[0])
+    settings = SimulationSettings(sample_time_s=SAMPLE_TIME_S, substeps=ours.substeps, counts_per_rev=COUNTS_PER_REV,
+                                  integrator=ours.engine.split()[-1])
+    plant = Plant(setup.design, setup.drive, settings)
+    current = setup.drive.current_reference(hold)
+    plant.run(start.q, start.v, hold, current)  # the second-order step's history
+    integrator = mujoco_best.engine.split()[-1]
+    model = mujoco.MjModel.from_xml_string(mjcf.mjcf_string(setup.design, SAMPLE_TIME_S / mujoco_best.substeps,
+                                                            integrator))
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = mjcf.mujoco_state(setup.exact, start)
+    data.ctrl[:] = hold
+    calls = {"ours": lambda: plant.run(start.q, start.v, hold, current),
+             "mujoco": lambda: mujoco.mj_step(model, data, nstep=mujoco_best.substeps)}
+    return {name: min(timeit.repeat(call, number=2000, repeat=repeats)) / 2000 for name, call in calls.items()}
+
+
 def _largest_step(label, run, substeps_list, reference, tolerance_m, duration_s, bar) -> list[Candidate]:
     """Candidates from the coarsest step down, until one holds the tolerance (that one is last)."""
     found = []
@@ -152,6 +183,7 @@ def compare(duration_s: float, reference_substeps: int, tolerance_m: float = 1e-
     best_mujoco = min((c for c in holding if c in theirs), key=lambda c: c.wall_s_per_sim_s, default=None)
     ratio = (best_ours.wall_s_per_sim_s / best_mujoco.wall_s_per_sim_s
              if best_ours is not None and best_mujoco is not None else None)
+    alone = engines_alone(setup, best_ours, best_mujoco) if ratio is not None else None
     return {
         "duration_s": duration_s, "sample_time_s": SAMPLE_TIME_S, "tolerance_m": tolerance_m,
         "reference_substeps": reference_substeps, "reference_wall_s": reference_wall,
@@ -160,4 +192,6 @@ def compare(duration_s: float, reference_substeps: int, tolerance_m: float = 1e-
         "best_ours": None if best_ours is None else best_ours.__dict__,
         "best_mujoco": None if best_mujoco is None else best_mujoco.__dict__,
         "ratio_ours_to_mujoco": ratio, "target_ratio": 0.33,
+        "engine_s_per_sample": alone,
+        "engine_ratio_ours_to_mujoco": None if alone is None else alone["ours"] / alone["mujoco"],
     }

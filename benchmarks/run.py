@@ -57,6 +57,12 @@ def print_simulation(result: dict) -> None:
     shown = "n/a (an engine held the tolerance at no step tried)" if ratio is None else f"{ratio:.3g}×"
     print(f"project / MuJoCo, wall time per simulated second at equal accuracy: {shown} (target ≤ "
           f"{result['target_ratio']}×)")
+    alone = result.get("engine_s_per_sample")
+    if alone is not None:
+        loop_us = (result["best_ours"]["wall_s_per_sim_s"] * result["sample_time_s"] - alone["ours"]) * 1e6
+        print(f"the engines alone, one 1 ms sample at those steps: project {alone['ours'] * 1e6:.1f} µs, MuJoCo "
+              f"{alone['mujoco'] * 1e6:.1f} µs: {result['engine_ratio_ours_to_mujoco']:.3g}× (the project's loop "
+              f"around its engine: {loop_us:.1f} µs a sample)")
 
 
 def time_jobs() -> dict:

@@ -180,9 +180,11 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
         for i in range(3):
             omegas[j, i] += frames[j + 1, i, 2] * rates[j]
     mass[:], bias[:] = 0.0, 0.0
-    for body in range(3):  # each body with a mass, and the coupler (body 2) always, for its end
+    for body in range(3):  # each body with a mass or an inertia, and the coupler (body 2) always, for its end
         r, m = frames[body + 1], leg[BODIES + 5 * body, 0]
-        if m == 0.0 and body < 2:
+        inertia = leg[BODIES + 5 * body + 2:BODIES + 5 * body + 5]
+        empty = m == 0.0 and not np.any(inertia != 0.0)
+        if empty and body < 2:
             continue
         _apply(r[:3], leg[BODIES + 5 * body + 1], point)  # its centre of mass: position, velocity, ä⁰ and α⁰
         point += r[3]
@@ -194,9 +196,8 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
         _acceleration_at_zero(frames, rates, omegas, origin_rates, body, point, rate, zero, scratch[19:23])
         if body == 2:
             _coupler_end(leg, frames, omegas[2], point, rate, zero, rows, scratch[23:28])
-        if m == 0.0:
+        if empty:
             continue
-        inertia = leg[BODIES + 5 * body + 2:BODIES + 5 * body + 5]
         for i in range(3):  # I_b in the world frame: R I Rᵀ
             for j in range(3):
                 total = 0.0

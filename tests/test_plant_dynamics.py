@@ -61,6 +61,28 @@ def test_tree_terms_equal_crba_and_nonlinear_effects(design):
         np.testing.assert_allclose(bias, expected_bias, rtol=0, atol=1e-13 * np.abs(expected_bias).max())
 
 
+@pytest.mark.parametrize("mass_kg", [0.05, 0.0], ids=["with mass", "inertia only"])
+def test_tree_terms_hold_for_a_body_at_every_joint(mass_kg):
+    """The paper's first joint at A_i carries no body; given one (a mass off its axis and a full inertia tensor, or
+    an inertia alone), the tree's M and h still equal crba's and nonLinearEffects'."""
+    exact = ExactModel(DESIGN)
+    rng = np.random.default_rng(4)
+    for k in range(6):
+        joint = exact.model.parents[exact.chain.constraints[k].joint1_id]
+        inertia = pin.Inertia.Random()
+        exact.model.inertias[joint] = pin.Inertia(mass_kg, 0.01 * rng.standard_normal(3), 1e-4 * inertia.inertia)
+    exact.data = exact.model.createData()
+    plan = layout(exact.chain, exact.chain.constraints)
+    mass, bias = np.empty((24, 24)), np.empty(24)
+    for q, v, _ in _states(exact, 5, seed=5):
+        tree_terms_kernel(*plan, q, v, mass, bias)
+        expected_mass = pin.crba(exact.model, exact.data, q)
+        expected_mass = np.triu(expected_mass) + np.triu(expected_mass, 1).T
+        np.testing.assert_allclose(mass, expected_mass, rtol=0, atol=1e-14 * np.abs(expected_mass).max())
+        np.testing.assert_allclose(bias, pin.nonLinearEffects(exact.model, exact.data, q, v), rtol=0,
+                                   atol=1e-13 * np.abs(bias).max())
+
+
 @pytest.mark.parametrize("design", [DESIGN, LOADED], ids=["paper", "payload"])
 def test_solve_equals_constraint_dynamics_and_its_factorisation(design):
     exact = ExactModel(design)
