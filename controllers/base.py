@@ -81,6 +81,12 @@ class PD:
     def reset(self) -> None:
         """Nothing to forget: the law is static."""
 
+    @property
+    def linear_law(self) -> np.ndarray:
+        """[τ_ff, K_p, K_d] (3, 6): the law as τ = τ₀ − K_θ (θ − θ_d) − K_ω (θ̇ − θ̇_d), static (see
+        :mod:`rss6_pin.control`: the simulator then runs the whole loop compiled)."""
+        return np.array([self.feedforward_nm, self.kp_nm_per_rad, self.kd_nms_per_rad])
+
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
         """τ = τ_ff − K_p (θ − θ_d) − K_d (θ̇ − θ̇_d) [N·m], shape (6,)."""
         error = measurement.theta_rad - reference.theta_rad

@@ -336,6 +336,12 @@ class LQR:
     def reset(self) -> None:
         """Nothing to forget: the law is static."""
 
+    @property
+    def linear_law(self) -> np.ndarray:
+        """[τ₀, K_θ, K_ω] (3, 6): the law as τ = τ₀ − K_θ (θ − θ_d) − K_ω (θ̇ − θ̇_d), static (see
+        :mod:`rss6_pin.control`: the simulator then runs the whole loop compiled)."""
+        return np.repeat(np.array(self._law)[:, None], 6, axis=1)
+
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
         """τ = u* − K_θ (θ − θ_d) − K_θ̇ (θ̇ − θ̇_d) [N·m], shape (6,)."""
         u_op, k_theta, k_rate = self._law

@@ -44,7 +44,7 @@ def leg_indices(chain) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _quaternion(r, out):
+def quaternion_kernel(r, out):
     """out ← (x, y, z, w) of the rotation matrix r, by Eigen's algorithm (so equal to ``pin.Quaternion(r)``)."""
     trace = r[0, 0] + r[1, 1] + r[2, 2]
     if trace > 0.0:
@@ -125,7 +125,7 @@ def tree_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, ho
         closure_m = max(closure_m, math.sqrt(((columns[k, 3] - b_world) ** 2).sum()))
     for i in range(3):
         q[platform_q + i] = position[i] - home[i]
-    _quaternion(rotation, q[platform_q + 3:platform_q + 7])
+    quaternion_kernel(rotation, q[platform_q + 3:platform_q + 7])
     g, free = np.empty((18, 24)), np.empty(6)
     _closure_matrix(geometry, position, rotation, columns, g)
     if motor_rates:

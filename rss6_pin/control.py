@@ -120,6 +120,10 @@ class Controller(Protocol):
     sample_time_s : float
         Sample period T [s] the controller was designed for; the caller holds each
         command constant (zero-order hold) for T.
+
+    A controller whose law is static and linear, τ = τ₀ − K_θ (θ − θ_d) − K_ω (θ̇ − θ̇_d) with constant
+    gains, may also say so with a ``linear_law`` attribute, the array [τ₀, K_θ, K_ω] (3, 6): the simulator
+    then runs its whole loop compiled (:mod:`rss6_pin.loop_kernels`), its ``__call__`` unused.
     """
 
     name: str

@@ -652,14 +652,17 @@ class StepSolver:
         self.motor_rows = np.arange(6)  # the rows of rhs a compiled caller writes
         self.tau_tree = np.zeros(self._model.nv)
         self.rhs = np.zeros((6, 2))
+        #: With ``engine="numba"``, the compiled solve's inputs (a PlantLayout's arrays, then [K_p, K_d]) and its
+        #: work buffer, for a compiled caller (:mod:`rss6_pin.loop_kernels`); None otherwise.
+        self.kernel_inputs, self.work = None, None
         self._compiled = None
         if engine == "numba":
             from . import plant_dynamics  # lazy: numba is imported on first use
 
             w = 2 * np.pi * frequency_hz
             self._compiled = plant_dynamics
-            self._kernel_inputs = (*plant_dynamics.layout(chain, chain.constraints), np.array([w * w, 2 * w]))
-            self._work = plant_dynamics.work_buffer()
+            self.kernel_inputs = (*plant_dynamics.layout(chain, chain.constraints), np.array([w * w, 2 * w]))
+            self.work = plant_dynamics.work_buffer()
             self._responses = np.empty((self._model.nv, 2))
         self._residual_m = math.nan  # the compiled solve's (nan: the last solve was Pinocchio's)
 
@@ -667,8 +670,8 @@ class StepSolver:
         """Tree acceleration (nv,) under :attr:`tau_tree` (exact KKT, mu = 0); a new array at every call."""
         if self._compiled is not None:
             acceleration = np.empty(self._model.nv)
-            self._residual_m = self._compiled.solve_kernel(*self._kernel_inputs, q, v, self.tau_tree, self.rhs,
-                                                           acceleration, self._responses, self._work)
+            self._residual_m = self._compiled.solve_kernel(*self.kernel_inputs, q, v, self.tau_tree, self.rhs,
+                                                           acceleration, self._responses, self.work)
             if self._residual_m >= 0:
                 return acceleration
         self._residual_m = math.nan
@@ -683,7 +686,7 @@ class StepSolver:
         """The tree accelerations (nv, k) that motor torques (6, k) add at the last solve."""
         out = np.empty((self._model.nv, torques.shape[1]))
         if self._residual_m >= 0:
-            self._compiled.response_kernel(self._kernel_inputs[3], self._work, np.ascontiguousarray(torques), out)
+            self._compiled.response_kernel(self.kernel_inputs[3], self.work, np.ascontiguousarray(torques), out)
             return out
         rhs = np.zeros((self.size + self._model.nv, torques.shape[1]))
         rhs[self.size + self._motor_v] = torques

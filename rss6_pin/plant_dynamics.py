@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .assembly import MOTOR_V, leg_indices
+from .assembly import MOTOR_V, leg_indices, quaternion_kernel
 
 #: Rows of a leg's entry in :attr:`PlantLayout.legs`: each joint's placement in its parent (rotation rows, then
 #: translation: 4 rows) for the motor, the first and the second joint at A_i (rows 0-11); the coupler end in the
@@ -483,3 +483,48 @@ def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v
         if not np.isfinite(acceleration[i]):
             return -1.0
     return residual
+
+
+@njit(cache=True, error_model="numpy")
+def integrate_kernel(indices, q, step, out):
+    """out (nq,) ← q ⊕ step (nv,), as ``pinocchio.integrate`` on this tree: each leg joint's angle plus its
+    increment; the free flyer's placement times exp6 of its [v; ω] increment (platform frame), its quaternion taken
+    on the same side as q's and first-order normalised."""
+    out[:] = q
+    for k in range(6):
+        for j in range(3):
+            out[indices[k, j]] = q[indices[k, j]] + step[indices[k, MOTOR_V + j]]
+    q0, v0 = indices[6, 0], indices[6, 1]
+    x, y, z, w = q[q0 + 3], q[q0 + 4], q[q0 + 5], q[q0 + 6]
+    start, turn, rotation = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    start[0, 0], start[0, 1], start[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    start[1, 0], start[1, 1], start[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    start[2, 0], start[2, 1], start[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    linear, omega = step[v0:v0 + 3], step[v0 + 3:v0 + 6]
+    t2 = omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2
+    t = math.sqrt(t2)
+    if t < 1e-4:  # the series of sin t / t, (1 − cos t) / t², (t − sin t) / t³ and cos t
+        a_v, a_wxv, a_w, diagonal = 1 - t2 / 6, 0.5 - t2 / 24, 1.0 / 6 - t2 / 120, 1 - t2 / 2
+    else:
+        a_v, a_wxv, diagonal = math.sin(t) / t, (1 - math.cos(t)) / t2, math.cos(t)
+        a_w = (1 - a_v) / t2
+    along = omega[0] * linear[0] + omega[1] * linear[1] + omega[2] * linear[2]
+    shift, cross = np.empty(3), np.empty(3)
+    _cross(omega, linear, cross)
+    for i in range(3):  # exp6: Rodrigues' rotation and V v for the translation
+        shift[i] = a_v * linear[i] + a_w * along * omega[i] + a_wxv * cross[i]
+        for j in range(3):
+            turn[i, j] = (diagonal if i == j else 0.0) + a_wxv * omega[i] * omega[j]
+    turn[0, 1], turn[0, 2] = turn[0, 1] - a_v * omega[2], turn[0, 2] + a_v * omega[1]
+    turn[1, 0], turn[1, 2] = turn[1, 0] + a_v * omega[2], turn[1, 2] - a_v * omega[0]
+    turn[2, 0], turn[2, 1] = turn[2, 0] - a_v * omega[1], turn[2, 1] + a_v * omega[0]
+    for i in range(3):
+        out[q0 + i] = q[q0 + i] + start[i, 0] * shift[0] + start[i, 1] * shift[1] + start[i, 2] * shift[2]
+        for j in range(3):
+            rotation[i, j] = start[i, 0] * turn[0, j] + start[i, 1] * turn[1, j] + start[i, 2] * turn[2, j]
+    quaternion = out[q0 + 3:q0 + 7]
+    quaternion_kernel(rotation, quaternion)
+    sign = 1.0 if quaternion[0] * x + quaternion[1] * y + quaternion[2] * z + quaternion[3] * w >= 0 else -1.0
+    scale = sign * (3.0 - (quaternion[0] ** 2 + quaternion[1] ** 2 + quaternion[2] ** 2 + quaternion[3] ** 2)) / 2
+    for i in range(4):
+        quaternion[i] *= scale

@@ -53,7 +53,7 @@ from .checks import count, finite_array, finite_number, vector
 from .control import Controller, JointReference, Measurement, prechecked
 from .design import Design, as_design
 from .errors import InvalidInputError, SimulationDivergedError
-from .exact import ExactModel
+from .exact import ExactModel, StepSolver
 from .motor import Drive
 from .paper import ASSUMED_SAMPLE_TIME_S, ENCODER_COUNTS_PER_REV
 from .rotations import from_quaternion
@@ -268,6 +268,16 @@ class Plant:
         self._step_s = settings.plant_step_s
         self._switch_s = settings.latency_fraction * settings.sample_time_s  # when the new command reaches the drive
 
+    @property
+    def solver(self) -> StepSolver:
+        """The plant's :class:`~rss6_pin.exact.StepSolver` (its buffers and, compiled, its kernel inputs)."""
+        return self._solver
+
+    def hand_over(self, i_d: np.ndarray, previous: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """Take the drive's d-axis current and the ``"ab2"`` step's history (acceleration, mean torque; None before
+        the first step) from a loop that stepped the plant outside :meth:`run` (:mod:`rss6_pin.loop_kernels`)."""
+        self._i_d, self._previous = i_d, previous
+
     def _detent(self, q: np.ndarray) -> np.ndarray:
         """The stepper's detent torque at the motor shafts at the step's start (zeros when it is off)."""
         if not self.effects.detent_torque_nm:
@@ -381,55 +391,123 @@ def simulate(
     times = references.poses.time_s
     if len(times) > 1 and not np.allclose(np.diff(times), settings.sample_time_s, rtol=1e-9, atol=1e-12):
         raise InvalidInputError("references", "time step", f"must be the sample time {settings.sample_time_s} s")
-    samples = _reference_samples(references)
     plant = Plant(plant_design, drive, settings, effects)
-    start = plant.exact.assemble(samples["position"][0], samples["rotation"][0])
-    q, v = start.q, start.v
-    count = len(times)
-    log = {name: np.zeros((count, 6)) for name in ("theta", "measured", "rate", "command", "torque")}
-    seen = {name: _read_only(log[name]) for name in ("measured", "rate")}  # what the controller is handed
-    platform_q = np.zeros((count, 7))
-    rng = np.random.default_rng(effects.seed)
-    resolution = 2 * np.pi / settings.counts_per_rev
-    chain = plant.exact.chain
-    controller.reset()
-    current, worst_residual = None, 0.0
-    delay = settings.latency_samples  # the command of sample k − delay, after the one before it
-    time_s, theta_ref = times.tolist(), samples["theta_rad"]
-    phase = np.full(6, effects.encoder_phase_counts * resolution)  # added to θ before the rounding, like noise
-    noise = phase
-    for k in range(count):
-        if effects.encoder_noise_counts:
-            noise = phase + effects.encoder_noise_counts * resolution * rng.standard_normal(6)
-        theta = log["theta"][k]
-        step_kernels.encoder_kernel(q, chain.motor_q, noise, resolution, log["measured"][k - 1],
-                                    settings.sample_time_s, k == 0, theta, log["measured"][k], log["rate"][k])
-        measurement = prechecked(Measurement, time_s=time_s[k], theta_rad=seen["measured"][k],
-                                 theta_dot=seen["rate"][k])
-        target = prechecked(JointReference, theta_rad=theta_ref[k], theta_dot=samples["theta_dot"][k],
-                            theta_ddot=samples["theta_ddot"][k], position=samples["position"][k],
-                            rotation=samples["rotation"][k])
-        command = _command(controller(measurement, target), log["command"][k])
-        if current is None:
-            current = drive.current_reference(command)
-        platform_q[k] = q[chain.platform_q]
-        if not (step_kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
-                and worst_residual <= settings.closure_limit_m):
-            _stop(time_s[k], theta, theta_ref[k], command, worst_residual, settings)
-        q, v, current, log["torque"][k] = plant.run(q, v, log["command"][max(0, k - delay)], current,
-                                                    log["command"][max(0, k - delay - 1)])
-        if k % RESIDUAL_EVERY == 0 or k == count - 1:
-            worst_residual = max(worst_residual, plant.closure_residual())
-        if progress is not None and (k + 1) % 100 == 0:
-            progress(100)
-    home = chain.model.jointPlacements[chain.platform_joint].translation
-    rotations = from_quaternion(platform_q[:, 3:])
-    return SimulationResult(
-        time_s=times, theta_rad=log["theta"], theta_ref_rad=references.theta_rad,
-        theta_measured_rad=log["measured"], torque_command_nm=log["command"], torque_nm=log["torque"],
-        position=platform_q[:, :3] + home, rotation=rotations, closure_residual_max_m=worst_residual,
-        settings=settings,
-    )
+    loop = _Loop(plant, controller, _reference_samples(references), times, progress)
+    law = _compiled_law(controller, plant)
+    loop.run_python(0 if law is None else loop.run_compiled(law))
+    return loop.result(references)
+
+
+def _compiled_law(controller, plant: Plant) -> np.ndarray | None:
+    """The controller's ``linear_law`` (3, 6) where the whole loop can run compiled (:mod:`rss6_pin.loop_kernels`):
+    a static linear law, the compiled plant solve, the ``"ab2"`` step, no Coulomb friction and no encoder noise
+    (the QP and the noise generator stay in Python); None otherwise."""
+    law = getattr(controller, "linear_law", None)
+    effects, settings = plant.effects, plant.settings
+    if (law is None or plant.solver.kernel_inputs is None or settings.integrator != "ab2"
+            or effects.coulomb_friction_nm > 0 or effects.encoder_noise_counts > 0):
+        return None
+    law = np.ascontiguousarray(law, dtype=float)
+    if law.shape != (3, 6) or not np.isfinite(law).all():
+        raise InvalidInputError("controller.linear_law", law.shape, "must be three finite rows of six: τ₀, K_θ, K_ω")
+    return law
+
+
+class _Loop:
+    """One run of :func:`simulate`: the plant, the controller, the references and the logs, with the loop's state
+    (q, v, the drive's current, the worst closure residual read), stepped sample by sample in Python
+    (:meth:`run_python`) or, for a static linear law, in compiled chunks of 100 samples (:meth:`run_compiled`)."""
+
+    def __init__(self, plant: Plant, controller, samples: dict, times: np.ndarray, progress) -> None:
+        self.plant, self.controller, self.samples, self.times = plant, controller, samples, times
+        self.progress = progress
+        start = plant.exact.assemble(samples["position"][0], samples["rotation"][0])
+        self.q, self.v, self.current, self.worst_residual = start.q, start.v, None, 0.0
+        count = len(times)
+        self.logs = np.zeros((5, count, 6))  # θ, θ_m, θ̇_m, τ command, τ delivered
+        self.log = dict(zip(("theta", "measured", "rate", "command", "torque"), self.logs, strict=True))
+        self.platform_q = np.zeros((count, 7))
+        self.resolution = 2 * np.pi / plant.settings.counts_per_rev
+        self.phase = np.full(6, plant.effects.encoder_phase_counts * self.resolution)  # added to θ like noise
+        controller.reset()
+
+    def run_python(self, begin: int) -> None:
+        """Samples ``begin``.. to the end, one Python call per step."""
+        plant, samples, log = self.plant, self.samples, self.log
+        settings, effects = plant.settings, plant.effects
+        seen = {name: _read_only(log[name]) for name in ("measured", "rate")}  # what the controller is handed
+        rng = np.random.default_rng(effects.seed)
+        chain, count, delay = plant.exact.chain, len(self.times), settings.latency_samples
+        time_s, theta_ref = self.times.tolist(), samples["theta_rad"]
+        q, v, current, noise = self.q, self.v, self.current, self.phase
+        for k in range(begin, count):
+            if effects.encoder_noise_counts:
+                noise = self.phase + effects.encoder_noise_counts * self.resolution * rng.standard_normal(6)
+            theta = log["theta"][k]
+            step_kernels.encoder_kernel(q, chain.motor_q, noise, self.resolution, log["measured"][k - 1],
+                                        settings.sample_time_s, k == 0, theta, log["measured"][k], log["rate"][k])
+            measurement = prechecked(Measurement, time_s=time_s[k], theta_rad=seen["measured"][k],
+                                     theta_dot=seen["rate"][k])
+            target = prechecked(JointReference, theta_rad=theta_ref[k], theta_dot=samples["theta_dot"][k],
+                                theta_ddot=samples["theta_ddot"][k], position=samples["position"][k],
+                                rotation=samples["rotation"][k])
+            command = _command(self.controller(measurement, target), log["command"][k])
+            if current is None:
+                current = plant.drive.current_reference(command)
+            self.platform_q[k] = q[chain.platform_q]
+            if not (step_kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
+                    and self.worst_residual <= settings.closure_limit_m):
+                _stop(time_s[k], theta, theta_ref[k], command, self.worst_residual, settings)
+            q, v, current, log["torque"][k] = plant.run(q, v, log["command"][max(0, k - delay)], current,
+                                                        log["command"][max(0, k - delay - 1)])
+            if k % RESIDUAL_EVERY == 0 or k == count - 1:
+                self.worst_residual = max(self.worst_residual, plant.closure_residual())
+            if self.progress is not None and (k + 1) % 100 == 0:
+                self.progress(100)
+
+    def run_compiled(self, law: np.ndarray) -> int:
+        """Samples from the first on, in compiled chunks (:func:`rss6_pin.loop_kernels.samples_kernel`), until the
+        end or a step the compiled solve refuses; returns the sample the Python loop goes on from, with the plant's
+        state handed over."""
+        from . import loop_kernels  # lazy: numba is imported on first use
+
+        plant, settings, samples, count = self.plant, self.plant.settings, self.samples, len(self.times)
+        chain, solver, nv = plant.exact.chain, plant.solver, plant.exact.model.nv
+        numbers = np.array([settings.sample_time_s, settings.plant_step_s, settings.latency_fraction
+                            * settings.sample_time_s, self.resolution, settings.max_error_rad, settings.closure_limit_m,
+                            plant.exact.design.viscous_friction, plant.effects.detent_torque_nm,
+                            plant.exact.design.rotor_teeth, 1.0 / settings.substeps])
+        counts = np.array([settings.substeps, settings.latency_samples, RESIDUAL_EVERY, count])
+        q, v, drive, flags, worst = self.q.copy(), self.v.copy(), np.zeros((2, 6)), np.zeros(2, np.int64), np.zeros(1)
+        history = (np.zeros(nv), np.zeros(6))
+        buffers = (solver.tau_tree, solver.rhs, np.empty((nv, 2)), np.empty(nv), np.empty((3, nv)), np.empty((5, 6)),
+                   np.zeros(6), np.empty(plant.exact.model.nq), solver.work)
+        k, status = 0, loop_kernels.RAN
+        while k < count and status == loop_kernels.RAN:
+            k, status = loop_kernels.samples_kernel(
+                k, min(k - k % 100 + 100, count), law, samples["theta_rad"], samples["theta_dot"], self.phase, numbers,
+                counts, chain.motor_q, chain.motor_v, solver.kernel_inputs, plant.drive.kernel_constants, q, v, drive,
+                history, flags, worst, self.logs, self.platform_q, buffers)
+            if status == loop_kernels.STOPPED:
+                _stop(float(self.times[k]), self.log["theta"][k], samples["theta_rad"][k], self.log["command"][k],
+                      float(worst[0]), settings)
+            if status == loop_kernels.RAN and self.progress is not None and k % 100 == 0:
+                self.progress(100)
+        self.q, self.v, self.worst_residual = q, v, float(worst[0])
+        self.current = drive[0].copy() if flags[1] else None
+        plant.hand_over(drive[1].copy(), (history[0].copy(), history[1].copy()) if flags[0] else None)
+        return k
+
+    def result(self, references: JointReferences) -> SimulationResult:
+        """The run's record (:class:`SimulationResult`)."""
+        chain, log = self.plant.exact.chain, self.log
+        home = chain.model.jointPlacements[chain.platform_joint].translation
+        return SimulationResult(
+            time_s=self.times, theta_rad=log["theta"], theta_ref_rad=references.theta_rad,
+            theta_measured_rad=log["measured"], torque_command_nm=log["command"], torque_nm=log["torque"],
+            position=self.platform_q[:, :3] + home, rotation=from_quaternion(self.platform_q[:, 3:]),
+            closure_residual_max_m=self.worst_residual, settings=self.plant.settings,
+        )
 
 
 def _reference_samples(references: JointReferences) -> dict[str, np.ndarray]:

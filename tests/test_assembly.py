@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.assembly import _quaternion, tree_state_kernel
+from rss6_pin.assembly import quaternion_kernel, tree_state_kernel
 from rss6_pin.errors import ResultRangeError, SingularPoseError, UnreachablePoseError
 from rss6_pin.exact import ExactModel
 from rss6_pin.rotations import exp_so3
@@ -144,7 +144,7 @@ def test_the_quaternion_kernel_is_pinocchios(seed):
     for axis_angle in [rng.normal(size=3), np.pi * np.eye(3)[seed % 3] * 0.999, rng.normal(size=3) * 3]:
         rotation = np.ascontiguousarray(exp_so3(axis_angle))
         mine = np.empty(4)
-        _quaternion(rotation, mine)
+        quaternion_kernel(rotation, mine)
         np.testing.assert_allclose(mine, pin.Quaternion(rotation).coeffs(), rtol=0, atol=1e-15)
 
 

@@ -27,7 +27,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("geometry and kinematics", ("rotations", "kinematics", "jacobian", "kernels", "step_kernels", "workspace",
                                  "trajectory", "urdf")),
     ("models", ("model", "assembly", "plant_dynamics", "exact", "decoupled", "single_link", "motor", "loads", "mjcf")),
-    ("simulation", ("assumptions", "control", "simulation")),
+    ("simulation", ("assumptions", "control", "loop_kernels", "simulation")),
     ("scenes", ("scene", "meshcat_page", "viewer", "replay", "live", "browser", "pixels", "export", "views")),
     ("controllers", ("controllers.*",)),
     ("analysis", ("analysis.*",)),

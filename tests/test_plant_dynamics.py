@@ -15,7 +15,7 @@ from rss6_pin import Design, home_pose
 from rss6_pin.controllers.base import PD
 from rss6_pin.exact import ExactModel
 from rss6_pin.motor import Drive
-from rss6_pin.plant_dynamics import BODIES, layout, solve_kernel, tree_terms_kernel, work_buffer
+from rss6_pin.plant_dynamics import BODIES, integrate_kernel, layout, solve_kernel, tree_terms_kernel, work_buffer
 from rss6_pin.simulation import SimulationSettings, UnmodelledEffects, simulate
 from rss6_pin.trajectory import joint_reference, paper_trajectory
 
@@ -100,6 +100,18 @@ def test_solve_equals_constraint_dynamics_and_its_factorisation(design):
         assert residual == pytest.approx(solver.closure_residual_m(), rel=1e-12)
 
 
+@pytest.mark.parametrize("scale", [1e-9, 1e-5, 1e-3, 0.3])
+def test_integrate_is_pinocchios(scale):
+    """q ⊕ δv on the tree, the free flyer's exp6 on both sides of its small-angle series included."""
+    exact = ExactModel(DESIGN)
+    plan = layout(exact.chain, exact.chain.constraints)
+    out = np.empty(exact.model.nq)
+    for q, _, rng in _states(exact, 10, seed=2):
+        step = scale * rng.standard_normal(exact.model.nv)
+        integrate_kernel(plan.indices, q, step, out)
+        np.testing.assert_allclose(out, pin.integrate(exact.model, q, step), rtol=0, atol=2e-15)
+
+
 def test_a_leg_at_its_serial_singularity_is_solved_by_pinocchio():
     """Leg 1's coupler along its first joint's axis (column 1 of L_1 is zero): the kernel refuses (-1) and the
     step solver falls back to constraintDynamics, whose answer it returns."""
@@ -111,7 +123,7 @@ def test_a_leg_at_its_serial_singularity_is_solved_by_pinocchio():
     turn = plan.legs[0, 8:11]  # the second joint's placement rotation in the first joint's frame
     q[plan.indices[0, 2]] = np.arctan2(turn[2, 1], turn[2, 0])  # its x axis (the coupler) along z
     tau = np.zeros(24)
-    assert solve_kernel(*plan, compiled._kernel_inputs[-1], q, state.v, tau, np.zeros((6, 2)), np.empty(24),
+    assert solve_kernel(*plan, compiled.kernel_inputs[-1], q, state.v, tau, np.zeros((6, 2)), np.empty(24),
                         np.empty((24, 2)), work_buffer()) == -1.0
     compiled.tau_tree[:] = tau
     got = compiled.acceleration(q, state.v)
