@@ -5,7 +5,9 @@ The paper's case I translation (x_d = y_d = 30 mm sin(πt/10)) is tracked for ``
 zero-order hold, in both engines:
 
 - the project: :func:`rss6_pin.simulation.simulate` with ``substeps`` plant steps per sample, per integrator
-  (its second-order default ``"ab2"`` and semi-implicit Euler);
+  (its second-order default ``"ab2"`` and semi-implicit Euler); the PD's law is static and linear, so with
+  ``"ab2"`` the whole loop runs compiled (:mod:`rss6_pin.loop_kernels`), and the winner is timed again with the
+  same PD hidden behind a plain Python controller (:class:`PythonLoop`), the loop it would take otherwise;
 - MuJoCo: the MJCF of :mod:`rss6_pin.mjcf` stepped ``substeps`` times per sample, per integrator.
 
 Both loops see the same measurement: encoders fine enough (2⁴⁰ counts/rev) that quantisation is far below the
@@ -14,9 +16,10 @@ that the engines, not the drive or encoder models, are compared.  The reference 
 ``reference_substeps`` of the default integrator (its own error is estimated as its distance to the run at half
 that many substeps divided by 3: the scheme is second order).  For each engine the largest step (fewest
 substeps) whose platform stays within ``tolerance_m`` of the reference at every sample is kept, and its wall
-time per simulated second is reported; each engine's best integrator is the one fastest at equal accuracy.
-Each winner's engine is then timed alone, one 1 ms sample at its step without the loop around it
-(:func:`engines_alone`), to tell the engines' share of the wall time from the Python loop's, which both pay.
+time per simulated second (the least of :data:`RUNS_PER_CANDIDATE` runs) is reported; each engine's best
+integrator is the one fastest at equal accuracy.  Each winner's engine is then timed alone, one 1 ms sample at
+its step without the loop around it (:func:`engines_alone`), to tell the engines' share of the wall time from
+the loops'.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ OURS_SUBSTEPS = (1, 2, 4, 8, 16, 32)
 OURS_INTEGRATORS = ("ab2", "euler")
 MUJOCO_SUBSTEPS = (1, 2, 4, 8, 16)
 MUJOCO_INTEGRATORS = ("implicitfast", "RK4")
+#: Each candidate's wall time is the least of this many runs (a single run catches the machine's hiccups).
+RUNS_PER_CANDIDATE = 3
 
 
 @dataclass(frozen=True)
@@ -73,12 +78,29 @@ def make_setup(duration_s: float) -> Setup:
     return Setup(design, exact, references, controller, drive, duration_s)
 
 
-def run_ours(setup: Setup, substeps: int, integrator: str = "ab2") -> tuple[np.ndarray, float]:
-    """Platform positions (K, 3) at the samples and the wall time [s] of the project's simulator."""
+class PythonLoop:
+    """A controller's law called from Python: the same PD without its ``linear_law``, so that ``simulate`` runs
+    its Python loop."""
+
+    def __init__(self, controller: PD) -> None:
+        self.controller, self.name, self.sample_time_s = controller, controller.name, controller.sample_time_s
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
+        return self.controller(measurement, reference)
+
+
+def run_ours(setup: Setup, substeps: int, integrator: str = "ab2", python_loop: bool = False
+             ) -> tuple[np.ndarray, float]:
+    """Platform positions (K, 3) at the samples and the wall time [s] of the project's simulator (with the PD
+    called from Python when ``python_loop``)."""
     settings = SimulationSettings(sample_time_s=SAMPLE_TIME_S, substeps=substeps, counts_per_rev=COUNTS_PER_REV,
                                   integrator=integrator)
+    controller = PythonLoop(setup.controller) if python_loop else setup.controller
     start = time.perf_counter()
-    result = simulate(setup.design, setup.controller, setup.references, settings, drive=setup.drive)
+    result = simulate(setup.design, controller, setup.references, settings, drive=setup.drive)
     return result.position, time.perf_counter() - start
 
 
@@ -154,6 +176,7 @@ def _largest_step(label, run, substeps_list, reference, tolerance_m, duration_s,
     found = []
     for substeps in substeps_list:
         positions, wall = run(substeps)
+        wall = min([wall] + [run(substeps)[1] for _ in range(RUNS_PER_CANDIDATE - 1)])  # the same positions each run
         bar.update()
         found.append(Candidate(label, substeps, float(np.abs(positions - reference).max()), wall / duration_s))
         if found[-1].max_error_m <= tolerance_m:
@@ -184,6 +207,9 @@ def compare(duration_s: float, reference_substeps: int, tolerance_m: float = 1e-
     ratio = (best_ours.wall_s_per_sim_s / best_mujoco.wall_s_per_sim_s
              if best_ours is not None and best_mujoco is not None else None)
     alone = engines_alone(setup, best_ours, best_mujoco) if ratio is not None else None
+    python_loop = None if best_ours is None else min(
+        run_ours(setup, best_ours.substeps, best_ours.engine.split()[-1], python_loop=True)[1]
+        for _ in range(RUNS_PER_CANDIDATE)) / duration_s
     return {
         "duration_s": duration_s, "sample_time_s": SAMPLE_TIME_S, "tolerance_m": tolerance_m,
         "reference_substeps": reference_substeps, "reference_wall_s": reference_wall,
@@ -192,6 +218,9 @@ def compare(duration_s: float, reference_substeps: int, tolerance_m: float = 1e-
         "best_ours": None if best_ours is None else best_ours.__dict__,
         "best_mujoco": None if best_mujoco is None else best_mujoco.__dict__,
         "ratio_ours_to_mujoco": ratio, "target_ratio": 0.33,
+        "python_loop_wall_s_per_sim_s": python_loop,
+        "python_loop_ratio_ours_to_mujoco": (None if ratio is None
+                                             else python_loop / best_mujoco.wall_s_per_sim_s),
         "engine_s_per_sample": alone,
         "engine_ratio_ours_to_mujoco": None if alone is None else alone["ours"] / alone["mujoco"],
     }

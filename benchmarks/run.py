@@ -59,10 +59,11 @@ def print_simulation(result: dict) -> None:
           f"{result['target_ratio']}×)")
     alone = result.get("engine_s_per_sample")
     if alone is not None:
-        loop_us = (result["best_ours"]["wall_s_per_sim_s"] * result["sample_time_s"] - alone["ours"]) * 1e6
-        print(f"the engines alone, one 1 ms sample at those steps: project {alone['ours'] * 1e6:.1f} µs, MuJoCo "
-              f"{alone['mujoco'] * 1e6:.1f} µs: {result['engine_ratio_ours_to_mujoco']:.3g}× (the project's loop "
-              f"around its engine: {loop_us:.1f} µs a sample)")
+        print(f"the project with the same PD called from Python (its Python loop): "
+              f"{result['python_loop_wall_s_per_sim_s']:.3g} s per simulated second, "
+              f"{result['python_loop_ratio_ours_to_mujoco']:.3g}× MuJoCo")
+        print(f"the engines alone, one 1 ms sample at those steps: project {alone['ours'] * 1e6:.1f} µs (Plant.run), "
+              f"MuJoCo {alone['mujoco'] * 1e6:.1f} µs (mj_step): {result['engine_ratio_ours_to_mujoco']:.3g}×")
 
 
 def time_jobs() -> dict:

@@ -46,8 +46,9 @@ from .assembly import MOTOR_V, leg_indices, quaternion_kernel
 
 #: Rows of a leg's entry in :attr:`PlantLayout.legs`: each joint's placement in its parent (rotation rows, then
 #: translation: 4 rows) for the motor, the first and the second joint at A_i (rows 0-11); the coupler end in the
-#: second joint's frame; B_i in the platform's; then per joint body [mass, armature, 0], the centre of mass in the
-#: joint frame and the inertia about it (5 rows each, from :data:`BODIES`).
+#: second joint's frame; B_i in the platform's; then per joint body [mass, armature, 1 if it has a mass or an
+#: inertia else 0], the centre of mass in the joint frame and the inertia about it (5 rows each, from
+#: :data:`BODIES`).
 COUPLER_POINT, PLATFORM_POINT, BODIES = 12, 13, 14
 #: The solver's work buffer (:func:`work_buffer`): T_k (6, 3, 6), then the inverse of the reduced mass matrix.
 _T, _INVERSE = 6 * 3 * 6, 36
@@ -79,7 +80,8 @@ def layout(chain, constraints) -> PlantLayout:
             placement, body = model.jointPlacements[joint], model.inertias[joint]
             legs[k, 4 * j:4 * j + 3], legs[k, 4 * j + 3] = placement.rotation, placement.translation
             rows = BODIES + 5 * j
-            legs[k, rows, :2] = body.mass, model.armature[model.joints[joint].idx_v]
+            legs[k, rows] = body.mass, model.armature[model.joints[joint].idx_v], float(
+                body.mass != 0 or np.any(body.inertia != 0))
             legs[k, rows + 1], legs[k, rows + 2:rows + 5] = body.lever, body.inertia
         legs[k, COUPLER_POINT] = constraint.joint1_placement.translation
         legs[k, PLATFORM_POINT] = constraint.joint2_placement.translation
@@ -181,9 +183,7 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
             omegas[j, i] += frames[j + 1, i, 2] * rates[j]
     mass[:], bias[:] = 0.0, 0.0
     for body in range(3):  # each body with a mass or an inertia, and the coupler (body 2) always, for its end
-        r, m = frames[body + 1], leg[BODIES + 5 * body, 0]
-        inertia = leg[BODIES + 5 * body + 2:BODIES + 5 * body + 5]
-        empty = m == 0.0 and not np.any(inertia != 0.0)
+        r, m, empty = frames[body + 1], leg[BODIES + 5 * body, 0], leg[BODIES + 5 * body, 2] == 0.0
         if empty and body < 2:
             continue
         _apply(r[:3], leg[BODIES + 5 * body + 1], point)  # its centre of mass: position, velocity, ä⁰ and α⁰
@@ -198,6 +198,7 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
             _coupler_end(leg, frames, omegas[2], point, rate, zero, rows, scratch[23:28])
         if empty:
             continue
+        inertia = leg[BODIES + 5 * body + 2:BODIES + 5 * body + 5]
         for i in range(3):  # I_b in the world frame: R I Rᵀ
             for j in range(3):
                 total = 0.0
