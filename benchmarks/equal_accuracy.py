@@ -6,8 +6,8 @@ zero-order hold, in both engines:
 
 - the project: :func:`rss6_pin.simulation.simulate` with ``substeps`` plant steps per sample, per integrator
   (its second-order default ``"ab2"`` and semi-implicit Euler); the PD's law is static and linear, so with
-  ``"ab2"`` the whole loop runs compiled (:mod:`rss6_pin.loop_kernels`), and the winner is timed again with the
-  same PD hidden behind a plain Python controller (:class:`PythonLoop`), the loop it would take otherwise;
+  ``"ab2"`` the whole loop runs compiled (:mod:`rss6_pin.loop_kernels`), and the winner is timed again with
+  ``compiled_loop=False``, the PD called from Python in simulate's Python loop;
 - MuJoCo: the MJCF of :mod:`rss6_pin.mjcf` stepped ``substeps`` times per sample, per integrator.
 
 Both loops see the same measurement: encoders fine enough (2⁴⁰ counts/rev) that quantisation is far below the
@@ -78,29 +78,14 @@ def make_setup(duration_s: float) -> Setup:
     return Setup(design, exact, references, controller, drive, duration_s)
 
 
-class PythonLoop:
-    """A controller's law called from Python: the same PD without its ``linear_law``, so that ``simulate`` runs
-    its Python loop."""
-
-    def __init__(self, controller: PD) -> None:
-        self.controller, self.name, self.sample_time_s = controller, controller.name, controller.sample_time_s
-
-    def reset(self) -> None:
-        self.controller.reset()
-
-    def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
-        return self.controller(measurement, reference)
-
-
 def run_ours(setup: Setup, substeps: int, integrator: str = "ab2", python_loop: bool = False
              ) -> tuple[np.ndarray, float]:
-    """Platform positions (K, 3) at the samples and the wall time [s] of the project's simulator (with the PD
-    called from Python when ``python_loop``)."""
+    """Platform positions (K, 3) at the samples and the wall time [s] of the project's simulator (its Python loop
+    when ``python_loop``)."""
     settings = SimulationSettings(sample_time_s=SAMPLE_TIME_S, substeps=substeps, counts_per_rev=COUNTS_PER_REV,
-                                  integrator=integrator)
-    controller = PythonLoop(setup.controller) if python_loop else setup.controller
+                                  integrator=integrator, compiled_loop=not python_loop)
     start = time.perf_counter()
-    result = simulate(setup.design, controller, setup.references, settings, drive=setup.drive)
+    result = simulate(setup.design, setup.controller, setup.references, settings, drive=setup.drive)
     return result.position, time.perf_counter() - start
 
 

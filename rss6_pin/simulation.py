@@ -141,6 +141,10 @@ class SimulationSettings:
     engine : {"numba", "numpy"}
         The plant's constrained solve: compiled (default, :mod:`rss6_pin.plant_dynamics`) or
         ``pinocchio.constraintDynamics``, the reference it is tested against (:meth:`ExactModel.step_solver`).
+    compiled_loop : bool
+        Run the whole loop compiled where it can (default; :mod:`rss6_pin.loop_kernels`: a controller with a
+        static linear law, the compiled solve, ``"ab2"``, no Coulomb friction or encoder noise); False always runs
+        the Python loop, the reference it is tested against.
     """
 
     sample_time_s: float = ASSUMED_SAMPLE_TIME_S
@@ -152,6 +156,7 @@ class SimulationSettings:
     closure_limit_m: float = 1e-6
     latency_s: float = 0.0
     engine: str = "numba"
+    compiled_loop: bool = True
 
     def __post_init__(self) -> None:
         if not (self.sample_time_s > 0 and np.isfinite(self.sample_time_s)):
@@ -162,6 +167,8 @@ class SimulationSettings:
             raise InvalidInputError("integrator", self.integrator, f"must be one of {INTEGRATORS}")
         if self.engine not in ("numba", "numpy"):
             raise InvalidInputError("engine", self.engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+        if not isinstance(self.compiled_loop, bool):
+            raise InvalidInputError("compiled_loop", self.compiled_loop, "must be True or False")
         count("counts_per_rev", self.counts_per_rev, minimum=1)
         for name in ("max_error_rad", "closure_limit_m"):
             finite_number(name, getattr(self, name), positive=True)
@@ -400,11 +407,11 @@ def simulate(
 
 def _compiled_law(controller, plant: Plant) -> np.ndarray | None:
     """The controller's ``linear_law`` (3, 6) where the whole loop can run compiled (:mod:`rss6_pin.loop_kernels`):
-    a static linear law, the compiled plant solve, the ``"ab2"`` step, no Coulomb friction and no encoder noise
-    (the QP and the noise generator stay in Python); None otherwise."""
+    a static linear law, ``compiled_loop`` set, the compiled plant solve, the ``"ab2"`` step, no Coulomb friction and
+    no encoder noise (the QP and the noise generator stay in Python); None otherwise."""
     law = getattr(controller, "linear_law", None)
     effects, settings = plant.effects, plant.settings
-    if (law is None or plant.solver.kernel_inputs is None or settings.integrator != "ab2"
+    if (law is None or not settings.compiled_loop or plant.solver.kernel_inputs is None or settings.integrator != "ab2"
             or effects.coulomb_friction_nm > 0 or effects.encoder_noise_counts > 0):
         return None
     law = np.ascontiguousarray(law, dtype=float)

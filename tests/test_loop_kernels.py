@@ -1,8 +1,10 @@
-"""The compiled closed loop (rss6_pin.loop_kernels) against simulate's Python loop: the same controller, once
-with its ``linear_law`` (the whole loop compiled) and once hidden behind a wrapper without it (the Python loop,
-Pinocchio's integrate), over latency, substeps, detent, encoder phase and both controllers with a static law."""
+"""The compiled closed loop (rss6_pin.loop_kernels) against simulate's Python loop (``compiled_loop=False``: the
+controller called from Python, Pinocchio's integrate), over latency, substeps, detent, encoder phase and both
+controllers with a static law."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -20,19 +22,6 @@ DESIGN = Design.paper()
 FINE = 2**40  # encoder counts per revolution fine enough that no count flips between the two loops' roundings
 
 
-class PythonLaw:
-    """The same controller without ``linear_law``: simulate then calls it in its Python loop."""
-
-    def __init__(self, controller) -> None:
-        self.controller, self.name, self.sample_time_s = controller, controller.name, controller.sample_time_s
-
-    def reset(self) -> None:
-        self.controller.reset()
-
-    def __call__(self, measurement, reference):
-        return self.controller(measurement, reference)
-
-
 def _references(duration_s: float, trajectory: str = "translation"):
     times = np.arange(0.0, duration_s, 1e-3)
     return joint_reference(DESIGN, paper_trajectory("I", trajectory).sample(DESIGN, times))
@@ -41,7 +30,8 @@ def _references(duration_s: float, trajectory: str = "translation"):
 def _both(controller, duration_s=0.4, settings=None, effects=None, trajectory="translation"):
     settings = settings or SimulationSettings(counts_per_rev=FINE)
     references = _references(duration_s, trajectory)
-    return [simulate(DESIGN, c, references, settings, effects) for c in (controller, PythonLaw(controller))]
+    return [simulate(DESIGN, controller, references, dataclasses.replace(settings, compiled_loop=compiled), effects)
+            for compiled in (True, False)]
 
 
 def _pd() -> PD:
@@ -97,9 +87,9 @@ def test_a_diverging_law_stops_both_loops_with_the_same_message():
     """A law that pushes away (negative stiffness) breaks the joint-error limit: the same error, time and state."""
     runaway = PD(1e-3, 0.0, ExactModel(DESIGN).gravity_torque(np.zeros(6)) + 0.5)
     errors = []
-    for controller in (runaway, PythonLaw(runaway)):
+    for compiled in (True, False):
         with pytest.raises(SimulationDivergedError) as info:
-            simulate(DESIGN, controller, _references(2.0), SimulationSettings(counts_per_rev=FINE))
+            simulate(DESIGN, runaway, _references(2.0), SimulationSettings(counts_per_rev=FINE, compiled_loop=compiled))
         errors.append(str(info.value))
     assert errors[0] == errors[1] and "exceeds" in errors[0]
 
@@ -123,7 +113,8 @@ def test_a_refused_step_hands_the_run_to_the_python_loop(monkeypatch):
 
 
 def test_a_controller_without_a_linear_law_and_friction_keep_the_python_loop(monkeypatch):
-    """The SMC (no static law), Coulomb friction, encoder noise, Euler and Pinocchio's solve never reach the kernel."""
+    """The SMC (no static law), Coulomb friction, encoder noise, Euler, Pinocchio's solve and compiled_loop=False
+    never reach the kernel."""
     from rss6_pin.controllers.smc import SMC
 
     def forbidden(*args):
@@ -135,5 +126,6 @@ def test_a_controller_without_a_linear_law_and_friction_keep_the_python_loop(mon
     for settings, effects in [(SimulationSettings(), UnmodelledEffects(coulomb_friction_nm=0.02)),
                               (SimulationSettings(), UnmodelledEffects(encoder_noise_counts=0.5)),
                               (SimulationSettings(integrator="euler"), None),
-                              (SimulationSettings(engine="numpy"), None)]:
+                              (SimulationSettings(engine="numpy"), None),
+                              (SimulationSettings(compiled_loop=False), None)]:
         simulate(DESIGN, _pd(), references, settings, effects)

@@ -167,6 +167,10 @@ def test_bad_settings_are_refused():
         SimulationSettings(sample_time_s=0.0)
     with pytest.raises(InvalidInputError, match="substeps"):
         SimulationSettings(substeps=0)
+    with pytest.raises(InvalidInputError, match="engine"):
+        SimulationSettings(engine="pinocchio")
+    with pytest.raises(InvalidInputError, match="compiled_loop"):
+        SimulationSettings(compiled_loop="yes")
     with pytest.raises(InvalidInputError, match="coulomb_friction_nm"):
         UnmodelledEffects(coulomb_friction_nm=-1.0)
     with pytest.raises(InvalidInputError, match="references"):
