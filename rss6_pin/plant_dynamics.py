@@ -161,7 +161,7 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
     ``frames`` (4, 4, 3) gets each joint's world placement after the base's (frames[0], the identity);
     rows[:, :3] (3, 3) the coupler end's d p_c / d q̇_j = z_j × (p_c − o_j); rows[:, 3] its position, rows[:, 4]
     its velocity and rows[:, 5] its acceleration at zero joint accelerations; ``mass`` (3, 3) and ``bias`` (3,)
-    the leg's M and h (module docstring).  ``scratch`` (28, 3) is work space (allocations inside the step's
+    the leg's M and h (module docstring).  ``scratch`` (31, 3) is work space (allocations inside the step's
     kernels cost more than their arithmetic).
     """
     leg = legs[k]
@@ -210,7 +210,7 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
         _apply(world_inertia, zero[1], momentum)
         for i in range(3):  # F_b = m (ä⁰_c − g), N_b = I α⁰ + ω × I ω
             wrench[0, i], wrench[1, i] = m * (zero[0, i] - gravity[i]), momentum[i] + t[i]
-        _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scratch[23:28])
+        _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scratch[23:31])
     for j in range(3):
         mass[j, j] += leg[BODIES + 5 * j, 1]
 
@@ -240,12 +240,14 @@ def _coupler_end(leg, frames, omega, centre, centre_rate, centre_zero, rows, scr
 @njit(cache=True, inline="always", error_model="numpy")
 def _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scratch):
     """Add body ``body``'s part of the leg's M and h (module docstring): its columns J_v (z_j × (c − o_j)) and
-    J_ω (z_j) for the joints j ≤ body, and its wrench (F, N) at zero joint accelerations; ``scratch`` (5, 3)."""
-    linear, arm, moment = scratch[:3], scratch[3], scratch[4]
-    for j in range(body + 1):
+    J_ω (z_j) for the joints j ≤ body, and its wrench (F, N) at zero joint accelerations; ``scratch`` (8, 3).
+    M is symmetric: its upper triangle is computed and mirrored."""
+    linear, turned, arm, moment = scratch[:3], scratch[3:6], scratch[6], scratch[7]
+    for j in range(body + 1):  # the columns J_v, and I z_j
         for i in range(3):
             arm[i] = point[i] - frames[j + 1, 3, i]
         _cross(frames[j + 1, :3, 2], arm, linear[j])
+        _apply(world_inertia, frames[j + 1, :3, 2], turned[j])
     for j in range(body + 1):
         axis = frames[j + 1, :3, 2]
         for i in range(3):
@@ -253,14 +255,12 @@ def _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scrat
         _cross(arm, wrench[0], moment)
         bias[j] += (axis[0] * (moment[0] + wrench[1, 0]) + axis[1] * (moment[1] + wrench[1, 1])
                     + axis[2] * (moment[2] + wrench[1, 2]))
-        for n in range(body + 1):
-            other = frames[n + 1, :3, 2]
-            rotational = 0.0
-            for i in range(3):
-                rotational += axis[i] * (world_inertia[i, 0] * other[0] + world_inertia[i, 1] * other[1]
-                                         + world_inertia[i, 2] * other[2])
-            mass[j, n] += m * (linear[j, 0] * linear[n, 0] + linear[j, 1] * linear[n, 1]
-                               + linear[j, 2] * linear[n, 2]) + rotational
+        for n in range(j, body + 1):
+            value = (m * (linear[j, 0] * linear[n, 0] + linear[j, 1] * linear[n, 1] + linear[j, 2] * linear[n, 2])
+                     + axis[0] * turned[n, 0] + axis[1] * turned[n, 1] + axis[2] * turned[n, 2])
+            mass[j, n] += value
+            if n != j:
+                mass[n, j] += value
 
 
 @njit(cache=True, error_model="numpy")
@@ -301,7 +301,7 @@ def tree_terms_kernel(legs, platform, platform_inertia, indices, gravity, q, v, 
     frames, rows = np.zeros((4, 4, 3)), np.empty((3, 6))
     frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
     leg_mass, leg_bias, rotation, origin = np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty(3)
-    scratch = np.empty((28, 3))
+    scratch = np.empty((31, 3))
     mass[:] = 0.0
     for k in range(6):
         _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias, scratch)
@@ -439,11 +439,11 @@ def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v
     solves with Pinocchio.
     """
     transfer, inverse = _views(work)
-    frames, threes, sixes = np.zeros((4, 4, 3)), np.empty((52, 3)), np.empty((14, 6))  # the temporaries, below
+    frames, threes, sixes = np.zeros((4, 4, 3)), np.empty((55, 3)), np.empty((14, 6))  # the temporaries, below
     frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
     leg_mass, leg_inverse, rotation, offsets = threes[0:3], threes[3:6], threes[6:9], threes[9:15]
     leg_bias, origin, arm, b_rate, t, gamma, residue, origin_rate, omega = threes[15:24]
-    scratch = threes[24:52]
+    scratch = threes[24:55]
     rows, weighted, reduced, force, platform_rate = sixes[0:3], sixes[3:6], sixes[6:12], sixes[12], sixes[13]
     q0, v0 = indices[6, 0], indices[6, 1]
     _platform(platform, platform_inertia, gravity, q, v, q0, v0, rotation, origin, force)
