@@ -116,148 +116,157 @@ def _apply(r, x, out):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _turn_z(placement, parent, child, angle):
-    """child ← parent · jointPlacement · Rz(angle), placements (4, 3) as :attr:`PlantLayout.legs` holds them
-    (rotation rows, then origin)."""
-    c, s = math.cos(angle), math.sin(angle)
-    for i in range(3):
-        origin, b0, b1, b2 = parent[3, i], 0.0, 0.0, 0.0
-        for j in range(3):
-            origin += parent[i, j] * placement[3, j]
-            b0 += parent[i, j] * placement[j, 0]
-            b1 += parent[i, j] * placement[j, 1]
-            b2 += parent[i, j] * placement[j, 2]
-        child[3, i] = origin
-        child[i, 0], child[i, 1], child[i, 2] = c * b0 + s * b1, c * b1 - s * b0, b2
+def _vcross(a, b):
+    """a × b of two 3-tuples.  The leg's vectors are tuples, held in registers: a view of an array (a row, a
+    slice) is a new array whose reference count every use updates, which cost more than the arithmetic."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _acceleration_at_zero(frames, rates, omegas, origin_rates, j_last, point, rate, out, scratch):
-    """ä⁰ of a point on body j_last: Σ_{j ≤ j_last} q̇_j [(ω_{j−1} × z_j) × (p − o_j) + z_j × (ṗ − ȯ_j)], and
-    α⁰ = Σ_j q̇_j ω_{j−1} × z_j, into out[0] and out[1] (3,) (ω_{−1} = 0); ``scratch`` (4, 3) is work space."""
-    out[:] = 0.0
-    turn, arm, t1, t2 = scratch[0], scratch[1], scratch[2], scratch[3]
+def _vadd(a, b):
+    return a[0] + b[0], a[1] + b[1], a[2] + b[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _vsub(a, b):
+    return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _vscale(a, s):
+    return a[0] * s, a[1] * s, a[2] * s
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _vdot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _row(a, i):
+    """Row i of a 2-D array (three columns) as a tuple."""
+    return a[i, 0], a[i, 1], a[i, 2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rotate(frames, j, x):
+    """R_j x, R_j the rotation of frames[j] (rows 0-2)."""
+    return (frames[j, 0, 0] * x[0] + frames[j, 0, 1] * x[1] + frames[j, 0, 2] * x[2],
+            frames[j, 1, 0] * x[0] + frames[j, 1, 1] * x[1] + frames[j, 1, 2] * x[2],
+            frames[j, 2, 0] * x[0] + frames[j, 2, 1] * x[1] + frames[j, 2, 2] * x[2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _inertia_times(frames, j, leg, row, x):
+    """R_j I R_jᵀ x: the world-frame inertia of body j's frame, I = leg[row: row + 3] in that frame."""
+    local = (frames[j, 0, 0] * x[0] + frames[j, 1, 0] * x[1] + frames[j, 2, 0] * x[2],
+             frames[j, 0, 1] * x[0] + frames[j, 1, 1] * x[1] + frames[j, 2, 1] * x[2],
+             frames[j, 0, 2] * x[0] + frames[j, 1, 2] * x[1] + frames[j, 2, 2] * x[2])
+    return _rotate(frames, j, (_vdot(_row(leg, row), local), _vdot(_row(leg, row + 1), local),
+                               _vdot(_row(leg, row + 2), local)))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _turn_z(leg, joint, frames, angle):
+    """frames[joint + 1] ← frames[joint] · jointPlacement · Rz(angle), the placement leg[4 joint: 4 joint + 4]
+    and the frames (4, 3) as :attr:`PlantLayout.legs` holds them (rotation rows, then origin)."""
+    c, s = math.cos(angle), math.sin(angle)
+    row = 4 * joint
+    for i in range(3):
+        origin, b0, b1, b2 = frames[joint, 3, i], 0.0, 0.0, 0.0
+        for j in range(3):
+            origin += frames[joint, i, j] * leg[row + 3, j]
+            b0 += frames[joint, i, j] * leg[row + j, 0]
+            b1 += frames[joint, i, j] * leg[row + j, 1]
+            b2 += frames[joint, i, j] * leg[row + j, 2]
+        frames[joint + 1, 3, i] = origin
+        frames[joint + 1, i, 0], frames[joint + 1, i, 1], frames[joint + 1, i, 2] = c * b0 + s * b1, c * b1 - s * b0, b2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _acceleration_at_zero(axes, origins, omegas, origin_rates, rates, j_last, point, rate):
+    """(ä⁰, α⁰) of a point on body j_last: Σ_{j ≤ j_last} q̇_j [(ω_{j−1} × z_j) × (p − o_j) + z_j × (ṗ − ȯ_j)]
+    and Σ_j q̇_j ω_{j−1} × z_j (ω_{−1} = 0)."""
+    acceleration, angular = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     for j in range(j_last + 1):
-        axis = frames[j + 1, :3, 2]
-        if j > 0:
-            _cross(omegas[j - 1], axis, turn)
-        else:
-            turn[:] = 0.0
-        for i in range(3):
-            arm[i] = point[i] - frames[j + 1, 3, i]
-        _cross(turn, arm, t1)
-        for i in range(3):
-            arm[i] = rate[i] - origin_rates[j, i]
-        _cross(axis, arm, t2)
-        for i in range(3):
-            out[0, i] += rates[j] * (t1[i] + t2[i])
-            out[1, i] += rates[j] * turn[i]
+        turn = _vcross(omegas[j - 1], axes[j]) if j > 0 else (0.0, 0.0, 0.0)
+        term = _vadd(_vcross(turn, _vsub(point, origins[j])), _vcross(axes[j], _vsub(rate, origin_rates[j])))
+        acceleration = _vadd(acceleration, _vscale(term, rates[j]))
+        angular = _vadd(angular, _vscale(turn, rates[j]))
+    return acceleration, angular
 
 
 @njit(cache=True, error_model="numpy")
-def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias, scratch):
+def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias):
     """Leg k: its closure's coupler-end terms and its dynamics, in place.
 
     ``frames`` (4, 4, 3) gets each joint's world placement after the base's (frames[0], the identity);
     rows[:, :3] (3, 3) the coupler end's d p_c / d q̇_j = z_j × (p_c − o_j); rows[:, 3] its position, rows[:, 4]
     its velocity and rows[:, 5] its acceleration at zero joint accelerations; ``mass`` (3, 3) and ``bias`` (3,)
-    the leg's M and h (module docstring).  ``scratch`` (31, 3) is work space (allocations inside the step's
-    kernels cost more than their arithmetic).
+    the leg's M and h (module docstring).
     """
     leg = legs[k]
-    rates, omegas, origin_rates, arm, t, point, rate = (scratch[0], scratch[1:4], scratch[4:7], scratch[7],
-                                                        scratch[8], scratch[9], scratch[10])
-    zero, world_inertia, momentum, wrench = scratch[11:13], scratch[13:16], scratch[16], scratch[17:19]
-    omegas[:], origin_rates[:] = 0.0, 0.0
     for j in range(3):
-        _turn_z(leg[4 * j:4 * j + 4], frames[j], frames[j + 1], q[indices[k, j]])
-        rates[j] = v[indices[k, MOTOR_V + j]]
-        if j > 0:  # joint j's origin moves with body j − 1: ȯ_j = ȯ_{j−1} + ω_{j−1} × (o_j − o_{j−1})
-            for i in range(3):
-                arm[i] = frames[j + 1, 3, i] - frames[j, 3, i]
-            _cross(omegas[j - 1], arm, t)
-            for i in range(3):
-                origin_rates[j, i] = origin_rates[j - 1, i] + t[i]
-                omegas[j, i] = omegas[j - 1, i]
-        for i in range(3):
-            omegas[j, i] += frames[j + 1, i, 2] * rates[j]
+        _turn_z(leg, j, frames, q[indices[k, j]])
+    rates = (v[indices[k, MOTOR_V]], v[indices[k, MOTOR_V + 1]], v[indices[k, MOTOR_V + 2]])
+    axes = ((frames[1, 0, 2], frames[1, 1, 2], frames[1, 2, 2]), (frames[2, 0, 2], frames[2, 1, 2], frames[2, 2, 2]),
+            (frames[3, 0, 2], frames[3, 1, 2], frames[3, 2, 2]))
+    origins = (_row(frames[1], 3), _row(frames[2], 3), _row(frames[3], 3))
+    omega0 = _vscale(axes[0], rates[0])
+    omega1 = _vadd(omega0, _vscale(axes[1], rates[1]))
+    omegas = (omega0, omega1, _vadd(omega1, _vscale(axes[2], rates[2])))
+    rate1 = _vcross(omega0, _vsub(origins[1], origins[0]))  # joint j's origin moves with body j − 1
+    origin_rates = ((0.0, 0.0, 0.0), rate1, _vadd(rate1, _vcross(omega1, _vsub(origins[2], origins[1]))))
+    g = (gravity[0], gravity[1], gravity[2])
     mass[:], bias[:] = 0.0, 0.0
     for body in range(3):  # each body with a mass or an inertia, and the coupler (body 2) always, for its end
-        r, m, empty = frames[body + 1], leg[BODIES + 5 * body, 0], leg[BODIES + 5 * body, 2] == 0.0
+        m, empty = leg[BODIES + 5 * body, 0], leg[BODIES + 5 * body, 2] == 0.0
         if empty and body < 2:
             continue
-        _apply(r[:3], leg[BODIES + 5 * body + 1], point)  # its centre of mass: position, velocity, ä⁰ and α⁰
-        point += r[3]
-        for i in range(3):
-            arm[i] = point[i] - r[3, i]
-        _cross(omegas[body], arm, t)
-        for i in range(3):
-            rate[i] = origin_rates[body, i] + t[i]
-        _acceleration_at_zero(frames, rates, omegas, origin_rates, body, point, rate, zero, scratch[19:23])
+        centre = _vadd(origins[body], _rotate(frames, body + 1, _row(leg, BODIES + 5 * body + 1)))
+        rate = _vadd(origin_rates[body], _vcross(omegas[body], _vsub(centre, origins[body])))
+        acceleration, angular = _acceleration_at_zero(axes, origins, omegas, origin_rates, rates, body, centre, rate)
         if body == 2:
-            _coupler_end(leg, frames, omegas[2], point, rate, zero, rows, scratch[23:28])
+            _coupler_end(leg, frames, axes, origins, omegas[2], centre, rate, acceleration, angular, rows)
         if empty:
             continue
-        inertia = leg[BODIES + 5 * body + 2:BODIES + 5 * body + 5]
-        for i in range(3):  # I_b in the world frame: R I Rᵀ
-            for j in range(3):
-                total = 0.0
-                for a in range(3):
-                    total += r[i, a] * (inertia[a, 0] * r[j, 0] + inertia[a, 1] * r[j, 1] + inertia[a, 2] * r[j, 2])
-                world_inertia[i, j] = total
-        _apply(world_inertia, omegas[body], momentum)
-        _cross(omegas[body], momentum, t)
-        _apply(world_inertia, zero[1], momentum)
-        for i in range(3):  # F_b = m (ä⁰_c − g), N_b = I α⁰ + ω × I ω
-            wrench[0, i], wrench[1, i] = m * (zero[0, i] - gravity[i]), momentum[i] + t[i]
-        _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scratch[23:31])
+        row = BODIES + 5 * body + 2
+        moment = _vadd(_inertia_times(frames, body + 1, leg, row, angular),
+                       _vcross(omegas[body], _inertia_times(frames, body + 1, leg, row, omegas[body])))
+        _body_terms(frames, leg, row, body, axes, origins, centre, m, _vscale(_vsub(acceleration, g), m), moment,
+                    mass, bias)  # F = m (ä⁰_c − g), N = I α⁰ + ω × I ω
     for j in range(3):
         mass[j, j] += leg[BODIES + 5 * j, 1]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _coupler_end(leg, frames, omega, centre, centre_rate, centre_zero, rows, scratch):
+def _coupler_end(leg, frames, axes, origins, omega, centre, centre_rate, acceleration, angular, rows):
     """rows (3, 6) of the coupler end e from the coupler's centre of mass c (same body, module docstring):
     [d p_e / d q̇_j (3 columns), p_e, ṗ_e = ṗ_c + ω × r, ä⁰_e = ä⁰_c + α⁰ × r + ω × (ω × r)], r = p_e − c."""
-    r, t, u, arm = scratch[0], scratch[1], scratch[2], scratch[3]
-    last = frames[3]
+    end = _vadd(_row(frames[3], 3), _rotate(frames, 3, _row(leg, COUPLER_POINT)))
+    r = _vsub(end, centre)
+    t = _vcross(omega, r)
+    rate = _vadd(centre_rate, t)
+    end_acceleration = _vadd(_vadd(acceleration, _vcross(angular, r)), _vcross(omega, t))
     for i in range(3):
-        rows[i, 3] = last[3, i] + (last[i, 0] * leg[COUPLER_POINT, 0] + last[i, 1] * leg[COUPLER_POINT, 1]
-                                   + last[i, 2] * leg[COUPLER_POINT, 2])
-        r[i] = rows[i, 3] - centre[i]
-    _cross(omega, r, t)
-    _cross(centre_zero[1], r, u)
-    _cross(omega, t, arm)
-    for i in range(3):
-        rows[i, 4], rows[i, 5] = centre_rate[i] + t[i], centre_zero[0, i] + u[i] + arm[i]
+        rows[i, 3], rows[i, 4], rows[i, 5] = end[i], rate[i], end_acceleration[i]
     for j in range(3):
-        for i in range(3):
-            arm[i] = rows[i, 3] - frames[j + 1, 3, i]
-        _cross(frames[j + 1, :3, 2], arm, t)
-        rows[0, j], rows[1, j], rows[2, j] = t[0], t[1], t[2]
+        column = _vcross(axes[j], _vsub(end, origins[j]))
+        rows[0, j], rows[1, j], rows[2, j] = column
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _body_terms(frames, body, point, m, world_inertia, wrench, mass, bias, scratch):
+def _body_terms(frames, leg, row, body, axes, origins, centre, m, force, moment, mass, bias):
     """Add body ``body``'s part of the leg's M and h (module docstring): its columns J_v (z_j × (c − o_j)) and
-    J_ω (z_j) for the joints j ≤ body, and its wrench (F, N) at zero joint accelerations; ``scratch`` (8, 3).
+    J_ω (z_j) for the joints j ≤ body, and its wrench (F, N) at zero joint accelerations; I = leg[row: row + 3].
     M is symmetric: its upper triangle is computed and mirrored."""
-    linear, turned, arm, moment = scratch[:3], scratch[3:6], scratch[6], scratch[7]
-    for j in range(body + 1):  # the columns J_v, and I z_j
-        for i in range(3):
-            arm[i] = point[i] - frames[j + 1, 3, i]
-        _cross(frames[j + 1, :3, 2], arm, linear[j])
-        _apply(world_inertia, frames[j + 1, :3, 2], turned[j])
     for j in range(body + 1):
-        axis = frames[j + 1, :3, 2]
-        for i in range(3):
-            arm[i] = point[i] - frames[j + 1, 3, i]
-        _cross(arm, wrench[0], moment)
-        bias[j] += (axis[0] * (moment[0] + wrench[1, 0]) + axis[1] * (moment[1] + wrench[1, 1])
-                    + axis[2] * (moment[2] + wrench[1, 2]))
+        arm = _vsub(centre, origins[j])
+        linear = _vcross(axes[j], arm)
+        bias[j] += _vdot(axes[j], _vadd(_vcross(arm, force), moment))
         for n in range(j, body + 1):
-            value = (m * (linear[j, 0] * linear[n, 0] + linear[j, 1] * linear[n, 1] + linear[j, 2] * linear[n, 2])
-                     + axis[0] * turned[n, 0] + axis[1] * turned[n, 1] + axis[2] * turned[n, 2])
+            value = (m * _vdot(linear, _vcross(axes[n], _vsub(centre, origins[n])))
+                     + _vdot(axes[j], _inertia_times(frames, body + 1, leg, row, axes[n])))
             mass[j, n] += value
             if n != j:
                 mass[n, j] += value
@@ -301,10 +310,9 @@ def tree_terms_kernel(legs, platform, platform_inertia, indices, gravity, q, v, 
     frames, rows = np.zeros((4, 4, 3)), np.empty((3, 6))
     frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
     leg_mass, leg_bias, rotation, origin = np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty(3)
-    scratch = np.empty((31, 3))
     mass[:] = 0.0
     for k in range(6):
-        _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias, scratch)
+        _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias)
         for i in range(3):
             bias[indices[k, MOTOR_V + i]] = leg_bias[i]
             for j in range(3):
@@ -439,11 +447,10 @@ def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v
     solves with Pinocchio.
     """
     transfer, inverse = _views(work)
-    frames, threes, sixes = np.zeros((4, 4, 3)), np.empty((55, 3)), np.empty((14, 6))  # the temporaries, below
+    frames, threes, sixes = np.zeros((4, 4, 3)), np.empty((24, 3)), np.empty((14, 6))  # the temporaries, below
     frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
     leg_mass, leg_inverse, rotation, offsets = threes[0:3], threes[3:6], threes[6:9], threes[9:15]
     leg_bias, origin, arm, b_rate, t, gamma, residue, origin_rate, omega = threes[15:24]
-    scratch = threes[24:55]
     rows, weighted, reduced, force, platform_rate = sixes[0:3], sixes[3:6], sixes[6:12], sixes[12], sixes[13]
     q0, v0 = indices[6, 0], indices[6, 1]
     _platform(platform, platform_inertia, gravity, q, v, q0, v0, rotation, origin, force)
@@ -455,7 +462,7 @@ def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v
     _apply(rotation, v[v0 + 3:v0 + 6], omega)
     residual = 0.0
     for k in range(6):
-        _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias, scratch)
+        _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias)
         _apply(rotation, legs[k, PLATFORM_POINT], arm)  # the platform point: ṗ_b = ṗ_o + ω × r, ä⁰_b = ω × ṗ_b
         _cross(omega, arm, t)
         for i in range(3):
