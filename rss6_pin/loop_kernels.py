@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .plant_dynamics import integrate_kernel, solve_kernel
@@ -48,7 +47,7 @@ def _period(plan, drive_constants, numbers, counts, motor_q, motor_v, held, comm
     mean).  Returns the last solve's closure residual, or −1 if the compiled solve refused a step (the state is
     then partly stepped: the caller restores it)."""
     legs, platform, inertia, indices, gravity, gains = plan
-    tau, rhs, responses, acceleration, update, drive_out, extra, q_next, work = buffers
+    tau, rhs, responses, acceleration, update, drive_out, extra, q_next, work, motor_rows = buffers
     previous_a, previous_mean = history
     h = numbers[STEP]
     torque[:] = 0.0
@@ -59,7 +58,7 @@ def _period(plan, drive_constants, numbers, counts, motor_q, motor_v, held, comm
             extra[j] = 0.0 if numbers[DETENT] == 0.0 else -numbers[DETENT] * math.sin(
                 4 * numbers[TEETH] * q[motor_q[j]])
         plant_load_kernel(drive[0], drive[1], held, command, numbers[SWITCH] - step * h, h, drive_constants, v, motor_v,
-                          numbers[VISCOUS], extra, previous_mean, first, tau, rhs, np.arange(6), numbers[WEIGHT],
+                          numbers[VISCOUS], extra, previous_mean, first, tau, rhs, motor_rows, numbers[WEIGHT],
                           torque, drive_out)
         drive[0] = drive_out[0]
         drive[1] = drive_out[4]

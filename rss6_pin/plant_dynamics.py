@@ -276,31 +276,36 @@ def _body_terms(frames, leg, row, body, axes, origins, centre, m, force, moment,
 def _platform(platform, platform_inertia, gravity, q, v, q0, v0, rotation, origin, bias):
     """The platform's world rotation and origin from its free flyer's q, and its h_p (6,) (module docstring)."""
     x, y, z, w = q[q0 + 3], q[q0 + 4], q[q0 + 5], q[q0 + 6]
-    local = np.empty((3, 3))
-    local[0, 0], local[0, 1], local[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
-    local[1, 0], local[1, 1], local[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
-    local[2, 0], local[2, 1], local[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    local = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+             (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+             (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
     for i in range(3):
         origin[i] = platform[3, i]
         for j in range(3):
             origin[i] += platform[i, j] * q[q0 + j]
-            rotation[i, j] = platform[i, 0] * local[0, j] + platform[i, 1] * local[1, j] + platform[i, 2] * local[2, j]
-    twist, pull, momentum = v[v0:v0 + 6], np.zeros(6), np.empty(6)
-    for i in range(3):  # the base's acceleration −g, in the platform's frame
-        pull[i] = -(rotation[0, i] * gravity[0] + rotation[1, i] * gravity[1] + rotation[2, i] * gravity[2])
+            rotation[i, j] = platform[i, 0] * local[0][j] + platform[i, 1] * local[1][j] + platform[i, 2] * local[2][j]
+    pull = (-(rotation[0, 0] * gravity[0] + rotation[1, 0] * gravity[1] + rotation[2, 0] * gravity[2]),
+            -(rotation[0, 1] * gravity[0] + rotation[1, 1] * gravity[1] + rotation[2, 1] * gravity[2]),
+            -(rotation[0, 2] * gravity[0] + rotation[1, 2] * gravity[1] + rotation[2, 2] * gravity[2]))  # −g, local
+    linear, angular = (v[v0], v[v0 + 1], v[v0 + 2]), (v[v0 + 3], v[v0 + 4], v[v0 + 5])
+    momentum = (_inertia_row(platform_inertia, 0, v, v0), _inertia_row(platform_inertia, 1, v, v0),
+                _inertia_row(platform_inertia, 2, v, v0))
+    moment = (_inertia_row(platform_inertia, 3, v, v0), _inertia_row(platform_inertia, 4, v, v0),
+              _inertia_row(platform_inertia, 5, v, v0))
+    force_term = _vcross(angular, momentum)  # ξ ×* (I ξ) = [ω × p; ω × L + v × p]
+    moment_term = _vadd(_vcross(angular, moment), _vcross(linear, momentum))
     for i in range(6):
-        total, weight = 0.0, 0.0
-        for j in range(6):
-            total += platform_inertia[i, j] * twist[j]
-            weight += platform_inertia[i, j] * pull[j]
-        momentum[i], bias[i] = total, weight
-    t = np.empty(3)
-    _cross(twist[3:], momentum[:3], t)  # ξ ×* (I ξ) = [ω × p; ω × L + v × p]
-    bias[:3] += t
-    _cross(twist[3:], momentum[3:], t)
-    bias[3:] += t
-    _cross(twist[:3], momentum[:3], t)
-    bias[3:] += t
+        weight = platform_inertia[i, 0] * pull[0] + platform_inertia[i, 1] * pull[1] + platform_inertia[i, 2] * pull[2]
+        bias[i] = weight + (force_term[i] if i < 3 else moment_term[i - 3])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _inertia_row(inertia, i, v, v0):
+    """Row i of a 6 × 6 inertia times the six velocities v[v0: v0 + 6]."""
+    total = 0.0
+    for j in range(6):
+        total += inertia[i, j] * v[v0 + j]
+    return total
 
 
 @njit(cache=True, error_model="numpy")
@@ -504,32 +509,30 @@ def integrate_kernel(indices, q, step, out):
             out[indices[k, j]] = q[indices[k, j]] + step[indices[k, MOTOR_V + j]]
     q0, v0 = indices[6, 0], indices[6, 1]
     x, y, z, w = q[q0 + 3], q[q0 + 4], q[q0 + 5], q[q0 + 6]
-    start, turn, rotation = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    start[0, 0], start[0, 1], start[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
-    start[1, 0], start[1, 1], start[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
-    start[2, 0], start[2, 1], start[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
-    linear, omega = step[v0:v0 + 3], step[v0 + 3:v0 + 6]
-    t2 = omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2
+    start = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+             (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+             (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+    linear, omega = (step[v0], step[v0 + 1], step[v0 + 2]), (step[v0 + 3], step[v0 + 4], step[v0 + 5])
+    t2 = _vdot(omega, omega)
     t = math.sqrt(t2)
     if t < 1e-4:  # the series of sin t / t, (1 − cos t) / t², (t − sin t) / t³ and cos t
         a_v, a_wxv, a_w, diagonal = 1 - t2 / 6, 0.5 - t2 / 24, 1.0 / 6 - t2 / 120, 1 - t2 / 2
     else:
         a_v, a_wxv, diagonal = math.sin(t) / t, (1 - math.cos(t)) / t2, math.cos(t)
         a_w = (1 - a_v) / t2
-    along = omega[0] * linear[0] + omega[1] * linear[1] + omega[2] * linear[2]
-    shift, cross = np.empty(3), np.empty(3)
-    _cross(omega, linear, cross)
-    for i in range(3):  # exp6: Rodrigues' rotation and V v for the translation
-        shift[i] = a_v * linear[i] + a_w * along * omega[i] + a_wxv * cross[i]
-        for j in range(3):
-            turn[i, j] = (diagonal if i == j else 0.0) + a_wxv * omega[i] * omega[j]
-    turn[0, 1], turn[0, 2] = turn[0, 1] - a_v * omega[2], turn[0, 2] + a_v * omega[1]
-    turn[1, 0], turn[1, 2] = turn[1, 0] + a_v * omega[2], turn[1, 2] - a_v * omega[0]
-    turn[2, 0], turn[2, 1] = turn[2, 0] - a_v * omega[1], turn[2, 1] + a_v * omega[0]
+    shift = _vadd(_vadd(_vscale(linear, a_v), _vscale(omega, a_w * _vdot(omega, linear))),
+                  _vscale(_vcross(omega, linear), a_wxv))  # exp6's translation V v
+    turn = ((diagonal + a_wxv * omega[0] * omega[0], a_wxv * omega[0] * omega[1] - a_v * omega[2],
+             a_wxv * omega[0] * omega[2] + a_v * omega[1]),
+            (a_wxv * omega[1] * omega[0] + a_v * omega[2], diagonal + a_wxv * omega[1] * omega[1],
+             a_wxv * omega[1] * omega[2] - a_v * omega[0]),
+            (a_wxv * omega[2] * omega[0] - a_v * omega[1], a_wxv * omega[2] * omega[1] + a_v * omega[0],
+             diagonal + a_wxv * omega[2] * omega[2]))  # Rodrigues' rotation
+    rotation = np.empty((3, 3))
     for i in range(3):
-        out[q0 + i] = q[q0 + i] + start[i, 0] * shift[0] + start[i, 1] * shift[1] + start[i, 2] * shift[2]
+        out[q0 + i] = q[q0 + i] + _vdot(start[i], shift)
         for j in range(3):
-            rotation[i, j] = start[i, 0] * turn[0, j] + start[i, 1] * turn[1, j] + start[i, 2] * turn[2, j]
+            rotation[i, j] = start[i][0] * turn[0][j] + start[i][1] * turn[1][j] + start[i][2] * turn[2][j]
     quaternion = out[q0 + 3:q0 + 7]
     quaternion_kernel(rotation, quaternion)
     sign = 1.0 if quaternion[0] * x + quaternion[1] * y + quaternion[2] * z + quaternion[3] * w >= 0 else -1.0

@@ -488,7 +488,7 @@ class _Loop:
         q, v, drive, flags, worst = self.q.copy(), self.v.copy(), np.zeros((2, 6)), np.zeros(2, np.int64), np.zeros(1)
         history = (np.zeros(nv), np.zeros(6))
         buffers = (solver.tau_tree, solver.rhs, np.empty((nv, 2)), np.empty(nv), np.empty((3, nv)), np.empty((5, 6)),
-                   np.zeros(6), np.empty(plant.exact.model.nq), solver.work)
+                   np.zeros(6), np.empty(plant.exact.model.nq), solver.work, solver.motor_rows)
         k, status = 0, loop_kernels.RAN
         while k < count and status == loop_kernels.RAN:
             k, status = loop_kernels.samples_kernel(
