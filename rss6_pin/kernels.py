@@ -70,13 +70,17 @@ class DesignArrays:
         object.__setattr__(self, "packed", packed)
 
 
-@functools.lru_cache(maxsize=64)
 def design_arrays(design: Design) -> DesignArrays:
-    """The :class:`DesignArrays` of a design (cached per design)."""
-    from .kinematics import base_points, platform_points, track_rotations  # geometry's one home
+    """The :class:`DesignArrays` of a design, computed once per design object and kept on it (as its hash is:
+    a cache keyed by the design would hash and compare it on every one-pose call, a tenth of IK's time)."""
+    arrays = design.__dict__.get("_kernel_arrays")
+    if arrays is None:
+        from .kinematics import base_points, platform_points, track_rotations  # geometry's one home
 
-    return DesignArrays(base_points(design), platform_points(design), track_rotations(design),
-                        design.l1, design.l2)
+        arrays = DesignArrays(base_points(design), platform_points(design), track_rotations(design),
+                              design.l1, design.l2)
+        object.__setattr__(design, "_kernel_arrays", arrays)
+    return arrays
 
 
 # ============================================================================ compiled helpers
