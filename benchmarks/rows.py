@@ -246,8 +246,7 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
     def decoupled_alone():
         """The one-state call evaluate runs (its checks compiled in), without building DecoupledTerms."""
         s = state()
-        return kernels.decoupled_state(decoupled, s.theta, s.theta_dot, s.position, s.rotation,
-                                       decoupled._state_tests)
+        return kernels.decoupled_state(decoupled._state_block, s.theta, s.theta_dot, s.position, s.rotation)
 
     common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
     return [

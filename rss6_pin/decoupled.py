@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -93,9 +93,9 @@ VARIANTS: tuple[str, ...] = ("paper", "consistent")
 POSE_TOLERANCE_M = 1e-6
 
 
-@dataclass(frozen=True)
-class DecoupledTerms:
-    """Every term of the decoupled model at N states (leading axis dropped for one state).
+class DecoupledTerms(NamedTuple):
+    """Every term of the decoupled model at N states (leading axis dropped for one state): an immutable record (a
+    named tuple: one state's record is built in a tenth of a µs, where a frozen dataclass took 2).
 
     Attributes
     ----------
@@ -137,14 +137,6 @@ class DecoupledTerms:
     bias: np.ndarray
 
 
-def _terms_record(values: dict[str, np.ndarray]) -> DecoupledTerms:
-    """The :class:`DecoupledTerms` holding ``values`` (every field, by name), without the frozen dataclass's
-    ``__init__``: its per-field ``object.__setattr__`` took 2.2 µs of the one-state call's 7 (issue 8)."""
-    terms = object.__new__(DecoupledTerms)
-    terms.__dict__.update(values)
-    return terms
-
-
 @dataclass(frozen=True)
 class DecoupledModel:
     """The decoupled model M̂(q) q̈ + N̂(q, q̇) = τ̂ of Eqs. (20), (25)-(26); see the module docstring.
@@ -181,10 +173,11 @@ class DecoupledModel:
         return (kernels.design_arrays(self.design), *kernels.decoupled_constants(self))
 
     @functools.cached_property
-    def _state_tests(self) -> np.ndarray:
-        """The bounds :func:`rss6_pin.kernels.decoupled_state` tests one state against, as it reads them."""
-        return np.array([MAX_COORDINATE_M, ORTHONORMAL_TOL, POSE_TOLERANCE_M, 1.0 / TYPE_ONE_LIMIT,
-                         SINGULAR_CONDITION / 6])
+    def _state_block(self) -> np.ndarray:
+        """The model as :func:`rss6_pin.kernels.decoupled_state` reads it for one state, with the bounds it tests
+        that state against."""
+        return kernels_module().decoupled_block(self, np.array([MAX_COORDINATE_M, ORTHONORMAL_TOL, POSE_TOLERANCE_M,
+                                                                1.0 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6]))
 
     # ---------------------------------------------------------------- lumped constants
     @property
@@ -330,8 +323,8 @@ class DecoupledModel:
         if not (type(pose) in (tuple, list) and len(pose) == 2 and plain_float(pose[0], (3,))
                 and plain_float(pose[1], (3, 3))):
             return None
-        values = kernels_module().decoupled_state(self, theta_rad, theta_dot_rad_s, *pose, self._state_tests)
-        return None if values is None else _terms_record(values)
+        values = kernels_module().decoupled_state(self._state_block, theta_rad, theta_dot_rad_s, *pose)
+        return None if values is None else DecoupledTerms._make(values)
 
     def _pose(self, theta: np.ndarray, pose, single: bool) -> tuple[np.ndarray, np.ndarray]:
         """The platform poses of N states: FK from home, or the given ones, checked to close the legs."""

@@ -970,21 +970,32 @@ def forward_kinematics_pose(arrays: DesignArrays, theta: np.ndarray, position: n
                                rotation_tol, tol_m, max_iterations, float(branch)))
 
 
-def decoupled_state(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray, rotation: np.ndarray,
-                    tests: np.ndarray) -> dict[str, np.ndarray] | None:
-    """The terms of :func:`decoupled_terms` at ONE state (6,), (6,) and its pose (3,), (3, 3), plain float arrays,
-    in one compiled call with every check (:func:`decoupled_state_kernel`; ``tests`` as it reads them).
-
-    Returns every field of ``DecoupledTerms`` without the leading axis, the inputs included, keyed by the field
-    names, or None if a test failed: the caller's checked path then raises the error that names it.
-    """
+def decoupled_block(model, tests: np.ndarray) -> np.ndarray:
+    """A DecoupledModel's inputs to :func:`decoupled_block_kernel` in one array (139,): the design's packed
+    geometry (6, 15), l1, l2, K_p (6, 6), the constants (6,) and the one-state tests (5,)."""
     arrays, k_platform, constants, _ = model.kernel_inputs
+    return np.concatenate([arrays.packed.ravel(), [arrays.l1_m, arrays.l2_m], k_platform.ravel(), constants, tests])
+
+
+@njit(cache=True, error_model="numpy")
+def decoupled_block_kernel(block, theta, theta_dot, position, rotation, out):
+    """:func:`decoupled_state_kernel` with the model's inputs in one array (:func:`decoupled_block`): one argument
+    instead of six, for a call of a few µs."""
+    return decoupled_state_kernel(block[:90].reshape(6, 15), block[90], block[91], theta, theta_dot, position,
+                                  rotation, block[92:128].reshape(6, 6), block[128:134], block[134:139], out)
+
+
+def decoupled_state(block: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
+                    rotation: np.ndarray) -> tuple | None:
+    """The terms of :func:`decoupled_terms` at ONE state (6,), (6,) and its pose (3,), (3, 3), plain float arrays,
+    in one compiled call with every check (:func:`decoupled_block_kernel`, the model as :func:`decoupled_block`).
+
+    Returns every field of ``DecoupledTerms`` without the leading axis, the inputs included, in the order of its
+    fields, or None if a test failed: the caller's checked path then raises the error that names it.
+    """
     out = np.empty((7, 6, 6))
-    if not decoupled_state_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, theta, theta_dot, position, rotation,
-                                  k_platform, constants, tests, out):
+    if not decoupled_block_kernel(block, theta, theta_dot, position, rotation, out):
         return None
-    vectors = out[6]
-    return dict(theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation,
-                closure_residual_m=vectors[4, 0], twist=vectors[0], jacobian=out[0], jacobian_inverse=out[1],
-                jacobian_inverse_dot=out[2], platform_inertia=out[3], mass_matrix=out[4], coriolis=out[5],
-                gravity_torque=vectors[1], bias=vectors[2])
+    vectors = out[6]  # [twist, G, N̂, diag J_q, (closure residual, κ₁)] (decoupled_kernel's out6 and out1)
+    return (theta, theta_dot, position, rotation, vectors[4, 0], vectors[0], out[0], out[1], out[2], out[3], out[4],
+            out[5], vectors[1], vectors[2])

@@ -226,10 +226,10 @@ def test_passing_the_pose_equals_running_forward_kinematics(variant):
     theta, theta_dot, theta_ddot, positions, rotations = _random_states(np.random.default_rng(10), 4)
     by_fk = model.evaluate(theta, theta_dot)
     given = model.evaluate(theta, theta_dot, pose=(positions, rotations))
-    for field in dataclasses.fields(DecoupledTerms):
-        if field.name != "closure_residual_m":
-            np.testing.assert_allclose(getattr(given, field.name), getattr(by_fk, field.name),
-                                       rtol=1e-9, atol=1e-10, err_msg=field.name)
+    for field in DecoupledTerms._fields:
+        if field != "closure_residual_m":
+            np.testing.assert_allclose(getattr(given, field), getattr(by_fk, field),
+                                       rtol=1e-9, atol=1e-10, err_msg=field)
     assert np.all(by_fk.closure_residual_m <= 1e-12) and np.all(given.closure_residual_m <= 1e-12)
     np.testing.assert_allclose(model.torque(theta[0], theta_dot[0], theta_ddot[0],
                                             pose=(positions[0], rotations[0])),
@@ -306,7 +306,7 @@ def test_a_pose_that_does_not_close_is_named_alike_by_both_engines():
 
 def test_inputs_of_other_kinds_give_the_same_terms():
     """Lists and read-only arrays take the checked path: the same terms exactly as float arrays, in the same
-    frozen record (the fast path builds it without the dataclass's __init__)."""
+    immutable record."""
     p, r = home_pose(DESIGN)
     p = p + np.array([0.004, -0.003, 0.002])
     theta = inverse_kinematics(DESIGN, p, r)
@@ -316,12 +316,12 @@ def test_inputs_of_other_kinds_give_the_same_terms():
     frozen.setflags(write=False)
     expected = model.evaluate(theta, theta_dot, (p, r))
     listed = model.evaluate(theta.tolist(), frozen, (p.tolist(), r.tolist()))
-    for field in dataclasses.fields(DecoupledTerms):
-        fast, checked = getattr(expected, field.name), getattr(listed, field.name)
-        assert np.shape(fast) == np.shape(checked) and np.array_equal(fast, checked), field.name
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    for field in DecoupledTerms._fields:
+        fast, checked = getattr(expected, field), getattr(listed, field)
+        assert np.shape(fast) == np.shape(checked) and np.array_equal(fast, checked), field
+    assert type(expected) is type(listed) is DecoupledTerms
+    with pytest.raises(AttributeError):
         expected.bias = checked
-    assert np.array_equal(dataclasses.replace(expected).mass_matrix, expected.mass_matrix)
 
 
 def test_one_state_refusals_are_the_reference_refusals():

@@ -323,7 +323,7 @@ def test_decoupled_model_engines_agree_field_by_field(design, poses, given_pose)
     for args in ((theta, theta_dot, (p, r)), (theta[3], theta_dot[3], (p[3], r[3]))):
         pose = args[2] if given_pose else None
         compiled, reference = (model.evaluate(args[0], args[1], pose, engine=e) for e in ("numba", "numpy"))
-        for name in reference.__dataclass_fields__:
+        for name in reference._fields:
             value, expected = getattr(compiled, name), getattr(reference, name)
             assert np.shape(value) == np.shape(expected), name
             if name == "closure_residual_m":  # both are rounding (~1e-17 m) of a pose that closes: no relative scale
