@@ -29,9 +29,13 @@ so they are written here in the world frame.
 
   the same a as the KKT solve.  The T_k and the inverse of that 6 × 6 matrix are kept for the accelerations that
   motor torques add (:func:`response_kernel`).
+- **The step.**  :func:`integrate_kernel` is ``pinocchio.integrate`` on this tree (the free flyer's exp6), for
+  the compiled closed loop of :mod:`rss6_pin.loop_kernels`.
 
-The tests compare M and h with ``crba`` and ``nonLinearEffects``, and a and the responses with
-``constraintDynamics`` and its KKT factorisation, to rounding.
+The leg's vectors are 3-tuples: a row or slice of an array is a new array whose reference count each use updates,
+which cost more than the arithmetic.  The tests compare M and h with ``crba`` and ``nonLinearEffects``, a and the
+responses with ``constraintDynamics`` and its KKT factorisation, and the step with ``pinocchio.integrate``, to
+rounding.
 """
 
 from __future__ import annotations
