@@ -31,6 +31,10 @@ The loop, as in the paper's section 5 (its sample time is not given; 1 ms is our
                           (:class:`~rss6_pin.exact.StepSolver`; one compiled call fills its buffers,
                           :func:`rss6_pin.step_kernels.plant_load_kernel`)
 
+For a controller with a static linear law (``linear_law``: the PD, the LQR) the whole loop runs compiled, 100
+samples per call (:mod:`rss6_pin.loop_kernels`; ``SimulationSettings.compiled_loop=False`` runs the Python loop,
+its reference), unless friction, encoder noise, Euler or Pinocchio's solve need Python.
+
 Optional unmodelled effects (:class:`UnmodelledEffects`, all off by default):
 Coulomb friction at the motors (solved exactly as a box-constrained QP with proxsuite at
 every plant step, :func:`coulomb_friction_torque`), the stepper's detent torque, encoder
