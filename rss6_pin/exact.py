@@ -10,8 +10,10 @@ choices of the six independent velocities give the two faces of one model:
 Both are tangent-space (null-space) projections of the tree dynamics: with
 v = S u for the independent velocities u (G S = 0) and a = S u̇ + a₀
 (G a₀ = −Ġv), the projected equations are Sᵀ(M a + b) = Sᵀ τ_joints.  The time
-stepping goes through ``pinocchio.constraintDynamics`` with zero proximal
-regularisation (mu = 0), which is then an exact KKT solve.
+stepping (:class:`StepSolver`) solves the exact KKT system of
+``pinocchio.constraintDynamics`` with zero proximal regularisation (mu = 0): in
+compiled code (:mod:`rss6_pin.plant_dynamics`) or, with ``engine="numpy"``, with
+Pinocchio's own solve.
 
 Two implementations of each call, one idea each: the compiled one (default,
 :mod:`rss6_pin.assembly`: G, S and a₀ from the geometry in one kernel, then one

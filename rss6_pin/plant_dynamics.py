@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit
 
 from .assembly import MOTOR_V, leg_indices, quaternion_kernel
+from .kernels import invert
 
 #: Rows of a leg's entry in :attr:`PlantLayout.legs`: each joint's placement in its parent (rotation rows, then
 #: translation: 4 rows) for the motor, the first and the second joint at A_i (rows 0-11); the coupler end in the
@@ -171,6 +172,15 @@ def _inertia_times(frames, j, leg, row, x):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _quaternion_rotation(q, at):
+    """The rotation (rows, as 3-tuples) of the unit quaternion q[at: at + 4] = (x, y, z, w)."""
+    x, y, z, w = q[at], q[at + 1], q[at + 2], q[at + 3]
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+            (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+            (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _turn_z(leg, joint, frames, angle):
     """frames[joint + 1] ← frames[joint] · jointPlacement · Rz(angle), the placement leg[4 joint: 4 joint + 4]
     and the frames (4, 3) as :attr:`PlantLayout.legs` holds them (rotation rows, then origin)."""
@@ -279,10 +289,7 @@ def _body_terms(frames, leg, row, body, axes, origins, centre, m, force, moment,
 @njit(cache=True, error_model="numpy")
 def _platform(platform, platform_inertia, gravity, q, v, q0, v0, rotation, origin, bias):
     """The platform's world rotation and origin from its free flyer's q, and its h_p (6,) (module docstring)."""
-    x, y, z, w = q[q0 + 3], q[q0 + 4], q[q0 + 5], q[q0 + 6]
-    local = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-             (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-             (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+    local = _quaternion_rotation(q, q0 + 3)
     for i in range(3):
         origin[i] = platform[3, i]
         for j in range(3):
@@ -350,35 +357,6 @@ def _inverse3(a, out):
     for i in range(3):
         for j in range(3):
             out[i, j] /= det
-    return True
-
-
-@njit(cache=True, error_model="numpy")
-def _gauss_inverse6(a, out):
-    """out ← a⁻¹ (6, 6) by Gauss-Jordan with partial pivoting; ``a`` is overwritten.  False if singular."""
-    for i in range(6):
-        for j in range(6):
-            out[i, j] = 1.0 if i == j else 0.0
-    for c in range(6):
-        pivot = c
-        for i in range(c + 1, 6):
-            if abs(a[i, c]) > abs(a[pivot, c]):
-                pivot = i
-        if not abs(a[pivot, c]) > 0.0:
-            return False
-        for j in range(6):
-            a[c, j], a[pivot, j] = a[pivot, j], a[c, j]
-            out[c, j], out[pivot, j] = out[pivot, j], out[c, j]
-        scale = 1.0 / a[c, c]
-        for j in range(6):
-            a[c, j] *= scale
-            out[c, j] *= scale
-        for i in range(6):
-            if i != c:
-                factor = a[i, c]
-                for j in range(6):
-                    a[i, j] -= factor * a[c, j]
-                    out[i, j] -= factor * out[c, j]
     return True
 
 
@@ -487,7 +465,7 @@ def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v
             return -1.0
         _eliminate(indices, k, tau, rotation, arm, gamma, leg_mass, leg_bias, leg_inverse, transfer, offsets,
                    residue, weighted, reduced, force)
-    if not _gauss_inverse6(reduced, inverse):
+    if not invert(reduced, inverse):
         return -1.0
     for i in range(6):
         total = 0.0
@@ -512,10 +490,7 @@ def integrate_kernel(indices, q, step, out):
         for j in range(3):
             out[indices[k, j]] = q[indices[k, j]] + step[indices[k, MOTOR_V + j]]
     q0, v0 = indices[6, 0], indices[6, 1]
-    x, y, z, w = q[q0 + 3], q[q0 + 4], q[q0 + 5], q[q0 + 6]
-    start = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-             (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-             (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+    start = _quaternion_rotation(q, q0 + 3)
     linear, omega = (step[v0], step[v0 + 1], step[v0 + 2]), (step[v0 + 3], step[v0 + 4], step[v0 + 5])
     t2 = _vdot(omega, omega)
     t = math.sqrt(t2)
@@ -539,7 +514,8 @@ def integrate_kernel(indices, q, step, out):
             rotation[i, j] = start[i][0] * turn[0][j] + start[i][1] * turn[1][j] + start[i][2] * turn[2][j]
     quaternion = out[q0 + 3:q0 + 7]
     quaternion_kernel(rotation, quaternion)
-    sign = 1.0 if quaternion[0] * x + quaternion[1] * y + quaternion[2] * z + quaternion[3] * w >= 0 else -1.0
+    sign = 1.0 if (quaternion[0] * q[q0 + 3] + quaternion[1] * q[q0 + 4] + quaternion[2] * q[q0 + 5]
+                   + quaternion[3] * q[q0 + 6]) >= 0 else -1.0  # on q's side
     scale = sign * (3.0 - (quaternion[0] ** 2 + quaternion[1] ** 2 + quaternion[2] ** 2 + quaternion[3] ** 2)) / 2
     for i in range(4):
         quaternion[i] *= scale
