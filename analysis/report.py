@@ -2,7 +2,7 @@
 
 A report is a list of blocks (headings, paragraphs, tables, figures, embedded scenes); the renderers turn the
 same list into ``report.md``, ``report.html`` and ``index.html``, so they never disagree.  Figures are PNG
-files beside the report and scenes standalone meshcat pages beside it (:mod:`rss6_pin.viewer`), referenced by
+files beside the report and scenes standalone meshcat pages beside it (:mod:`rss6_pin.viz.viewer`), referenced by
 name.
 
 Made for a person reading it: a table scrolls inside its own box rather than overflowing a narrow window,
@@ -17,7 +17,7 @@ import html
 import re
 from dataclasses import dataclass, field
 
-from ..tables import markdown_table
+from rss6_pin.tables import markdown_table
 
 #: A table cell that is one number (optionally signed, decimal or scientific), and nothing else.
 _NUMBER = re.compile(r"^\s*[-+−]?(\d+\.?\d*|\.\d+)([eE][-+−]?\d+)?\s*$")
@@ -35,7 +35,7 @@ _STYLE = (
     "nav ul{columns:2 18em}"
 )
 #: Runs first in every page, so that console errors stand out in a headless browser's log
-#: (:data:`rss6_pin.browser.ERROR_HOOK`, repeated here: this module imports nothing of the viewer).
+#: (:data:`rss6_pin.viz.browser.ERROR_HOOK`, repeated here: this module imports nothing of the viewer).
 _ERROR_HOOK = ("<script>(function () { const error = console.error.bind(console); "
                'console.error = (...args) => error("console.error:", ...args); })();</script>')
 
@@ -88,7 +88,7 @@ class Report:
         self.blocks.append(("figure", (filename, caption)))
 
     def scene(self, filename: str, caption: str) -> None:
-        """Embed a standalone scene page of the set (``filename``, e.g. written by ``rss6_pin.viewer``)."""
+        """Embed a standalone scene page of the set (``filename``, e.g. written by ``rss6_pin.viz.viewer``)."""
         self.blocks.append(("scene", (filename, caption)))
 
     def markdown(self) -> str:

@@ -29,9 +29,9 @@ import pinocchio as pin
 from timing import Row, Subject, measure, report
 
 import rss6_pin
-from rss6_pin.decoupled import DecoupledModel
-from rss6_pin.exact import ExactModel
-from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.kinematics.poses import PoseBox, poses_from_coordinates, sample_poses
 
 N_STATES = 32  # distinct single states cycled through
 BATCH = 1000
@@ -74,7 +74,7 @@ def run(repeats: int, min_repeat_s: float, seed: int = 0) -> list[Row]:
 
     position, rotation, twist = random_states(design, BATCH, rng)
     theta = rss6_pin.inverse_kinematics(design, position, rotation)
-    theta_dot = np.einsum("nij,nj->ni", rss6_pin.jacobian.jacobian(design, position, rotation), twist)
+    theta_dot = np.einsum("nij,nj->ni", rss6_pin.kinematics.jacobian.jacobian(design, position, rotation), twist)
 
     def decoupled_batch():
         return decoupled.evaluate(theta, theta_dot, pose=(position, rotation))

@@ -4,11 +4,11 @@
 
 Rows (subject / peer, both per unit of work):
 
-1. One plant step of :class:`rss6_pin.simulation.Plant` (``Plant.run`` advances ``substeps`` steps; its time is
+1. One plant step of :class:`rss6_pin.sim.simulation.Plant` (``Plant.run`` advances ``substeps`` steps; its time is
    divided by them) against one bare ``pinocchio.constraintDynamics`` call on the same model and state.  The
    step adds the drive and the forces (one compiled call), the back-substitution that splits off the torque's
    jump, the second-order update and ``pinocchio.integrate``; the issue's target is a ratio of at most ~1.2.
-2. One control period of :func:`rss6_pin.simulation.simulate` (encoders, rates, reference, a constant-torque
+2. One control period of :func:`rss6_pin.sim.simulation.simulate` (encoders, rates, reference, a constant-torque
    controller, the checks, ``Plant.run``; Plant construction amortised over the run) against one bare
    ``Plant.run``: the ratio is the loop's bookkeeping on top of the plant.
 3. The setup that ``simulate`` pays once (Plant construction and assembly at the first pose), against one
@@ -28,9 +28,9 @@ import pinocchio as pin
 from timing import Row, Subject, measure, report
 
 import rss6_pin
-from rss6_pin.motor import Drive
-from rss6_pin.simulation import Plant, SimulationSettings, UnmodelledEffects, simulate
-from rss6_pin.trajectory import joint_reference, paper_trajectory
+from rss6_pin.dynamics.motor import Drive
+from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+from rss6_pin.sim.simulation import Plant, SimulationSettings, UnmodelledEffects, simulate
 
 PLANT_STEP_TARGET = 1.2
 

@@ -25,10 +25,10 @@ import numpy as np
 from timing import Row, Subject, measure, report
 
 from rss6_pin import Design
-from rss6_pin.analysis import workspace_sweep as ws
-from rss6_pin.analysis.sweep_executor import POSES_PER_CHUNK
-from rss6_pin.jacobian import singularity_measures
-from rss6_pin.kinematics import gamma, home_pose, inverse_kinematics_masked
+from rss6_pin.analysis.sweeps import workspace as ws
+from rss6_pin.analysis.sweeps.executor import POSES_PER_CHUNK
+from rss6_pin.kinematics.jacobian import singularity_measures
+from rss6_pin.kinematics.position import gamma, home_pose, inverse_kinematics_masked
 
 
 def run(repeats: int, min_repeat_s: float) -> list[Row]:

@@ -17,9 +17,10 @@ _PROBE = r"""
 import json, time
 t0 = time.perf_counter()
 import numpy as np
+from rss6_pin.dynamics import decoupled_kernels
 from rss6_pin import Design, kernels, kinematics
-from rss6_pin.decoupled import DecoupledModel
-from rss6_pin.exact import ExactModel
+from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
 design = Design.paper()
 model = DecoupledModel(design)
 exact = ExactModel(design)
@@ -31,8 +32,8 @@ seconds = {"import": imported - t0}
 
 
 def plant_step():
-    from rss6_pin.motor import Drive
-    from rss6_pin.simulation import Plant, SimulationSettings
+    from rss6_pin.dynamics.motor import Drive
+    from rss6_pin.sim.simulation import Plant, SimulationSettings
 
     state = exact.assemble(p[0].copy(), r[0].copy())
     Plant(design, Drive.from_design(design), SimulationSettings()).run(state.q, state.v, np.zeros(6), np.zeros(6))
@@ -43,21 +44,21 @@ calls = {
     "jacobians": lambda: kernels.jacobians(arrays, p, r),
     "jacobian_rate": lambda: kernels.jacobian_rate(arrays, p, r, np.zeros((1, 6))),
     "forward_kinematics": lambda: kernels.forward_kinematics(arrays, np.zeros((1, 6)), p, r),
-    "decoupled_terms": lambda: kernels.decoupled_terms(model, np.zeros((1, 6)), np.zeros((1, 6)), p, r),
-    "measured_model": lambda: kernels.measured_model(model, np.zeros(6), np.zeros(6), p[0], r[0], 1e-12),
+    "decoupled_terms": lambda: decoupled_kernels.decoupled_terms(model, np.zeros((1, 6)), np.zeros((1, 6)), p, r),
+    "measured_model": lambda: decoupled_kernels.measured_model(model, np.zeros(6), np.zeros(6), p[0], r[0], 1e-12),
     "valid_poses": lambda: kernels.valid_poses(p, r, 1e6, 1e-9),
     "inverse_kinematics_pose": lambda: kernels.inverse_kinematics_pose(arrays, p[0], r[0], -1, 1e6, 1e-9),
     "jacobian_matrices": lambda: kernels.jacobian_matrices(arrays, p, r),
     "jacobian_pose": lambda: kernels.jacobian_pose(arrays, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
     "forward_kinematics_pose": lambda: kernels.forward_kinematics_pose(arrays, np.zeros(6), p[0].copy(),
                                                                        r[0].copy(), 1e-12, 30, -1, 1e6, 1e-9),
-    # rss6_pin.assembly, through the ExactModel calls that run it
+    # rss6_pin.dynamics.exact_kernels, through the ExactModel calls that run it
     "assembly (assemble)": lambda: exact.assemble(p[0].copy(), r[0].copy()),
     "motor_terms (KKT)": lambda: exact.motor_terms(exact.assemble(p[0].copy(), r[0].copy())),
     "inverse_dynamics": lambda: exact.inverse_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
     "forward_dynamics": lambda: exact.forward_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
     "motor_dynamics": lambda: exact.motor_dynamics(np.zeros(6), np.zeros(6)),
-    # rss6_pin.plant_dynamics and rss6_pin.step_kernels, through one plant step
+    # rss6_pin.dynamics.plant_kernels and rss6_pin.sim.step_kernels, through one plant step
     "plant step": plant_step,
 }
 for name, call in calls.items():

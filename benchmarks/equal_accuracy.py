@@ -4,11 +4,11 @@ The paper's case I translation (x_d = y_d = 30 mm sin(πt/10)) is tracked for ``
 (:class:`rss6_pin.controllers.base.PD`, τ_ff = the exact holding torques at home) sampled every 1 ms with a
 zero-order hold, in both engines:
 
-- the project: :func:`rss6_pin.simulation.simulate` with ``substeps`` plant steps per sample, per integrator
+- the project: :func:`rss6_pin.sim.simulation.simulate` with ``substeps`` plant steps per sample, per integrator
   (its second-order default ``"ab2"`` and semi-implicit Euler); the PD's law is static and linear, so with
-  ``"ab2"`` the whole loop runs compiled (:mod:`rss6_pin.loop_kernels`), and the winner is timed again with
+  ``"ab2"`` the whole loop runs compiled (:mod:`rss6_pin.sim.loop_kernels`), and the winner is timed again with
   ``compiled_loop=False``, the PD called from Python in simulate's Python loop;
-- MuJoCo: the MJCF of :mod:`rss6_pin.mjcf` stepped ``substeps`` times per sample, per integrator.
+- MuJoCo: the MJCF of :mod:`rss6_pin.dynamics.mjcf` stepped ``substeps`` times per sample, per integrator.
 
 Both loops see the same measurement: encoders fine enough (2⁴⁰ counts/rev) that quantisation is far below the
 accuracy asked, rates by backward difference, and an ideal drive (current loop at 1 GHz, no torque limit), so
@@ -31,13 +31,13 @@ import numpy as np
 from tqdm import tqdm
 
 import rss6_pin
-from rss6_pin import mjcf
-from rss6_pin.control import JointReference, Measurement, prechecked
 from rss6_pin.controllers.base import PD
-from rss6_pin.exact import ExactModel
-from rss6_pin.motor import Drive
-from rss6_pin.simulation import SimulationSettings, simulate
-from rss6_pin.trajectory import joint_reference, paper_trajectory
+from rss6_pin.dynamics import mjcf
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.motor import Drive
+from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+from rss6_pin.sim.control import JointReference, Measurement, prechecked
+from rss6_pin.sim.simulation import SimulationSettings, simulate
 
 SAMPLE_TIME_S = 1e-3
 COUNTS_PER_REV = 2**40
@@ -135,7 +135,7 @@ def engines_alone(setup: Setup, ours: Candidate, mujoco_best: Candidate, repeats
 
     import mujoco
 
-    from rss6_pin.simulation import Plant
+    from rss6_pin.sim.simulation import Plant
 
     hold = setup.exact.gravity_torque(np.zeros(6))
     poses = setup.references.poses

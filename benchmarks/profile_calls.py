@@ -20,8 +20,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from rows import make_context
 
-from rss6_pin.control import JointReference, Measurement
 from rss6_pin.controllers.smc import SMC
+from rss6_pin.sim.control import JointReference, Measurement
 
 
 def _subjects() -> dict[str, Callable[[], object]]:

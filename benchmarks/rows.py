@@ -1,6 +1,6 @@
 """The rows of issue 8's table: each call as a multiple of one bare ``pinocchio.constraintDynamics``.
 
-Every row times the public API as it is today ("now") and, where a compiled kernel of ``rss6_pin.kernels``
+Every row times the public API as it is today ("now") and, where a compiled kernel of ``rss6_pin.kinematics.kernels``
 covers the call, the kernel behind today's input checks ("kernel + checks": what the call would cost once
 wired in) and the kernel alone on validated arrays (for one pose or one state, the one-pose call the public
 function runs, whose checks are compiled into it: what is left above it in "now" is the Python around it; for
@@ -20,16 +20,18 @@ import pinocchio as pin
 from timing import Row, Subject, measure
 
 import rss6_pin
-from rss6_pin import jacobian as jac_module
-from rss6_pin import kernels, kinematics
-from rss6_pin.control import JointReference, Measurement
 from rss6_pin.controllers.smc import FK_TOLERANCE_M, SMC, smc_torque_kernel
-from rss6_pin.decoupled import DecoupledModel
-from rss6_pin.exact import ExactModel
-from rss6_pin.motor import Drive
-from rss6_pin.rotations import ORTHONORMAL_TOL
-from rss6_pin.simulation import Plant, SimulationSettings
-from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.dynamics import decoupled_kernels
+from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.motor import Drive
+from rss6_pin.kinematics import jacobian as jac_module
+from rss6_pin.kinematics import kernels
+from rss6_pin.kinematics import position as kinematics
+from rss6_pin.kinematics.poses import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.kinematics.rotations import ORTHONORMAL_TOL
+from rss6_pin.sim.control import JointReference, Measurement
+from rss6_pin.sim.simulation import Plant, SimulationSettings
 
 N_STATES = 32
 BATCH_IK = 100_000
@@ -229,9 +231,9 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
 
     def smc_kernels():
         """The SMC period's two compiled calls alone: FK warm-started at the last pose with the decoupled model
-        there (kernels.measured_model), then the law (the SMC's compiled smc_torque)."""
+        there (decoupled_kernels.measured_model), then the law (the SMC's compiled smc_torque)."""
         measurement, reference = calls()
-        mass, bias, *warm[0] = kernels.measured_model(smc.model, measurement.theta_rad, measurement.theta_dot,
+        mass, bias, *warm[0] = decoupled_kernels.measured_model(smc.model, measurement.theta_rad, measurement.theta_dot,
                                                       *warm[0], FK_TOLERANCE_M)
         smc_torque_kernel(mass, bias, measurement.theta_rad, reference.theta_rad, measurement.theta_dot,
                           reference.theta_dot, reference.theta_ddot, gains, out)
@@ -241,12 +243,13 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         s = state()
         theta, _ = kinematics.as_angles(s.theta)
         rate, _ = kinematics.as_angles(s.theta_dot, "theta_dot_rad_s")
-        return kernels.decoupled_terms(decoupled, theta, rate, *kinematics.as_poses(s.position, s.rotation)[:2])
+        poses = kinematics.as_poses(s.position, s.rotation)[:2]
+        return decoupled_kernels.decoupled_terms(decoupled, theta, rate, *poses)
 
     def decoupled_alone():
         """The one-state call evaluate runs (its checks compiled in), without building DecoupledTerms."""
         s = state()
-        return kernels.decoupled_state(decoupled._state_block, s.theta, s.theta_dot, s.position, s.rotation)
+        return decoupled_kernels.decoupled_state(decoupled._state_block, s.theta, s.theta_dot, s.position, s.rotation)
 
     common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
     return [

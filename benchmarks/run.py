@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> dict:
     print(machine_line())
     report = {"machine": machine_line()}
     with tempfile.TemporaryDirectory(prefix="rss6-numba-") as cache:
-        os.environ["NUMBA_CACHE_DIR"] = cache  # before numba is imported (by rss6_pin.kernels, in rows)
+        os.environ["NUMBA_CACHE_DIR"] = cache  # before numba is imported (by rss6_pin.kinematics.kernels, in rows)
         if not args.skip_compile:
             report["compile_s"] = compile_time.measure(cache)
             print_compile(report["compile_s"])

@@ -1,12 +1,13 @@
 """Controllers for the 6-RSS manipulator: the sampled-controller protocol, SISO LQR and sliding-mode control.
 
 - :mod:`.base`: a minimal :class:`PD` and :func:`sampled_loop_poles` (the protocol,
-  :class:`Measurement`, :class:`JointReference`, :class:`Controller`, is :mod:`rss6_pin.control`).
+  :class:`Measurement`, :class:`JointReference`, :class:`Controller`, is :mod:`rss6_pin.sim.control`).
 - :mod:`.lqr`: the single-link LQR of §4.1 (Eqs. 27-30).
 - :mod:`.smc`: the sliding-mode controller of §4.2 (Eqs. 31-39) on the decoupled model.
 """
 
-from ..control import Controller, JointReference, Measurement
+from rss6_pin.sim.control import Controller, JointReference, Measurement
+
 from .base import PD, rigid_joint, sampled_loop_poles
 from .lqr import LQR, LQRDesign, lqr_design, paper_lqr_design
 from .smc import SMC, SMCGains, sat, sliding_variable, smc_torque

@@ -1,8 +1,8 @@
 """What the paper's controllers share: argument checks, a minimal :class:`PD` and the sampled-loop check.
 
-The protocol they implement (:class:`~rss6_pin.control.Measurement`,
-:class:`~rss6_pin.control.JointReference`, :class:`~rss6_pin.control.Controller`) is in the
-core, :mod:`rss6_pin.control`, because the simulator calls it.  :class:`PD` is the smallest useful
+The protocol they implement (:class:`~rss6_pin.sim.control.Measurement`,
+:class:`~rss6_pin.sim.control.JointReference`, :class:`~rss6_pin.sim.control.Controller`) is in the
+core, :mod:`rss6_pin.sim.control`, because the simulator calls it.  :class:`PD` is the smallest useful
 example; :mod:`.lqr` and :mod:`.smc` hold the
 paper's two controllers.  :func:`sampled_loop_poles` is the linear check they
 share: the poles of a PD-like law on a two-state plant, sampled with a
@@ -18,10 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.signal import cont2discrete
 
-from ..checks import finite_number, vector
-from ..control import JointReference, Measurement
-from ..errors import InvalidInputError
-from ..paper import ASSUMED_SAMPLE_TIME_S, LEGS
+from rss6_pin.checks import finite_number, vector
+from rss6_pin.errors import InvalidInputError
+from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S, LEGS
+from rss6_pin.sim.control import JointReference, Measurement
 
 VelocityMeasurement = Literal["exact", "backward_difference"]
 
@@ -44,7 +44,7 @@ class PD:
 
     A third controller written against the protocol in a few lines (six independent
     loops, vectorised).  With ``feedforward_nm`` set to the holding torque at home
-    (e.g. :func:`rss6_pin.single_link.operating_torque` at θ* = 0) it is the LQR law
+    (e.g. :func:`rss6_pin.dynamics.single_link.operating_torque` at θ* = 0) it is the LQR law
     of :mod:`.lqr` with hand-picked gains.
 
     Parameters
@@ -84,7 +84,7 @@ class PD:
     @property
     def linear_law(self) -> np.ndarray:
         """[τ_ff, K_p, K_d] (3, 6): the law as τ = τ₀ − K_θ (θ − θ_d) − K_ω (θ̇ − θ̇_d), static (see
-        :mod:`rss6_pin.control`: the simulator then runs the whole loop compiled)."""
+        :mod:`rss6_pin.sim.control`: the simulator then runs the whole loop compiled)."""
         return np.array([self.feedforward_nm, self.kp_nm_per_rad, self.kd_nms_per_rad])
 
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:

@@ -3,7 +3,7 @@
 Design
 ------
 Eq. (13), τ = I θ̈ + c θ̇ + G cos θ, is linearised about the operating point
-x* = [θ*, 0] (θ* = 0, home, by default) with :func:`rss6_pin.single_link.linearize`:
+x* = [θ*, 0] (θ* = 0, home, by default) with :func:`rss6_pin.dynamics.single_link.linearize`:
 Δẋ = A Δx + B Δu (Eq. 27), A = [[0, 1], [G sin θ*/I, −c/I]], B = [[0], [1/I]].  At
 θ* = 0 with the printed c = c_d = 0 this is the double integrator I θ̈ = Δτ.  The
 gain K (1x2) comes from the Riccati equation for the weights Q (2x2) and R (1x1):
@@ -46,17 +46,14 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 from scipy.signal import cont2discrete
 
-from ..control import JointReference, Measurement
-from ..design import Design
-from ..errors import InvalidInputError
-from ..paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
-from ..paper import LQR_GAIN
-from ..single_link import StateSpace, linearize
-from .base import (
-    VelocityMeasurement,
-    positive_scalar,
-    sampled_loop_poles,
-)
+from rss6_pin.design import Design
+from rss6_pin.dynamics.single_link import StateSpace, linearize
+from rss6_pin.errors import InvalidInputError
+from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
+from rss6_pin.paper import LQR_GAIN
+from rss6_pin.sim.control import JointReference, Measurement
+
+from .base import VelocityMeasurement, positive_scalar, sampled_loop_poles
 
 logger = logging.getLogger(__name__)
 
@@ -224,7 +221,7 @@ def lqr_design(
     theta_op_rad : float
         Operating angle θ* [rad], default 0 (home).
     motor_friction, include_payload : bool
-        Passed to :func:`rss6_pin.single_link.linearize` (default: Eq. 13 as printed, c = c_d).
+        Passed to :func:`rss6_pin.dynamics.single_link.linearize` (default: Eq. 13 as printed, c = c_d).
 
     Returns
     -------
@@ -339,7 +336,7 @@ class LQR:
     @property
     def linear_law(self) -> np.ndarray:
         """[τ₀, K_θ, K_ω] (3, 6): the law as τ = τ₀ − K_θ (θ − θ_d) − K_ω (θ̇ − θ̇_d), static (see
-        :mod:`rss6_pin.control`: the simulator then runs the whole loop compiled)."""
+        :mod:`rss6_pin.sim.control`: the simulator then runs the whole loop compiled)."""
         return np.repeat(np.array(self._law)[:, None], 6, axis=1)
 
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:

@@ -20,13 +20,13 @@ All six joints are handled at once (vectorised, λ, A, F, Φ diagonal).
 
 Model
 -----
-M̂ and N̂ are :class:`rss6_pin.decoupled.DecoupledModel` (``variant="paper"`` by
+M̂ and N̂ are :class:`rss6_pin.dynamics.decoupled.DecoupledModel` (``variant="paper"`` by
 default, as the paper used; or ``"consistent"``) evaluated at the MEASURED state
 (θ, θ̇).  The platform pose it needs comes from forward kinematics of the measured
 θ, warm-started from the pose of the previous sample (the reference pose after a
 :meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
 assembly mode being tracked.  Every period is two compiled calls: FK with the decoupled model at its pose
-(:func:`rss6_pin.kernels.measured_model`), then the law (:func:`smc_torque_kernel`); about one
+(:func:`rss6_pin.kinematics.kernels.measured_model`), then the law (:func:`smc_torque_kernel`); about one
 ``constraintDynamics`` in all, against about a millisecond through the checked NumPy path they are tested against
 to rounding.
 If forward kinematics fails (``ConvergenceError``) or the measured pose is singular
@@ -65,20 +65,15 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from .. import kernels
-from ..control import JointReference, Measurement
-from ..decoupled import VARIANTS, DecoupledModel, Variant
-from ..design import Design
-from ..errors import ConvergenceError, InvalidInputError, SingularPoseError
-from ..paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
-from ..paper import LEGS, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
-from .base import (
-    VelocityMeasurement,
-    per_joint,
-    positive_scalar,
-    rigid_joint,
-    sampled_loop_poles,
-)
+from rss6_pin.design import Design
+from rss6_pin.dynamics import decoupled_kernels
+from rss6_pin.dynamics.decoupled import VARIANTS, DecoupledModel, Variant
+from rss6_pin.errors import ConvergenceError, InvalidInputError, SingularPoseError
+from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
+from rss6_pin.paper import LEGS, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
+from rss6_pin.sim.control import JointReference, Measurement
+
+from .base import VelocityMeasurement, per_joint, positive_scalar, rigid_joint, sampled_loop_poles
 
 logger = logging.getLogger(__name__)
 
@@ -383,7 +378,8 @@ class SMC:
 
     def _measured_model(self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray]):
         """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model, in one
-        compiled call (:func:`rss6_pin.kernels.measured_model`)."""
-        mass, bias, position, rotation = kernels.measured_model(self.model, theta, theta_dot, *guess, FK_TOLERANCE_M)
+        compiled call (:func:`rss6_pin.kinematics.kernels.measured_model`)."""
+        mass, bias, position, rotation = decoupled_kernels.measured_model(self.model, theta, theta_dot, *guess,
+                                                                          FK_TOLERANCE_M)
         return mass, bias, (position, rotation)
 

@@ -227,3 +227,30 @@ def _jsonable(value: object) -> object:
         return _jsonable(float(value))  # NumPy scalars
     except (TypeError, ValueError):
         return repr(value)
+
+
+class MeshcatMissingError(Rss6Error, ImportError):
+    """meshcat is not installed (the viewer and the reports' 3-D scenes need it)."""
+
+    def __init__(self) -> None:
+        self.field, self.value, self.rule = "meshcat", None, "is not installed: pip install meshcat"
+        super().__init__("the viewer needs meshcat: pip install meshcat (or pip install -e '.' in rss6-pin)")
+
+
+class BrowserNotFoundError(Rss6Error, RuntimeError):
+    """No Chromium executable on this machine (screenshots and browser checks need one)."""
+
+    def __init__(self, tried: Sequence[str]) -> None:
+        self.field, self.value = "chromium", list(tried)
+        self.rule = "not found on PATH: apt-get install chromium, or set RSS6_CHROMIUM"
+        super().__init__(
+            "no headless Chromium found (tried " + ", ".join(tried) + "); install it from the system's "
+            "packages, e.g. 'sudo apt-get install chromium' (Debian/Ubuntu), or set RSS6_CHROMIUM to its path")
+
+
+class BrowserError(Rss6Error, RuntimeError):
+    """Chromium ran but wrote no screenshot (or did not finish in time)."""
+
+    def __init__(self, page: str, reason: str) -> None:
+        self.field, self.value, self.rule = "page", page, reason
+        super().__init__(f"{page}: {reason}")

@@ -1,4 +1,4 @@
-"""The compiled exact-model paths (rss6_pin.assembly) against the NumPy references they replace.
+"""The compiled exact-model paths (rss6_pin.dynamics.exact_kernels) against the NumPy references they replace.
 
 Every ExactModel call that has a compiled path takes ``engine="numpy"`` for its reference: the assembly from
 Pinocchio's frame Jacobians and an 18 × 18 solve, the tangent-space projection Sᵀ M S, Sᵀ(M a₀ + b), and the
@@ -14,11 +14,11 @@ import pinocchio as pin
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.assembly import quaternion_kernel, tree_state_kernel
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.exact_kernels import quaternion_kernel, tree_state_kernel
 from rss6_pin.errors import ResultRangeError, SingularPoseError, UnreachablePoseError
-from rss6_pin.exact import ExactModel
-from rss6_pin.rotations import exp_so3
-from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.kinematics.poses import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.kinematics.rotations import exp_so3
 
 DESIGN = Design.paper()
 #: Wider than the experiments' region: near-singular poses are the references' own domain (and the fallback's).

@@ -15,10 +15,13 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, forward_kinematics, gamma, home_pose, inverse_kinematics, rpy, zyz
-from rss6_pin.analysis.error_bounds import load_bounds
-from rss6_pin.cli import main
+from rss6_pin.analysis.model_error.error_bounds import load_bounds
+from rss6_pin.cli.app import main
 from rss6_pin.controllers.base import PD
-from rss6_pin.decoupled import DecoupledModel
+from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.single_link import linearize, single_link_torque
+from rss6_pin.dynamics.urdf import urdf_string
 from rss6_pin.errors import (
     AssemblyModeError,
     ConvergenceError,
@@ -30,15 +33,12 @@ from rss6_pin.errors import (
     SingularPoseError,
     UnreachablePoseError,
 )
-from rss6_pin.exact import ExactModel
 from rss6_pin.files import check_output_folder, write_file_set
-from rss6_pin.jacobian import jacobian, jacobian_inverse_rate, jacobian_rate, singularity_measures
-from rss6_pin.rotations import check_rotation, exp_so3, log_so3
-from rss6_pin.simulation import SimulationSettings, simulate
-from rss6_pin.single_link import linearize, single_link_torque
-from rss6_pin.trajectory import SineTrajectory, joint_reference, paper_trajectory
-from rss6_pin.urdf import urdf_string
-from rss6_pin.workspace import PoseBox, sample_poses
+from rss6_pin.kinematics.jacobian import jacobian, jacobian_inverse_rate, jacobian_rate, singularity_measures
+from rss6_pin.kinematics.poses import PoseBox, sample_poses
+from rss6_pin.kinematics.rotations import check_rotation, exp_so3, log_so3
+from rss6_pin.kinematics.trajectory import SineTrajectory, joint_reference, paper_trajectory
+from rss6_pin.sim.simulation import SimulationSettings, simulate
 
 D = Design.paper()
 HOME, EYE = home_pose(D)
@@ -236,7 +236,7 @@ CATALOGUE = [
     ("controller giving NaN", lambda t: lambda: simulate(D, _Returning(np.full(6, np.nan)), _references()),
      InvalidInputError, "must be finite"),
     ("not a controller", lambda t: lambda: simulate(D, object(), _references()), InvalidInputError,
-     "rss6_pin.control.Controller"),
+     "rss6_pin.sim.control.Controller"),
     # ------------------------------------------------------------------ files
     ("output over other files", lambda t: _foreign_folder(t), OutputError, "did not write"),
     ("output where a file is", lambda t: _file_as_folder(t), OutputError, "is a file"),
@@ -309,7 +309,7 @@ def test_the_catalogue_is_large_and_named_uniquely():
 
 def test_the_type_ii_pose_is_singular():
     """The pose of the type II entries is reachable and J_x is singular there to rounding (σ ratio < 1e-9)."""
-    from rss6_pin.jacobian import jacobian_x
+    from rss6_pin.kinematics.jacobian import jacobian_x
 
     assert gamma(D, *TYPE_II).min() > 1e-5
     s = np.linalg.svd(jacobian_x(D, *TYPE_II), compute_uv=False)

@@ -17,13 +17,13 @@ import pytest
 
 from rss6_pin import Design
 from rss6_pin.analysis.report import Report
-from rss6_pin.browser import chromium_available, dom, screenshot
-from rss6_pin.cli import main
-from rss6_pin.kinematics import home_pose
-from rss6_pin.live import LiveModel, LiveServer
-from rss6_pin.pixels import colour_mask, drawing_width_fraction, hue_saturation, is_blank, read_png, regions
-from rss6_pin.scene import COUPLER_MARKER_RGB, LEG_RGB, PLATFORM_MARKER_RGB
-from rss6_pin.viewer import build_scene
+from rss6_pin.cli.app import main
+from rss6_pin.kinematics.position import home_pose
+from rss6_pin.viz.browser import chromium_available, dom, screenshot
+from rss6_pin.viz.live import LiveModel, LiveServer
+from rss6_pin.viz.pixels import colour_mask, drawing_width_fraction, hue_saturation, is_blank, read_png, regions
+from rss6_pin.viz.scene import COUPLER_MARKER_RGB, LEG_RGB, PLATFORM_MARKER_RGB
+from rss6_pin.viz.viewer import build_scene
 
 pytestmark = pytest.mark.skipif(not chromium_available(), reason="no Chromium on this machine (.ci/run installs it)")
 
@@ -39,7 +39,7 @@ def _broken_model():
     """Leg 6's coupler attached 20 mm above A_6 (as in tests/test_viewer.py, repeated: test modules stand alone)."""
     import pinocchio as pin
 
-    from rss6_pin.exact import ExactModel
+    from rss6_pin.dynamics.exact import ExactModel
 
     exact = ExactModel(Design.paper())
     joint = exact.model.getJointId("a_6_1")

@@ -1,4 +1,4 @@
-"""Tests of the ``rss6`` command line (rss6_pin.cli).
+"""Tests of the ``rss6`` command line (rss6_pin.cli.app).
 
 References: the library functions the CLI wraps (one algorithm against another, same
 inputs, so the tolerances are a few ulps), closed forms at home (θ = 0), and the
@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, home_pose, singularity_measures
-from rss6_pin.cli import get_argument_parser, main
-from rss6_pin.jacobian import jacobian
+from rss6_pin.cli.app import get_argument_parser, main
+from rss6_pin.kinematics.jacobian import jacobian
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -242,7 +242,7 @@ def test_design_file_and_payload(capsys, tmp_path):
 
 # ----------------------------------------------------------------------------- urdf
 def test_urdf_stdout_and_out(capsys, tmp_path):
-    from rss6_pin.urdf import urdf_string  # the contract: urdf_string(design) -> str
+    from rss6_pin.dynamics.urdf import urdf_string  # the contract: urdf_string(design) -> str
 
     design = dataclasses.replace(Design.paper(), payload_mass=0.2)
     code, out, err = run(capsys, "urdf", "--payload", "0.2")

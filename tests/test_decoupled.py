@@ -1,4 +1,4 @@
-"""The decoupled model (Eqs. 14-20, 25-26) of rss6_pin.decoupled.
+"""The decoupled model (Eqs. 14-20, 25-26) of rss6_pin.dynamics.decoupled.
 
 References (STYLE.md): hand computations at the home pose from the geometry of
 SPEC (closed forms), Eq. (18) against finite differences of the platform twist
@@ -21,10 +21,10 @@ from rss6_pin import (
     forward_kinematics,
     inverse_kinematics,
 )
-from rss6_pin.decoupled import DecoupledModel, DecoupledTerms
-from rss6_pin.jacobian import jacobian
-from rss6_pin.kinematics import gamma, home_pose
-from rss6_pin.rotations import rpy
+from rss6_pin.dynamics.decoupled import DecoupledModel, DecoupledTerms
+from rss6_pin.kinematics.jacobian import jacobian
+from rss6_pin.kinematics.position import gamma, home_pose
+from rss6_pin.kinematics.rotations import rpy
 
 DESIGN = Design.paper()
 VARIANTS = ("paper", "consistent")

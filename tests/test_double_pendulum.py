@@ -4,7 +4,7 @@
 links whose centres of mass are offset in all three directions and full inertia tensors.  Its closed-form
 equations of motion are written out here from the URDF's numbers (read with ``xml.etree``, not through
 Pinocchio) and checked against ``crba``, ``rnea``, ``aba`` and ``constraintDynamics`` with no constraints, the
-symmetrised ``crba`` pattern of :mod:`rss6_pin.exact`, and energy conservation of the free motion.
+symmetrised ``crba`` pattern of :mod:`rss6_pin.dynamics.exact`, and energy conservation of the free motion.
 
 Closed form
 -----------
@@ -230,7 +230,7 @@ def test_mass_matrix_matches_crba(model, par):
 
 
 def test_rss6_symmetrised_crba_equals_the_closed_form(model, par):
-    """rss6_pin.exact symmetrises crba as triu(M) + triu(M, 1)ᵀ: only the upper triangle is relied on."""
+    """rss6_pin.dynamics.exact symmetrises crba as triu(M) + triu(M, 1)ᵀ: only the upper triangle is relied on."""
     data = model.createData()
     for q, _, _, _ in random_states(np.random.default_rng(2)):
         mass = pin.crba(model, data, q).copy()

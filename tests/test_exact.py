@@ -13,11 +13,11 @@ import pinocchio as pin
 import pytest
 
 from rss6_pin import Design, home_pose
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
-from rss6_pin.exact import ExactModel
-from rss6_pin.jacobian import jacobian
-from rss6_pin.rotations import exp_so3
-from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.kinematics.jacobian import jacobian
+from rss6_pin.kinematics.poses import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.kinematics.rotations import exp_so3
 
 DESIGN = Design.paper()
 #: A box well inside the reachable workspace, used for random states.

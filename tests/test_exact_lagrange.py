@@ -1,7 +1,7 @@
 """Independent reference derivation of the exact rigid-body dynamics of the 6-RSS manipulator.
 
 This file derives the dynamics of the SPEC mass model from first principles, in NumPy only, and checks
-:class:`rss6_pin.exact.ExactModel` against it.  It was written without reading the implementation.
+:class:`rss6_pin.dynamics.exact.ExactModel` against it.  It was written without reading the implementation.
 
 Method (Kane's equations / virtual power in platform coordinates)
 -----------------------------------------------------------------
@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 
 import rss6_pin
-from rss6_pin.rotations import exp_so3
+from rss6_pin.kinematics.rotations import exp_so3
 
 E_Z = np.array([0.0, 0.0, 1.0])
 N_BODIES = 14  # 6 input links, 6 couplers, platform, payload
@@ -317,7 +317,7 @@ def holding_torque_virtual_work(design: rss6_pin.Design, position_m: np.ndarray,
     # δz of a platform point p + r under δx = [δp; δφ] is e_z·δp + δφ·(r × e_z)
     moment = design.payload_mass * np.cross(r_payload, E_Z) + 0.5 * design.m_l2 * np.cross(r_cb, E_Z).sum(0)
     du_dx = g * np.concatenate([total_mass * E_Z, moment])
-    jacobian = rss6_pin.jacobian.jacobian(design, position_m, rotation)
+    jacobian = rss6_pin.kinematics.jacobian.jacobian(design, position_m, rotation)
     return du_dtheta + np.linalg.solve(jacobian.T, du_dx)
 
 
@@ -358,7 +358,7 @@ DESIGNS = {
 
 def _exact_model(design: rss6_pin.Design):
     """The model under test (imported lazily so that the self-consistency tests run on their own)."""
-    from rss6_pin.exact import ExactModel
+    from rss6_pin.dynamics.exact import ExactModel
 
     return ExactModel(design)
 
@@ -377,7 +377,7 @@ def _assert_close(
 
 # ======================================================================= self-consistency of the reference
 def test_reference_kinematics_match_package():
-    """My θ̇ = J ξ row construction equals rss6_pin.jacobian, and the legs close (|B − A| = l2).
+    """My θ̇ = J ξ row construction equals rss6_pin.kinematics.jacobian, and the legs close (|B − A| = l2).
 
     Tolerance 1e-12 relative: both are the same closed-form expression up to round-off.
     """
@@ -385,8 +385,9 @@ def test_reference_kinematics_match_package():
     for _ in range(10):
         position_m, rotation = random_pose(rng, DESIGN)
         _, _, jacobian = partial_velocities(DESIGN, position_m, rotation)
-        _assert_close(jacobian, rss6_pin.jacobian.jacobian(DESIGN, position_m, rotation), floor=0.0, rtol=1e-12)
-        residual = rss6_pin.kinematics.closure_residual(
+        _assert_close(jacobian, rss6_pin.kinematics.jacobian.jacobian(DESIGN, position_m, rotation), floor=0.0,
+                      rtol=1e-12)
+        residual = rss6_pin.kinematics.position.closure_residual(
             DESIGN, rss6_pin.inverse_kinematics(DESIGN, position_m, rotation), position_m, rotation
         )
         assert np.abs(residual).max() < 1e-12

@@ -16,13 +16,13 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rss6_pin import Design, forward_kinematics, gamma, home_pose, inverse_kinematics, rpy, zyz
-from rss6_pin.cli import main
-from rss6_pin.decoupled import DecoupledModel
+from rss6_pin.cli.app import main
+from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import Rss6Error
-from rss6_pin.exact import ExactModel
-from rss6_pin.jacobian import jacobian, jacobian_rate, singularity_measures
-from rss6_pin.rotations import exp_so3, log_so3
-from rss6_pin.trajectory import SineTrajectory, joint_reference
+from rss6_pin.kinematics.jacobian import jacobian, jacobian_rate, singularity_measures
+from rss6_pin.kinematics.rotations import exp_so3, log_so3
+from rss6_pin.kinematics.trajectory import SineTrajectory, joint_reference
 
 #: Rates near the float range overflow inside NumPy (a RuntimeWarning) before the result is refused at the edge.
 pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning",

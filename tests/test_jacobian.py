@@ -19,8 +19,15 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from rss6_pin import SingularPoseError, UnreachablePoseError
-from rss6_pin.jacobian import TYPE_ONE_LIMIT, check_type_one, jacobian, jacobian_q, jacobian_x, singularity_measures
-from rss6_pin.kinematics import gamma, home_pose, inverse_kinematics
+from rss6_pin.kinematics.jacobian import (
+    TYPE_ONE_LIMIT,
+    check_type_one,
+    jacobian,
+    jacobian_q,
+    jacobian_x,
+    singularity_measures,
+)
+from rss6_pin.kinematics.position import gamma, home_pose, inverse_kinematics
 
 #: Step of the central differences [m for v, rad for ω].  Truncation ~ε² |θ'''| ≤ 1e-12·(2e3 near
 #: the sampled box's edge) relative, rounding ~eps / ε ≈ 1e-10; observed ≤ 3e-9 relative.

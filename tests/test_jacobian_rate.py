@@ -15,13 +15,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rss6_pin import Design, InvalidInputError, SingularPoseError, inverse_kinematics
-from rss6_pin.jacobian import jacobian, jacobian_inverse_rate, jacobian_rate
-from rss6_pin.kinematics import gamma, home_pose
-from rss6_pin.rotations import exp_so3, rpy
+from rss6_pin.kinematics.jacobian import jacobian, jacobian_inverse_rate, jacobian_rate
+from rss6_pin.kinematics.position import gamma, home_pose
+from rss6_pin.kinematics.rotations import exp_so3, rpy
 
 DESIGN = Design.paper()
-# ``rss6_pin.jacobian`` the attribute is the function; the module is in sys.modules.
-jacobian_module = importlib.import_module("rss6_pin.jacobian")
+# ``rss6_pin.kinematics.jacobian`` the attribute is the function; the module is in sys.modules.
+jacobian_module = importlib.import_module("rss6_pin.kinematics.jacobian")
 
 #: Step of the central differences in time [s].  With twists of at most 0.1 m/s and
 #: 1 rad/s the pose moves ~1e-6 m / 1e-5 rad per step.  Truncation error h²/6 |J'''|

@@ -1,4 +1,4 @@
-"""The compiled kernels (rss6_pin.kernels) against their NumPy reference implementations.
+"""The compiled kernels (rss6_pin.kinematics.kernels) against their NumPy reference implementations.
 
 Each kernel does the arithmetic of a NumPy function in another order (loops instead of einsum, a hand-written
 LU instead of LAPACK's), so the two agree to rounding, not bit for bit.  Tolerances are 1e-12 of the scale of
@@ -14,9 +14,11 @@ import sys
 import numpy as np
 import pytest
 
-from rss6_pin import jacobian as reference_jacobian
-from rss6_pin import kernels, kinematics
+from rss6_pin.dynamics import decoupled_kernels
 from rss6_pin.errors import ConvergenceError, InvalidInputError, UnreachablePoseError
+from rss6_pin.kinematics import jacobian as reference_jacobian
+from rss6_pin.kinematics import kernels
+from rss6_pin.kinematics import position as kinematics
 
 #: Agreement of a kernel with its NumPy reference, relative to the quantity's scale (see module docstring).
 ROUNDING = 1e-12
@@ -39,7 +41,7 @@ def poses(design, reachable_poses):
 
 
 def test_design_arrays_hold_the_reference_geometry(design, arrays):
-    """The packed rows are O_i, b_i and R_i of rss6_pin.kinematics, exactly."""
+    """The packed rows are O_i, b_i and R_i of rss6_pin.kinematics.position, exactly."""
     np.testing.assert_array_equal(arrays.packed[:, :3], kinematics.base_points(design))
     np.testing.assert_array_equal(arrays.packed[:, 3:6], kinematics.platform_points(design))
     np.testing.assert_array_equal(arrays.packed[:, 6:].reshape(6, 3, 3), kinematics.track_rotations(design))
@@ -183,7 +185,7 @@ def test_forward_kinematics_raises_the_reference_errors(design, arrays, poses):
 
 def test_import_compiles_nothing():
     """Compilation happens at the first call (and is cached on disk), never at import."""
-    code = ("import rss6_pin.kernels as k; "
+    code = ("import rss6_pin.kinematics.kernels as k; "
             "print(sum(len(f.signatures) for f in (k.ik_kernel, k.jacobian_kernel, k.fk_kernel)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
@@ -191,7 +193,7 @@ def test_import_compiles_nothing():
 
 def test_rotation_check_matches_check_rotation(poses):
     """first_non_rotation accepts what rotations.check_rotation accepts and finds the first matrix it refuses."""
-    from rss6_pin.rotations import ORTHONORMAL_TOL, check_rotation
+    from rss6_pin.kinematics.rotations import ORTHONORMAL_TOL, check_rotation
 
     _, r = poses
     assert kernels.first_non_rotation(r, ORTHONORMAL_TOL) == -1
@@ -230,7 +232,7 @@ def test_smallest_abs_matches_numpy(design, arrays, poses):
 @pytest.mark.parametrize("variant", ["paper", "consistent"])
 def test_decoupled_terms_match_the_decoupled_model(design, poses, variant):
     """Every state-dependent term of DecoupledModel.evaluate (M̂, N̂, C, G, J⁻¹, d/dt J⁻¹, K, ξ) to rounding."""
-    from rss6_pin.decoupled import DecoupledModel
+    from rss6_pin.dynamics.decoupled import DecoupledModel
 
     p, r = poses
     p, r = p[:50], r[:50]
@@ -238,7 +240,7 @@ def test_decoupled_terms_match_the_decoupled_model(design, poses, variant):
     theta_dot = np.random.default_rng(11).uniform(-2.0, 2.0, theta.shape)  # [rad/s]
     model = DecoupledModel(design, variant)
     reference = model.evaluate(theta, theta_dot, pose=(p, r), engine="numpy")
-    terms = kernels.decoupled_terms(model, theta, theta_dot, p, r)
+    terms = decoupled_kernels.decoupled_terms(model, theta, theta_dot, p, r)
     for name, value in terms.items():
         assert _relative_error(value, getattr(reference, name)) <= ROUNDING, name
 
@@ -247,8 +249,8 @@ def test_decoupled_terms_match_the_decoupled_model(design, poses, variant):
 def test_measured_model_is_fk_then_the_decoupled_model(design, poses, variant):
     """The SMC period's fused call: FK warm-started a few mm and mrad away, then M̂ and N̂ there, equal to the NumPy
     model evaluated with its own (NumPy) forward kinematics, and the pose to FK's tolerance."""
-    from rss6_pin.decoupled import DecoupledModel
-    from rss6_pin.rotations import exp_so3
+    from rss6_pin.dynamics.decoupled import DecoupledModel
+    from rss6_pin.kinematics.rotations import exp_so3
 
     p, r = poses
     model = DecoupledModel(design, variant)
@@ -257,7 +259,8 @@ def test_measured_model_is_fk_then_the_decoupled_model(design, poses, variant):
         theta = kinematics.inverse_kinematics(design, p[k], r[k])
         theta_dot = rng.uniform(-2.0, 2.0, 6)
         start_p, start_r = p[k] + rng.uniform(-3e-3, 3e-3, 3), exp_so3(rng.uniform(-3e-3, 3e-3, 3)) @ r[k]
-        mass, bias, position, rotation = kernels.measured_model(model, theta, theta_dot, start_p, start_r, 1e-12)
+        mass, bias, position, rotation = decoupled_kernels.measured_model(model, theta, theta_dot, start_p, start_r,
+                                                                          1e-12)
         reference = model.evaluate(theta, theta_dot, engine="numpy")
         assert _relative_error(mass, reference.mass_matrix) <= ROUNDING
         assert _relative_error(bias, reference.bias) <= ROUNDING
@@ -270,14 +273,14 @@ def test_measured_model_raises_fk_errors_as_forward_kinematics(design, arrays, s
     """Input links swung from home until FK from home fails (no convergence in 30 steps; another assembly mode):
     the fused call raises forward kinematics' error, with its message."""
     from rss6_pin import ConvergenceError, home_pose
-    from rss6_pin.decoupled import DecoupledModel
+    from rss6_pin.dynamics.decoupled import DecoupledModel
 
     home_p, home_r = home_pose(design)
     theta = kinematics.inverse_kinematics(design, home_p, home_r) + np.array(swing_rad, dtype=float)
     with pytest.raises(ConvergenceError) as alone:
         kernels.forward_kinematics(arrays, theta[None], home_p, home_r, 1e-12, single=True)
     with pytest.raises(ConvergenceError) as fused:
-        kernels.measured_model(DecoupledModel(design), theta, np.zeros(6), home_p, home_r, 1e-12)
+        decoupled_kernels.measured_model(DecoupledModel(design), theta, np.zeros(6), home_p, home_r, 1e-12)
     assert type(fused.value) is type(alone.value) and str(fused.value) == str(alone.value)
 
 
@@ -286,7 +289,7 @@ def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():
     compiled decoupled model, alone and after FK, raises the reference's SingularPoseError (the SMC's fallback
     catches exactly that)."""
     from rss6_pin import Design, SingularPoseError, gamma, home_pose, inverse_kinematics
-    from rss6_pin.decoupled import DecoupledModel
+    from rss6_pin.dynamics.decoupled import DecoupledModel
 
     design = Design.paper()
     home_p, home_r = home_pose(design)
@@ -302,10 +305,10 @@ def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():
     with pytest.raises(SingularPoseError, match="type I") as reference:
         model.evaluate(theta, np.zeros((1, 6)), (position[None], home_r[None]), engine="numpy")
     with pytest.raises(SingularPoseError, match="type I") as compiled:
-        kernels.decoupled_terms(model, theta, np.zeros((1, 6)), position[None], home_r[None])
+        decoupled_kernels.decoupled_terms(model, theta, np.zeros((1, 6)), position[None], home_r[None])
     assert str(compiled.value) == str(reference.value)
     with pytest.raises(SingularPoseError, match="type I") as fused:  # the SMC period's call, warm-started there
-        kernels.measured_model(model, theta[0], np.zeros(6), position, home_r, 1e-9)
+        decoupled_kernels.measured_model(model, theta[0], np.zeros(6), position, home_r, 1e-9)
     assert str(fused.value) == str(reference.value)
 
 
@@ -313,7 +316,7 @@ def test_decoupled_terms_refuse_a_type_one_pose_as_the_model_does():
 def test_decoupled_model_engines_agree_field_by_field(design, poses, given_pose):
     """DecoupledModel.evaluate on its compiled default and on the NumPy reference: every field to rounding, for a
     batch and for one state, with the pose given or found by forward kinematics."""
-    from rss6_pin.decoupled import DecoupledModel
+    from rss6_pin.dynamics.decoupled import DecoupledModel
 
     p, r = poses
     p, r = p[:20], r[:20]

@@ -9,7 +9,7 @@ References used here, all independent of the code under test:
   [d_min, d_max], d²_min/max = (ρ ∓ l1)² + h², and Γ_i = (d²_max − l2²)(l2² − d²_min) / (4 l1²);
 - round trips IK ∘ FK and FK ∘ IK, and the 120° symmetry of Table I's offsets.
 
-Rotations are built with SciPy so that these tests do not lean on ``rss6_pin.rotations``.
+Rotations are built with SciPy so that these tests do not lean on ``rss6_pin.kinematics.rotations``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 import rss6_pin
 from rss6_pin import ConvergenceError, InvalidInputError, UnreachablePoseError
-from rss6_pin.kinematics import (
+from rss6_pin.kinematics.position import (
     base_points,
     closure_residual,
     forward_kinematics,
@@ -686,7 +686,7 @@ def test_batched_checks_refuse_what_the_numpy_checks_refuse(design, reachable_po
     """A batch decided by the compiled checks: a good one is taken as it is (no copy); one bad entry (a NaN, a
     coordinate beyond MAX_COORDINATE_M, a rotation off by 1e-6, a mirror) is refused by the NumPy checks, which
     name the field (and the pose, for a rotation)."""
-    from rss6_pin.kinematics import as_poses
+    from rss6_pin.kinematics.position import as_poses
 
     p, r = reachable_poses(design, np.random.default_rng(45), 10)
     p_checked, r_checked, single = as_poses(p, r)

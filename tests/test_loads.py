@@ -1,4 +1,4 @@
-"""Joint loads (rss6_pin.loads): the sign of the closure multipliers, statics, Newton-Euler, the CLI job.
+"""Joint loads (rss6_pin.dynamics.loads): the sign of the closure multipliers, statics, Newton-Euler, the CLI job.
 
 References, each computed another way than the code under test:
 
@@ -23,12 +23,10 @@ import pinocchio as pin
 import pytest
 
 from rss6_pin import Design, forward_kinematics, home_pose, inverse_kinematics
-from rss6_pin.analysis.loads_report import EXPERIMENTS, QUICK_SAMPLES
-from rss6_pin.cli import main
-from rss6_pin.errors import InvalidInputError, UnreachablePoseError
-from rss6_pin.exact import ExactModel
-from rss6_pin.jacobian import jacobian_x
-from rss6_pin.loads import (
+from rss6_pin.analysis.loads.job import EXPERIMENTS, QUICK_SAMPLES
+from rss6_pin.cli.app import main
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.loads import (
     PEAK_QUANTITIES,
     JointLoads,
     joint_loads,
@@ -38,8 +36,10 @@ from rss6_pin.loads import (
     static_loads,
     worst_static_loads,
 )
-from rss6_pin.trajectory import joint_reference, paper_trajectory
-from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.errors import InvalidInputError, UnreachablePoseError
+from rss6_pin.kinematics.jacobian import jacobian_x
+from rss6_pin.kinematics.poses import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
 
 PAPER = Design.paper()
 #: Case II's payload, moved off the platform origin so that it loads the legs unevenly.

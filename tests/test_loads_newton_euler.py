@@ -1,7 +1,7 @@
-"""An independent Newton-Euler check of the joint loads of ``rss6_pin.loads`` (issue 12).
+"""An independent Newton-Euler check of the joint loads of ``rss6_pin.dynamics.loads`` (issue 12).
 
 The reference below was derived from SPEC's mass model alone, without reading ``rss6_pin/loads.py``; it uses
-only the geometry (``rss6_pin.kinematics``) and the Jacobian and its rate (``rss6_pin.jacobian``).
+only the geometry (``rss6_pin.kinematics.position``) and the Jacobian and its rate (``rss6_pin.kinematics.jacobian``).
 
 Bodies, forces and signs (world frame, SI; i = 1..6)
 ----------------------------------------------------
@@ -55,9 +55,11 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.exact import ExactModel
-from rss6_pin.jacobian import jacobian, jacobian_rate
-from rss6_pin.kinematics import (
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.loads import JointLoads, joint_loads, joint_loads_from_motion, static_loads
+from rss6_pin.kinematics.jacobian import jacobian, jacobian_rate
+from rss6_pin.kinematics.poses import PoseBox, poses_from_coordinates, sample_poses
+from rss6_pin.kinematics.position import (
     base_points,
     home_pose,
     inverse_kinematics,
@@ -65,10 +67,8 @@ from rss6_pin.kinematics import (
     platform_points,
     track_rotations,
 )
-from rss6_pin.loads import JointLoads, joint_loads, joint_loads_from_motion, static_loads
+from rss6_pin.kinematics.trajectory import SineTrajectory, paper_trajectory
 from rss6_pin.paper import CASE_PAYLOAD_KG
-from rss6_pin.trajectory import SineTrajectory, paper_trajectory
-from rss6_pin.workspace import PoseBox, poses_from_coordinates, sample_poses
 
 #: Balance tolerances (see the module docstring for their justification).
 TOL_N = 1e-9
@@ -317,7 +317,7 @@ def worst(residual: np.ndarray) -> float:
 # ----------------------------------------------------------------------------- the reference itself
 def test_reference_torques_equal_the_exact_inverse_dynamics(motion_case):
     """The Newton-Euler torques equal Pinocchio's exact inverse dynamics (null-space projection of the open
-    tree), a different derivation: this checks the reference, not rss6_pin.loads."""
+    tree), a different derivation: this checks the reference, not rss6_pin.dynamics.loads."""
     _, design, state, motion = motion_case
     reference = reference_loads(design, motion)
     exact = exact_model(design)

@@ -1,4 +1,4 @@
-"""The compiled closed loop (rss6_pin.loop_kernels) against simulate's Python loop (``compiled_loop=False``: the
+"""The compiled closed loop (rss6_pin.sim.loop_kernels) against simulate's Python loop (``compiled_loop=False``: the
 controller called from Python, Pinocchio's integrate), over latency, substeps, detent, encoder phase and both
 controllers with a static law."""
 
@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design
-from rss6_pin import loop_kernels as lk
 from rss6_pin.controllers.base import PD
 from rss6_pin.controllers.lqr import LQR
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import SimulationDivergedError
-from rss6_pin.exact import ExactModel
-from rss6_pin.simulation import SimulationSettings, UnmodelledEffects, simulate
-from rss6_pin.trajectory import joint_reference, paper_trajectory
+from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+from rss6_pin.sim import loop_kernels as lk
+from rss6_pin.sim.simulation import SimulationSettings, UnmodelledEffects, simulate
 
 DESIGN = Design.paper()
 FINE = 2**40  # encoder counts per revolution fine enough that no count flips between the two loops' roundings

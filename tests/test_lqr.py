@@ -20,14 +20,14 @@ from hypothesis import strategies as st
 
 from rss6_pin import Design, InvalidInputError, home_pose
 from rss6_pin import controllers as ctl
-from rss6_pin.paper import LQR_GAIN
-from rss6_pin.single_link import (
+from rss6_pin.dynamics.single_link import (
     gravity_moment,
     operating_torque,
     single_link_damping,
     single_link_dynamics,
     single_link_inertia,
 )
+from rss6_pin.paper import LQR_GAIN
 
 PAPER = Design.paper()
 T_S = 1e-3

@@ -1,4 +1,4 @@
-"""The MJCF export (rss6_pin.mjcf) against the exact Pinocchio model.
+"""The MJCF export (rss6_pin.dynamics.mjcf) against the exact Pinocchio model.
 
 MuJoCo computes its own joint-space mass matrix (CRBA) and bias (RNE) from the MJCF, on a different tree (ball
 joints at A_i, the coupler's spin free): projected onto the motor coordinates with MuJoCo's own closure
@@ -14,11 +14,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rss6_pin import cli, mjcf
+from rss6_pin import cli
+from rss6_pin.dynamics import mjcf
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import InvalidInputError
-from rss6_pin.exact import ExactModel
-from rss6_pin.kinematics import home_pose
-from rss6_pin.rotations import rpy
+from rss6_pin.kinematics.position import home_pose
+from rss6_pin.kinematics.rotations import rpy
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is in the test extra: pip install -e '.[test]'")
 

@@ -1,4 +1,4 @@
-"""Model-error bounds of the decoupled model (rss6_pin.analysis.model_error and its parts, Eqs. 36-37).
+"""Model-error bounds of the decoupled model (rss6_pin.analysis.model_error.job and its parts, Eqs. 36-37).
 
 References (STYLE.md):
 - one algorithm against another: the closed-form sup over ξ̇ against enumerating the 64
@@ -17,22 +17,21 @@ Round-off sets the tolerances: torques are O(0.1) N·m and the models are accura
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import itertools
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rss6_pin import Design, InvalidInputError, inverse_kinematics
-from rss6_pin.analysis import error_terms, model_error
-from rss6_pin.analysis.bounds_search import SearchResult, compute_bounds
-from rss6_pin.analysis.error_bounds import load_bounds
-from rss6_pin.analysis.error_region import ErrorRegion, SafetyFactors, default_region, experiment_envelope
-from rss6_pin.analysis.error_terms import (
+from rss6_pin.analysis.model_error import error_terms
+from rss6_pin.analysis.model_error import job as model_error
+from rss6_pin.analysis.model_error.bounds_search import SearchResult, compute_bounds
+from rss6_pin.analysis.model_error.error_bounds import load_bounds
+from rss6_pin.analysis.model_error.error_region import ErrorRegion, SafetyFactors, default_region, experiment_envelope
+from rss6_pin.analysis.model_error.error_terms import (
     ErrorEvaluator,
     box_quadratic_extrema,
     fit_quadratic,
@@ -40,17 +39,17 @@ from rss6_pin.analysis.error_terms import (
     rate_supremum,
     worst_rate,
 )
-from rss6_pin.analysis.model_comparison import home_comparison
-from rss6_pin.analysis.model_error import run_model_error
-from rss6_pin.analysis.search_settings import SearchSettings
-from rss6_pin.cli import main
-from rss6_pin.decoupled import VARIANTS, DecoupledModel
+from rss6_pin.analysis.model_error.job import run_model_error
+from rss6_pin.analysis.model_error.model_comparison import home_comparison
+from rss6_pin.analysis.model_error.search_settings import SearchSettings
+from rss6_pin.cli.app import main
+from rss6_pin.dynamics.decoupled import VARIANTS, DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import OutputError
-from rss6_pin.exact import ExactModel
-from rss6_pin.jacobian import jacobian_rate
-from rss6_pin.kinematics import home_pose
-from rss6_pin.rotations import rpy
-from rss6_pin.workspace import PoseBox, gamma_margin, poses_from_coordinates
+from rss6_pin.kinematics.jacobian import jacobian_rate
+from rss6_pin.kinematics.poses import PoseBox, gamma_margin, poses_from_coordinates
+from rss6_pin.kinematics.position import home_pose
+from rss6_pin.kinematics.rotations import rpy
 
 DESIGN = Design.paper()
 #: Torque round-off tolerance [N·m] (module docstring).
@@ -433,18 +432,3 @@ def test_cli_reversed_payload_range_is_a_usage_error(tmp_path, capsys, no_work):
     err = capsys.readouterr().err
     assert code == 2
     assert "payload_mass_range_kg" in err and "reversed" in err
-
-
-# ------------------------------------------------------------------------------- the code
-#: The model-error modules of rss6_pin.analysis, lowest layer first.
-LAYERS = ("figures", "report", "error_region", "error_terms", "error_bounds", "search_settings", "pose_refinement",
-          "bounds_search", "model_comparison", "model_error_figures", "model_error_report", "model_error")
-
-
-def test_model_error_modules_import_only_lower_layers():
-    """Each module imports (relatively, within rss6_pin.analysis) only the modules before it in LAYERS."""
-    package = Path(model_error.__file__).parent
-    for k, name in enumerate(LAYERS):
-        tree = ast.parse((package / f"{name}.py").read_text(encoding="utf-8"))
-        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level == 1}
-        assert imported <= set(LAYERS[:k]), (name, sorted(imported - set(LAYERS[:k])))

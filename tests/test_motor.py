@@ -1,4 +1,4 @@
-"""Tests of rss6_pin.motor: a-b and d-q stepper models (Eqs. 21-23), Park transform, drive."""
+"""Tests of rss6_pin.dynamics.motor: a-b and d-q stepper models (Eqs. 21-23), Park transform, drive."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.integrate import quad, solve_ivp
 
 from rss6_pin import Design, InvalidInputError
-from rss6_pin.motor import (
+from rss6_pin.dynamics.motor import (
     DEFAULT_BANDWIDTH_HZ,
     DEFAULT_TORQUE_LIMIT_NM,
     Drive,

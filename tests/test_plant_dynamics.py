@@ -1,4 +1,4 @@
-"""The plant's compiled constrained dynamics (rss6_pin.plant_dynamics) against Pinocchio, computed apart: the
+"""The plant's compiled constrained dynamics (rss6_pin.dynamics.plant_kernels) against Pinocchio, computed apart: the
 tree's M and h against ``crba`` and ``nonLinearEffects``, the step's acceleration against ``constraintDynamics``
 and its responses against that solve's KKT factorisation, at states off the closures (Baumgarte terms active)
 with joint rates off the closures' tangent space; and the closed loop on both engines."""
@@ -13,11 +13,18 @@ import pytest
 
 from rss6_pin import Design, home_pose
 from rss6_pin.controllers.base import PD
-from rss6_pin.exact import ExactModel
-from rss6_pin.motor import Drive
-from rss6_pin.plant_dynamics import BODIES, integrate_kernel, layout, solve_kernel, tree_terms_kernel, work_buffer
-from rss6_pin.simulation import SimulationSettings, UnmodelledEffects, simulate
-from rss6_pin.trajectory import joint_reference, paper_trajectory
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.motor import Drive
+from rss6_pin.dynamics.plant_kernels import (
+    BODIES,
+    integrate_kernel,
+    layout,
+    solve_kernel,
+    tree_terms_kernel,
+    work_buffer,
+)
+from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+from rss6_pin.sim.simulation import SimulationSettings, UnmodelledEffects, simulate
 
 DESIGN = Design.paper()
 #: A payload off the platform's axis, so that the platform's inertia has a first moment (its lever is not zero).

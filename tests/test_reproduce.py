@@ -9,20 +9,20 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, forward_kinematics, inverse_kinematics
-from rss6_pin.analysis import reproduce as reproduce_module
-from rss6_pin.analysis.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
-from rss6_pin.analysis.feasibility import highest_feasible_frequency
-from rss6_pin.analysis.reproduce import FIT_TARGET, ReproduceOptions, ScalarSearch, reproduce
-from rss6_pin.analysis.sensitivity import FACTORS
-from rss6_pin.assumptions import Assumptions, rate_quantum_rad_s
-from rss6_pin.cli import main
+from rss6_pin.analysis.reproduction import job as reproduce_module
+from rss6_pin.analysis.reproduction.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
+from rss6_pin.analysis.reproduction.feasibility import highest_feasible_frequency
+from rss6_pin.analysis.reproduction.job import FIT_TARGET, ReproduceOptions, ScalarSearch, reproduce
+from rss6_pin.analysis.reproduction.sensitivity import FACTORS
+from rss6_pin.cli.app import main
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import InvalidInputError, OutputError
-from rss6_pin.exact import ExactModel
-from rss6_pin.jacobian import jacobian
+from rss6_pin.kinematics.jacobian import jacobian
+from rss6_pin.kinematics.rotations import log_so3
+from rss6_pin.kinematics.trajectory import paper_trajectory
 from rss6_pin.paper import SMC_ETA_NM, SMC_SWITCHING_GAIN_NM
 from rss6_pin.paper import TABLES as PAPER_TABLES
-from rss6_pin.rotations import log_so3
-from rss6_pin.trajectory import paper_trajectory
+from rss6_pin.sim.assumptions import Assumptions, rate_quantum_rad_s
 
 DESIGN = Design.paper()
 
@@ -233,10 +233,10 @@ def test_a_thinner_boundary_layer_makes_the_smc_stiffer():
     smaller offset, by the ratio of the two stiffnesses.
     """
     from rss6_pin import home_pose
-    from rss6_pin.analysis.experiments import make_controller
-    from rss6_pin.exact import ExactModel
-    from rss6_pin.simulation import SimulationSettings, simulate
-    from rss6_pin.trajectory import SineTrajectory, joint_reference
+    from rss6_pin.analysis.reproduction.experiments import make_controller
+    from rss6_pin.dynamics.exact import ExactModel
+    from rss6_pin.kinematics.trajectory import SineTrajectory, joint_reference
+    from rss6_pin.sim.simulation import SimulationSettings, simulate
 
     refs = joint_reference(DESIGN, SineTrajectory(frequency_rad_s=1.0).sample(DESIGN, np.arange(0.0, 1.5, 1e-3)))
     exact = ExactModel(DESIGN).gravity_torque(np.zeros(6))
@@ -255,7 +255,7 @@ def test_a_thinner_boundary_layer_makes_the_smc_stiffer():
 
 def test_the_cases_payloads_are_added_to_the_designs_own():
     """`rss6 reproduce --payload KG`: the machine carries KG, the cases add 0 or 0.2 kg; controllers know neither."""
-    from rss6_pin.analysis.experiments import make_controller, plant_design
+    from rss6_pin.analysis.reproduction.experiments import make_controller, plant_design
 
     heavy = dataclasses.replace(DESIGN, payload_mass=0.1)
     specs = {s.case: s for s in ReproduceOptions(design=heavy).table_specs(Assumptions(), "declared")}
@@ -268,7 +268,7 @@ def test_the_cases_payloads_are_added_to_the_designs_own():
 
 # ------------------------------------------------------------------------------ the headline claims
 def _peak(case: str, kind: str, controller: str, latency_s: float, duration_s: float) -> float:
-    from rss6_pin.analysis.experiments import peak_error, run_experiment
+    from rss6_pin.analysis.reproduction.experiments import peak_error, run_experiment
 
     spec = RunSpec(case, kind, controller, duration_s, dataclasses.replace(Assumptions(), latency_s=latency_s))
     run, _ = run_experiment(spec)
@@ -300,8 +300,8 @@ def test_the_latency_search_range_holds_the_fit_target():
     loop latency through Table II's 1.96e-6 m², below it at 5 ms (1.5e-6) and above it at 6 ms (2.3e-6), both inside
     the search range, and both runs finish (the second-order plant step holds the closures to about 4e-6 m through
     the torque-limited limit cycle, below the runs' 1e-5 m check)."""
-    from rss6_pin.analysis.experiments import run_experiment
-    from rss6_pin.analysis.reproduce import FIT_RANGE_S, FIT_TARGET, fit_spec
+    from rss6_pin.analysis.reproduction.experiments import run_experiment
+    from rss6_pin.analysis.reproduction.job import FIT_RANGE_S, FIT_TARGET, fit_spec
 
     case, kind, controller, metric = FIT_TARGET
     target = PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]]

@@ -15,7 +15,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from rss6_pin import InvalidInputError
-from rss6_pin.rotations import (
+from rss6_pin.kinematics.rotations import (
     check_rotation,
     exp_so3,
     from_quaternion,

@@ -11,11 +11,11 @@ from rss6_pin import Design, home_pose
 from rss6_pin.controllers.base import PD
 from rss6_pin.controllers.lqr import LQR
 from rss6_pin.controllers.smc import SMC
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.motor import Drive
 from rss6_pin.errors import InvalidInputError, SimulationDivergedError
-from rss6_pin.exact import ExactModel
-from rss6_pin.motor import Drive
-from rss6_pin.simulation import SimulationSettings, UnmodelledEffects, coulomb_friction_torque, simulate
-from rss6_pin.trajectory import SineTrajectory, joint_reference, paper_trajectory
+from rss6_pin.kinematics.trajectory import SineTrajectory, joint_reference, paper_trajectory
+from rss6_pin.sim.simulation import SimulationSettings, UnmodelledEffects, coulomb_friction_torque, simulate
 
 DESIGN = Design.paper()
 #: No quantisation: these tests look at the dynamics and the sampled loop, not the encoders.
@@ -310,7 +310,7 @@ def test_passive_motion_keeps_its_energy():
             return hold
 
     def drift(substeps: int) -> float:
-        from rss6_pin.simulation import Plant
+        from rss6_pin.sim.simulation import Plant
 
         settings = SimulationSettings(substeps=substeps, **FINE)
         plant = Plant(frictionless, Drive.from_design(frictionless, bandwidth_hz=1e9, torque_limit_nm=1e3), settings)

@@ -1,4 +1,4 @@
-"""Tests of rss6_pin.single_link: Eqs. (12)-(13) and the linearisation of Eq. (27)."""
+"""Tests of rss6_pin.dynamics.single_link: Eqs. (12)-(13) and the linearisation of Eq. (27)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, InvalidInputError
-from rss6_pin.single_link import (
+from rss6_pin.dynamics.single_link import (
     StateSpace,
     equivalent_mass,
     gravity_torque,

@@ -16,10 +16,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rss6_pin import ConvergenceError, Design, InvalidInputError, forward_kinematics, home_pose, kernels
+from rss6_pin import ConvergenceError, Design, InvalidInputError, forward_kinematics, home_pose
 from rss6_pin import controllers as ctl
-from rss6_pin.decoupled import DecoupledModel
-from rss6_pin.exact import ExactModel
+from rss6_pin.dynamics import decoupled_kernels
+from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
 
 smc_module = ctl.smc  # the module (its forward_kinematics is patched below)
 PAPER = Design.paper()
@@ -269,7 +270,7 @@ class _RecordingFK:
     def __init__(self, fail: bool = False) -> None:
         self.guesses: list = []
         self.fail = fail
-        self.kernel = kernels.measured_model
+        self.kernel = decoupled_kernels.measured_model
 
     def __call__(self, model, theta, theta_dot, position, rotation, *args):
         self.guesses.append((position, rotation))
@@ -287,7 +288,7 @@ def _measurement_and_reference(k: int = 0):
 
 def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None:
     fk = _RecordingFK()
-    monkeypatch.setattr(smc_module.kernels, "measured_model", fk)
+    monkeypatch.setattr(smc_module.decoupled_kernels, "measured_model", fk)
     controller = ctl.SMC.paper(PAPER)
     assert isinstance(controller, ctl.Controller) and controller.sample_time_s == T_S
     m0, reference = _measurement_and_reference(0)
@@ -309,7 +310,7 @@ def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None
 
 
 def test_fk_failure_falls_back_to_the_reference_pose(monkeypatch, caplog) -> None:
-    monkeypatch.setattr(smc_module.kernels, "measured_model", _RecordingFK(fail=True))
+    monkeypatch.setattr(smc_module.decoupled_kernels, "measured_model", _RecordingFK(fail=True))
     controller = ctl.SMC.paper(PAPER)
     measurement, reference = _measurement_and_reference(0)
     with caplog.at_level(logging.WARNING, logger=smc_module.__name__):

@@ -7,9 +7,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.analysis import design_sweep as ds
-from rss6_pin.analysis.sweep_executor import Executor
-from rss6_pin.cli import main
+from rss6_pin.analysis.sweeps import design as ds
+from rss6_pin.analysis.sweeps.executor import Executor
+from rss6_pin.cli.app import main
 from rss6_pin.errors import InvalidInputError
 
 SERIAL = Executor(workers=1, progress=False)
@@ -53,8 +53,8 @@ def test_each_design_carries_its_model_error_bound(tmp_path) -> None:
     paper's design equal to a direct call), a design whose region of the experiments is out of reach NaN."""
     import dataclasses
 
-    from rss6_pin.analysis.model_error import QUICK, compute_bounds, default_region, experiment_envelope
-    from rss6_pin.analysis.model_error import SafetyFactors as Safety
+    from rss6_pin.analysis.model_error.job import QUICK, compute_bounds, default_region, experiment_envelope
+    from rss6_pin.analysis.model_error.job import SafetyFactors as Safety
 
     paper = Design.paper()
     region = default_region(Safety(), experiment_envelope())

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.analysis import sweep_executor as sx
-from rss6_pin.analysis import workspace_sweep as ws
+from rss6_pin.analysis.sweeps import executor as sx
+from rss6_pin.analysis.sweeps import workspace as ws
 from rss6_pin.errors import InvalidInputError
 
 DESIGN = Design.paper()

@@ -12,12 +12,12 @@ import math
 import numpy as np
 
 from rss6_pin import Design
-from rss6_pin.analysis import singularity_sweep as ss
-from rss6_pin.analysis import workspace_sweep as ws
-from rss6_pin.analysis.sweep_executor import Executor, Grid
-from rss6_pin.jacobian import jacobian_x
-from rss6_pin.kinematics import gamma, home_pose
-from rss6_pin.rotations import log_so3
+from rss6_pin.analysis.sweeps import singularity as ss
+from rss6_pin.analysis.sweeps import workspace as ws
+from rss6_pin.analysis.sweeps.executor import Executor, Grid
+from rss6_pin.kinematics.jacobian import jacobian_x
+from rss6_pin.kinematics.position import gamma, home_pose
+from rss6_pin.kinematics.rotations import log_so3
 
 DESIGN = Design.paper()
 HOME = home_pose(DESIGN)[0]

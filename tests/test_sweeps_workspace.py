@@ -15,12 +15,12 @@ import pyarrow.parquet as pq
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.analysis import workspace_sweep as ws
-from rss6_pin.analysis.sweep_executor import Executor, Grid
+from rss6_pin.analysis.sweeps import workspace as ws
+from rss6_pin.analysis.sweeps.executor import Executor, Grid
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
-from rss6_pin.jacobian import singularity_measures
-from rss6_pin.kinematics import gamma, home_pose, inverse_kinematics, inverse_kinematics_masked
-from rss6_pin.rotations import rpy
+from rss6_pin.kinematics.jacobian import singularity_measures
+from rss6_pin.kinematics.position import gamma, home_pose, inverse_kinematics, inverse_kinematics_masked
+from rss6_pin.kinematics.rotations import rpy
 
 DESIGN = Design.paper()
 HOME = home_pose(DESIGN)[0]

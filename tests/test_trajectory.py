@@ -7,8 +7,8 @@ import pytest
 
 from rss6_pin import Design, home_pose, inverse_kinematics
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
-from rss6_pin.rotations import log_so3
-from rss6_pin.trajectory import SineTrajectory, joint_reference, paper_trajectory
+from rss6_pin.kinematics.rotations import log_so3
+from rss6_pin.kinematics.trajectory import SineTrajectory, joint_reference, paper_trajectory
 
 DESIGN = Design.paper()
 #: Central differences with h = 1e-4 s on motions of ω ≤ 0.5 rad/s: truncation ~ (ωh)² ~ 1e-9, rounding ~ 1e-12/h.

@@ -11,11 +11,11 @@ import pinocchio as pin
 import pytest
 
 from rss6_pin import Design, home_pose
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.model import build_model
+from rss6_pin.dynamics.urdf import urdf_string, write_urdf
 from rss6_pin.errors import InvalidInputError
-from rss6_pin.exact import ExactModel
-from rss6_pin.kinematics import motor_axes
-from rss6_pin.model import build_model
-from rss6_pin.urdf import urdf_string, write_urdf
+from rss6_pin.kinematics.position import motor_axes
 
 COMMITTED = Path(__file__).resolve().parent.parent / "urdf" / "rss6.urdf"
 

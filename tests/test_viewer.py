@@ -16,17 +16,17 @@ import pinocchio as pin
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.cli import main
+from rss6_pin.cli.app import main
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import InvalidInputError
-from rss6_pin.exact import ExactModel
-from rss6_pin.export import export_page, external_resources
-from rss6_pin.jacobian import jacobian
-from rss6_pin.kinematics import home_pose, input_link_tips, platform_points
-from rss6_pin.live import LiveModel, LiveServer
-from rss6_pin.meshcat_page import camera_view
-from rss6_pin.replay import load_run, load_workspace, trajectory_motion, workspace_scene
-from rss6_pin.scene import MachineParts, closure_check
-from rss6_pin.viewer import assembled_state, build_scene, write_scene_html
+from rss6_pin.kinematics.jacobian import jacobian
+from rss6_pin.kinematics.position import home_pose, input_link_tips, platform_points
+from rss6_pin.viz.export import export_page, external_resources
+from rss6_pin.viz.live import LiveModel, LiveServer
+from rss6_pin.viz.page import camera_view
+from rss6_pin.viz.replay import load_run, load_workspace, trajectory_motion, workspace_scene
+from rss6_pin.viz.scene import MachineParts, closure_check
+from rss6_pin.viz.viewer import assembled_state, build_scene, write_scene_html
 
 #: Closure and placement tolerance [m]: the model is assembled to 1e-12 m (FK's Newton tolerance), and
 #: placements compose a few 4x4 products of O(1) numbers (rounding ~1e-15 each).
@@ -52,7 +52,7 @@ def write_run(folder, name="I_translation_LQR_ideal", samples=41, design=None, d
     home, rotation = home_pose(design)
     position = home + np.outer(np.sin(np.pi * time_s), [0.01, 0.0, 0.0])
     rotations = np.repeat(rotation[None], samples, axis=0)
-    from rss6_pin.kinematics import inverse_kinematics
+    from rss6_pin.kinematics.position import inverse_kinematics
 
     theta = inverse_kinematics(design, position, rotations)
     arrays = dict(time_s=time_s, theta_rad=theta, theta_ref_rad=theta, position_m=position, rotation=rotations,
@@ -200,7 +200,7 @@ def test_run_replay_page_is_animated_and_coloured_by_torque(tmp_path, capsys):
     assert main(["view", "--run", str(tmp_path), "--fps", "5", "--html", str(out)]) == 0
     page = out.read_text()
     assert "rss6 replay — run I_translation_LQR_ideal" in page and external_resources(page) == []
-    from rss6_pin.replay import motion_scene
+    from rss6_pin.viz.replay import motion_scene
 
     scene, _ = motion_scene(Design.paper(), load_run(tmp_path), fps=5.0)
     animation = scene.commands[-1]
@@ -273,10 +273,10 @@ def test_live_command_stops_after_its_duration(capsys):
 def test_package_imports_without_meshcat_and_says_how_to_install_it(tmp_path):
     script = (
         "import sys; sys.modules['meshcat'] = None; sys.modules['umsgpack'] = None\n"
-        "import rss6_pin, rss6_pin.viewer, rss6_pin.replay, rss6_pin.live, rss6_pin.cli\n"
-        "from rss6_pin.meshcat_page import MeshcatMissingError\n"
+        "import rss6_pin, rss6_pin.viz.viewer, rss6_pin.viz.replay, rss6_pin.viz.live, rss6_pin.cli.app\n"
+        "from rss6_pin.errors import MeshcatMissingError\n"
         "try:\n"
-        f"    rss6_pin.viewer.write_scene_html(rss6_pin.Design.paper(), {str(tmp_path / 'x.html')!r})\n"
+        f"    rss6_pin.viz.viewer.write_scene_html(rss6_pin.Design.paper(), {str(tmp_path / 'x.html')!r})\n"
         "except MeshcatMissingError as exc:\n"
         "    print('refused:', exc)\n"
     )
@@ -286,7 +286,8 @@ def test_package_imports_without_meshcat_and_says_how_to_install_it(tmp_path):
 
 
 def test_missing_chromium_is_a_clear_error(monkeypatch, tmp_path):
-    from rss6_pin.browser import BrowserNotFoundError, find_chromium
+    from rss6_pin.errors import BrowserNotFoundError
+    from rss6_pin.viz.browser import find_chromium
 
     monkeypatch.delenv("RSS6_CHROMIUM", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))

@@ -1,0 +1,185 @@
+"""Bounds on the decoupled model's torque error over a declared region (Eqs. 26, 34-37): the whole job.
+
+The sliding-mode controller of §4.2 computes τ̂ = M̂ q̈ + N̂ (Eq. 34) from the
+decoupled model and needs a bound F_i ≥ |Δf_i| (Eq. 37) on the estimation error
+
+    Δf = τ̂ − τ = (M̂ − M) q̈ + (N̂ − h)                                   (Eq. 36, SPEC's (M̂ − M))
+
+where τ = M q̈ + h is the exact model (:class:`~rss6_pin.dynamics.exact.ExactModel`).
+:func:`run_model_error` computes F_i = sup |Δf_i| over an
+:class:`~rss6_pin.analysis.model_error.error_region.ErrorRegion` and reports on it; the pieces, each
+importing only those above it:
+
+- :mod:`~rss6_pin.analysis.model_error.error_region`: the region and the default one of the experiments;
+- :mod:`~rss6_pin.analysis.model_error.error_terms`: Δf at given states and its exact supremum over
+  (ξ, ξ̇, payload) at one pose;
+- :mod:`~rss6_pin.analysis.model_error.error_bounds`: the bounds, their worst cases and bounds.json;
+- :mod:`~rss6_pin.analysis.model_error.search_settings`, :mod:`~rss6_pin.analysis.model_error.pose_refinement`,
+  :mod:`~rss6_pin.analysis.model_error.bounds_search`: the search over the pose (:func:`compute_bounds`);
+- :mod:`~rss6_pin.analysis.model_error.model_comparison`, :mod:`~rss6_pin.analysis.model_error.figures`,
+  :mod:`~rss6_pin.analysis.model_error.report`: what report.md shows.
+
+Output: :func:`run_model_error` writes ``bounds.json`` (one object per variant: an
+object when one variant was run, a list of objects in the order run when several
+were; :func:`load_bounds` reads either), ``report.md`` and its PNG figures, all
+as one set (:func:`rss6_pin.files.write_file_set`) and only after every result has been computed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import os
+import time
+from collections.abc import Sequence
+
+from rss6_pin.design import Design
+from rss6_pin.dynamics.decoupled import VARIANTS
+from rss6_pin.errors import InvalidInputError
+from rss6_pin.files import check_output_folder, write_file_set
+
+from .bounds_search import SearchResult, check_seed, checked_variants, compute_bounds
+from .error_bounds import Bounds, load_bounds
+from .error_region import ErrorRegion, SafetyFactors, check_region, default_region, experiment_envelope
+from .error_terms import ErrorEvaluator, pose_supremum
+from .model_comparison import error_map, home_comparison
+from .report import ModelErrorReport, index_page, render_report
+from .search_settings import FULL, QUICK, SENSITIVITY, SearchSettings
+
+#: The public names, with those the CLI and the reproduce job import from here.
+__all__ = [
+    "QUICK",
+    "SENSITIVITY_MARGINS_M2",
+    "VARIANTS",
+    "SafetyFactors",
+    "compute_bounds",
+    "default_region",
+    "experiment_envelope",
+    "load_bounds",
+    "run_model_error",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Reachability margins [m²] of the sensitivity table of a full run (the default region's is 1e-3).
+SENSITIVITY_MARGINS_M2 = (2e-3, 5e-3, 1e-2)
+
+
+def run_model_error(
+    out_dir: str | os.PathLike,
+    design: Design | None = None,
+    region: ErrorRegion | None = None,
+    variants: Sequence[str] = VARIANTS,
+    quick: bool = False,
+    seed: int = 0,
+    progress: bool = True,
+    settings: SearchSettings | None = None,
+    region_origin: dict | None = None,
+    margins: Sequence[float] | None = None,
+    margin_settings: SearchSettings | None = None,
+) -> tuple[Bounds, ...]:
+    """Compute the bounds and write ``bounds.json``, ``report.md`` and its PNGs into ``out_dir``.
+
+    Every input is checked before any model is built; every file is rendered in memory
+    first and then written atomically, so a failed run leaves no (partial) output file.
+
+    Parameters
+    ----------
+    out_dir : path
+        Created if missing.
+    design : Design, optional
+        Default: the paper's (its ``payload_mass`` is ignored: the payload is the region's range).
+    region : ErrorRegion, optional
+        Default: :func:`default_region` (the experiments' envelope with :class:`SafetyFactors`).
+    variants : sequence of {"paper", "consistent"}
+    quick : bool
+        :data:`~rss6_pin.analysis.model_error.search_settings.QUICK` instead of
+        :data:`~rss6_pin.analysis.model_error.search_settings.FULL` settings (unless ``settings`` is given).
+    seed : int
+    progress : bool
+        tqdm progress bars on stderr.
+    settings : SearchSettings, optional
+        Overrides ``quick``.
+    region_origin : dict, optional
+        How a given ``region`` was made (recorded in bounds.json and described in the report);
+        for the default region it is filled in here.
+    margins : sequence of float, optional
+        Larger reachability margins [m²] for the sensitivity table (smaller regions, each
+        searched with ``margin_settings``, default :data:`~rss6_pin.analysis.model_error.search_settings.SENSITIVITY`);
+        the main search is
+        warm-started from them.  Default: :data:`SENSITIVITY_MARGINS_M2`, none with ``quick``.
+
+    Returns
+    -------
+    tuple of Bounds, one per variant, in the order of ``variants``.
+    """
+    started = time.perf_counter()
+    design, variants, region, origin, margins = _checked_inputs(design, region, variants, quick, seed, region_origin,
+                                                                margins)
+    out = check_output_folder(out_dir)
+    check_region(design, region)
+    settings = settings or (QUICK if quick else FULL)
+    sensitivity = _margin_sensitivity(design, region, variants, sorted(margins, reverse=True),
+                                      margin_settings or SENSITIVITY, seed, progress)
+    result = compute_bounds(design, region, variants, settings, seed, progress,
+                            warm_start=[b for r in sensitivity for b in r.bounds])
+    evaluator = ErrorEvaluator(design, region.payload_mass_range_kg, variants)
+    maps = tuple(error_map(evaluator, region, axes, settings.map_points) for axes in ((0, 1), (3, 4)))
+    centre = pose_supremum(evaluator, region.box.bounds.mean(axis=1), region)
+    home = home_comparison(evaluator)
+    total_s = time.perf_counter() - started
+    bounds = tuple(
+        dataclasses.replace(b, details={**b.details, "region_origin": origin, "total_runtime_s": total_s,
+                                        "margin_sensitivity": _sensitivity_table(sensitivity, v)})
+        for v, b in enumerate(result.bounds))
+    report = ModelErrorReport(design, dataclasses.replace(result, bounds=bounds), home, maps, origin, quick, centre,
+                              tuple(sensitivity), total_s)
+    text, figures = render_report(report)
+    payload = [b.to_dict() for b in bounds]
+    encoded = json.dumps(payload[0] if len(payload) == 1 else payload, indent=2, allow_nan=False) + "\n"
+    write_file_set(out, {**figures, "report.md": text, "bounds.json": encoded, **index_page(report, figures, design)})
+    return bounds
+
+
+def _checked_inputs(design, region, variants, quick, seed, origin, margins):
+    """Every argument of :func:`run_model_error` checked (and defaulted) before any model is built."""
+    design = Design.paper() if design is None else design
+    if not isinstance(design, Design):
+        raise InvalidInputError("design", type(design).__name__, "must be a rss6_pin.Design")
+    variants = checked_variants(variants)
+    check_seed(seed)
+    if region is None:
+        envelope, safety = experiment_envelope(), SafetyFactors()
+        region = default_region(safety, envelope)
+        origin = {"envelope": envelope.to_dict(), "safety": safety.to_dict()}
+    margins = tuple(() if quick else SENSITIVITY_MARGINS_M2) if margins is None else tuple(margins)
+    for k, margin in enumerate(margins):
+        if not (math.isfinite(margin) and margin > region.gamma_margin_m2):
+            raise InvalidInputError(f"margins[{k}]", margin, f"must exceed the region's {region.gamma_margin_m2:g} m²")
+    return design, variants, region, origin, margins
+
+
+def _sensitivity_table(sensitivity: Sequence[SearchResult], variant: int) -> list[dict]:
+    return [{"gamma_margin_m2": r.bounds[variant].region.gamma_margin_m2,
+             "F_per_joint_nm": r.bounds[variant].F_per_joint_nm.tolist()} for r in sensitivity]
+
+
+def _margin_sensitivity(design, region, variants, margins, settings, seed, progress) -> list[SearchResult]:
+    """F for the region with larger reachability margins (smaller regions), largest margin first.
+
+    Each run is warm-started from the previous one, so F can only grow as the margin
+    shrinks; margins whose region holds no reachable pose are skipped.
+    """
+    results: list[SearchResult] = []
+    for margin in margins:
+        smaller = dataclasses.replace(region, gamma_margin_m2=margin)
+        try:
+            check_region(design, smaller)
+        except InvalidInputError:
+            logger.warning("margin %g m²: no reachable pose, skipped", margin)
+            continue
+        warm = results[-1].bounds if results else ()
+        results.append(compute_bounds(design, smaller, variants, settings, seed, progress, warm_start=warm))
+    return results

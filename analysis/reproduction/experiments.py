@@ -1,0 +1,276 @@
+"""The paper's experiments (section 5, Tables II-III) as closed-loop runs on the exact plant.
+
+Each run simulates one of the four reference trajectories with one controller on the exact constrained
+dynamics (:mod:`rss6_pin.sim.simulation`) under a set of declared :class:`~rss6_pin.sim.assumptions.Assumptions`, from
+home.  The metrics of Tables II-III (max, min and MSE of the x, y position error, or of the φ, θ orientation
+error) are computed twice:
+
+- *estimated*, the paper's way: Eq. (40), x_error = J⁻¹ q_error, from the encoder joint errors, with J at the
+  desired pose (a position error and a small rotation vector, SPEC);
+- *true*, from the simulated platform pose (which the paper could not measure): p − p_d, and the rotation
+  vector of R R_dᵀ.
+
+Units (SPEC): positions in m, their MSE in m²; orientations in degrees and their MSE in **deg·rad**
+(deg² × π/180), the unit of the paper's orientation MSEs, so that every figure compares with the paper's as
+printed.  :data:`METRICS` is the one place that names the metrics, and :data:`PAPER_KEY` maps each to the
+key of :data:`rss6_pin.paper.TABLES`.  :func:`run_experiment` is a plain function of a picklable
+:class:`RunSpec`, so runs go to a process pool as they are.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rss6_pin.controllers.lqr import LQR
+from rss6_pin.controllers.smc import SMC, SMCGains
+from rss6_pin.design import Design
+from rss6_pin.dynamics.motor import Drive
+from rss6_pin.errors import InvalidInputError, SimulationDivergedError
+from rss6_pin.kinematics.jacobian import jacobian
+from rss6_pin.kinematics.rotations import log_so3
+from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+from rss6_pin.paper import CASE_PAYLOAD_KG, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
+from rss6_pin.paper import TABLES as PAPER_TABLES
+from rss6_pin.sim.assumptions import Assumptions
+from rss6_pin.sim.simulation import SimulationResult, SimulationSettings, UnmodelledEffects, simulate
+
+CASES = ("I", "II")
+TRAJECTORIES = ("translation", "orientation")
+CONTROLLERS = ("LQR", "SMC", "SMC-retuned")
+
+#: The metrics of Tables II-III, each key naming its unit (MSE of an orientation in deg·rad, SPEC).
+METRICS = {
+    "translation": ("max_x_m", "max_y_m", "min_x_m", "min_y_m", "mse_x_m2", "mse_y_m2"),
+    "orientation": ("max_phi_deg", "max_theta_deg", "min_phi_deg", "min_theta_deg", "mse_phi_deg_rad",
+                    "mse_theta_deg_rad"),
+}
+#: Our metric key → the key of the same figure in :data:`rss6_pin.paper.TABLES` (as printed).
+PAPER_KEY = {name: "_".join(name.split("_")[:2]) if name.startswith("mse") else name
+             for names in METRICS.values() for name in names}
+
+#: Every how many control samples a run's time series is kept in ``runs/*.npz`` (100 Hz at 1 ms).
+SERIES_EVERY = 10
+#: Plant steps per control period (numerical: the second-order plant step holds 2e-7 m at one step per sample).
+SUBSTEPS = 1
+#: A closure residual above this stops a run [m]: a tenth of the 31 µm that one encoder count moves an input-link
+#: tip (2π/16384 × l1), so no table figure is affected below it; violent limit cycles (long latency) reach 1e-6.
+CLOSURE_LIMIT_M = 1e-5
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One closed-loop experiment.
+
+    Parameters
+    ----------
+    case, trajectory, controller : str
+        Case "I" or "II"; "translation" or "orientation"; "LQR", "SMC" or "SMC-retuned".
+    duration_s : float
+        Simulated time [s] (one full period in the reproduction).
+    assumptions : Assumptions
+        The loop's undeclared-by-the-paper values (sample time, A, Φ, torque limit, latency, friction...).
+    plant : str
+        Label of the plant variant ("defaults", "fitted", "dq", a sensitivity point...).
+    design : Design
+        The nominal manipulator; the case's payload is added to the plant on top of its payload.
+    retuned_F_nm : tuple of six floats, optional
+        The model-error bound the retuned SMC uses (F_i = bound_i + η).
+    substeps : int
+        Plant steps per control period.
+    """
+
+    case: str
+    trajectory: str
+    controller: str
+    duration_s: float
+    assumptions: Assumptions = dataclasses.field(default_factory=Assumptions)
+    plant: str = "defaults"
+    design: Design = dataclasses.field(default_factory=Design.paper)
+    retuned_F_nm: tuple[float, ...] | None = None
+    substeps: int = SUBSTEPS
+
+    @property
+    def name(self) -> str:
+        """``<case>_<trajectory>_<controller>_<plant>``, the stem of the run's files."""
+        return f"{self.case}_{self.trajectory}_{self.controller}_{self.plant}"
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The summary of one run; :meth:`to_dict` / :meth:`from_dict` are a JSON round trip.
+
+    Attributes
+    ----------
+    case, trajectory, controller, plant : str
+    duration_s : float
+    diverged_message : str or None
+        Why the run was stopped (None for a finished run, whose metrics are then set).
+    estimated, true : dict or None
+        The :data:`METRICS` of the Eq. (40) estimate and of the simulated pose.
+    paper : dict or None
+        The paper's figures of this case, trajectory and controller, exactly as printed (``paper.TABLES``).
+    closure_residual_max_m, peak_torque_nm, torque_variation_nm_per_s : float or None
+    """
+
+    case: str
+    trajectory: str
+    controller: str
+    plant: str
+    duration_s: float
+    diverged_message: str | None = None
+    estimated: dict[str, float] | None = None
+    true: dict[str, float] | None = None
+    paper: dict[str, float] | None = None
+    closure_residual_max_m: float | None = None
+    peak_torque_nm: float | None = None
+    torque_variation_nm_per_s: float | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.diverged_message is None
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RunResult:
+        return cls(**data)
+
+    def metric(self, name: str, which: str = "estimated") -> float | None:
+        """One metric of the estimated (Eq. 40) or true errors; None for a diverged run."""
+        values = getattr(self, which)
+        return None if values is None else values[name]
+
+
+def smc_gains(assumptions: Assumptions, switching_gain_nm=SMC_SWITCHING_GAIN_NM) -> SMCGains:
+    """λ, η of the paper, F (the paper's 1.6 or a retuned F_i), A and Φ from the assumptions.
+
+    Φ scales with F (Φ_i = Φ F_i / 1.6), so a retuned F keeps the slope F/Φ, and with it the sampled loop inside
+    the boundary layer, of the declared SMC.
+    """
+    f = np.broadcast_to(np.asarray(switching_gain_nm, dtype=float), (6,))
+    return SMCGains(lambda_per_s=SMC_LAMBDA_PER_S, switching_gain_nm=f,
+                    damping_nms_per_rad=assumptions.smc_damping_nms_per_rad,
+                    boundary_layer_rad_s=assumptions.smc_boundary_layer_rad_s * f / SMC_SWITCHING_GAIN_NM,
+                    eta_nm=SMC_ETA_NM, sample_time_s=assumptions.sample_time_s)
+
+
+def make_controller(spec: RunSpec):
+    """The controller of a run; the controllers know the nominal design (no case payload)."""
+    t = spec.assumptions.sample_time_s
+    if spec.controller == "LQR":
+        return LQR.paper(spec.design, t)
+    if spec.controller == "SMC":
+        return SMC(spec.design, smc_gains(spec.assumptions), name="SMC (paper)")
+    if spec.controller == "SMC-retuned":
+        if spec.retuned_F_nm is None:
+            raise InvalidInputError("retuned_F_nm", None, "the retuned SMC needs the six model-error bounds")
+        f = np.asarray(spec.retuned_F_nm, dtype=float) + SMC_ETA_NM
+        return SMC(spec.design, smc_gains(spec.assumptions, f), name="SMC (retuned)")
+    raise InvalidInputError("controller", spec.controller, f"must be one of {CONTROLLERS}")
+
+
+def simulation_inputs(assumptions: Assumptions, substeps: int) -> tuple[SimulationSettings, UnmodelledEffects]:
+    """The simulator's settings and unmodelled effects under a set of assumptions."""
+    settings = SimulationSettings(sample_time_s=assumptions.sample_time_s, substeps=substeps,
+                                  latency_s=assumptions.latency_s, closure_limit_m=CLOSURE_LIMIT_M)
+    effects = UnmodelledEffects(coulomb_friction_nm=assumptions.coulomb_friction_nm,
+                                detent_torque_nm=assumptions.detent_torque_nm,
+                                encoder_noise_counts=assumptions.encoder_noise_counts,
+                                encoder_phase_counts=assumptions.encoder_phase_counts)
+    return settings, effects
+
+
+def platform_errors(design: Design, result: SimulationResult, references) -> tuple[np.ndarray, np.ndarray]:
+    """Estimated (Eq. 40) and true platform errors, each (K, 6): [δp (m); δφ (rad)], world frame."""
+    poses = references.poses
+    jac = jacobian(design, poses.position, poses.rotation)
+    estimated = np.linalg.solve(jac, result.measured_error_rad[..., None])[..., 0]
+    rotation_error = log_so3(result.rotation @ np.swapaxes(poses.rotation, 1, 2))
+    true = np.concatenate([result.position - poses.position, rotation_error], axis=1)
+    return estimated, true
+
+
+def table_metrics(errors: np.ndarray, trajectory: str) -> dict[str, float]:
+    """:data:`METRICS` of (K, 6) errors: max, min, MSE of x, y (m, m²) or of φ, θ (deg, deg·rad)."""
+    if trajectory == "translation":
+        columns, scale = errors[:, :2], 1.0
+    else:
+        columns, scale = np.degrees(errors[:, 3:5]), math.pi / 180.0  # deg² × π/180 = deg·rad
+    names = METRICS[trajectory]
+    out = {}
+    for k in range(2):
+        out[names[k]] = float(columns[:, k].max())
+        out[names[2 + k]] = float(columns[:, k].min())
+        out[names[4 + k]] = float(np.mean(columns[:, k] ** 2) * scale)
+    return out
+
+
+def series_npz(result: SimulationResult) -> bytes:
+    """The run's time series every :data:`SERIES_EVERY` samples, as ``.npz`` bytes (``rss6 view --run``)."""
+    every = slice(None, None, SERIES_EVERY)
+    buffer = io.BytesIO()
+    np.savez_compressed(
+        buffer, time_s=result.time_s[every], theta_rad=result.theta_rad[every],
+        theta_ref_rad=result.theta_ref_rad[every], torque_nm=result.torque_nm[every],
+        position_m=result.position[every], rotation=result.rotation[every])
+    return buffer.getvalue()
+
+
+def plant_design(spec: RunSpec) -> Design:
+    """The simulated machine: the nominal design with the case's payload added to the design's own payload."""
+    return dataclasses.replace(spec.design, payload_mass=spec.design.payload_mass + CASE_PAYLOAD_KG[spec.case])
+
+
+def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
+    """Simulate one run (picklable, for a process pool): its summary and its time series (None if diverged)."""
+    plant = plant_design(spec)
+    trajectory = paper_trajectory(spec.case, spec.trajectory)
+    settings, effects = simulation_inputs(spec.assumptions, spec.substeps)
+    times = np.arange(0.0, spec.duration_s, settings.sample_time_s)
+    references = joint_reference(spec.design, trajectory.sample(spec.design, times))
+    drive = Drive.from_design(plant, spec.assumptions.current_loop_bandwidth_hz,
+                              spec.assumptions.torque_limit_nm, spec.assumptions.motor_model)
+    summary = dict(case=spec.case, trajectory=spec.trajectory, controller=spec.controller, plant=spec.plant,
+                   duration_s=spec.duration_s,
+                   paper=PAPER_TABLES.get((spec.case, spec.trajectory, spec.controller)))
+    try:
+        result = simulate(plant, make_controller(spec), references, settings, effects, drive)
+    except SimulationDivergedError as exc:
+        return RunResult(**summary, diverged_message=str(exc)), None
+    estimated, true = platform_errors(spec.design, result, references)
+    torque = result.torque_command_nm
+    run = RunResult(
+        **summary, estimated=table_metrics(estimated, spec.trajectory), true=table_metrics(true, spec.trajectory),
+        closure_residual_max_m=result.closure_residual_max_m, peak_torque_nm=float(np.abs(torque).max()),
+        torque_variation_nm_per_s=float(np.abs(np.diff(torque, axis=0)).sum() / spec.duration_s),
+    )
+    return run, series_npz(result)
+
+
+def replica_plant(phase_counts: float) -> str:
+    """The plant label of a fitted table run again at another encoder phase (``rss6 reproduce``'s replicas)."""
+    return f"fitted-phase{phase_counts:+.2f}"
+
+
+def find_run(runs: list[RunResult], case: str, kind: str, controller: str, plant: str) -> RunResult | None:
+    """The finished (not diverged) run of that case, trajectory, controller and plant, if any."""
+    return next((r for r in runs if (r.case, r.trajectory, r.controller, r.plant)
+                 == (case, kind, controller, plant) and r.finished), None)
+
+
+def peak_error(run: RunResult, which: str = "estimated") -> float:
+    """The largest |max| or |min| of the run's two error components (the paper's "peak error")."""
+    names = METRICS[run.trajectory][:4]
+    return max(abs(run.metric(name, which)) for name in names)
+
+
+def paper_peak_error(case: str, kind: str, controller: str) -> float:
+    """The same peak of the paper's printed figures."""
+    paper = PAPER_TABLES[(case, kind, controller)]
+    return max(abs(paper[PAPER_KEY[name]]) for name in METRICS[kind][:4])

@@ -1,0 +1,334 @@
+"""``rss6 reproduce``: the paper's experiments on the exact plant under declared assumptions, their sensitivity,
+one physical fit and its predictions, the stepper's electrical model in the loop.
+
+The job, on a local process pool (one model per worker, the critical path first):
+
+1. the paper's eight runs (2 cases × 2 trajectories × LQR, SMC) under the declared
+   :class:`~rss6_pin.sim.assumptions.Assumptions` (the defaults, or a TOML file's);
+2. the sensitivity of the SMC/LQR ranking to Φ, A, the sample time, the torque limit, the latency and the
+   Coulomb friction, one at a time over a physical range (:mod:`.sensitivity`);
+3. one scalar fitted to ONE published figure: the loop latency, to the LQR's x MSE of Table II
+   (:data:`FIT_TARGET`), by a parallel search of two probes per round (:class:`ScalarSearch`); then the eight
+   runs again at the fitted latency predict the other 47 published figures;
+4. the stepper's d-q electrical model in the loop against the current source (case I translation);
+5. the highest feasible frequency of each path (:mod:`.feasibility`);
+6. the figures, each as soon as its runs are in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rss6_pin.design import Design
+from rss6_pin.errors import InvalidInputError
+from rss6_pin.files import check_output_folder
+from rss6_pin.kinematics.trajectory import paper_trajectory
+from rss6_pin.paper import CASE_PAYLOAD_KG
+from rss6_pin.paper import TABLES as PAPER_TABLES
+from rss6_pin.sim.assumptions import Assumptions
+
+from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, replica_plant, run_experiment
+from .feasibility import highest_feasible_frequency
+from .sensitivity import motor_model_specs, sensitivity_figure, sensitivity_rows, sensitivity_specs
+
+#: The one published figure the latency is fitted to: Table II, case I translation, LQR, "X Position MSE Value".
+FIT_TARGET = ("I", "translation", "LQR", "mse_x_m2")
+#: The latency search range [s]: from none to ten samples at 1 ms, beyond what any real-time I/O chain adds.
+FIT_RANGE_S = (0.0, 10e-3)
+#: What the feasible frequencies cost, in the scheduler's unit (seconds of LQR closed loop): about 30, measured.
+FREQUENCIES_COST = 30.0
+#: The encoders' sub-count phases (Assumptions.encoder_phase_counts) at which the fitted tables run again: with the
+#: declared 0, three phases evenly around the count.  Under the fitted latency the LQR runs in a torque-limited
+#: limit cycle whose figures depend on where the count boundaries fall, so each prediction comes with its range
+#: over the three.
+REPLICA_PHASES_COUNTS = (-1 / 3, 1 / 3)
+
+@dataclass(frozen=True)
+class ReproduceOptions:
+    """What ``rss6 reproduce`` runs.
+
+    Parameters
+    ----------
+    quick : bool
+        A smoke run: 3 % of each period, a short sensitivity window, two fit rounds;
+        its tables are not the reproduction.
+    workers : int or None
+        Size of the local process pool (default: the number of cores).
+    assumptions : Assumptions
+        The declared values the paper does not give (default: the record's defaults).
+    design : Design
+        The nominal manipulator (default: the paper's); the cases' payloads are added on top of its payload.
+    duration_fraction, sensitivity_fraction : float or None
+        Fraction of each period simulated by the table runs (default 1, quick 0.03) and by the sensitivity
+        runs (default 0.25, quick 0.01).
+    fit_rounds : int or None
+        Rounds of the latency search (default 4; quick 2): thirds, then interpolation (:class:`ScalarSearch`).
+    """
+
+    quick: bool = False
+    workers: int | None = None
+    assumptions: Assumptions = field(default_factory=Assumptions)
+    design: Design = field(default_factory=Design.paper)
+    duration_fraction: float | None = None
+    sensitivity_fraction: float | None = None
+    fit_rounds: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("duration_fraction", "sensitivity_fraction"):
+            value = getattr(self, name)
+            if value is not None and not 0 < value <= 10:
+                raise InvalidInputError(name, value, "must be in (0, 10]")
+        if self.fit_rounds is not None and self.fit_rounds < 1:
+            raise InvalidInputError("fit_rounds", self.fit_rounds, "must be >= 1")
+        if self.workers is not None and self.workers < 1:
+            raise InvalidInputError("workers", self.workers, "must be >= 1")
+
+    @property
+    def substeps(self) -> int:
+        return SUBSTEPS
+
+    @property
+    def fraction(self) -> float:
+        return self.duration_fraction if self.duration_fraction is not None else (0.03 if self.quick else 1.0)
+
+    @property
+    def window(self) -> float:
+        if self.sensitivity_fraction is not None:
+            return self.sensitivity_fraction
+        return 0.01 if self.quick else 0.25
+
+    @property
+    def rounds(self) -> int:
+        return self.fit_rounds if self.fit_rounds is not None else (2 if self.quick else 4)
+
+    def table_specs(self, assumptions: Assumptions, plant: str) -> list[RunSpec]:
+        """The paper's eight runs under ``assumptions``, labelled ``plant``."""
+        return [RunSpec(c, k, ctl, self.fraction * paper_trajectory(c, k).period_s, assumptions, plant,
+                        self.design, substeps=self.substeps)
+                for c in CASES for k in TRAJECTORIES for ctl in ("LQR", "SMC")]
+
+
+@dataclass
+class ScalarSearch:
+    """Search of one scalar x in [lower, upper] whose (increasing) metric reaches ``target``, two probes a round.
+
+    A run that diverges counts as "too much".  While the metric is not known at both ends of the bracket, a
+    round splits it in three with two probes run in parallel.  Once it is, the next probes sit on either side of
+    the point where log(metric) interpolated linearly between the ends meets log(target), a tenth of the bracket
+    apart (regula falsi with a safety margin), so that a smooth metric's bracket shrinks about tenfold a round.
+    """
+
+    target: float
+    lower: float
+    upper: float
+    rounds: int
+    tried: dict[float, float] = field(default_factory=dict)
+    done_rounds: int = 0
+
+    def probes(self) -> list[float]:
+        low, high = self.tried.get(self.lower), self.tried.get(self.upper)
+        width = self.upper - self.lower
+        if not (low is not None and high is not None and 0 < low < self.target < high < np.inf):
+            return [self.lower + width * k / 3 for k in (1, 2)]
+        share = np.log(self.target / low) / np.log(high / low)
+        centre = self.lower + width * float(np.clip(share, 0.1, 0.9))
+        return [centre - width / 20, centre + width / 20]
+
+    def update(self, results: dict[float, float]) -> None:
+        """Narrow the interval with the two probes' metric values (inf for a diverged run)."""
+        self.tried.update(sorted(results.items()))  # in x's order, whichever probe finished first
+        low, high = sorted(results)
+        if results[high] < self.target:
+            self.lower = high
+        elif results[low] < self.target:
+            self.lower, self.upper = low, high
+        else:
+            self.upper = low
+        self.done_rounds += 1
+
+    @property
+    def finished(self) -> bool:
+        return self.done_rounds >= self.rounds
+
+    def best(self) -> tuple[float, float, bool]:
+        """(x, its metric value, whether the target is within 10 %) among the finite probes."""
+        finite = {x: v for x, v in self.tried.items() if np.isfinite(v) and v > 0}
+        if not finite:
+            return float("nan"), float("nan"), False
+        x = min(finite, key=lambda t: abs(np.log(finite[t] / self.target)))
+        return x, finite[x], bool(abs(np.log(finite[x] / self.target)) < np.log(1.1))
+
+
+def fit_spec(latency_s: float, options: ReproduceOptions) -> RunSpec:
+    """The run of the fitted figure at a given loop latency."""
+    case, kind, controller, _ = FIT_TARGET
+    assumptions = dataclasses.replace(options.assumptions, latency_s=latency_s)
+    return RunSpec(case, kind, controller, options.fraction * paper_trajectory(case, kind).period_s, assumptions,
+                   f"fit-{latency_s * 1e3:.4g}ms", options.design, substeps=options.substeps)
+
+
+class _Scheduler:
+    """A process pool fed from a priority list, so that a new fit round never queues behind the long runs.
+
+    A task is a picklable function and its arguments (a run, a figure, the feasible frequencies); among equal
+    priorities the costliest starts first.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self.ready: list[tuple[tuple[int, float], str, Callable, tuple]] = []
+
+    def queue(self, priority: int, tag: str, cost: float, function: Callable, *args) -> None:
+        self.ready.append(((priority, -cost), tag, function, args))
+        self.ready.sort(key=lambda task: task[0])
+
+    def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
+        # Measured: an SMC sample costs about two LQR samples, and a sample with the Coulomb friction QP three.
+        cost = spec.duration_s * (2.0 if "SMC" in spec.controller else 1.0) * (
+            3.0 if spec.assumptions.coulomb_friction_nm > 0 else 1.0)
+        self.queue(priority, tag, cost, run_experiment, spec)
+
+    def run(self, on_result: Callable[[str, tuple, object], None]) -> None:
+        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+            running: dict[Future, tuple[str, tuple]] = {}
+            while self.ready or running:
+                while self.ready and len(running) < self.workers:
+                    _, tag, function, args = self.ready.pop(0)
+                    running[pool.submit(function, *args)] = (tag, args)
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    tag, args = running.pop(future)
+                    on_result(tag, args, future.result())
+
+
+class _Job:
+    """One reproduction while its tasks run: what is done, and what each finished task queues next."""
+
+    def __init__(self, options: ReproduceOptions, say: Callable[[str], None]) -> None:
+        case, kind, controller, metric = FIT_TARGET
+        self.options, self.say, self.metric = options, say, metric
+        self.search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S,
+                                   options.rounds)
+        self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": [],
+                                                 "replica": []}
+        self.series: dict[str, bytes] = {}
+        self.figures: dict[str, bytes] = {}
+        self.frequencies: list[dict] = []
+        self.scheduler = _Scheduler(options.workers or os.cpu_count() or 1)
+        self.done: dict[RunSpec, tuple[RunResult, bytes | None]] = {}  # every finished simulation, label blanked
+        self.sensitivity = sensitivity_specs(options.assumptions, options.design, options.window, options.substeps)
+        self.round_results: dict[float, float] = {}
+
+    def start(self) -> None:
+        """Queue the critical path first: the fit's first round, the declared tables, then the rest."""
+        options = self.options
+        for probe in self.search.probes():
+            self.queue_run(0, "fit", fit_spec(probe, options))
+        for spec in options.table_specs(options.assumptions, "declared"):
+            self.queue_run(1, "table", spec)
+        self.scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, options)
+        for spec in self.sensitivity:
+            self.queue_run(2, "sensitivity", spec)
+        for spec in motor_model_specs(options.assumptions, options.design, options.window, options.substeps):
+            self.queue_run(2, "motor", spec)
+
+    def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
+        """Queue a run, or hand over at once the result of the same simulation under another label (the fitted
+        plant's run of the fitted figure is the fit's best probe)."""
+        same = self.done.get(dataclasses.replace(spec, plant=""))
+        if same is None:
+            self.scheduler.queue_run(priority, tag, spec)
+        else:
+            self._on_run(tag, spec, dataclasses.replace(same[0], plant=spec.plant), same[1])
+
+    def on_result(self, tag: str, args: tuple, result) -> None:
+        """A finished task: a figure, the feasible frequencies or a run."""
+        if tag.startswith("figure "):
+            self.figures[tag.removeprefix("figure ")] = result
+            self.say(tag)
+        elif tag == "frequencies":
+            self.frequencies.extend(result)
+            self.say("highest feasible frequencies")
+        else:
+            self._on_run(tag, args[0], *result)
+
+    def _on_run(self, tag: str, spec: RunSpec, result: RunResult, npz: bytes | None) -> None:
+        from .report import run_figure
+
+        self.done[dataclasses.replace(spec, plant="")] = result, npz
+        self.runs[tag].append(result)
+        if npz is not None and tag in ("table", "motor"):
+            self.series[f"runs/{spec.name}.npz"] = npz
+        self.say(f"{tag:11s} {spec.name:45s} {'ok' if result.finished else 'diverged'}")
+        if tag == "table" and spec.plant == "declared":
+            names = [f"runs/{spec.case}_{spec.trajectory}_{c}_declared.npz" for c in ("LQR", "SMC")]
+            if all(name in self.series for name in names):
+                self.scheduler.queue(0, f"figure errors_case{spec.case}_{spec.trajectory}.png", 0.0, run_figure,
+                                     *(self.series[name] for name in names), spec.case, spec.trajectory, "declared")
+        if tag == "sensitivity" and len(self.runs[tag]) == len(self.sensitivity):
+            self.scheduler.queue(0, "figure sensitivity.png", 0.0, sensitivity_figure,
+                                 sensitivity_rows(self.runs[tag], self.options.assumptions))
+        if tag == "fit":
+            self._on_fit_run(spec, result)
+
+    def _on_fit_run(self, spec: RunSpec, result: RunResult) -> None:
+        """Two probes make a round; then the next round, or the fitted plant's tables."""
+        self.round_results[spec.assumptions.latency_s] = result.metric(self.metric) if result.finished else np.inf
+        if len(self.round_results) < 2:
+            return
+        self.search.update(self.round_results)
+        self.round_results = {}
+        if not self.search.finished:
+            for probe in self.search.probes():
+                self.queue_run(0, "fit", fit_spec(probe, self.options))
+            return
+        latency = self.search.best()[0]
+        if np.isfinite(latency):
+            fitted = dataclasses.replace(self.options.assumptions, latency_s=latency)
+            for run_spec in self.options.table_specs(fitted, "fitted"):
+                self.queue_run(1, "table", run_spec)
+            for phase in REPLICA_PHASES_COUNTS:
+                replica = dataclasses.replace(fitted, encoder_phase_counts=phase)
+                for run_spec in self.options.table_specs(replica, replica_plant(phase)):
+                    self.queue_run(1, "replica", run_spec)
+
+
+def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
+              progress: Callable[[str], None] | None = None) -> dict:
+    """The main job (module docstring): writes tables.json, report.md/.html, PNG figures and runs/*.npz.
+
+    The figures are drawn in the pool as soon as their runs are in (a run figure when both controllers of an
+    experiment are; the sensitivity figure after the last sensitivity run), beside the remaining runs.
+    """
+    from .report import write_outputs
+
+    options = options or ReproduceOptions()
+    folder = check_output_folder(out)
+    job = _Job(options, progress or (lambda message: None))
+    job.start()
+    job.scheduler.run(job.on_result)
+    context = dict(options=options, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
+                   fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS)
+    return write_outputs(folder, job.runs, job.series, job.figures, context)
+
+
+def feasible_frequencies(options: ReproduceOptions) -> list[dict]:
+    """The highest frequency of each of the paper's paths whose feed-forward torque stays within the limit."""
+    out = []
+    for c in CASES:
+        plant = dataclasses.replace(options.design, payload_mass=options.design.payload_mass + CASE_PAYLOAD_KG[c])
+        for k in TRAJECTORIES:
+            trajectory = paper_trajectory(c, k)
+            out.append({
+                "trajectory": k, "payload_kg": plant.payload_mass,
+                "omega_max_rad_s": highest_feasible_frequency(
+                    plant, trajectory, options.assumptions.torque_limit_nm, phases=48 if options.quick else 120),
+                "paper_omega_rad_s": trajectory.frequency_rad_s,
+            })
+    return out

@@ -1,0 +1,322 @@
+"""Tables, figures and the report of the paper reproduction (``rss6 reproduce``).
+
+:func:`write_outputs` turns the :class:`~rss6_pin.analysis.reproduction.experiments.RunResult` of every run into
+``tables.json``, ``report.md``, ``report.html``, PNG figures and the runs' time series (``runs/*.npz``), written
+as one set (:func:`rss6_pin.files.write_file_set`).  The declared assumptions are printed at the top.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from rss6_pin.analysis.figures import new_figure, png_bytes
+from rss6_pin.analysis.report import Report
+from rss6_pin.files import write_file_set
+from rss6_pin.paper import ENCODER_COUNTS_PER_REV, LQR_GAIN, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
+from rss6_pin.paper import TABLES as PAPER_TABLES
+from rss6_pin.sim.assumptions import Assumptions
+from rss6_pin.viz.viewer import scene_html
+
+from .experiments import (
+    CASES,
+    METRICS,
+    PAPER_KEY,
+    TRAJECTORIES,
+    RunResult,
+    find_run,
+    paper_peak_error,
+    peak_error,
+    replica_plant,
+)
+from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
+
+TABLE_NAME = {"I": "Table II", "II": "Table III"}
+
+
+def _fmt(value: float | None) -> str:
+    return "—" if value is None else f"{value:.4g}"
+
+
+def ranking(runs: list[RunResult], plant: str) -> list[dict]:
+    """Per experiment: the SMC's and the LQR's peak errors (Eq. 40), the paper's, and whether SMC's is lower."""
+    out = []
+    for case in CASES:
+        for kind in TRAJECTORIES:
+            smc, lqr = (find_run(runs, case, kind, c, plant) for c in ("SMC", "LQR"))
+            row = {"case": case, "trajectory": kind, "plant": plant,
+                   "paper_smc_peak": paper_peak_error(case, kind, "SMC"),
+                   "paper_lqr_peak": paper_peak_error(case, kind, "LQR"),
+                   "smc_peak": None if smc is None else peak_error(smc),
+                   "lqr_peak": None if lqr is None else peak_error(lqr)}
+            row["smc_below_lqr"] = (None if smc is None or lqr is None else bool(row["smc_peak"] < row["lqr_peak"]))
+            out.append(row)
+    return out
+
+
+def predictions(runs: list[RunResult], target: tuple[str, str, str, str], replicas: list[RunResult] = (),
+                phases: tuple[float, ...] = ()) -> list[dict]:
+    """Each of the 48 published figures beside the fitted plant's, with its factor off the paper; with the
+    ``replicas`` (the fitted runs again at the encoder ``phases``), each figure's range of factors over the phases
+    (the declared phase 0 included)."""
+    out = []
+    for (case, kind, controller), paper in PAPER_TABLES.items():
+        run = find_run(runs, case, kind, controller, "fitted")
+        again = [find_run(replicas, case, kind, controller, replica_plant(phase)) for phase in phases]
+        for name in METRICS[kind]:
+            printed = paper[PAPER_KEY[name]]
+            predicted = None if run is None else run.metric(name)
+            row = {"case": case, "trajectory": kind, "controller": controller, "metric": name,
+                   "paper": printed, "predicted": predicted, "fitted": (case, kind, controller, name) == target,
+                   "factor": None if predicted is None else predicted / printed}
+            factors = [row["factor"]] + [None if r is None or r.metric(name) is None else r.metric(name) / printed
+                                         for r in again]
+            if phases:
+                row["phase_factors"] = dict(zip([f"{p:+.4g}" for p in phases], factors[1:], strict=True))
+                known = [f for f in factors if f is not None]
+                row["factor_range"] = [min(known), max(known)] if len(known) == len(factors) else None
+            out.append(row)
+    return out
+
+
+def _side_by_side(report: Report, runs: list[RunResult], case: str) -> None:
+    for kind in TRAJECTORIES:
+        header = ["metric", "paper SMC", "paper LQR", "declared SMC", "declared LQR", "fitted SMC", "fitted LQR",
+                  "true SMC", "true LQR"]
+        rows = []
+        for name in METRICS[kind]:
+            row = [name] + [_fmt(PAPER_TABLES[(case, kind, c)][PAPER_KEY[name]]) for c in ("SMC", "LQR")]
+            for plant in ("declared", "fitted"):
+                row += [_fmt(_metric(find_run(runs, case, kind, c, plant), name)) for c in ("SMC", "LQR")]
+            row += [_fmt(_metric(find_run(runs, case, kind, c, "declared"), name, "true")) for c in ("SMC", "LQR")]
+            rows.append(row)
+        report.table(header, rows, f"{TABLE_NAME[case]}, {kind}: the paper as printed beside the simulation "
+                                   "(Eq. 40 estimates; 'true' = simulated pose, declared plant). Orientation MSEs in "
+                                   "deg·rad, the paper's unit.")
+
+
+def _metric(run: RunResult | None, name: str, which: str = "estimated") -> float | None:
+    return None if run is None else run.metric(name, which)
+
+
+def run_figure(lqr_npz: bytes, smc_npz: bytes, case: str, kind: str, plant: str) -> bytes:
+    """Joint errors θ − θ_d and delivered torques over time, LQR beside SMC, from the two runs' ``.npz`` series."""
+    fig = new_figure((11, 6.5), layout=None)  # fixed margins: the layout never changes
+    fig.subplots_adjust(left=0.085, right=0.985, top=0.9, bottom=0.15, wspace=0.25, hspace=0.12)
+    axes = fig.subplots(2, 2, sharex=True)
+    for col, (npz, label) in enumerate(zip((lqr_npz, smc_npz), ("LQR", "SMC"), strict=True)):
+        data = np.load(io.BytesIO(npz))
+        t = data["time_s"]
+        lines = axes[0, col].plot(t, np.degrees(data["theta_rad"] - data["theta_ref_rad"]), lw=0.8)
+        axes[0, col].set_title(f"({'ab'[col]}) {label}: input-link angle errors")
+        axes[0, col].set_ylabel("θ − θ_d [deg]")
+        axes[1, col].plot(t, data["torque_nm"], lw=0.8)
+        axes[1, col].set_ylabel("delivered torque [N·m]")
+        axes[1, col].set_xlabel("t [s]")
+        for ax in axes[:, col]:
+            ax.grid(alpha=0.3)
+    fig.suptitle(f"Case {case}, {kind}, {plant} assumptions")
+    fig.legend(lines, [f"joint {i}" for i in range(1, len(lines) + 1)], loc="lower center", ncol=len(lines))
+    return png_bytes(fig)
+
+
+def _assumptions_section(report: Report, assumptions: Assumptions) -> None:
+    report.heading("Assumptions (the values the paper does not give)")
+    report.paragraph(
+        "Every default below was chosen from the paper's text, the hardware it names or physics BEFORE any "
+        "simulated figure was compared with Tables II-III, and no SMC parameter is tuned on those tables. A TOML "
+        "file (rss6 reproduce --assumptions FILE.toml) overrides them; a changed value is marked.")
+    rows = [[name, value, reason, "changed" if changed else ""] for name, value, reason, changed in assumptions.rows()]
+    report.table(["assumption", "value", "reason for the default", ""], rows, "Declared assumptions of this run")
+
+
+def _ranking_section(report: Report, rows: list[dict]) -> None:
+    report.heading("The paper's ranking: is the SMC's peak error below the LQR's?")
+    report.paragraph(
+        "What the verdicts rest on: the 'declared' rows on the declared latency, boundary layer Φ and damping A "
+        "and on the absence of friction (the sensitivity below shows how far each moves the ratio); the 'fitted' "
+        "rows on the fitted latency being the only unmodelled effect.")
+    table = [[f"{r['case']} {r['trajectory']}", r["plant"], _fmt(r["paper_smc_peak"]), _fmt(r["paper_lqr_peak"]),
+              _fmt(r["smc_peak"]), _fmt(r["lqr_peak"]),
+              {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in rows]
+    report.table(["experiment", "plant", "paper SMC", "paper LQR", "SMC", "LQR", "SMC below LQR"], table,
+                 "Peak |max| or |min| of the two error components (m or deg), Eq. 40; the paper: SMC below LQR in all "
+                 "four")
+
+
+def _sensitivity_section(report: Report, rows: list[dict], figures: dict[str, bytes]) -> None:
+    report.heading("Sensitivity of the ranking to each assumption")
+    reversing = sorted({r["factor"] for r in rows if r["peak_ratio"] is not None and r["peak_ratio"] < 1})
+    report.paragraph(
+        f"Case I translation over a window of the period, one assumption moved at a time (the others declared). "
+        f"The paper's SMC/LQR ratio of the x MSE is {paper_ratio():.3g}. The assumptions that put the SMC's peak "
+        f"error below the LQR's somewhere in their range: {', '.join(reversing) or 'none'}.")
+    table = [[r["factor"], f"{r['value'] * FACTORS[r['factor']][2]:.4g}" + (" (declared)" if r["declared"] else ""),
+              _fmt(r["lqr_mse_x_m2"]), _fmt(r["smc_mse_x_m2"]), _fmt(r["mse_ratio"]), _fmt(r["peak_ratio"])]
+             for r in rows]
+    report.table(["assumption", "value (figure's unit)", "LQR x MSE [m²]", "SMC x MSE [m²]", "SMC/LQR MSE",
+                  "SMC/LQR peak"], table, "Sensitivity (— : the run diverged or hit the torque limit's stop)")
+    if "sensitivity.png" in figures:
+        report.figure("sensitivity.png", "The SMC/LQR ratios against each assumption; dotted: the paper's ratios")
+
+
+def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
+    search, options = context["fit"], context["options"]
+    lo, hi = context["fit_range_s"]
+    latency, value, reached = search.best()
+    target = next(r for r in rows if r["fitted"])
+    factors = [r["factor"] for r in rows if r["factor"] is not None and not r["fitted"]]
+    spread = np.exp(np.abs(np.log(np.abs(factors)))) if factors else np.array([np.nan])
+    text = (
+        f"One scalar of one unmodelled effect is fitted: the loop latency (I/O, PWM, driver), because it is the one "
+        f"effect that can make the paper's stiff LQR (K_p = 80 N·m/rad) err by millimetres without breaking the "
+        f"physics (a torque-limited limit cycle), while friction would need 0.7-3.7 N·m. Searched over "
+        f"[{lo * 1e3:g}, {hi * 1e3:g}] ms with two probes a round, to the paper's {target['paper']:.4g} m² "
+        f"({' '.join(context['target'])}). Result: latency = {latency * 1e3:.4g} ms, which gives {value:.4g} "
+        f"({'within 10 %' if reached else 'NOT within 10 %: the report says why below'}). The other 47 figures are "
+        f"predictions: median factor off the paper {np.median(np.abs(factors)) if factors else float('nan'):.3g}, "
+        f"worst {np.max(spread):.3g}×.")
+    stopped = sorted((r for r in context.get("fit_runs", []) if not r.finished), key=lambda r: r.plant)
+    if not reached:
+        text += (" The target is not reached: below the best latency the LQR's error stays below the paper's, and "
+                 "above it the LQR's torque-limited limit cycle grows until the simulator stops the run"
+                 + (f" (first stop: {stopped[0].plant}, {stopped[0].diverged_message})" if stopped else "")
+                 + ". The search is therefore bounded by where the runs stop, not by the 10 ms range.")
+    text += _phase_spread_text(rows, context.get("replica_phases", ()))
+    report.heading("One physical fit (latency), 47 predictions")
+    report.paragraph(text + (" (--quick: a smoke run.)" if options.quick else ""))
+    report.table(["run", "metric", "paper", "predicted", "factor", "factor over the encoder phase"],
+                 [[f"{r['case']} {r['trajectory']} {r['controller']}",
+                   r["metric"] + (" (fitted)" if r["fitted"] else ""),
+                   _fmt(r["paper"]), _fmt(r["predicted"]), _fmt(r["factor"]),
+                   "—" if r.get("factor_range") is None else
+                   f"{_fmt(r['factor_range'][0])} to {_fmt(r['factor_range'][1])}"] for r in rows],
+                 "Every published figure beside the fitted plant's (orientation MSEs in deg·rad, the paper's unit)")
+    return {"latency_s": latency, "fitted_value": value, "target_reached": reached,
+            "range_s": [lo, hi], "tried": {f"{k:.6g}": v for k, v in search.tried.items()}, "text": text}
+
+
+def _phase_spread_text(rows: list[dict], phases: tuple[float, ...]) -> str:
+    """What the replicas at other encoder phases say about the predictions (empty without replicas)."""
+    ranges = [r["factor_range"] for r in rows if r.get("factor_range") is not None and not r["fitted"]]
+    if not phases or not ranges:
+        return ""
+    widths = np.array([hi / lo - 1.0 for lo, hi in ranges])
+    fitted = next(r for r in rows if r["fitted"])
+    shown = ", ".join(f"{p:+.2g}" for p in phases)
+    return (f" Every fitted run was repeated with the encoders' count boundaries shifted by {shown} of a count "
+            f"(Assumptions.encoder_phase_counts): under the fitted latency the loop is chaotic, so where the counts "
+            f"fall moves a figure. Over the three phases a prediction's factor spans a median {np.median(widths):.0%} "
+            f"and at most {np.max(widths):.0%} of its smallest value; the fitted figure itself spans "
+            + (f"{fitted['factor_range'][1] / fitted['factor_range'][0] - 1.0:.1%}."
+               if fitted.get("factor_range") else "—."))
+
+
+def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
+    report.heading("The stepper's electrical model in the loop")
+    rows, out = [], {}
+    for controller in ("LQR", "SMC"):
+        base = find_run(runs["sensitivity"], "I", "translation", controller, BASELINE)
+        other = next((r for r in runs["motor"] if r.controller == controller and r.finished), None)
+        if base is None or other is None:
+            continue
+        change = other.metric("mse_x_m2") / base.metric("mse_x_m2") - 1
+        out[controller] = {"plant": other.plant, "mse_x_m2": other.metric("mse_x_m2"),
+                           "declared_mse_x_m2": base.metric("mse_x_m2"), "relative_change": change}
+        rows.append([controller, other.plant, _fmt(base.metric("mse_x_m2")), _fmt(other.metric("mse_x_m2")),
+                     f"{100 * change:.3g} %"])
+    report.paragraph(
+        "The d-q equations of the hybrid stepper (Eq. 23 with the derived sign of L N ω i_d; a-b and d-q agree under "
+        "rss6_pin.dynamics.motor.park) behind the same current loop, against the ideal current source, case I "
+        "translation "
+        "over the sensitivity window. With the printed K_m = 0.000455 the back-EMF is micro-volts: the "
+        "torque-source simplification holds at the paper's speeds if the difference below is small.")
+    report.table(["controller", "model", "declared x MSE [m²]", "x MSE with the other model [m²]", "change"], rows)
+    return out
+
+
+def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes],
+                  figures: dict[str, bytes], context: dict) -> dict:
+    """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set; returns tables.json.
+
+    ``figures`` holds the PNGs drawn beside the runs (:func:`run_figure` of each experiment's declared runs,
+    ``sensitivity.png``); the report shows those present (an experiment with a diverged run has none).
+    """
+    options = context["options"]
+    report = Report("rss6-pin: the paper's experiments on the exact plant, under declared assumptions")
+    report.paragraph(
+        f"Closed-loop simulation of the paper's four trajectories with its LQR (K = {list(LQR_GAIN)}) and SMC "
+        f"(λ = {SMC_LAMBDA_PER_S:g}, η = {SMC_ETA_NM:g}, F = {SMC_SWITCHING_GAIN_NM:g}) on the exact constrained "
+        f"dynamics, encoders of {ENCODER_COUNTS_PER_REV} counts/rev, backward-difference "
+        f"rates. 'declared': the assumptions below; 'fitted': the same with the fitted latency. Each table run covers "
+        f"{options.fraction:g} of a period"
+        + (" (--quick: a smoke run, not the reproduction)." if options.quick else "."))
+    report.scene("scene.html", "The simulated machine at home (a meshcat scene: drag to turn, scroll to zoom)")
+    _assumptions_section(report, options.assumptions)
+    rank = ranking(runs["table"], "declared") + ranking(runs["table"], "fitted")
+    _ranking_section(report, rank)
+    for case in CASES:
+        report.heading(f"Case {case} ({TABLE_NAME[case]})")
+        _side_by_side(report, runs["table"], case)
+        for kind in TRAJECTORIES:
+            if f"errors_case{case}_{kind}.png" in figures:
+                report.figure(f"errors_case{case}_{kind}.png", f"Case {case}, {kind}, declared assumptions")
+    sens = sensitivity_rows(runs["sensitivity"], options.assumptions)
+    _sensitivity_section(report, sens, figures)
+    preds = predictions(runs["table"], context["target"], runs.get("replica", []), context.get("replica_phases", ()))
+    fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
+    motor = _motor_section(report, runs)
+    _friction_and_speed(report, context["frequencies"], options.assumptions)
+    finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
+    tables = {
+        "assumptions": options.assumptions.to_dict(),
+        "assumption_reasons": {name: reason for name, _, reason, _ in options.assumptions.rows()},
+        "defaults_chosen_before_comparison": True, "quick": options.quick, "duration_fraction": options.fraction,
+        "design": dataclasses.asdict(options.design),
+        "runs": [r.to_dict() for r in _in_order(runs["table"])], "ranking": rank,
+        "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
+                        "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
+        "fit": fit, "predictions": preds, "motor_model": motor,
+        "replicas": {"encoder_phases_counts": list(context.get("replica_phases", ())),
+                     "runs": [r.to_dict() for r in _in_order(runs.get("replica", []))]},
+        "feasible_frequency": context["frequencies"],
+        "closure_residual_max_m": max(finished) if finished else None,
+    }
+    write_file_set(out, {"tables.json": json.dumps(tables, indent=2, default=_json_default) + "\n",
+                         **figures, **series, **report.files(),
+                         "scene.html": scene_html(options.design, design_label="the reproduction's design")})
+    return tables
+
+
+def _in_order(runs: list[RunResult]) -> list[RunResult]:
+    """Runs in a fixed order (plant, case, trajectory, controller), not the pool's order of completion."""
+    return sorted(runs, key=lambda r: (r.plant, r.case, r.trajectory, r.controller))
+
+
+def _json_default(value: object) -> object:
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _friction_and_speed(report: Report, frequencies: list[dict], assumptions: Assumptions) -> None:
+    report.heading("Coulomb friction, solved exactly")
+    report.paragraph(
+        "Where a run has Coulomb friction (the sensitivity's friction points), the friction torques of every plant "
+        "step solve the box-constrained QP of maximal dissipation min ½ h τᵀWτ + uᵀτ, |τ_i| ≤ τ_c, with proxsuite and "
+        "the step's exact motor-space inverse inertia W (read from the KKT factorisation of the constrained "
+        "dynamics), and their accelerations W τ_f are added exactly from that factorisation (the constrained "
+        "acceleration is affine in the torques): stick and slip as Coulomb's law says, checked "
+        "against a closed-form one-joint case in the tests.")
+    report.heading("How fast can the trajectories run?")
+    report.paragraph(
+        f"With the declared torque limit of {assumptions.torque_limit_nm:g} N·m, the exact feed-forward torque of "
+        "each path stays within the limit up to the frequency ω_max below (exact inverse dynamics along the path).")
+    rows = [[f["trajectory"], f"{f['payload_kg']:g}", f"{f['omega_max_rad_s']:.3g}",
+             f"{f['omega_max_rad_s'] / np.pi:.3g} π", f"{f['paper_omega_rad_s'] / np.pi:.3g} π"] for f in frequencies]
+    report.table(["trajectory", "payload [kg]", "ω_max [rad/s]", "ω_max", "paper's ω"], rows,
+                 "Highest frequency whose exact feed-forward torque stays within the torque limit")

@@ -1,0 +1,307 @@
+"""Design sweeps: vary :class:`~rss6_pin.Design` fields over ranges and compare the designs.
+
+A config file (TOML) names the fields and their ranges::
+
+    method = "lhs"          # "grid" (every combination) or "lhs" (seeded Latin hypercube, scipy.stats.qmc)
+    samples = 16            # lhs: number of designs
+    seed = 0                # lhs: seed of the hypercube
+    [base]                  # optional: fixed Design fields (default: the paper's design, or --design)
+    payload_mass = 0.2
+    [fields.r_p]            # a scalar field ...
+    range = [0.12, 0.17]
+    points = 3              # grid: values per field (default 3)
+    [fields."lambda_p[0]"]  # ... or one entry of a sequence field
+    range = [0.5, 0.6]
+    [metrics]               # optional overrides of the per-design settings
+    resolution_m = 0.005
+    task_box_m = [[-0.03, 0.03], [-0.03, 0.03], [-0.01, 0.01]]
+    task_resolution_m = 0.0025
+
+Per design (one chunk of the executor each): the workspace volume at R = I and its GCI (see
+:mod:`~rss6_pin.analysis.sweeps.workspace`), the worst condition number of J over the task box (offsets
+from home at R = I; inf if the box is not wholly reachable), and the peak static holding torque over
+the task box's corners and home (exact model, gravity and payload), and the largest model-error bound
+max_i F_i of the paper's decoupled model (the SMC's, Eq. 37) over the experiments' region
+(:func:`~rss6_pin.analysis.model_error.job.default_region`) with the coarse search of ``rss6 model-error --quick``,
+about a second a design (NaN where that region holds no reachable pose of the design).  A design that cannot be
+built (:class:`~rss6_pin.errors.DesignError`) or assembled is recorded with its status and reason, and the sweep
+goes on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import qmc
+
+from rss6_pin.analysis.model_error.bounds_search import compute_bounds
+from rss6_pin.analysis.model_error.error_region import (
+    SafetyFactors,
+    check_region,
+    default_region,
+    experiment_envelope,
+)
+from rss6_pin.analysis.model_error.search_settings import QUICK
+from rss6_pin.design import Design
+from rss6_pin.errors import DesignError, InvalidInputError, Rss6Error
+from rss6_pin.files import write_json_atomic
+from rss6_pin.kinematics.position import home_pose
+from rss6_pin.kinematics.rotations import rpy
+
+from .executor import LOCAL, Executor, Grid, check_memory, run_sweep
+from .workspace import (
+    BYTES_PER_POINT,
+    WorkspaceSettings,
+    pose_measures,
+    position_chunk,
+    position_grid,
+    torque_chunk,
+    workspace_measures,
+)
+
+METRICS = ("volume_m3", "gci", "worst_condition", "peak_holding_torque_nm", "task_box_reachable",
+           "model_error_f_max_nm")
+_FIELD_KEY = re.compile(r"^(?P<name>[a-z_0-9]+)(\[(?P<index>\d+)\])?$")
+
+
+@dataclass(frozen=True)
+class MetricSettings:
+    """Per-design grids: workspace step, task box (offsets from home [m]) and its step."""
+
+    resolution_m: float = 0.005
+    search_resolution_m: float = 0.02
+    task_box_m: tuple[tuple[float, float], ...] = ((-0.03, 0.03), (-0.03, 0.03), (-0.01, 0.01))
+    task_resolution_m: float = 0.0025
+
+
+QUICK_METRICS = MetricSettings(resolution_m=0.02, search_resolution_m=0.03, task_resolution_m=0.01)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A parsed design-sweep config: the base design, the varied fields and the design values."""
+
+    base: Design
+    fields: tuple[str, ...]
+    values: np.ndarray  # (designs, fields)
+    metrics: MetricSettings
+    source: dict
+
+
+def _field_setter(key: str):
+    """(name, index) of a config field key ``name`` or ``name[i]``, checked against Design's fields."""
+    match = _FIELD_KEY.match(key)
+    known = {f.name: f for f in dataclasses.fields(Design)}
+    if match is None or match["name"] not in known:
+        raise InvalidInputError(f"fields.{key}", key, f"is not a Design field; known: {sorted(known)}")
+    name, index = match["name"], match["index"]
+    sequence = isinstance(getattr(Design(), name), tuple)
+    if sequence != (index is not None):
+        rule = "is a sequence: vary one entry, name[i]" if sequence else "is a scalar: no [i]"
+        raise InvalidInputError(f"fields.{key}", key, rule)
+    if sequence and int(index) >= len(getattr(Design(), name)):
+        raise InvalidInputError(f"fields.{key}", key, f"index out of range (length {len(getattr(Design(), name))})")
+    return name, None if index is None else int(index)
+
+
+def apply_values(base: Design, fields: tuple[str, ...], values: np.ndarray) -> Design:
+    """The design ``base`` with ``fields`` set to ``values`` (DesignError if it cannot be built)."""
+    changes: dict[str, object] = {}
+    for key, value in zip(fields, values, strict=True):
+        name, index = _field_setter(key)
+        if index is None:
+            changes[name] = int(value) if name == "rotor_teeth" else float(value)
+        else:
+            entries = list(changes.get(name, getattr(base, name)))
+            entries[index] = float(value)
+            changes[name] = tuple(entries)
+    return dataclasses.replace(base, **changes)
+
+
+def _ranges(table: dict) -> tuple[tuple[str, ...], np.ndarray, list[int]]:
+    fields = table.get("fields")
+    if not isinstance(fields, dict) or not fields:
+        raise InvalidInputError("fields", fields, "the config must vary at least one field ([fields.NAME])")
+    names, ranges, points = [], [], []
+    for key, spec in fields.items():
+        _field_setter(key)
+        span = spec.get("range") if isinstance(spec, dict) else None
+        try:
+            lo, hi = (float(v) for v in span)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"fields.{key}.range", span, "must be [lo, hi]") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise InvalidInputError(f"fields.{key}.range", [lo, hi], "is empty or inverted: need finite lo < hi")
+        count = spec.get("points", 3)
+        if not isinstance(count, int) or isinstance(count, bool) or count < 2:
+            raise InvalidInputError(f"fields.{key}.points", count, "must be an integer >= 2")
+        names.append(key)
+        ranges.append((lo, hi))
+        points.append(count)
+    return tuple(names), np.array(ranges), points
+
+
+def design_values(table: dict) -> tuple[tuple[str, ...], np.ndarray]:
+    """The varied fields and one row of values per design, from a config table."""
+    names, ranges, points = _ranges(table)
+    method = table.get("method", "grid")
+    if method == "grid":
+        axes = [np.linspace(lo, hi, n) for (lo, hi), n in zip(ranges, points, strict=True)]
+        check_memory("designs (grid)", math.prod(points), 1e6)  # each design: ~1 MB of grids while it runs
+        return names, np.array(list(itertools.product(*axes)), dtype=float).reshape(-1, len(names))
+    if method == "lhs":
+        samples, seed = table.get("samples", 16), table.get("seed", 0)
+        if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
+            raise InvalidInputError("samples", samples, "must be an integer >= 1")
+        if not isinstance(seed, int) or isinstance(seed, bool):
+            raise InvalidInputError("seed", seed, "must be an integer")
+        unit = qmc.LatinHypercube(d=len(names), rng=np.random.default_rng(seed)).random(samples)
+        return names, qmc.scale(unit, ranges[:, 0], ranges[:, 1])
+    raise InvalidInputError("method", method, 'must be "grid" or "lhs"')
+
+
+def load_config(path: str | os.PathLike, base: Design | None = None) -> SweepConfig:
+    """Read and check a design-sweep config (see the module docstring)."""
+    try:
+        with open(path, "rb") as stream:
+            table = tomllib.load(stream)
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInputError("config", str(path), f"is not valid TOML: {exc}") from exc
+    known = {"method", "samples", "seed", "base", "fields", "metrics"}
+    for key in table:
+        if key not in known:
+            raise InvalidInputError(key, table[key], f"unknown key in {path}; known keys: {sorted(known)}")
+    base = base or Design.paper()
+    if "base" in table:
+        known_fields = {f.name for f in dataclasses.fields(Design)}
+        for key, value in table["base"].items():
+            if key not in known_fields:
+                raise InvalidInputError(f"base.{key}", value, f"is not a Design field; known: {sorted(known_fields)}")
+        base = dataclasses.replace(base, **table["base"])
+    metric_fields = {f.name for f in dataclasses.fields(MetricSettings)}
+    for key in table.get("metrics", {}):
+        if key not in metric_fields:
+            raise InvalidInputError(f"metrics.{key}", table["metrics"][key], f"unknown; known: {sorted(metric_fields)}")
+    metrics = dict(table.get("metrics", {}))
+    if "task_box_m" in metrics:
+        Grid.over("metrics.task_box_m", metrics["task_box_m"], 1.0)
+        metrics["task_box_m"] = tuple(tuple(float(v) for v in pair) for pair in metrics["task_box_m"])
+    fields, values = design_values(table)
+    return SweepConfig(base, fields, values, MetricSettings(**metrics), table)
+
+
+# ----------------------------------------------------------------------------- one design
+def design_metrics(design: Design, metrics: MetricSettings) -> dict[str, float]:
+    """The metrics of one design (see the module docstring); raises Rss6Error if it cannot assemble."""
+    identity = np.eye(3)
+    settings = WorkspaceSettings(resolution_m=metrics.resolution_m, search_resolution_m=metrics.search_resolution_m)
+    home = home_pose(design)[0]
+    grid = position_grid(design, identity, settings)
+    data = position_chunk(design, identity[None], grid, (0, grid.size))
+    workspace = workspace_measures(grid, data, data["reachable"], "m3")
+    task = Grid.over("metrics.task_box_m", metrics.task_box_m, metrics.task_resolution_m)
+    check_memory("metrics.task_box_m", task.size, BYTES_PER_POINT)
+    inside = pose_measures(design, home + task.points(), identity)
+    corners = np.array(list(itertools.product(*metrics.task_box_m)))
+    poses = np.concatenate([home[None], home + corners])
+    peak = torque_chunk(design, (poses, np.broadcast_to(rpy(0.0, 0.0, 0.0), (len(poses), 3, 3))))["peak_torque_nm"]
+    if not np.isfinite(peak[0]):
+        raise InvalidInputError("design", "home pose", "the exact model cannot assemble it")
+    reachable = bool(np.all(inside["reachable"]))
+    return {"volume_m3": workspace["volume_m3"], "gci": workspace.get("gci", math.nan),
+            "worst_condition": float(np.max(inside["condition"])) if reachable else math.inf,
+            "peak_holding_torque_nm": float(np.nanmax(peak)), "task_box_reachable": float(reachable),
+            "model_error_f_max_nm": model_error_bound(design)}
+
+
+@functools.cache
+def _experiments_region():
+    """The default model-error region (the experiments' envelope with the safety factors), made once."""
+    return default_region(SafetyFactors(), experiment_envelope())
+
+
+def model_error_bound(design: Design) -> float:
+    """max_i F_i [N·m] of the paper's decoupled model over the experiments' region, by the coarse search of
+    ``rss6 model-error --quick`` (seed 0); NaN if the region holds no reachable pose of ``design``."""
+    region = _experiments_region()
+    try:
+        check_region(design, region)
+    except InvalidInputError:
+        return math.nan
+    bounds = compute_bounds(design, region, ("paper",), QUICK, seed=0, progress=False).bounds[0]
+    return float(np.max(bounds.F_per_joint_nm))
+
+
+def design_chunk(config: SweepConfig, index: int) -> dict[str, np.ndarray]:
+    """Metrics, status and reason of design ``index`` (−1: the base design itself, e.g. the paper's)."""
+    values = {name: math.nan for name in METRICS}
+    try:
+        design = config.base if index < 0 else apply_values(config.base, config.fields, config.values[index])
+        values |= design_metrics(design, config.metrics)
+        status, reason = "ok", ""
+    except DesignError as exc:
+        status, reason = "invalid", str(exc)
+    except Rss6Error as exc:
+        status, reason = "not assembled", str(exc)
+    except (ValueError, RuntimeError, np.linalg.LinAlgError) as exc:  # Pinocchio's own failures
+        status, reason = "not assembled", f"{type(exc).__name__}: {exc}"
+    return {**{k: np.array(v) for k, v in values.items()}, "status": np.array(status), "reason": np.array(reason)}
+
+
+# ----------------------------------------------------------------------------- the sweep
+def pareto_front(volume: np.ndarray, torque: np.ndarray) -> np.ndarray:
+    """Mask of the designs not dominated in (larger volume, smaller peak torque); NaN never on the front."""
+    ok = np.isfinite(volume) & np.isfinite(torque)
+    front = np.zeros(len(volume), dtype=bool)
+    for k in np.flatnonzero(ok):
+        dominated = ok & (volume >= volume[k]) & (torque <= torque[k]) & ((volume > volume[k]) | (torque < torque[k]))
+        front[k] = not np.any(dominated)
+    return front
+
+
+def run_design_sweep(out: str | os.PathLike, config: SweepConfig, quick: bool = False,
+                     executor: Executor = LOCAL) -> dict[str, np.ndarray]:
+    """Evaluate every design of ``config`` and the base design; write DIR/designs.parquet and DIR/pareto.png.
+
+    Returns the table as a dict of columns.
+    """
+    from .outputs import write_design_outputs, write_index  # lazy: pyarrow, matplotlib
+
+    if quick and "metrics" not in config.source:
+        config = dataclasses.replace(config, metrics=QUICK_METRICS)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    indices = [*range(len(config.values)), -1]
+    fingerprint = {"base": {f.name: getattr(config.base, f.name) for f in dataclasses.fields(Design)},
+                   "fields": list(config.fields), "values": config.values.tolist(),
+                   "metrics": dataclasses.asdict(config.metrics)}
+    run = run_sweep(functools.partial(design_chunk, config), indices, out / "chunks" / "designs", fingerprint,
+                    executor, "design sweep")
+    columns = {name: np.stack([c[name] for c in run.chunks]) for name in (*METRICS, "status", "reason")}
+    values = np.concatenate([config.values, [[_base_value(config.base, key) for key in config.fields]]])
+    table = {"design": np.array(indices), **{key: values[:, k] for k, key in enumerate(config.fields)},
+             **columns, "is_paper": np.array([False] * len(config.values) + [config.base == Design.paper()])}
+    table["task_box_reachable"] = table["task_box_reachable"] == 1.0
+    table["pareto"] = pareto_front(table["volume_m3"], table["peak_holding_torque_nm"])
+    write_design_outputs(out, table, config.fields)
+    summary = {
+        "designs": len(indices), "ok": int(np.sum(table["status"] == "ok")), "fields": list(config.fields),
+        "metrics": dataclasses.asdict(config.metrics), "computed_chunks": run.computed, "reused_chunks": run.reused}
+    write_json_atomic(out / "summary.json", summary)
+    write_index(out, "Design sweep", {"sweep": summary}, ["pareto.png"], config.base)
+    return table
+
+
+def _base_value(base: Design, key: str) -> float:
+    name, index = _field_setter(key)
+    value = getattr(base, name)
+    return float(value if index is None else value[index])

@@ -1,0 +1,274 @@
+"""Files of the sweeps: Parquet tables written atomically, and PNG slices of gridded values.
+
+Tables go through pyarrow (one row group per chunk, so a grid of millions of points is never held
+as one table) to a temporary sibling that is renamed when complete.  Figures are rendered by the
+reports' back-end (:mod:`rss6_pin.analysis.figures`, 150 dpi) and written atomically, lengths in mm
+and angles in degrees.  (Not :func:`rss6_pin.files.write_file_set`: a sweep's folder also keeps its
+chunks, which a file set would replace.)
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+
+from rss6_pin.analysis.figures import DPI, png_bytes
+from rss6_pin.analysis.report import Report
+from rss6_pin.design import Design
+from rss6_pin.files import write_bytes_atomic, write_text_atomic
+from rss6_pin.kinematics.position import home_pose
+
+from .executor import Grid
+
+#: Rows per row group of points.parquet.
+ROWS_PER_GROUP = 1_000_000
+
+
+def write_parquet_atomic(path: Path, tables: Iterable[pa.Table]) -> Path:
+    """Write the row groups ``tables`` (one schema) to ``path`` through a temporary sibling and a rename."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    writer = None
+    try:
+        for table in tables:
+            writer = writer or pq.ParquetWriter(tmp, table.schema)
+            writer.write_table(table)
+        if writer is None:
+            raise ValueError(f"no rows to write to {path}")
+        writer.close()
+        writer = None
+        os.replace(tmp, path)
+    finally:
+        if writer is not None:
+            writer.close()
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+POINT_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable", "min_gamma_m2",
+                 "condition", "workspace")
+
+
+def _point_tables(kind: str, grid: Grid, coordinates, data: dict[str, np.ndarray]):
+    """Row groups of points.parquet; ``coordinates(points)`` maps grid points to (n, 6) [x y z roll pitch yaw]."""
+    for start in range(0, grid.size, ROWS_PER_GROUP):
+        rows = slice(start, min(start + ROWS_PER_GROUP, grid.size))
+        pose = coordinates(grid.points(rows.start, rows.stop))
+        condition = data["condition"][rows]
+        arrays = [pa.array(pose[:, k]) for k in range(6)] + [
+            pa.array(data["reachable"][rows]), pa.array(data["min_gamma_m2"][rows]),
+            pa.array(condition, mask=np.isnan(condition)), pa.array(np.full(len(condition), kind))]
+        yield pa.Table.from_arrays(arrays, names=list(POINT_COLUMNS))
+
+
+def write_workspace_points(path: Path, design: Design, settings, position: dict, orientation: dict) -> Path:
+    """DIR/points.parquet: one row per pose of the position and orientation grids (world frame, SI).
+
+    ``condition`` is null where the pose is out of reach; ``workspace`` says which grid the row is of.
+    """
+    home = home_pose(design)[0]
+    at = np.asarray(orientation["summary"]["position_m"])
+
+    def position_rows(offsets):
+        return np.concatenate([home + offsets, np.broadcast_to(settings.rotation_rpy_rad, offsets.shape)], axis=1)
+
+    def orientation_rows(angles):
+        return np.concatenate([np.broadcast_to(at, angles.shape), angles], axis=1)
+
+    def tables():
+        yield from _point_tables("position", position["grid"], position_rows, position["data"])
+        yield from _point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"])
+
+    return write_parquet_atomic(path, tables())
+
+
+# ----------------------------------------------------------------------------- slices
+@dataclass(frozen=True)
+class Panel:
+    """One slice of a gridded value: plane axes (i, j) of the grid, the index along the third axis."""
+
+    grid: Grid
+    values: np.ndarray
+    plane: tuple[int, int]
+    fixed_index: int
+    scale: tuple[float, float, float]
+    labels: tuple[str, str, str]
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def image(self) -> np.ndarray:
+        cube = self.values.reshape(self.grid.counts)
+        other = 3 - sum(self.plane)
+        taken = np.take(cube, self.fixed_index, axis=other)
+        return taken if self.plane[0] < self.plane[1] else taken.T
+
+    def title(self) -> str:
+        other = 3 - sum(self.plane)
+        value = (self.grid.lo[other] + self.fixed_index * self.grid.step[other] + self.offset[other])
+        name, unit = self.labels[other].rstrip("]").split(" [")
+        return f"{name} = {round(value * self.scale[other], 6):.4g} {unit}"
+
+
+def plot_panels(path: Path, panels: Sequence[Panel], colour_label: str, log: bool, title: str,
+                columns: int = 3) -> Path:
+    """A PNG of ``panels`` sharing one colour scale (unreachable or missing values left white).
+
+    With ``log`` the colours are log₁₀ of the values (plain tick labels: no mathtext, which is slow).
+    """
+    def shown(panel: Panel) -> np.ndarray:
+        image = panel.image()
+        if not log:
+            return np.where(np.isfinite(image), image, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(np.isfinite(image) & (image > 0), np.log10(image), np.nan)
+
+    images = [shown(p) for p in panels]
+    finite = np.concatenate([image[np.isfinite(image)].ravel() for image in images])
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    norm = Normalize(lo, max(hi, lo + 1e-12))
+    colour_label = f"log₁₀ {colour_label}" if log else colour_label
+    rows = -(-len(panels) // columns)
+    width, height = 4.2 * columns + 1.2, 3.6 * rows + 0.8
+    fig = Figure(figsize=(width, height), dpi=DPI)  # margins in inches, no layout engine (it is slow)
+    axes = fig.subplots(rows, columns, squeeze=False)
+    fig.subplots_adjust(left=0.75 / width, right=1 - 1.9 / width, bottom=0.55 / height, top=1 - 0.75 / height,
+                        wspace=0.3, hspace=0.4)
+    image = None
+    for ax, panel, data in zip(axes.ravel(), panels, images, strict=False):
+        i, j = panel.plane
+        grid = panel.grid
+        extent = [(grid.lo[k] + panel.offset[k] + d * grid.step[k] * (grid.counts[k] - 1)) * panel.scale[k]
+                  for k in (i, j) for d in (0, 1)]
+        image = ax.imshow(data.T, origin="lower", extent=extent, aspect="auto", norm=norm, cmap="viridis",
+                          interpolation="nearest")
+        ax.set_xlabel(panel.labels[i])
+        ax.set_ylabel(panel.labels[j])
+        ax.set_title(panel.title(), fontsize=9)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    fig.colorbar(image, cax=fig.add_axes((1 - 1.45 / width, 0.55 / height, 0.2 / width, 1 - 1.3 / height)),
+                 label=colour_label)
+    fig.suptitle(title, fontsize=10)
+    return write_bytes_atomic(path, png_bytes(fig))
+
+
+_XYZ_LABELS = ("x [mm]", "y [mm]", "z [mm]")
+_RPY_LABELS = ("roll [deg]", "pitch [deg]", "yaw [deg]")
+
+
+def _nearest_index(grid: Grid, axis: int, value: float) -> int:
+    return int(np.clip(np.round((value - grid.lo[axis]) / grid.step[axis]), 0, grid.counts[axis] - 1))
+
+
+def workspace_panels(position: tuple[Grid, np.ndarray], orientation: tuple[Grid, np.ndarray],
+                     home_m: np.ndarray, reachable_z: tuple[float, float], heights: int = 4) -> list[Panel]:
+    """x-y slices at ``heights`` heights over the reachable z range, x-z at y = home, roll-pitch at yaw 0."""
+    grid, values = position
+    offset = tuple(float(v) for v in home_m)
+    mm, deg = (1e3,) * 3, (180.0 / np.pi,) * 3
+    z_values = np.linspace(*reachable_z, heights + 2)[1:-1]
+    panels = [Panel(grid, values, (0, 1), _nearest_index(grid, 2, z), mm, _XYZ_LABELS, offset) for z in z_values]
+    panels.append(Panel(grid, values, (0, 2), _nearest_index(grid, 1, 0.0), mm, _XYZ_LABELS, offset))
+    rpy_grid, rpy_values = orientation
+    panels.append(Panel(rpy_grid, rpy_values, (0, 1), _nearest_index(rpy_grid, 2, 0.0), deg, _RPY_LABELS))
+    return panels
+
+
+def write_workspace_figures(out: Path, position: dict, orientation: dict) -> list[Path]:
+    """workspace_condition.png (κ on the fine grids) and workspace_torque.png (peak holding torque)."""
+    home = position["home_m"]
+    box = np.asarray(position["summary"]["bounding_box_m"])[2] - home[2]
+    paths = []
+    for name, pick, label, log in (
+        ("workspace_condition.png", lambda s: (s["grid"], s["data"]["condition"]),
+         "condition number κ of [J_v, J_ω / r_p]", True),
+        ("workspace_torque.png", lambda s: (s["torque"][0], s["torque"][2]),
+         "peak static holding torque max |τ_i| [N·m]", False),
+    ):
+        panels = workspace_panels(pick(position), pick(orientation), home, (box[0], box[1]))
+        rot = np.degrees(position["summary"]["rotation_rpy_rad"])
+        title = (f"Position workspace at rpy = ({rot[0]:.3g}, {rot[1]:.3g}, {rot[2]:.3g})° (x-y, x-z slices) "
+                 "and orientation workspace at its position (roll-pitch at yaw 0); white: out of reach")
+        paths.append(plot_panels(out / name, panels, label, log, title))
+    return paths
+
+
+def write_singularity_figures(out: Path, design: Design, maps: dict, nearest: dict) -> list[Path]:
+    """singularity_det_jq.png, singularity_det_jx.png, singularity_sigma_min.png over the three slices."""
+    home = tuple(float(v) for v in home_pose(design)[0])
+    mm, deg = (1e3,) * 3, (180.0 / np.pi,) * 3
+    layout = {"xy": ((0, 1), mm, _XYZ_LABELS, home), "xz": ((0, 2), mm, _XYZ_LABELS, home),
+              "rp": ((0, 1), deg, _RPY_LABELS, (0.0, 0.0, 0.0))}
+    paths = []
+    for key, name, label in (
+        ("det_jq", "singularity_det_jq.png", "|det J_q| [m¹²] (type I: zero on the Γ_i = 0 boundary)"),
+        ("det_jx", "singularity_det_jx.png", "|det J_x| [m⁹] (type II)"),
+        ("sigma_min_relative", "singularity_sigma_min.png", "σ_min / σ_max of J_x,h (type II)"),
+    ):
+        panels = [Panel(grid, np.abs(data[key]), layout[slice_name][0], 0, *layout[slice_name][1:])
+                  for slice_name, (grid, data) in maps.items()]
+        distance = nearest.get("weighted_distance_m")
+        where = "" if distance is None else f"; nearest type II at {distance * 1e3:.3g} mm (weighted) from home"
+        title = f"Singularity measures: x-y at home height and x-z (R = I), roll-pitch at home{where}"
+        paths.append(plot_panels(out / name, panels, label, True, title))
+    return paths
+
+
+def write_design_outputs(out: Path, table: dict[str, np.ndarray], fields: Sequence[str]) -> list[Path]:
+    """DIR/designs.parquet (one row per design) and DIR/pareto.png (volume against peak holding torque)."""
+    columns = {key: pa.array(value) for key, value in table.items()}
+    parquet = write_parquet_atomic(out / "designs.parquet", [pa.table(columns)])
+    ok = table["status"] == "ok"
+    fig = Figure(figsize=(7.5, 5.0), dpi=DPI, layout="constrained")
+    ax = fig.subplots()
+    volume_cm3 = table["volume_m3"] * 1e6
+    torque = table["peak_holding_torque_nm"]
+    points = ax.scatter(torque[ok], volume_cm3[ok], c=table["gci"][ok], cmap="viridis", s=28, label="designs")
+    fig.colorbar(points, ax=ax, label="GCI (global conditioning index)")
+    front = table["pareto"]
+    order = np.argsort(torque[front])
+    ax.plot(torque[front][order], volume_cm3[front][order], "k--", lw=1, label="Pareto front")
+    paper = table["is_paper"]
+    if np.any(paper & ok):
+        ax.plot(torque[paper], volume_cm3[paper], marker="*", ms=16, color="tab:red", ls="none",
+                label="the paper's design")
+    ax.set_xlabel("peak static holding torque over the task box [N·m]")
+    ax.set_ylabel("workspace volume at R = I [cm³]")
+    failed = int(np.count_nonzero(~ok))
+    ax.set_title(f"{int(np.count_nonzero(ok))} designs varying {', '.join(fields)}"
+                 + (f"; {failed} could not be built or assembled" if failed else ""), fontsize=9)
+    ax.legend(loc="best", fontsize=8)
+    return [parquet, write_bytes_atomic(out / "pareto.png", png_bytes(fig))]
+
+
+def write_index(out: Path, title: str, summary: dict, figures: list[str], design: Design) -> None:
+    """DIR/index.html (the summary's numbers as a table, every figure, an embedded scene) and DIR/scene.html."""
+    from rss6_pin.viz.viewer import scene_html  # lazy: meshcat's page assets
+
+    page = Report(title)
+    rows = [[f"{section} / {key}", _cell(value)] for section, entries in summary.items() if isinstance(entries, dict)
+            for key, value in entries.items() if isinstance(value, int | float | str | list) and _short(value)]
+    page.table(["quantity (SI units: m, rad, m³)", "value"], rows, "From summary.json")
+    for name in figures:
+        page.figure(name, name.removesuffix(".png").replace("_", " "))
+    page.scene("scene.html", "The design at home (a meshcat scene: drag to turn, scroll to zoom)")
+    write_text_atomic(out / "scene.html", scene_html(design, design_label="the swept design"))
+    write_text_atomic(out / "index.html", page.index_html("summary", other_files=("summary.json",), with_html=False))
+
+
+def _short(value: object) -> bool:
+    return not isinstance(value, list) or (len(value) <= 6 and all(not isinstance(v, list | dict) for v in value))
+
+
+def _cell(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list):
+        return ", ".join(_cell(v) for v in value)
+    return str(value)

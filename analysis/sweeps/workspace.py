@@ -1,0 +1,526 @@
+"""Workspaces of a 6-RSS design (Merlet's measures) and Gosselin's global conditioning index.
+
+Three workspaces (J.-P. Merlet, *Parallel Robots*, ch. 6), each a regular grid swept in chunks by
+:mod:`~rss6_pin.analysis.sweeps.executor`:
+
+- **position workspace** (constant orientation): the positions of the platform origin reachable at a
+  fixed rotation, every Γ_i ≥ 0 (Eq. 4), on a 3-D grid;
+- **orientation workspace**: the roll-pitch-yaw angles reachable at a fixed position (a grid of rpy
+  coordinates; its "volume" is in rad³ of those coordinates, not the Haar measure of SO(3));
+- **dexterous workspace**: the positions reachable at *every* orientation of a tilt cone (the platform
+  normal within ``tilt_rad`` of the world z axis, no torsion), checked on rings of the cone.
+
+Each grid first locates its reachable set on a coarse search grid and is then laid over that bounding
+box widened by one search step (a sliver thinner than the search step could be missed; the search step
+is recorded).  The condition number κ is that of the homogeneous Jacobian J_h = [J_v, J_ω / r_p]
+(Eq. 11, as :func:`rss6_pin.kinematics.jacobian.singularity_measures`), computed only for reachable poses; the
+global conditioning index is GCI = ∫_W κ⁻¹ dW / ∫_W dW (Gosselin & Angeles 1991), a grid mean.  The
+static holding torque (exact model: gravity and payload, :meth:`rss6_pin.dynamics.exact.ExactModel.gravity_torque`)
+costs milliseconds per pose, so it is computed on a coarser sub-grid (``torque_resolution_m``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rss6_pin.design import Design
+from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loads
+from rss6_pin.dynamics.motor import DEFAULT_TORQUE_LIMIT_NM
+from rss6_pin.errors import InvalidInputError, Rss6Error
+from rss6_pin.files import write_json_atomic
+from rss6_pin.kinematics.position import (
+    base_points,
+    home_pose,
+    input_link_tips,
+    inverse_kinematics_masked,
+    motor_axes,
+    platform_points,
+)
+from rss6_pin.kinematics.rotations import exp_so3, rpy
+
+from .executor import LOCAL, POSES_PER_CHUNK, Executor, Grid, SweepRun, check_memory, chunk_bounds, run_sweep
+
+#: Memory a grid point costs while a sweep runs [bytes]: its result (min Γ, κ, flag: 17 bytes) kept for
+#: the summary and figures, plus its share of the Parquet columns being written (9 columns).
+BYTES_PER_POINT = 96
+#: Poses per chunk of the holding-torque sweep (≈ 8 ms each on one core: a chunk of some seconds).
+TORQUE_POSES_PER_CHUNK = 200
+
+
+@dataclass(frozen=True)
+class WorkspaceSettings:
+    """What :func:`run_workspace` computes (SI: m, rad).
+
+    Parameters
+    ----------
+    rotation_rpy_rad : (roll, pitch, yaw)
+        Orientation of the position workspace.
+    resolution_m : float
+        Step of the position grid.
+    search_resolution_m : float
+        Step of the coarse grid that locates the position workspace first.
+    orientation_position_m : (x, y, z) or None
+        World position of the orientation workspace; None for the home position.
+    orientation_step_rad, orientation_search_step_rad : float
+        Steps of the rpy grid and of its coarse search (over ±π/2 in roll and pitch, ±π in yaw).
+    tilt_rad : float
+        Half-angle of the tilt cone of the dexterous workspace.
+    dexterous_resolution_m : float
+        Step of the dexterous grid (each point costs one Γ evaluation per cone orientation).
+    cone_rings, cone_azimuths : int
+        Orientations of the cone checked: rings at tilt k/``cone_rings`` × ``tilt_rad``, each with
+        ``cone_azimuths`` tilt directions, and the untilted one.
+    condition_limit : float or None
+        Filter: a pose is usable only if κ ≤ this limit.
+    torque_limit_nm : float or None
+        Filter: a pose is usable only if the peak holding torque of the nearest torque sample is ≤ this
+        (a sample out of reach or not assembled counts as over the limit).
+    motor_limit_nm : float
+        Motor torque limit the torque statistics are reported against (an assumption of
+        :mod:`rss6_pin.dynamics.motor`: the paper gives none).
+    torque_resolution_m, torque_step_rad : float
+        Steps of the sub-grids on which the holding torque is computed (position, orientation).
+    """
+
+    rotation_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    resolution_m: float = 0.001
+    search_resolution_m: float = 0.01
+    orientation_position_m: tuple[float, float, float] | None = None
+    orientation_step_rad: float = math.radians(1.0)
+    orientation_search_step_rad: float = math.radians(3.0)
+    tilt_rad: float = math.radians(10.0)
+    dexterous_resolution_m: float = 0.004
+    cone_rings: int = 3
+    cone_azimuths: int = 12
+    condition_limit: float | None = None
+    torque_limit_nm: float | None = None
+    motor_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM
+    torque_resolution_m: float = 0.02
+    torque_step_rad: float = math.radians(6.0)
+
+    def __post_init__(self) -> None:
+        for name in ("resolution_m", "search_resolution_m", "orientation_step_rad", "orientation_search_step_rad",
+                     "dexterous_resolution_m", "torque_resolution_m", "torque_step_rad", "motor_limit_nm"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InvalidInputError(name, value, "must be a finite number > 0")
+        if not (math.isfinite(self.tilt_rad) and 0.0 <= self.tilt_rad < math.pi / 2):
+            raise InvalidInputError("tilt_rad", self.tilt_rad, "must lie in [0, π/2)")
+        for name in ("condition_limit", "torque_limit_nm"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise InvalidInputError(name, value, "must be a finite number > 0 (or None: no filter)")
+        for name in ("cone_rings", "cone_azimuths"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 1:
+                raise InvalidInputError(name, getattr(self, name), "must be an integer >= 1")
+        if len(self.rotation_rpy_rad) != 3 or not all(math.isfinite(a) for a in self.rotation_rpy_rad):
+            raise InvalidInputError("rotation_rpy_rad", self.rotation_rpy_rad, "must be three finite angles")
+
+
+#: Full settings (1 mm, 1°), and the quick ones of ``--quick`` (a smoke run, under 30 s on 2 cores).
+FULL = WorkspaceSettings()
+QUICK = WorkspaceSettings(resolution_m=0.005, search_resolution_m=0.02, orientation_step_rad=math.radians(3.0),
+                          orientation_search_step_rad=math.radians(6.0), dexterous_resolution_m=0.01,
+                          cone_rings=2, cone_azimuths=8, torque_resolution_m=0.04, torque_step_rad=math.radians(10))
+
+
+# ----------------------------------------------------------------------------- per-pose kernels
+def homogeneous_jacobian(design: Design, position: np.ndarray, rotation: np.ndarray,
+                         theta: np.ndarray) -> np.ndarray:
+    """J_h = [J_v, J_ω / r_p] of Eq. (11) for reachable poses with known θ, shape (N, 6, 6).
+
+    ``rotation`` is one (3, 3) rotation for every pose or (N, 3, 3).
+    """
+    r_cb = platform_points(design) @ rotation.T if rotation.ndim == 2 else (
+        np.matmul(rotation[:, None], platform_points(design)[None, :, :, None])[..., 0])
+    tips = input_link_tips(design, theta)
+    r_ab = position[:, None, :] + r_cb - tips
+    # np.cross and a plain product-sum: on large batches faster than the core's small-stack einsum helpers.
+    diagonal = np.sum(motor_axes(design) * np.cross(tips - base_points(design), r_ab), axis=-1)
+    rows = np.concatenate([r_ab, np.cross(np.broadcast_to(r_cb, r_ab.shape), r_ab) / design.r_p], axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return rows / diagonal[..., None]
+
+
+#: Above this condition number κ is recomputed from the singular values (see :func:`condition_numbers`).
+EXACT_CONDITION_ABOVE = 100.0
+
+
+def condition_numbers(jac: np.ndarray) -> np.ndarray:
+    """2-norm condition numbers σ_max / σ_min of a stack of square matrices.
+
+    κ = √(λ_max / λ_min) of JᵀJ (symmetric eigenvalues: three times faster than the SVD on 6 × 6 stacks), whose
+    rounding error in λ_min is ~ε σ_max², so κ carries a relative error ~ε κ² (< 1e-11 for κ ≤ 100).  Where κ
+    exceeds :data:`EXACT_CONDITION_ABOVE` (a few per cent of a workspace, next to its singular boundaries) it is
+    recomputed from the singular values.  inf where σ_min = 0 or an entry is not finite (a leg exactly at
+    Γ_i = 0 has J_q,ii = 0: type I).
+    """
+    finite = np.all(np.isfinite(jac), axis=(-2, -1))
+    kappa = np.full(jac.shape[:-2], np.inf)
+    stack = jac[finite]
+    eig = np.linalg.eigvalsh(np.swapaxes(stack, -1, -2) @ stack)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fast = np.sqrt(eig[..., -1] / eig[..., 0])
+    redo = ~(fast <= EXACT_CONDITION_ABOVE)  # large, inf or NaN (λ_min ≤ 0 by rounding): exactly
+    if np.any(redo):
+        sigma = np.linalg.svd(stack[redo], compute_uv=False)
+        with np.errstate(divide="ignore"):
+            fast[redo] = sigma[..., 0] / sigma[..., -1]
+    kappa[finite] = fast
+    return kappa
+
+
+def pose_measures(design: Design, position: np.ndarray, rotation: np.ndarray,
+                  with_condition: bool = True) -> dict[str, np.ndarray]:
+    """min_i Γ_i [m²], reachability and κ (NaN where unreachable) of N poses, each of shape (N,)."""
+    theta, ok, gamma = inverse_kinematics_masked(design, position, rotation)
+    reachable = np.all(ok, axis=1)
+    result = {"min_gamma_m2": gamma.min(axis=1), "reachable": reachable}
+    if with_condition:
+        condition = np.full(len(position), np.nan)
+        if np.any(reachable):
+            rot = rotation if rotation.ndim == 2 else rotation[reachable]
+            jac = homogeneous_jacobian(design, position[reachable], rot, theta[reachable])
+            condition[reachable] = condition_numbers(jac)
+        result["condition"] = condition
+    return result
+
+
+# ----------------------------------------------------------------------------- chunk tasks
+def position_chunk(design: Design, rotations: np.ndarray, grid: Grid, bounds: tuple[int, int],
+                   with_condition: bool = True) -> dict[str, np.ndarray]:
+    """Measures of the positions ``grid`` points[start:stop] (offsets from home) at every rotation.
+
+    With several rotations (a dexterous check) a position counts as reachable only if it is at each
+    of them; each rotation is checked only at the positions that passed the ones before, so min Γ is
+    the minimum over the rotations checked (negative, but not the minimum over all, where one failed).
+    κ is then not computed.
+    """
+    position = home_pose(design)[0] + grid.points(*bounds)
+    if len(rotations) == 1:
+        return pose_measures(design, position, rotations[0], with_condition)
+    worst = np.full(len(position), np.inf)
+    alive = np.arange(len(position))
+    for rotation in rotations:
+        worst[alive] = np.minimum(worst[alive],
+                                  inverse_kinematics_masked(design, position[alive], rotation)[2].min(axis=1))
+        alive = alive[worst[alive] >= 0.0]
+    return {"min_gamma_m2": worst, "reachable": worst >= 0.0}
+
+
+def orientation_chunk(design: Design, position_m: np.ndarray, grid: Grid, bounds: tuple[int, int],
+                      with_condition: bool = True) -> dict[str, np.ndarray]:
+    """Measures of the rpy ``grid`` points[start:stop] at the world position ``position_m``."""
+    angles = grid.points(*bounds)
+    rotation = rpy(angles[:, 0], angles[:, 1], angles[:, 2])
+    return pose_measures(design, np.broadcast_to(position_m, (len(angles), 3)), rotation, with_condition)
+
+
+@functools.lru_cache(maxsize=4)
+def _exact_model(design: Design) -> ExactModel:
+    return ExactModel(design)
+
+
+def torque_chunk(design: Design, poses: tuple[np.ndarray, np.ndarray]) -> dict[str, np.ndarray]:
+    """Peak static holding torque max_i |τ_i| [N·m] and peak static joint loads of each pose (exact model).
+
+    The loads at rest (:func:`rss6_pin.dynamics.loads.static_loads`: gravity and payload) give the holding torques
+    (their motor torques) and, per quantity of :data:`rss6_pin.dynamics.loads.PEAK_QUANTITIES`, the largest over the six
+    legs (``peak_<quantity>``).  NaN where the pose is out of reach or the exact model cannot assemble it.
+    """
+    position, rotation = poses
+    _, ok, _ = inverse_kinematics_masked(design, position, rotation)
+    out = {f"peak_{name}": np.full(len(position), np.nan) for name in PEAK_QUANTITIES}
+    model = _exact_model(design)
+    for k in np.flatnonzero(np.all(ok, axis=1)):
+        try:
+            magnitudes = load_magnitudes(static_loads(model, position[k], rotation[k]))
+        except Rss6Error:
+            continue
+        for name, value in magnitudes.items():
+            out[f"peak_{name}"][k] = np.max(value)
+    return {"peak_torque_nm": out["peak_motor_torque_nm"], **out}
+
+
+# ----------------------------------------------------------------------------- grids
+def tilt_cone(tilt_rad: float, rings: int, azimuths: int) -> np.ndarray:
+    """Rotations of a tilt cone: the identity and ``rings`` × ``azimuths`` tilts, shape (M, 3, 3)."""
+    if tilt_rad == 0.0:
+        return np.eye(3)[None]
+    beta = tilt_rad * np.arange(1, rings + 1) / rings
+    phi = 2 * np.pi * np.arange(azimuths) / azimuths
+    b, f = np.meshgrid(beta, phi, indexing="ij")
+    axes = np.stack([-np.sin(f.ravel()), np.cos(f.ravel()), np.zeros(b.size)], axis=1) * b.ravel()[:, None]
+    return np.concatenate([np.eye(3)[None], exp_so3(axes)])
+
+
+def located_grid(field: str, reachable, search: Grid, step: float) -> Grid:
+    """The grid of ``step`` over the bounding box of the reachable points of ``search``, widened by a step.
+
+    ``reachable(points) -> bool array`` tests points of the search grid.
+
+    Raises
+    ------
+    InvalidInputError
+        If no point of the search grid is reachable.
+    """
+    points = search.points()
+    good = points[reachable(points)]
+    if not len(good):
+        raise InvalidInputError(field, search.to_dict(), "holds no reachable pose")
+    widen = np.asarray(search.step)
+    lo = np.maximum(good.min(axis=0) - widen, np.asarray(search.lo))
+    hi = np.minimum(good.max(axis=0) + widen, np.asarray(search.lo) + widen * (np.asarray(search.counts) - 1))
+    # Align the fine grid on the search grid's origin so that refining it nests the grids.
+    lo = np.asarray(search.lo) + np.floor((lo - np.asarray(search.lo)) / step + 1e-9) * step
+    return Grid.over(field, np.stack([lo, hi], axis=1), step)
+
+
+def position_search_grid(design: Design, step: float) -> Grid:
+    """Offsets from home that hold every reachable position: |B_i − O_i| ≤ l1 + l2 bounds each axis."""
+    reach = design.l1 + design.l2
+    return Grid.over("position search box", [[-reach, reach], [-reach, reach], [-design.z_home, reach]], step)
+
+
+def orientation_search_grid(step: float) -> Grid:
+    return Grid.over("orientation search box", [[-np.pi / 2, np.pi / 2]] * 2 + [[-np.pi, np.pi]], step)
+
+
+def position_grid(design: Design, rotation: np.ndarray, settings: WorkspaceSettings) -> Grid:
+    """The fine position grid (offsets from home [m]) over the workspace at ``rotation``."""
+    search = position_search_grid(design, settings.search_resolution_m)
+    check_memory("position search grid", search.size, BYTES_PER_POINT)
+    home = home_pose(design)[0]
+
+    def reachable(offsets):
+        return np.all(inverse_kinematics_masked(design, home + offsets, rotation)[1], axis=1)
+
+    grid = located_grid("position workspace", reachable, search, settings.resolution_m)
+    check_memory("position grid (resolution_m)", grid.size, BYTES_PER_POINT)
+    return grid
+
+
+def orientation_grid(design: Design, position_m: np.ndarray, settings: WorkspaceSettings) -> Grid:
+    """The fine rpy grid [rad] over the orientation workspace at ``position_m``."""
+    search = orientation_search_grid(settings.orientation_search_step_rad)
+    check_memory("orientation search grid", search.size, BYTES_PER_POINT)
+
+    def reachable(angles):
+        rotation = rpy(angles[:, 0], angles[:, 1], angles[:, 2])
+        return np.all(inverse_kinematics_masked(design, np.broadcast_to(position_m, (len(angles), 3)),
+                                                rotation)[1], axis=1)
+
+    grid = located_grid("orientation workspace", reachable, search, settings.orientation_step_rad)
+    check_memory("orientation grid (orientation_step_rad)", grid.size, BYTES_PER_POINT)
+    return grid
+
+
+def sub_grid(grid: Grid, step: float) -> tuple[Grid, np.ndarray]:
+    """Every s-th point of ``grid`` per axis (s = round(step / grid step) ≥ 1) and the strides s."""
+    stride = np.maximum(1, np.round(np.asarray(step) / np.asarray(grid.step))).astype(int)
+    counts = (np.asarray(grid.counts) - 1) // stride + 1
+    return Grid(grid.lo, tuple((np.asarray(grid.step) * stride).tolist()), tuple(int(c) for c in counts)), stride
+
+
+# ----------------------------------------------------------------------------- measures
+#: Grid points handled at once by the measures and the Parquet writer (bounded memory on large grids).
+BLOCK = 1_000_000
+
+
+def workspace_measures(grid: Grid, data: dict[str, np.ndarray], usable: np.ndarray, unit: str) -> dict:
+    """Volume, bounding box and GCI of a swept grid, and the largest ball and cube around 0 wholly usable.
+
+    The ball radius is the distance from the origin of the grid coordinates (home) to the nearest grid
+    point that is not usable (so exact to the grid step); the cube is axis-aligned, centred there, and
+    its half-width is the nearest such point in the ∞-norm.
+    """
+    cell = float(np.prod(grid.step))
+    reachable = data["reachable"]
+    cube = reachable.reshape(grid.counts)
+    box = []
+    for axis in range(len(grid.counts)):
+        present = np.flatnonzero(np.any(cube, axis=tuple(a for a in range(cube.ndim) if a != axis)))
+        box.append([float(grid.axis(axis)[present[0]]), float(grid.axis(axis)[present[-1]])] if present.size else None)
+    ball, half_width = math.inf, math.inf
+    for start, stop in chunk_bounds(grid.size, BLOCK):
+        outside = grid.points(start, stop)[~usable[start:stop]]
+        if len(outside):
+            ball = min(ball, float(np.linalg.norm(outside, axis=1).min()))
+            half_width = min(half_width, float(np.abs(outside).max(axis=1).min()))
+    result = {
+        f"volume_{unit}": float(np.count_nonzero(reachable) * cell),
+        f"usable_volume_{unit}": float(np.count_nonzero(usable) * cell),
+        "grid": grid.to_dict(),
+        "points": int(grid.size),
+        "reachable_points": int(np.count_nonzero(reachable)),
+        "bounding_box": box if box[0] is not None else None,
+        "largest_ball_radius": None if math.isinf(ball) else ball,
+        "largest_cube_half_width": None if math.isinf(half_width) else half_width,
+    }
+    if "condition" in data and np.any(reachable):
+        kappa = data["condition"][reachable]
+        result["gci"] = float(np.mean(1.0 / kappa))
+        result["condition_min"] = float(kappa.min())
+        result["condition_max"] = float(kappa.max())
+    return result
+
+
+def nearest_sample(grid: Grid, sub: Grid, stride: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """For each point of ``grid``, the value of the nearest point of its sub-grid ``sub``."""
+    result = np.empty(grid.size)
+    for start, stop in chunk_bounds(grid.size, BLOCK):
+        index = np.stack(np.unravel_index(np.arange(start, stop), grid.counts), axis=1)
+        nearest = np.minimum(np.round(index / stride).astype(int), np.asarray(sub.counts) - 1)
+        result[start:stop] = values[np.ravel_multi_index(tuple(nearest.T), sub.counts)]
+    return result
+
+
+def usable_mask(grid: Grid, data: dict[str, np.ndarray], settings: WorkspaceSettings,
+                torque: tuple[Grid, np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """Reachable, κ ≤ condition_limit and (nearest torque sample) ≤ torque_limit_nm, as asked."""
+    usable = data["reachable"].copy()
+    if settings.condition_limit is not None:
+        usable &= data["condition"] <= settings.condition_limit
+    if settings.torque_limit_nm is not None and torque is not None:
+        sub, stride, peak = torque
+        with np.errstate(invalid="ignore"):
+            usable &= nearest_sample(grid, sub, stride, peak) <= settings.torque_limit_nm
+    return usable
+
+
+# ----------------------------------------------------------------------------- sweeps
+def _pose_sweep(task, grid: Grid, directory: Path, fingerprint: dict, executor: Executor, label: str) -> SweepRun:
+    bounds = chunk_bounds(grid.size, POSES_PER_CHUNK)
+    return run_sweep(task, bounds, directory, {**fingerprint, "grid": grid.to_dict()}, executor, label)
+
+
+def _torque_sweep(design: Design, position: np.ndarray, rotation: np.ndarray, directory: Path,
+                  fingerprint: dict, executor: Executor, label: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    chunks = [(position[a:b], rotation[a:b]) for a, b in chunk_bounds(len(position), TORQUE_POSES_PER_CHUNK)]
+    run = run_sweep(functools.partial(torque_chunk, design), chunks, directory,
+                    {**fingerprint, "poses": len(position)}, executor, label)
+    joined = run.concatenated()
+    return joined["peak_torque_nm"], {name: joined[f"peak_{name}"] for name in PEAK_QUANTITIES}
+
+
+def _torque_measures(peak: np.ndarray, loads: dict[str, np.ndarray], settings: WorkspaceSettings,
+                     sub: Grid) -> dict:
+    finite = peak[np.isfinite(peak)]
+    return {
+        "peak_static_joint_loads": {f"{name}": float(np.nanmax(value)) if np.isfinite(value).any() else None
+                                    for name, value in loads.items()},
+        "torque_grid": sub.to_dict(),
+        "torque_points": int(finite.size),
+        "peak_holding_torque_nm": float(finite.max()) if finite.size else None,
+        "motor_limit_nm": settings.motor_limit_nm,
+        "fraction_under_motor_limit": float(np.mean(finite <= settings.motor_limit_nm)) if finite.size else None,
+        "torque_note": "exact model, gravity and payload at rest, on a sub-grid of the torque step; "
+                       "NaN where out of reach or not assembled",
+    }
+
+
+def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
+    """The constant-orientation position workspace; returns its summary and its arrays."""
+    rotation = rpy(*settings.rotation_rpy_rad)
+    grid = position_grid(design, rotation, settings)
+    base = {"design": _design_key(design), "rotation_rpy_rad": list(settings.rotation_rpy_rad)}
+    data = _pose_sweep(functools.partial(position_chunk, design, rotation[None], grid), grid,
+                       out / "chunks" / "position", base, executor, "position workspace").concatenated()
+    sub, stride = sub_grid(grid, settings.torque_resolution_m)
+    position = home_pose(design)[0] + sub.points()
+    peak, loads = _torque_sweep(design, position, np.broadcast_to(rotation, (len(position), 3, 3)),
+                                out / "chunks" / "position_torque", {**base, "grid": sub.to_dict()}, executor,
+                                "position holding torque")
+    usable = usable_mask(grid, data, settings, (sub, stride, peak))
+    measures = workspace_measures(grid, data, usable, "m3")
+    home = home_pose(design)[0]
+    box = measures.pop("bounding_box")
+    summary = {"rotation_rpy_rad": list(settings.rotation_rpy_rad), "volume_m3": measures.pop("volume_m3"),
+               "resolution_m": settings.resolution_m,
+               "bounding_box_m": None if box is None else (np.asarray(box) + home[:, None]).tolist(),
+               "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, loads, settings, sub)}
+    return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable,
+            "home_m": home}
+
+
+def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
+    """The orientation workspace at a position; returns its summary and its arrays."""
+    position = home_pose(design)[0] if settings.orientation_position_m is None else (
+        np.asarray(settings.orientation_position_m, dtype=float))
+    grid = orientation_grid(design, position, settings)
+    base = {"design": _design_key(design), "position_m": position.tolist()}
+    data = _pose_sweep(functools.partial(orientation_chunk, design, position, grid), grid,
+                       out / "chunks" / "orientation", base, executor, "orientation workspace").concatenated()
+    sub, stride = sub_grid(grid, settings.torque_step_rad)
+    angles = sub.points()
+    peak, loads = _torque_sweep(design, np.broadcast_to(position, (len(angles), 3)),
+                                rpy(angles[:, 0], angles[:, 1], angles[:, 2]), out / "chunks" / "orientation_torque",
+                                {**base, "grid": sub.to_dict()}, executor, "orientation holding torque")
+    usable = usable_mask(grid, data, settings, (sub, stride, peak))
+    measures = workspace_measures(grid, data, usable, "rad3")
+    box = measures.pop("bounding_box")
+    summary = {"position_m": position.tolist(), "volume_rad3": measures.pop("volume_rad3"),
+               "resolution_rad": settings.orientation_step_rad, "bounding_box_rpy_rad": box,
+               "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, loads, settings, sub),
+               "note": "volume in rad³ of roll-pitch-yaw coordinates (R = Rz(yaw) Ry(pitch) Rx(roll)); "
+                       "ball and cube around zero rotation"}
+    return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable}
+
+
+def sweep_dexterous(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
+    """The dexterous workspace over the tilt cone; returns its summary and its arrays."""
+    rotations = tilt_cone(settings.tilt_rad, settings.cone_rings, settings.cone_azimuths)
+    grid = position_grid(design, np.eye(3), dataclasses.replace(settings, resolution_m=settings.dexterous_resolution_m))
+    base = {"design": _design_key(design), "tilt_rad": settings.tilt_rad, "rings": settings.cone_rings,
+            "azimuths": settings.cone_azimuths}
+    data = _pose_sweep(functools.partial(position_chunk, design, rotations, grid), grid,
+                       out / "chunks" / "dexterous", base, executor, "dexterous workspace").concatenated()
+    measures = workspace_measures(grid, data, data["reachable"], "m3")
+    box = measures.pop("bounding_box")
+    home = home_pose(design)[0]
+    summary = {"tilt_rad": settings.tilt_rad, "orientations_checked": len(rotations),
+               "volume_m3": measures.pop("volume_m3"), "resolution_m": settings.dexterous_resolution_m,
+               "bounding_box_m": None if box is None else (np.asarray(box) + home[:, None]).tolist(), **measures}
+    return {"summary": summary, "grid": grid, "data": data}
+
+
+def _design_key(design: Design) -> dict:
+    return {f.name: getattr(design, f.name) for f in dataclasses.fields(design)}
+
+
+def run_workspace(out: str | os.PathLike, design: Design | None = None, settings: WorkspaceSettings = FULL,
+                  executor: Executor = LOCAL) -> dict:
+    """Sweep the three workspaces; write DIR/summary.json, DIR/points.parquet and the PNG slices.
+
+    Returns
+    -------
+    dict
+        The content of summary.json.
+    """
+    from .outputs import write_index, write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
+
+    design = design or Design.paper()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    position = sweep_position(design, settings, out, executor)
+    orientation = sweep_orientation(design, settings, out, executor)
+    dexterous = sweep_dexterous(design, settings, out, executor)
+    write_workspace_points(out / "points.parquet", design, settings, position, orientation)
+    figures = write_workspace_figures(out, position, orientation)
+    summary = {"position_workspace": position["summary"], "orientation_workspace": orientation["summary"],
+               "dexterous_workspace": dexterous["summary"],
+               "settings": {k: v for k, v in dataclasses.asdict(settings).items()},
+               "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
+    write_json_atomic(out / "summary.json", summary)
+    write_index(out, "Workspace of the 6-RSS design", summary, summary["figures"], design)
+    return summary

@@ -1,0 +1,5 @@
+"""The ``rss6`` command line."""
+
+from .app import main
+
+__all__ = ["main"]

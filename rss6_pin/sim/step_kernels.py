@@ -1,0 +1,73 @@
+"""Compiled per-step arithmetic of the simulator (Numba): the encoders, the plant's generalised forces and torque
+columns, the limits' check and the second-order step's update.
+
+Each kernel does, on the simulator's own buffers, what a NumPy expression in :mod:`rss6_pin.sim.simulation`
+would do in several calls on 6-vectors; the tests compare them with those references to rounding.  Compiled on
+first call and cached on disk (``@njit(cache=True)``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from rss6_pin.dynamics.motor_kernels import drive_kernel
+
+
+@njit(cache=True, error_model="numpy")
+def encoder_kernel(q, motor_q, noise_rad, resolution_rad, previous, sample_time_s, first, theta, measured, rate):
+    """The encoders of one sample (:func:`rss6_pin.sim.simulation.simulate`): θ = q[motor_q], the quantised reading
+    rint((θ + noise)/resolution)·resolution and its backward-difference rate (0 at the first sample)."""
+    for j in range(motor_q.shape[0]):
+        theta[j] = q[motor_q[j]]
+        measured[j] = np.rint((theta[j] + noise_rad[j]) / resolution_rad) * resolution_rad
+        rate[j] = 0.0 if first else (measured[j] - previous[j]) / sample_time_s
+
+
+@njit(cache=True, error_model="numpy")
+def plant_load_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, v, motor_v, viscous, extra_nm,
+                      previous_mean, first, tau_tree, rhs, motor_rows, weight, period_mean, out):
+    """Everything a plant step needs before its solve (:class:`rss6_pin.sim.simulation.Plant`), in one call.
+
+    The drive's step (:func:`drive_kernel` into ``out``, with the rotor speeds v[motor_v]); the generalised
+    forces tau_tree[motor_v] = τ̄ + extra − K_v θ̇ (:meth:`rss6_pin.dynamics.exact.ExactModel.constrained_acceleration`);
+    the ``"ab2"`` step's two torque columns in the solver's right-hand side, rows ``motor_rows``: τ̄ − τ̄_prev
+    (the jump since the previous step; 0 on the ``first``) and τ̃ − τ̄ (the position weighting's excess); and
+    period_mean += weight · τ̄ (the control period's mean torque, weight = 1 / substeps).
+    """
+    omega = np.empty(motor_v.shape[0])
+    for j in range(motor_v.shape[0]):
+        omega[j] = v[motor_v[j]]
+    drive_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, omega, out)
+    for j in range(motor_v.shape[0]):
+        mean = out[2, j]
+        tau_tree[motor_v[j]] = mean + extra_nm[j] - viscous * omega[j]
+        rhs[motor_rows[j], 0] = 0.0 if first else mean - previous_mean[j]
+        rhs[motor_rows[j], 1] = out[3, j] - mean
+        period_mean[j] += weight * mean
+
+
+@njit(cache=True, error_model="numpy")
+def within_limits_kernel(theta, theta_ref, command, max_error):
+    """True if every |θ − θ_d| <= max_error and every command is finite (NaN fails): a sample may go on."""
+    for j in range(theta.shape[0]):
+        if not (abs(theta[j] - theta_ref[j]) <= max_error and np.isfinite(command[j])):
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def second_order_step_kernel(a, response, previous_a, v, h, first, out):
+    """The update of :mod:`rss6_pin.sim.simulation`'s ``"ab2"`` step, per tree velocity.
+
+    ``response`` (nv, 2) holds W Δτ (the torque's jump since the previous step) and W (τ̃ − τ̄).  out[0] = the
+    smooth part's rate ḟ = (a − W Δτ − a_prev)/h (0 on the first step), out[1] = the configuration increment
+    h v + ½ h² (a + W (τ̃ − τ̄)) + ⅙ h³ ḟ, out[2] = the new velocity v + h a + ½ h² ḟ.
+    """
+    for j in range(a.shape[0]):
+        rate = 0.0 if first else (a[j] - response[j, 0] - previous_a[j]) / h
+        out[0, j] = rate
+        out[1, j] = h * v[j] + 0.5 * h * h * (a[j] + response[j, 1]) + h * h * h / 6.0 * rate
+        out[2, j] = v[j] + h * a[j] + 0.5 * h * h * rate
+
+
