@@ -8,11 +8,9 @@ import pytest
 
 from rss6_pin import Design
 from rss6_pin.analysis.sweeps import design as ds
-from rss6_pin.analysis.sweeps.executor import Executor
+from rss6_pin.analysis.executor import SERIAL
 from rss6_pin.cli.app import main
 from rss6_pin.errors import InvalidInputError
-
-SERIAL = Executor(workers=1, progress=False)
 
 
 def _config(tmp_path, text: str):
@@ -31,8 +29,8 @@ points = 2
 [fields.r_p]
 range = [0.135, 0.145]
 points = 2
-"""))
-    table = ds.run_design_sweep(tmp_path / "out", config, quick=True, executor=SERIAL)
+"""), ds.QUICK_METRICS)
+    table = ds.run_design_sweep(tmp_path / "out", None, config, SERIAL).table
     assert list(table["status"]) == ["invalid", "invalid", "ok", "ok", "ok"]
     assert "'l2'" in table["reason"][0] and table["reason"][2] == ""
     assert np.isnan(table["volume_m3"][0]) and np.all(table["volume_m3"][2:] > 0)
@@ -68,8 +66,8 @@ method = "grid"
 [fields.r_p]
 range = [0.135, 0.145]
 points = 2
-"""))
-    table = ds.run_design_sweep(tmp_path / "out", config, quick=True, executor=SERIAL)
+"""), ds.QUICK_METRICS)
+    table = ds.run_design_sweep(tmp_path / "out", None, config, SERIAL).table
     assert np.all(np.isfinite(table["model_error_f_max_nm"]))
     assert table["model_error_f_max_nm"][-1] == ds.model_error_bound(paper)  # the base row is the paper's design
     assert table["model_error_f_max_nm"][0] != table["model_error_f_max_nm"][1]

@@ -1,4 +1,5 @@
-"""The sweep executor: Dask gives the local pool's bytes, interrupted sweeps resume, bad input is refused."""
+"""The executor and the sweeps' chunks: Dask gives the local pool's bytes, interrupted sweeps resume, bad input is
+refused."""
 
 from __future__ import annotations
 
@@ -10,12 +11,14 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.analysis.sweeps import executor as sx
+from rss6_pin.analysis import executor as ex
+from rss6_pin.analysis.sweeps import chunks as sx
 from rss6_pin.analysis.sweeps import workspace as ws
+from rss6_pin.analysis.sweeps.grid import Grid
 from rss6_pin.errors import InvalidInputError
 
 DESIGN = Design.paper()
-GRID = sx.Grid.over("test grid", [[-0.06, 0.05], [-0.05, 0.05], [-0.03, 0.15]], 0.01)  # 2508 offsets
+GRID = Grid.over("test grid", [[-0.06, 0.05], [-0.05, 0.05], [-0.03, 0.15]], 0.01)  # 2508 offsets
 TASK = functools.partial(ws.position_chunk, DESIGN, np.eye(3)[None], GRID)
 CHUNKS = sx.chunk_bounds(GRID.size, 250)  # 11 chunks
 FINGERPRINT = {"grid": GRID.to_dict(), "what": "test"}
@@ -37,18 +40,18 @@ def test_grid_points_and_chunks() -> None:
 
 def test_dask_gives_the_same_bytes_as_the_local_pool(tmp_path) -> None:
     distributed = pytest.importorskip("distributed")  # a test dependency ([test] extra): never skipped in CI
-    local = sx.run_sweep(TASK, CHUNKS, tmp_path / "local", FINGERPRINT, sx.Executor(workers=2, progress=False))
+    local = sx.run_sweep(TASK, CHUNKS, tmp_path / "local", FINGERPRINT, ex.Executor(workers=2, progress=False))
     with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=False,
                                   protocol="tcp://", dashboard_address=None) as cluster:
         dask = sx.run_sweep(TASK, CHUNKS, tmp_path / "dask", FINGERPRINT,
-                            sx.Executor(scheduler=cluster.scheduler_address, progress=False))
+                            ex.Executor(scheduler=cluster.scheduler_address, progress=False))
     assert local.computed == dask.computed == len(CHUNKS)
     assert _chunk_bytes(tmp_path / "local") == _chunk_bytes(tmp_path / "dask")
     assert len(_chunk_bytes(tmp_path / "local")) == len(CHUNKS)
 
 
 def test_an_interrupted_sweep_resumes_with_only_the_missing_chunks(tmp_path, monkeypatch) -> None:
-    reference = sx.run_sweep(TASK, CHUNKS, tmp_path / "whole", FINGERPRINT, sx.Executor(workers=1, progress=False))
+    reference = sx.run_sweep(TASK, CHUNKS, tmp_path / "whole", FINGERPRINT, ex.Executor(workers=1, progress=False))
     written = []
     original = sx._write_chunk
 
@@ -60,25 +63,25 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_chunks(tmp_path, mon
 
     monkeypatch.setattr(sx, "_write_chunk", crash_after_three)
     with pytest.raises(KeyboardInterrupt):
-        sx.run_sweep(TASK, CHUNKS, tmp_path / "cut", FINGERPRINT, sx.Executor(workers=1, progress=False))
+        sx.run_sweep(TASK, CHUNKS, tmp_path / "cut", FINGERPRINT, ex.Executor(workers=1, progress=False))
     monkeypatch.setattr(sx, "_write_chunk", original)
     assert len(_chunk_bytes(tmp_path / "cut")) == 3
     assert not list((tmp_path / "cut" / "chunks").glob(".*"))  # no half-written file left behind
-    resumed = sx.run_sweep(TASK, CHUNKS, tmp_path / "cut", FINGERPRINT, sx.Executor(workers=2, progress=False))
+    resumed = sx.run_sweep(TASK, CHUNKS, tmp_path / "cut", FINGERPRINT, ex.Executor(workers=2, progress=False))
     assert (resumed.reused, resumed.computed) == (3, len(CHUNKS) - 3)
     assert _chunk_bytes(tmp_path / "cut") == _chunk_bytes(tmp_path / "whole")
     for key, value in reference.concatenated().items():
         np.testing.assert_array_equal(resumed.concatenated()[key], value)
-    again = sx.run_sweep(TASK, CHUNKS, tmp_path / "cut", FINGERPRINT, sx.Executor(workers=1, progress=False))
+    again = sx.run_sweep(TASK, CHUNKS, tmp_path / "cut", FINGERPRINT, ex.Executor(workers=1, progress=False))
     assert (again.reused, again.computed) == (len(CHUNKS), 0)
 
 
 def test_changed_arguments_never_mix_with_old_chunks(tmp_path) -> None:
-    sx.run_sweep(TASK, CHUNKS[:2], tmp_path, FINGERPRINT, sx.Executor(workers=1, progress=False))
+    sx.run_sweep(TASK, CHUNKS[:2], tmp_path, FINGERPRINT, ex.Executor(workers=1, progress=False))
     with pytest.raises(InvalidInputError, match=rf"other arguments \(chunks: 2 then, {len(CHUNKS)} now"):
-        sx.run_sweep(TASK, CHUNKS, tmp_path, FINGERPRINT, sx.Executor(workers=1, progress=False))
+        sx.run_sweep(TASK, CHUNKS, tmp_path, FINGERPRINT, ex.Executor(workers=1, progress=False))
     with pytest.raises(InvalidInputError, match="what: 'test' then, 'other' now"):
-        sx.run_sweep(TASK, CHUNKS[:2], tmp_path, {**FINGERPRINT, "what": "other"}, sx.Executor(workers=1))
+        sx.run_sweep(TASK, CHUNKS[:2], tmp_path, {**FINGERPRINT, "what": "other"}, ex.Executor(workers=1))
 
 
 def test_memory_estimate_refuses_an_absurd_grid() -> None:
@@ -97,14 +100,14 @@ def test_memory_estimate_refuses_an_absurd_grid() -> None:
 ])
 def test_empty_or_inverted_ranges_are_refused(ranges, match) -> None:
     with pytest.raises(InvalidInputError, match=match):
-        sx.Grid.over("box", ranges, 0.1)
+        Grid.over("box", ranges, 0.1)
 
 
 def test_bad_executor_options_are_refused() -> None:
     with pytest.raises(InvalidInputError, match="workers = 0"):
-        sx.Executor(workers=0)
+        ex.Executor(workers=0)
     with pytest.raises(InvalidInputError, match="scheduler"):
-        sx.Executor(scheduler=" ")
+        ex.Executor(scheduler=" ")
     with pytest.raises(InvalidInputError, match="count"):
         sx.chunk_bounds(0)
 
@@ -112,5 +115,5 @@ def test_bad_executor_options_are_refused() -> None:
 def test_an_unreachable_scheduler_fails_fast_with_a_clear_error(tmp_path) -> None:
     started = time.perf_counter()
     with pytest.raises(InvalidInputError, match=r"scheduler = 'tcp://127.0.0.1:9'.*cannot be reached within 2 s"):
-        sx.connect("tcp://127.0.0.1:9", timeout_s=2.0)
+        ex.connect("tcp://127.0.0.1:9", timeout_s=2.0)
     assert time.perf_counter() - started < 15.0  # the 2 s timeout plus Dask's start-up, not a hang

@@ -14,14 +14,14 @@ import numpy as np
 from rss6_pin import Design
 from rss6_pin.analysis.sweeps import singularity as ss
 from rss6_pin.analysis.sweeps import workspace as ws
-from rss6_pin.analysis.sweeps.executor import Executor, Grid
+from rss6_pin.analysis.executor import SERIAL
+from rss6_pin.analysis.sweeps.grid import Grid
 from rss6_pin.kinematics.jacobian import jacobian_x
 from rss6_pin.kinematics.position import gamma, home_pose
 from rss6_pin.kinematics.rotations import log_so3
 
 DESIGN = Design.paper()
 HOME = home_pose(DESIGN)[0]
-SERIAL = Executor(workers=1, progress=False)
 TINY = ss.SingularitySettings(map_resolution_m=0.01, map_step_rad=math.radians(4.0), starts=3, seed=0)
 HOMOGENEOUS = np.r_[np.ones(3), np.full(3, 1.0 / DESIGN.r_p)]
 
@@ -81,8 +81,11 @@ def test_maps_match_the_closed_form_of_det_jq() -> None:
 
 
 def test_run_singularity_writes_the_summary_and_maps(tmp_path) -> None:
-    ss.run_singularity(tmp_path, DESIGN, ss.SingularitySettings(**{**TINY.__dict__, "starts": 2}), SERIAL)
+    record = ss.run_singularity(tmp_path, DESIGN, ss.SingularitySettings(**{**TINY.__dict__, "starts": 2}), SERIAL)
     summary = json.loads((tmp_path / "summary.json").read_text())
+    assert all((tmp_path / name).is_file() for name in record.files)
+    assert record.free_ball_radius_m == summary["singularity_free_ball"]["radius_m"]
+    assert record.nearest_type_ii_distance_m == summary["nearest_type_ii"]["distance_m"]
     nearest = summary["nearest_type_ii"]
     assert set(nearest) >= {"position_m", "rotation", "sigma_min_relative", "distance_m", "distance_rad"}
     assert nearest["sigma_min_relative"] <= 1e-6

@@ -16,7 +16,8 @@ import pytest
 
 from rss6_pin import Design
 from rss6_pin.analysis.sweeps import workspace as ws
-from rss6_pin.analysis.sweeps.executor import Executor, Grid
+from rss6_pin.analysis.executor import SERIAL
+from rss6_pin.analysis.sweeps.grid import Grid
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
 from rss6_pin.kinematics.jacobian import singularity_measures
 from rss6_pin.kinematics.position import gamma, home_pose, inverse_kinematics, inverse_kinematics_masked
@@ -24,7 +25,6 @@ from rss6_pin.kinematics.rotations import rpy
 
 DESIGN = Design.paper()
 HOME = home_pose(DESIGN)[0]
-SERIAL = Executor(workers=1, progress=False)
 #: Coarse settings for tests: every grid a few thousand points.
 TINY = ws.WorkspaceSettings(resolution_m=0.01, search_resolution_m=0.02, orientation_step_rad=math.radians(4.0),
                             orientation_search_step_rad=math.radians(8.0), dexterous_resolution_m=0.02,
@@ -139,7 +139,9 @@ def test_dexterous_workspace_at_zero_tilt_is_the_position_workspace() -> None:
 def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     summary = ws.run_workspace(tmp_path, DESIGN, TINY, SERIAL)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
-    assert on_disk["position_workspace"]["volume_m3"] == summary["position_workspace"]["volume_m3"]
+    assert on_disk["position_workspace"]["volume_m3"] == summary.position_volume_m3
+    assert on_disk == json.loads(json.dumps(summary.record))
+    assert all((tmp_path / name).is_file() for name in summary.files) and summary.folder == tmp_path
     position = on_disk["position_workspace"]
     assert position["rotation_rpy_rad"] == [0.0, 0.0, 0.0] and position["resolution_m"] == TINY.resolution_m
     assert np.asarray(position["bounding_box_m"]).shape == (3, 2)

@@ -7,8 +7,8 @@ centres and centre plus seeded uniform draws), then SLSQP refinement with every 
 reachability Γ_k ≥ margin (Eq. 4) as a constraint, started from spread-out worst samples
 and from the samples whose leg is nearest its type I boundary (where J̇ ξ, and with it
 the worst case, grows), alternating with the exact twist supremum
-(:mod:`rss6_pin.analysis.model_error.pose_refinement`).  Refinements run in ``SearchSettings.workers``
-forked processes.  The reported F_i is the largest exact F_i(pose) found: an estimate of
+(:mod:`rss6_pin.analysis.model_error.pose_refinement`).  Refinements run on the job's
+:class:`~rss6_pin.analysis.executor.Executor`.  The reported F_i is the largest exact F_i(pose) found: an estimate of
 the true supremum from below that can only increase with more search, and that a larger
 region can only increase when the smaller region's worst poses are passed as
 ``warm_start`` (:func:`compute_bounds`).
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rss6_pin.analysis.executor import SERIAL, Executor
 from rss6_pin.design import Design
 from rss6_pin.dynamics.decoupled import VARIANTS
 from rss6_pin.errors import InvalidInputError
@@ -80,7 +81,7 @@ def compute_bounds(
     variants: Sequence[str] = VARIANTS,
     settings: SearchSettings = FULL,
     seed: int = 0,
-    progress: bool = False,
+    executor: Executor | None = None,
     warm_start: Sequence[Bounds] = (),
 ) -> SearchResult:
     """F_i = sup |Δf_i| over ``region`` for each decoupled variant (Eqs. 36-37); see the module docstring.
@@ -97,8 +98,9 @@ def compute_bounds(
         or your own.
     seed : int
         Seed of ``np.random.default_rng`` for the samples (recorded in the bounds).
-    progress : bool
-        Show tqdm progress bars (on stderr).
+    executor : Executor, optional
+        Where the refinements run, and whether progress bars show (default:
+        :data:`~rss6_pin.analysis.executor.SERIAL`, this process and no bars).
     warm_start : sequence of Bounds
         Earlier results whose worst-case poses (those inside ``region``) join the
         candidates: if ``region`` contains their region, F can then only be larger.
@@ -109,6 +111,7 @@ def compute_bounds(
         For an unknown variant or a region without a reachable pose, before any model is built.
     """
     started = time.perf_counter()
+    executor = executor or SERIAL
     variants = checked_variants(variants)
     check_seed(seed)
     check_region(design, region)
@@ -119,10 +122,10 @@ def compute_bounds(
         drawn = sample_poses(evaluator.design, region.box, settings.samples, rng, region.gamma_margin_m2)
         coords = np.vstack([coords, drawn])
     logger.info("dense stage: %d poses", len(coords))
-    samples = _dense_stage(evaluator, region, coords, rng, progress)
+    samples = _dense_stage(evaluator, region, coords, rng, executor.progress)
     previous = np.array([w.coordinates for b in warm_start for w in b.worst_cases]).reshape(-1, DOF)
     evaluated = _supremum_stage(evaluator, region, samples, _reachable_rows(design, region, previous), settings,
-                                progress)
+                                executor)
     runtime = time.perf_counter() - started
     bounds = tuple(
         _bounds_for_variant(evaluator, region, v, samples, evaluated, seed, settings, runtime)
@@ -209,7 +212,7 @@ def _reachable_rows(design: Design, region: ErrorRegion, coordinates: np.ndarray
     return coordinates[keep]
 
 
-def _supremum_stage(evaluator, region, samples, extra, settings, progress) -> list[PoseSupremum]:
+def _supremum_stage(evaluator, region, samples, extra, settings, executor) -> list[PoseSupremum]:
     """Exact per-pose suprema at the worst samples, then alternating pose refinement from spread-out starts."""
     n_var = len(evaluator.variants)
     starts = settings.refine_starts
@@ -224,9 +227,13 @@ def _supremum_stage(evaluator, region, samples, extra, settings, progress) -> li
     found_units = np.array([box_map.to_unit(e.coordinates) for e in evaluated])
     tasks = [(v, i, evaluated[k]) for v in range(n_var) for i in range(DOF)
              for k in _spread_top(np.array([e.value_nm[v, i] for e in evaluated]), found_units, starts)]
-    for found, states in run_refinements(evaluator, region, tasks, settings, progress):
+
+    def collect(_: int, result: tuple[list[PoseSupremum], int]) -> None:
+        found, states = result
         evaluated.extend(found)
         evaluator.exact_states += states
+
+    run_refinements(evaluator, region, tasks, settings, executor, collect)
     return evaluated
 
 

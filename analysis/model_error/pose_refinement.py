@@ -4,19 +4,19 @@ Each refinement maximises sup_{ξ̇, m} |Δf_i| over the pose at a fixed twist, 
 leg's reachability Γ_k ≥ margin (Eq. 4) as a constraint, so that it can slide along the
 margin surface where the worst cases lie, then recomputes the exact supremum over ξ
 there (:func:`~rss6_pin.analysis.model_error.error_terms.pose_supremum`), while the value grows.
-:func:`run_refinements` runs them in ``SearchSettings.workers`` forked processes.
+:func:`run_refinements` runs them on the job's :class:`~rss6_pin.analysis.executor.Executor`.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import minimize
-from tqdm import tqdm
 
-from rss6_pin.design import Design
+from rss6_pin.analysis.executor import Executor
 from rss6_pin.errors import Rss6Error
 from rss6_pin.kinematics.poses import PoseBox, gamma_margin, poses_from_coordinates
 from rss6_pin.kinematics.position import gamma
@@ -130,57 +130,45 @@ def _refine_from(
     return found
 
 
-#: The evaluator of a worker process (see :func:`run_refinements`).
-_WORKER: dict = {}
+#: The evaluators of this process by (design, payload range, variants): the caller's own, which forked workers
+#: inherit, or one built on first use (on a Dask worker).
+_EVALUATORS: dict[tuple, ErrorEvaluator] = {}
 
 
-def _init_worker(design: Design, payload_range_kg: tuple[float, float], variants: tuple[str, ...]) -> None:
-    _WORKER["evaluator"] = ErrorEvaluator(design, payload_range_kg, variants)
+def _evaluator_key(evaluator: ErrorEvaluator) -> tuple:
+    return evaluator.design, evaluator.payloads_kg, evaluator.variants
 
 
-def _refine_task(region: ErrorRegion, v: int, i: int, start: PoseSupremum, settings: SearchSettings):
-    evaluator = _WORKER["evaluator"]
+def _refine_task(key: tuple, task: tuple[ErrorRegion, int, int, PoseSupremum, SearchSettings]):
+    """One refinement and the exact states it used, which the caller counts (the evaluator's counter is restored)."""
+    region, v, i, start, settings = task
+    evaluator = _EVALUATORS.get(key)
+    if evaluator is None:
+        evaluator = _EVALUATORS[key] = ErrorEvaluator(*key)
     before = evaluator.exact_states
     found = _refine_from(evaluator, region, v, i, start, settings)
-    return found, evaluator.exact_states - before
+    used, evaluator.exact_states = evaluator.exact_states - before, before
+    return found, used
 
 
 def run_refinements(
     evaluator: ErrorEvaluator, region: ErrorRegion, tasks: Sequence[tuple[int, int, PoseSupremum]],
-    settings: SearchSettings, progress: bool,
-) -> Iterator[tuple[list[PoseSupremum], int]]:
-    """Yield (suprema found, exact states used) per (variant, joint, start) task, in ``settings.workers`` processes.
+    settings: SearchSettings, executor: Executor,
+    on_result: Callable[[int, tuple[list[PoseSupremum], int]], None],
+) -> None:
+    """``on_result(k, (suprema found, exact states used))`` per (variant, joint, start) task, as each finishes.
 
-    Workers are forked (``spawn`` would re-import the caller's main module, which a
-    script without a ``__main__`` guard cannot survive) and build their own models, an
-    ExactModel owning its Pinocchio data.  Where ``fork`` is not available the tasks run
-    in this process.
+    The tasks run on ``executor``: forked workers use the evaluator they inherit from this process (an
+    ExactModel owning its Pinocchio data, copied with the process), a Dask worker builds its own once.
     """
-    import multiprocessing
-
-    workers = min(settings.workers, len(tasks))
-    if "fork" not in multiprocessing.get_all_start_methods():
-        workers = 1
-    def bar() -> tqdm:
-        return tqdm(total=len(tasks), desc="refining worst cases", unit="start", disable=not progress, leave=False)
-
-    if workers <= 1:
-        with bar() as shown:
-            for v, i, start in tasks:
-                yield _refine_from(evaluator, region, v, i, start, settings), 0  # counted by ``evaluator`` itself
-                shown.update()
-        return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    context = multiprocessing.get_context("fork")
-    init = (evaluator.design, region.payload_mass_range_kg, evaluator.variants)
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=init) as pool:
-        # Submitting forks the workers: do it before any progress bar starts tqdm's monitor thread.
-        futures = [pool.submit(_refine_task, region, v, i, start, settings) for v, i, start in tasks]
-        with bar() as shown:
-            for future in as_completed(futures):
-                yield future.result()
-                shown.update()
+    key = _evaluator_key(evaluator)
+    _EVALUATORS.clear()
+    _EVALUATORS[key] = evaluator
+    try:
+        executor.map(functools.partial(_refine_task, key), [(region, v, i, start, settings) for v, i, start in tasks],
+                     on_result, "refining worst cases", unit="start")
+    finally:
+        _EVALUATORS.clear()
 
 
 def try_pose_supremum(evaluator: ErrorEvaluator, x: np.ndarray, region: ErrorRegion) -> PoseSupremum | None:

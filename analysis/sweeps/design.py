@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import qmc
 
+from rss6_pin.analysis.executor import Executor
 from rss6_pin.analysis.model_error.bounds_search import compute_bounds
 from rss6_pin.analysis.model_error.error_region import (
     SafetyFactors,
@@ -57,7 +58,8 @@ from rss6_pin.files import write_json_atomic
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy
 
-from .executor import LOCAL, Executor, Grid, check_memory, run_sweep
+from .chunks import check_memory, run_sweep
+from .grid import Grid
 from .workspace import (
     BYTES_PER_POINT,
     WorkspaceSettings,
@@ -87,14 +89,32 @@ QUICK_METRICS = MetricSettings(resolution_m=0.02, search_resolution_m=0.03, task
 
 
 @dataclass(frozen=True)
-class SweepConfig:
-    """A parsed design-sweep config: the base design, the varied fields and the design values."""
+class DesignSweepSettings:
+    """What :func:`run_design_sweep` evaluates, read from a config by :func:`load_config`.
 
-    base: Design
+    Parameters
+    ----------
+    fields : tuple of str
+        The varied fields (``name`` or ``name[i]``).
+    values : ndarray, shape (designs, fields)
+        One row of field values per design.
+    metrics : MetricSettings
+        The per-design grids.
+    base_fields : dict
+        The config's ``[base]`` table: fixed Design fields set on the job's design before the varied ones.
+    source : dict
+        The config as read.
+    """
+
     fields: tuple[str, ...]
-    values: np.ndarray  # (designs, fields)
+    values: np.ndarray
     metrics: MetricSettings
+    base_fields: dict
     source: dict
+
+    def base(self, design: Design) -> Design:
+        """``design`` with the config's ``[base]`` fields."""
+        return dataclasses.replace(design, **self.base_fields)
 
 
 def _field_setter(key: str):
@@ -169,8 +189,12 @@ def design_values(table: dict) -> tuple[tuple[str, ...], np.ndarray]:
     raise InvalidInputError("method", method, 'must be "grid" or "lhs"')
 
 
-def load_config(path: str | os.PathLike, base: Design | None = None) -> SweepConfig:
-    """Read and check a design-sweep config (see the module docstring)."""
+def load_config(path: str | os.PathLike, metrics: MetricSettings | None = None) -> DesignSweepSettings:
+    """Read and check a design-sweep config (see the module docstring).
+
+    ``metrics`` are the per-design grids where the config has no ``[metrics]`` table (default
+    :class:`MetricSettings`; :data:`QUICK_METRICS` is the quick preset).
+    """
     try:
         with open(path, "rb") as stream:
             table = tomllib.load(stream)
@@ -180,23 +204,21 @@ def load_config(path: str | os.PathLike, base: Design | None = None) -> SweepCon
     for key in table:
         if key not in known:
             raise InvalidInputError(key, table[key], f"unknown key in {path}; known keys: {sorted(known)}")
-    base = base or Design.paper()
-    if "base" in table:
-        known_fields = {f.name for f in dataclasses.fields(Design)}
-        for key, value in table["base"].items():
-            if key not in known_fields:
-                raise InvalidInputError(f"base.{key}", value, f"is not a Design field; known: {sorted(known_fields)}")
-        base = dataclasses.replace(base, **table["base"])
+    known_fields = {f.name for f in dataclasses.fields(Design)}
+    for key, value in table.get("base", {}).items():
+        if key not in known_fields:
+            raise InvalidInputError(f"base.{key}", value, f"is not a Design field; known: {sorted(known_fields)}")
     metric_fields = {f.name for f in dataclasses.fields(MetricSettings)}
     for key in table.get("metrics", {}):
         if key not in metric_fields:
             raise InvalidInputError(f"metrics.{key}", table["metrics"][key], f"unknown; known: {sorted(metric_fields)}")
-    metrics = dict(table.get("metrics", {}))
-    if "task_box_m" in metrics:
-        Grid.over("metrics.task_box_m", metrics["task_box_m"], 1.0)
-        metrics["task_box_m"] = tuple(tuple(float(v) for v in pair) for pair in metrics["task_box_m"])
+    given = dict(table.get("metrics", {}))
+    if "task_box_m" in given:
+        Grid.over("metrics.task_box_m", given["task_box_m"], 1.0)
+        given["task_box_m"] = tuple(tuple(float(v) for v in pair) for pair in given["task_box_m"])
     fields, values = design_values(table)
-    return SweepConfig(base, fields, values, MetricSettings(**metrics), table)
+    chosen = MetricSettings(**given) if "metrics" in table or metrics is None else metrics
+    return DesignSweepSettings(fields, values, chosen, dict(table.get("base", {})), table)
 
 
 # ----------------------------------------------------------------------------- one design
@@ -237,16 +259,16 @@ def model_error_bound(design: Design) -> float:
         check_region(design, region)
     except InvalidInputError:
         return math.nan
-    bounds = compute_bounds(design, region, ("paper",), QUICK, seed=0, progress=False).bounds[0]
+    bounds = compute_bounds(design, region, ("paper",), QUICK, seed=0).bounds[0]
     return float(np.max(bounds.F_per_joint_nm))
 
 
-def design_chunk(config: SweepConfig, index: int) -> dict[str, np.ndarray]:
+def design_chunk(base: Design, settings: DesignSweepSettings, index: int) -> dict[str, np.ndarray]:
     """Metrics, status and reason of design ``index`` (−1: the base design itself, e.g. the paper's)."""
     values = {name: math.nan for name in METRICS}
     try:
-        design = config.base if index < 0 else apply_values(config.base, config.fields, config.values[index])
-        values |= design_metrics(design, config.metrics)
+        design = base if index < 0 else apply_values(base, settings.fields, settings.values[index])
+        values |= design_metrics(design, settings.metrics)
         status, reason = "ok", ""
     except DesignError as exc:
         status, reason = "invalid", str(exc)
@@ -268,37 +290,59 @@ def pareto_front(volume: np.ndarray, torque: np.ndarray) -> np.ndarray:
     return front
 
 
-def run_design_sweep(out: str | os.PathLike, config: SweepConfig, quick: bool = False,
-                     executor: Executor = LOCAL) -> dict[str, np.ndarray]:
-    """Evaluate every design of ``config`` and the base design; write DIR/designs.parquet and DIR/pareto.png.
+@dataclass(frozen=True)
+class DesignSweepSummary:
+    """What :func:`run_design_sweep` wrote into ``folder``, its counts and its table (one entry per design).
 
-    Returns the table as a dict of columns.
+    ``table`` holds the columns of ``designs.parquet``; ``pareto`` the indices (``design`` column) of the designs
+    on the volume-torque front.
+    """
+
+    folder: Path
+    files: tuple[str, ...]
+    designs: int
+    ok: int
+    pareto: tuple[int, ...]
+    computed_chunks: int
+    reused_chunks: int
+    table: dict[str, np.ndarray]
+
+
+def run_design_sweep(out: str | os.PathLike, design: Design | None = None, settings: DesignSweepSettings | None = None,
+                     executor: Executor | None = None) -> DesignSweepSummary:
+    """Evaluate every design of ``settings`` and the base design (``design`` with the config's ``[base]``).
+
+    Writes DIR/designs.parquet, DIR/pareto.png, DIR/summary.json and DIR/index.html; ``executor`` runs the
+    designs (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
     """
     from .outputs import write_design_outputs, write_index  # lazy: pyarrow, matplotlib
 
-    if quick and "metrics" not in config.source:
-        config = dataclasses.replace(config, metrics=QUICK_METRICS)
+    if settings is None:
+        raise InvalidInputError("settings", None, "a design sweep needs its config: load_config(path)")
+    base = settings.base(design or Design.paper())
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    indices = [*range(len(config.values)), -1]
-    fingerprint = {"base": {f.name: getattr(config.base, f.name) for f in dataclasses.fields(Design)},
-                   "fields": list(config.fields), "values": config.values.tolist(),
-                   "metrics": dataclasses.asdict(config.metrics)}
-    run = run_sweep(functools.partial(design_chunk, config), indices, out / "chunks" / "designs", fingerprint,
+    indices = [*range(len(settings.values)), -1]
+    fingerprint = {"base": {f.name: getattr(base, f.name) for f in dataclasses.fields(Design)},
+                   "fields": list(settings.fields), "values": settings.values.tolist(),
+                   "metrics": dataclasses.asdict(settings.metrics)}
+    run = run_sweep(functools.partial(design_chunk, base, settings), indices, out / "chunks" / "designs", fingerprint,
                     executor, "design sweep")
     columns = {name: np.stack([c[name] for c in run.chunks]) for name in (*METRICS, "status", "reason")}
-    values = np.concatenate([config.values, [[_base_value(config.base, key) for key in config.fields]]])
-    table = {"design": np.array(indices), **{key: values[:, k] for k, key in enumerate(config.fields)},
-             **columns, "is_paper": np.array([False] * len(config.values) + [config.base == Design.paper()])}
+    values = np.concatenate([settings.values, [[_base_value(base, key) for key in settings.fields]]])
+    table = {"design": np.array(indices), **{key: values[:, k] for k, key in enumerate(settings.fields)},
+             **columns, "is_paper": np.array([False] * len(settings.values) + [base == Design.paper()])}
     table["task_box_reachable"] = table["task_box_reachable"] == 1.0
     table["pareto"] = pareto_front(table["volume_m3"], table["peak_holding_torque_nm"])
-    write_design_outputs(out, table, config.fields)
+    write_design_outputs(out, table, settings.fields)
     summary = {
-        "designs": len(indices), "ok": int(np.sum(table["status"] == "ok")), "fields": list(config.fields),
-        "metrics": dataclasses.asdict(config.metrics), "computed_chunks": run.computed, "reused_chunks": run.reused}
+        "designs": len(indices), "ok": int(np.sum(table["status"] == "ok")), "fields": list(settings.fields),
+        "metrics": dataclasses.asdict(settings.metrics), "computed_chunks": run.computed, "reused_chunks": run.reused}
     write_json_atomic(out / "summary.json", summary)
-    write_index(out, "Design sweep", {"sweep": summary}, ["pareto.png"], config.base)
-    return table
+    write_index(out, "Design sweep", {"sweep": summary}, ["pareto.png"], base)
+    files = ("designs.parquet", "pareto.png", "summary.json", "index.html", "scene.html")
+    pareto = tuple(int(k) for k in table["design"][table["pareto"]])
+    return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, run.computed, run.reused, table)
 
 
 def _base_value(base: Design, key: str) -> float:

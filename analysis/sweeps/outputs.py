@@ -3,8 +3,8 @@
 Tables go through pyarrow (one row group per chunk, so a grid of millions of points is never held
 as one table) to a temporary sibling that is renamed when complete.  Figures are rendered by the
 reports' back-end (:mod:`rss6_pin.analysis.figures`, 150 dpi) and written atomically, lengths in mm
-and angles in degrees.  (Not :func:`rss6_pin.files.write_file_set`: a sweep's folder also keeps its
-chunks, which a file set would replace.)
+and angles in degrees.  Each file is replaced on its own (not as a :func:`rss6_pin.files.write_file_set`): a
+sweep's folder also keeps its chunks, which a file set would replace.
 """
 
 from __future__ import annotations
@@ -23,17 +23,24 @@ from matplotlib.figure import Figure
 from rss6_pin.analysis.figures import DPI, png_bytes
 from rss6_pin.analysis.report import Report
 from rss6_pin.design import Design
+from rss6_pin.errors import OutputError
 from rss6_pin.files import write_bytes_atomic, write_text_atomic
 from rss6_pin.kinematics.position import home_pose
 
-from .executor import Grid
+from .grid import Grid
 
 #: Rows per row group of points.parquet.
 ROWS_PER_GROUP = 1_000_000
 
 
 def write_parquet_atomic(path: Path, tables: Iterable[pa.Table]) -> Path:
-    """Write the row groups ``tables`` (one schema) to ``path`` through a temporary sibling and a rename."""
+    """Write the row groups ``tables`` (one schema) to ``path`` through a temporary sibling and a rename.
+
+    Raises
+    ------
+    OutputError
+        If ``tables`` yields no row group (nothing is written).
+    """
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     writer = None
     try:
@@ -41,7 +48,7 @@ def write_parquet_atomic(path: Path, tables: Iterable[pa.Table]) -> Path:
             writer = writer or pq.ParquetWriter(tmp, table.schema)
             writer.write_table(table)
         if writer is None:
-            raise ValueError(f"no rows to write to {path}")
+            raise OutputError(str(path), "no rows", "a Parquet file needs at least one row group")
         writer.close()
         writer = None
         os.replace(tmp, path)

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq, minimize
 
+from rss6_pin.analysis.executor import Executor
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import write_json_atomic
@@ -36,7 +37,8 @@ from rss6_pin.kinematics.jacobian import jacobian_x, singularity_measures
 from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy, rpy_from_matrix
 
-from .executor import LOCAL, POSES_PER_CHUNK, Executor, Grid, chunk_bounds, run_sweep
+from .chunks import POSES_PER_CHUNK, chunk_bounds, run_sweep
+from .grid import Grid
 
 #: A found type II pose is accepted when |s| = σ_min / σ_max of J_x,h is at most this (rounding of a
 #: 6 × 6 SVD is ~1e-16 relative, so 1e-12 leaves room for the Newton polish to stop short).
@@ -314,9 +316,30 @@ def _design_key(design: Design) -> dict:
     return {f.name: getattr(design, f.name) for f in dataclasses.fields(design)}
 
 
+@dataclass(frozen=True)
+class SingularitySummary:
+    """What :func:`run_singularity` wrote into ``folder`` and its headline numbers (None where nothing was found).
+
+    ``record`` is the content of ``summary.json``.
+    """
+
+    folder: Path
+    files: tuple[str, ...]
+    starts: int
+    nearest_type_ii_distance_m: float | None
+    nearest_type_ii_distance_rad: float | None
+    nearest_type_ii_sigma_min_relative: float | None
+    free_ball_radius_m: float | None
+    free_ball_limited_by: str | None
+    record: dict
+
+
 def run_singularity(out: str | os.PathLike, design: Design | None = None, settings: SingularitySettings = FULL,
-                    executor: Executor = LOCAL) -> dict:
-    """Maps, the nearest type II singularity and the singularity-free ball; writes DIR/summary.json and PNGs."""
+                    executor: Executor | None = None) -> SingularitySummary:
+    """Maps, the nearest type II singularity and the singularity-free ball; writes DIR/summary.json, PNGs, index.html.
+
+    ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
+    """
     from .outputs import write_index, write_singularity_figures  # lazy: matplotlib
 
     design = design or Design.paper()
@@ -348,7 +371,11 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
     summary["runtime_s"] = time.perf_counter() - started
     write_json_atomic(out / "summary.json", summary)
     write_index(out, "Singularities of the 6-RSS design", summary, summary["figures"], design)
-    return summary
+    ball = summary["singularity_free_ball"]
+    return SingularitySummary(
+        out, ("summary.json", *summary["figures"], "index.html", "scene.html"), settings.starts,
+        nearest.get("distance_m"), nearest.get("distance_rad"), nearest.get("residual"), ball["radius_m"],
+        ball["limited_by"], summary)
 
 
 def _ball(searches: dict) -> dict:

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rss6_pin.analysis.executor import Executor
 from rss6_pin.design import Design
 from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loads
@@ -47,7 +48,8 @@ from rss6_pin.kinematics.position import (
 )
 from rss6_pin.kinematics.rotations import exp_so3, rpy
 
-from .executor import LOCAL, POSES_PER_CHUNK, Executor, Grid, SweepRun, check_memory, chunk_bounds, run_sweep
+from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, run_sweep
+from .grid import Grid
 
 #: Memory a grid point costs while a sweep runs [bytes]: its result (min Γ, κ, flag: 17 bytes) kept for
 #: the summary and figures, plus its share of the Parquet columns being written (9 columns).
@@ -497,14 +499,28 @@ def _design_key(design: Design) -> dict:
     return {f.name: getattr(design, f.name) for f in dataclasses.fields(design)}
 
 
-def run_workspace(out: str | os.PathLike, design: Design | None = None, settings: WorkspaceSettings = FULL,
-                  executor: Executor = LOCAL) -> dict:
-    """Sweep the three workspaces; write DIR/summary.json, DIR/points.parquet and the PNG slices.
+@dataclass(frozen=True)
+class WorkspaceSummary:
+    """What :func:`run_workspace` wrote into ``folder`` and its headline numbers (SI; GCI None without a pose).
 
-    Returns
-    -------
-    dict
-        The content of summary.json.
+    ``record`` is the content of ``summary.json``.
+    """
+
+    folder: Path
+    files: tuple[str, ...]
+    position_volume_m3: float
+    position_gci: float | None
+    orientation_volume_rad3: float
+    orientation_gci: float | None
+    dexterous_volume_m3: float
+    record: dict
+
+
+def run_workspace(out: str | os.PathLike, design: Design | None = None, settings: WorkspaceSettings = FULL,
+                  executor: Executor | None = None) -> WorkspaceSummary:
+    """Sweep the three workspaces; write DIR/summary.json, DIR/points.parquet, the PNG slices and DIR/index.html.
+
+    ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
     """
     from .outputs import write_index, write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
 
@@ -523,4 +539,7 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
                "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
     write_json_atomic(out / "summary.json", summary)
     write_index(out, "Workspace of the 6-RSS design", summary, summary["figures"], design)
-    return summary
+    return WorkspaceSummary(
+        out, ("summary.json", "points.parquet", *summary["figures"], "index.html", "scene.html"),
+        position["summary"]["volume_m3"], position["summary"]["gci"], orientation["summary"]["volume_rad3"],
+        orientation["summary"]["gci"], dexterous["summary"]["volume_m3"], summary)

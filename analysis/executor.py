@@ -1,0 +1,233 @@
+"""The one executor of the jobs: a local process pool or a Dask cluster, with progress and a clean stop.
+
+Every parallel part of a job (the sweeps' chunks, the reproduction's runs and figures, the model-error
+search's refinements) hands picklable tasks to an :class:`Executor` through :meth:`Executor.pool` (tasks
+submitted while earlier ones finish) or :meth:`Executor.map` (a fixed list).  Three ways to run them:
+
+- ``workers == 1``: in this process, one after the other (no pool, no pickling);
+- ``workers > 1`` (default: every core): a local process pool, forked (``spawn`` would re-import the
+  caller's main module, which a script without a ``__main__`` guard cannot survive); the workers ignore
+  SIGINT and keep the default SIGTERM, so that the parent alone decides when they stop;
+- ``scheduler``: a Dask distributed cluster at that address (the tasks must not rely on the parent's files).
+
+A tqdm bar (with its ETA) on stderr counts the finished tasks.  While a pool runs, SIGTERM raises
+:class:`KeyboardInterrupt` in the parent as SIGINT does; on that or any other exception the pool cancels its
+queued tasks, terminates its workers and waits for them (or cancels the tasks on the cluster), so that no
+worker outlives the job.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from types import TracebackType
+
+from tqdm import tqdm
+
+from rss6_pin.errors import InvalidInputError
+
+#: Seconds to wait for a Dask scheduler before giving up (an unreachable address fails this fast).
+SCHEDULER_TIMEOUT_S = 5.0
+#: Seconds a terminated worker is given to exit before it is killed.
+STOP_TIMEOUT_S = 2.0
+
+
+@dataclass(frozen=True)
+class Executor:
+    """Where the tasks of a job run.
+
+    Parameters
+    ----------
+    workers : int or None
+        Local processes (default: every core); 1 runs the tasks in this process.
+    scheduler : str or None
+        Address of a Dask distributed scheduler (``tcp://host:8786``); overrides ``workers``.
+    progress : bool
+        Show a tqdm progress bar (with its ETA) and the job's notes on stderr.
+    """
+
+    workers: int | None = None
+    scheduler: str | None = None
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.workers is not None and (isinstance(self.workers, bool) or int(self.workers) != self.workers
+                                         or self.workers < 1):
+            raise InvalidInputError("workers", self.workers, "must be an integer >= 1")
+        if self.scheduler is not None and not str(self.scheduler).strip():
+            raise InvalidInputError("scheduler", self.scheduler, "must be a scheduler address")
+
+    @property
+    def slots(self) -> int:
+        """How many tasks run at once locally (a Dask cluster decides its own)."""
+        return self.workers or os.cpu_count() or 1
+
+    def pool(self, description: str, unit: str = "task", total: int | None = None, initial: int = 0,
+             tasks: int | None = None) -> Pool:
+        """A :class:`Pool` to use in a ``with`` block; its bar counts ``unit`` up to ``total`` (or as submitted).
+
+        ``tasks``, when known, caps the local workers (a single task runs in this process).
+        """
+        return Pool(self, description, unit, total, initial, tasks)
+
+    def map(self, function: Callable, arguments: Sequence[object], on_result: Callable[[int, object], None],
+            description: str, unit: str = "task", initial: int = 0) -> None:
+        """Call ``on_result(k, function(arguments[k]))`` in this process for every k, in the order they finish."""
+        with self.pool(description, unit, len(arguments) + initial, initial, tasks=len(arguments)) as pool:
+            index = {pool.submit(function, argument): k for k, argument in enumerate(arguments)}
+            while pool.running:
+                for future in pool.finished():
+                    on_result(index.pop(future), future.result())
+
+    def note(self, message: str) -> None:
+        """Print a line of the job's progress on stderr (above any bar), if progress is shown."""
+        if self.progress:
+            tqdm.write(message, file=sys.stderr)
+
+
+#: The default executor: a process pool on every core, with a progress bar.
+LOCAL = Executor()
+#: Everything in this process, silently (nested searches, tests).
+SERIAL = Executor(workers=1, progress=False)
+
+
+class Pool:
+    """Tasks running on an :class:`Executor`'s workers: submit, collect what finished, stop cleanly.
+
+    ``submit`` returns a future (``concurrent.futures`` or Dask); with one worker the task runs at once and
+    the future is already done.  Leaving the ``with`` block waits for nothing on success; on an exception
+    (SIGINT, SIGTERM, a failed task) it cancels the queued tasks and stops the workers first.
+    """
+
+    def __init__(self, executor: Executor, description: str, unit: str, total: int | None, initial: int,
+                 tasks: int | None) -> None:
+        self.executor, self.description, self.unit, self.total, self.initial = (executor, description, unit, total,
+                                                                                initial)
+        self.slots = executor.slots if tasks is None else max(1, min(executor.slots, tasks))
+        self.running: dict = {}  # future -> None, in submission order
+        self._local: ProcessPoolExecutor | None = None
+        self._client = None
+        self._bar: tqdm | None = None
+        self._grows = total is None  # the bar's total counts the tasks submitted so far
+        self._signals: dict[int, object] = {}
+
+    def __enter__(self) -> Pool:
+        executor = self.executor
+        if executor.scheduler is not None:
+            self._client = connect(executor.scheduler)
+        elif self.slots > 1:
+            context = multiprocessing.get_context(
+                "fork" if "fork" in multiprocessing.get_all_start_methods() else None)
+            self._local = ProcessPoolExecutor(self.slots, mp_context=context, initializer=_worker_signals)
+        if self._client is not None or self._local is not None:
+            self._catch_sigterm()
+        return self
+
+    def submit(self, function: Callable, *args) -> Future:
+        """Run ``function(*args)`` on a worker; the returned future is also collected by :meth:`finished`."""
+        if self._client is not None:
+            future = self._client.submit(function, *args, pure=False)
+        elif self._local is not None:
+            future = self._local.submit(function, *args)
+        else:
+            future = Future()
+            try:
+                future.set_result(function(*args))
+            except Exception as exc:
+                future.set_exception(exc)
+        self.running[future] = None
+        self._show_submitted()
+        return future
+
+    def finished(self) -> list:
+        """Wait until at least one task is done; the done futures (no longer running), in submission order."""
+        if self._client is not None:
+            from distributed import wait as dask_wait
+
+            done = dask_wait(list(self.running), return_when="FIRST_COMPLETED").done
+        else:
+            done = wait(list(self.running), return_when=FIRST_COMPLETED).done
+        ordered = [future for future in self.running if future in done]
+        for future in ordered:
+            del self.running[future]
+        if self._bar is not None:
+            self._bar.update(len(ordered))
+        return ordered
+
+    def _show_submitted(self) -> None:
+        # Created after the first submission: a local pool forks its workers then, before tqdm starts a thread.
+        if self._bar is None:
+            self._bar = tqdm(total=self.total, initial=self.initial, desc=self.description, unit=self.unit,
+                             disable=not self.executor.progress, dynamic_ncols=True)
+            if self._grows:
+                self._bar.total = self.initial
+        if self._grows:
+            self._bar.total += 1
+            self._bar.refresh()
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        try:
+            if self._client is not None:
+                if kind is not None:
+                    self._client.cancel(list(self.running))
+                self._client.close()
+            elif self._local is not None:
+                if kind is None:
+                    self._local.shutdown(wait=True)
+                else:
+                    _stop(self._local)
+        finally:
+            self.running.clear()
+            if self._bar is not None:
+                self._bar.close()
+            for number, handler in self._signals.items():
+                signal.signal(number, handler)
+
+    def _catch_sigterm(self) -> None:
+        """While the pool runs, SIGTERM unwinds the parent as SIGINT does (signal handlers: main thread only)."""
+        if threading.current_thread() is threading.main_thread():
+            self._signals[signal.SIGTERM] = signal.signal(signal.SIGTERM, _interrupt)
+
+
+def _interrupt(number: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signal.Signals(number).name}")
+
+
+def _worker_signals() -> None:
+    """In a worker: ignore SIGINT (a terminal sends it to the whole group) and die on SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued tasks, terminate the workers and wait for them (killing any that lingers)."""
+    processes = list((pool._processes or {}).values())  # the public API offers no way to stop a running task
+    for process in processes:
+        process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(STOP_TIMEOUT_S)
+        if process.is_alive():
+            process.kill()
+            process.join()
+
+
+def connect(address: str, timeout_s: float = SCHEDULER_TIMEOUT_S):
+    """A ``distributed.Client`` of the scheduler at ``address``, or a clear error within ``timeout_s``."""
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise InvalidInputError("scheduler", address,
+                                "needs Dask distributed: pip install 'rss6-pin[distributed]'") from exc
+    try:
+        return Client(address, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise InvalidInputError("scheduler", address,
+                                f"cannot be reached within {timeout_s:g} s ({type(exc).__name__}: {exc})") from exc

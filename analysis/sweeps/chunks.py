@@ -1,0 +1,176 @@
+"""Sweeps in chunks on the one executor, each finished chunk kept on disk so that a rerun resumes.
+
+A sweep is a picklable function ``task(chunk_argument) -> dict[str, ndarray]`` and a list of chunk
+arguments.  :func:`run_sweep` computes the chunks that are not yet in ``DIR/chunks/`` on an
+:class:`~rss6_pin.analysis.executor.Executor` (a local process pool or a Dask cluster).  The parent process
+writes every finished chunk atomically as ``DIR/chunks/NNNNN.npz`` (a zip whose entries carry a fixed date, so
+that the same arrays always give the same bytes), so that
+
+- the results are identical bit for bit on every executor (same function, same arguments, same writer);
+- an interrupted sweep loses only the chunks that were running: rerunning it reuses the others;
+- ``DIR/fingerprint.json`` records the arguments of the sweep, and a rerun with other arguments is
+  refused, naming what differs, rather than mixed with the old chunks.
+
+The memory a sweep needs is estimated before it starts (:func:`check_memory`) and an absurd grid is
+refused with the figure.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+import os
+import zipfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rss6_pin.analysis.executor import LOCAL, Executor
+from rss6_pin.errors import InvalidInputError
+from rss6_pin.files import write_bytes_atomic, write_json_atomic
+
+logger = logging.getLogger(__name__)
+
+#: A sweep may plan to use at most this fraction of the machine's physical memory.
+MEMORY_FRACTION = 0.5
+#: Poses per chunk of the pose sweeps: large enough for NumPy to amortise its overhead, small enough
+#: that an interrupted sweep loses little and that both cores get many chunks.
+POSES_PER_CHUNK = 100_000
+
+#: Recorded in every fingerprint: bump it when a task's output changes, so that old chunks are refused.
+CHUNK_FORMAT = 2
+
+Task = Callable[[object], dict[str, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """The chunks of a finished sweep, in order, and how many were computed or reused."""
+
+    chunks: tuple[dict[str, np.ndarray], ...]
+    computed: int
+    reused: int
+
+    def concatenated(self) -> dict[str, np.ndarray]:
+        """Every array of every chunk joined along its first axis."""
+        return {key: np.concatenate([c[key] for c in self.chunks]) for key in self.chunks[0]}
+
+
+# ----------------------------------------------------------------------------- memory
+def physical_memory_bytes() -> int:
+    """Physical memory of this machine [bytes]."""
+    return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+
+
+def check_memory(field: str, count: int, bytes_per_item: float, limit_bytes: float | None = None) -> float:
+    """Refuse a sweep of ``count`` items that would need more than the memory limit; returns the estimate.
+
+    The default limit is :data:`MEMORY_FRACTION` of the physical memory.
+    """
+    limit = MEMORY_FRACTION * physical_memory_bytes() if limit_bytes is None else float(limit_bytes)
+    estimate = float(count) * float(bytes_per_item)
+    if not estimate <= limit:
+        share = f" ({MEMORY_FRACTION:g} of the physical memory)" if limit_bytes is None else ""
+        raise InvalidInputError(
+            field, f"{float(count):.4g} points",
+            f"needs about {estimate / 1e9:.4g} GB ({bytes_per_item:g} bytes per point), more than the "
+            f"{limit / 1e9:.4g} GB allowed{share}: use a coarser grid",
+        )
+    return estimate
+
+
+def chunk_bounds(count: int, size: int = POSES_PER_CHUNK) -> list[tuple[int, int]]:
+    """[start, stop) index pairs that split ``count`` items into chunks of at most ``size``."""
+    if count < 1:
+        raise InvalidInputError("count", count, "a sweep needs at least one point")
+    return [(start, min(start + size, count)) for start in range(0, count, size)]
+
+
+# ----------------------------------------------------------------------------- chunk files
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """``arrays`` as an .npz archive whose bytes depend on the arrays only (fixed entry dates)."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_STORED) as archive:
+        for key in sorted(arrays):
+            entry = io.BytesIO()
+            np.save(entry, np.asarray(arrays[key]), allow_pickle=False)
+            archive.writestr(zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0)), entry.getvalue())
+    return buffer.getvalue()
+
+
+def _write_chunk(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    write_bytes_atomic(path, _npz_bytes(arrays))
+
+
+def _read_chunk(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as archive:
+        return {key: archive[key] for key in archive.files}
+
+
+def _check_fingerprint(directory: Path, fingerprint: dict) -> None:
+    path = directory / "fingerprint.json"
+    wanted = json.loads(json.dumps(fingerprint))
+    if path.exists():
+        stored = json.loads(path.read_text())
+        if stored != wanted:
+            differ = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
+            shown = "; ".join(f"{k}: {stored.get(k)!r} then, {wanted.get(k)!r} now" for k in differ)
+            raise InvalidInputError(
+                "out", str(directory),
+                f"holds chunks of a sweep with other arguments ({shown}); use another --out or delete it",
+            )
+    else:
+        write_json_atomic(path, wanted)
+
+
+# ----------------------------------------------------------------------------- running
+def run_sweep(
+    task: Task,
+    arguments: Sequence[object],
+    directory: str | os.PathLike,
+    fingerprint: dict,
+    executor: Executor | None = None,
+    description: str = "sweep",
+) -> SweepRun:
+    """Run ``task`` on every chunk argument, resuming from the chunks already in ``directory``.
+
+    Parameters
+    ----------
+    task : callable
+        A picklable function (module level, or a ``functools.partial`` of one) of one chunk argument,
+        returning a dict of arrays; it must be deterministic.
+    arguments : sequence
+        One argument per chunk (picklable).
+    directory : path
+        Folder of this sweep; ``chunks/NNNNN.npz`` and ``fingerprint.json`` go there.
+    fingerprint : dict
+        JSON-serialisable description of everything the results depend on.
+    executor : Executor, optional
+        Default: :data:`~rss6_pin.analysis.executor.LOCAL`.
+    description : str
+        Label of the progress bar.
+
+    Raises
+    ------
+    InvalidInputError
+        If ``directory`` holds a sweep of other arguments, or the scheduler cannot be reached.
+    """
+    executor = executor or LOCAL
+    directory = Path(directory)
+    (directory / "chunks").mkdir(parents=True, exist_ok=True)
+    _check_fingerprint(directory, {**fingerprint, "chunks": len(arguments), "format": CHUNK_FORMAT})
+    paths = [directory / "chunks" / f"{k:05d}.npz" for k in range(len(arguments))]
+    missing = [k for k, path in enumerate(paths) if not path.exists()]
+    reused = len(paths) - len(missing)
+    if reused:
+        message = f"{description}: reused {reused} of {len(paths)} chunks from {directory}"
+        logger.info(message)
+        executor.note(message)
+    if missing:
+        executor.map(task, [arguments[k] for k in missing],
+                     lambda j, arrays: _write_chunk(paths[missing[j]], arrays),
+                     f"{description} ({reused} reused)", unit="chunk", initial=reused)
+    return SweepRun(tuple(_read_chunk(path) for path in paths), computed=len(missing), reused=reused)
