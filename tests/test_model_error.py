@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, InvalidInputError, inverse_kinematics
+from rss6_pin.analysis.executor import SERIAL
 from rss6_pin.analysis.model_error import error_terms
 from rss6_pin.analysis.model_error import job as model_error
 from rss6_pin.analysis.model_error.bounds_search import SearchResult, compute_bounds
@@ -39,7 +40,7 @@ from rss6_pin.analysis.model_error.error_terms import (
     rate_supremum,
     worst_rate,
 )
-from rss6_pin.analysis.model_error.job import run_model_error
+from rss6_pin.analysis.model_error.job import ModelErrorSettings, run_model_error
 from rss6_pin.analysis.model_error.model_comparison import home_comparison
 from rss6_pin.analysis.model_error.search_settings import SearchSettings
 from rss6_pin.cli.app import main
@@ -282,8 +283,11 @@ def test_bound_is_monotone_in_the_region(small_bounds):
 # ------------------------------------------------------------------------------- the files
 def test_bounds_json_schema_report_and_loader(tmp_path):
     out = tmp_path / "run"
-    bounds = run_model_error(out, region=small_region(), settings=TINY, progress=False, margins=(2e-3,),
-                             margin_settings=TINY)
+    summary = run_model_error(out, None, ModelErrorSettings(region=small_region(), search=TINY, margins_m2=(2e-3,),
+                                                            margin_search=TINY), SERIAL)
+    bounds = summary.bounds
+    assert summary.variants == VARIANTS and set(summary.files) >= {"bounds.json", "report.md", "index.html"}
+    assert summary.F_max_nm == tuple(float(b.F_per_joint_nm.max()) for b in bounds)
     content = json.loads((out / "bounds.json").read_text())
     assert isinstance(content, list) and [c["variant"] for c in content] == list(VARIANTS)
     for entry, b in zip(content, bounds, strict=True):
@@ -312,8 +316,8 @@ def test_bounds_json_schema_report_and_loader(tmp_path):
     assert not list(out.glob(".*tmp*"))
     # one variant: a single object
     single = tmp_path / "single"
-    run_model_error(single, region=small_region(), variants=("consistent",), settings=TINY, progress=False,
-                    margins=())
+    run_model_error(single, None, ModelErrorSettings(region=small_region(), variants=("consistent",), search=TINY,
+                                                     margins_m2=()), SERIAL)
     assert json.loads((single / "bounds.json").read_text())["variant"] == "consistent"
     with pytest.raises(InvalidInputError, match="variant"):
         load_bounds(single / "bounds.json", variant="paper")
@@ -327,8 +331,8 @@ def test_failed_run_leaves_no_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr(model_error, "render_report", broken)
     with pytest.raises(RuntimeError, match="figure failed"):
-        run_model_error(out, region=small_region(), variants=("paper",), settings=TINY, progress=False,
-                        margins=())
+        run_model_error(out, None, ModelErrorSettings(region=small_region(), variants=("paper",), search=TINY,
+                                                      margins_m2=()), SERIAL)
     assert list(tmp_path.iterdir()) == []  # no output folder, no temporary litter
 
 
@@ -345,7 +349,7 @@ def no_work(monkeypatch):
 def test_region_without_reachable_pose_is_refused_before_work(tmp_path, no_work):
     far = ErrorRegion(PoseBox([[0.2, 0.3], [0.0, 0.01], [0.0, 0.01]], [[0, 0]] * 3), [0.01] * 6, [0.01] * 6)
     with pytest.raises(InvalidInputError, match="holds no reachable pose") as info:
-        run_model_error(tmp_path, region=far, settings=TINY, progress=False)
+        run_model_error(tmp_path, None, ModelErrorSettings(region=far, search=TINY), SERIAL)
     assert info.value.field == "region.box"
     with pytest.raises(InvalidInputError, match=r"region\.box"):
         compute_bounds(DESIGN, far, settings=TINY)
@@ -379,20 +383,23 @@ def test_unwritable_output_folder_is_refused_before_work(tmp_path, no_work):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     with pytest.raises(OutputError, match="a-file is a file, not a folder") as info:
-        run_model_error(blocker / "out", region=small_region(), settings=TINY, progress=False)
+        run_model_error(blocker / "out", None, ModelErrorSettings(region=small_region(), search=TINY), SERIAL)
     assert info.value.field == "out"
 
 
 def test_unknown_variant_is_refused_before_work(tmp_path, no_work):
     with pytest.raises(InvalidInputError, match="must be one of"):
-        run_model_error(tmp_path, variants=("exact",), region=small_region(), settings=TINY, progress=False)
+        run_model_error(tmp_path, None, ModelErrorSettings(variants=("exact",), region=small_region(), search=TINY),
+                        SERIAL)
 
 
-@pytest.mark.parametrize(("kwargs", "field"), [({"seed": -1}, "seed"), ({"margins": (5e-4,)}, "margins[0]"),
+@pytest.mark.parametrize(("kwargs", "field"), [({"seed": -1}, "seed"), ({"margins_m2": (5e-4,)}, "margins_m2[0]"),
                                                ({"design": "paper"}, "design")])
 def test_other_bad_arguments_are_refused_before_work(tmp_path, no_work, kwargs, field):
+    design = kwargs.pop("design", None)
     with pytest.raises(InvalidInputError) as info:
-        run_model_error(tmp_path / "out", region=small_region(), settings=TINY, progress=False, **kwargs)
+        run_model_error(tmp_path / "out", design, ModelErrorSettings(region=small_region(), search=TINY, **kwargs),
+                        SERIAL)
     assert info.value.field == field
     assert not (tmp_path / "out").exists()
 

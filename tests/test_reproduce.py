@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from rss6_pin import Design, forward_kinematics, inverse_kinematics
+from rss6_pin.analysis.executor import Executor
 from rss6_pin.analysis.reproduction import job as reproduce_module
 from rss6_pin.analysis.reproduction.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
 from rss6_pin.analysis.reproduction.feasibility import highest_feasible_frequency
-from rss6_pin.analysis.reproduction.job import FIT_TARGET, ReproduceOptions, ScalarSearch, reproduce
+from rss6_pin.analysis.reproduction.job import FIT_TARGET, ReproduceSettings, ScalarSearch, run_reproduce
 from rss6_pin.analysis.reproduction.sensitivity import FACTORS
 from rss6_pin.cli.app import main
 from rss6_pin.dynamics.exact import ExactModel
@@ -125,11 +126,11 @@ def test_the_highest_feasible_frequency_puts_the_peak_torque_at_the_limit():
 
 def test_bad_options_are_refused_before_work():
     with pytest.raises(InvalidInputError, match="duration_fraction"):
-        ReproduceOptions(duration_fraction=0.0)
+        ReproduceSettings(duration_fraction=0.0)
     with pytest.raises(InvalidInputError, match="fit_rounds"):
-        ReproduceOptions(fit_rounds=0)
+        ReproduceSettings(fit_rounds=0)
     with pytest.raises(OutputError, match="out"):
-        reproduce("/proc/rss6-cannot-write-here", ReproduceOptions(duration_fraction=0.01))
+        run_reproduce("/proc/rss6-cannot-write-here", DESIGN, ReproduceSettings(duration_fraction=0.01))
 
 
 def test_a_run_result_round_trips_through_json():
@@ -171,10 +172,10 @@ def test_the_declared_boundary_layer_is_its_rule():
 
 
 # ------------------------------------------------------------------------------ the whole job
-def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch):
+def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
     """0.3 % of each period and one fit round: the whole pipeline, its schema and its files."""
-    options = ReproduceOptions(duration_fraction=0.003, sensitivity_fraction=0.003, fit_rounds=1, workers=2,
-                               quick=True)
+    settings = ReproduceSettings(duration_fraction=0.003, sensitivity_fraction=0.003, fit_rounds=1,
+                                 feasibility_phases=48, smoke=True)
     simulated = []  # the runs sent to the pool
     queue_run = reproduce_module._Scheduler.queue_run
 
@@ -183,9 +184,12 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch):
         queue_run(scheduler, priority, tag, spec)
 
     monkeypatch.setattr(reproduce_module._Scheduler, "queue_run", recording_queue_run)
-    messages = []
-    tables = reproduce(tmp_path, options, progress=messages.append)
+    summary = run_reproduce(tmp_path, DESIGN, settings, Executor(workers=2))
+    tables = summary.tables
+    messages = [line.split("] ", 1)[-1] for line in capsys.readouterr().err.splitlines()]
     on_disk = json.loads((tmp_path / "tables.json").read_text())
+    assert summary.folder == tmp_path and all((tmp_path / name).is_file() for name in summary.files)
+    assert summary.fitted_latency_s == on_disk["fit"]["latency_s"] and list(summary.ranking) == on_disk["ranking"]
     assert on_disk["runs"] == json.loads(json.dumps(tables["runs"]))
     runs = [RunResult.from_dict(r) for r in on_disk["runs"]]
     assert {(r.plant, r.controller) for r in runs} == {(p, c) for p in ("declared", "fitted") for c in ("LQR", "SMC")}
@@ -258,7 +262,7 @@ def test_the_cases_payloads_are_added_to_the_designs_own():
     from rss6_pin.analysis.reproduction.experiments import make_controller, plant_design
 
     heavy = dataclasses.replace(DESIGN, payload_mass=0.1)
-    specs = {s.case: s for s in ReproduceOptions(design=heavy).table_specs(Assumptions(), "declared")}
+    specs = {s.case: s for s in ReproduceSettings().table_specs(heavy, Assumptions(), "declared")}
     assert plant_design(specs["I"]).payload_mass == pytest.approx(0.1)
     assert plant_design(specs["II"]).payload_mass == pytest.approx(0.3)
     lqr = make_controller(dataclasses.replace(specs["II"], controller="LQR"))
@@ -307,6 +311,6 @@ def test_the_latency_search_range_holds_the_fit_target():
     target = PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]]
     below, above = 5e-3, 6e-3
     assert FIT_RANGE_S[0] < below < above < FIT_RANGE_S[1]
-    runs = [run_experiment(fit_spec(latency, ReproduceOptions()))[0] for latency in (below, above)]
+    runs = [run_experiment(fit_spec(latency, DESIGN, ReproduceSettings()))[0] for latency in (below, above)]
     assert all(run.finished for run in runs), [run.diverged_message for run in runs]
     assert runs[0].metric(metric) < target < runs[1].metric(metric)

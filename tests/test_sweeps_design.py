@@ -7,8 +7,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.analysis.sweeps import design as ds
 from rss6_pin.analysis.executor import SERIAL
+from rss6_pin.analysis.sweeps import design as ds
 from rss6_pin.cli.app import main
 from rss6_pin.errors import InvalidInputError
 
@@ -51,8 +51,9 @@ def test_each_design_carries_its_model_error_bound(tmp_path) -> None:
     paper's design equal to a direct call), a design whose region of the experiments is out of reach NaN."""
     import dataclasses
 
-    from rss6_pin.analysis.model_error.job import QUICK, compute_bounds, default_region, experiment_envelope
     from rss6_pin.analysis.model_error.job import SafetyFactors as Safety
+    from rss6_pin.analysis.model_error.job import compute_bounds, default_region, experiment_envelope
+    from rss6_pin.analysis.model_error.search_settings import QUICK
 
     paper = Design.paper()
     region = default_region(Safety(), experiment_envelope())

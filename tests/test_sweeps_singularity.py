@@ -12,9 +12,9 @@ import math
 import numpy as np
 
 from rss6_pin import Design
+from rss6_pin.analysis.executor import SERIAL
 from rss6_pin.analysis.sweeps import singularity as ss
 from rss6_pin.analysis.sweeps import workspace as ws
-from rss6_pin.analysis.executor import SERIAL
 from rss6_pin.analysis.sweeps.grid import Grid
 from rss6_pin.kinematics.jacobian import jacobian_x
 from rss6_pin.kinematics.position import gamma, home_pose

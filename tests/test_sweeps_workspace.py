@@ -15,8 +15,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.analysis.sweeps import workspace as ws
 from rss6_pin.analysis.executor import SERIAL
+from rss6_pin.analysis.sweeps import workspace as ws
 from rss6_pin.analysis.sweeps.grid import Grid
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
 from rss6_pin.kinematics.jacobian import singularity_measures

@@ -17,13 +17,16 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from rss6_pin.analysis.executor import LOCAL, Executor
 from rss6_pin.analysis.figures import new_figure, png_bytes
 from rss6_pin.analysis.report import Report
 from rss6_pin.design import Design
@@ -37,6 +40,7 @@ from rss6_pin.dynamics.loads import (
     static_loads,
 )
 from rss6_pin.dynamics.loads import worst_static_loads as find_worst_static_loads
+from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import check_output_folder, write_file_set
 from rss6_pin.kinematics.poses import PoseBox
 from rss6_pin.kinematics.position import home_pose
@@ -47,7 +51,7 @@ from rss6_pin.paper import CASE_PAYLOAD_KG, ORIENTATION_AMPLITUDE_RAD, TRANSLATI
 EXPERIMENTS = (("I", "translation"), ("I", "orientation"), ("II", "translation"), ("II", "orientation"))
 #: Assumption (the paper gives no sampling for loads): one period of each reference every 20 ms, i.e. 1000
 #: (case I) or 1500 (case II) samples of a single sinusoid; a peak between samples is missed by at most
-#: 1 − cos(ω Δt / 2) ≈ 5e-6 of the load's swing.  ``--quick`` samples each period at 41 instants.
+#: 1 − cos(ω Δt / 2) ≈ 5e-6 of the load's swing.  The quick preset samples each period at 41 instants.
 SAMPLE_TIME_S = 0.02
 QUICK_SAMPLES = 41
 #: Random poses of the static worst-case search after the box's corners and centre (full, quick runs).
@@ -78,10 +82,65 @@ def case_design(design: Design, case: str) -> Design:
     return dataclasses.replace(design, payload_mass=CASE_PAYLOAD_KG[case], payload_offset=(0.0, 0.0, 0.0))
 
 
-def experiment_times(case: str, kind: str, quick: bool) -> np.ndarray:
+@dataclass(frozen=True)
+class LoadsSettings:
+    """What :func:`run_loads` samples.
+
+    Parameters
+    ----------
+    sample_time_s : float or None
+        Step of the samples over each period (:data:`SAMPLE_TIME_S`); None with ``samples_per_experiment``.
+    samples_per_experiment : int or None
+        Instants per period instead of a step (the quick preset's 41).
+    static_samples : int
+        Random poses of the static worst-case search after the box's corners and centre.
+    seed : int
+        Seed of those random poses.
+    """
+
+    sample_time_s: float | None = SAMPLE_TIME_S
+    samples_per_experiment: int | None = None
+    static_samples: int = STATIC_SAMPLES
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if (self.sample_time_s is None) == (self.samples_per_experiment is None):
+            raise InvalidInputError("sample_time_s", self.sample_time_s,
+                                    "give either a sample time or samples_per_experiment, not both")
+        if self.sample_time_s is not None and not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0):
+            raise InvalidInputError("sample_time_s", self.sample_time_s, "must be a finite number > 0")
+        for name, low in (("samples_per_experiment", 2), ("static_samples", 0), ("seed", 0)):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or int(value) != value or value < low):
+                raise InvalidInputError(name, value, f"must be an integer >= {low}")
+
+
+#: The full run, and the smoke run of ``rss6 loads --quick`` (41 samples per experiment, a short static search).
+FULL = LoadsSettings()
+QUICK = LoadsSettings(sample_time_s=None, samples_per_experiment=QUICK_SAMPLES, static_samples=QUICK_STATIC_SAMPLES)
+
+
+@dataclass(frozen=True)
+class LoadsSummary:
+    """What :func:`run_loads` wrote into ``folder`` and its headline numbers.
+
+    ``peak_motor_torque_nm`` and ``peak_bearing_force_n`` are the largest over the joints and the four
+    experiments; ``static_worst_motor_torque_nm`` that of the static worst case of case II.  ``record`` is the
+    content of ``peaks.json``.
+    """
+
+    folder: Path
+    files: tuple[str, ...]
+    peak_motor_torque_nm: float
+    peak_bearing_force_n: float
+    static_worst_motor_torque_nm: float
+    record: dict
+
+
+def experiment_times(case: str, kind: str, settings: LoadsSettings) -> np.ndarray:
     """Sample times [s] over one period of the experiment's reference (see :data:`SAMPLE_TIME_S`)."""
     period = paper_trajectory(case, kind).period_s
-    count = QUICK_SAMPLES if quick else round(period / SAMPLE_TIME_S) + 1
+    count = settings.samples_per_experiment or round(period / settings.sample_time_s) + 1
     return np.linspace(0.0, period, count)
 
 
@@ -162,9 +221,9 @@ class ExperimentResult:
         return out
 
 
-def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool = False, seed: int = 0,
-              progress: bool = True) -> dict:
-    """Run the job into folder ``out`` and return the content of ``peaks.json``.
+def run_loads(out: str | os.PathLike, design: Design | None = None, settings: LoadsSettings = FULL,
+              executor: Executor | None = None) -> LoadsSummary:
+    """Run the job into folder ``out``: histories.parquet, peaks.json, report.md/.html, PNG figures, index.html.
 
     Parameters
     ----------
@@ -172,17 +231,16 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool 
         Output folder (created if missing; proved writable before any work).
     design : Design, optional
         The manipulator (default: the paper's); its payload is replaced by each case's.
-    quick : bool
-        41 samples per experiment and a short static search (a smoke run of a few seconds).
-    seed : int
-        Seed of the static worst-case search's random poses.
-    progress : bool
-        Show tqdm progress bars on stderr.
+    settings : LoadsSettings
+        :data:`FULL` (default) or :data:`QUICK` (a smoke run of a few seconds).
+    executor : Executor, optional
+        Whether progress bars show (the job runs in this process: its states take milliseconds each).
     """
     folder = check_output_folder(out)  # before any work
+    progress = (executor or LOCAL).progress
     base = Design.paper() if design is None else design
     models = {case: ExactModel(case_design(base, case)) for case in CASE_PAYLOAD_KG}
-    times = {key: experiment_times(*key, quick) for key in EXPERIMENTS}
+    times = {key: experiment_times(*key, settings) for key in EXPERIMENTS}
     results = []
     with tqdm(total=2 * sum(len(t) for t in times.values()), desc="joint loads", unit="state",
               disable=not progress) as bar:
@@ -190,11 +248,11 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool 
             loads, rest = (experiment_loads(models[case], case, kind, times[case, kind], at_rest, bar.update)
                            for at_rest in (False, True))
             results.append(ExperimentResult(case, kind, times[case, kind], loads, rest))
-    statics = _static_summary(base, models, quick, seed, progress)
+    statics = _static_summary(base, models, settings, progress)
     summary = {
         "units": "SI, world frame: forces N, moments and torques N·m, times s",
         "assumptions": {
-            "sample_time_s": None if quick else SAMPLE_TIME_S, "samples_per_experiment_quick": QUICK_SAMPLES,
+            "sample_time_s": settings.sample_time_s, "samples_per_experiment_quick": QUICK_SAMPLES,
             "torques": "feed-forward: the exact inverse dynamics of the reference motion (no controller)",
             "bearing": "moments about the motor point O_i, the axial (motor) component removed",
         },
@@ -203,9 +261,14 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, quick: bool 
     }
     figures = {f"loads_{r.name}.png": history_figure(r) for r in results}
     figures["loads_peaks.png"] = peaks_figure(summary)
-    write_file_set(folder, {"histories.parquet": _parquet(results), "peaks.json": json.dumps(summary, indent=2) + "\n",
-                            **figures, **_report(summary, results).files()})
-    return summary
+    files = {"histories.parquet": _parquet(results), "peaks.json": json.dumps(summary, indent=2) + "\n", **figures,
+             **_report(summary, results).files()}
+    write_file_set(folder, files)
+    experiments = summary["experiments"]
+    return LoadsSummary(
+        folder, tuple(files), max(max(e["peaks"]["motor_torque_nm"]) for e in experiments),
+        max(max(e["peaks"]["bearing_force_n"]) for e in experiments),
+        max(summary["static_worst"]["II"]["peaks"]["motor_torque_nm"]), summary)
 
 
 def _parquet(results: list[ExperimentResult]) -> bytes:
@@ -217,11 +280,11 @@ def _parquet(results: list[ExperimentResult]) -> bytes:
     return buffer.getvalue()
 
 
-def _static_summary(design: Design, models: dict[str, ExactModel], quick: bool, seed: int, progress: bool) -> dict:
+def _static_summary(design: Design, models: dict[str, ExactModel], settings: LoadsSettings, progress: bool) -> dict:
     """Static loads at home and their worst case over :func:`experiment_box`, per case."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(settings.seed)
     box = experiment_box()
-    samples = QUICK_STATIC_SAMPLES if quick else STATIC_SAMPLES
+    samples = settings.static_samples
     home, worst = {}, {}
     for case in tqdm(CASE_PAYLOAD_KG, desc="static worst case", unit="case", disable=not progress):
         loads = static_loads(models[case], *home_pose(models[case].design))

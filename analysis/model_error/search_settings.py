@@ -3,7 +3,6 @@ presets."""
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 from rss6_pin.errors import InvalidInputError
@@ -26,8 +25,8 @@ class SearchSettings:
         SLSQP iterations per refinement run.
     map_points : int
         Grid points per axis of each error map of the report.
-    workers : int
-        Processes for the refinements (each builds its own models); 1 runs them in this process.
+
+    The refinements run on the job's :class:`~rss6_pin.analysis.executor.Executor`, which decides the processes.
     """
 
     samples: int = 4000
@@ -35,10 +34,9 @@ class SearchSettings:
     refine_rounds: int = 2
     refine_iterations: int = 40
     map_points: int = 21
-    workers: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("samples", "refine_starts", "refine_rounds", "refine_iterations", "map_points", "workers"):
+        for name in ("samples", "refine_starts", "refine_rounds", "refine_iterations", "map_points"):
             value = getattr(self, name)
             low = 0 if name in ("samples", "refine_rounds") else 1
             if int(value) != value or value < low:
@@ -46,9 +44,8 @@ class SearchSettings:
 
 
 #: The full search: about 3 minutes in one process on this project's reference machine, half that on two.
-FULL = SearchSettings(workers=min(2, os.cpu_count() or 1))
+FULL = SearchSettings()
 #: A coarse search for smoke runs (--quick): about 10 s.
 QUICK = SearchSettings(samples=300, refine_starts=1, refine_rounds=1, refine_iterations=15, map_points=9)
 #: Search effort per margin of the sensitivity table.
-SENSITIVITY = SearchSettings(samples=1000, refine_starts=2, refine_rounds=2, refine_iterations=25,
-                             workers=min(2, os.cpu_count() or 1))
+SENSITIVITY = SearchSettings(samples=1000, refine_starts=2, refine_rounds=2, refine_iterations=25)

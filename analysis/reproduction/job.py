@@ -1,7 +1,7 @@
 """``rss6 reproduce``: the paper's experiments on the exact plant under declared assumptions, their sensitivity,
 one physical fit and its predictions, the stepper's electrical model in the loop.
 
-The job, on a local process pool (one model per worker, the critical path first):
+The job, on the one executor (:mod:`rss6_pin.analysis.executor`; one model per worker, the critical path first):
 
 1. the paper's eight runs (2 cases × 2 trajectories × LQR, SMC) under the declared
    :class:`~rss6_pin.sim.assumptions.Assumptions` (the defaults, or a TOML file's);
@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from rss6_pin.analysis.executor import LOCAL, Executor, Pool
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import check_output_folder
@@ -49,69 +51,74 @@ FREQUENCIES_COST = 30.0
 #: over the three.
 REPLICA_PHASES_COUNTS = (-1 / 3, 1 / 3)
 
+
 @dataclass(frozen=True)
-class ReproduceOptions:
-    """What ``rss6 reproduce`` runs.
+class ReproduceSettings:
+    """What :func:`run_reproduce` runs.
 
     Parameters
     ----------
-    quick : bool
-        A smoke run: 3 % of each period, a short sensitivity window, two fit rounds;
-        its tables are not the reproduction.
-    workers : int or None
-        Size of the local process pool (default: the number of cores).
     assumptions : Assumptions
         The declared values the paper does not give (default: the record's defaults).
-    design : Design
-        The nominal manipulator (default: the paper's); the cases' payloads are added on top of its payload.
-    duration_fraction, sensitivity_fraction : float or None
-        Fraction of each period simulated by the table runs (default 1, quick 0.03) and by the sensitivity
-        runs (default 0.25, quick 0.01).
-    fit_rounds : int or None
-        Rounds of the latency search (default 4; quick 2): thirds, then interpolation (:class:`ScalarSearch`).
+    duration_fraction, sensitivity_fraction : float
+        Fraction of each period simulated by the table runs (full 1, quick 0.03) and by the sensitivity
+        runs (full 0.25, quick 0.01).
+    fit_rounds : int
+        Rounds of the latency search (full 4, quick 2): thirds, then interpolation (:class:`ScalarSearch`).
+    feasibility_phases : int
+        Phases per period at which the highest feasible frequency checks the torque (full 120, quick 48).
+    smoke : bool
+        A smoke run (the :data:`QUICK` preset): its tables are not the reproduction, and the report says so.
     """
 
-    quick: bool = False
-    workers: int | None = None
     assumptions: Assumptions = field(default_factory=Assumptions)
-    design: Design = field(default_factory=Design.paper)
-    duration_fraction: float | None = None
-    sensitivity_fraction: float | None = None
-    fit_rounds: int | None = None
+    duration_fraction: float = 1.0
+    sensitivity_fraction: float = 0.25
+    fit_rounds: int = 4
+    feasibility_phases: int = 120
+    smoke: bool = False
 
     def __post_init__(self) -> None:
         for name in ("duration_fraction", "sensitivity_fraction"):
             value = getattr(self, name)
-            if value is not None and not 0 < value <= 10:
+            if not 0 < value <= 10:
                 raise InvalidInputError(name, value, "must be in (0, 10]")
-        if self.fit_rounds is not None and self.fit_rounds < 1:
-            raise InvalidInputError("fit_rounds", self.fit_rounds, "must be >= 1")
-        if self.workers is not None and self.workers < 1:
-            raise InvalidInputError("workers", self.workers, "must be >= 1")
+        for name in ("fit_rounds", "feasibility_phases"):
+            if getattr(self, name) < 1:
+                raise InvalidInputError(name, getattr(self, name), "must be >= 1")
 
     @property
     def substeps(self) -> int:
         return SUBSTEPS
 
-    @property
-    def fraction(self) -> float:
-        return self.duration_fraction if self.duration_fraction is not None else (0.03 if self.quick else 1.0)
-
-    @property
-    def window(self) -> float:
-        if self.sensitivity_fraction is not None:
-            return self.sensitivity_fraction
-        return 0.01 if self.quick else 0.25
-
-    @property
-    def rounds(self) -> int:
-        return self.fit_rounds if self.fit_rounds is not None else (2 if self.quick else 4)
-
-    def table_specs(self, assumptions: Assumptions, plant: str) -> list[RunSpec]:
-        """The paper's eight runs under ``assumptions``, labelled ``plant``."""
-        return [RunSpec(c, k, ctl, self.fraction * paper_trajectory(c, k).period_s, assumptions, plant,
-                        self.design, substeps=self.substeps)
+    def table_specs(self, design: Design, assumptions: Assumptions, plant: str) -> list[RunSpec]:
+        """The paper's eight runs of ``design`` under ``assumptions``, labelled ``plant``."""
+        return [RunSpec(c, k, ctl, self.duration_fraction * paper_trajectory(c, k).period_s, assumptions, plant,
+                        design, substeps=self.substeps)
                 for c in CASES for k in TRAJECTORIES for ctl in ("LQR", "SMC")]
+
+
+#: The reproduction, and the smoke run of ``rss6 reproduce --quick`` (3 % of each period, a short sensitivity
+#: window, two fit rounds: about a minute).
+FULL = ReproduceSettings()
+QUICK = ReproduceSettings(duration_fraction=0.03, sensitivity_fraction=0.01, fit_rounds=2, feasibility_phases=48,
+                          smoke=True)
+
+
+@dataclass(frozen=True)
+class ReproduceSummary:
+    """What :func:`run_reproduce` wrote into ``folder`` and its headline numbers.
+
+    ``ranking`` holds one row per experiment and plant (the SMC's and the LQR's peak errors, the paper's, whether
+    the SMC's is lower); ``tables`` is the content of ``tables.json``.
+    """
+
+    folder: Path
+    files: tuple[str, ...]
+    fitted_latency_s: float
+    fit_target_reached: bool
+    ranking: tuple[dict, ...]
+    tables: dict
 
 
 @dataclass
@@ -165,23 +172,22 @@ class ScalarSearch:
         return x, finite[x], bool(abs(np.log(finite[x] / self.target)) < np.log(1.1))
 
 
-def fit_spec(latency_s: float, options: ReproduceOptions) -> RunSpec:
+def fit_spec(latency_s: float, design: Design, settings: ReproduceSettings) -> RunSpec:
     """The run of the fitted figure at a given loop latency."""
     case, kind, controller, _ = FIT_TARGET
-    assumptions = dataclasses.replace(options.assumptions, latency_s=latency_s)
-    return RunSpec(case, kind, controller, options.fraction * paper_trajectory(case, kind).period_s, assumptions,
-                   f"fit-{latency_s * 1e3:.4g}ms", options.design, substeps=options.substeps)
+    assumptions = dataclasses.replace(settings.assumptions, latency_s=latency_s)
+    return RunSpec(case, kind, controller, settings.duration_fraction * paper_trajectory(case, kind).period_s,
+                   assumptions, f"fit-{latency_s * 1e3:.4g}ms", design, substeps=settings.substeps)
 
 
 class _Scheduler:
-    """A process pool fed from a priority list, so that a new fit round never queues behind the long runs.
+    """A priority list that feeds the executor's pool, so that a new fit round never queues behind the long runs.
 
     A task is a picklable function and its arguments (a run, a figure, the feasible frequencies); among equal
-    priorities the costliest starts first.
+    priorities the costliest starts first.  Only as many tasks as the pool has workers are handed over at a time.
     """
 
-    def __init__(self, workers: int) -> None:
-        self.workers = workers
+    def __init__(self) -> None:
         self.ready: list[tuple[tuple[int, float], str, Callable, tuple]] = []
 
     def queue(self, priority: int, tag: str, cost: float, function: Callable, *args) -> None:
@@ -194,48 +200,48 @@ class _Scheduler:
             3.0 if spec.assumptions.coulomb_friction_nm > 0 else 1.0)
         self.queue(priority, tag, cost, run_experiment, spec)
 
-    def run(self, on_result: Callable[[str, tuple, object], None]) -> None:
-        with ProcessPoolExecutor(max_workers=self.workers) as pool:
-            running: dict[Future, tuple[str, tuple]] = {}
-            while self.ready or running:
-                while self.ready and len(running) < self.workers:
-                    _, tag, function, args = self.ready.pop(0)
-                    running[pool.submit(function, *args)] = (tag, args)
-                finished, _ = wait(running, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    tag, args = running.pop(future)
-                    on_result(tag, args, future.result())
+    def run(self, pool: Pool, on_result: Callable[[str, tuple, object], None]) -> None:
+        """Run every task, and those ``on_result`` queues, on ``pool``."""
+        tasks: dict = {}
+        while self.ready or tasks:
+            while self.ready and len(tasks) < pool.slots:
+                _, tag, function, args = self.ready.pop(0)
+                tasks[pool.submit(function, *args)] = (tag, args)
+            for future in pool.finished():
+                tag, args = tasks.pop(future)
+                on_result(tag, args, future.result())
 
 
 class _Job:
     """One reproduction while its tasks run: what is done, and what each finished task queues next."""
 
-    def __init__(self, options: ReproduceOptions, say: Callable[[str], None]) -> None:
+    def __init__(self, design: Design, settings: ReproduceSettings, say: Callable[[str], None]) -> None:
         case, kind, controller, metric = FIT_TARGET
-        self.options, self.say, self.metric = options, say, metric
+        self.design, self.settings, self.say, self.metric = design, settings, say, metric
         self.search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S,
-                                   options.rounds)
+                                   settings.fit_rounds)
         self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": [],
                                                  "replica": []}
         self.series: dict[str, bytes] = {}
         self.figures: dict[str, bytes] = {}
         self.frequencies: list[dict] = []
-        self.scheduler = _Scheduler(options.workers or os.cpu_count() or 1)
+        self.scheduler = _Scheduler()
         self.done: dict[RunSpec, tuple[RunResult, bytes | None]] = {}  # every finished simulation, label blanked
-        self.sensitivity = sensitivity_specs(options.assumptions, options.design, options.window, options.substeps)
+        self.sensitivity = sensitivity_specs(settings.assumptions, design, settings.sensitivity_fraction,
+                                             settings.substeps)
         self.round_results: dict[float, float] = {}
 
     def start(self) -> None:
         """Queue the critical path first: the fit's first round, the declared tables, then the rest."""
-        options = self.options
+        design, settings = self.design, self.settings
         for probe in self.search.probes():
-            self.queue_run(0, "fit", fit_spec(probe, options))
-        for spec in options.table_specs(options.assumptions, "declared"):
+            self.queue_run(0, "fit", fit_spec(probe, design, settings))
+        for spec in settings.table_specs(design, settings.assumptions, "declared"):
             self.queue_run(1, "table", spec)
-        self.scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, options)
+        self.scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, design, settings)
         for spec in self.sensitivity:
             self.queue_run(2, "sensitivity", spec)
-        for spec in motor_model_specs(options.assumptions, options.design, options.window, options.substeps):
+        for spec in motor_model_specs(settings.assumptions, design, settings.sensitivity_fraction, settings.substeps):
             self.queue_run(2, "motor", spec)
 
     def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
@@ -273,7 +279,7 @@ class _Job:
                                      *(self.series[name] for name in names), spec.case, spec.trajectory, "declared")
         if tag == "sensitivity" and len(self.runs[tag]) == len(self.sensitivity):
             self.scheduler.queue(0, "figure sensitivity.png", 0.0, sensitivity_figure,
-                                 sensitivity_rows(self.runs[tag], self.options.assumptions))
+                                 sensitivity_rows(self.runs[tag], self.settings.assumptions))
         if tag == "fit":
             self._on_fit_run(spec, result)
 
@@ -286,49 +292,57 @@ class _Job:
         self.round_results = {}
         if not self.search.finished:
             for probe in self.search.probes():
-                self.queue_run(0, "fit", fit_spec(probe, self.options))
+                self.queue_run(0, "fit", fit_spec(probe, self.design, self.settings))
             return
         latency = self.search.best()[0]
         if np.isfinite(latency):
-            fitted = dataclasses.replace(self.options.assumptions, latency_s=latency)
-            for run_spec in self.options.table_specs(fitted, "fitted"):
+            fitted = dataclasses.replace(self.settings.assumptions, latency_s=latency)
+            for run_spec in self.settings.table_specs(self.design, fitted, "fitted"):
                 self.queue_run(1, "table", run_spec)
             for phase in REPLICA_PHASES_COUNTS:
                 replica = dataclasses.replace(fitted, encoder_phase_counts=phase)
-                for run_spec in self.options.table_specs(replica, replica_plant(phase)):
+                for run_spec in self.settings.table_specs(self.design, replica, replica_plant(phase)):
                     self.queue_run(1, "replica", run_spec)
 
 
-def reproduce(out: str | os.PathLike, options: ReproduceOptions | None = None,
-              progress: Callable[[str], None] | None = None) -> dict:
+def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings: ReproduceSettings = FULL,
+                  executor: Executor | None = None) -> ReproduceSummary:
     """The main job (module docstring): writes tables.json, report.md/.html, PNG figures and runs/*.npz.
 
-    The figures are drawn in the pool as soon as their runs are in (a run figure when both controllers of an
-    experiment are; the sensitivity figure after the last sensitivity run), beside the remaining runs.
+    ``design`` is the nominal machine (default: the paper's); the cases' payloads are added on top of its
+    payload.  The runs and figures go to ``executor`` (default: :data:`~rss6_pin.analysis.executor.LOCAL`): the
+    figures are drawn as soon as their runs are in (a run figure when both controllers of an experiment are;
+    the sensitivity figure after the last sensitivity run), beside the remaining runs.  Each finished task is
+    noted on stderr with the time since the start.
     """
     from .report import write_outputs
 
-    options = options or ReproduceOptions()
+    started = time.perf_counter()
+    executor = executor or LOCAL
+    design = Design.paper() if design is None else design
     folder = check_output_folder(out)
-    job = _Job(options, progress or (lambda message: None))
+    job = _Job(design, settings, lambda message: executor.note(f"[{time.perf_counter() - started:6.1f} s] {message}"))
     job.start()
-    job.scheduler.run(job.on_result)
-    context = dict(options=options, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
+    with executor.pool("reproduction", unit="task") as pool:
+        job.scheduler.run(pool, job.on_result)
+    context = dict(settings=settings, design=design, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
                    fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS)
-    return write_outputs(folder, job.runs, job.series, job.figures, context)
+    tables, files = write_outputs(folder, job.runs, job.series, job.figures, context)
+    fit = tables["fit"]
+    return ReproduceSummary(folder, files, fit["latency_s"], fit["target_reached"], tuple(tables["ranking"]), tables)
 
 
-def feasible_frequencies(options: ReproduceOptions) -> list[dict]:
+def feasible_frequencies(design: Design, settings: ReproduceSettings) -> list[dict]:
     """The highest frequency of each of the paper's paths whose feed-forward torque stays within the limit."""
     out = []
     for c in CASES:
-        plant = dataclasses.replace(options.design, payload_mass=options.design.payload_mass + CASE_PAYLOAD_KG[c])
+        plant = dataclasses.replace(design, payload_mass=design.payload_mass + CASE_PAYLOAD_KG[c])
         for k in TRAJECTORIES:
             trajectory = paper_trajectory(c, k)
             out.append({
                 "trajectory": k, "payload_kg": plant.payload_mass,
                 "omega_max_rad_s": highest_feasible_frequency(
-                    plant, trajectory, options.assumptions.torque_limit_nm, phases=48 if options.quick else 120),
+                    plant, trajectory, settings.assumptions.torque_limit_nm, phases=settings.feasibility_phases),
                 "paper_omega_rad_s": trajectory.frequency_rad_s,
             })
     return out

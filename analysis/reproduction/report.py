@@ -165,7 +165,7 @@ def _sensitivity_section(report: Report, rows: list[dict], figures: dict[str, by
 
 
 def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
-    search, options = context["fit"], context["options"]
+    search, settings = context["fit"], context["settings"]
     lo, hi = context["fit_range_s"]
     latency, value, reached = search.best()
     target = next(r for r in rows if r["fitted"])
@@ -188,7 +188,7 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
                  + ". The search is therefore bounded by where the runs stop, not by the 10 ms range.")
     text += _phase_spread_text(rows, context.get("replica_phases", ()))
     report.heading("One physical fit (latency), 47 predictions")
-    report.paragraph(text + (" (--quick: a smoke run.)" if options.quick else ""))
+    report.paragraph(text + (" (--quick: a smoke run.)" if settings.smoke else ""))
     report.table(["run", "metric", "paper", "predicted", "factor", "factor over the encoder phase"],
                  [[f"{r['case']} {r['trajectory']} {r['controller']}",
                    r["metric"] + (" (fitted)" if r["fitted"] else ""),
@@ -240,23 +240,25 @@ def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
 
 
 def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes],
-                  figures: dict[str, bytes], context: dict) -> dict:
-    """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set; returns tables.json.
+                  figures: dict[str, bytes], context: dict) -> tuple[dict, tuple[str, ...]]:
+    """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set.
+
+    Returns the content of tables.json and the names of the files written.
 
     ``figures`` holds the PNGs drawn beside the runs (:func:`run_figure` of each experiment's declared runs,
     ``sensitivity.png``); the report shows those present (an experiment with a diverged run has none).
     """
-    options = context["options"]
+    settings, design = context["settings"], context["design"]
     report = Report("rss6-pin: the paper's experiments on the exact plant, under declared assumptions")
     report.paragraph(
         f"Closed-loop simulation of the paper's four trajectories with its LQR (K = {list(LQR_GAIN)}) and SMC "
         f"(λ = {SMC_LAMBDA_PER_S:g}, η = {SMC_ETA_NM:g}, F = {SMC_SWITCHING_GAIN_NM:g}) on the exact constrained "
         f"dynamics, encoders of {ENCODER_COUNTS_PER_REV} counts/rev, backward-difference "
         f"rates. 'declared': the assumptions below; 'fitted': the same with the fitted latency. Each table run covers "
-        f"{options.fraction:g} of a period"
-        + (" (--quick: a smoke run, not the reproduction)." if options.quick else "."))
+        f"{settings.duration_fraction:g} of a period"
+        + (" (--quick: a smoke run, not the reproduction)." if settings.smoke else "."))
     report.scene("scene.html", "The simulated machine at home (a meshcat scene: drag to turn, scroll to zoom)")
-    _assumptions_section(report, options.assumptions)
+    _assumptions_section(report, settings.assumptions)
     rank = ranking(runs["table"], "declared") + ranking(runs["table"], "fitted")
     _ranking_section(report, rank)
     for case in CASES:
@@ -265,18 +267,18 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         for kind in TRAJECTORIES:
             if f"errors_case{case}_{kind}.png" in figures:
                 report.figure(f"errors_case{case}_{kind}.png", f"Case {case}, {kind}, declared assumptions")
-    sens = sensitivity_rows(runs["sensitivity"], options.assumptions)
+    sens = sensitivity_rows(runs["sensitivity"], settings.assumptions)
     _sensitivity_section(report, sens, figures)
     preds = predictions(runs["table"], context["target"], runs.get("replica", []), context.get("replica_phases", ()))
     fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
     motor = _motor_section(report, runs)
-    _friction_and_speed(report, context["frequencies"], options.assumptions)
+    _friction_and_speed(report, context["frequencies"], settings.assumptions)
     finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
     tables = {
-        "assumptions": options.assumptions.to_dict(),
-        "assumption_reasons": {name: reason for name, _, reason, _ in options.assumptions.rows()},
-        "defaults_chosen_before_comparison": True, "quick": options.quick, "duration_fraction": options.fraction,
-        "design": dataclasses.asdict(options.design),
+        "assumptions": settings.assumptions.to_dict(),
+        "assumption_reasons": {name: reason for name, _, reason, _ in settings.assumptions.rows()},
+        "defaults_chosen_before_comparison": True, "quick": settings.smoke,
+        "duration_fraction": settings.duration_fraction, "design": dataclasses.asdict(design),
         "runs": [r.to_dict() for r in _in_order(runs["table"])], "ranking": rank,
         "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
                         "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
@@ -286,10 +288,10 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "feasible_frequency": context["frequencies"],
         "closure_residual_max_m": max(finished) if finished else None,
     }
-    write_file_set(out, {"tables.json": json.dumps(tables, indent=2, default=_json_default) + "\n",
-                         **figures, **series, **report.files(),
-                         "scene.html": scene_html(options.design, design_label="the reproduction's design")})
-    return tables
+    files = {"tables.json": json.dumps(tables, indent=2, default=_json_default) + "\n", **figures, **series,
+             **report.files(), "scene.html": scene_html(design, design_label="the reproduction's design")}
+    write_file_set(out, files)
+    return tables, tuple(files)
 
 
 def _in_order(runs: list[RunResult]) -> list[RunResult]:
