@@ -1,4 +1,4 @@
-"""Tests of the ``rss6`` command line (rss6_pin.cli.app).
+"""Tests of the ``rss6`` command line (rss6_pin.cli).
 
 References: the library functions the CLI wraps (one algorithm against another, same
 inputs, so the tolerances are a few ulps), closed forms at home (θ = 0), and the

@@ -1,0 +1,244 @@
+"""What the ``rss6`` commands share: argument types, the common and pose options, the executor's options, and
+the text and JSON forms of poses and designs.
+
+The command line speaks mm and degrees (:data:`MM` converts); ``--json`` output is SI (m, rad, m²) with degrees
+beside the radians, each key naming its unit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from rss6_pin.design import Design
+from rss6_pin.kinematics.position import home_pose
+from rss6_pin.kinematics.rotations import rpy, rpy_from_matrix, zyz
+from rss6_pin.tables import console_table
+
+PROG = "rss6"
+
+#: Exit codes of :func:`rss6_pin.cli.app.main`.
+EXIT_OK = 0
+EXIT_IO_ERROR = 1
+EXIT_ERROR = 2
+
+MM = 1e-3  # [m] per mm
+LEGS = range(1, 7)
+
+
+# ----------------------------------------------------------------------------- argument types
+
+
+def finite_float(text: str) -> float:
+    """A finite real number (refuses NaN and ±inf)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def nonnegative_float(text: str) -> float:
+    """A finite number ≥ 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative; it must be >= 0")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def toml_file(text: str) -> Path:
+    """An existing file (the design TOML; its content is checked when it is loaded)."""
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{text!r} is not an existing file")
+    return path
+
+
+def output_file(text: str) -> Path:
+    """A file path whose directory exists (the file itself is created or replaced)."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a directory, not a file name")
+    if not path.resolve().parent.is_dir():
+        raise argparse.ArgumentTypeError(f"the directory of {text!r} does not exist")
+    return path
+
+
+# ----------------------------------------------------------------------------- parser
+def common_options() -> argparse.ArgumentParser:
+    """Options every subcommand takes (a parent parser, see :func:`new_command`)."""
+    common = Parser(add_help=False)
+    group = common.add_argument_group("design")
+    group.add_argument(
+        "--design", dest="design_file", metavar="FILE.toml", type=toml_file, default=None,
+        help="design file written by Design.to_toml (default: the paper's Table I design)",
+    )
+    group.add_argument(
+        "--payload", dest="payload_kg", metavar="KG", type=nonnegative_float, default=None,
+        help="point-mass payload at the platform origin [kg], overrides the design's payload_mass",
+    )
+    common.add_argument(
+        "--json", action="store_true",
+        help="machine-readable output: JSON results on stdout (SI units, plus degrees) and errors as one JSON "
+             'object on stderr ({"error", "field", "value", "rule", "message"})',
+    )
+    return common
+
+
+class UsageError(Exception):
+    """argparse refused the command line (raised by :class:`Parser` instead of exiting)."""
+
+    def __init__(self, parser: argparse.ArgumentParser, message: str) -> None:
+        self.parser, self.message = parser, message
+        super().__init__(message)
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors reach :func:`main` (which prints them as text or JSON)."""
+
+    def error(self, message: str):
+        raise UsageError(self, message)
+
+
+def new_command(
+    subparsers: argparse._SubParsersAction,
+    common: argparse.ArgumentParser,
+    name: str,
+    summary: str,
+    description: str | None = None,
+) -> argparse.ArgumentParser:
+    """Register subcommand ``name`` with a one-line ``summary`` for ``rss6 --help``."""
+    return subparsers.add_parser(
+        name, parents=[common], help=summary, description=description or summary,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
+    where = parser.add_argument_group("pose (world frame; default: the home pose)")
+    position = where.add_mutually_exclusive_group()
+    position.add_argument(
+        "--position", nargs=3, type=finite_float, metavar=("X", "Y", "Z"),
+        help="absolute position of the platform origin in the world frame [mm] (default: home)",
+    )
+    position.add_argument(
+        "--offset", nargs=3, type=finite_float, metavar=("DX", "DY", "DZ"),
+        help="position relative to the home position, world axes [mm]",
+    )
+    orientation = where.add_mutually_exclusive_group()
+    orientation.add_argument(
+        "--rpy", nargs=3, type=finite_float, metavar=("ROLL", "PITCH", "YAW"),
+        help="orientation R = Rz(yaw) Ry(pitch) Rx(roll) [deg] (default: 0 0 0)",
+    )
+    orientation.add_argument(
+        "--zyz", nargs=3, type=finite_float, metavar=("PHI", "THETA", "PSI"),
+        help="orientation as Z-Y-Z Euler angles of Table I, R = Rz(φ) Ry(θ) Rz(ψ) [deg]",
+    )
+
+
+def add_branch_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--branch", type=int, choices=(-1, 1), default=-1,
+        help="elbow branch δ of Eq. (5) for every leg; -1 (default) has θ = 0 at home",
+    )
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--workers N`` and ``--scheduler ADDRESS``: where a job's tasks run (:func:`executor_from_args`)."""
+    parser.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: all cores)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run the tasks on a Dask distributed scheduler (tcp://host:8786) instead")
+
+
+def executor_from_args(args: argparse.Namespace):
+    """The :class:`~rss6_pin.analysis.executor.Executor` of ``--workers`` and ``--scheduler``, with progress."""
+    from rss6_pin.analysis.executor import Executor  # lazy: tqdm and the pools only for the jobs
+
+    return Executor(workers=args.workers, scheduler=args.scheduler, progress=True)
+
+
+# ----------------------------------------------------------------------------- poses
+def rotation_from_args(args: argparse.Namespace) -> np.ndarray:
+    if getattr(args, "zyz", None) is not None:
+        return zyz(*np.radians(args.zyz))
+    return rpy(*np.radians(args.rpy if args.rpy is not None else (0.0, 0.0, 0.0)))
+
+
+def pose_from_args(args: argparse.Namespace, design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """Position [m] and rotation (platform to world) from ``--position/--offset``, ``--rpy/--zyz``."""
+    home, _ = home_pose(design)
+    if args.position is not None:
+        position = np.asarray(args.position) * MM
+    elif args.offset is not None:
+        position = home + np.asarray(args.offset) * MM
+    else:
+        position = home
+    return position, rotation_from_args(args)
+
+
+def pose_json(design: Design, position: np.ndarray, rotation: np.ndarray) -> dict:
+    angles = rpy_from_matrix(rotation)
+    return {
+        "position_m": position.tolist(),
+        "offset_from_home_m": (position - home_pose(design)[0]).tolist(),
+        "rotation": rotation.tolist(),
+        "rpy_rad": angles.tolist(),
+        "rpy_deg": np.degrees(angles).tolist(),
+    }
+
+
+def design_json(args: argparse.Namespace, design: Design) -> dict:
+    return {
+        "file": None if args.design_file is None else str(args.design_file),
+        "payload_mass_kg": design.payload_mass,
+        "z_home_m": design.z_home,
+    }
+
+
+def print_json(obj: dict) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+def json_number(value: float) -> float | None:
+    """JSON has no inf/NaN: such a value is written as null."""
+    return float(value) if math.isfinite(value) else None
+
+
+# ----------------------------------------------------------------------------- text output
+def num(value: float, decimals: int) -> str:
+    """Fixed-point text without a '-0.000'."""
+    return f"{round(float(value), decimals) + 0.0:.{decimals}f}"
+
+
+def design_line(args: argparse.Namespace, design: Design) -> str:
+    source = "paper (Table I)" if args.design_file is None else str(args.design_file)
+    return f"design: {source}, payload {design.payload_mass:g} kg"
+
+
+def pose_text(design: Design, position: np.ndarray, rotation: np.ndarray) -> str:
+    offset = position - home_pose(design)[0]
+    angles = np.degrees(rpy_from_matrix(rotation))
+    rows = [
+        ["position [mm]", *(num(v / MM, 3) for v in position)],
+        ["offset from home [mm]", *(num(v / MM, 3) for v in offset)],
+    ]
+    text = console_table(["pose (world frame)", "x", "y", "z"], rows)
+    text += "\n\n" + console_table(
+        ["orientation", "roll", "pitch", "yaw"], [["R = Rz(yaw) Ry(pitch) Rx(roll) [deg]",
+                                                 *(num(a, 6) for a in angles)]]
+    )
+    return text

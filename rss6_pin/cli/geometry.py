@@ -1,0 +1,180 @@
+"""The geometry commands: ``rss6 ik``, ``rss6 fk`` and ``rss6 jacobian`` (Eqs. 3-6, 10-11) at one pose."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from rss6_pin.design import Design
+from rss6_pin.kinematics.jacobian import jacobian, singularity_measures
+from rss6_pin.kinematics.position import closure_residual, forward_kinematics, gamma, home_pose, inverse_kinematics
+from rss6_pin.kinematics.rotations import rpy
+from rss6_pin.tables import console_table
+
+from .arguments import (
+    EXIT_OK,
+    LEGS,
+    MM,
+    add_branch_argument,
+    add_pose_arguments,
+    design_json,
+    design_line,
+    finite_float,
+    json_number,
+    new_command,
+    num,
+    pose_from_args,
+    pose_json,
+    pose_text,
+    positive_float,
+    print_json,
+)
+
+
+def add_ik_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "ik", "inverse kinematics: motor angles θ_i and reachability Γ_i of a pose",
+        "Inverse kinematics (Eqs. 3-6): the motor angles θ_i of the six legs for one platform pose,\n"
+        "and the reachability Γ_i of Eq. (4) (the pose is reachable iff every Γ_i >= 0).",
+    )
+    add_pose_arguments(parser)
+    add_branch_argument(parser)
+    parser.set_defaults(func=_run_ik)
+
+
+def add_fk_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "fk", "forward kinematics: platform pose from the six motor angles",
+        "Forward kinematics by Newton iteration on the leg closures, from the home pose or a guess;\n"
+        "prints the pose and the closure residual |B_i - A_i| - l2 of every leg.",
+    )
+    parser.add_argument(
+        "--theta", nargs=6, type=finite_float, required=True, metavar=("T1", "T2", "T3", "T4", "T5", "T6"),
+        help="motor angles θ_1..θ_6 [deg] (0 = input link horizontal, radially outward)",
+    )
+    guess = parser.add_argument_group("start of the iteration (default: the home pose)")
+    guess.add_argument(
+        "--guess-offset", nargs=3, type=finite_float, metavar=("DX", "DY", "DZ"), default=None,
+        help="start position relative to home, world axes [mm]",
+    )
+    guess.add_argument(
+        "--guess-rpy", nargs=3, type=finite_float, metavar=("ROLL", "PITCH", "YAW"), default=None,
+        help="start orientation R = Rz(yaw) Ry(pitch) Rx(roll) [deg]",
+    )
+    add_branch_argument(parser)
+    parser.set_defaults(func=_run_fk)
+
+
+def add_jacobian_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "jacobian", "velocity Jacobian J (θ̇ = J [v; ω]) and singularity measures",
+        "The Jacobian J = J_q⁻¹ J_x of Eq. (11) at one pose: θ̇ = J ξ, where ξ = [v; ω] is the\n"
+        "linear velocity of the platform origin [m/s] and the angular velocity [rad/s], both in the\n"
+        "world frame, and θ̇ the motor rates [rad/s].  Also det J_q (type I), det J_x (type II) and\n"
+        "the condition number of the homogeneous J = [J_v, J_ω / L] for a characteristic length L.",
+    )
+    add_pose_arguments(parser)
+    parser.add_argument(
+        "--length", dest="length_mm", type=positive_float, metavar="MM", default=None,
+        help="characteristic length L of the condition number [mm] (default: platform radius r_p)",
+    )
+    parser.set_defaults(func=_run_jacobian)
+
+
+def _run_ik(args: argparse.Namespace, design: Design) -> int:
+    position, rotation = pose_from_args(args, design)
+    gammas = gamma(design, position, rotation)
+    theta = inverse_kinematics(design, position, rotation, branch=args.branch)
+    if args.json:
+        print_json({
+            "command": "ik",
+            "design": design_json(args, design),
+            **pose_json(design, position, rotation),
+            "branch": args.branch,
+            "theta_rad": theta.tolist(),
+            "theta_deg": np.degrees(theta).tolist(),
+            "gamma_m2": gammas.tolist(),
+        })
+        return EXIT_OK
+    rows = [[str(i), num(np.degrees(t), 6), num(g / MM**2, 3)] for i, t, g in zip(LEGS, theta, gammas,
+                                                                                     strict=True)]
+    print(design_line(args, design))
+    print()
+    print(pose_text(design, position, rotation))
+    print()
+    print(console_table(["leg", "θ_i [deg]", "Γ_i [mm²]"], rows))
+    print(f"\nelbow branch δ = {args.branch:+d}; reachable: every Γ_i >= 0")
+    return EXIT_OK
+
+
+def _run_fk(args: argparse.Namespace, design: Design) -> int:
+    theta = np.radians(args.theta)
+    guess = None
+    if args.guess_offset is not None or args.guess_rpy is not None:
+        home, _ = home_pose(design)
+        offset = np.asarray(args.guess_offset if args.guess_offset is not None else (0.0, 0.0, 0.0))
+        angles = np.radians(args.guess_rpy if args.guess_rpy is not None else (0.0, 0.0, 0.0))
+        guess = (home + offset * MM, rpy(*angles))
+    position, rotation = forward_kinematics(design, theta, guess=guess, branch=args.branch)
+    residual = closure_residual(design, theta, position, rotation)
+    worst = float(np.max(np.abs(residual)))
+    if args.json:
+        print_json({
+            "command": "fk",
+            "design": design_json(args, design),
+            "branch": args.branch,
+            "theta_rad": theta.tolist(),
+            "theta_deg": list(args.theta),
+            **pose_json(design, position, rotation),
+            "closure_residual_m": residual.tolist(),
+            "max_closure_residual_m": worst,
+        })
+        return EXIT_OK
+    rows = [[str(i), num(t, 6), f"{r:.3e}"] for i, t, r in zip(LEGS, args.theta, residual, strict=True)]
+    print(design_line(args, design))
+    print()
+    print(pose_text(design, position, rotation))
+    print()
+    print(console_table(["leg", "θ_i [deg]", "|B_i - A_i| - l2 [m]"], rows))
+    print(f"\nmax closure residual: {worst:.3e} m (elbow branch δ = {args.branch:+d})")
+    return EXIT_OK
+
+
+_TWIST_COLUMNS = ("v_x [m/s]", "v_y [m/s]", "v_z [m/s]", "ω_x [rad/s]", "ω_y [rad/s]", "ω_z [rad/s]")
+
+
+def _run_jacobian(args: argparse.Namespace, design: Design) -> int:
+    position, rotation = pose_from_args(args, design)
+    jac = jacobian(design, position, rotation)
+    length_m = None if args.length_mm is None else args.length_mm * MM
+    measures = singularity_measures(design, position, rotation, length_m=length_m)
+    if args.json:
+        print_json({
+            "command": "jacobian",
+            "design": design_json(args, design),
+            **pose_json(design, position, rotation),
+            "jacobian": jac.tolist(),
+            "jacobian_rows": [f"theta_dot_{i} [rad/s]" for i in LEGS],
+            "jacobian_columns": [c.replace("ω", "omega") for c in _TWIST_COLUMNS],
+            "jacobian_frame": "world",
+            "det_jq_m12": measures.det_jq,
+            "det_jx_m9": measures.det_jx,
+            "condition_number": json_number(measures.condition),
+            "characteristic_length_m": measures.length_m,
+        })
+        return EXIT_OK
+    print(design_line(args, design))
+    print()
+    print(pose_text(design, position, rotation))
+    print()
+    print("J = J_q⁻¹ J_x (Eq. 11): θ̇ = J [v; ω], v and ω of the platform in the world frame;")
+    print("row i is the rate θ̇_i [rad/s] of leg i; entries in rad/m (v columns) and rad/rad (ω columns)")
+    print()
+    rows = [[f"θ̇_{i}", *(num(v, 5) for v in row)] for i, row in zip(LEGS, jac, strict=True)]
+    print(console_table(["", *_TWIST_COLUMNS], rows))
+    print()
+    print(f"det J_q = {measures.det_jq:.6e} m¹²  (type I: zero when an input link and its coupler align)")
+    print(f"det J_x = {measures.det_jx:.6e} m⁹   (type II: zero when the platform gains a freedom)")
+    print(f"cond [J_v, J_ω / L] = {measures.condition:.6g}  with L = {measures.length_m / MM:g} mm")
+    return EXIT_OK

@@ -1,0 +1,137 @@
+"""The paper's jobs: ``rss6 model-error``, ``rss6 reproduce`` and ``rss6 loads``, each writing a folder."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from rss6_pin.design import Design
+from rss6_pin.errors import InvalidInputError
+from rss6_pin.tables import console_table
+
+from .arguments import (
+    EXIT_OK,
+    LEGS,
+    add_executor_arguments,
+    executor_from_args,
+    finite_float,
+    new_command,
+    num,
+)
+
+
+def add_model_error_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "model-error", "bound the decoupled model's torque error F_i (Eq. 37) over a region",
+        "Compare the decoupled model (Eqs. 20, 25-26; variants 'paper' and 'consistent') with the exact\n"
+        "model over the paper's experiment region (envelope of the four trajectories of §5 with safety\n"
+        "factors) and bound the torque error Δf = τ̂ − τ (Eq. 36) per joint, F_i = sup |Δf_i| (Eq. 37).\n"
+        "Writes DIR/bounds.json (SI; one object per variant, a list when both are run), DIR/report.md\n"
+        "and its PNG figures, as one set.  --payload-range LO HI sets the payload range unknown to the\n"
+        "controller (default 0..0.2 kg); --payload is refused here (it would be a payload the model knows).",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true",
+                        help="coarse sampling and refinement (under 30 s); the default is the full search")
+    parser.add_argument("--variant", choices=("paper", "consistent", "both"), default="both",
+                        help="decoupled-model variant(s) to bound (default: both)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random samples (default 0)")
+    parser.add_argument(
+        "--payload-range", nargs=2, type=finite_float, metavar=("LO", "HI"), default=None,
+        help="payload mass range unknown to the controller [kg] (default 0 0.2)",
+    )
+    add_executor_arguments(parser)
+    parser.set_defaults(func=_run_model_error)
+
+
+def add_reproduce_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "reproduce", "reproduce the paper's Tables II-III on the exact plant (the main job)",
+        "Simulate the paper's four tracking experiments (§5) with its LQR and SMC on the exact\n"
+        "constrained dynamics under declared assumptions (sample time, the SMC's A and Φ, torque limit,\n"
+        "latency, friction...: rss6_pin.sim.assumptions, printed at the top of the report), show how the\n"
+        "SMC/LQR ranking moves with each, fit the loop latency to one published figure and predict the\n"
+        "other 47, and put the stepper's d-q model in the loop.  Writes DIR/tables.json, report.md,\n"
+        "report.html, PNG figures and runs/<case>_<trajectory>_<controller>_<plant>.npz.\n"
+        "--design FILE.toml is the nominal machine the controllers know; --payload KG is a payload on it\n"
+        "that the controllers do not know, and the cases' payloads (0, 0.2 kg) are added on top of it.",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run: 3 %% of each period, a short sensitivity window and fit (about a minute)")
+    parser.add_argument("--assumptions", type=Path, default=None, metavar="FILE.toml",
+                        help="TOML file overriding declared assumptions (keys of rss6_pin.sim.assumptions.Assumptions)")
+    add_executor_arguments(parser)
+    parser.set_defaults(func=_run_reproduce)
+
+
+def add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "loads", "joint loads along the paper's experiments, their peaks, the static worst case",
+        "The loads at every joint (B_i, A_i, the motor bearing, the coupler's tension or compression) that\n"
+        "realise the paper's four reference motions exactly (feed-forward, exact model), for cases I and II,\n"
+        "and the static loads at home and their worst case over the experiments' pose box, for sizing.\n"
+        "Writes DIR/histories.parquet, DIR/peaks.json, DIR/report.md, DIR/report.html and PNG figures.\n"
+        "--design sets the manipulator; each case sets its own payload (--payload does not apply).",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="41 samples per experiment, a short static search")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the static search's random poses (default 0)")
+    parser.set_defaults(func=_run_loads)
+
+
+def _run_model_error(args: argparse.Namespace, design: Design) -> int:
+    from rss6_pin.analysis.model_error import job as model_error  # lazy: heavy (Pinocchio models, SciPy, matplotlib)
+
+    if args.payload_kg is not None:
+        raise InvalidInputError("--payload", args.payload_kg, "is a payload the model knows; the model error is "
+                                "bounded over a payload range unknown to the controller: use --payload-range LO HI")
+    variants = model_error.VARIANTS if args.variant == "both" else (args.variant,)
+    payload = args.payload_range or model_error.SafetyFactors().payload_mass_range_kg
+    envelope = model_error.experiment_envelope()
+    safety = model_error.SafetyFactors(payload_mass_range_kg=tuple(payload))
+    settings = dataclasses.replace(
+        model_error.QUICK if args.quick else model_error.FULL, variants=variants, seed=args.seed,
+        region=model_error.default_region(safety, envelope),
+        region_origin={"envelope": envelope.to_dict(), "safety": safety.to_dict()})
+    bounds = model_error.run_model_error(args.out, design, settings, executor_from_args(args)).bounds
+    rows = [[str(i), *(num(b.F_per_joint_nm[i - 1], 4) for b in bounds)] for i in LEGS]
+    print(console_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
+    print(f"\nwrote {args.out / 'bounds.json'} and {args.out / 'report.md'}")
+    return EXIT_OK
+
+
+def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
+    from rss6_pin.analysis.reproduction import job as reproduction  # lazy: heavy
+    from rss6_pin.sim.assumptions import Assumptions
+
+    assumptions = Assumptions() if args.assumptions is None else Assumptions.from_toml(args.assumptions)
+    settings = dataclasses.replace(reproduction.QUICK if args.quick else reproduction.FULL, assumptions=assumptions)
+    # The controllers ignore Design.payload_mass, so --payload is a payload they do not know, under the cases'.
+    summary = reproduction.run_reproduce(args.out, design, settings, executor_from_args(args))
+
+    def text(value: float | None) -> str:
+        return "—" if value is None else f"{value:.3g}"
+
+    rows = [[r["case"], r["trajectory"], r["plant"], text(r["smc_peak"]), text(r["lqr_peak"]),
+             text(r["paper_smc_peak"]), text(r["paper_lqr_peak"]), str(r["smc_below_lqr"])]
+            for r in summary.ranking]
+    headers = ["case", "trajectory", "plant", "SMC peak", "LQR peak", "paper SMC", "paper LQR", "SMC < LQR"]
+    print(console_table(headers, rows))
+    print(f"\nfitted latency {summary.fitted_latency_s * 1e3:.4g} ms (target reached: {summary.fit_target_reached})")
+    print(f"wrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
+    return EXIT_OK
+
+
+def _run_loads(args: argparse.Namespace, design: Design) -> int:
+    from rss6_pin.analysis.executor import LOCAL
+    from rss6_pin.analysis.loads import job as loads  # lazy: heavy (Pinocchio, pandas, matplotlib)
+
+    settings = dataclasses.replace(loads.QUICK if args.quick else loads.FULL, seed=args.seed)
+    summary = loads.run_loads(args.out, design, settings, LOCAL)
+    header, rows = loads.peaks_rows(summary.record)
+    print(console_table(header, rows))
+    print(f"\nwrote {args.out / 'histories.parquet'}, {args.out / 'peaks.json'} and {args.out / 'report.md'}")
+    return EXIT_OK

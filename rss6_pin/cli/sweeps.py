@@ -1,0 +1,131 @@
+"""The sweeps: ``rss6 workspace``, ``rss6 singularity`` and ``rss6 design-sweep``, resumable from their chunks."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from pathlib import Path
+
+from rss6_pin.design import Design
+from rss6_pin.tables import console_table
+
+from .arguments import (
+    EXIT_OK,
+    MM,
+    add_executor_arguments,
+    executor_from_args,
+    finite_float,
+    new_command,
+    nonnegative_float,
+    positive_float,
+    toml_file,
+)
+
+
+def add_workspace_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "workspace", "position, orientation and dexterous workspaces, GCI, holding torque",
+        "Sweep the constant-orientation position workspace (a 3-D grid at --rpy), the orientation\n"
+        "workspace at the home position (a roll-pitch-yaw grid) and the dexterous workspace (positions\n"
+        "reachable at every orientation of a tilt cone of half-angle --tilt), with the condition number\n"
+        "of J, Gosselin's global conditioning index and the static holding torque (exact model, on a\n"
+        "coarser sub-grid).  Writes DIR/summary.json, DIR/points.parquet and PNG slices; finished chunks\n"
+        "are kept in DIR/chunks, so rerunning the same command resumes.",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="coarse grids (5 mm, 3°): a smoke run under 30 s")
+    parser.add_argument("--rpy", nargs=3, type=finite_float, metavar=("ROLL", "PITCH", "YAW"), default=None,
+                        help="orientation of the position workspace [deg] (default 0 0 0)")
+    parser.add_argument("--tilt", type=nonnegative_float, metavar="DEG", default=None,
+                        help="half-angle of the dexterous workspace's tilt cone [deg] (default 10)")
+    parser.add_argument("--resolution", type=positive_float, metavar="MM", default=None,
+                        help="step of the position grid [mm] (default 1, --quick 5)")
+    parser.add_argument("--condition-limit", type=positive_float, metavar="K", default=None,
+                        help="filter: usable only where the condition number of J is <= K")
+    parser.add_argument("--torque-limit", type=positive_float, metavar="NM", default=None,
+                        help="filter: usable only where the peak holding torque is <= NM [N·m]")
+    add_executor_arguments(parser)
+    parser.set_defaults(func=_run_workspace)
+
+
+def add_singularity_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "singularity", "type I / II singularity maps, nearest type II, singularity-free ball",
+        "Map det J_q (type I) and det J_x, σ_min/σ_max of J_x (type II) over x-y, x-z and roll-pitch\n"
+        "slices; find the nearest type II singularity to home by constrained optimisation from many\n"
+        "starts and the largest singularity-free ball of positions around home.  Writes\n"
+        "DIR/summary.json and PNG maps; rerunning the same command resumes from DIR/chunks.",
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="coarse maps and 12 starts: under 30 s")
+    parser.add_argument("--starts", type=int, default=None, metavar="N", help="starts per search (default 48)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
+    add_executor_arguments(parser)
+    parser.set_defaults(func=_run_singularity)
+
+
+def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "design-sweep", "vary Design fields over ranges: workspace, GCI, conditioning, torque",
+        "Vary Design fields over the ranges of a TOML config (a grid or a seeded Latin hypercube) and\n"
+        "compute per design the workspace volume, GCI, worst condition number in a task box and the\n"
+        "peak holding torque.  Writes DIR/designs.parquet (designs that cannot be built or assembled\n"
+        "are recorded with a status and a reason) and a Pareto plot with the paper's design marked.\n"
+        "The config's [base] table (or --design) gives the fields that are not varied.",
+    )
+    parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="coarse per-design grids: a smoke run under 30 s")
+    add_executor_arguments(parser)
+    parser.set_defaults(func=_run_design_sweep)
+
+
+def _run_workspace(args: argparse.Namespace, design: Design) -> int:
+    from rss6_pin.analysis.sweeps import workspace as ws  # lazy: heavy (pyarrow, matplotlib, Pinocchio)
+
+    settings = ws.QUICK if args.quick else ws.FULL
+    changes = {"rotation_rpy_rad": None if args.rpy is None else tuple(math.radians(a) for a in args.rpy),
+               "tilt_rad": None if args.tilt is None else math.radians(args.tilt),
+               "resolution_m": None if args.resolution is None else args.resolution * MM,
+               "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit}
+    settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
+    summary = ws.run_workspace(args.out, design, settings, executor_from_args(args))
+    rows = []
+    for name, volume, shown, gci in (
+            ("position_workspace", summary.position_volume_m3 * 1e9, "mm³", summary.position_gci),
+            ("orientation_workspace", summary.orientation_volume_rad3, "rad³", summary.orientation_gci),
+            ("dexterous_workspace", summary.dexterous_volume_m3 * 1e9, "mm³", None)):
+        rows.append([name, f"{volume:.4g} {shown}", "—" if gci is None else f"{gci:.3f}"])
+    print(console_table(["workspace", "volume", "GCI"], rows))
+    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'} and PNG slices")
+    return EXIT_OK
+
+
+def _run_singularity(args: argparse.Namespace, design: Design) -> int:
+    from rss6_pin.analysis.sweeps import singularity as ss  # lazy: heavy (SciPy, matplotlib)
+
+    settings = ss.QUICK if args.quick else ss.FULL
+    settings = dataclasses.replace(settings, seed=args.seed, **({} if args.starts is None else {"starts": args.starts}))
+    summary = ss.run_singularity(args.out, design, settings, executor_from_args(args))
+    if summary.nearest_type_ii_distance_m is None:
+        print(f"no type II singularity found from {summary.starts} starts")
+    else:
+        print(f"nearest type II singularity: {summary.nearest_type_ii_distance_m / MM:.4g} mm and "
+              f"{math.degrees(summary.nearest_type_ii_distance_rad):.4g}° from home, "
+              f"σ_min/σ_max = {summary.nearest_type_ii_sigma_min_relative:.3g}")
+    if summary.free_ball_radius_m is not None:
+        print(f"singularity-free ball of positions around home: radius {summary.free_ball_radius_m / MM:.4g} mm "
+              f"(limited by {summary.free_ball_limited_by})")
+    print(f"\nwrote {args.out / 'summary.json'} and PNG maps")
+    return EXIT_OK
+
+
+def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
+    from rss6_pin.analysis.sweeps import design as ds  # lazy: heavy (pyarrow, matplotlib, Pinocchio)
+
+    settings = ds.load_config(args.config, ds.QUICK_METRICS if args.quick else None)
+    summary = ds.run_design_sweep(args.out, design, settings, executor_from_args(args))
+    print(f"{summary.designs} designs, {summary.ok} ok, {summary.designs - summary.ok} failed (see status and reason)")
+    print(f"\nwrote {args.out / 'designs.parquet'} and {args.out / 'pareto.png'}")
+    return EXIT_OK
