@@ -1,11 +1,10 @@
-"""The executor and the sweeps' chunks: Dask gives the local pool's bytes, interrupted sweeps resume, bad input is
+"""The sweeps' chunks on the executor: Dask gives the local pool's bytes, interrupted sweeps resume, bad input is
 refused."""
 
 from __future__ import annotations
 
 import functools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -103,17 +102,6 @@ def test_empty_or_inverted_ranges_are_refused(ranges, match) -> None:
         Grid.over("box", ranges, 0.1)
 
 
-def test_bad_executor_options_are_refused() -> None:
-    with pytest.raises(InvalidInputError, match="workers = 0"):
-        ex.Executor(workers=0)
-    with pytest.raises(InvalidInputError, match="scheduler"):
-        ex.Executor(scheduler=" ")
+def test_a_sweep_needs_a_chunk() -> None:
     with pytest.raises(InvalidInputError, match="count"):
         sx.chunk_bounds(0)
-
-
-def test_an_unreachable_scheduler_fails_fast_with_a_clear_error(tmp_path) -> None:
-    started = time.perf_counter()
-    with pytest.raises(InvalidInputError, match=r"scheduler = 'tcp://127.0.0.1:9'.*cannot be reached within 2 s"):
-        ex.connect("tcp://127.0.0.1:9", timeout_s=2.0)
-    assert time.perf_counter() - started < 15.0  # the 2 s timeout plus Dask's start-up, not a hang

@@ -1,0 +1,106 @@
+"""The one executor: tasks run in this process, on a local pool or on Dask; a signal stops the job and its workers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import psutil
+import pytest
+
+from rss6_pin.analysis import executor as ex
+from rss6_pin.errors import InvalidInputError
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def _fail_on_three(x: int) -> int:
+    if x == 3:
+        raise InvalidInputError("x", x, "three is refused")
+    time.sleep(0.05)
+    return x
+
+
+def _children() -> list[psutil.Process]:
+    return [p for p in psutil.Process().children(recursive=True) if p.status() != psutil.STATUS_ZOMBIE]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_every_task_runs_once_and_the_pool_leaves_no_process(workers) -> None:
+    results = {}
+    ex.Executor(workers=workers, progress=False).map(_square, list(range(10)), results.__setitem__, "squares")
+    assert results == {k: k * k for k in range(10)}
+    assert _children() == []
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_failed_task_stops_the_pool_and_its_error_reaches_the_caller(workers) -> None:
+    with pytest.raises(InvalidInputError, match="three is refused"):
+        ex.Executor(workers=workers, progress=False).map(_fail_on_three, list(range(8)), lambda k, r: None, "fails")
+    assert _children() == []
+
+
+def test_tasks_submitted_while_others_finish_all_run_on_dask() -> None:
+    distributed = pytest.importorskip("distributed")  # a test dependency ([test] extra): never skipped in CI
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", dashboard_address=None) as cluster:
+        executor = ex.Executor(scheduler=cluster.scheduler_address, progress=False)
+        done = []
+        with executor.pool("chain") as pool:
+            pool.submit(_square, 2)
+            while pool.running:
+                for future in pool.finished():
+                    done.append(future.result())
+                    if len(done) < 4:
+                        pool.submit(_square, done[-1] % 7)
+    assert done == [4, 16, 4, 16]
+
+
+def test_bad_executor_options_are_refused() -> None:
+    with pytest.raises(InvalidInputError, match="workers = 0"):
+        ex.Executor(workers=0)
+    with pytest.raises(InvalidInputError, match="scheduler"):
+        ex.Executor(scheduler=" ")
+
+
+def test_an_unreachable_scheduler_fails_fast_with_a_clear_error() -> None:
+    started = time.perf_counter()
+    with pytest.raises(InvalidInputError, match=r"scheduler = 'tcp://127.0.0.1:9'.*cannot be reached within 2 s"):
+        ex.connect("tcp://127.0.0.1:9", timeout_s=2.0)
+    assert time.perf_counter() - started < 15.0  # the 2 s timeout plus Dask's start-up, not a hang
+
+
+@pytest.mark.parametrize("number", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_stops_the_job_and_every_worker_within_seconds(tmp_path, number) -> None:
+    """``rss6 reproduce --quick --workers 2``, signalled once its two workers run: the parent exits (130, the
+    CLI's "interrupted") within a few seconds and none of its processes survives it."""
+    command = [sys.executable, "-c", "import sys; from rss6_pin.cli import main; sys.exit(main(sys.argv[1:]))",
+               "reproduce", "--quick", "--workers", "2", "--out", str(tmp_path / "out")]
+    job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                           env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PYTHONPATH": ""})
+    parent = psutil.Process(job.pid)
+    try:
+        deadline = time.monotonic() + 120.0
+        workers: list[psutil.Process] = []
+        while len(workers) < 2 and time.monotonic() < deadline and job.poll() is None:
+            time.sleep(0.2)
+            workers = parent.children(recursive=True)
+        assert len(workers) >= 2, "the job's pool never started"
+        time.sleep(1.0)  # the workers are busy with their first runs
+        workers = parent.children(recursive=True)
+        job.send_signal(number)
+        _, err = job.communicate(timeout=10.0)
+    finally:
+        if job.poll() is None:
+            job.kill()
+    assert job.returncode == 130, err[-2000:]
+    assert "interrupted" in err
+    _, alive = psutil.wait_procs(workers, timeout=5.0)
+    alive = [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
+    assert alive == [], f"workers outlived the job: {[p.pid for p in alive]}"
+    assert not (tmp_path / "out").exists() or not (tmp_path / "out" / "tables.json").exists()
