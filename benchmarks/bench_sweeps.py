@@ -26,7 +26,7 @@ from timing import Row, Subject, measure, report
 
 from rss6_pin import Design
 from rss6_pin.analysis.sweeps import workspace as ws
-from rss6_pin.analysis.sweeps.executor import POSES_PER_CHUNK
+from rss6_pin.analysis.sweeps.chunks import POSES_PER_CHUNK
 from rss6_pin.kinematics.jacobian import singularity_measures
 from rss6_pin.kinematics.position import gamma, home_pose, inverse_kinematics_masked
 

@@ -1,1 +1,1 @@
-"""loads"""
+"""Joint loads along the paper's experiments, their peaks and the static worst case (:mod:`.job`)."""

@@ -91,7 +91,7 @@ class LoadsSettings:
     sample_time_s : float or None
         Step of the samples over each period (:data:`SAMPLE_TIME_S`); None with ``samples_per_experiment``.
     samples_per_experiment : int or None
-        Instants per period instead of a step (the quick preset's 41).
+        Instants per period, with ``sample_time_s`` None (the quick preset's 41).
     static_samples : int
         Random poses of the static worst-case search after the box's corners and centre.
     seed : int

@@ -1,1 +1,2 @@
-"""model_error"""
+"""Bounds on the decoupled model's torque error over a region (Eqs. 36-37): the job in :mod:`.job`, its region,
+error terms, search, comparison and report in the modules it lists."""

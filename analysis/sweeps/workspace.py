@@ -1,7 +1,7 @@
 """Workspaces of a 6-RSS design (Merlet's measures) and Gosselin's global conditioning index.
 
 Three workspaces (J.-P. Merlet, *Parallel Robots*, ch. 6), each a regular grid swept in chunks by
-:mod:`~rss6_pin.analysis.sweeps.executor`:
+:mod:`~rss6_pin.analysis.sweeps.chunks`:
 
 - **position workspace** (constant orientation): the positions of the platform origin reachable at a
   fixed rotation, every Γ_i ≥ 0 (Eq. 4), on a 3-D grid;
