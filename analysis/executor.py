@@ -109,7 +109,7 @@ class Pool:
                  tasks: int | None) -> None:
         self.executor, self.description, self.unit, self.total, self.initial = (executor, description, unit, total,
                                                                                 initial)
-        self.slots = executor.slots if tasks is None else max(1, min(executor.slots, tasks))
+        self.slots = executor.slots if tasks is None else max(1, min(executor.slots, tasks))  # on Dask: its threads
         self.running: dict = {}  # future -> None, in submission order
         self._local: ProcessPoolExecutor | None = None
         self._client = None
@@ -121,6 +121,8 @@ class Pool:
         executor = self.executor
         if executor.scheduler is not None:
             self._client = connect(executor.scheduler)
+            threads = sum(w.get("nthreads", 1) for w in self._client.scheduler_info()["workers"].values())
+            self.slots = max(1, threads)
         elif self.slots > 1:
             context = multiprocessing.get_context(
                 "fork" if "fork" in multiprocessing.get_all_start_methods() else None)
@@ -173,6 +175,7 @@ class Pool:
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
                  traceback: TracebackType | None) -> None:
+        held = self._hold_signals() if kind is not None else None  # a second Ctrl-C must not cut the stop short
         try:
             if self._client is not None:
                 if kind is not None:
@@ -189,6 +192,14 @@ class Pool:
                 self._bar.close()
             for number, handler in self._signals.items():
                 signal.signal(number, handler)
+            if held is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+    def _hold_signals(self) -> set | None:
+        """Block SIGINT and SIGTERM while the workers stop (delivered afterwards); the previous mask, or None."""
+        if self._local is None or threading.current_thread() is not threading.main_thread():
+            return None
+        return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
 
     def _catch_sigterm(self) -> None:
         """While the pool runs, SIGTERM unwinds the parent as SIGINT does (signal handlers: main thread only)."""
