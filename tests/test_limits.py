@@ -154,3 +154,16 @@ def test_thick_links_interfere(design):
 def test_bad_limits_are_refused_with_their_field(kwargs, field):
     with pytest.raises(InvalidInputError, match=field):
         JointLimits(**kwargs)
+
+
+def test_the_compiled_margins_equal_the_reference(design, reachable_poses):
+    """limits_kernels.margins_kernel against the NumPy reference, on poses that tilt and turn every leg."""
+    positions, rotations = reachable_poses(design, np.random.default_rng(11), 300, half_width_m=0.03,
+                                           half_angle_rad=0.15)
+    theta = inverse_kinematics(design, positions, rotations)
+    axes = np.random.default_rng(2).normal(size=(6, 3))
+    for limits in (JointLimits(), JointLimits(axis_a_link=axes, axis_b_platform=axes[::-1], clearance_m=0.0)):
+        compiled = limit_margins(design, limits, positions, rotations, theta)
+        reference = limit_margins(design, limits, positions, rotations, theta, engine="numpy")
+        for name, a, b in zip(compiled._fields, compiled, reference, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=name)

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 
 from rss6_pin.checks import finite_array, finite_number
 from rss6_pin.design import Design
+from rss6_pin.engines import Engine, dispatch, kernels
 from rss6_pin.errors import InvalidInputError
 
 from .position import (
@@ -34,6 +35,7 @@ from .position import (
     home_pose,
     input_link_tips,
     platform_joint_points,
+    platform_points,
     track_rotations,
 )
 
@@ -122,10 +124,35 @@ def joint_tilts(design: Design, limits: JointLimits, position: ArrayLike, rotati
 
 
 def limit_margins(design: Design, limits: JointLimits, position: ArrayLike, rotation: ArrayLike,
-                  theta_rad: ArrayLike) -> LimitMargins:
-    """The :class:`LimitMargins` of N poses with their motor angles θ (N, 6) (IK's, branch of the caller)."""
+                  theta_rad: ArrayLike, engine: Engine = "numba") -> LimitMargins:
+    """The :class:`LimitMargins` of N poses with their motor angles θ (N, 6) (IK's, branch of the caller).
+
+    ``engine="numba"`` runs :func:`rss6_pin.kinematics.limits_kernels.margins_kernel`, ``"numpy"`` the reference
+    below, which the tests hold it to.
+    """
     p, r, _ = as_poses(position, rotation)
     theta, _ = as_angles(theta_rad)
+    return dispatch({"numba": _compiled_margins, "numpy": _margins}, engine)(design, limits, p, r, theta)
+
+
+def _compiled_margins(design: Design, limits: JointLimits, p: np.ndarray, r: np.ndarray,
+                      theta: np.ndarray) -> LimitMargins:
+    module = kernels("rss6_pin.kinematics.limits_kernels")
+    axis_a, axis_b = _housing_axes(design, limits)
+    geometry = module.LimitGeometry(
+        base_points(design), platform_points(design), track_rotations(design), np.ascontiguousarray(axis_a),
+        np.ascontiguousarray(axis_b), float(design.l1), float(limits.cone_a_rad), float(limits.cone_b_rad),
+        float(limits.theta_min_rad), float(limits.theta_max_rad),
+        float(2.0 * design.coupler_radius + limits.clearance_m),
+        float(design.coupler_radius + design.input_link_radius + limits.clearance_m))
+    out = np.empty((len(p), 5))
+    module.margins_kernel(geometry, np.ascontiguousarray(p), np.ascontiguousarray(r), np.ascontiguousarray(theta),
+                          out)
+    return LimitMargins(*out.T)
+
+
+def _margins(design: Design, limits: JointLimits, p: np.ndarray, r: np.ndarray, theta: np.ndarray) -> LimitMargins:
+    """The NumPy reference of :func:`limit_margins`."""
     tilt_a, tilt_b = joint_tilts(design, limits, p, r, theta)
     o, a, b = base_points(design)[None], input_link_tips(design, theta), platform_joint_points(design, p, r)
     i, j = np.array(COUPLER_PAIRS).T
