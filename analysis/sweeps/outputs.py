@@ -63,8 +63,15 @@ POINT_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reach
                  "condition", "workspace")
 
 
+#: Columns a sweep with limits adds: each limit's margin (SI, null out of reach), admissibility (reachable and
+#: within every limit) and membership of the workspace (the admissible component that holds home).
+LIMIT_COLUMNS = ("margin_cone_a_rad", "margin_cone_b_rad", "margin_travel_rad", "margin_coupler_clearance_m",
+                 "margin_link_clearance_m", "admissible", "in_workspace")
+
+
 def _point_tables(kind: str, grid: Grid, coordinates, data: dict[str, np.ndarray]):
     """Row groups of points.parquet; ``coordinates(points)`` maps grid points to (n, 6) [x y z roll pitch yaw]."""
+    extra = [name for name in LIMIT_COLUMNS if name in data or (name == "in_workspace" and "workspace" in data)]
     for start in range(0, grid.size, ROWS_PER_GROUP):
         rows = slice(start, min(start + ROWS_PER_GROUP, grid.size))
         pose = coordinates(grid.points(rows.start, rows.stop))
@@ -72,7 +79,10 @@ def _point_tables(kind: str, grid: Grid, coordinates, data: dict[str, np.ndarray
         arrays = [pa.array(pose[:, k]) for k in range(6)] + [
             pa.array(data["reachable"][rows]), pa.array(data["min_gamma_m2"][rows]),
             pa.array(condition, mask=np.isnan(condition)), pa.array(np.full(len(condition), kind))]
-        yield pa.Table.from_arrays(arrays, names=list(POINT_COLUMNS))
+        for name in extra:
+            values = data["workspace" if name == "in_workspace" else name][rows]
+            arrays.append(pa.array(values, mask=np.isnan(values)) if values.dtype.kind == "f" else pa.array(values))
+        yield pa.Table.from_arrays(arrays, names=[*POINT_COLUMNS, *extra])
 
 
 def write_workspace_points(path: Path, design: Design, settings, position: dict, orientation: dict) -> Path:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 from rss6_pin.analysis.executor import Executor
 from rss6_pin.design import Design
@@ -38,6 +39,8 @@ from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loa
 from rss6_pin.dynamics.motor import DEFAULT_TORQUE_LIMIT_NM
 from rss6_pin.errors import InvalidInputError, Rss6Error
 from rss6_pin.files import write_json_atomic
+from rss6_pin.kinematics import boundary
+from rss6_pin.kinematics.limits import JointLimits, LimitMargins, limit_margins
 from rss6_pin.kinematics.position import (
     base_points,
     home_pose,
@@ -54,6 +57,8 @@ from .grid import Grid
 #: Memory a grid point costs while a sweep runs [bytes]: its result (min Γ, κ, flag: 17 bytes) kept for
 #: the summary and figures, plus its share of the Parquet columns being written (9 columns).
 BYTES_PER_POINT = 96
+#: The declared limits (:class:`~rss6_pin.kinematics.limits.JointLimits`' defaults, each with its reason).
+DEFAULT_LIMITS = JointLimits()
 #: Poses per chunk of the holding-torque sweep (≈ 8 ms each on one core: a chunk of some seconds).
 TORQUE_POSES_PER_CHUNK = 200
 
@@ -91,6 +96,14 @@ class WorkspaceSettings:
         :mod:`rss6_pin.dynamics.motor`: the paper gives none).
     torque_resolution_m, torque_step_rad : float
         Steps of the sub-grids on which the holding torque is computed (position, orientation).
+    limits : JointLimits or None
+        The physical limits beyond Eq. (4) (joint cones, input-link travel, interference), each default an
+        assumption with its reason (:class:`~rss6_pin.kinematics.limits.JointLimits`); None: Γ_i ≥ 0 only.
+        A pose is admissible when it is reachable and within every limit; the workspace is the connected set of
+        admissible grid poses that holds home.
+    inscribed_anywhere : bool
+        Also search the largest ball and cube anywhere in the position workspace (a search over their centre:
+        seconds to a minute); the ones around home are always computed.
     """
 
     rotation_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -108,6 +121,8 @@ class WorkspaceSettings:
     motor_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM
     torque_resolution_m: float = 0.02
     torque_step_rad: float = math.radians(6.0)
+    limits: JointLimits | None = DEFAULT_LIMITS
+    inscribed_anywhere: bool = True
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "search_resolution_m", "orientation_step_rad", "orientation_search_step_rad",
@@ -132,7 +147,8 @@ class WorkspaceSettings:
 FULL = WorkspaceSettings()
 QUICK = WorkspaceSettings(resolution_m=0.005, search_resolution_m=0.02, orientation_step_rad=math.radians(3.0),
                           orientation_search_step_rad=math.radians(6.0), dexterous_resolution_m=0.01,
-                          cone_rings=2, cone_azimuths=8, torque_resolution_m=0.04, torque_step_rad=math.radians(10))
+                          cone_rings=2, cone_azimuths=8, torque_resolution_m=0.04, torque_step_rad=math.radians(10),
+                          inscribed_anywhere=False)
 
 
 # ----------------------------------------------------------------------------- per-pose kernels
@@ -181,12 +197,19 @@ def condition_numbers(jac: np.ndarray) -> np.ndarray:
     return kappa
 
 
+#: The columns of the limits' margins (:class:`~rss6_pin.kinematics.limits.LimitMargins`, SI), NaN out of reach.
+MARGIN_COLUMNS = tuple(f"margin_{name}" for name in LimitMargins._fields)
+
+
 def pose_measures(design: Design, position: np.ndarray, rotation: np.ndarray,
-                  with_condition: bool = True) -> dict[str, np.ndarray]:
-    """min_i Γ_i [m²], reachability and κ (NaN where unreachable) of N poses, each of shape (N,)."""
+                  with_condition: bool = True, limits: JointLimits | None = None) -> dict[str, np.ndarray]:
+    """min_i Γ_i [m²], reachability, κ (NaN where unreachable) and, given limits, their margins and the
+    admissibility of N poses, each of shape (N,)."""
     theta, ok, gamma = inverse_kinematics_masked(design, position, rotation)
     reachable = np.all(ok, axis=1)
     result = {"min_gamma_m2": gamma.min(axis=1), "reachable": reachable}
+    if limits is not None:
+        result.update(_limit_columns(design, limits, position, rotation, theta, reachable))
     if with_condition:
         condition = np.full(len(position), np.nan)
         if np.any(reachable):
@@ -197,9 +220,22 @@ def pose_measures(design: Design, position: np.ndarray, rotation: np.ndarray,
     return result
 
 
+def _limit_columns(design: Design, limits: JointLimits, position: np.ndarray, rotation: np.ndarray,
+                   theta: np.ndarray, reachable: np.ndarray) -> dict[str, np.ndarray]:
+    columns = {name: np.full(len(position), np.nan) for name in MARGIN_COLUMNS}
+    if np.any(reachable):
+        rot = np.broadcast_to(rotation, (len(position), 3, 3))[reachable]
+        margins = limit_margins(design, limits, position[reachable], rot, theta[reachable])
+        for name, values in zip(MARGIN_COLUMNS, margins, strict=True):
+            columns[name][reachable] = values
+    with np.errstate(invalid="ignore"):
+        columns["admissible"] = reachable & np.logical_and.reduce([columns[n] > 0.0 for n in MARGIN_COLUMNS])
+    return columns
+
+
 # ----------------------------------------------------------------------------- chunk tasks
 def position_chunk(design: Design, rotations: np.ndarray, grid: Grid, bounds: tuple[int, int],
-                   with_condition: bool = True) -> dict[str, np.ndarray]:
+                   with_condition: bool = True, limits: JointLimits | None = None) -> dict[str, np.ndarray]:
     """Measures of the positions ``grid`` points[start:stop] (offsets from home) at every rotation.
 
     With several rotations (a dexterous check) a position counts as reachable only if it is at each
@@ -209,7 +245,7 @@ def position_chunk(design: Design, rotations: np.ndarray, grid: Grid, bounds: tu
     """
     position = home_pose(design)[0] + grid.points(*bounds)
     if len(rotations) == 1:
-        return pose_measures(design, position, rotations[0], with_condition)
+        return pose_measures(design, position, rotations[0], with_condition, limits)
     worst = np.full(len(position), np.inf)
     alive = np.arange(len(position))
     for rotation in rotations:
@@ -220,11 +256,11 @@ def position_chunk(design: Design, rotations: np.ndarray, grid: Grid, bounds: tu
 
 
 def orientation_chunk(design: Design, position_m: np.ndarray, grid: Grid, bounds: tuple[int, int],
-                      with_condition: bool = True) -> dict[str, np.ndarray]:
+                      with_condition: bool = True, limits: JointLimits | None = None) -> dict[str, np.ndarray]:
     """Measures of the rpy ``grid`` points[start:stop] at the world position ``position_m``."""
     angles = grid.points(*bounds)
     rotation = rpy(angles[:, 0], angles[:, 1], angles[:, 2])
-    return pose_measures(design, np.broadcast_to(position_m, (len(angles), 3)), rotation, with_condition)
+    return pose_measures(design, np.broadcast_to(position_m, (len(angles), 3)), rotation, with_condition, limits)
 
 
 @functools.lru_cache(maxsize=4)
@@ -365,8 +401,8 @@ def workspace_measures(grid: Grid, data: dict[str, np.ndarray], usable: np.ndarr
         "points": int(grid.size),
         "reachable_points": int(np.count_nonzero(reachable)),
         "bounding_box": box if box[0] is not None else None,
-        "largest_ball_radius": None if math.isinf(ball) else ball,
-        "largest_cube_half_width": None if math.isinf(half_width) else half_width,
+        f"largest_ball_radius_{unit[:-1]}": None if math.isinf(ball) else ball,
+        f"largest_cube_half_width_{unit[:-1]}": None if math.isinf(half_width) else half_width,
     }
     if "condition" in data and np.any(reachable):
         kappa = data["condition"][reachable]
@@ -430,28 +466,162 @@ def _torque_measures(peak: np.ndarray, loads: dict[str, np.ndarray], settings: W
     }
 
 
+#: How many times the position grid may grow before the sweep reports that its faces are still not clear.
+MAX_GROWTH = 3
+
+
+def faces_touched(grid: Grid, mask: np.ndarray) -> list[tuple[int, int]]:
+    """(axis, side) of each face of ``grid`` that holds a True point of ``mask`` (side −1: low, +1: high)."""
+    cube = mask.reshape(grid.counts)
+    touched = []
+    for axis in range(cube.ndim):
+        for side, index in ((-1, 0), (1, cube.shape[axis] - 1)):
+            if np.take(cube, index, axis=axis).any():
+                touched.append((axis, side))
+    return touched
+
+
+def grown(grid: Grid, faces: list[tuple[int, int]], by: float) -> Grid:
+    """``grid`` extended by ``by`` (whole steps) beyond each of ``faces``, on the same lattice."""
+    lo, counts, step = np.asarray(grid.lo, dtype=float), np.asarray(grid.counts), np.asarray(grid.step)
+    extra = np.ceil(by / step).astype(int)
+    for axis, side in faces:
+        counts[axis] += extra[axis]
+        if side < 0:
+            lo[axis] -= extra[axis] * step[axis]
+    return Grid(tuple(lo.tolist()), grid.step, tuple(int(c) for c in counts))
+
+
+def home_component(grid: Grid, admissible: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """The admissible grid points 6-connected to the grid coordinates' origin (home), flat (N,), with the count
+    of the other connected islands and of their points (``scipy.ndimage.label``).
+
+    Raises
+    ------
+    InvalidInputError
+        If the grid point nearest the origin is not admissible.
+    """
+    cube = admissible.reshape(grid.counts)
+    labels, count = ndimage.label(cube, structure=ndimage.generate_binary_structure(cube.ndim, 1))
+    origin = np.round(-np.asarray(grid.lo) / np.asarray(grid.step)).astype(int)
+    if np.any(origin < 0) or np.any(origin >= np.asarray(grid.counts)) or labels[tuple(origin)] == 0:
+        raise InvalidInputError("home", np.asarray(grid.lo).tolist(),
+                                "the grid point at home is not admissible: no workspace holds it")
+    component = labels == labels[tuple(origin)]
+    return component.ravel(), int(count - 1), int(np.count_nonzero(cube) - np.count_nonzero(component))
+
+
+def _sweep_growing(design: Design, rotation: np.ndarray, settings: WorkspaceSettings, out: Path,
+                   base: dict, executor: Executor) -> tuple[Grid, dict[str, np.ndarray], bool]:
+    """The position sweep on a grid that grows until no reachable pose lies on its faces."""
+    grid = position_grid(design, rotation, settings)
+    for attempt in range(MAX_GROWTH + 1):
+        task = functools.partial(position_chunk, design, rotation[None], grid, limits=settings.limits)
+        name = "position" if attempt == 0 else f"position-grown-{attempt}"
+        data = _pose_sweep(task, grid, out / "chunks" / name, base, executor, "position workspace").concatenated()
+        faces = faces_touched(grid, data["reachable"])
+        if not faces:
+            return grid, data, True
+        if attempt < MAX_GROWTH:
+            grid = grown(grid, faces, max(settings.search_resolution_m, 10 * settings.resolution_m))
+            check_memory("position grid (resolution_m)", grid.size, BYTES_PER_POINT)
+    return grid, data, False
+
+
+def _limits_key(limits: JointLimits | None) -> dict | None:
+    return None if limits is None else {k: (None if v is None else np.asarray(v).tolist())
+                                        for k, v in dataclasses.asdict(limits).items()}
+
+
 def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
     """The constant-orientation position workspace; returns its summary and its arrays."""
     rotation = rpy(*settings.rotation_rpy_rad)
-    grid = position_grid(design, rotation, settings)
-    base = {"design": _design_key(design), "rotation_rpy_rad": list(settings.rotation_rpy_rad)}
-    data = _pose_sweep(functools.partial(position_chunk, design, rotation[None], grid), grid,
-                       out / "chunks" / "position", base, executor, "position workspace").concatenated()
+    base = {"design": _design_key(design), "rotation_rpy_rad": list(settings.rotation_rpy_rad),
+            "limits": _limits_key(settings.limits)}
+    grid, data, faces_clear = _sweep_growing(design, rotation, settings, out, base, executor)
+    admissible = data.get("admissible", data["reachable"])
+    component, islands, island_points = home_component(grid, admissible)
+    data["workspace"] = component
     sub, stride = sub_grid(grid, settings.torque_resolution_m)
     position = home_pose(design)[0] + sub.points()
     peak, loads = _torque_sweep(design, position, np.broadcast_to(rotation, (len(position), 3, 3)),
                                 out / "chunks" / "position_torque", {**base, "grid": sub.to_dict()}, executor,
                                 "position holding torque")
-    usable = usable_mask(grid, data, settings, (sub, stride, peak))
-    measures = workspace_measures(grid, data, usable, "m3")
-    home = home_pose(design)[0]
-    box = measures.pop("bounding_box")
-    summary = {"rotation_rpy_rad": list(settings.rotation_rpy_rad), "volume_m3": measures.pop("volume_m3"),
-               "resolution_m": settings.resolution_m,
-               "bounding_box_m": None if box is None else (np.asarray(box) + home[:, None]).tolist(),
-               "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, loads, settings, sub)}
+    usable = usable_mask(grid, {**data, "reachable": component}, settings, (sub, stride, peak))
+    summary = {"rotation_rpy_rad": list(settings.rotation_rpy_rad), "resolution_m": settings.resolution_m,
+               **position_measures(design, grid, data, usable, rotation, settings),
+               "islands": islands, "island_volume_m3": island_points * float(np.prod(grid.step)),
+               "grid_faces_clear": faces_clear, **_torque_measures(peak, loads, settings, sub)}
     return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable,
-            "home_m": home}
+            "home_m": home_pose(design)[0]}
+
+
+def position_measures(design: Design, grid: Grid, data: dict[str, np.ndarray], usable: np.ndarray,
+                      rotation: np.ndarray, settings: WorkspaceSettings) -> dict:
+    """The position workspace's figures (SI): volumes with and without each limit, boxes relative to home and
+    absolute, κ over the workspace, the ranges through home and the inscribed ball and cube (exact boundary)."""
+    cell, home = float(np.prod(grid.step)), home_pose(design)[0]
+    component = data["workspace"]
+    box = _bounding_box(grid, component)
+    kappa = data["condition"][component]
+    result = {
+        "volume_m3": float(np.count_nonzero(component) * cell),
+        "reachable_volume_m3": float(np.count_nonzero(data["reachable"]) * cell),
+        "usable_volume_m3": float(np.count_nonzero(usable) * cell),
+        "bounding_box_m": (box + home[:, None]).tolist(),
+        "bounding_box_from_home_m": box.tolist(),
+        "grid": grid.to_dict(), "points": int(grid.size),
+        "reachable_points": int(np.count_nonzero(data["reachable"])),
+        "workspace_points": int(np.count_nonzero(component)),
+        "gci": float(np.mean(1.0 / kappa)), "condition_min": float(kappa.min()),
+        "condition_max": float(kappa.max()),
+    }
+    if settings.limits is not None:
+        result["volume_without_limit_m3"] = _volumes_without_each_limit(grid, data, cell)
+    result.update(_exact_figures(design, rotation, settings))
+    return result
+
+
+def _bounding_box(grid: Grid, mask: np.ndarray) -> np.ndarray:
+    """[[lo, hi] per axis] of the True points of ``mask`` in grid coordinates, (3, 2)."""
+    cube = mask.reshape(grid.counts)
+    box = []
+    for axis in range(3):
+        present = np.flatnonzero(np.any(cube, axis=tuple(a for a in range(3) if a != axis)))
+        box.append([float(grid.axis(axis)[present[0]]), float(grid.axis(axis)[present[-1]])])
+    return np.asarray(box)
+
+
+def _volumes_without_each_limit(grid: Grid, data: dict[str, np.ndarray], cell: float) -> dict[str, float]:
+    """Per limit, the volume of home's component with every other limit kept and that one dropped [m³]."""
+    volumes = {}
+    with np.errstate(invalid="ignore"):
+        passes = {name: data[name] > 0.0 for name in MARGIN_COLUMNS}
+        for name in MARGIN_COLUMNS:
+            others = np.logical_and.reduce([passes[n] for n in MARGIN_COLUMNS if n != name])
+            component, _, _ = home_component(grid, data["reachable"] & others)
+            volumes[name.removeprefix("margin_").removesuffix("_rad").removesuffix("_m")] = float(
+                np.count_nonzero(component) * cell)
+    return volumes
+
+
+def _exact_figures(design: Design, rotation: np.ndarray, settings: WorkspaceSettings) -> dict:
+    """The ranges through home and the inscribed ball and cube, from the exact boundary (rays, bisection)."""
+    home = home_pose(design)[0]
+    ranges = boundary.ranges(design, home, rotation, settings.limits)
+    ball = boundary.inscribed_ball(design, home, rotation, settings.limits)
+    cube = boundary.inscribed_cube(design, home, rotation, settings.limits)
+    result = {
+        "ranges_through_home": {name: list(value) for name, value in zip(ranges._fields, ranges, strict=True)},
+        "ball_around_home": {"radius_m": ball.size_m, "nearest_direction": ball.nearest_direction.tolist()},
+        "cube_around_home": {"half_width_m": cube.size_m, "nearest_direction": cube.nearest_direction.tolist()},
+    }
+    if settings.inscribed_anywhere:
+        for kind, size in (("ball", "radius_m"), ("cube", "half_width_m")):
+            best = boundary.largest_inscribed(design, kind, rotation, settings.limits)
+            result[f"largest_{kind}"] = {size: best.size_m, "centre_m": best.centre_m.tolist(),
+                                         "nearest_direction": best.nearest_direction.tolist()}
+    return result
 
 
 def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
@@ -459,22 +629,27 @@ def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, ex
     position = home_pose(design)[0] if settings.orientation_position_m is None else (
         np.asarray(settings.orientation_position_m, dtype=float))
     grid = orientation_grid(design, position, settings)
-    base = {"design": _design_key(design), "position_m": position.tolist()}
-    data = _pose_sweep(functools.partial(orientation_chunk, design, position, grid), grid,
-                       out / "chunks" / "orientation", base, executor, "orientation workspace").concatenated()
+    base = {"design": _design_key(design), "position_m": position.tolist(), "limits": _limits_key(settings.limits)}
+    task = functools.partial(orientation_chunk, design, position, grid, limits=settings.limits)
+    data = _pose_sweep(task, grid, out / "chunks" / "orientation", base, executor,
+                       "orientation workspace").concatenated()
+    data["workspace"], islands, _ = home_component(grid, data.get("admissible", data["reachable"]))
     sub, stride = sub_grid(grid, settings.torque_step_rad)
     angles = sub.points()
     peak, loads = _torque_sweep(design, np.broadcast_to(position, (len(angles), 3)),
                                 rpy(angles[:, 0], angles[:, 1], angles[:, 2]), out / "chunks" / "orientation_torque",
                                 {**base, "grid": sub.to_dict()}, executor, "orientation holding torque")
-    usable = usable_mask(grid, data, settings, (sub, stride, peak))
-    measures = workspace_measures(grid, data, usable, "rad3")
+    usable = usable_mask(grid, {**data, "reachable": data["workspace"]}, settings, (sub, stride, peak))
+    measures = workspace_measures(grid, {**data, "reachable": data["workspace"]}, usable, "rad3")
+    measures["reachable_volume_rad3"] = float(np.count_nonzero(data["reachable"]) * np.prod(grid.step))
+    measures["islands"] = islands
     box = measures.pop("bounding_box")
     summary = {"position_m": position.tolist(), "volume_rad3": measures.pop("volume_rad3"),
                "resolution_rad": settings.orientation_step_rad, "bounding_box_rpy_rad": box,
                "gci": measures.pop("gci", None), **measures, **_torque_measures(peak, loads, settings, sub),
                "note": "volume in rad³ of roll-pitch-yaw coordinates (R = Rz(yaw) Ry(pitch) Rx(roll)); "
-                       "ball and cube around zero rotation"}
+                       "ball and cube around zero rotation, on the grid; the workspace is the admissible "
+                       "component that holds zero rotation"}
     return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable}
 
 
