@@ -16,8 +16,8 @@ import pytest
 
 from rss6_pin.dynamics import decoupled_kernels
 from rss6_pin.errors import ConvergenceError, InvalidInputError, UnreachablePoseError
+from rss6_pin.kinematics import geometry, kernels
 from rss6_pin.kinematics import jacobian as reference_jacobian
-from rss6_pin.kinematics import kernels
 from rss6_pin.kinematics import position as kinematics
 
 #: Agreement of a kernel with its NumPy reference, relative to the quantity's scale (see module docstring).
@@ -30,49 +30,53 @@ def _relative_error(value: np.ndarray, reference: np.ndarray) -> float:
 
 
 @pytest.fixture(scope="module")
-def arrays(design):
-    return kernels.design_arrays(design)
-
-
-@pytest.fixture(scope="module")
 def poses(design, reachable_poses):
     p, r = reachable_poses(design, np.random.default_rng(8), POSES, half_width_m=0.02, half_angle_rad=0.1)
     return kinematics.as_poses(p, r)[:2]
 
 
-def test_design_arrays_hold_the_reference_geometry(design, arrays):
-    """The packed rows are O_i, b_i and R_i of rss6_pin.kinematics.position, exactly."""
-    np.testing.assert_array_equal(arrays.packed[:, :3], kinematics.base_points(design))
-    np.testing.assert_array_equal(arrays.packed[:, 3:6], kinematics.platform_points(design))
-    np.testing.assert_array_equal(arrays.packed[:, 6:].reshape(6, 3, 3), kinematics.track_rotations(design))
-    assert kernels.design_arrays(design) is arrays  # derived once per design
+def test_design_arrays_hold_the_reference_geometry(design):
+    """The record's fields and the packed rows are O_i, b_i, R_i, l1 and l2 of rss6_pin.kinematics.geometry,
+    exactly."""
+    arrays = geometry.design_arrays(design)
+    record = arrays.record[0]
+    for field, value in (("base_points_m", geometry.base_points(design)),
+                         ("platform_points_m", geometry.platform_points(design)),
+                         ("track_rotations", geometry.track_rotations(design))):
+        np.testing.assert_array_equal(record[field], value)
+    assert (record["l1_m"], record["l2_m"]) == (arrays.l1_m, arrays.l2_m) == (design.l1, design.l2)
+    np.testing.assert_array_equal(arrays.packed[:, :3], geometry.base_points(design))
+    np.testing.assert_array_equal(arrays.packed[:, 3:6], geometry.platform_points(design))
+    np.testing.assert_array_equal(arrays.packed[:, 6:].reshape(6, 3, 3), geometry.track_rotations(design))
+    assert not (arrays.record.flags.writeable or arrays.packed.flags.writeable)
+    assert geometry.design_arrays(design) is arrays  # derived once per design
 
 
 @pytest.mark.parametrize("branch", [-1, 1])
-def test_inverse_kinematics_matches_numpy(design, arrays, poses, branch):
+def test_inverse_kinematics_matches_numpy(design, poses, branch):
     p, r = poses
-    theta = kernels.inverse_kinematics(arrays, p, r, branch)
+    theta = kernels.inverse_kinematics(design, p, r, branch)
     assert np.abs(theta - kinematics.inverse_kinematics(design, p, r, branch, engine="numpy")).max() <= ROUNDING
-    single = kernels.inverse_kinematics(arrays, p[:1], r[:1], branch, single=True)[0]
+    single = kernels.inverse_kinematics(design, p[:1], r[:1], branch, single=True)[0]
     assert np.abs(single - kinematics.inverse_kinematics(design, p[0], r[0], branch, engine="numpy")).max() <= ROUNDING
 
 
-def test_gamma_matches_numpy_and_does_not_raise(design, arrays, poses):
+def test_gamma_matches_numpy_and_does_not_raise(design, poses):
     p, r = poses
     far = p + np.array([-0.06, 0.03, 0.0])  # out of reach of some legs: Γ < 0 is returned, not raised
     for position in (p, far):
-        assert np.abs(kernels.gamma(arrays, position, r) - kinematics.gamma(design, position, r)).max() <= ROUNDING
-    assert kernels.gamma(arrays, far, r).min() < 0
+        assert np.abs(kernels.gamma(design, position, r) - kinematics.gamma(design, position, r)).max() <= ROUNDING
+    assert kernels.gamma(design, far, r).min() < 0
 
 
-def test_unreachable_pose_raises_the_reference_error(design, arrays, poses):
+def test_unreachable_pose_raises_the_reference_error(design, poses):
     """The same UnreachablePoseError (legs, Γ, pose index, message) as kinematics.inverse_kinematics."""
     p, r = poses
     p = p[:4].copy()
     p[2] += np.array([-0.06, 0.03, 0.0])
     for single, (position, rotation) in ((False, (p, r[:4])), (True, (p[2:3], r[2:3]))):
         with pytest.raises(UnreachablePoseError) as ours:
-            kernels.inverse_kinematics(arrays, position, rotation, single=single)
+            kernels.inverse_kinematics(design, position, rotation, single=single)
         with pytest.raises(UnreachablePoseError) as theirs:
             kinematics.inverse_kinematics(design, position[0] if single else position,
                                           rotation[0] if single else rotation, engine="numpy")
@@ -80,9 +84,9 @@ def test_unreachable_pose_raises_the_reference_error(design, arrays, poses):
         assert ours.value.legs == theirs.value.legs and ours.value.pose_index == theirs.value.pose_index
 
 
-def test_jacobians_match_numpy(design, arrays, poses):
+def test_jacobians_match_numpy(design, poses):
     p, r = poses
-    theta, jx, jq, jac = kernels.jacobians(arrays, p, r)
+    theta, jx, jq, jac = kernels.jacobians(design, p, r)
     assert np.abs(theta - kinematics.inverse_kinematics(design, p, r, engine="numpy")).max() <= ROUNDING
     assert _relative_error(jx, reference_jacobian.jacobian_x(design, p, r)) <= ROUNDING
     jq_reference = reference_jacobian.jacobian_q(design, p, r)
@@ -90,30 +94,30 @@ def test_jacobians_match_numpy(design, arrays, poses):
     assert _relative_error(jac, reference_jacobian.jacobian(design, p, r, engine="numpy")) <= ROUNDING
 
 
-def test_jacobian_matrices_match_numpy(design, arrays, poses):
+def test_jacobian_matrices_match_numpy(design, poses):
     """J and diag J_q without θ (cos θ, sin θ read off Eq. 5, no trigonometry): the reference's to rounding."""
     p, r = poses
-    jq, jac = kernels.jacobian_matrices(arrays, p, r)
+    jq, jac = kernels.jacobian_matrices(design, p, r)
     assert _relative_error(jq[..., None] * np.eye(6), reference_jacobian.jacobian_q(design, p, r)) <= ROUNDING
     assert _relative_error(jac, reference_jacobian.jacobian(design, p, r, engine="numpy")) <= ROUNDING
-    flipped = kernels.jacobian_matrices(arrays, p, r, branch=1)[1]
-    assert _relative_error(flipped, kernels.jacobians(arrays, p, r, branch=1)[3]) <= ROUNDING
+    flipped = kernels.jacobian_matrices(design, p, r, branch=1)[1]
+    assert _relative_error(flipped, kernels.jacobians(design, p, r, branch=1)[3]) <= ROUNDING
     far = p[:4].copy()
     far[2] += np.array([-0.06, 0.03, 0.0])
-    _same_error(lambda: kernels.jacobian_matrices(arrays, far, r[:4]),
+    _same_error(lambda: kernels.jacobian_matrices(design, far, r[:4]),
                 lambda: kinematics.inverse_kinematics(design, far, r[:4], engine="numpy"), UnreachablePoseError)
 
 
-def test_jacobian_rate_matches_numpy(design, arrays, poses):
+def test_jacobian_rate_matches_numpy(design, poses):
     p, r = poses
     twist = np.random.default_rng(9).uniform(-1.0, 1.0, (len(p), 6))  # [m/s, rad/s]
-    _, jac, jac_dot, _ = kernels.jacobian_rate(arrays, p, r, twist)
+    _, jac, jac_dot, _ = kernels.jacobian_rate(design, p, r, twist)
     jac_ref, jac_dot_ref = reference_jacobian.jacobian_rate(design, p, r, twist)
     assert _relative_error(jac, jac_ref) <= ROUNDING
     assert _relative_error(jac_dot, jac_dot_ref) <= ROUNDING
 
 
-def test_jacobian_rate_is_the_derivative_of_the_jacobian(design, arrays, poses):
+def test_jacobian_rate_is_the_derivative_of_the_jacobian(design, poses):
     """Independent check: J̇ ξ against a central difference of J along the motion p + t v, exp(t ω) R.
 
     Step 1e-6 s: the truncation error (~h² |J'''|) and the rounding (~1e-16 |J| / h) are both below 1e-8
@@ -128,19 +132,19 @@ def test_jacobian_rate_is_the_derivative_of_the_jacobian(design, arrays, poses):
 
     def moved(t):
         rot = Rotation.from_rotvec(t * twist[:, 3:]).as_matrix() @ r
-        return kernels.jacobians(arrays, p + t * twist[:, :3], rot)[3]
+        return kernels.jacobians(design, p + t * twist[:, :3], rot)[3]
 
     numeric = (moved(h) - moved(-h)) / (2 * h)
-    jac_dot = kernels.jacobian_rate(arrays, p, r, twist)[2]
+    jac_dot = kernels.jacobian_rate(design, p, r, twist)[2]
     assert _relative_error(jac_dot, numeric) <= 1e-8
 
 
-def test_forward_kinematics_matches_numpy_pose_by_pose(design, arrays, poses):
+def test_forward_kinematics_matches_numpy_pose_by_pose(design, poses):
     """Same Newton iteration, same trust region: each pose agrees with the single-pose reference to rounding."""
     p, r = poses
     theta = kinematics.inverse_kinematics(design, p, r)
     home = kinematics.home_pose(design)
-    p_fk, r_fk = kernels.forward_kinematics(arrays, theta, *home)
+    p_fk, r_fk = kernels.forward_kinematics(design, theta, *home)
     for n in range(0, POSES, 20):
         p_ref, r_ref = kinematics.forward_kinematics(design, theta[n], engine="numpy")
         assert np.abs(p_fk[n] - p_ref).max() <= ROUNDING
@@ -149,11 +153,11 @@ def test_forward_kinematics_matches_numpy_pose_by_pose(design, arrays, poses):
     assert np.abs(p_fk - p).max() <= 1e-9
 
 
-def test_forward_kinematics_warm_start_matches_numpy(design, arrays, poses):
+def test_forward_kinematics_warm_start_matches_numpy(design, poses):
     p, r = poses
     theta = kinematics.inverse_kinematics(design, p[:10], r[:10])
     guess = (p[10:20], r[10:20])
-    p_fk, r_fk = kernels.forward_kinematics(arrays, theta, *guess)
+    p_fk, r_fk = kernels.forward_kinematics(design, theta, *guess)
     for n in range(10):
         p_ref, r_ref = kinematics.forward_kinematics(design, theta[n], guess=(guess[0][n], guess[1][n]),
                                                      engine="numpy")
@@ -168,18 +172,18 @@ def _same_error(call_kernel, call_reference, kind=ConvergenceError):
     assert str(ours.value) == str(theirs.value)
 
 
-def test_forward_kinematics_raises_the_reference_errors(design, arrays, poses):
+def test_forward_kinematics_raises_the_reference_errors(design, poses):
     """Not converged within max_iterations, and converged on another elbow branch: the same errors."""
     p, r = poses
     theta = kinematics.inverse_kinematics(design, p[:1], r[:1])
     home = kinematics.home_pose(design)
-    _same_error(lambda: kernels.forward_kinematics(arrays, theta, *home, max_iterations=1, single=True),
+    _same_error(lambda: kernels.forward_kinematics(design, theta, *home, max_iterations=1, single=True),
                 lambda: kinematics.forward_kinematics(design, theta[0], max_iterations=1, engine="numpy"))
     flipped = kinematics.inverse_kinematics(design, p[:1], r[:1], branch=1)
-    _same_error(lambda: kernels.forward_kinematics(arrays, flipped, p[:1], r[:1], single=True),
+    _same_error(lambda: kernels.forward_kinematics(design, flipped, p[:1], r[:1], single=True),
                 lambda: kinematics.forward_kinematics(design, flipped[0], guess=(p[0], r[0]), engine="numpy"))
     # on the branch it asks for, the flipped assembly is accepted
-    p_fk, _ = kernels.forward_kinematics(arrays, flipped, p[:1], r[:1], branch=1)
+    p_fk, _ = kernels.forward_kinematics(design, flipped, p[:1], r[:1], branch=1)
     assert np.abs(p_fk[0] - p[0]).max() <= 1e-9
 
 
@@ -221,9 +225,9 @@ def test_all_finite_matches_numpy(poses):
         assert not kernels.all_finite(q) and not np.all(np.isfinite(q))
 
 
-def test_smallest_abs_matches_numpy(design, arrays, poses):
+def test_smallest_abs_matches_numpy(design, poses):
     p, r = poses
-    jq = kernels.jacobians(arrays, p, r)[2]
+    jq = kernels.jacobians(design, p, r)[2]
     assert kernels.smallest_abs(jq) == np.min(np.abs(jq))
     jq[3, 2] = np.nan
     assert np.isnan(kernels.smallest_abs(jq)) and np.isnan(np.min(np.abs(jq)))
@@ -269,7 +273,7 @@ def test_measured_model_is_fk_then_the_decoupled_model(design, poses, variant):
 
 
 @pytest.mark.parametrize("swing_rad", [(0, 0, 0, 0, 0, 2.5), (2, -2, 2, -2, 2, -2)])
-def test_measured_model_raises_fk_errors_as_forward_kinematics(design, arrays, swing_rad):
+def test_measured_model_raises_fk_errors_as_forward_kinematics(design, swing_rad):
     """Input links swung from home until FK from home fails (no convergence in 30 steps; another assembly mode):
     the fused call raises forward kinematics' error, with its message."""
     from rss6_pin import ConvergenceError, home_pose
@@ -278,7 +282,7 @@ def test_measured_model_raises_fk_errors_as_forward_kinematics(design, arrays, s
     home_p, home_r = home_pose(design)
     theta = kinematics.inverse_kinematics(design, home_p, home_r) + np.array(swing_rad, dtype=float)
     with pytest.raises(ConvergenceError) as alone:
-        kernels.forward_kinematics(arrays, theta[None], home_p, home_r, 1e-12, single=True)
+        kernels.forward_kinematics(design, theta[None], home_p, home_r, 1e-12, single=True)
     with pytest.raises(ConvergenceError) as fused:
         decoupled_kernels.measured_model(DecoupledModel(design), theta, np.zeros(6), home_p, home_r, 1e-12)
     assert type(fused.value) is type(alone.value) and str(fused.value) == str(alone.value)

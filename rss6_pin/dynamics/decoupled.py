@@ -72,6 +72,7 @@ from rss6_pin.checks import SINGULAR_CONDITION, finite_result
 from rss6_pin.design import Design
 from rss6_pin.engines import kernels
 from rss6_pin.errors import InvalidInputError, SingularPoseError
+from rss6_pin.kinematics.geometry import design_arrays
 from rss6_pin.kinematics.jacobian import TYPE_ONE_LIMIT, pose_kinematics_at
 from rss6_pin.kinematics.position import (
     MAX_COORDINATE_M,
@@ -81,7 +82,6 @@ from rss6_pin.kinematics.position import (
     closure_residual,
     forward_kinematics,
     forward_kinematics_fast,
-    kernels_module,
     plain_float,
     platform_points,
 )
@@ -172,7 +172,7 @@ class DecoupledModel:
         as the compiled kernels read them (:func:`rss6_pin.kinematics.kernels.decoupled_constants`), computed once per
         model."""
 
-        return (kernels_module().design_arrays(self.design), *_compiled().decoupled_constants(self))
+        return (design_arrays(self.design), *_compiled().decoupled_constants(self))
 
     @functools.cached_property
     def _state_block(self) -> np.ndarray:
@@ -308,7 +308,7 @@ class DecoupledModel:
             values = self._terms(theta, theta_dot, position, rotation)
         else:
             raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-        if not kernels_module().all_finite(values["bias"]):
+        if not kernels("rss6_pin.kinematics.kernels").all_finite(values["bias"]):
             finite_result("decoupled model bias N̂", values["bias"])  # raises, with its message
         values.update(theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation)
         if single:
@@ -440,7 +440,7 @@ def _refuse_open_pose(residual: np.ndarray, single: bool) -> None:
 def _like_theta(value: ArrayLike, field: str, theta: np.ndarray, single: bool) -> np.ndarray:
     """Validate an array that must have the shape of the angles (N, 6), returned as (N, 6)."""
     expected = (6,) if single else theta.shape
-    if plain_float(value, expected) and kernels_module().all_finite(value):  # the common case, compiled
+    if plain_float(value, expected) and kernels("rss6_pin.kinematics.kernels").all_finite(value):  # compiled
         return value[None] if single else value
     array = np.asarray(value, dtype=float)
     if array.shape != expected:

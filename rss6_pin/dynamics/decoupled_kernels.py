@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rss6_pin._jit import invert, one_norm
 from rss6_pin.design import Design
 from rss6_pin.errors import SingularPoseError
 from rss6_pin.kinematics import jacobian as jacobian_module
@@ -19,9 +20,7 @@ from rss6_pin.kinematics.kernels import (
     _legs,
     _raise_for_fk,
     fk_kernel,
-    invert,
     largest_kernel,
-    one_norm,
     plain,
     poses_check_kernel,
     smallest_abs,
@@ -73,7 +72,7 @@ def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_p
         twist, gravity, bias, jq = out6[n, 0], out6[n, 1], out6[n, 2], out6[n, 3]
         jac, jac_inv, jac_inv_dot, k, mass, coriolis = (out66[n, 0], out66[n, 1], out66[n, 2], out66[n, 3],
                                                         out66[n, 4], out66[n, 5])
-        _legs(geometry, l1, position[n], rotation[n], theta[n], rcb, roa, rab)
+        _legs(geometry, position[n], rotation[n], theta[n], rcb, roa, rab)
         residual = 0.0
         for i in range(6):
             residual = max(residual, abs(np.sqrt(rab[i, 0] ** 2 + rab[i, 1] ** 2 + rab[i, 2] ** 2) - l2))
@@ -126,8 +125,8 @@ def measured_model_kernel(geometry, l1, l2, theta, theta_dot, start_position, st
     rotation[0, :, :] = start_rotation
     angles, rates = theta.reshape(1, 6), theta_dot.reshape(1, 6)
     status, iterations, residual = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty(1)
-    bad = fk_kernel(geometry, l1, l2, angles, position, rotation, tol, max_iterations, branch, status, iterations,
-                    residual, elbow)
+    bad = fk_kernel(geometry, angles, position, rotation, tol, max_iterations, branch, status, iterations, residual,
+                    elbow)
     fk_out[0, 0], fk_out[0, 1], fk_out[0, 2] = status[0], iterations[0], residual[0]
     if bad >= 0:
         return bad
@@ -169,7 +168,7 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
     """
     arrays, k_platform, constants, _ = model.kernel_inputs
     out6, out66, out1 = _decoupled_outputs(len(theta))
-    decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot), plain(position),
+    decoupled_kernel(arrays.record, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot), plain(position),
                      plain(rotation), k_platform, constants, out6, out66, out1)
     _check_decoupled(model.design, out6, out66, out1)
     names6 = ("twist", "gravity_torque", "bias")
@@ -198,7 +197,7 @@ def measured_model(model, theta: np.ndarray, theta_dot: np.ndarray, position: np
     arrays, k_platform, constants, limits = model.kernel_inputs
     p, r, fk_out, elbow = np.empty((1, 3)), np.empty((1, 3, 3)), np.empty((1, 3)), np.empty((1, 6))
     out6, out66, out1 = _decoupled_outputs(1)
-    status = measured_model_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot),
+    status = measured_model_kernel(arrays.record, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot),
                                    plain(position), plain(rotation), float(tol_m), 30, -1.0, k_platform, constants,
                                    limits, p, r, fk_out, elbow, out6, out66, out1)
     if status >= 0:
@@ -269,15 +268,15 @@ def decoupled_block(model, tests: np.ndarray) -> np.ndarray:
     """A DecoupledModel's inputs to :func:`decoupled_block_kernel` in one array (139,): the design's packed
     geometry (6, 15), l1, l2, K_p (6, 6), the constants (6,) and the one-state tests (5,)."""
     arrays, k_platform, constants, _ = model.kernel_inputs
-    return np.concatenate([arrays.packed.ravel(), [arrays.l1_m, arrays.l2_m], k_platform.ravel(), constants, tests])
+    return arrays.record, np.concatenate([[arrays.l1_m, arrays.l2_m], k_platform.ravel(), constants, tests])
 
 
 @njit(cache=True, error_model="numpy")
-def decoupled_block_kernel(block, theta, theta_dot, position, rotation, out):
+def decoupled_block_kernel(design, block, theta, theta_dot, position, rotation, out):
     """:func:`decoupled_state_kernel` with the model's inputs in one array (:func:`decoupled_block`): one argument
     instead of six, for a call of a few µs."""
-    return decoupled_state_kernel(block[:90].reshape(6, 15), block[90], block[91], theta, theta_dot, position,
-                                  rotation, block[92:128].reshape(6, 6), block[128:134], block[134:139], out)
+    return decoupled_state_kernel(design, block[0], block[1], theta, theta_dot, position, rotation,
+                                  block[2:38].reshape(6, 6), block[38:44], block[44:49], out)
 
 
 def decoupled_state(block: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
@@ -289,7 +288,7 @@ def decoupled_state(block: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray,
     fields, or None if a test failed: the caller's checked path then raises the error that names it.
     """
     out = np.empty((7, 6, 6))
-    if not decoupled_block_kernel(block, theta, theta_dot, position, rotation, out):
+    if not decoupled_block_kernel(*block, theta, theta_dot, position, rotation, out):
         return None
     vectors = out[6]  # [twist, G, N̂, diag J_q, (closure residual, κ₁)] (decoupled_kernel's out6 and out1)
     return (theta, theta_dot, position, rotation, vectors[4, 0], vectors[0], out[0], out[1], out[2], out[3], out[4],

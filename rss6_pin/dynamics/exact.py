@@ -452,7 +452,8 @@ class ExactModel:
         jac_inv, q, v, s, a0 = (np.empty((6, 6)), np.empty(self.model.nq), np.zeros(self.model.nv),
                                 np.zeros((self.model.nv, 6)), np.zeros(self.model.nv))
         status, closure_m, closure_mps = assembly.platform_state_kernel(
-            *self._tree_inputs, p, r, xi, self._quick_limits, theta, gamma, jq, jac, jac_inv, q, v, s, a0)
+            kernels.design_arrays(self.design).record, *self._tree_inputs, p, r, xi, self._quick_limits, theta,
+            gamma, jq, jac, jac_inv, q, v, s, a0)
         if status != assembly.ASSEMBLED:
             p, r = (a[0] for a in as_poses(p, r)[:2])  # names a bad input ...
             xi = _vector6(xi, "twist")

@@ -26,7 +26,8 @@ import math
 import numpy as np
 from numba import njit
 
-from rss6_pin.kinematics.kernels import finite_kernel, invert, jacobian_kernel, one_norm, poses_check_kernel, solve6
+from rss6_pin._jit import invert, one_norm, solve6
+from rss6_pin.kinematics.kernels import finite_kernel, jacobian_kernel, poses_check_kernel
 
 #: Columns of the per-leg index table (:func:`leg_indices`): q and v indices of the motor and the two A_i joints.
 MOTOR_Q, FIRST_Q, SECOND_Q, MOTOR_V, FIRST_V, SECOND_V = range(6)
@@ -152,8 +153,8 @@ def tree_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, ho
 
 
 @njit(cache=True, error_model="numpy")
-def platform_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, home, position, rotation, twist,
-                          limits, theta, gamma, jq, jac, jac_inv, q, v, s, a0):
+def platform_state_kernel(design, geometry, l1, l2, frames, legs, platform_q, platform_v, home, position, rotation,
+                          twist, limits, theta, gamma, jq, jac, jac_inv, q, v, s, a0):
     """One pose (3,), (3, 3) and world twist (6,): inverse kinematics and J (written into the (1, ...) arrays
     ``theta``, ``gamma``, ``jq``, ``jac`` as :func:`rss6_pin.kinematics.kernels.jacobian_kernel` does), J⁻¹ (6, 6),
     the quick
@@ -168,7 +169,7 @@ def platform_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v
     if not (finite_kernel(twist)
             and poses_check_kernel(position.reshape(1, 3), rotation.reshape(1, 3, 3), limits[3], limits[4])):
         return INVALID, np.inf, np.inf
-    if jacobian_kernel(geometry, l1, l2, position.reshape(1, 3), rotation.reshape(1, 3, 3), -1.0, theta, gamma,
+    if jacobian_kernel(design, position.reshape(1, 3), rotation.reshape(1, 3, 3), -1.0, theta, gamma,
                        np.empty((1, 6, 6)), jq, jac) >= 0:
         return UNREACHABLE, np.inf, np.inf
     if not (np.abs(jq).min() > limits[0] and invert(jac[0], jac_inv)

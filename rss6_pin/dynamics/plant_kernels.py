@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from rss6_pin.kinematics.kernels import invert
+from rss6_pin._jit import invert
 
 from .exact_kernels import MOTOR_V, leg_indices, quaternion_kernel
 

@@ -1,4 +1,6 @@
-"""The per-pose kinematics record, velocity Jacobians and singularity measures (paper §3.2, Eqs. 9-11).
+"""Velocity kinematics of the 6-RSS (paper §3.2, Eqs. 7-11 and 18): the per-pose kinematics record, J_x, J_q
+and J, their time derivatives along a twist, the singularity measures and the checks of type I and type II poses,
+as NumPy references beside their compiled forms in :mod:`rss6_pin.kinematics.kernels`.
 
 Twists are ξ = [v; ω]: the linear velocity of the platform origin and the
 angular velocity, both in the world frame (SPEC).  Eq. (9) for leg i,
@@ -23,20 +25,17 @@ from numpy.typing import ArrayLike
 
 from rss6_pin.checks import SINGULAR_CONDITION, finite_number, finite_result
 from rss6_pin.design import Design, as_design
+from rss6_pin.engines import Engine, dispatch, kernels
 from rss6_pin.errors import InvalidInputError, SingularPoseError
 
+from .geometry import base_points, motor_axes, platform_points
 from .position import (
     HOME_BRANCH,
     MAX_COORDINATE_M,
-    Engine,
     as_poses,
-    base_points,
     input_link_tips,
     inverse_kinematics,
-    kernels_module,
-    motor_axes,
     plain_float,
-    platform_points,
     takes_fast_path,
 )
 from .rotations import ORTHONORMAL_TOL, cross
@@ -202,23 +201,32 @@ def jacobian(design: Design, position: ArrayLike, rotation: ArrayLike, engine: E
         At a type I singularity (some l1 l2 / |J_q,ii| above TYPE_ONE_LIMIT).
     """
     if takes_fast_path(design, HOME_BRANCH, engine) and plain_float(position, (3,)) and plain_float(rotation, (3, 3)):
-        kernels = kernels_module()
-        jac = kernels.jacobian_pose(kernels.design_arrays(design), position, rotation, HOME_BRANCH, MAX_COORDINATE_M,
-                                    ORTHONORMAL_TOL, 1.0 / TYPE_ONE_LIMIT)
+        jac = kernels("rss6_pin.kinematics.kernels").jacobian_pose(
+            design, position, rotation, HOME_BRANCH, MAX_COORDINATE_M, ORTHONORMAL_TOL, 1.0 / TYPE_ONE_LIMIT)
         if jac is not None:
             return jac
-    if engine == "numpy":
-        kin = pose_kinematics(design, position, rotation)
-        return kin.squeeze(kin.jacobian)
-    if engine != "numba":
-        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-    kernels = kernels_module()
+    return dispatch(_JACOBIAN, engine)(design, position, rotation)
+
+
+def _jacobian_numpy(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
+    """:func:`jacobian` by the NumPy reference (:class:`PoseKinematics`)."""
+    kin = pose_kinematics(design, position, rotation)
+    return kin.squeeze(kin.jacobian)
+
+
+def _jacobian_compiled(design: Design, position: ArrayLike, rotation: ArrayLike) -> np.ndarray:
+    """:func:`jacobian` by the compiled kernel (:func:`rss6_pin.kinematics.kernels.jacobian_matrices`)."""
+    compiled = kernels("rss6_pin.kinematics.kernels")
     design = as_design(design)
     p, r, single = as_poses(position, rotation)
-    jq, jac = kernels.jacobian_matrices(kernels.design_arrays(design), p, r, single=single)
-    if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / TYPE_ONE_LIMIT:  # check_type_one's test
+    jq, jac = compiled.jacobian_matrices(design, p, r, single=single)
+    if not compiled.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / TYPE_ONE_LIMIT:  # check_type_one's test
         check_type_one(design, jq)  # raises, with its message
     return jac[0] if single else jac
+
+
+#: :func:`jacobian` past its one-pose fast path, by engine: (design, position, rotation) -> J.
+_JACOBIAN = {"numba": _jacobian_compiled, "numpy": _jacobian_numpy}
 
 
 @dataclass(frozen=True)
@@ -253,13 +261,22 @@ def singularity_measures(
     length = design.r_p if length_m is None else finite_number("length_m", length_m, positive=True)
     homogeneous = jx / diag[..., None]
     homogeneous[..., 3:] /= length
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cond = np.linalg.cond(homogeneous)
-    cond = np.where(np.isfinite(cond), cond, np.inf)
-    values = (np.prod(diag, axis=-1), np.linalg.det(jx), cond)
+    values = (np.prod(diag, axis=-1), np.linalg.det(jx), condition_numbers(homogeneous))
     if single:
         values = tuple(float(v[0]) for v in values)
     return SingularityMeasures(*values, length_m=length)
+
+
+def condition_numbers(matrices: np.ndarray) -> np.ndarray:
+    """2-norm condition numbers σ_max / σ_min of a stack of square matrices (..., n, n), shape (...).
+
+    inf where σ_min = 0 or an entry is not finite (a leg exactly at Γ_i = 0 has J_q,ii = 0: type I).
+    """
+    finite = np.all(np.isfinite(matrices), axis=(-2, -1))
+    cond = np.full(matrices.shape[:-2], np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond[finite] = np.linalg.cond(matrices[finite])
+    return np.where(np.isfinite(cond), cond, np.inf)
 
 
 # ------------------------------------------------------------------- time derivatives

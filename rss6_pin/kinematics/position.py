@@ -1,9 +1,13 @@
-"""Geometry, inverse and forward kinematics of the 6-RSS manipulator (paper §3.1).
+"""Position kinematics of the 6-RSS manipulator (paper §3.1): the checks of poses and motor angles, the leg
+points, Γ and inverse kinematics in closed form (Eqs. 1-6), the closure residual and forward kinematics by Newton
+iteration on the leg closures, each as a NumPy reference beside its compiled form in
+:mod:`rss6_pin.kinematics.kernels`.
 
 Frames follow SPEC: world frame at the base centre, z up; track frame i with
 axes x⁽ⁱ⁾ (radial), y⁽ⁱ⁾ (up), z⁽ⁱ⁾ (motor axis); θ_i turns the input link from
 x⁽ⁱ⁾ toward y⁽ⁱ⁾.  Poses are a position p [m] of the platform origin in the world
-frame and a rotation R (platform frame to world frame).
+frame and a rotation R (platform frame to world frame).  The design's fixed points and frames are in
+:mod:`rss6_pin.kinematics.geometry`.
 
 Every pose function accepts one pose, shapes (3,) and (3, 3), or N poses,
 shapes (N, 3) and (N, 3, 3), and returns arrays with the matching leading axis.
@@ -11,23 +15,20 @@ shapes (N, 3) and (N, 3, 3), and returns arrays with the matching leading axis.
 
 from __future__ import annotations
 
-import functools
 import math
-from types import ModuleType
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from rss6_pin.checks import count, finite_array, finite_number
 from rss6_pin.design import Design, as_design
+from rss6_pin.engines import Engine, dispatch, kernels
 from rss6_pin.errors import AssemblyModeError, ConvergenceError, InvalidInputError, UnreachablePoseError
 
+from .geometry import base_points, cached_home_pose, motor_axes, platform_points, track_rotations
+from .geometry import home_pose as home_pose  # the start of every pose function, exported beside them
 from .rotations import ORTHONORMAL_TOL, check_rotation, cross, exp_so3
 
-#: How forward kinematics runs: the compiled kernel (rss6_pin.kinematics.kernels) or the NumPy reference it is tested
-# on.
-Engine = Literal["numba", "numpy"]
 #: Branch index δ_i of Eq. (5) that gives θ_i = 0 at home (SPEC); −δ is the flipped elbow.
 HOME_BRANCH = -1
 #: Positions farther than this from the base centre are refused [m]: Γ_i (Eq. 4) grows as the fourth power of a
@@ -36,78 +37,11 @@ MAX_COORDINATE_M = 1e6
 _FLOAT64 = np.dtype(np.float64)
 
 
-# ----------------------------------------------------------------------------- geometry
-def _cached_constant(function):
-    """Cache a geometry function of the (hashable, frozen) design; its arrays are read-only."""
-
-    @functools.lru_cache(maxsize=64)
-    def cached(design: Design) -> np.ndarray:
-        array = function(design)
-        array.setflags(write=False)
-        return array
-
-    return functools.wraps(function)(cached)
-
-
-@_cached_constant
-def base_points(design: Design) -> np.ndarray:
-    """Motor points O_i in the world frame [m], shape (6, 3)."""
-    lb = np.asarray(design.lambda_b)
-    return design.r_b * np.stack([np.cos(lb), np.sin(lb), np.zeros(6)], axis=1)
-
-
-@_cached_constant
-def platform_points(design: Design) -> np.ndarray:
-    """Spherical-joint points b_i in the platform frame [m], shape (6, 3)."""
-    lp = np.asarray(design.lambda_p)
-    return design.r_p * np.stack([np.cos(lp), np.sin(lp), np.zeros(6)], axis=1)
-
-
-@_cached_constant
-def track_rotations(design: Design) -> np.ndarray:
-    """Track-frame orientations R_i (columns x⁽ⁱ⁾, y⁽ⁱ⁾, z⁽ⁱ⁾), shape (6, 3, 3); SPEC."""
-    lb = np.asarray(design.lambda_b)
-    c, s, zero, one = np.cos(lb), np.sin(lb), np.zeros(6), np.ones(6)
-    rows = [[c, zero, s], [s, zero, -c], [zero, one, zero]]
-    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
-
-
-@_cached_constant
-def motor_axes(design: Design) -> np.ndarray:
-    """Motor axes z⁽ⁱ⁾ = (sin λ_b,i, −cos λ_b,i, 0) in the world frame, shape (6, 3)."""
-    return np.array(track_rotations(design)[:, :, 2])
-
-
-def home_pose(design: Design) -> tuple[np.ndarray, np.ndarray]:
-    """The home pose (R = I, p = (0, 0, z_home)), at which every θ_i = 0 (SPEC)."""
-    position, rotation = _home(as_design(design))
-    return position.copy(), rotation.copy()
-
-
-@functools.lru_cache(maxsize=64)
-def _home(design: Design) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`home_pose`, computed once per design (read-only arrays)."""
-    position, rotation = np.array([0.0, 0.0, design.z_home]), np.eye(3)
-    position.setflags(write=False)
-    rotation.setflags(write=False)
-    return position, rotation
-
-
 def check_branch(branch: int) -> int:
     """The branch index δ of Eq. (5): exactly -1 or +1 (an int; True is not +1)."""
     if isinstance(branch, bool) or not isinstance(branch, int | np.integer) or branch not in (-1, 1):
         raise InvalidInputError("branch", branch, "must be the integer -1 or +1")
     return int(branch)
-
-
-@functools.cache
-def kernels_module() -> ModuleType:
-    """:mod:`rss6_pin.kinematics.kernels`, imported on first use (numba is imported, and the kernels loaded from their
-    disk
-    cache, only then)."""
-    from . import kernels
-
-    return kernels
 
 
 def plain_float(value: object, shape: tuple[int, ...]) -> bool:
@@ -165,7 +99,7 @@ def _valid_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, 
         single = False
     else:
         return None
-    if not kernels_module().valid_poses(position, rotation, MAX_COORDINATE_M, ORTHONORMAL_TOL):
+    if not kernels("rss6_pin.kinematics.kernels").valid_poses(position, rotation, MAX_COORDINATE_M, ORTHONORMAL_TOL):
         return None
     return position, rotation, single
 
@@ -173,7 +107,7 @@ def _valid_poses(position: ArrayLike, rotation: ArrayLike) -> tuple[np.ndarray, 
 def as_angles(theta_rad: ArrayLike, field: str = "theta_rad") -> tuple[np.ndarray, bool]:
     """Validate motor angles of shape (6,) or (N, 6); returns (N, 6) and ``single``."""
     if (type(theta_rad) is np.ndarray and theta_rad.dtype == _FLOAT64 and theta_rad.shape[-1:] == (6,)
-            and theta_rad.ndim <= 2 and kernels_module().all_finite(theta_rad)):  # the common case, compiled
+            and theta_rad.ndim <= 2 and kernels("rss6_pin.kinematics.kernels").all_finite(theta_rad)):  # compiled
         return (theta_rad[None], True) if theta_rad.ndim == 1 else (theta_rad, False)
     theta = finite_array(field, theta_rad)
     if theta.ndim not in (1, 2) or theta.shape[-1] != 6:
@@ -253,21 +187,14 @@ def inverse_kinematics(
         For a malformed position, a non-orthonormal rotation or a NaN.
     """
     if takes_fast_path(design, branch, engine) and plain_float(position, (3,)) and plain_float(rotation, (3, 3)):
-        kernels = kernels_module()
-        theta = kernels.inverse_kinematics_pose(kernels.design_arrays(design), position, rotation, branch,
-                                                MAX_COORDINATE_M, ORTHONORMAL_TOL)
+        theta = kernels("rss6_pin.kinematics.kernels").inverse_kinematics_pose(
+            design, position, rotation, branch, MAX_COORDINATE_M, ORTHONORMAL_TOL)
         if theta is not None:
             return theta
     check_branch(branch)
     design = as_design(design)
     p, r, single = as_poses(position, rotation)
-    if engine == "numba":
-        kernels = kernels_module()
-        theta = kernels.inverse_kinematics(kernels.design_arrays(design), p, r, branch, single)
-    elif engine == "numpy":
-        theta = _solve_ik(design, p, r, branch, single)
-    else:
-        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+    theta = dispatch(_INVERSE_KINEMATICS, engine)(design, p, r, branch, single)
     return theta[0] if single else theta
 
 
@@ -297,23 +224,10 @@ def inverse_kinematics_masked(
     """
     check_branch(branch)
     design = as_design(design)
-    r = check_rotation(rotation)
-    if r.ndim == 2:  # one rotation for every pose: R b_i once, no (N, 3, 3) stack
-        p, _, single = as_poses(np.asarray(position, dtype=float), np.eye(3))
-        r_cb = (platform_points(design) @ r.T)[None]
-    else:
-        p, r, single = as_poses(position, r)
-        r_cb = np.matmul(r[:, None], platform_points(design)[None, :, :, None])[..., 0]
-    # Eqs. (3)-(4) in the track frames, one coordinate at a time (elementwise: fast on large batches).
-    d = p[:, None, :] + r_cb - base_points(design)
-    axes = track_rotations(design)
-    x = d[..., 0] * axes[:, 0, 0] + d[..., 1] * axes[:, 1, 0] + d[..., 2] * axes[:, 2, 0]
-    y = d[..., 0] * axes[:, 0, 1] + d[..., 1] * axes[:, 1, 1] + d[..., 2] * axes[:, 2, 1]
-    p_i = (d[..., 0] ** 2 + d[..., 1] ** 2 + d[..., 2] ** 2 + design.l1**2 - design.l2**2) / (2.0 * design.l1)
-    g = x**2 + y**2 - p_i**2
+    p, r, single = as_poses(position, rotation)
+    theta, g = kernels("rss6_pin.kinematics.kernels").theta_and_gamma(design, p, r, branch)
     ok = g >= 0.0
-    root = branch * np.sqrt(np.where(ok, g, 0.0))
-    theta = np.where(ok, np.arctan2(p_i * y + x * root, p_i * x - y * root), np.nan)
+    theta[~ok] = np.nan
     return (theta[0], ok[0], g[0]) if single else (theta, ok, g)
 
 
@@ -323,6 +237,13 @@ def _solve_ik(design: Design, p: np.ndarray, r: np.ndarray, branch: int, single:
     _raise_if_unreachable(g, single)
     root = branch * np.sqrt(np.maximum(g, 0.0))
     return np.arctan2(p_i * y + x * root, p_i * x - y * root)  # common factor 1/(x² + y²) > 0
+
+
+#: :func:`inverse_kinematics` on validated poses, by engine: (design, p, r, branch, single) -> θ (N, 6).
+_INVERSE_KINEMATICS = {
+    "numba": lambda *args: kernels("rss6_pin.kinematics.kernels").inverse_kinematics(*args),
+    "numpy": _solve_ik,
+}
 
 
 def _raise_if_unreachable(g: np.ndarray, single: bool) -> None:
@@ -399,14 +320,7 @@ def forward_kinematics(
     max_iterations = count("max_iterations", max_iterations)
     theta, single = as_angles(theta_rad)
     p, r = _start_poses(design, guess, len(theta))
-    if engine == "numba":
-        kernels = kernels_module()
-        p, r = kernels.forward_kinematics(kernels.design_arrays(design), theta, p, r, tol_m, max_iterations, branch,
-                                          single)
-    elif engine == "numpy":
-        p, r = _forward_kinematics_numpy(design, theta, p, r, tol_m, max_iterations, branch, single)
-    else:
-        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+    p, r = dispatch(_FORWARD_KINEMATICS, engine)(design, theta, p, r, tol_m, max_iterations, branch, single)
     return (p[0], r[0]) if single else (p, r)
 
 
@@ -420,16 +334,15 @@ def forward_kinematics_fast(design: Design, theta_rad: ArrayLike, guess: tuple[A
             and 0.0 < tol_m < math.inf and type(max_iterations) is int and max_iterations >= 0):
         return None
     if guess is None:
-        p, r = _home(design)
+        p, r = cached_home_pose(design)
     elif (type(guess) in (tuple, list) and len(guess) == 2 and plain_float(guess[0], (3,))
           and plain_float(guess[1], (3, 3))):
         p, r = guess
     else:
         return None
     p, r = p.copy(), r.copy()
-    kernels = kernels_module()
-    if kernels.forward_kinematics_pose(kernels.design_arrays(design), theta_rad, p, r, tol_m, max_iterations,
-                                       branch, MAX_COORDINATE_M, ORTHONORMAL_TOL):
+    if kernels("rss6_pin.kinematics.kernels").forward_kinematics_pose(design, theta_rad, p, r, tol_m, max_iterations,
+                                                                      branch, MAX_COORDINATE_M, ORTHONORMAL_TOL):
         return p, r
     return None
 
@@ -439,7 +352,7 @@ def _start_poses(design: Design, guess: tuple[ArrayLike, ArrayLike] | None,
     """FK's start poses for ``n_theta`` sets of angles, (n_theta, 3), (n_theta, 3, 3): home, or the guess (one pose
     for all or one per θ)."""
     if guess is None:
-        guess = _home(design)
+        guess = cached_home_pose(design)
     elif not isinstance(guess, tuple | list) or len(guess) != 2:
         raise InvalidInputError("guess", type(guess).__name__, "must be a pair (position, rotation) or None")
     p, r, _ = as_poses(*guess)
@@ -462,6 +375,14 @@ def _forward_kinematics_numpy(design: Design, theta: np.ndarray, p: np.ndarray, 
         )
     _check_assembly_mode(design, tips, leg, branch, iteration, single)
     return p, r
+
+
+#: :func:`forward_kinematics` on validated angles and start poses, by engine:
+#: (design, θ, p, r, tol_m, max_iterations, branch, single) -> (p, r).
+_FORWARD_KINEMATICS = {
+    "numba": lambda *args: kernels("rss6_pin.kinematics.kernels").forward_kinematics(*args),
+    "numpy": _forward_kinematics_numpy,
+}
 
 
 def _newton(design: Design, tips: np.ndarray, p: np.ndarray, r: np.ndarray, tol_m: float, max_iterations: int):

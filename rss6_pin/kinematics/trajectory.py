@@ -17,11 +17,12 @@ from numpy.typing import ArrayLike
 
 from rss6_pin.checks import finite_array, finite_number, finite_result
 from rss6_pin.design import Design, as_design
+from rss6_pin.engines import Engine, dispatch, kernels
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.paper import CASE_FREQUENCY_RAD_S, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_AMPLITUDE_M
 
 from .jacobian import as_twists, check_type_one, pose_kinematics
-from .position import Engine, as_poses, home_pose
+from .position import as_poses, home_pose
 from .rotations import cross, rot_y, rot_z, rpy
 
 #: The fastest sine accepted [rad/s]: far beyond any motor, and ω² stays far inside the float range.
@@ -131,22 +132,30 @@ def joint_reference(design: Design, poses: PoseSamples, engine: Engine = "numba"
     """
     if not isinstance(poses, PoseSamples):
         raise InvalidInputError("poses", type(poses).__name__, "must be PoseSamples (SineTrajectory.sample)")
-    if engine == "numpy":
-        kin = pose_kinematics(design, poses.position, poses.rotation, poses.twist)
-        theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
-    elif engine == "numba":
-        from . import kernels  # lazy: numba is imported on first use
-
-        p, r, single = as_poses(poses.position, poses.rotation)
-        twist, _ = as_twists(poses.twist, len(p), single)
-        theta, jac, jac_dot, jq = kernels.jacobian_rate(kernels.design_arrays(design), p, r, twist)
-        check_type_one(design, jq)
-    else:
-        raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+    theta, jac, jac_dot = dispatch(_RATES, engine)(design, poses)
     theta_dot = (jac @ poses.twist[:, :, None])[:, :, 0]
     theta_ddot = (jac @ poses.twist_dot[:, :, None] + jac_dot @ poses.twist[:, :, None])[:, :, 0]
     finite_result("joint_reference θ̈_d", theta_ddot)
     return JointReferences(poses=poses, theta_rad=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
+
+
+def _rates_numpy(design: Design, poses: PoseSamples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """θ, J and J̇ of the samples by the NumPy reference (:func:`rss6_pin.kinematics.jacobian.pose_kinematics`)."""
+    kin = pose_kinematics(design, poses.position, poses.rotation, poses.twist)
+    return kin.theta_rad, kin.jacobian, kin.jacobian_dot
+
+
+def _rates_compiled(design: Design, poses: PoseSamples) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """θ, J and J̇ of the samples by the compiled kernels (:func:`rss6_pin.kinematics.kernels.jacobian_rate`)."""
+    p, r, single = as_poses(poses.position, poses.rotation)
+    twist, _ = as_twists(poses.twist, len(p), single)
+    theta, jac, jac_dot, jq = kernels("rss6_pin.kinematics.kernels").jacobian_rate(design, p, r, twist)
+    check_type_one(design, jq)
+    return theta, jac, jac_dot
+
+
+#: θ, J and J̇ of pose samples, by engine: (design, poses) -> (θ, J, J̇).
+_RATES = {"numba": _rates_compiled, "numpy": _rates_numpy}
 
 
 def paper_trajectory(case: str, kind: str) -> SineTrajectory:
