@@ -35,16 +35,11 @@ from rss6_pin.design import Design
 from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loads
 from rss6_pin.dynamics.motor import DEFAULT_TORQUE_LIMIT_NM
+from rss6_pin.engines import kernels
 from rss6_pin.errors import InvalidInputError, Rss6Error
 from rss6_pin.files import write_json_atomic
-from rss6_pin.kinematics.position import (
-    base_points,
-    home_pose,
-    input_link_tips,
-    inverse_kinematics_masked,
-    motor_axes,
-    platform_points,
-)
+from rss6_pin.kinematics.jacobian import condition_numbers
+from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy
 
 from .executor import LOCAL, POSES_PER_CHUNK, Executor, Grid, SweepRun, check_memory, chunk_bounds, run_sweep
@@ -136,47 +131,16 @@ QUICK = WorkspaceSettings(resolution_m=0.005, search_resolution_m=0.02, orientat
 # ----------------------------------------------------------------------------- per-pose kernels
 def homogeneous_jacobian(design: Design, position: np.ndarray, rotation: np.ndarray,
                          theta: np.ndarray) -> np.ndarray:
-    """J_h = [J_v, J_ω / r_p] of Eq. (11) for reachable poses with known θ, shape (N, 6, 6).
+    """J_h = [J_v, J_ω / r_p] of Eq. (11) for reachable poses with known θ, shape (N, 6, 6): the core's compiled J
+    (:func:`rss6_pin.kinematics.kernels.jacobian_at`) with its rotational columns scaled as
+    :func:`rss6_pin.kinematics.jacobian.singularity_measures` scales them.
 
     ``rotation`` is one (3, 3) rotation for every pose or (N, 3, 3).
     """
-    r_cb = platform_points(design) @ rotation.T if rotation.ndim == 2 else (
-        np.matmul(rotation[:, None], platform_points(design)[None, :, :, None])[..., 0])
-    tips = input_link_tips(design, theta)
-    r_ab = position[:, None, :] + r_cb - tips
-    # np.cross and a plain product-sum: on large batches faster than the core's small-stack einsum helpers.
-    diagonal = np.sum(motor_axes(design) * np.cross(tips - base_points(design), r_ab), axis=-1)
-    rows = np.concatenate([r_ab, np.cross(np.broadcast_to(r_cb, r_ab.shape), r_ab) / design.r_p], axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return rows / diagonal[..., None]
-
-
-#: Above this condition number κ is recomputed from the singular values (see :func:`condition_numbers`).
-EXACT_CONDITION_ABOVE = 100.0
-
-
-def condition_numbers(jac: np.ndarray) -> np.ndarray:
-    """2-norm condition numbers σ_max / σ_min of a stack of square matrices.
-
-    κ = √(λ_max / λ_min) of JᵀJ (symmetric eigenvalues: three times faster than the SVD on 6 × 6 stacks), whose
-    rounding error in λ_min is ~ε σ_max², so κ carries a relative error ~ε κ² (< 1e-11 for κ ≤ 100).  Where κ
-    exceeds :data:`EXACT_CONDITION_ABOVE` (a few per cent of a workspace, next to its singular boundaries) it is
-    recomputed from the singular values.  inf where σ_min = 0 or an entry is not finite (a leg exactly at
-    Γ_i = 0 has J_q,ii = 0: type I).
-    """
-    finite = np.all(np.isfinite(jac), axis=(-2, -1))
-    kappa = np.full(jac.shape[:-2], np.inf)
-    stack = jac[finite]
-    eig = np.linalg.eigvalsh(np.swapaxes(stack, -1, -2) @ stack)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fast = np.sqrt(eig[..., -1] / eig[..., 0])
-    redo = ~(fast <= EXACT_CONDITION_ABOVE)  # large, inf or NaN (λ_min ≤ 0 by rounding): exactly
-    if np.any(redo):
-        sigma = np.linalg.svd(stack[redo], compute_uv=False)
-        with np.errstate(divide="ignore"):
-            fast[redo] = sigma[..., 0] / sigma[..., -1]
-    kappa[finite] = fast
-    return kappa
+    rotation = np.broadcast_to(rotation, (len(position), 3, 3))
+    _, jac = kernels("rss6_pin.kinematics.kernels").jacobian_at(design, position, rotation, theta)
+    jac[..., 3:] /= design.r_p
+    return jac
 
 
 def pose_measures(design: Design, position: np.ndarray, rotation: np.ndarray,
