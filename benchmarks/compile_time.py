@@ -18,13 +18,14 @@ import json, time
 t0 = time.perf_counter()
 import numpy as np
 from rss6_pin.dynamics import decoupled_kernels
-from rss6_pin import Design, kernels, kinematics
+from rss6_pin import Design
+from rss6_pin.kinematics import kernels
+from rss6_pin.kinematics import position as kinematics
 from rss6_pin.dynamics.decoupled import DecoupledModel
 from rss6_pin.dynamics.exact import ExactModel
 design = Design.paper()
 model = DecoupledModel(design)
 exact = ExactModel(design)
-arrays = kernels.design_arrays(design)
 p, r = kinematics.home_pose(design)
 p, r = p[None], r[None]  # not as_poses: it would compile valid_poses before its first call is timed
 imported = time.perf_counter()
@@ -40,17 +41,17 @@ def plant_step():
 
 
 calls = {
-    "inverse_kinematics": lambda: kernels.inverse_kinematics(arrays, p, r),
-    "jacobians": lambda: kernels.jacobians(arrays, p, r),
-    "jacobian_rate": lambda: kernels.jacobian_rate(arrays, p, r, np.zeros((1, 6))),
-    "forward_kinematics": lambda: kernels.forward_kinematics(arrays, np.zeros((1, 6)), p, r),
+    "inverse_kinematics": lambda: kernels.inverse_kinematics(design, p, r),
+    "jacobians": lambda: kernels.jacobians(design, p, r),
+    "jacobian_rate": lambda: kernels.jacobian_rate(design, p, r, np.zeros((1, 6))),
+    "forward_kinematics": lambda: kernels.forward_kinematics(design, np.zeros((1, 6)), p, r),
     "decoupled_terms": lambda: decoupled_kernels.decoupled_terms(model, np.zeros((1, 6)), np.zeros((1, 6)), p, r),
     "measured_model": lambda: decoupled_kernels.measured_model(model, np.zeros(6), np.zeros(6), p[0], r[0], 1e-12),
     "valid_poses": lambda: kernels.valid_poses(p, r, 1e6, 1e-9),
-    "inverse_kinematics_pose": lambda: kernels.inverse_kinematics_pose(arrays, p[0], r[0], -1, 1e6, 1e-9),
-    "jacobian_matrices": lambda: kernels.jacobian_matrices(arrays, p, r),
-    "jacobian_pose": lambda: kernels.jacobian_pose(arrays, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
-    "forward_kinematics_pose": lambda: kernels.forward_kinematics_pose(arrays, np.zeros(6), p[0].copy(),
+    "inverse_kinematics_pose": lambda: kernels.inverse_kinematics_pose(design, p[0], r[0], -1, 1e6, 1e-9),
+    "jacobian_matrices": lambda: kernels.jacobian_matrices(design, p, r),
+    "jacobian_pose": lambda: kernels.jacobian_pose(design, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
+    "forward_kinematics_pose": lambda: kernels.forward_kinematics_pose(design, np.zeros(6), p[0].copy(),
                                                                        r[0].copy(), 1e-12, 30, -1, 1e6, 1e-9),
     # rss6_pin.dynamics.exact_kernels, through the ExactModel calls that run it
     "assembly (assemble)": lambda: exact.assemble(p[0].copy(), r[0].copy()),

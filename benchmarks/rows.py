@@ -148,24 +148,24 @@ def dynamics_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
 
 def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow]:
     """Single-pose FK, IK and J: today's functions, and the kernels with and without today's checks."""
-    design, arrays = ctx.design, kernels.design_arrays(ctx.design)
+    design = ctx.design
     home_p, home_r = kinematics.home_pose(design)
     state = _cycled(ctx.states)
     common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
 
     def fk_checked():
         theta, _ = kinematics.as_angles(state().theta)
-        return kernels.forward_kinematics(arrays, theta, home_p, home_r, single=True)
+        return kernels.forward_kinematics(design, theta, home_p, home_r, single=True)
 
     def ik_checked():
         s = state()
         p, r, single = kinematics.as_poses(s.position, s.rotation)
-        return kernels.inverse_kinematics(arrays, p, r, single=single)
+        return kernels.inverse_kinematics(design, p, r, single=single)
 
     def jacobian_checked():
         s = state()
         p, r, single = kinematics.as_poses(s.position, s.rotation)
-        _, _, jq, jac = kernels.jacobians(arrays, p, r, single=single)
+        _, _, jq, jac = kernels.jacobians(design, p, r, single=single)
         jac_module.check_type_one(design, jq)
         return jac
 
@@ -177,13 +177,13 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
         theta = np.asarray(state().theta, dtype=float)[None]
         if theta.shape[-1] != 6 or not kernels.all_finite(theta):
             raise ValueError("theta")
-        return kernels.forward_kinematics(arrays, theta, home_p, home_r, single=True)
+        return kernels.forward_kinematics(design, theta, home_p, home_r, single=True)
 
     def ik_compiled():
-        return kernels.inverse_kinematics(arrays, *compiled_checks(*s_pose()), single=True)
+        return kernels.inverse_kinematics(design, *compiled_checks(*s_pose()), single=True)
 
     def jacobian_compiled():
-        _, _, jq, jac = kernels.jacobians(arrays, *compiled_checks(*s_pose()), single=True)
+        _, _, jq, jac = kernels.jacobians(design, *compiled_checks(*s_pose()), single=True)
         if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / jac_module.TYPE_ONE_LIMIT:
             raise ValueError("type I")  # today's check_type_one, with its np.min(np.abs(...)) compiled
         return jac
@@ -193,7 +193,7 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
     def fk_alone():
         """The one-pose call the public function runs (its checks compiled in), on a copy of the home pose."""
         p, r = home_p.copy(), home_r.copy()
-        kernels.forward_kinematics_pose(arrays, state().theta, p, r, 1e-12, 30, -1, *limits)
+        kernels.forward_kinematics_pose(design, state().theta, p, r, 1e-12, 30, -1, *limits)
         return p, r
 
     return [
@@ -201,11 +201,11 @@ def geometry_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Table
              lambda: kinematics.forward_kinematics(design, state().theta), checked=fk_checked, alone=fk_alone,
              compiled=fk_compiled, **common),
         _row(ctx, "inverse_kinematics, one pose", 0.2, lambda: kinematics.inverse_kinematics(design, *s_pose()),
-             checked=ik_checked, alone=lambda: kernels.inverse_kinematics_pose(arrays, *s_pose(), -1, *limits),
+             checked=ik_checked, alone=lambda: kernels.inverse_kinematics_pose(design, *s_pose(), -1, *limits),
              compiled=ik_compiled, **common),
         _row(ctx, "jacobian, one pose", 0.3, lambda: jac_module.jacobian(design, *s_pose()),
              checked=jacobian_checked,
-             alone=lambda: kernels.jacobian_pose(arrays, *s_pose(), -1, *limits, 1.0 / jac_module.TYPE_ONE_LIMIT),
+             alone=lambda: kernels.jacobian_pose(design, *s_pose(), -1, *limits, 1.0 / jac_module.TYPE_ONE_LIMIT),
              compiled=jacobian_compiled, **common),
     ]
 
@@ -262,7 +262,7 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
 
 def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow]:
     """Batched IK + J (10⁵ poses) and batched FK (10⁴ poses from home), per pose."""
-    design, arrays = ctx.design, kernels.design_arrays(ctx.design)
+    design = ctx.design
     rng = np.random.default_rng(2)
     p, r = poses_from_coordinates(design, sample_poses(design, BOX, BATCH_IK, rng))
     p, r, _ = kinematics.as_poses(p, r)
@@ -274,23 +274,23 @@ def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow
 
     def ik_j_checked():
         q, rot, _ = kinematics.as_poses(p, r)
-        _, _, jq, jac = kernels.jacobians(arrays, q, rot)
+        _, _, jq, jac = kernels.jacobians(design, q, rot)
         jac_module.check_type_one(design, jq)
         return jac
 
     def fk_checked():
         angles, _ = kinematics.as_angles(theta)
-        return kernels.forward_kinematics(arrays, angles, home_p, home_r)
+        return kernels.forward_kinematics(design, angles, home_p, home_r)
 
     def ik_j_compiled():
-        _, _, jq, jac = kernels.jacobians(arrays, *compiled_checks(p, r))
+        _, _, jq, jac = kernels.jacobians(design, *compiled_checks(p, r))
         if not kernels.smallest_abs(jq) / (design.l1 * design.l2) > 1.0 / jac_module.TYPE_ONE_LIMIT:
             raise ValueError("type I")
         return jac
 
     def ik_j_alone():
         """The kernels the public calls run: IK, and J without θ (kernels.jacobian_matrices)."""
-        return kernels.inverse_kinematics(arrays, p, r), kernels.jacobian_matrices(arrays, p, r)[1]
+        return kernels.inverse_kinematics(design, p, r), kernels.jacobian_matrices(design, p, r)[1]
 
     few = max(1, repeats // 3)  # a batch call lasts seconds: few repeats
     return [
@@ -298,6 +298,6 @@ def batch_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[TableRow
              checked=ik_j_checked, alone=ik_j_alone, compiled=ik_j_compiled, repeats=few, min_repeat_s=min_repeat_s),
         _row(ctx, f"batched FK, per pose ({BATCH_FK:.0e} poses from home)", 0.2,
              lambda: kinematics.forward_kinematics(design, theta), BATCH_FK, checked=fk_checked,
-             alone=lambda: kernels.forward_kinematics(arrays, theta, home_p, home_r), repeats=few,
+             alone=lambda: kernels.forward_kinematics(design, theta, home_p, home_r), repeats=few,
              min_repeat_s=min_repeat_s),
     ]
