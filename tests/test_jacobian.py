@@ -22,6 +22,7 @@ from rss6_pin import SingularPoseError, UnreachablePoseError
 from rss6_pin.kinematics.jacobian import (
     TYPE_ONE_LIMIT,
     check_type_one,
+    condition_numbers,
     jacobian,
     jacobian_q,
     jacobian_x,
@@ -278,3 +279,14 @@ def test_type_one_check_names_an_infinite_condition_for_a_zero_or_nan_diagonal(d
         with pytest.raises(SingularPoseError) as caught:
             check_type_one(design, diagonal)
         assert caught.value.condition_number == np.inf
+
+
+def test_condition_numbers_are_the_svd_ratio_and_inf_where_singular_or_not_finite():
+    """The one condition number of the package (singularity_measures, the workspace sweep): np.linalg.cond of each
+    matrix, exactly, and inf for a singular matrix or one with a NaN or inf entry (never an exception)."""
+    rng = np.random.default_rng(3)
+    stack = rng.normal(size=(5, 6, 6))
+    np.testing.assert_array_equal(condition_numbers(stack), np.linalg.cond(stack))
+    special = np.stack([np.eye(6), np.zeros((6, 6)), np.eye(6), np.eye(6)])
+    special[2, 0, 0], special[3, 1, 1] = np.nan, np.inf
+    np.testing.assert_array_equal(condition_numbers(special), [1.0, np.inf, np.inf, np.inf])

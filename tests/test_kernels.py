@@ -94,6 +94,30 @@ def test_jacobians_match_numpy(design, poses):
     assert _relative_error(jac, reference_jacobian.jacobian(design, p, r, engine="numpy")) <= ROUNDING
 
 
+def test_jacobian_at_known_angles_matches_numpy_and_the_ik_kernel(design, poses):
+    """J at given θ (no IK) is the NumPy reference pose_kinematics_at's and, at IK's θ, the IK + J kernel's exactly
+    (the same compiled arithmetic)."""
+    p, r = poses
+    theta, _, jq_ik, jac_ik = kernels.jacobians(design, p, r)
+    jq, jac = kernels.jacobian_at(design, p, r, theta)
+    np.testing.assert_array_equal(jq, jq_ik)
+    np.testing.assert_array_equal(jac, jac_ik)
+    reference = reference_jacobian.pose_kinematics_at(design, theta, p, r)
+    assert _relative_error(jac, reference.jacobian) <= ROUNDING
+    assert _relative_error(jq, reference.jacobian_q_diagonal) <= ROUNDING
+
+
+def test_theta_and_gamma_do_not_raise_and_match_the_checked_ik(design, poses):
+    """The unchecked IK kernel call gives the checked call's θ and the reference Γ, and nothing for a pose out of
+    reach (its Γ < 0 says so)."""
+    p, r = poses
+    theta, g = kernels.theta_and_gamma(design, p, r)
+    np.testing.assert_array_equal(theta, kernels.inverse_kinematics(design, p, r))
+    assert np.abs(g - kinematics.gamma(design, p, r)).max() <= ROUNDING
+    far = p[:2] + np.array([0.0, 0.0, 1.0])
+    assert kernels.theta_and_gamma(design, far, r[:2])[1].min() < 0
+
+
 def test_jacobian_matrices_match_numpy(design, poses):
     """J and diag J_q without θ (cos θ, sin θ read off Eq. 5, no trigonometry): the reference's to rounding."""
     p, r = poses
@@ -185,6 +209,15 @@ def test_forward_kinematics_raises_the_reference_errors(design, poses):
     # on the branch it asks for, the flipped assembly is accepted
     p_fk, _ = kernels.forward_kinematics(design, flipped, p[:1], r[:1], branch=1)
     assert np.abs(p_fk[0] - p[0]).max() <= 1e-9
+
+
+def test_the_package_and_its_kinematics_import_no_numba():
+    """Numba (1.5 s to import) is loaded by the first compiled call, never by importing the package's modules."""
+    code = ("import sys, rss6_pin, rss6_pin.kinematics.position, rss6_pin.kinematics.jacobian, "
+            "rss6_pin.kinematics.trajectory, rss6_pin.kinematics.poses, rss6_pin.kinematics.geometry; "
+            "print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
 
 
 def test_import_compiles_nothing():

@@ -22,17 +22,13 @@ from scipy.spatial.transform import Rotation
 
 import rss6_pin
 from rss6_pin import ConvergenceError, InvalidInputError, UnreachablePoseError
+from rss6_pin.kinematics.geometry import base_points, home_pose, motor_axes, platform_points, track_rotations
 from rss6_pin.kinematics.position import (
-    base_points,
     closure_residual,
     forward_kinematics,
     gamma,
-    home_pose,
     input_link_tips,
     inverse_kinematics,
-    motor_axes,
-    platform_points,
-    track_rotations,
 )
 
 #: FK stops when every closure | |B_i − A_i| − l2 | ≤ 1e-12 m.  The pose error is that

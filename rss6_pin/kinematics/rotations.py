@@ -1,4 +1,5 @@
-"""Rotation matrices: the conventions of SPEC, checks, and the SO(3) exp/log maps.
+"""Rotation matrices: the conventions of SPEC, checks, the SO(3) exp/log maps, quaternions, and the NumPy 3-vector
+cross product and its matrix (the compiled cross product is :func:`rss6_pin._jit.cross`).
 
 All functions broadcast: scalar angles give a (3, 3) matrix, arrays of N angles
 give an (N, 3, 3) stack.
