@@ -206,7 +206,8 @@ def inverse_kinematics_masked(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Motor angles of many poses (Eqs. 3-6) that never raise for an unreachable pose: for sweeps.
 
-    Parameters are those of :func:`inverse_kinematics`.
+    One call of the compiled IK kernel (:func:`rss6_pin.kinematics.kernels.theta_and_gamma`).  Parameters are
+    those of :func:`inverse_kinematics`; one rotation applies to every position.
 
     Returns
     -------
