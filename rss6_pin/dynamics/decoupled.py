@@ -175,7 +175,7 @@ class DecoupledModel:
         return (design_arrays(self.design), *_compiled().decoupled_constants(self))
 
     @functools.cached_property
-    def _state_block(self) -> np.ndarray:
+    def _state_block(self) -> tuple[np.ndarray, np.ndarray]:
         """The model as :func:`rss6_pin.kinematics.kernels.decoupled_state` reads it for one state, with the bounds it
         tests
         that state against."""

@@ -264,9 +264,9 @@ def decoupled_state_kernel(geometry, l1, l2, theta, theta_dot, position, rotatio
     return True
 
 
-def decoupled_block(model, tests: np.ndarray) -> np.ndarray:
-    """A DecoupledModel's inputs to :func:`decoupled_block_kernel` in one array (139,): the design's packed
-    geometry (6, 15), l1, l2, K_p (6, 6), the constants (6,) and the one-state tests (5,)."""
+def decoupled_block(model, tests: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A DecoupledModel's inputs to :func:`decoupled_block_kernel`: the design's kernel record and one array (49,)
+    of l1, l2, K_p (6, 6), the constants (6,) and the one-state tests (5,)."""
     arrays, k_platform, constants, _ = model.kernel_inputs
     return arrays.record, np.concatenate([[arrays.l1_m, arrays.l2_m], k_platform.ravel(), constants, tests])
 
@@ -279,8 +279,8 @@ def decoupled_block_kernel(design, block, theta, theta_dot, position, rotation, 
                                   block[2:38].reshape(6, 6), block[38:44], block[44:49], out)
 
 
-def decoupled_state(block: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
-                    rotation: np.ndarray) -> tuple | None:
+def decoupled_state(block: tuple[np.ndarray, np.ndarray], theta: np.ndarray, theta_dot: np.ndarray,
+                    position: np.ndarray, rotation: np.ndarray) -> tuple | None:
     """The terms of :func:`decoupled_terms` at ONE state (6,), (6,) and its pose (3,), (3, 3), plain float arrays,
     in one compiled call with every check (:func:`decoupled_block_kernel`, the model as :func:`decoupled_block`).
 
