@@ -4,12 +4,12 @@
 
 Rows (subject / peer, both per pose):
 
-1. ``workspace_sweep.position_chunk`` on one 1e5-pose chunk of the 1 mm position grid at R = I (the batched
+1. ``analysis.sweeps.workspace.position_chunk`` on one 1e5-pose chunk of the 1 mm position grid at R = I (the batched
    IK that never raises, Γ of Eq. 4, and κ of J_h for the reachable poses), against the core's ``gamma`` on
    the same poses (Eq. 4 alone): the ratio is the price of θ and the condition number on top of reachability.
 2. The same chunk without κ, against ``gamma``: the batched masked IK alone.
-3. ``workspace_sweep.condition_numbers`` of J_h (SVD, batched) per reachable pose, against the core's
-   ``singularity_measures`` (det J_q, det J_x and ``np.linalg.cond``) per pose.
+3. ``condition_numbers`` of J_h (the SVD ratio of :mod:`rss6_pin.kinematics.jacobian`, batched) per reachable
+   pose, against the core's ``singularity_measures`` (det J_q, det J_x and the same condition number) per pose.
 
 Issue 9's target, a full position workspace at 1 mm (about 2e7 grid poses, 4.7e6 of them reachable, for the
 paper's design) in under a minute on 2 cores, needs row 1 at ≲ 6 µs per pose on one core.  Nothing here is
