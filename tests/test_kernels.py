@@ -48,8 +48,20 @@ def test_design_arrays_hold_the_reference_geometry(design):
     np.testing.assert_array_equal(arrays.packed[:, :3], geometry.base_points(design))
     np.testing.assert_array_equal(arrays.packed[:, 3:6], geometry.platform_points(design))
     np.testing.assert_array_equal(arrays.packed[:, 6:].reshape(6, 3, 3), geometry.track_rotations(design))
-    assert not (arrays.record.flags.writeable or arrays.packed.flags.writeable)
     assert geometry.design_arrays(design) is arrays  # derived once per design
+
+
+def test_a_pickled_design_hands_the_kernels_the_same_types(design):
+    """A design sent to a worker process carries its arrays; the kernels see the same Numba types there, so no
+    process compiles a second specialisation."""
+    import pickle
+
+    import numba
+
+    arrays = geometry.design_arrays(design)
+    copied = geometry.design_arrays(pickle.loads(pickle.dumps(design)))
+    assert numba.typeof(copied.record) == numba.typeof(arrays.record)
+    assert numba.typeof(copied.packed) == numba.typeof(arrays.packed)
 
 
 @pytest.mark.parametrize("branch", [-1, 1])

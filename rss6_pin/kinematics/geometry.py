@@ -83,6 +83,9 @@ def cached_home_pose(design: Design) -> tuple[np.ndarray, np.ndarray]:
 class DesignArrays(NamedTuple):
     """The geometry of a design as the compiled kernels read it (world frame, SI), built by :func:`design_arrays`.
 
+    Nothing writes to its arrays.  They are writable all the same, as an unpickled copy is (a design sent to a
+    worker process carries them), so that every process runs the one specialisation of each kernel.
+
     Attributes
     ----------
     record : ndarray (1,) of :data:`DESIGN_RECORD`
@@ -112,8 +115,6 @@ def design_arrays(design: Design) -> DesignArrays:
         record["l1_m"], record["l2_m"] = design.l1, design.l2
         packed = np.ascontiguousarray(np.concatenate(
             [base_points(design), platform_points(design), track_rotations(design).reshape(6, 9)], axis=1))
-        for array in (record, packed):
-            array.setflags(write=False)
         arrays = DesignArrays(record, packed, float(design.l1), float(design.l2))
         object.__setattr__(design, "_kernel_arrays", arrays)
     return arrays
