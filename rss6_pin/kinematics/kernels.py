@@ -140,17 +140,22 @@ def _jx_jq(design, rcb, roa, rab, jx, jq):
         jq[k] = _jq_entry(design, k, roa, rab)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _pose_jacobian(design, p, r, theta, legs, jx, jq, jac):
+    """One pose's leg vectors (into ``legs`` (3, 6, 3): r_CB, r_OA, r_AB), J_x, diag J_q and J = J_q⁻¹ J_x."""
+    _legs(design, p, r, theta, legs[0], legs[1], legs[2])
+    _jx_jq(design, legs[0], legs[1], legs[2], jx, jq)
+    for k in range(6):
+        for j in range(6):
+            jac[k, j] = jx[k, j] / jq[k]
+
+
 @njit(cache=True, error_model="numpy")
 def jacobian_at_kernel(design, position, rotation, theta, jx, jq, jac):
     """J_x, diag J_q and J = J_q⁻¹ J_x (Eqs. 9-11) of N poses at their known motor angles θ (N, 6)."""
     legs = np.empty((3, 6, 3))
-    rcb, roa, rab = legs[0], legs[1], legs[2]
     for n in range(position.shape[0]):
-        _legs(design, position[n], rotation[n], theta[n], rcb, roa, rab)
-        _jx_jq(design, rcb, roa, rab, jx[n], jq[n])
-        for k in range(6):
-            for j in range(6):
-                jac[n, k, j] = jx[n, k, j] / jq[n, k]
+        _pose_jacobian(design, position[n], rotation[n], theta[n], legs, jx[n], jq[n], jac[n])
 
 
 @njit(cache=True, error_model="numpy")
@@ -228,13 +233,11 @@ def jacobian_rate_kernel(design, position, rotation, twist, branch, theta, gamma
     Ȧ_i = θ̇_i z⁽ⁱ⁾ × r_OA,i, ṙ_CB,i = ω × r_CB,i, ṙ_AB,i = v + ṙ_CB,i − Ȧ_i and J̇ = J_q⁻¹ (J̇_x − J̇_q J),
     as :func:`rss6_pin.kinematics.jacobian.jacobian_rate`.
     """
-    jx = np.empty((position.shape[0], 6, 6))
-    first_bad = jacobian_kernel(design, position, rotation, branch, theta, gamma, jx, jq, jac)
-    legs = np.empty((3, 6, 3))
-    rcb, roa, rab = legs[0], legs[1], legs[2]
+    first_bad = ik_kernel(design, position, rotation, branch, theta, gamma)
+    legs, jx = np.empty((3, 6, 3)), np.empty((6, 6))
     for n in range(position.shape[0]):
-        _legs(design, position[n], rotation[n], theta[n], rcb, roa, rab)
-        _jacobian_dot_pose(design, rcb, roa, rab, jq[n], jac[n], twist[n], jac_dot[n])
+        _pose_jacobian(design, position[n], rotation[n], theta[n], legs, jx, jq[n], jac[n])
+        _jacobian_dot_pose(design, legs[0], legs[1], legs[2], jq[n], jac[n], twist[n], jac_dot[n])
     return first_bad
 
 
