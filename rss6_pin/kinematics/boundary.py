@@ -29,8 +29,9 @@ from rss6_pin.checks import finite_array, finite_number
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
 
+from .geometry import home_pose
 from .limits import JointLimits, admissible, limit_margins
-from .position import home_pose, inverse_kinematics_masked
+from .position import inverse_kinematics_masked
 from .rotations import exp_so3
 
 #: March step [m] or [rad] and bisection tolerance [m] or [rad] of :func:`ray_reach`.

@@ -28,16 +28,8 @@ from rss6_pin.design import Design
 from rss6_pin.engines import Engine, dispatch, kernels
 from rss6_pin.errors import InvalidInputError
 
-from .position import (
-    as_angles,
-    as_poses,
-    base_points,
-    home_pose,
-    input_link_tips,
-    platform_joint_points,
-    platform_points,
-    track_rotations,
-)
+from .geometry import base_points, home_pose, platform_points, track_rotations
+from .position import as_angles, as_poses, input_link_tips, platform_joint_points
 
 #: Coupler-coupler pairs (i < j) and coupler-input link pairs of different legs (coupler i, link j ≠ i).
 COUPLER_PAIRS: tuple[tuple[int, int], ...] = tuple((i, j) for i in range(6) for j in range(i + 1, 6))
