@@ -146,9 +146,18 @@ def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     assert position["rotation_rpy_rad"] == [0.0, 0.0, 0.0] and position["resolution_m"] == TINY.resolution_m
     assert np.asarray(position["bounding_box_m"]).shape == (3, 2)
     assert 0.0 < position["gci"] <= 1.0
-    # The home pose is usable, so the largest ball and cube around it have a positive size.
-    assert 0 < position["largest_cube_half_width"] <= position["largest_ball_radius"] * math.sqrt(3) + 1e-12
-    assert 0.0 < on_disk["dexterous_workspace"]["volume_m3"] < position["volume_m3"]
+    # The ball and cube around home come from the exact boundary: the paper's 24.87 mm ball (Γ's type I
+    # boundary, which the limits do not reach there), the cube inside it and outside its inscribed cube.
+    ball, cube = position["ball_around_home"]["radius_m"], position["cube_around_home"]["half_width_m"]
+    assert ball == pytest.approx(0.02487, abs=1e-5)
+    assert ball / math.sqrt(3) <= cube <= ball
+    ranges = position["ranges_through_home"]
+    assert ranges["x_m"][0] == pytest.approx(-0.05996, abs=1e-4) and ranges["z_m"][0] == pytest.approx(-0.033,
+                                                                                                       abs=1e-4)
+    assert position["grid_faces_clear"] and position["islands"] >= 0
+    for name, volume in position["volume_without_limit_m3"].items():
+        assert position["volume_m3"] <= volume <= position["reachable_volume_m3"], name
+    assert 0.0 < on_disk["dexterous_workspace"]["volume_m3"] < position["reachable_volume_m3"]
     assert on_disk["orientation_workspace"]["volume_rad3"] > 0
     assert position["peak_holding_torque_nm"] > 0.2  # ≥ the 0.207 N·m of home (exact model, Table I)
     loads = position["peak_static_joint_loads"]  # from the exact static loads, as rss6 loads computes them
@@ -163,9 +172,47 @@ def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     assert len(table) == position["points"] + on_disk["orientation_workspace"]["points"]
     assert table["condition"].isna().equals(~table["reachable"])
     rows = table[table["workspace"] == "position"]
-    assert rows["reachable"].sum() * TINY.resolution_m**3 == pytest.approx(position["volume_m3"], rel=1e-12)
+    cell = TINY.resolution_m**3
+    assert rows["reachable"].sum() * cell == pytest.approx(position["reachable_volume_m3"], rel=1e-12)
+    assert rows["in_workspace"].sum() * cell == pytest.approx(position["volume_m3"], rel=1e-12)
+    assert not np.any(rows["in_workspace"] & ~rows["admissible"])
+    assert not np.any(rows["admissible"] & ~rows["reachable"])
+    margins = [c for c in rows.columns if c.startswith("margin_")]
+    assert len(margins) == 5 and rows.loc[~rows["reachable"], margins].isna().all().all()
+    np.testing.assert_array_equal(rows["admissible"], rows["reachable"] & (rows[margins] > 0).all(axis=1))
     for name in ("workspace_condition.png", "workspace_torque.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_the_workspace_is_the_component_that_holds_home() -> None:
+    """Two islands on a grid whose origin (home) lies in the first: only that one counts."""
+    grid = Grid((-0.02, -0.02, -0.02), (0.01, 0.01, 0.01), (9, 5, 5))  # x from -20 to +60 mm
+    mask = np.zeros(grid.counts, dtype=bool)
+    mask[1:4, 1:4, 1:4] = True  # around home (index 2)
+    mask[6:8, 2, 2] = True  # two points, not 6-connected to the first island
+    mask[4, 0, 0] = True  # diagonal to the first island: not 6-connected either
+    component, islands, island_points = ws.home_component(grid, mask.ravel())
+    assert component.sum() == 27 and islands == 2 and island_points == 3
+    mask[2, 2, 2] = False  # home itself out
+    with pytest.raises(InvalidInputError, match="home"):
+        ws.home_component(grid, mask.ravel())
+
+
+def test_the_grid_grows_off_every_face_it_touches() -> None:
+    grid = Grid((-0.02, 0.0, 0.0), (0.01, 0.01, 0.01), (5, 4, 3))
+    mask = np.zeros(grid.counts, dtype=bool)
+    mask[0, 1, 1] = mask[2, 3, 1] = True  # on the low-x and the high-y faces
+    assert ws.faces_touched(grid, mask.ravel()) == [(0, -1), (1, 1)]
+    bigger = ws.grown(grid, ws.faces_touched(grid, mask.ravel()), 0.025)
+    assert bigger.lo == pytest.approx((-0.05, 0.0, 0.0)) and bigger.counts == (8, 7, 3)
+    on_lattice = {tuple(np.round(x / 0.01).astype(int)) for x in bigger.points()}
+    assert all(tuple(np.round(x / 0.01).astype(int)) in on_lattice for x in grid.points())  # the same lattice
+
+
+def test_the_position_grid_has_no_reachable_pose_on_its_faces(tmp_path) -> None:
+    position = ws.sweep_position(DESIGN, ws.WorkspaceSettings(**{**TINY.__dict__, "limits": None}), tmp_path, SERIAL)
+    assert position["summary"]["grid_faces_clear"]
+    assert ws.faces_touched(position["grid"], position["data"]["reachable"]) == []
 
 
 def test_filters_shrink_the_usable_workspace(tmp_path) -> None:
