@@ -25,9 +25,9 @@ BOUNDARY_TOL_M = 2e-9
 #: |Γ_i| where a ray's bisection stops: 1e-9 m times |∇Γ_i| (below about 1 m for this design's 0.1-0.4 m
 #: lengths), with a factor 10 of margin [m²].
 GAMMA_AT_BOUNDARY_M2 = 1e-8
-#: The ball's and cube's nearest direction is polished to 1e-6 rad: their size holds to about that relative
-#: amount, so their volume is checked at that much less and their touching point at that much more.
-SIZE_RTOL = 1e-6
+#: The ball's and cube's nearest direction is polished to boundary.POLISH_RAD = 1e-5 rad: a cube touching at
+#: its corner (a kink) holds its size to about that fraction, so its volume is checked at that much less.
+SIZE_RTOL = 1e-5
 
 
 @pytest.fixture(scope="module")

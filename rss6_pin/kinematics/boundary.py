@@ -40,6 +40,9 @@ STEP, TOL = 1e-3, 1e-9
 MAX_REACH = 3.0
 #: Directions sampled on the sphere before the local search, for balls and cubes.
 DIRECTIONS = 2000
+#: The local search stops when its cone is this narrow [rad]: the size then holds to about this fraction where
+#: the boundary touches at a kink (a cube's corner), and to its square where it touches smoothly.
+POLISH_RAD = 1e-5
 
 
 def _ball_scale(d: np.ndarray) -> np.ndarray:
@@ -87,16 +90,20 @@ def admissible_mask(design: Design, position: np.ndarray, rotation: np.ndarray,
 
 
 def ray_reach(is_admissible: Callable[[np.ndarray], np.ndarray], count: int, step: float = STEP,
-              tol: float = TOL, max_reach: float | np.ndarray = MAX_REACH) -> np.ndarray:
+              tol: float = TOL, max_reach: float | np.ndarray = MAX_REACH, start: float = 0.0) -> np.ndarray:
     """ρ (K,): the first t > 0 where ``is_admissible(t)`` turns False along K rays, to ``tol``.
 
     ``is_admissible`` maps parameters t (K,) to a mask (K,) (pose k at distance t_k along ray k; NaN for a ray
     not asked); t = 0 must be admissible. A ray still admissible at its ``max_reach`` (one for all, or (K,))
-    returns it.
+    returns it. ``start`` > 0 begins the march there on the rays where it is admissible (the caller knows the
+    segment before it to be: a neighbouring ray's), and at 0 on the others.
     """
     step, tol = finite_number("step", step, positive=True), finite_number("tol", tol, positive=True)
     cap = np.broadcast_to(np.asarray(max_reach, dtype=float), (count,))
     inside, outside = np.zeros(count), np.full(count, np.nan)
+    if start > 0.0:
+        ok = np.asarray(is_admissible(np.minimum(np.full(count, float(start)), cap)))
+        inside[ok] = np.minimum(float(start), cap[ok])
     open_rays = np.arange(count)
     while open_rays.size:
         t = np.minimum(inside[open_rays] + step, cap[open_rays])
@@ -123,9 +130,9 @@ def _ask(is_admissible: Callable[[np.ndarray], np.ndarray], count: int, rays: np
 
 def position_reach(design: Design, centre_m: ArrayLike, rotation: ArrayLike, directions: ArrayLike,
                    limits: JointLimits | None = None, step_m: float = STEP,
-                   max_reach_m: float | np.ndarray = MAX_REACH) -> np.ndarray:
+                   max_reach_m: float | np.ndarray = MAX_REACH, start_m: float = 0.0) -> np.ndarray:
     """ρ (K,) [m] along unit directions (K, 3) from the admissible position ``centre_m`` at a fixed rotation,
-    each ray followed to at most ``max_reach_m``."""
+    each ray followed to at most ``max_reach_m`` (and its march begun at ``start_m``, see :func:`ray_reach`)."""
     c, r, d = _centre(design, centre_m, rotation, limits), np.asarray(rotation, dtype=float), _unit(directions)
 
     def is_admissible(t: np.ndarray) -> np.ndarray:
@@ -135,7 +142,7 @@ def position_reach(design: Design, centre_m: ArrayLike, rotation: ArrayLike, dir
                                    limits)
         return ok
 
-    return ray_reach(is_admissible, len(d), step=step_m, max_reach=max_reach_m)
+    return ray_reach(is_admissible, len(d), step=step_m, max_reach=max_reach_m, start=start_m)
 
 
 def ranges(design: Design, position_m: ArrayLike | None = None, rotation: ArrayLike | None = None,
@@ -212,10 +219,11 @@ def _inscribed(design: Design, centre_m: ArrayLike | None, rotation: ArrayLike |
     sizes = position_reach(design, c, r, d, limits, max_reach_m=_BEYOND * bound / scale(d)) * scale(d)
     best, size = d[int(np.argmin(sizes))], float(sizes.min())
     cone = 2.0 * np.sqrt(4.0 * np.pi / directions) if polish else 0.0  # twice the samples' spacing [rad]
-    while cone > 1e-6:
+    while cone > POLISH_RAD:
         ring = _cone(best, cone)
-        ring_sizes = position_reach(design, c, r, ring, limits, max_reach_m=_BEYOND * size / scale(ring)) * scale(
-            ring)
+        # The rays of the ring lie within a few degrees of sampled ones: their first halves are admissible.
+        ring_sizes = position_reach(design, c, r, ring, limits, max_reach_m=_BEYOND * size / scale(ring),
+                                    start_m=0.5 * size) * scale(ring)
         if ring_sizes.min() < size:
             best, size = ring[int(np.argmin(ring_sizes))], float(ring_sizes.min())
         else:
