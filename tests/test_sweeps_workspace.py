@@ -182,6 +182,10 @@ def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     np.testing.assert_array_equal(rows["admissible"], rows["reachable"] & (rows[margins] > 0).all(axis=1))
     for name in ("workspace_condition.png", "workspace_torque.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+    # The boundary mesh, in mm: its volume is the workspace's grid volume to the boundary's discretisation.
+    assert {"workspace.stl", "workspace.ply"} <= set(summary.files)
+    assert position["mesh_volume_m3"] == pytest.approx(position["volume_m3"], rel=0.1)  # 10 mm cells: coarse
+    assert not (tmp_path / "chunks").exists()  # a finished run keeps no chunks
 
 
 def test_the_workspace_is_the_component_that_holds_home() -> None:

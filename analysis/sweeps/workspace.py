@@ -25,6 +25,7 @@ import dataclasses
 import functools
 import math
 import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +49,7 @@ from rss6_pin.kinematics.rotations import exp_so3, rpy
 
 from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, run_sweep
 from .grid import Grid
+from .mesh import boundary_mesh, write_mesh
 
 #: Memory a grid point costs while a sweep runs [bytes]: its result (min Γ, κ, flag: 17 bytes) kept for
 #: the summary and figures, plus its share of the Parquet columns being written (9 columns).
@@ -99,6 +101,9 @@ class WorkspaceSettings:
     inscribed_anywhere : bool
         Also search the largest ball and cube anywhere in the position workspace (a search over their centre:
         seconds to a minute); the ones around home are always computed.
+    keep_chunks : bool
+        Keep DIR/chunks after a finished run (a finished run removes them: they serve only to resume an
+        interrupted one).
     """
 
     rotation_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -118,6 +123,7 @@ class WorkspaceSettings:
     torque_step_rad: float = math.radians(6.0)
     limits: JointLimits | None = DEFAULT_LIMITS
     inscribed_anywhere: bool = True
+    keep_chunks: bool = False
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "search_resolution_m", "orientation_step_rad", "orientation_search_step_rad",
@@ -634,6 +640,20 @@ def sweep_dexterous(design: Design, settings: WorkspaceSettings, out: Path, exec
     return {"summary": summary, "grid": grid, "data": data}
 
 
+#: The position workspace's boundary, for CAD (:mod:`~rss6_pin.analysis.sweeps.mesh`, millimetres).
+MESH_FILES = ("workspace.stl", "workspace.ply")
+
+
+def _write_meshes(out: Path, design: Design, position: dict) -> float:
+    """Write the position workspace's boundary mesh as STL and PLY; returns its volume [m³]."""
+    grid = position["grid"]
+    mesh = boundary_mesh(position["data"]["workspace"].reshape(grid.counts),
+                         home_pose(design)[0] + np.asarray(grid.lo), grid.step)
+    for name in MESH_FILES:
+        write_mesh(mesh, out / name)
+    return float(mesh.volume)
+
+
 def _design_key(design: Design) -> dict:
     return {f.name: getattr(design, f.name) for f in dataclasses.fields(design)}
 
@@ -671,6 +691,7 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     orientation = sweep_orientation(design, settings, out, executor)
     dexterous = sweep_dexterous(design, settings, out, executor)
     write_workspace_points(out / "points.parquet", design, settings, position, orientation)
+    position["summary"]["mesh_volume_m3"] = _write_meshes(out, design, position)
     figures = write_workspace_figures(out, position, orientation)
     summary = {"position_workspace": position["summary"], "orientation_workspace": orientation["summary"],
                "dexterous_workspace": dexterous["summary"],
@@ -678,7 +699,9 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
                "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
     write_json_atomic(out / "summary.json", summary)
     write_index(out, "Workspace of the 6-RSS design", summary, summary["figures"], design)
+    if not settings.keep_chunks:
+        shutil.rmtree(out / "chunks", ignore_errors=True)
     return WorkspaceSummary(
-        out, ("summary.json", "points.parquet", *summary["figures"], "index.html", "scene.html"),
+        out, ("summary.json", "points.parquet", *MESH_FILES, *summary["figures"], "index.html", "scene.html"),
         position["summary"]["volume_m3"], position["summary"]["gci"], orientation["summary"]["volume_rad3"],
         orientation["summary"]["gci"], dexterous["summary"]["volume_m3"], summary)

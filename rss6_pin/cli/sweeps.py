@@ -45,6 +45,10 @@ def add_workspace_command(subparsers: argparse._SubParsersAction, common: argpar
                         help="filter: usable only where the condition number of J is <= K")
     parser.add_argument("--torque-limit", type=positive_float, metavar="NM", default=None,
                         help="filter: usable only where the peak holding torque is <= NM [N·m]")
+    parser.add_argument("--no-limits", action="store_true",
+                        help="leave out the joint cones, the input links' travel and interference (Γ_i >= 0 only)")
+    parser.add_argument("--keep-chunks", action="store_true",
+                        help="keep DIR/chunks after a finished run (they serve to resume an interrupted one)")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_workspace)
 
@@ -88,8 +92,11 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
     changes = {"rotation_rpy_rad": None if args.rpy is None else tuple(math.radians(a) for a in args.rpy),
                "tilt_rad": None if args.tilt is None else math.radians(args.tilt),
                "resolution_m": None if args.resolution is None else args.resolution * MM,
-               "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit}
+               "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit,
+               "keep_chunks": args.keep_chunks or None}
     settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
+    if args.no_limits:
+        settings = dataclasses.replace(settings, limits=None)
     summary = ws.run_workspace(args.out, design, settings, executor_from_args(args))
     rows = []
     for name, volume, shown, gci in (
@@ -98,7 +105,17 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
             ("dexterous_workspace", summary.dexterous_volume_m3 * 1e9, "mm³", None)):
         rows.append([name, f"{volume:.4g} {shown}", "—" if gci is None else f"{gci:.3f}"])
     print(console_table(["workspace", "volume", "GCI"], rows))
-    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'} and PNG slices")
+    position = summary.record["position_workspace"]
+    ranges = position["ranges_through_home"]
+    print("\nposition workspace {:.3f} L (every Γ_i >= 0: {:.3f} L); ranges through home: ".format(
+        position["volume_m3"] * 1e3, position["reachable_volume_m3"] * 1e3) + ", ".join(
+        f"{axis[0]} {ranges[axis][0] * 1e3:+.1f}…{ranges[axis][1] * 1e3:+.1f} mm" for axis in ("x_m", "y_m", "z_m"))
+        + ", " + ", ".join(f"{axis.split('_')[0]} {math.degrees(ranges[axis][0]):+.1f}…"
+                           f"{math.degrees(ranges[axis][1]):+.1f}°" for axis in ("roll_rad", "pitch_rad", "yaw_rad")))
+    print(f"ball around home {position['ball_around_home']['radius_m'] * 1e3:.2f} mm, cube around home "
+          f"±{position['cube_around_home']['half_width_m'] * 1e3:.2f} mm")
+    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'}, the boundary mesh "
+          f"({', '.join(ws.MESH_FILES)}, mm) and PNG slices")
     return EXIT_OK
 
 
