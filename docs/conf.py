@@ -15,7 +15,7 @@ from pathlib import Path
 
 project = "rss6-pin"
 author = "the rss6-pin authors"
-copyright = "2026, the rss6-pin authors"  # noqa: A001 (Sphinx reads this name)
+copyright = "2026, the rss6-pin authors"
 release = _version("rss6-pin")
 version = release
 
