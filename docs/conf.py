@@ -67,6 +67,8 @@ html_title = "rss6-pin"
 html_static_path: list[str] = []
 # The standalone replay page (meshcat inline, no external resource) is copied beside the pages as it is.
 html_extra_path = ["view_replay.html"]
+# Without a default mode the theme's script logs "Got invalid theme mode" to the console on a first visit.
+html_context = {"default_mode": "auto"}
 html_theme_options = {
     "navigation_depth": 2,
     "show_toc_level": 2,
