@@ -92,12 +92,11 @@ def test_every_page_is_reachable_from_the_index_toctree():
 
 
 def test_every_image_a_page_shows_exists():
-    pages = _pages()
-    shown = 0
-    for path in pages.values():
+    shown = set()
+    for path in _pages().values():
         assert _missing_targets(path, _IMAGES) == [], path.name
-        shown += sum(len(pattern.findall(_prose(path))) for pattern in _IMAGES)
-    assert shown >= len(list(DOCS.glob("*.png"))), "every figure of docs/ is shown on some page"
+        shown |= {(path.parent / target).resolve() for pattern in _IMAGES for target in pattern.findall(_prose(path))}
+    assert {png.resolve() for png in DOCS.glob("*.png")} - shown == set(), "figures of docs/ that no page shows"
 
 
 def test_every_local_link_of_the_pages_and_the_readme_exists():
