@@ -1,4 +1,5 @@
-"""Design sweeps: configs are checked, failed designs are recorded, the Pareto front is right; the CLI."""
+"""Design sweeps: configs are checked, failed designs are recorded, the Pareto set over the chosen objectives
+against a brute-force filter, constraints, the export round trip, the symmetric gap; the CLI."""
 
 from __future__ import annotations
 
@@ -105,15 +106,103 @@ def test_bad_configs_name_the_field_and_value(tmp_path, text, match) -> None:
         ds.load_config(_config(tmp_path, text))
 
 
-def test_pareto_front_against_brute_force() -> None:
-    rng = np.random.default_rng(5)
-    volume, torque = rng.uniform(size=40), rng.uniform(size=40)
-    volume[3] = np.nan
-    front = ds.pareto_front(volume, torque)
-    for k in range(40):
-        others = [j for j in range(40) if j != k and np.isfinite(volume[j])]
-        dominated = any(volume[j] >= volume[k] and torque[j] <= torque[k] for j in others)
-        assert front[k] == (np.isfinite(volume[k]) and not dominated)
+def _brute_force_front(costs: np.ndarray) -> np.ndarray:
+    keep = np.zeros(len(costs), dtype=bool)
+    for k in range(len(costs)):
+        keep[k] = not np.any(np.all(costs <= costs[k], axis=1) & np.any(costs < costs[k], axis=1))
+    return keep
+
+
+def test_the_pareto_set_is_over_the_chosen_objectives_among_the_feasible_designs(tmp_path) -> None:
+    config = ds.load_config(_config(tmp_path, """
+method = "lhs"
+samples = 5
+seed = 3
+constraints = ["gci >= 0.2"]
+[fields.r_p]
+range = [0.13, 0.16]
+[fields.lambda_p_half_gap_rad]
+range = [0.2, 0.4]
+[objectives]
+volume_m3 = "max"
+gci = "max"
+model_error_f_max_nm = "min"
+"""), ds.QUICK_METRICS)
+    table = ds.run_design_sweep(tmp_path / "out", None, config, SERIAL).table
+    feasible = (table["status"] == "ok") & (table["gci"] >= 0.2)
+    np.testing.assert_array_equal(table["feasible"], feasible)
+    costs = np.column_stack([-table["volume_m3"], -table["gci"], table["model_error_f_max_nm"]])[feasible]
+    np.testing.assert_array_equal(table["pareto"][feasible], _brute_force_front(costs))
+    assert not np.any(table["pareto"] & ~feasible)
+
+
+def test_a_constraint_no_design_meets_names_the_closest_design(tmp_path, capsys) -> None:
+    path = _config(tmp_path, 'method = "lhs"\nsamples = 2\nconstraints = ["gci >= 0.99"]\n'
+                             '[fields.r_p]\nrange = [0.14, 0.15]\n')
+    assert main(["design-sweep", "--config", str(path), "--out", str(tmp_path / "out"), "--quick",
+                 "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "no design meets every constraint; the closest is design" in out and "gci = " in out
+    import json
+
+    record = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert record["feasible"] == 0 and record["pareto"] == [] and record["closest_design"]["gci"] < 0.99
+
+
+def test_an_exported_design_gives_the_same_metrics(tmp_path, capsys) -> None:
+    path = _config(tmp_path, 'method = "lhs"\nsamples = 2\nseed = 1\n[fields.l2]\nrange = [0.27, 0.3]\n'
+                             '[fields.lambda_b_half_gap_rad]\nrange = [0.12, 0.2]\n')
+    settings = ds.load_config(path, ds.QUICK_METRICS)
+    table = ds.run_design_sweep(tmp_path / "out", None, settings, SERIAL).table
+    target = tmp_path / "design1.toml"
+    assert main(["design-sweep", "--config", str(path), "--export", "1", "--out", str(target)]) == 0
+    exported = Design.from_toml(target)
+    again = ds.design_metrics(exported, ds.QUICK_METRICS)
+    for name in ("volume_m3", "gci", "worst_condition", "peak_holding_torque_nm"):
+        assert again[name] == pytest.approx(float(table[name][1]), rel=1e-12), name
+    assert ds.half_gap(exported.lambda_b) == pytest.approx(settings.values[1, 1], abs=1e-12)
+    with pytest.raises(InvalidInputError, match="export"):
+        ds.exported_design(settings, 2)
+
+
+def test_the_symmetric_gap_moves_every_pair_about_its_centre() -> None:
+    paper = Design.paper()
+    assert ds.leg_pairs(paper.lambda_b) == [(0, 5), (1, 2), (3, 4)]
+    assert ds.leg_pairs(paper.lambda_p) == [(0, 1), (2, 3), (4, 5)]
+    assert ds.half_gap(paper.lambda_b) == pytest.approx(np.radians(10.0), abs=1e-12)
+    assert ds.half_gap(paper.lambda_p) == pytest.approx(np.radians(17.5), abs=1e-12)
+    wider = ds.with_half_gap(paper.lambda_p, np.radians(25.0))
+    np.testing.assert_allclose(np.degrees(wider), [25.0, 75.0, 145.0, 195.0, 265.0, 315.0], atol=1e-12)
+    np.testing.assert_allclose(ds.with_half_gap(paper.lambda_b, np.radians(10.0)), paper.lambda_b, atol=1e-12)
+
+
+def test_the_documented_config_runs(tmp_path) -> None:
+    """The config example of docs/sweeps.md, read and run on its first two designs."""
+    import dataclasses
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parent.parent / "docs" / "sweeps.md").read_text(encoding="utf-8")
+    examples = re.findall(r"```toml\n(.*?)```", page, re.S)
+    assert examples
+    for k, text in enumerate(examples):
+        settings = ds.load_config(_config(tmp_path, text), ds.QUICK_METRICS)
+        short = dataclasses.replace(settings, values=settings.values[:2])
+        table = ds.run_design_sweep(tmp_path / f"doc{k}", None, short, SERIAL).table
+        assert np.all(table["status"] == "ok")
+        assert np.isfinite(table["worst_condition"][-1])  # the task box is reachable for the paper's design
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "max"\n', "two or more"),
+    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "max"\nspeed = "max"\n', "objectives.speed"),
+    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "most"\ngci = "max"\n', "objectives.volume_m3"),
+    ('constraints = ["gci > 0.2"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "constraints"),
+    ('constraints = ["speed >= 1"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "unknown metric"),
+])
+def test_bad_objectives_and_constraints_are_refused(tmp_path, text, match) -> None:
+    with pytest.raises(InvalidInputError, match=match):
+        ds.load_config(_config(tmp_path, text))
 
 
 def test_cli_design_sweep_and_a_clear_error(tmp_path, capsys) -> None:

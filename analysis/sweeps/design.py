@@ -12,12 +12,19 @@ A config file (TOML) names the fields and their ranges::
     points = 3              # grid: values per field (default 3)
     [fields."lambda_p[0]"]  # ... or one entry of a sequence field
     range = [0.5, 0.6]
+    [fields.lambda_b_half_gap_rad]  # a symmetric variation: every pair of base points moves apart
+    range = [0.1, 0.3]      # or together about its centre (lambda_p_half_gap_rad: the platform's)
     [metrics]               # optional overrides of the per-design settings
     resolution_m = 0.005
-    task_box_m = [[-0.03, 0.03], [-0.03, 0.03], [-0.01, 0.01]]
+    task_box_m = [[-0.015, 0.015], [-0.015, 0.015], [-0.01, 0.01]]
     task_resolution_m = 0.0025
+    [objectives]            # the Pareto set's objectives, two or more (default: these two)
+    volume_m3 = "max"
+    peak_holding_torque_nm = "min"
+    constraints = ["gci >= 0.25"]   # optional: a design is feasible when it meets every one
 
-Per design (one chunk of the executor each): the workspace volume at R = I and its GCI (see
+Per design (one chunk of the executor each): the workspace volume at R = I (the admissible component that
+holds home, the declared joint limits included) and its GCI, the volume where every Γ_i ≥ 0 (see
 :mod:`~rss6_pin.analysis.sweeps.workspace`), the worst condition number of J over the task box (offsets
 from home at R = I; inf if the box is not wholly reachable), and the peak static holding torque over
 the task box's corners and home (exact model, gravity and payload), and the largest model-error bound
@@ -25,7 +32,8 @@ max_i F_i of the paper's decoupled model (the SMC's, Eq. 37) over the experiment
 (:func:`~rss6_pin.analysis.model_error.job.default_region`) with the coarse search of ``rss6 model-error --quick``,
 about a second a design (NaN where that region holds no reachable pose of the design).  A design that cannot be
 built (:class:`~rss6_pin.errors.DesignError`) or assembled is recorded with its status and reason, and the sweep
-goes on.
+goes on.  The Pareto set is taken over the chosen objectives among the feasible designs
+(:func:`~rss6_pin.analysis.sweeps.pareto.pareto_mask`).
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy.stats import qmc
 
 from rss6_pin.analysis.executor import Executor
@@ -60,9 +69,11 @@ from rss6_pin.kinematics.rotations import rpy
 
 from .chunks import check_memory, run_sweep
 from .grid import Grid
+from .pareto import pareto_mask
 from .workspace import (
     BYTES_PER_POINT,
     WorkspaceSettings,
+    home_component,
     pose_measures,
     position_chunk,
     position_grid,
@@ -70,9 +81,15 @@ from .workspace import (
     workspace_measures,
 )
 
-METRICS = ("volume_m3", "gci", "worst_condition", "peak_holding_torque_nm", "task_box_reachable",
-           "model_error_f_max_nm")
+METRICS = ("volume_m3", "reachable_volume_m3", "gci", "worst_condition", "peak_holding_torque_nm",
+           "task_box_reachable", "model_error_f_max_nm")
+#: The objectives of the Pareto set where a config names none.
+DEFAULT_OBJECTIVES = {"volume_m3": "max", "peak_holding_torque_nm": "min"}
+#: Pseudo-fields of a symmetric variation: the half-angle between the two legs of each pair [rad], the pairs
+#: keeping their centres (base points: ``lambda_b``, platform points: ``lambda_p``).
+SYMMETRIC_FIELDS = {"lambda_b_half_gap_rad": "lambda_b", "lambda_p_half_gap_rad": "lambda_p"}
 _FIELD_KEY = re.compile(r"^(?P<name>[a-z_0-9]+)(\[(?P<index>\d+)\])?$")
+_CONSTRAINT = re.compile(r"^\s*(?P<metric>[a-z_0-9]+)\s*(?P<op>>=|<=)\s*(?P<value>[-+0-9.eE]+)\s*$")
 
 
 @dataclass(frozen=True)
@@ -81,7 +98,9 @@ class MetricSettings:
 
     resolution_m: float = 0.005
     search_resolution_m: float = 0.02
-    task_box_m: tuple[tuple[float, float], ...] = ((-0.03, 0.03), (-0.03, 0.03), (-0.01, 0.01))
+    #: ±15 mm in x and y, ±10 mm in z: inside the paper design's cube around home (±15.2 mm), so that its
+    #: worst condition number is finite.
+    task_box_m: tuple[tuple[float, float], ...] = ((-0.015, 0.015), (-0.015, 0.015), (-0.01, 0.01))
     task_resolution_m: float = 0.0025
 
 
@@ -100,6 +119,10 @@ class DesignSweepSettings:
         One row of field values per design.
     metrics : MetricSettings
         The per-design grids.
+    objectives : dict
+        Metric -> "min" or "max": the Pareto set's objectives.
+    constraints : tuple of (metric, ">=" or "<=", value)
+        What a feasible design meets.
     base_fields : dict
         The config's ``[base]`` table: fixed Design fields set on the job's design before the varied ones.
     source : dict
@@ -111,6 +134,8 @@ class DesignSweepSettings:
     metrics: MetricSettings
     base_fields: dict
     source: dict
+    objectives: dict = dataclasses.field(default_factory=lambda: dict(DEFAULT_OBJECTIVES))
+    constraints: tuple[tuple[str, str, float], ...] = ()
 
     def base(self, design: Design) -> Design:
         """``design`` with the config's ``[base]`` fields."""
@@ -118,7 +143,10 @@ class DesignSweepSettings:
 
 
 def _field_setter(key: str):
-    """(name, index) of a config field key ``name`` or ``name[i]``, checked against Design's fields."""
+    """(name, index) of a config field key ``name`` or ``name[i]``, checked against Design's fields (or a
+    symmetric pseudo-field of :data:`SYMMETRIC_FIELDS`, index None)."""
+    if key in SYMMETRIC_FIELDS:
+        return key, None
     match = _FIELD_KEY.match(key)
     known = {f.name: f for f in dataclasses.fields(Design)}
     if match is None or match["name"] not in known:
@@ -138,13 +166,47 @@ def apply_values(base: Design, fields: tuple[str, ...], values: np.ndarray) -> D
     changes: dict[str, object] = {}
     for key, value in zip(fields, values, strict=True):
         name, index = _field_setter(key)
-        if index is None:
+        if name in SYMMETRIC_FIELDS:
+            target = SYMMETRIC_FIELDS[name]
+            changes[target] = with_half_gap(getattr(base, target), float(value))
+        elif index is None:
             changes[name] = int(value) if name == "rotor_teeth" else float(value)
         else:
             entries = list(changes.get(name, getattr(base, name)))
             entries[index] = float(value)
             changes[name] = tuple(entries)
     return dataclasses.replace(base, **changes)
+
+
+def leg_pairs(angles: tuple[float, ...]) -> list[tuple[int, int]]:
+    """The three pairs of legs whose angles lie closest together on the circle (each leg in one pair)."""
+    a = np.asarray(angles)
+    gap = lambda i, j: abs((a[i] - a[j] + np.pi) % (2 * np.pi) - np.pi)  # noqa: E731
+    order = sorted((gap(i, j), i, j) for i in range(6) for j in range(i + 1, 6))
+    pairs, used = [], set()
+    for _, i, j in order:
+        if i not in used and j not in used:
+            pairs.append((i, j))
+            used |= {i, j}
+    return sorted(pairs)
+
+
+def half_gap(angles: tuple[float, ...]) -> float:
+    """The mean half-angle between the two legs of each pair of :func:`leg_pairs` [rad]."""
+    a = np.asarray(angles)
+    return float(np.mean([abs((a[j] - a[i] + np.pi) % (2 * np.pi) - np.pi) / 2 for i, j in leg_pairs(angles)]))
+
+
+def with_half_gap(angles: tuple[float, ...], half_gap_rad: float) -> tuple[float, ...]:
+    """``angles`` with each pair of :func:`leg_pairs` set ``half_gap_rad`` either side of its centre."""
+    original = np.asarray(angles, dtype=float)
+    a = original.copy()
+    for i, j in leg_pairs(angles):
+        difference = (a[j] - a[i] + np.pi) % (2 * np.pi) - np.pi
+        centre, sign = a[i] + difference / 2, 1.0 if difference >= 0 else -1.0
+        a[i], a[j] = centre - sign * half_gap_rad, centre + sign * half_gap_rad
+    moved = (a - original + np.pi) % (2 * np.pi) - np.pi  # each angle keeps its own turn of the circle
+    return tuple(float(v) for v in original + moved)
 
 
 def _ranges(table: dict) -> tuple[tuple[str, ...], np.ndarray, list[int]]:
@@ -200,7 +262,7 @@ def load_config(path: str | os.PathLike, metrics: MetricSettings | None = None) 
             table = tomllib.load(stream)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError("config", str(path), f"is not valid TOML: {exc}") from exc
-    known = {"method", "samples", "seed", "base", "fields", "metrics"}
+    known = {"method", "samples", "seed", "base", "fields", "metrics", "objectives", "constraints"}
     for key in table:
         if key not in known:
             raise InvalidInputError(key, table[key], f"unknown key in {path}; known keys: {sorted(known)}")
@@ -218,7 +280,66 @@ def load_config(path: str | os.PathLike, metrics: MetricSettings | None = None) 
         given["task_box_m"] = tuple(tuple(float(v) for v in pair) for pair in given["task_box_m"])
     fields, values = design_values(table)
     chosen = MetricSettings(**given) if "metrics" in table or metrics is None else metrics
-    return DesignSweepSettings(fields, values, chosen, dict(table.get("base", {})), table)
+    objectives = _objectives(table.get("objectives", DEFAULT_OBJECTIVES))
+    return DesignSweepSettings(fields, values, chosen, dict(table.get("base", {})), table, objectives,
+                               _constraints(table.get("constraints", [])))
+
+
+def _objectives(table: object) -> dict[str, str]:
+    """The config's ``[objectives]``, checked: two or more metrics, each "min" or "max"."""
+    if not isinstance(table, dict) or len(table) < 2:
+        raise InvalidInputError("objectives", table, 'name two or more metrics, each "min" or "max"')
+    for name, sense in table.items():
+        if name not in METRICS:
+            raise InvalidInputError(f"objectives.{name}", sense, f"unknown metric; known: {', '.join(METRICS)}")
+        if sense not in ("min", "max"):
+            raise InvalidInputError(f"objectives.{name}", sense, 'must be "min" or "max"')
+    return dict(table)
+
+
+def _constraints(entries: object) -> tuple[tuple[str, str, float], ...]:
+    """The config's ``constraints``, a list of "metric >= value" or "metric <= value", checked."""
+    if not isinstance(entries, list):
+        raise InvalidInputError("constraints", entries, 'must be a list of "metric >= value" or "metric <= value"')
+    parsed = []
+    for entry in entries:
+        match = _CONSTRAINT.match(entry) if isinstance(entry, str) else None
+        if match is None:
+            raise InvalidInputError("constraints", entry, 'must read "metric >= value" or "metric <= value"')
+        if match["metric"] not in METRICS:
+            raise InvalidInputError("constraints", entry, f"unknown metric; known: {', '.join(METRICS)}")
+        try:
+            value = float(match["value"])
+        except ValueError:
+            raise InvalidInputError("constraints", entry, "the bound must be a number") from None
+        parsed.append((match["metric"], match["op"], value))
+    return tuple(parsed)
+
+
+def feasible(table: dict[str, np.ndarray], constraints: tuple[tuple[str, str, float], ...]) -> np.ndarray:
+    """True for the designs that were evaluated and meet every constraint (NaN fails)."""
+    ok = table["status"] == "ok"
+    with np.errstate(invalid="ignore"):
+        for metric, op, value in constraints:
+            column = np.asarray(table[metric], dtype=float)
+            ok &= column >= value if op == ">=" else column <= value
+    return ok
+
+
+def closest_design(table: dict[str, np.ndarray], constraints: tuple[tuple[str, str, float], ...]) -> dict | None:
+    """The evaluated design that misses the constraints by the least (violations relative to each bound,
+    summed), with its misses; None if no design was evaluated."""
+    ok = np.flatnonzero(table["status"] == "ok")
+    if not ok.size:
+        return None
+    miss = np.zeros(len(ok))
+    for metric, op, value in constraints:
+        column = np.asarray(table[metric], dtype=float)[ok]
+        short = (value - column) if op == ">=" else (column - value)
+        miss += np.where(np.isfinite(short), np.maximum(short, 0.0), np.inf) / max(abs(value), 1e-12)
+    k = ok[int(np.argmin(miss))]
+    return {"design": int(table["design"][k]), "relative_miss": float(miss.min()),
+            **{metric: float(table[metric][k]) for metric, _, _ in constraints}}
 
 
 # ----------------------------------------------------------------------------- one design
@@ -228,8 +349,10 @@ def design_metrics(design: Design, metrics: MetricSettings) -> dict[str, float]:
     settings = WorkspaceSettings(resolution_m=metrics.resolution_m, search_resolution_m=metrics.search_resolution_m)
     home = home_pose(design)[0]
     grid = position_grid(design, identity, settings)
-    data = position_chunk(design, identity[None], grid, (0, grid.size))
-    workspace = workspace_measures(grid, data, data["reachable"], "m3")
+    data = position_chunk(design, identity[None], grid, (0, grid.size), limits=settings.limits)
+    component, _, _ = home_component(grid, data["admissible"])
+    workspace = workspace_measures(grid, {**data, "reachable": component}, component, "m3")
+    reachable_volume = float(np.count_nonzero(data["reachable"]) * np.prod(grid.step))
     task = Grid.over("metrics.task_box_m", metrics.task_box_m, metrics.task_resolution_m)
     check_memory("metrics.task_box_m", task.size, BYTES_PER_POINT)
     inside = pose_measures(design, home + task.points(), identity)
@@ -239,7 +362,8 @@ def design_metrics(design: Design, metrics: MetricSettings) -> dict[str, float]:
     if not np.isfinite(peak[0]):
         raise InvalidInputError("design", "home pose", "the exact model cannot assemble it")
     reachable = bool(np.all(inside["reachable"]))
-    return {"volume_m3": workspace["volume_m3"], "gci": workspace.get("gci", math.nan),
+    return {"volume_m3": workspace["volume_m3"], "reachable_volume_m3": reachable_volume,
+            "gci": workspace.get("gci", math.nan),
             "worst_condition": float(np.max(inside["condition"])) if reachable else math.inf,
             "peak_holding_torque_nm": float(np.nanmax(peak)), "task_box_reachable": float(reachable),
             "model_error_f_max_nm": model_error_bound(design)}
@@ -280,16 +404,6 @@ def design_chunk(base: Design, settings: DesignSweepSettings, index: int) -> dic
 
 
 # ----------------------------------------------------------------------------- the sweep
-def pareto_front(volume: np.ndarray, torque: np.ndarray) -> np.ndarray:
-    """Mask of the designs not dominated in (larger volume, smaller peak torque); NaN never on the front."""
-    ok = np.isfinite(volume) & np.isfinite(torque)
-    front = np.zeros(len(volume), dtype=bool)
-    for k in np.flatnonzero(ok):
-        dominated = ok & (volume >= volume[k]) & (torque <= torque[k]) & ((volume > volume[k]) | (torque < torque[k]))
-        front[k] = not np.any(dominated)
-    return front
-
-
 @dataclass(frozen=True)
 class DesignSweepSummary:
     """What :func:`run_design_sweep` wrote into ``folder``, its counts and its table (one entry per design).
@@ -333,11 +447,20 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     table = {"design": np.array(indices), **{key: values[:, k] for k, key in enumerate(settings.fields)},
              **columns, "is_paper": np.array([False] * len(settings.values) + [base == Design.paper()])}
     table["task_box_reachable"] = table["task_box_reachable"] == 1.0
-    table["pareto"] = pareto_front(table["volume_m3"], table["peak_holding_torque_nm"])
-    write_design_outputs(out, table, settings.fields)
+    table["feasible"] = feasible(table, settings.constraints)
+    table["pareto"] = np.zeros(len(indices), dtype=bool)
+    candidates = np.flatnonzero(table["feasible"])
+    if candidates.size:
+        chosen = pd.DataFrame({name: table[name][candidates] for name in settings.objectives})
+        table["pareto"][candidates] = pareto_mask(chosen, settings.objectives)
+    write_design_outputs(out, table, settings.fields, settings.objectives)
     summary = {
         "designs": len(indices), "ok": int(np.sum(table["status"] == "ok")), "fields": list(settings.fields),
-        "metrics": dataclasses.asdict(settings.metrics), "computed_chunks": run.computed, "reused_chunks": run.reused}
+        "metrics": dataclasses.asdict(settings.metrics), "objectives": settings.objectives,
+        "constraints": [f"{m} {op} {v:g}" for m, op, v in settings.constraints],
+        "feasible": int(candidates.size), "pareto": [int(k) for k in table["design"][table["pareto"]]],
+        "closest_design": None if candidates.size else closest_design(table, settings.constraints),
+        "computed_chunks": run.computed, "reused_chunks": run.reused}
     write_json_atomic(out / "summary.json", summary)
     write_index(out, "Design sweep", {"sweep": summary}, ["pareto.png"], base)
     files = ("designs.parquet", "pareto.png", "summary.json", "index.html", "scene.html")
@@ -345,7 +468,17 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, run.computed, run.reused, table)
 
 
+def exported_design(settings: DesignSweepSettings, index: int, design: Design | None = None) -> Design:
+    """Design ``index`` of a sweep (−1: the base design), to write with :meth:`~rss6_pin.Design.to_toml`."""
+    if not (isinstance(index, int) and -1 <= index < len(settings.values)):
+        raise InvalidInputError("export", index, f"a design of this sweep: -1 (the base) to {len(settings.values) - 1}")
+    base = settings.base(design or Design.paper())
+    return base if index < 0 else apply_values(base, settings.fields, settings.values[index])
+
+
 def _base_value(base: Design, key: str) -> float:
     name, index = _field_setter(key)
+    if name in SYMMETRIC_FIELDS:
+        return half_gap(getattr(base, SYMMETRIC_FIELDS[name]))
     value = getattr(base, name)
     return float(value if index is None else value[index])

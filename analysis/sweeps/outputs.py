@@ -237,26 +237,40 @@ def write_singularity_figures(out: Path, design: Design, maps: dict, nearest: di
     return paths
 
 
-def write_design_outputs(out: Path, table: dict[str, np.ndarray], fields: Sequence[str]) -> list[Path]:
-    """DIR/designs.parquet (one row per design) and DIR/pareto.png (volume against peak holding torque)."""
+#: How the design sweep's plot shows a metric: (label, factor from SI).
+METRIC_AXES = {
+    "volume_m3": ("workspace volume at R = I [L]", 1e3),
+    "reachable_volume_m3": ("volume where every Γ_i ≥ 0, R = I [L]", 1e3),
+    "gci": ("GCI (global conditioning index)", 1.0),
+    "worst_condition": ("worst condition number of J over the task box", 1.0),
+    "peak_holding_torque_nm": ("peak static holding torque over the task box [N·m]", 1.0),
+    "task_box_reachable": ("task box reachable (1) or not (0)", 1.0),
+    "model_error_f_max_nm": ("model-error bound max F_i [N·m]", 1.0),
+}
+
+
+def write_design_outputs(out: Path, table: dict[str, np.ndarray], fields: Sequence[str],
+                         objectives: dict[str, str]) -> list[Path]:
+    """DIR/designs.parquet (one row per design) and DIR/pareto.png (the first two objectives, in designer
+    units, the Pareto set marked; colour: GCI)."""
     columns = {key: pa.array(value) for key, value in table.items()}
     parquet = write_parquet_atomic(out / "designs.parquet", [pa.table(columns)])
     ok = table["status"] == "ok"
+    (x_name, x_sense), (y_name, y_sense) = list(objectives.items())[:2]
+    (x_label, x_factor), (y_label, y_factor) = METRIC_AXES[x_name], METRIC_AXES[y_name]
+    x, y = np.asarray(table[x_name], dtype=float) * x_factor, np.asarray(table[y_name], dtype=float) * y_factor
     fig = Figure(figsize=(7.5, 5.0), dpi=DPI, layout="constrained")
     ax = fig.subplots()
-    volume_cm3 = table["volume_m3"] * 1e6
-    torque = table["peak_holding_torque_nm"]
-    points = ax.scatter(torque[ok], volume_cm3[ok], c=table["gci"][ok], cmap="viridis", s=28, label="designs")
+    points = ax.scatter(x[ok], y[ok], c=table["gci"][ok], cmap="viridis", s=28, label="designs")
     fig.colorbar(points, ax=ax, label="GCI (global conditioning index)")
     front = table["pareto"]
-    order = np.argsort(torque[front])
-    ax.plot(torque[front][order], volume_cm3[front][order], "k--", lw=1, label="Pareto front")
+    order = np.argsort(x[front])
+    ax.plot(x[front][order], y[front][order], "k--", lw=1, marker="o", mfc="none", ms=9, label="Pareto set")
     paper = table["is_paper"]
     if np.any(paper & ok):
-        ax.plot(torque[paper], volume_cm3[paper], marker="*", ms=16, color="tab:red", ls="none",
-                label="the paper's design")
-    ax.set_xlabel("peak static holding torque over the task box [N·m]")
-    ax.set_ylabel("workspace volume at R = I [cm³]")
+        ax.plot(x[paper], y[paper], marker="*", ms=16, color="tab:red", ls="none", label="the paper's design")
+    ax.set_xlabel(f"{x_label} ({x_sense})")
+    ax.set_ylabel(f"{y_label} ({y_sense})")
     failed = int(np.count_nonzero(~ok))
     ax.set_title(f"{int(np.count_nonzero(ok))} designs varying {', '.join(fields)}"
                  + (f"; {failed} could not be built or assembled" if failed else ""), fontsize=9)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -79,8 +80,12 @@ def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: arg
         "The config's [base] table (or --design) gives the fields that are not varied.",
     )
     parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder (created if missing); with --export, the Design TOML file to write")
     parser.add_argument("--quick", action="store_true", help="coarse per-design grids: a smoke run under 30 s")
+    parser.add_argument("--export", type=int, metavar="K", default=None,
+                        help="write design K of the config (its 'design' column; -1: the base) as a Design TOML "
+                             "file at --out, for any command's --design, instead of sweeping")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_design_sweep)
 
@@ -142,7 +147,22 @@ def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.analysis.sweeps import design as ds  # lazy: heavy (pyarrow, matplotlib, Pinocchio)
 
     settings = ds.load_config(args.config, ds.QUICK_METRICS if args.quick else None)
+    if args.export is not None:
+        chosen = ds.exported_design(settings, args.export, design)
+        chosen.to_toml(args.out)
+        print(f"wrote design {args.export} of {args.config} to {args.out} (use it with --design {args.out})")
+        return EXIT_OK
     summary = ds.run_design_sweep(args.out, design, settings, executor_from_args(args))
     print(f"{summary.designs} designs, {summary.ok} ok, {summary.designs - summary.ok} failed (see status and reason)")
+    record = json.loads((args.out / "summary.json").read_text())
+    if record["constraints"]:
+        print(f"{record['feasible']} feasible under {'; '.join(record['constraints'])}")
+    closest = record["closest_design"]
+    if closest is not None:
+        print(f"no design meets every constraint; the closest is design {closest['design']} ("
+              + ", ".join(f"{k} = {v:.4g}" for k, v in closest.items() if k not in ("design", "relative_miss"))
+              + ")")
+    print(f"Pareto set over {', '.join(f'{k} ({v})' for k, v in settings.objectives.items())}: designs "
+          + (", ".join(map(str, summary.pareto)) or "none"))
     print(f"\nwrote {args.out / 'designs.parquet'} and {args.out / 'pareto.png'}")
     return EXIT_OK
