@@ -214,3 +214,12 @@ def test_cli_design_sweep_and_a_clear_error(tmp_path, capsys) -> None:
     bad.write_text("[fields.r_q]\nrange = [0.1, 0.2]\n")
     assert main(["design-sweep", "--config", str(bad), "--out", str(tmp_path / "bad")]) == 2
     assert "fields.r_q = 'r_q': is not a Design field" in capsys.readouterr().err
+
+
+def test_the_python_api_returns_the_table_the_job_writes(tmp_path) -> None:
+    settings = ds.load_config(_config(tmp_path, 'method = "lhs"\nsamples = 1\n[fields.r_p]\nrange = [0.14, 0.15]\n'),
+                              ds.QUICK_METRICS)
+    frame = ds.design_sweep(settings, executor=SERIAL)
+    ds.run_design_sweep(tmp_path / "out", None, settings, SERIAL)
+    written = pq.read_table(tmp_path / "out" / "designs.parquet").to_pandas()
+    assert list(frame.columns) == list(written.columns) and frame.equals(written)

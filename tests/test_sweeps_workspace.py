@@ -234,3 +234,18 @@ def test_bad_settings_and_absurd_grids_are_refused() -> None:
         ws.WorkspaceSettings(tilt_rad=2.0)
     with pytest.raises(InvalidInputError, match=r"position grid \(resolution_m\).*GB"):
         ws.position_grid(DESIGN, np.eye(3), ws.WorkspaceSettings(resolution_m=1e-6, search_resolution_m=0.02))
+
+
+def test_the_python_api_returns_what_the_job_writes(tmp_path) -> None:
+    """workspace() in memory: the same figures as summary.json and the same rows as points.parquet."""
+    found = ws.workspace(DESIGN, TINY, SERIAL)
+    ws.run_workspace(tmp_path, DESIGN, TINY, SERIAL)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    for name in ("position_workspace", "orientation_workspace", "dexterous_workspace"):
+        in_memory = json.loads(json.dumps(found.summary[name]))
+        in_memory.pop("mesh_volume_m3", None)
+        written = {k: v for k, v in on_disk[name].items() if k != "mesh_volume_m3"}
+        assert in_memory == written, name
+    table = pq.read_table(tmp_path / "points.parquet").to_pandas()
+    frame = found.points()
+    assert list(frame.columns) == list(table.columns) and frame.equals(table)

@@ -44,6 +44,7 @@ import itertools
 import math
 import os
 import re
+import tempfile
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -466,6 +467,24 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     files = ("designs.parquet", "pareto.png", "summary.json", "index.html", "scene.html")
     pareto = tuple(int(k) for k in table["design"][table["pareto"]])
     return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, run.computed, run.reused, table)
+
+
+def design_sweep(config: str | os.PathLike | DesignSweepSettings, design: Design | None = None,
+                 executor: Executor | None = None, quick: bool = False) -> pd.DataFrame:
+    """Every design of a sweep config (a path, or :func:`load_config`'s settings) evaluated, in memory: one row
+    per design with the varied fields, the metrics (SI), ``status``, ``reason``, ``feasible`` and ``pareto``.
+
+    Examples
+    --------
+    >>> from rss6_pin.analysis.sweeps.design import design_sweep
+    >>> table = design_sweep("sweep.toml", quick=True)               # doctest: +SKIP
+    >>> table[table.pareto].sort_values("volume_m3")                 # doctest: +SKIP
+    """
+    settings = config if isinstance(config, DesignSweepSettings) else load_config(
+        config, QUICK_METRICS if quick else None)
+    with tempfile.TemporaryDirectory() as folder:
+        summary = run_design_sweep(folder, design, settings, executor)
+    return pd.DataFrame(summary.table)
 
 
 def exported_design(settings: DesignSweepSettings, index: int, design: Design | None = None) -> Design:

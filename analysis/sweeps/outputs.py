@@ -90,6 +90,11 @@ def write_workspace_points(path: Path, design: Design, settings, position: dict,
 
     ``condition`` is null where the pose is out of reach; ``workspace`` says which grid the row is of.
     """
+    return write_parquet_atomic(path, workspace_point_tables(design, settings, position, orientation))
+
+
+def workspace_point_tables(design: Design, settings, position: dict, orientation: dict):
+    """The row groups of points.parquet (:func:`write_workspace_points`), as pyarrow tables."""
     home = home_pose(design)[0]
     at = np.asarray(orientation["summary"]["position_m"])
 
@@ -99,11 +104,8 @@ def write_workspace_points(path: Path, design: Design, settings, position: dict,
     def orientation_rows(angles):
         return np.concatenate([np.broadcast_to(at, angles.shape), angles], axis=1)
 
-    def tables():
-        yield from _point_tables("position", position["grid"], position_rows, position["data"])
-        yield from _point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"])
-
-    return write_parquet_atomic(path, tables())
+    yield from _point_tables("position", position["grid"], position_rows, position["data"])
+    yield from _point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"])
 
 
 # ----------------------------------------------------------------------------- slices

@@ -21,16 +21,20 @@ costs milliseconds per pose, so it is computed on a coarser sub-grid (``torque_r
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
 import os
 import shutil
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import pyarrow as pa
 from scipy import ndimage
 
 from rss6_pin.analysis.executor import Executor
@@ -675,11 +679,70 @@ class WorkspaceSummary:
     record: dict
 
 
+@dataclass(frozen=True, eq=False)  # holds arrays
+class Workspace:
+    """The three workspaces of a design, in memory (SI): what :func:`run_workspace` writes out.
+
+    Attributes
+    ----------
+    summary : dict
+        The figures of ``summary.json``: ``position_workspace``, ``orientation_workspace`` and
+        ``dexterous_workspace``.
+    position, orientation, dexterous : dict
+        Each sweep's grid (``"grid"``) and per-pose arrays (``"data"``: ``reachable``, ``min_gamma_m2``,
+        ``condition``, the limits' margins, ``admissible``, ``workspace``).
+    """
+
+    design: Design
+    settings: WorkspaceSettings
+    summary: dict
+    position: dict
+    orientation: dict
+    dexterous: dict
+
+    def points(self) -> pd.DataFrame:
+        """Every pose of the position and orientation grids, one row each, the columns of ``points.parquet``."""
+        from .outputs import workspace_point_tables  # lazy: pyarrow
+
+        return pa.concat_tables(workspace_point_tables(self.design, self.settings, self.position,
+                                                       self.orientation)).to_pandas()
+
+
+def workspace(design: Design | None = None, settings: WorkspaceSettings = FULL, executor: Executor | None = None,
+              chunks: str | os.PathLike | None = None) -> Workspace:
+    """Sweep the position, orientation and dexterous workspaces of ``design`` and return them in memory.
+
+    ``chunks`` is the folder that keeps finished chunks so that a rerun resumes (default: a temporary one,
+    removed on return).
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from rss6_pin import Design
+    >>> from rss6_pin.analysis.sweeps.workspace import QUICK, workspace
+    >>> wider = dataclasses.replace(Design.paper(), r_p=0.16)
+    >>> found = workspace(wider, QUICK)                              # doctest: +SKIP
+    >>> found.summary["position_workspace"]["volume_m3"] * 1e3       # litres  # doctest: +SKIP
+    >>> found.points().query("in_workspace").shape                   # doctest: +SKIP
+    """
+    design = design or Design.paper()
+    with contextlib.ExitStack() as stack:
+        folder = Path(chunks) if chunks is not None else Path(stack.enter_context(tempfile.TemporaryDirectory()))
+        position = sweep_position(design, settings, folder, executor)
+        orientation = sweep_orientation(design, settings, folder, executor)
+        dexterous = sweep_dexterous(design, settings, folder, executor)
+    summary = {"position_workspace": position["summary"], "orientation_workspace": orientation["summary"],
+               "dexterous_workspace": dexterous["summary"]}
+    return Workspace(design, settings, summary, position, orientation, dexterous)
+
+
 def run_workspace(out: str | os.PathLike, design: Design | None = None, settings: WorkspaceSettings = FULL,
                   executor: Executor | None = None) -> WorkspaceSummary:
-    """Sweep the three workspaces; write DIR/summary.json, DIR/points.parquet, the PNG slices and DIR/index.html.
+    """Sweep the three workspaces (:func:`workspace`) and write DIR/summary.json, DIR/points.parquet, the
+    boundary mesh, the PNG slices and DIR/index.html.
 
-    ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
+    ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`); DIR/chunks keeps them
+    until the run finishes (``settings.keep_chunks`` keeps them after).
     """
     from .outputs import write_index, write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
 
@@ -687,9 +750,8 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    position = sweep_position(design, settings, out, executor)
-    orientation = sweep_orientation(design, settings, out, executor)
-    dexterous = sweep_dexterous(design, settings, out, executor)
+    found = workspace(design, settings, executor, out)
+    position, orientation, dexterous = found.position, found.orientation, found.dexterous
     write_workspace_points(out / "points.parquet", design, settings, position, orientation)
     position["summary"]["mesh_volume_m3"] = _write_meshes(out, design, position)
     figures = write_workspace_figures(out, position, orientation)
