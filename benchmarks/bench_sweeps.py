@@ -10,6 +10,8 @@ Rows (subject / peer, both per pose):
 2. The same chunk without κ, against ``gamma``: the batched masked IK alone.
 3. ``condition_numbers`` of J_h (the SVD ratio of :mod:`rss6_pin.kinematics.jacobian`, batched) per reachable
    pose, against the core's ``singularity_measures`` (det J_q, det J_x and the same condition number) per pose.
+4. The joint limits' margins (:func:`rss6_pin.kinematics.limits.limit_margins`, compiled) per reachable pose,
+   against their NumPy reference on the same poses.
 
 Issue 9's target, a full position workspace at 1 mm (about 2e7 grid poses, 4.7e6 of them reachable, for the
 paper's design) in under a minute on 2 cores, needs row 1 at ≲ 6 µs per pose on one core.  Nothing here is
@@ -28,6 +30,7 @@ from rss6_pin import Design
 from rss6_pin.analysis.sweeps import workspace as ws
 from rss6_pin.analysis.sweeps.chunks import POSES_PER_CHUNK
 from rss6_pin.kinematics.jacobian import singularity_measures
+from rss6_pin.kinematics.limits import JointLimits, limit_margins
 from rss6_pin.kinematics.position import gamma, home_pose, inverse_kinematics_masked
 
 
@@ -42,6 +45,7 @@ def run(repeats: int, min_repeat_s: float) -> list[Row]:
     good = np.all(ok, axis=1)
     jac = ws.homogeneous_jacobian(design, position[good], np.eye(3), theta[good])
     n, m = len(position), int(good.sum())
+    limits, rotation = JointLimits(), np.broadcast_to(np.eye(3), (m, 3, 3))
     target = "≤ ~6 µs (a 1 mm workspace in < 1 min on 2 cores)"
     return [
         measure(Subject(f"position_chunk with κ ({n} poses, {m} reachable)",
@@ -55,6 +59,11 @@ def run(repeats: int, min_repeat_s: float) -> list[Row]:
         measure(Subject(f"condition_numbers of J_h ({m} reachable poses)", lambda: ws.condition_numbers(jac), m),
                 Subject("singularity_measures of the same poses",
                         lambda: singularity_measures(design, position[good], np.eye(3)), m),
+                repeats, min_repeat_s),
+        measure(Subject(f"limit_margins, compiled ({m} reachable poses)",
+                        lambda: limit_margins(design, limits, position[good], rotation, theta[good]), m),
+                Subject("limit_margins, NumPy reference",
+                        lambda: limit_margins(design, limits, position[good], rotation, theta[good], "numpy"), m),
                 repeats, min_repeat_s),
     ]
 
