@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -45,6 +46,10 @@ def add_workspace_command(subparsers: argparse._SubParsersAction, common: argpar
                         help="filter: usable only where the condition number of J is <= K")
     parser.add_argument("--torque-limit", type=positive_float, metavar="NM", default=None,
                         help="filter: usable only where the peak holding torque is <= NM [N·m]")
+    parser.add_argument("--no-limits", action="store_true",
+                        help="leave out the joint cones, the input links' travel and interference (Γ_i >= 0 only)")
+    parser.add_argument("--keep-chunks", action="store_true",
+                        help="keep DIR/chunks after a finished run (they serve to resume an interrupted one)")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_workspace)
 
@@ -75,8 +80,12 @@ def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: arg
         "The config's [base] table (or --design) gives the fields that are not varied.",
     )
     parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder (created if missing); with --export, the Design TOML file to write")
     parser.add_argument("--quick", action="store_true", help="coarse per-design grids: a smoke run under 30 s")
+    parser.add_argument("--export", type=int, metavar="K", default=None,
+                        help="write design K of the config (its 'design' column; -1: the base) as a Design TOML "
+                             "file at --out, for any command's --design, instead of sweeping")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_design_sweep)
 
@@ -88,8 +97,11 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
     changes = {"rotation_rpy_rad": None if args.rpy is None else tuple(math.radians(a) for a in args.rpy),
                "tilt_rad": None if args.tilt is None else math.radians(args.tilt),
                "resolution_m": None if args.resolution is None else args.resolution * MM,
-               "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit}
+               "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit,
+               "keep_chunks": args.keep_chunks or None}
     settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
+    if args.no_limits:
+        settings = dataclasses.replace(settings, limits=None)
     summary = ws.run_workspace(args.out, design, settings, executor_from_args(args))
     rows = []
     for name, volume, shown, gci in (
@@ -98,7 +110,17 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
             ("dexterous_workspace", summary.dexterous_volume_m3 * 1e9, "mm³", None)):
         rows.append([name, f"{volume:.4g} {shown}", "—" if gci is None else f"{gci:.3f}"])
     print(console_table(["workspace", "volume", "GCI"], rows))
-    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'} and PNG slices")
+    position = summary.record["position_workspace"]
+    ranges = position["ranges_through_home"]
+    print("\nposition workspace {:.3f} L (every Γ_i >= 0: {:.3f} L); ranges through home: ".format(
+        position["volume_m3"] * 1e3, position["reachable_volume_m3"] * 1e3) + ", ".join(
+        f"{axis[0]} {ranges[axis][0] * 1e3:+.1f}…{ranges[axis][1] * 1e3:+.1f} mm" for axis in ("x_m", "y_m", "z_m"))
+        + ", " + ", ".join(f"{axis.split('_')[0]} {math.degrees(ranges[axis][0]):+.1f}…"
+                           f"{math.degrees(ranges[axis][1]):+.1f}°" for axis in ("roll_rad", "pitch_rad", "yaw_rad")))
+    print(f"ball around home {position['ball_around_home']['radius_m'] * 1e3:.2f} mm, cube around home "
+          f"±{position['cube_around_home']['half_width_m'] * 1e3:.2f} mm")
+    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'}, the boundary mesh "
+          f"({', '.join(ws.MESH_FILES)}, mm) and PNG slices")
     return EXIT_OK
 
 
@@ -125,7 +147,22 @@ def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.analysis.sweeps import design as ds  # lazy: heavy (pyarrow, matplotlib, Pinocchio)
 
     settings = ds.load_config(args.config, ds.QUICK_METRICS if args.quick else None)
+    if args.export is not None:
+        chosen = ds.exported_design(settings, args.export, design)
+        chosen.to_toml(args.out)
+        print(f"wrote design {args.export} of {args.config} to {args.out} (use it with --design {args.out})")
+        return EXIT_OK
     summary = ds.run_design_sweep(args.out, design, settings, executor_from_args(args))
     print(f"{summary.designs} designs, {summary.ok} ok, {summary.designs - summary.ok} failed (see status and reason)")
+    record = json.loads((args.out / "summary.json").read_text())
+    if record["constraints"]:
+        print(f"{record['feasible']} feasible under {'; '.join(record['constraints'])}")
+    closest = record["closest_design"]
+    if closest is not None:
+        print(f"no design meets every constraint; the closest is design {closest['design']} ("
+              + ", ".join(f"{k} = {v:.4g}" for k, v in closest.items() if k not in ("design", "relative_miss"))
+              + ")")
+    print(f"Pareto set over {', '.join(f'{k} ({v})' for k, v in settings.objectives.items())}: designs "
+          + (", ".join(map(str, summary.pareto)) or "none"))
     print(f"\nwrote {args.out / 'designs.parquet'} and {args.out / 'pareto.png'}")
     return EXIT_OK
