@@ -1,4 +1,13 @@
-"""Atomic file output: a crash never leaves a half-written file, nor a half-written set of files."""
+"""Atomic file output and output folders owned by their job.
+
+A file is written through a temporary sibling and renamed, so a crash never leaves it half-written.  A job's
+output folder holds a manifest, :data:`SET_MARKER` (``{"job", "version", "files"}``), that names the job that
+owns the folder and the files of its last set.  A job writes only into an empty folder or one its own kind
+owns (:func:`check_output_folder`, before any work); it replaces only the files of its own previous set, so
+that a user's notes and any other file beside them stay (:func:`write_file_set`, :func:`record_output_set`);
+and a folder another job owns is refused, naming that job.  A single file (a URDF, an MJCF model, a page) is
+never written over a file of a job's set (:func:`check_output_file`).
+"""
 
 from __future__ import annotations
 
@@ -6,19 +15,35 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from .errors import OutputError
+from .records import to_json
+
+#: The manifest of an output folder: the job that owns it, the version that wrote it, the files of its set.
+SET_MARKER = ".rss6-output.json"
+#: The version recorded in every manifest.
+VERSION = "0.1.0"
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary sibling and an atomic rename."""
+    """Write ``data`` to ``path`` through a temporary sibling and an atomic rename.
+
+    Raises
+    ------
+    OutputError
+        Naming ``path`` (never the temporary file) when it cannot be written.
+    """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         tmp.write_bytes(data)
         os.replace(tmp, path)
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError("out", str(path), f"cannot be written: {exc.strerror or exc}") from exc
     finally:
         tmp.unlink(missing_ok=True)
     return path
@@ -30,69 +55,170 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
 
 
 def write_json_atomic(path: str | os.PathLike, obj: object) -> Path:
-    """Write ``obj`` as indented JSON to ``path`` atomically."""
-    return write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    """Write ``obj`` as indented strict JSON (:func:`rss6_pin.records.to_json`) to ``path`` atomically."""
+    return write_text_atomic(path, to_json(obj) + "\n")
 
 
-#: The file that marks a folder as a complete output set written by :func:`write_file_set`.
-SET_MARKER = ".rss6-output.json"
+def output_owner(folder: str | os.PathLike) -> tuple[str | None, tuple[str, ...]]:
+    """(the job that owns ``folder``, the files of its last set) from its manifest; (None, ()) without one.
+
+    A manifest without a job (written before jobs were recorded) or unreadable gives the owner
+    ``"an unknown rss6 job"``.
+    """
+    marker = Path(folder) / SET_MARKER
+    if not marker.is_file():
+        return None, ()
+    try:
+        manifest = json.loads(marker.read_text(encoding="utf-8"))
+        return str(manifest.get("job") or "an unknown rss6 job"), tuple(str(f) for f in manifest.get("files", ()))
+    except (OSError, ValueError, AttributeError):
+        return "an unknown rss6 job", ()
 
 
-def check_output_folder(path: str | os.PathLike) -> Path:
-    """Prove, before any long work starts, that :func:`write_file_set` can later write ``path``.
+def check_output_folder(path: str | os.PathLike, job: str) -> Path:
+    """Prove, before any long work starts, that job ``job`` may later write the folder ``path``.
 
-    The folder may be absent, empty, or an earlier output set (it holds :data:`SET_MARKER`): a set replaces
-    the whole folder, so a folder holding anything else is refused rather than emptied.
+    The folder may be absent, empty, or owned by ``job`` (its manifest names ``job``).
 
     Raises
     ------
     OutputError
-        Naming the folder and the reason (not creatable or writable, or holding other files).
+        Naming the folder and the reason: not creatable or writable, owned by another job (named), or
+        holding files that no rss6 job wrote.
     """
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise OutputError("out", str(folder), "is a file, not a folder")
-    if folder.is_dir() and any(folder.iterdir()) and not (folder / SET_MARKER).is_file():
-        raise OutputError("out", str(folder), "holds files that rss6 did not write; choose a new or empty "
-                                "folder (an output set replaces its whole folder)")
+    owner, _ = output_owner(folder)
+    if owner is not None and owner != job:
+        raise OutputError("out", str(folder), f"belongs to rss6 {owner} (see its {SET_MARKER}); rss6 {job} "
+                                "writes only into an empty folder or one it wrote: choose another folder")
+    if owner is None and folder.is_dir() and any(folder.iterdir()):
+        raise OutputError("out", str(folder), f"holds files that rss6 did not write (no {SET_MARKER}); "
+                                "choose a new or empty folder")
     parent = folder.resolve().parent
     blocker = next((p for p in (parent, *parent.parents) if p.exists() and not p.is_dir()), None)
     if blocker is not None:
         raise OutputError("out", str(folder), f"cannot be written: {blocker} is a file, not a folder")
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=parent):
+        with tempfile.TemporaryFile(dir=folder if folder.is_dir() else parent):
             pass
     except OSError as exc:
         raise OutputError("out", str(folder), f"cannot be written: {exc.strerror or exc}") from exc
     return folder
 
 
-def write_file_set(path: str | os.PathLike, files: Mapping[str, bytes | str]) -> Path:
-    """Write ``files`` (name → content; names may hold sub-folders) as one set that replaces the folder ``path``.
+def check_output_file(path: str | os.PathLike) -> Path:
+    """Refuse a single output file that is a file of a job's set (its folder's manifest lists it).
 
-    The set is written into a temporary folder beside ``path`` and then renamed into place, so that an
-    interrupted or failed write never leaves a mix of two runs' files nor temporary litter: ``path`` holds
-    either the whole earlier set or the whole new one.  The folder is checked by :func:`check_output_folder`.
+    Raises
+    ------
+    OutputError
+        Naming the file and the job that owns it.
     """
-    folder = check_output_folder(path)
+    path = Path(path)
+    owner, files = output_owner(path.parent)
+    if path.name == SET_MARKER or (owner is not None and path.name in files):
+        raise OutputError("out", str(path), f"is a file of rss6 {owner or 'a job'}'s output in {path.parent}; "
+                                "choose another file name")
+    return path
+
+
+def claim_output_folder(path: str | os.PathLike, job: str) -> Path:
+    """Check the folder (:func:`check_output_folder`), create it, and record ``job`` as its owner.
+
+    For the jobs that write their folder file by file (the sweeps): the manifest is written first, with the
+    files of the job's previous set if there is one, so that an interrupted run still owns its folder.
+    """
+    folder = check_output_folder(path, job)
+    folder.mkdir(parents=True, exist_ok=True)
+    owner, files = output_owner(folder)
+    if owner is None:
+        _write_manifest(folder, job, files)
+    return folder
+
+
+def record_output_set(path: str | os.PathLike, job: str, files: Iterable[str]) -> Path:
+    """Record ``files`` (names relative to the folder; a name may be a folder) as the set of ``job`` in ``path``.
+
+    The files of the job's previous set that are not in ``files`` are removed; nothing else is.
+    """
+    folder = claim_output_folder(path, job)
+    names = sorted(set(files))
+    _, previous = output_owner(folder)
+    for name in sorted(set(previous) - set(names)):
+        _remove(folder, name)
+    _write_manifest(folder, job, names)
+    return folder
+
+
+def _write_manifest(folder: Path, job: str, files: Iterable[str]) -> None:
+    write_text_atomic(folder / SET_MARKER, _manifest_text(job, files))
+
+
+def _manifest_text(job: str, files: Iterable[str]) -> str:
+    return json.dumps({"job": job, "version": VERSION, "files": sorted(files)}, indent=2) + "\n"
+
+
+def _remove(folder: Path, name: str) -> None:
+    """Remove the file or folder ``name`` of ``folder``, then its parent folders inside ``folder`` left empty."""
+    target = folder / name
+    if target.is_dir() and not target.is_symlink():
+        shutil.rmtree(target, ignore_errors=True)
+    else:
+        target.unlink(missing_ok=True)
+    for parent in target.parents:
+        if parent == folder or folder not in parent.parents:
+            break
+        try:
+            parent.rmdir()
+        except OSError:
+            break
+
+
+def write_file_set(path: str | os.PathLike, files: Mapping[str, bytes | str], job: str) -> Path:
+    """Write ``files`` (name → content; names may hold sub-folders) as the set of ``job`` in the folder ``path``.
+
+    The new files are written into a staging folder beside ``path``; then the files of the job's previous set
+    move aside, the new ones (the manifest last) move in, and the old ones are deleted.  A failure at any point
+    before the manifest moves puts the previous set back, so that ``path`` holds either the whole earlier set
+    or the whole new one, and no temporary litter.  Files that are not in the job's previous set (a user's
+    notes) are never touched.  The folder is checked by :func:`check_output_folder`.
+    """
+    folder = check_output_folder(path, job)
+    _, previous = output_owner(folder)
     parent = folder.resolve().parent
     staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=parent))
-    retired = parent / f".{folder.name}.retired-{os.getpid()}"
+    retired = Path(tempfile.mkdtemp(prefix=f".{folder.name}.retired-", dir=parent))
+    moved_in: list[Path] = []
+    moved_out: list[str] = []
     try:
         for name, content in files.items():
             target = staging / name
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(content.encode("utf-8") if isinstance(content, str) else content)
-        (staging / SET_MARKER).write_text(json.dumps({"files": sorted(files)}, indent=2) + "\n", encoding="utf-8")
-        if folder.exists():
-            os.replace(folder, retired)
-        os.replace(staging, folder)
+        (staging / SET_MARKER).write_text(_manifest_text(job, files), encoding="utf-8")
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in (*previous, SET_MARKER):
+            if os.path.lexists(folder / name):
+                (retired / name).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(folder / name, retired / name)
+                moved_out.append(name)
+        for name in (*files, SET_MARKER):
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staging / name, folder / name)
+            moved_in.append(folder / name)
     except BaseException:
-        if retired.exists() and not folder.exists():
-            os.replace(retired, folder)
+        for target in moved_in:
+            _remove(folder, target.relative_to(folder).as_posix())
+        for name in moved_out:
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(retired / name, folder / name)
         raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
         shutil.rmtree(retired, ignore_errors=True)
+    for name in set(previous) - set(files):
+        _remove(folder, name)
     return folder

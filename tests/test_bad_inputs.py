@@ -288,12 +288,12 @@ def _bounds_file(tmp, values):
 def _foreign_folder(tmp):
     (tmp / "mine").mkdir()
     (tmp / "mine" / "notes.txt").write_text("keep")
-    return lambda: write_file_set(tmp / "mine", {"report.md": "x"})
+    return lambda: write_file_set(tmp / "mine", {"report.md": "x"}, "loads")
 
 
 def _file_as_folder(tmp):
     (tmp / "a-file").write_text("x")
-    return lambda: check_output_folder(tmp / "a-file")
+    return lambda: check_output_folder(tmp / "a-file", "loads")
 
 
 def _cli_bad_design(tmp):

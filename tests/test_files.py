@@ -16,21 +16,21 @@ def _contents(folder: Path) -> dict[str, bytes]:
 
 
 def test_a_set_is_written_whole_with_its_marker(tmp_path):
-    out = write_file_set(tmp_path / "run", {"report.md": "# r\n", "figs/a.png": b"\x89PNG"})
+    out = write_file_set(tmp_path / "run", {"report.md": "# r\n", "figs/a.png": b"\x89PNG"}, "loads")
     files = _contents(out)
     assert files["report.md"] == b"# r\n" and files["figs/a.png"] == b"\x89PNG"
     assert json.loads(files[SET_MARKER])["files"] == ["figs/a.png", "report.md"]
 
 
 def test_a_new_set_replaces_the_old_one_whole(tmp_path):
-    write_file_set(tmp_path / "run", {"old.md": "old", "shared.json": "1"})
-    write_file_set(tmp_path / "run", {"shared.json": "2"})
+    write_file_set(tmp_path / "run", {"old.md": "old", "shared.json": "1"}, "loads")
+    write_file_set(tmp_path / "run", {"shared.json": "2"}, "loads")
     assert set(_contents(tmp_path / "run")) == {"shared.json", SET_MARKER}  # no stale file of the old run
     assert (tmp_path / "run" / "shared.json").read_text() == "2"
 
 
 def test_an_interrupted_write_leaves_the_earlier_set_untouched_and_no_litter(tmp_path, monkeypatch):
-    write_file_set(tmp_path / "run", {"report.md": "first", "bounds.json": "{}"})
+    write_file_set(tmp_path / "run", {"report.md": "first", "bounds.json": "{}"}, "loads")
     before = _contents(tmp_path / "run")
     written = []
     original = Path.write_bytes
@@ -43,7 +43,7 @@ def test_an_interrupted_write_leaves_the_earlier_set_untouched_and_no_litter(tmp
 
     monkeypatch.setattr(Path, "write_bytes", interrupt_after_one)
     with pytest.raises(KeyboardInterrupt):
-        write_file_set(tmp_path / "run", {"report.md": "second", "bounds.json": "{\"new\": 1}"})
+        write_file_set(tmp_path / "run", {"report.md": "second", "bounds.json": "{\"new\": 1}"}, "loads")
     monkeypatch.undo()
     assert len(written) == 1
     assert _contents(tmp_path / "run") == before
@@ -53,7 +53,7 @@ def test_an_interrupted_write_leaves_the_earlier_set_untouched_and_no_litter(tmp
 def test_a_failure_while_swapping_restores_the_earlier_set(tmp_path, monkeypatch):
     import os
 
-    write_file_set(tmp_path / "run", {"report.md": "first"})
+    write_file_set(tmp_path / "run", {"report.md": "first"}, "loads")
     before = _contents(tmp_path / "run")
     original = os.replace
     calls = []
@@ -66,7 +66,7 @@ def test_a_failure_while_swapping_restores_the_earlier_set(tmp_path, monkeypatch
 
     monkeypatch.setattr(os, "replace", fail_second_rename)
     with pytest.raises(OSError):
-        write_file_set(tmp_path / "run", {"report.md": "second"})
+        write_file_set(tmp_path / "run", {"report.md": "second"}, "loads")
     monkeypatch.undo()
     assert _contents(tmp_path / "run") == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
@@ -77,7 +77,7 @@ def test_a_folder_of_other_files_is_refused_not_emptied(tmp_path):
     mine.mkdir()
     (mine / "thesis.tex").write_text("precious")
     with pytest.raises(OutputError, match="did not write"):
-        write_file_set(mine, {"report.md": "x"})
+        write_file_set(mine, {"report.md": "x"}, "loads")
     assert (mine / "thesis.tex").read_text() == "precious"
 
 
@@ -90,13 +90,13 @@ def test_check_output_folder(tmp_path, make, rule):
     target = tmp_path / "out"
     make(target)
     if rule is None:
-        assert check_output_folder(target) == target
+        assert check_output_folder(target, "loads") == target
     else:
         with pytest.raises(OutputError, match=rule):
-            check_output_folder(target)
+            check_output_folder(target, "loads")
 
 
 def test_an_unwritable_place_is_named():
     with pytest.raises(OutputError, match="cannot be written") as info:
-        check_output_folder("/proc/rss6-cannot-write-here/out")
+        check_output_folder("/proc/rss6-cannot-write-here/out", "loads")
     assert info.value.field == "out"

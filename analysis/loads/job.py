@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -46,9 +45,12 @@ from rss6_pin.kinematics.poses import PoseBox
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.trajectory import paper_trajectory
 from rss6_pin.paper import CASE_PAYLOAD_KG, ORIENTATION_AMPLITUDE_RAD, TRANSLATION_AMPLITUDE_M
+from rss6_pin.records import NOT_IN_JSON, to_json
 
 #: The paper's four experiments (§5), in the order of its Tables II and III.
 EXPERIMENTS = (("I", "translation"), ("I", "orientation"), ("II", "translation"), ("II", "orientation"))
+#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+JOB = "loads"
 #: Assumption (the paper gives no sampling for loads): one period of each reference every 20 ms, i.e. 1000
 #: (case I) or 1500 (case II) samples of a single sinusoid; a peak between samples is missed by at most
 #: 1 − cos(ω Δt / 2) ≈ 5e-6 of the load's swing.  The quick preset samples each period at 41 instants.
@@ -134,7 +136,7 @@ class LoadsSummary:
     peak_motor_torque_nm: float
     peak_bearing_force_n: float
     static_worst_motor_torque_nm: float
-    record: dict
+    record: dict = field(metadata=NOT_IN_JSON)
 
 
 def experiment_times(case: str, kind: str, settings: LoadsSettings) -> np.ndarray:
@@ -236,7 +238,7 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, settings: Lo
     executor : Executor, optional
         Whether progress bars show (the job runs in this process: its states take milliseconds each).
     """
-    folder = check_output_folder(out)  # before any work
+    folder = check_output_folder(out, JOB)  # before any work
     progress = (executor or LOCAL).progress
     base = Design.paper() if design is None else design
     models = {case: ExactModel(case_design(base, case)) for case in CASE_PAYLOAD_KG}
@@ -261,9 +263,9 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, settings: Lo
     }
     figures = {f"loads_{r.name}.png": history_figure(r) for r in results}
     figures["loads_peaks.png"] = peaks_figure(summary)
-    files = {"histories.parquet": _parquet(results), "peaks.json": json.dumps(summary, indent=2) + "\n", **figures,
+    files = {"histories.parquet": _parquet(results), "peaks.json": to_json(summary) + "\n", **figures,
              **_report(summary, results).files()}
-    write_file_set(folder, files)
+    write_file_set(folder, files, JOB)
     experiments = summary["experiments"]
     return LoadsSummary(
         folder, tuple(files), max(max(e["peaks"]["motor_torque_nm"]) for e in experiments),

@@ -28,7 +28,6 @@ as one set (:func:`rss6_pin.files.write_file_set`) and only after every result h
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 import os
@@ -42,6 +41,7 @@ from rss6_pin.design import Design
 from rss6_pin.dynamics.decoupled import VARIANTS
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import check_output_folder, write_file_set
+from rss6_pin.records import NOT_IN_JSON, to_json
 
 from . import search_settings
 from .bounds_search import SearchResult, check_seed, checked_variants, compute_bounds
@@ -69,6 +69,9 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+JOB = "model-error"
 
 #: Reachability margins [m²] of the sensitivity table of a full run (the default region's is 1e-3).
 SENSITIVITY_MARGINS_M2 = (2e-3, 5e-3, 1e-2)
@@ -123,14 +126,15 @@ QUICK = ModelErrorSettings(search=search_settings.QUICK, margins_m2=(), smoke=Tr
 class ModelErrorSummary:
     """What :func:`run_model_error` wrote into ``folder`` and its bounds, one per variant in the order run.
 
-    ``F_max_nm`` is max_i F_i per variant [N·m].
+    ``F_max_nm`` is max_i F_i per variant and ``F_per_joint_nm`` the F_i of each variant [N·m].
     """
 
     folder: Path
     files: tuple[str, ...]
     variants: tuple[str, ...]
     F_max_nm: tuple[float, ...]
-    bounds: tuple[Bounds, ...]
+    F_per_joint_nm: tuple[tuple[float, ...], ...]
+    bounds: tuple[Bounds, ...] = field(metadata=NOT_IN_JSON)
 
 
 def run_model_error(out: str | os.PathLike, design: Design | None = None, settings: ModelErrorSettings = FULL,
@@ -154,7 +158,7 @@ def run_model_error(out: str | os.PathLike, design: Design | None = None, settin
     started = time.perf_counter()
     executor = executor or LOCAL
     design, region, origin = _checked_inputs(design, settings)
-    folder = check_output_folder(out)
+    folder = check_output_folder(out, JOB)
     check_region(design, region)
     variants, seed = settings.variants, settings.seed
     sensitivity = _margin_sensitivity(design, region, variants, sorted(settings.margins_m2, reverse=True),
@@ -174,11 +178,12 @@ def run_model_error(out: str | os.PathLike, design: Design | None = None, settin
                               centre, tuple(sensitivity), total_s)
     text, figures = render_report(report)
     payload = [b.to_dict() for b in bounds]
-    encoded = json.dumps(payload[0] if len(payload) == 1 else payload, indent=2, allow_nan=False) + "\n"
+    encoded = to_json(payload[0] if len(payload) == 1 else payload) + "\n"
     files = {**figures, "report.md": text, "bounds.json": encoded, **index_page(report, figures, design)}
-    write_file_set(folder, files)
+    write_file_set(folder, files, JOB)
     return ModelErrorSummary(folder, tuple(files), variants,
-                             tuple(float(b.F_per_joint_nm.max()) for b in bounds), bounds)
+                             tuple(float(b.F_per_joint_nm.max()) for b in bounds),
+                             tuple(tuple(float(f) for f in b.F_per_joint_nm) for b in bounds), bounds)
 
 
 def _checked_inputs(design: Design | None, settings: ModelErrorSettings) -> tuple[Design, ErrorRegion, dict | None]:

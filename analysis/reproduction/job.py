@@ -33,12 +33,15 @@ from rss6_pin.files import check_output_folder
 from rss6_pin.kinematics.trajectory import paper_trajectory
 from rss6_pin.paper import CASE_PAYLOAD_KG
 from rss6_pin.paper import TABLES as PAPER_TABLES
+from rss6_pin.records import NOT_IN_JSON
 from rss6_pin.sim.assumptions import Assumptions
 
 from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, replica_plant, run_experiment
 from .feasibility import highest_feasible_frequency
 from .sensitivity import motor_model_specs, sensitivity_figure, sensitivity_rows, sensitivity_specs
 
+#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+JOB = "reproduce"
 #: The one published figure the latency is fitted to: Table II, case I translation, LQR, "X Position MSE Value".
 FIT_TARGET = ("I", "translation", "LQR", "mse_x_m2")
 #: The latency search range [s]: from none to ten samples at 1 ms, beyond what any real-time I/O chain adds.
@@ -118,7 +121,7 @@ class ReproduceSummary:
     fitted_latency_s: float
     fit_target_reached: bool
     ranking: tuple[dict, ...]
-    tables: dict
+    tables: dict = field(metadata=NOT_IN_JSON)
 
 
 @dataclass
@@ -320,13 +323,13 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     started = time.perf_counter()
     executor = executor or LOCAL
     design = Design.paper() if design is None else design
-    folder = check_output_folder(out)
+    folder = check_output_folder(out, JOB)
     job = _Job(design, settings, lambda message: executor.note(f"[{time.perf_counter() - started:6.1f} s] {message}"))
     job.start()
     with executor.pool("reproduction", unit="task") as pool:
         job.scheduler.run(pool, job.on_result)
     context = dict(settings=settings, design=design, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
-                   fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS)
+                   fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
     tables, files = write_outputs(folder, job.runs, job.series, job.figures, context)
     fit = tables["fit"]
     return ReproduceSummary(folder, files, fit["latency_s"], fit["target_reached"], tuple(tables["ranking"]), tables)

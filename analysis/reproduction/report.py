@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +18,7 @@ from rss6_pin.analysis.report import Report
 from rss6_pin.files import write_file_set
 from rss6_pin.paper import ENCODER_COUNTS_PER_REV, LQR_GAIN, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
 from rss6_pin.paper import TABLES as PAPER_TABLES
+from rss6_pin.records import to_json
 from rss6_pin.sim.assumptions import Assumptions
 from rss6_pin.viz.viewer import scene_html
 
@@ -288,21 +288,15 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "feasible_frequency": context["frequencies"],
         "closure_residual_max_m": max(finished) if finished else None,
     }
-    files = {"tables.json": json.dumps(tables, indent=2, default=_json_default) + "\n", **figures, **series,
+    files = {"tables.json": to_json(tables) + "\n", **figures, **series,
              **report.files(), "scene.html": scene_html(design, design_label="the reproduction's design")}
-    write_file_set(out, files)
+    write_file_set(out, files, context["job"])
     return tables, tuple(files)
 
 
 def _in_order(runs: list[RunResult]) -> list[RunResult]:
     """Runs in a fixed order (plant, case, trajectory, controller), not the pool's order of completion."""
     return sorted(runs, key=lambda r: (r.plant, r.case, r.trajectory, r.controller))
-
-
-def _json_default(value: object) -> object:
-    if isinstance(value, np.ndarray | np.generic):
-        return value.tolist()
-    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
 def _friction_and_speed(report: Report, frequencies: list[dict], assumptions: Assumptions) -> None:

@@ -37,7 +37,7 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,9 +54,10 @@ from rss6_pin.analysis.model_error.error_region import (
 from rss6_pin.analysis.model_error.search_settings import QUICK
 from rss6_pin.design import Design
 from rss6_pin.errors import DesignError, InvalidInputError, Rss6Error
-from rss6_pin.files import write_json_atomic
+from rss6_pin.files import claim_output_folder, record_output_set, write_json_atomic
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy
+from rss6_pin.records import NOT_IN_JSON
 
 from .chunks import check_memory, run_sweep
 from .grid import Grid
@@ -70,6 +71,8 @@ from .workspace import (
     workspace_measures,
 )
 
+#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+JOB = "design-sweep"
 METRICS = ("volume_m3", "gci", "worst_condition", "peak_holding_torque_nm", "task_box_reachable",
            "model_error_f_max_nm")
 _FIELD_KEY = re.compile(r"^(?P<name>[a-z_0-9]+)(\[(?P<index>\d+)\])?$")
@@ -305,7 +308,7 @@ class DesignSweepSummary:
     pareto: tuple[int, ...]
     computed_chunks: int
     reused_chunks: int
-    table: dict[str, np.ndarray]
+    table: dict[str, np.ndarray] = field(metadata=NOT_IN_JSON)
 
 
 def run_design_sweep(out: str | os.PathLike, design: Design | None = None, settings: DesignSweepSettings | None = None,
@@ -320,8 +323,7 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     if settings is None:
         raise InvalidInputError("settings", None, "a design sweep needs its config: load_config(path)")
     base = settings.base(design or Design.paper())
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = claim_output_folder(out, JOB)
     indices = [*range(len(settings.values)), -1]
     fingerprint = {"base": {f.name: getattr(base, f.name) for f in dataclasses.fields(Design)},
                    "fields": list(settings.fields), "values": settings.values.tolist(),
@@ -341,6 +343,7 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     write_json_atomic(out / "summary.json", summary)
     write_index(out, "Design sweep", {"sweep": summary}, ["pareto.png"], base)
     files = ("designs.parquet", "pareto.png", "summary.json", "index.html", "scene.html")
+    record_output_set(out, JOB, (*files, "chunks"))
     pareto = tuple(int(k) for k in table["design"][table["pareto"]])
     return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, run.computed, run.reused, table)
 

@@ -23,7 +23,7 @@ import functools
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,14 +32,17 @@ from scipy.optimize import brentq, minimize
 from rss6_pin.analysis.executor import Executor
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
-from rss6_pin.files import write_json_atomic
+from rss6_pin.files import claim_output_folder, record_output_set, write_json_atomic
 from rss6_pin.kinematics.jacobian import jacobian_x, singularity_measures
 from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy, rpy_from_matrix
+from rss6_pin.records import NOT_IN_JSON
 
 from .chunks import POSES_PER_CHUNK, chunk_bounds, run_sweep
 from .grid import Grid
 
+#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+JOB = "singularity"
 #: A found type II pose is accepted when |s| = σ_min / σ_max of J_x,h is at most this (rounding of a
 #: 6 × 6 SVD is ~1e-16 relative, so 1e-12 leaves room for the Newton polish to stop short).
 TYPE_II_TOLERANCE = 1e-12
@@ -331,7 +334,7 @@ class SingularitySummary:
     nearest_type_ii_sigma_min_relative: float | None
     free_ball_radius_m: float | None
     free_ball_limited_by: str | None
-    record: dict
+    record: dict = field(metadata=NOT_IN_JSON)
 
 
 def run_singularity(out: str | os.PathLike, design: Design | None = None, settings: SingularitySettings = FULL,
@@ -343,8 +346,7 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
     from .outputs import write_index, write_singularity_figures  # lazy: matplotlib
 
     design = design or Design.paper()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = claim_output_folder(out, JOB)
     started = time.perf_counter()
     maps = {}
     for name, (kind, grid) in map_grids(settings).items():
@@ -372,8 +374,10 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
     write_json_atomic(out / "summary.json", summary)
     write_index(out, "Singularities of the 6-RSS design", summary, summary["figures"], design)
     ball = summary["singularity_free_ball"]
+    files = ("summary.json", *summary["figures"], "index.html", "scene.html")
+    record_output_set(out, JOB, (*files, "chunks"))
     return SingularitySummary(
-        out, ("summary.json", *summary["figures"], "index.html", "scene.html"), settings.starts,
+        out, files, settings.starts,
         nearest.get("distance_m"), nearest.get("distance_rad"), nearest.get("residual"), ball["radius_m"],
         ball["limited_by"], summary)
 

@@ -26,7 +26,7 @@ import functools
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +37,7 @@ from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loads
 from rss6_pin.dynamics.motor import DEFAULT_TORQUE_LIMIT_NM
 from rss6_pin.errors import InvalidInputError, Rss6Error
-from rss6_pin.files import write_json_atomic
+from rss6_pin.files import claim_output_folder, record_output_set, write_json_atomic
 from rss6_pin.kinematics.position import (
     base_points,
     home_pose,
@@ -47,10 +47,13 @@ from rss6_pin.kinematics.position import (
     platform_points,
 )
 from rss6_pin.kinematics.rotations import exp_so3, rpy
+from rss6_pin.records import NOT_IN_JSON
 
 from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, run_sweep
 from .grid import Grid
 
+#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+JOB = "workspace"
 #: Memory a grid point costs while a sweep runs [bytes]: its result (min Γ, κ, flag: 17 bytes) kept for
 #: the summary and figures, plus its share of the Parquet columns being written (9 columns).
 BYTES_PER_POINT = 96
@@ -513,7 +516,7 @@ class WorkspaceSummary:
     orientation_volume_rad3: float
     orientation_gci: float | None
     dexterous_volume_m3: float
-    record: dict
+    record: dict = field(metadata=NOT_IN_JSON)
 
 
 def run_workspace(out: str | os.PathLike, design: Design | None = None, settings: WorkspaceSettings = FULL,
@@ -525,8 +528,7 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     from .outputs import write_index, write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
 
     design = design or Design.paper()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = claim_output_folder(out, JOB)
     started = time.perf_counter()
     position = sweep_position(design, settings, out, executor)
     orientation = sweep_orientation(design, settings, out, executor)
@@ -539,7 +541,9 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
                "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
     write_json_atomic(out / "summary.json", summary)
     write_index(out, "Workspace of the 6-RSS design", summary, summary["figures"], design)
+    files = ("summary.json", "points.parquet", *summary["figures"], "index.html", "scene.html")
+    record_output_set(out, JOB, (*files, "chunks"))
     return WorkspaceSummary(
-        out, ("summary.json", "points.parquet", *summary["figures"], "index.html", "scene.html"),
+        out, files,
         position["summary"]["volume_m3"], position["summary"]["gci"], orientation["summary"]["volume_rad3"],
         orientation["summary"]["gci"], dexterous["summary"]["volume_m3"], summary)
