@@ -1,9 +1,11 @@
 """The ``rss6`` parser and :func:`main`: one subcommand per entry of :data:`COMMANDS`, errors as one line.
 
-Exit codes: 0 success; 1 a file could not be read or written; 2 a usage error, or any
+Exit codes: 0 success (also when the reader of stdout goes away, as ``rss6 fk ... | head`` does: the command
+ends quietly); 1 a file could not be read or written; 2 a usage error, or any
 :class:`~rss6_pin.errors.Rss6Error` (unreachable or singular pose, bad design file...),
 printed as one line ``rss6: error: <message>`` on stderr (or a JSON object with ``--json``), never a
-traceback; 130 interrupted (SIGINT, or SIGTERM while a job's pool runs).
+traceback; 130 interrupted (SIGINT, or SIGTERM while a job's pool runs).  With ``--json`` a command prints
+one JSON object on stdout, its summary record, and nothing else.
 
 Adding a subcommand
 -------------------
@@ -17,14 +19,16 @@ options) and sets ``func`` to a function ``(args, design) -> int`` returning the
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import os
 import re
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 from rss6_pin.design import Design
-from rss6_pin.errors import OutputError, Rss6Error
+from rss6_pin.errors import InvalidInputError, OutputError, Rss6Error
 
 from .arguments import EXIT_ERROR, EXIT_IO_ERROR, EXIT_OK, PROG, Parser, UsageError, common_options
 from .geometry import add_fk_command, add_ik_command, add_jacobian_command
@@ -92,8 +96,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         record = {"error": "UsageError", "field": "arguments", "value": argv, "rule": exc.message}
         return _fail(f"{exc.parser.prog}: {exc.message}" if as_json else exc.message, EXIT_ERROR, record, as_json)
     try:
-        design = _load_design(args)
-        return int(args.func(args, design) or EXIT_OK)
+        with _json_only(args):
+            if args.payload_kg is not None and args.payload_refused:
+                raise InvalidInputError("--payload", args.payload_kg, args.payload_refused)
+            design = _load_design(args)
+            code = int(args.func(args, design) or EXIT_OK)
+        sys.stdout.flush()  # here, so that a reader gone away is a BrokenPipeError caught below, not at exit
+        return code
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
     except OutputError as exc:
         return _fail(str(exc), EXIT_IO_ERROR, exc.to_dict(), as_json)
     except Rss6Error as exc:
@@ -106,6 +117,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return _fail("interrupted", 130, {"error": "KeyboardInterrupt", "field": "", "value": None, "rule": ""},
                      as_json)
+
+
+@contextlib.contextmanager
+def _json_only(args: argparse.Namespace) -> Iterator[None]:
+    """With ``--json``, keep stdout for the one JSON object: whatever else a command prints goes to stderr."""
+    args.json_out = sys.stdout
+    if not args.json:
+        yield
+        return
+    with contextlib.redirect_stdout(sys.stderr):
+        yield
+
+
+def _quiet_broken_pipe() -> int:
+    """The reader of stdout has gone (``rss6 fk ... | head``): end quietly, with no flush error at exit."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout is not a file descriptor (captured)
+        pass
+    return EXIT_OK
 
 
 def _exit_code(code: object) -> int:

@@ -8,13 +8,15 @@ beside the radians, each key naming its unit.
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from rss6_pin.design import Design
+from rss6_pin.errors import OutputError
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy, rpy_from_matrix, zyz
 from rss6_pin.tables import console_table
@@ -60,6 +62,25 @@ def positive_float(text: str) -> float:
     return value
 
 
+def nonnegative_int(text: str) -> int:
+    """An integer >= 0 (a seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative; it must be an integer >= 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (a count)."""
+    value = nonnegative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= 1")
+    return value
+
+
 def toml_file(text: str) -> Path:
     """An existing file (the design TOML; its content is checked when it is loaded)."""
     path = Path(text)
@@ -69,13 +90,20 @@ def toml_file(text: str) -> Path:
 
 
 def output_file(text: str) -> Path:
-    """A file path whose directory exists (the file itself is created or replaced)."""
+    """A file path whose directory exists and that is not a file of a job's output set (created or replaced)."""
+    from rss6_pin.files import check_output_file
+
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a directory, not a file name")
     if not path.resolve().parent.is_dir():
         raise argparse.ArgumentTypeError(f"the directory of {text!r} does not exist")
-    return path
+    if not os.access(path.resolve().parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"{text!r} cannot be written (permission denied)")
+    try:
+        return check_output_file(path)
+    except OutputError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} {exc.rule}") from None
 
 
 # ----------------------------------------------------------------------------- parser
@@ -120,12 +148,18 @@ def new_command(
     name: str,
     summary: str,
     description: str | None = None,
+    payload_refused: str | None = None,
 ) -> argparse.ArgumentParser:
-    """Register subcommand ``name`` with a one-line ``summary`` for ``rss6 --help``."""
-    return subparsers.add_parser(
+    """Register subcommand ``name`` with a one-line ``summary`` for ``rss6 --help``.
+
+    ``payload_refused`` is the reason the command cannot use ``--payload`` (refused before any work), or None.
+    """
+    parser = subparsers.add_parser(
         name, parents=[common], help=summary, description=description or summary,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.set_defaults(command_name=name, payload_refused=payload_refused)
+    return parser
 
 
 def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
@@ -159,7 +193,8 @@ def add_branch_argument(parser: argparse.ArgumentParser) -> None:
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     """``--workers N`` and ``--scheduler ADDRESS``: where a job's tasks run (:func:`executor_from_args`)."""
-    parser.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: all cores)")
+    parser.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                        help="local processes (default: all cores)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="run the tasks on a Dask distributed scheduler (tcp://host:8786) instead")
 
@@ -209,13 +244,15 @@ def design_json(args: argparse.Namespace, design: Design) -> dict:
     }
 
 
-def print_json(obj: dict) -> None:
-    print(json.dumps(obj, indent=2, allow_nan=False))
+def print_json(args: argparse.Namespace, obj: object) -> None:
+    """Print ``obj`` (a dict or a record) as the command's one strict JSON object, on the real stdout.
 
+    While a command runs with ``--json``, :func:`rss6_pin.cli.app.main` sends everything else printed to
+    stdout to stderr; ``args.json_out`` is the stdout the JSON goes to.
+    """
+    from rss6_pin.records import as_dict, to_json
 
-def json_number(value: float) -> float | None:
-    """JSON has no inf/NaN: such a value is written as null."""
-    return float(value) if math.isfinite(value) else None
+    print(to_json({"command": args.command_name, **as_dict(obj)}), file=getattr(args, "json_out", sys.stdout))
 
 
 # ----------------------------------------------------------------------------- text output

@@ -1,4 +1,9 @@
-"""The geometry commands: ``rss6 ik``, ``rss6 fk`` and ``rss6 jacobian`` (Eqs. 3-6, 10-11) at one pose."""
+"""The geometry commands: ``rss6 ik``, ``rss6 fk`` and ``rss6 jacobian`` (Eqs. 3-6, 10-11), at one pose or over a file.
+
+One pose runs on the NumPy reference (``engine="numpy"``): for a single pose it answers before Numba would
+have been imported.  ``--input FILE --output FILE`` runs a command over every row of a CSV or Parquet table
+(:mod:`rss6_pin.cli.batch`).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ import argparse
 import numpy as np
 
 from rss6_pin.design import Design
+from rss6_pin.errors import InvalidInputError
 from rss6_pin.kinematics.jacobian import jacobian, singularity_measures
 from rss6_pin.kinematics.position import closure_residual, forward_kinematics, gamma, home_pose, inverse_kinematics
 from rss6_pin.kinematics.rotations import rpy
@@ -21,7 +27,6 @@ from .arguments import (
     design_json,
     design_line,
     finite_float,
-    json_number,
     new_command,
     num,
     pose_from_args,
@@ -30,6 +35,10 @@ from .arguments import (
     positive_float,
     print_json,
 )
+from .batch import add_batch_arguments, run_batch
+
+#: Why the geometry commands refuse ``--payload``.
+KINEMATIC = "the kinematics do not depend on the payload; drop --payload"
 
 
 def add_ik_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -37,9 +46,11 @@ def add_ik_command(subparsers: argparse._SubParsersAction, common: argparse.Argu
         subparsers, common, "ik", "inverse kinematics: motor angles θ_i and reachability Γ_i of a pose",
         "Inverse kinematics (Eqs. 3-6): the motor angles θ_i of the six legs for one platform pose,\n"
         "and the reachability Γ_i of Eq. (4) (the pose is reachable iff every Γ_i >= 0).",
+        payload_refused=KINEMATIC,
     )
     add_pose_arguments(parser)
     add_branch_argument(parser)
+    add_batch_arguments(parser, "poses")
     parser.set_defaults(func=_run_ik)
 
 
@@ -48,9 +59,10 @@ def add_fk_command(subparsers: argparse._SubParsersAction, common: argparse.Argu
         subparsers, common, "fk", "forward kinematics: platform pose from the six motor angles",
         "Forward kinematics by Newton iteration on the leg closures, from the home pose or a guess;\n"
         "prints the pose and the closure residual |B_i - A_i| - l2 of every leg.",
+        payload_refused=KINEMATIC,
     )
     parser.add_argument(
-        "--theta", nargs=6, type=finite_float, required=True, metavar=("T1", "T2", "T3", "T4", "T5", "T6"),
+        "--theta", nargs=6, type=finite_float, default=None, metavar=("T1", "T2", "T3", "T4", "T5", "T6"),
         help="motor angles θ_1..θ_6 [deg] (0 = input link horizontal, radially outward)",
     )
     guess = parser.add_argument_group("start of the iteration (default: the home pose)")
@@ -63,6 +75,7 @@ def add_fk_command(subparsers: argparse._SubParsersAction, common: argparse.Argu
         help="start orientation R = Rz(yaw) Ry(pitch) Rx(roll) [deg]",
     )
     add_branch_argument(parser)
+    add_batch_arguments(parser, "motor angles")
     parser.set_defaults(func=_run_fk)
 
 
@@ -73,8 +86,10 @@ def add_jacobian_command(subparsers: argparse._SubParsersAction, common: argpars
         "linear velocity of the platform origin [m/s] and the angular velocity [rad/s], both in the\n"
         "world frame, and θ̇ the motor rates [rad/s].  Also det J_q (type I), det J_x (type II) and\n"
         "the condition number of the homogeneous J = [J_v, J_ω / L] for a characteristic length L.",
+        payload_refused=KINEMATIC,
     )
     add_pose_arguments(parser)
+    add_batch_arguments(parser, "poses")
     parser.add_argument(
         "--length", dest="length_mm", type=positive_float, metavar="MM", default=None,
         help="characteristic length L of the condition number [mm] (default: platform radius r_p)",
@@ -83,12 +98,13 @@ def add_jacobian_command(subparsers: argparse._SubParsersAction, common: argpars
 
 
 def _run_ik(args: argparse.Namespace, design: Design) -> int:
+    if args.input is not None:
+        return run_batch(args, design, "ik")
     position, rotation = pose_from_args(args, design)
     gammas = gamma(design, position, rotation)
-    theta = inverse_kinematics(design, position, rotation, branch=args.branch)
+    theta = inverse_kinematics(design, position, rotation, branch=args.branch, engine="numpy")
     if args.json:
-        print_json({
-            "command": "ik",
+        print_json(args, {
             "design": design_json(args, design),
             **pose_json(design, position, rotation),
             "branch": args.branch,
@@ -109,6 +125,10 @@ def _run_ik(args: argparse.Namespace, design: Design) -> int:
 
 
 def _run_fk(args: argparse.Namespace, design: Design) -> int:
+    if args.input is not None:
+        return run_batch(args, design, "fk")
+    if args.theta is None:
+        raise InvalidInputError("--theta", None, "give the six motor angles --theta T1 .. T6 [deg], or --input FILE")
     theta = np.radians(args.theta)
     guess = None
     if args.guess_offset is not None or args.guess_rpy is not None:
@@ -116,12 +136,11 @@ def _run_fk(args: argparse.Namespace, design: Design) -> int:
         offset = np.asarray(args.guess_offset if args.guess_offset is not None else (0.0, 0.0, 0.0))
         angles = np.radians(args.guess_rpy if args.guess_rpy is not None else (0.0, 0.0, 0.0))
         guess = (home + offset * MM, rpy(*angles))
-    position, rotation = forward_kinematics(design, theta, guess=guess, branch=args.branch)
+    position, rotation = forward_kinematics(design, theta, guess=guess, branch=args.branch, engine="numpy")
     residual = closure_residual(design, theta, position, rotation)
     worst = float(np.max(np.abs(residual)))
     if args.json:
-        print_json({
-            "command": "fk",
+        print_json(args, {
             "design": design_json(args, design),
             "branch": args.branch,
             "theta_rad": theta.tolist(),
@@ -145,13 +164,14 @@ _TWIST_COLUMNS = ("v_x [m/s]", "v_y [m/s]", "v_z [m/s]", "ω_x [rad/s]", "ω_y [
 
 
 def _run_jacobian(args: argparse.Namespace, design: Design) -> int:
+    if args.input is not None:
+        return run_batch(args, design, "jacobian")
     position, rotation = pose_from_args(args, design)
-    jac = jacobian(design, position, rotation)
+    jac = jacobian(design, position, rotation, engine="numpy")
     length_m = None if args.length_mm is None else args.length_mm * MM
     measures = singularity_measures(design, position, rotation, length_m=length_m)
     if args.json:
-        print_json({
-            "command": "jacobian",
+        print_json(args, {
             "design": design_json(args, design),
             **pose_json(design, position, rotation),
             "jacobian": jac.tolist(),
@@ -160,7 +180,7 @@ def _run_jacobian(args: argparse.Namespace, design: Design) -> int:
             "jacobian_frame": "world",
             "det_jq_m12": measures.det_jq,
             "det_jx_m9": measures.det_jx,
-            "condition_number": json_number(measures.condition),
+            "condition_number": measures.condition,
             "characteristic_length_m": measures.length_m,
         })
         return EXIT_OK

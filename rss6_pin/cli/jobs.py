@@ -7,7 +7,6 @@ import dataclasses
 from pathlib import Path
 
 from rss6_pin.design import Design
-from rss6_pin.errors import InvalidInputError
 from rss6_pin.tables import console_table
 
 from .arguments import (
@@ -17,7 +16,9 @@ from .arguments import (
     executor_from_args,
     finite_float,
     new_command,
+    nonnegative_int,
     num,
+    print_json,
 )
 
 
@@ -30,6 +31,8 @@ def add_model_error_command(subparsers: argparse._SubParsersAction, common: argp
         "Writes DIR/bounds.json (SI; one object per variant, a list when both are run), DIR/report.md\n"
         "and its PNG figures, as one set.  --payload-range LO HI sets the payload range unknown to the\n"
         "controller (default 0..0.2 kg); --payload is refused here (it would be a payload the model knows).",
+        payload_refused="is a payload the model knows; the model error is bounded over a payload range unknown to "
+                        "the controller: use --payload-range LO HI",
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR",
                         help="output folder (created if missing)")
@@ -37,7 +40,7 @@ def add_model_error_command(subparsers: argparse._SubParsersAction, common: argp
                         help="coarse sampling and refinement (under 30 s); the default is the full search")
     parser.add_argument("--variant", choices=("paper", "consistent", "both"), default="both",
                         help="decoupled-model variant(s) to bound (default: both)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random samples (default 0)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the random samples (default 0)")
     parser.add_argument(
         "--payload-range", nargs=2, type=finite_float, metavar=("LO", "HI"), default=None,
         help="payload mass range unknown to the controller [kg] (default 0 0.2)",
@@ -75,19 +78,18 @@ def add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.A
         "and the static loads at home and their worst case over the experiments' pose box, for sizing.\n"
         "Writes DIR/histories.parquet, DIR/peaks.json, DIR/report.md, DIR/report.html and PNG figures.\n"
         "--design sets the manipulator; each case sets its own payload (--payload does not apply).",
+        payload_refused="does not apply: each case sets its own payload (case I 0 kg, case II 0.2 kg); drop --payload",
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true", help="41 samples per experiment, a short static search")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the static search's random poses (default 0)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0,
+                        help="seed of the static search's random poses (default 0)")
     parser.set_defaults(func=_run_loads)
 
 
 def _run_model_error(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.analysis.model_error import job as model_error  # lazy: heavy (Pinocchio models, SciPy, matplotlib)
 
-    if args.payload_kg is not None:
-        raise InvalidInputError("--payload", args.payload_kg, "is a payload the model knows; the model error is "
-                                "bounded over a payload range unknown to the controller: use --payload-range LO HI")
     variants = model_error.VARIANTS if args.variant == "both" else (args.variant,)
     payload = args.payload_range or model_error.SafetyFactors().payload_mass_range_kg
     envelope = model_error.experiment_envelope()
@@ -96,7 +98,11 @@ def _run_model_error(args: argparse.Namespace, design: Design) -> int:
         model_error.QUICK if args.quick else model_error.FULL, variants=variants, seed=args.seed,
         region=model_error.default_region(safety, envelope),
         region_origin={"envelope": envelope.to_dict(), "safety": safety.to_dict()})
-    bounds = model_error.run_model_error(args.out, design, settings, executor_from_args(args)).bounds
+    summary = model_error.run_model_error(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
+    bounds = summary.bounds
     rows = [[str(i), *(num(b.F_per_joint_nm[i - 1], 4) for b in bounds)] for i in LEGS]
     print(console_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
     print(f"\nwrote {args.out / 'bounds.json'} and {args.out / 'report.md'}")
@@ -111,6 +117,9 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     settings = dataclasses.replace(reproduction.QUICK if args.quick else reproduction.FULL, assumptions=assumptions)
     # The controllers ignore Design.payload_mass, so --payload is a payload they do not know, under the cases'.
     summary = reproduction.run_reproduce(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
 
     def text(value: float | None) -> str:
         return "—" if value is None else f"{value:.3g}"
@@ -131,6 +140,9 @@ def _run_loads(args: argparse.Namespace, design: Design) -> int:
 
     settings = dataclasses.replace(loads.QUICK if args.quick else loads.FULL, seed=args.seed)
     summary = loads.run_loads(args.out, design, settings, LOCAL)
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
     header, rows = loads.peaks_rows(summary.record)
     print(console_table(header, rows))
     print(f"\nwrote {args.out / 'histories.parquet'}, {args.out / 'peaks.json'} and {args.out / 'report.md'}")

@@ -18,7 +18,10 @@ from .arguments import (
     finite_float,
     new_command,
     nonnegative_float,
+    nonnegative_int,
     positive_float,
+    positive_int,
+    print_json,
     toml_file,
 )
 
@@ -56,11 +59,13 @@ def add_singularity_command(subparsers: argparse._SubParsersAction, common: argp
         "slices; find the nearest type II singularity to home by constrained optimisation from many\n"
         "starts and the largest singularity-free ball of positions around home.  Writes\n"
         "DIR/summary.json and PNG maps; rerunning the same command resumes from DIR/chunks.",
+        payload_refused="the singularities are kinematic and do not depend on the payload; drop --payload",
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true", help="coarse maps and 12 starts: under 30 s")
-    parser.add_argument("--starts", type=int, default=None, metavar="N", help="starts per search (default 48)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
+    parser.add_argument("--starts", type=positive_int, default=None, metavar="N",
+                        help="starts per search (default 48)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the starts (default 0)")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_singularity)
 
@@ -91,6 +96,9 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
                "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit}
     settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
     summary = ws.run_workspace(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
     rows = []
     for name, volume, shown, gci in (
             ("position_workspace", summary.position_volume_m3 * 1e9, "mm³", summary.position_gci),
@@ -108,6 +116,9 @@ def _run_singularity(args: argparse.Namespace, design: Design) -> int:
     settings = ss.QUICK if args.quick else ss.FULL
     settings = dataclasses.replace(settings, seed=args.seed, **({} if args.starts is None else {"starts": args.starts}))
     summary = ss.run_singularity(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
     if summary.nearest_type_ii_distance_m is None:
         print(f"no type II singularity found from {summary.starts} starts")
     else:
@@ -126,6 +137,9 @@ def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
 
     settings = ds.load_config(args.config, ds.QUICK_METRICS if args.quick else None)
     summary = ds.run_design_sweep(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
     print(f"{summary.designs} designs, {summary.ok} ok, {summary.designs - summary.ok} failed (see status and reason)")
     print(f"\nwrote {args.out / 'designs.parquet'} and {args.out / 'pareto.png'}")
     return EXIT_OK

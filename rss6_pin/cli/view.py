@@ -18,6 +18,7 @@ from .arguments import (
     output_file,
     pose_from_args,
     positive_float,
+    print_json,
 )
 
 
@@ -109,8 +110,14 @@ def _run_view(args: argparse.Namespace, design: Design) -> int:
     if args.live:
         from rss6_pin.viz.live import serve
 
-        serve(design, args.sliders, args.host, args.port, label, args.duration_s,
-              announce=lambda url: print(f"live view at {url} ({args.sliders} sliders); Ctrl-C stops it", flush=True))
+        def announce(url: str) -> None:
+            if args.json:
+                print_json(args, {"url": url, "sliders": args.sliders})
+                args.json_out.flush()
+            else:
+                print(f"live view at {url} ({args.sliders} sliders); Ctrl-C stops it", flush=True)
+
+        serve(design, args.sliders, args.host, args.port, label, args.duration_s, announce=announce)
         return EXIT_OK
     if args.html is None and args.png is None:
         raise InvalidInputError("output", None, "give --html FILE.html and/or --png FILE.png (or --live)")
@@ -119,16 +126,21 @@ def _run_view(args: argparse.Namespace, design: Design) -> int:
     view = page_for_view(design, label, theta_deg=args.theta, pose=None if args.theta else pose_from_args(
         args, design), check=args.check, trajectory=args.trajectory, run=args.run, run_name=args.name,
         workspace=args.workspace, fps=args.fps, at_s=args.at_s)
-    for line in view.report_lines:
-        print(line)
+    if not args.json:
+        for line in view.report_lines:
+            print(line)
     from rss6_pin.viz.export import export_page
 
     exported = export_page(view.html, args.html, args.png, at_s=view.at_s)
     for error in exported.console_errors:
         print(f"{PROG}: warning: page console: {error}", file=sys.stderr)
-    for path in (exported.html_path, exported.png_path):
-        if path is not None:
-            print(f"wrote {path}")
+    written = [str(p) for p in (exported.html_path, exported.png_path) if p is not None]
+    if args.json:
+        print_json(args, {"files": written, "report_lines": list(view.report_lines),
+                          "console_errors": list(exported.console_errors)})
+        return EXIT_OK
+    for path in written:
+        print(f"wrote {path}")
     return EXIT_OK
 
 
@@ -137,10 +149,16 @@ def _run_urdf(args: argparse.Namespace, design: Design) -> int:
 
     if args.out is None:
         text = urdf.urdf_string(design)
-        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        if args.json:
+            print_json(args, {"urdf": text})
+        else:
+            sys.stdout.write(text if text.endswith("\n") else text + "\n")
         return EXIT_OK
     path = urdf.write_urdf(design, args.out)
-    print(f"wrote {path}")
+    if args.json:
+        print_json(args, {"files": [str(path)]})
+    else:
+        print(f"wrote {path}")
     return EXIT_OK
 
 
@@ -148,5 +166,8 @@ def _run_export_mjcf(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.dynamics.mjcf import write_mjcf  # lazy: only this command needs the MJCF writer
 
     path = write_mjcf(design, args.out, timestep_s=args.timestep * 1e-3, integrator=args.integrator)
-    print(f"wrote {path}")
+    if args.json:
+        print_json(args, {"files": [str(path)], "timestep_s": args.timestep * 1e-3, "integrator": args.integrator})
+    else:
+        print(f"wrote {path}")
     return EXIT_OK
