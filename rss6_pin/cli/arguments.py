@@ -207,6 +207,15 @@ def executor_from_args(args: argparse.Namespace):
 
 
 # ----------------------------------------------------------------------------- poses
+def reference(*arrays: np.ndarray) -> tuple[list, ...]:
+    """``arrays`` as nested lists: plain sequences take the kinematics' NumPy checks, which need no Numba.
+
+    With ``engine="numpy"`` this keeps a single-pose command from importing Numba (about 1.5 s) for
+    microseconds of work.
+    """
+    return tuple(np.asarray(a).tolist() for a in arrays)
+
+
 def rotation_from_args(args: argparse.Namespace) -> np.ndarray:
     if getattr(args, "zyz", None) is not None:
         return zyz(*np.radians(args.zyz))

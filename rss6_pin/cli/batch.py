@@ -21,7 +21,7 @@ from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError, Rss6Error, UnreachablePoseError
 from rss6_pin.files import write_bytes_atomic
 
-from .arguments import EXIT_OK, LEGS, MM, output_file, print_json
+from .arguments import EXIT_OK, LEGS, MM, output_file, print_json, reference
 
 #: The columns of a pose and of the six motor angles.
 POSE_COLUMNS = ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg")
@@ -119,20 +119,21 @@ def _pose(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _ik_row(design: Design, args: argparse.Namespace, values: np.ndarray) -> dict:
     from rss6_pin.kinematics.position import gamma, inverse_kinematics
 
-    position, rotation = _pose(values)
-    gammas = gamma(design, position, rotation)
-    theta = inverse_kinematics(design, position, rotation, branch=args.branch, engine="numpy")
+    pose = reference(*_pose(values))
+    gammas = gamma(design, *pose)
+    theta = inverse_kinematics(design, *pose, branch=args.branch, engine="numpy")
     return {**{f"theta{i}_deg": float(np.degrees(t)) for i, t in zip(LEGS, theta, strict=True)},
             **{f"gamma{i}_mm2": float(g / MM**2) for i, g in zip(LEGS, gammas, strict=True)}}
 
 
 def _fk_row(design: Design, args: argparse.Namespace, values: np.ndarray) -> dict:
-    from rss6_pin.kinematics.position import closure_residual, forward_kinematics
+    from rss6_pin.kinematics.position import closure_residual, forward_kinematics, home_pose
     from rss6_pin.kinematics.rotations import rpy_from_matrix
 
     theta = np.radians(values)
-    position, rotation = forward_kinematics(design, theta, branch=args.branch, engine="numpy")
-    residual = closure_residual(design, theta, position, rotation)
+    position, rotation = forward_kinematics(design, *reference(theta), guess=reference(*home_pose(design)),
+                                            branch=args.branch, engine="numpy")
+    residual = closure_residual(design, *reference(theta, position, rotation))
     pose = np.concatenate([position / MM, np.degrees(rpy_from_matrix(rotation))])
     return {**{name: float(v) for name, v in zip(POSE_COLUMNS, pose, strict=True)},
             "max_closure_residual_mm": float(np.max(np.abs(residual)) / MM)}
@@ -142,7 +143,7 @@ def _jacobian_row(design: Design, args: argparse.Namespace, values: np.ndarray) 
     from rss6_pin.kinematics.jacobian import jacobian, singularity_measures
 
     position, rotation = _pose(values)
-    jac = jacobian(design, position, rotation, engine="numpy")
+    jac = jacobian(design, position, rotation)
     measures = singularity_measures(design, position, rotation,
                                     length_m=None if args.length_mm is None else args.length_mm * MM)
     return {**{f"j{i}_{unit}": float(jac[i - 1, k]) for i in LEGS for k, unit in enumerate(TWIST_UNITS)},

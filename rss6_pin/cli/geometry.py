@@ -1,8 +1,8 @@
 """The geometry commands: ``rss6 ik``, ``rss6 fk`` and ``rss6 jacobian`` (Eqs. 3-6, 10-11), at one pose or over a file.
 
-One pose runs on the NumPy reference (``engine="numpy"``): for a single pose it answers before Numba would
-have been imported.  ``--input FILE --output FILE`` runs a command over every row of a CSV or Parquet table
-(:mod:`rss6_pin.cli.batch`).
+``ik`` and ``fk`` run one pose on the NumPy reference (``engine="numpy"``, the arrays passed as lists so that
+the NumPy checks run): for a single pose they answer before Numba would have been imported.
+``--input FILE --output FILE`` runs a command over every row of a CSV or Parquet table (:mod:`rss6_pin.cli.batch`).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from .arguments import (
     pose_text,
     positive_float,
     print_json,
+    reference,
 )
 from .batch import add_batch_arguments, run_batch
 
@@ -101,8 +102,8 @@ def _run_ik(args: argparse.Namespace, design: Design) -> int:
     if args.input is not None:
         return run_batch(args, design, "ik")
     position, rotation = pose_from_args(args, design)
-    gammas = gamma(design, position, rotation)
-    theta = inverse_kinematics(design, position, rotation, branch=args.branch, engine="numpy")
+    gammas = gamma(design, *reference(position, rotation))
+    theta = inverse_kinematics(design, *reference(position, rotation), branch=args.branch, engine="numpy")
     if args.json:
         print_json(args, {
             "design": design_json(args, design),
@@ -130,14 +131,15 @@ def _run_fk(args: argparse.Namespace, design: Design) -> int:
     if args.theta is None:
         raise InvalidInputError("--theta", None, "give the six motor angles --theta T1 .. T6 [deg], or --input FILE")
     theta = np.radians(args.theta)
-    guess = None
+    guess = home_pose(design)
     if args.guess_offset is not None or args.guess_rpy is not None:
         home, _ = home_pose(design)
         offset = np.asarray(args.guess_offset if args.guess_offset is not None else (0.0, 0.0, 0.0))
         angles = np.radians(args.guess_rpy if args.guess_rpy is not None else (0.0, 0.0, 0.0))
         guess = (home + offset * MM, rpy(*angles))
-    position, rotation = forward_kinematics(design, theta, guess=guess, branch=args.branch, engine="numpy")
-    residual = closure_residual(design, theta, position, rotation)
+    position, rotation = forward_kinematics(design, *reference(theta), guess=reference(*guess),
+                                            branch=args.branch, engine="numpy")
+    residual = closure_residual(design, *reference(theta, position, rotation))
     worst = float(np.max(np.abs(residual)))
     if args.json:
         print_json(args, {
@@ -167,7 +169,7 @@ def _run_jacobian(args: argparse.Namespace, design: Design) -> int:
     if args.input is not None:
         return run_batch(args, design, "jacobian")
     position, rotation = pose_from_args(args, design)
-    jac = jacobian(design, position, rotation, engine="numpy")
+    jac = jacobian(design, position, rotation)
     length_m = None if args.length_mm is None else args.length_mm * MM
     measures = singularity_measures(design, position, rotation, length_m=length_m)
     if args.json:
