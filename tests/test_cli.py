@@ -202,7 +202,7 @@ def test_unreachable_jacobian_exit_2(capsys):
         (["ik", "--offset", "0", "0", "0", "--position", "0", "0", "170"], "not allowed with"),
         (["ik", "--rpy", "0", "0", "0", "--zyz", "0", "0", "0"], "not allowed with"),
         (["fk", "--theta", "0", "0", "0", "0", "0"], "expected 6 arguments"),
-        (["fk"], "required: --theta"),
+        (["fk"], "one of the arguments --theta --input is required"),
         (["ik", "--payload", "-1"], "must be >= 0"),
         (["ik", "--design", "/nonexistent/design.toml"], "not an existing file"),
         (["jacobian", "--length", "0"], "must be > 0"),
@@ -230,8 +230,8 @@ def test_design_file_and_payload(capsys, tmp_path):
     design = dataclasses.replace(Design.paper(), r_b=0.26, l2=0.3)
     path = tmp_path / "design.toml"
     design.to_toml(path)
-    data = run_json(capsys, "ik", "--design", str(path), "--payload", "0.2")
-    assert data["design"] == {"file": str(path), "payload_mass_kg": 0.2, "z_home_m": design.z_home}
+    data = run_json(capsys, "ik", "--design", str(path))
+    assert data["design"] == {"file": str(path), "payload_mass_kg": design.payload_mass, "z_home_m": design.z_home}
     assert data["design"]["z_home_m"] != pytest.approx(Design.paper().z_home)
     np.testing.assert_array_equal(data["position_m"], home_pose(design)[0])
     np.testing.assert_allclose(data["theta_rad"], np.zeros(6), rtol=0, atol=1e-12)
@@ -292,3 +292,108 @@ def test_model_error_refuses_a_known_payload_and_takes_a_range(capsys, tmp_path)
     code, _, err = run(capsys, "model-error", "--quick", "--payload-range", "0.3", "0.1", "--out", str(tmp_path / "m"))
     assert code == 2 and "reversed" in err
     assert not (tmp_path / "m").exists()
+
+
+# ------------------------------------------------------------------------- issue 22: promises the CLI keeps
+@pytest.mark.parametrize("argv, field", [
+    (("ik", "--payload", "0.1"), "the kinematics do not depend on the payload"),
+    (("jacobian", "--payload", "0.1"), "the kinematics do not depend on the payload"),
+    (("loads", "--payload", "0.1", "--out", "never"), "each case sets its own payload"),
+    (("singularity", "--payload", "0.1", "--out", "never"), "do not depend on the payload"),
+])
+def test_a_payload_a_command_cannot_use_is_refused_with_the_reason(capsys, argv, field):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert err.startswith("rss6: error: --payload = 0.1: ") and field in err
+    assert not Path("never").exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ("loads", "--seed", "-1", "--out", "never"),
+    ("singularity", "--seed", "-1", "--out", "never"),
+    ("model-error", "--seed", "-1", "--out", "never"),
+    ("singularity", "--starts", "0", "--out", "never"),
+    ("workspace", "--workers", "0", "--out", "never"),
+])
+def test_seeds_and_counts_are_refused_at_once_in_one_line(capsys, argv):
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and "Traceback" not in err
+    assert err.splitlines()[-1].startswith("rss6: error: argument --")
+    assert not Path("never").exists()
+
+
+def test_an_unwritable_model_file_names_the_file_not_a_temporary(capsys, tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.setattr(os, "access", lambda *args, **kwargs: True)  # as for root, who passes the access test
+    code, _, err = run(capsys, "export-mjcf", "--out", "/proc/rss6-nope.xml")
+    assert code == 1
+    assert "/proc/rss6-nope.xml" in err and ".tmp" not in err
+
+
+def test_a_reader_gone_away_ends_quietly():
+    code = "; ".join([
+        "import subprocess, sys",
+        "p = subprocess.Popen([sys.executable, '-c', 'from rss6_pin.cli import main; raise SystemExit(main())', "
+        "'urdf'], stdout=subprocess.PIPE, stderr=subprocess.PIPE)",
+        "p.stdout.close()",
+        "err = p.stderr.read().decode()",
+        "print(p.wait()); print(repr(err))",
+    ])
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    status, err = done.stdout.splitlines()
+    assert status == "0" and err == "''"
+
+
+def test_batch_ik_then_fk_round_trip_marks_the_unreachable_row(capsys, tmp_path):
+    import pandas as pd
+
+    home = home_pose(Design.paper())[0] / 1e-3
+    poses = pd.DataFrame({"x_mm": [home[0], 10.0, 0.0, 3.0], "y_mm": [home[1], -5.0, 0.0, 2.0],
+                          "z_mm": [home[2], home[2] + 4.0, home[2] + 900.0, home[2] - 6.0],
+                          "roll_deg": [0.0, 3.0, 0.0, -2.0], "pitch_deg": [0.0, 0.0, 0.0, 4.0],
+                          "yaw_deg": [0.0, 0.0, 0.0, 1.0]})
+    poses.to_csv(tmp_path / "poses.csv", index=False)
+    angles = tmp_path / "angles.parquet"
+    data = run_json(capsys, "ik", "--input", str(tmp_path / "poses.csv"), "--output", str(angles))
+    assert (data["rows"], data["ok"], data["unreachable"], data["failed"]) == (4, 3, 1, 0)
+    table = pd.read_parquet(angles)
+    assert list(table["status"]) == ["ok", "ok", "unreachable", "ok"]
+    assert "leg" in table["reason"][2] and table["reason"][0] == ""
+    assert np.all(np.isnan(table.loc[2, [f"theta{i}_deg" for i in range(1, 7)]].to_numpy(dtype=float)))
+    np.testing.assert_allclose(table.loc[0, [f"theta{i}_deg" for i in range(1, 7)]].to_numpy(dtype=float), 0.0,
+                               atol=1e-9)
+    back = tmp_path / "poses_back.csv"
+    code, out, err = run(capsys, "fk", "--input", str(angles), "--output", str(back))
+    assert code == 0 and "3 ok" in out and "1 failed" in out, err
+    again = pd.read_csv(back, keep_default_na=False, na_values=[""])
+    assert list(again["status"]) == ["ok", "ok", "failed", "ok"]
+    ok = again["status"] == "ok"
+    for column in ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg"):
+        np.testing.assert_allclose(again.loc[ok, column], again.loc[ok, f"input_{column}"], rtol=0, atol=1e-8)
+    assert (again.loc[ok, "max_closure_residual_mm"] < 1e-6).all()
+    jac = run_json(capsys, "jacobian", "--input", str(tmp_path / "poses.csv"), "--output", str(tmp_path / "j.csv"))
+    assert jac["unreachable"] == 1 and "j1_vx_rad_per_m" in jac["columns"] and "det_jx_m9" in jac["columns"]
+
+
+def test_a_batch_needs_its_columns_and_an_output(capsys, tmp_path):
+    (tmp_path / "bad.csv").write_text("x,y\n1,2\n")
+    code, _, err = run(capsys, "ik", "--input", str(tmp_path / "bad.csv"), "--output", str(tmp_path / "o.csv"))
+    assert code == 2 and "missing x_mm" in err
+    code, _, err = run(capsys, "ik", "--input", str(tmp_path / "bad.csv"))
+    assert code == 2 and "--output" in err
+    code, _, err = run(capsys, "fk", "--input", str(tmp_path / "bad.csv"), "--theta", *"123456",
+                       "--output", str(tmp_path / "o.csv"))
+    assert code == 2 and "not allowed with argument --input" in err
+
+
+def test_a_first_run_says_the_kernels_compile_once(tmp_path, monkeypatch):
+    from rss6_pin.cli import compilation
+
+    module = tmp_path / "demo_kernels.py"
+    module.write_text("from numba import njit\n\n\n@njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
+    assert compilation.uncached_kernels([module]) == ["demo_kernels.twice"]
+    (tmp_path / "__pycache__").mkdir()
+    (tmp_path / "__pycache__" / f"demo_kernels.twice-4.py{sys.version_info.major}{sys.version_info.minor}.nbi"
+     ).write_bytes(b"")
+    assert compilation.uncached_kernels([module]) == []

@@ -233,6 +233,19 @@ class _Job:
         self.sensitivity = sensitivity_specs(settings.assumptions, design, settings.sensitivity_fraction,
                                              settings.substeps)
         self.round_results: dict[float, float] = {}
+        self.motor = motor_model_specs(settings.assumptions, design, settings.sensitivity_fraction, settings.substeps)
+        self.completed = 0
+        tables = len(settings.table_specs(design, settings.assumptions, "declared"))
+        # Each fit round's two probes; the declared, fitted and replica tables, less the fitted run that is the
+        # fit's best probe; the frequencies; the sensitivity and motor runs; a figure per experiment and one more.
+        self.expected = (2 * settings.fit_rounds + tables * (2 + len(REPLICA_PHASES_COUNTS)) - 1 + 1
+                         + len(self.sensitivity) + len(self.motor) + len(CASES) * len(TRAJECTORIES) + 1)
+
+    def progress(self, elapsed_s: float, message: str) -> str:
+        """``message`` after the tasks done / expected, the time since the start and an estimate of the rest."""
+        total = max(self.expected, self.completed)
+        eta = f"ETA {elapsed_s / self.completed * (total - self.completed):4.0f} s" if self.completed else "ETA    ?"
+        return f"[{self.completed:3d}/{total} tasks, {elapsed_s:6.1f} s, {eta}] {message}"
 
     def start(self) -> None:
         """Queue the critical path first: the fit's first round, the declared tables, then the rest."""
@@ -244,7 +257,7 @@ class _Job:
         self.scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, design, settings)
         for spec in self.sensitivity:
             self.queue_run(2, "sensitivity", spec)
-        for spec in motor_model_specs(settings.assumptions, design, settings.sensitivity_fraction, settings.substeps):
+        for spec in self.motor:
             self.queue_run(2, "motor", spec)
 
     def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
@@ -258,6 +271,7 @@ class _Job:
 
     def on_result(self, tag: str, args: tuple, result) -> None:
         """A finished task: a figure, the feasible frequencies or a run."""
+        self.completed += 1
         if tag.startswith("figure "):
             self.figures[tag.removeprefix("figure ")] = result
             self.say(tag)
@@ -316,7 +330,7 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     payload.  The runs and figures go to ``executor`` (default: :data:`~rss6_pin.analysis.executor.LOCAL`): the
     figures are drawn as soon as their runs are in (a run figure when both controllers of an experiment are;
     the sensitivity figure after the last sensitivity run), beside the remaining runs.  Each finished task is
-    noted on stderr with the time since the start.
+    noted on stderr with the tasks done out of those expected, the time since the start and an ETA.
     """
     from .report import write_outputs
 
@@ -324,7 +338,7 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     executor = executor or LOCAL
     design = Design.paper() if design is None else design
     folder = check_output_folder(out, JOB)
-    job = _Job(design, settings, lambda message: executor.note(f"[{time.perf_counter() - started:6.1f} s] {message}"))
+    job = _Job(design, settings, lambda message: executor.note(job.progress(time.perf_counter() - started, message)))
     job.start()
     with executor.pool("reproduction", unit="task") as pool:
         job.scheduler.run(pool, job.on_result)

@@ -100,6 +100,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.payload_kg is not None and args.payload_refused:
                 raise InvalidInputError("--payload", args.payload_kg, args.payload_refused)
             design = _load_design(args)
+            if args.compiles:
+                from .compilation import announce_compilation
+
+                announce_compilation()
             code = int(args.func(args, design) or EXIT_OK)
         sys.stdout.flush()  # here, so that a reader gone away is a BrokenPipeError caught below, not at exit
         return code

@@ -149,16 +149,18 @@ def new_command(
     summary: str,
     description: str | None = None,
     payload_refused: str | None = None,
+    compiles: bool = False,
 ) -> argparse.ArgumentParser:
     """Register subcommand ``name`` with a one-line ``summary`` for ``rss6 --help``.
 
-    ``payload_refused`` is the reason the command cannot use ``--payload`` (refused before any work), or None.
+    ``payload_refused`` is the reason the command cannot use ``--payload`` (refused before any work), or None;
+    ``compiles`` marks a job that runs the compiled kernels (its first run says that they compile).
     """
     parser = subparsers.add_parser(
         name, parents=[common], help=summary, description=description or summary,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.set_defaults(command_name=name, payload_refused=payload_refused)
+    parser.set_defaults(command_name=name, payload_refused=payload_refused, compiles=compiles)
     return parser
 
 

@@ -32,10 +32,13 @@ TWIST_UNITS = ("vx_rad_per_m", "vy_rad_per_m", "vz_rad_per_m", "wx_rad_per_rad",
 FORMATS = (".csv", ".parquet")
 
 
-def add_batch_arguments(parser: argparse.ArgumentParser, what: str) -> None:
-    """``--input FILE`` and ``--output FILE``: run the command over every row of a table of ``what``."""
+def add_batch_arguments(parser: argparse.ArgumentParser, what: str, inputs=None) -> None:
+    """``--input FILE`` and ``--output FILE``: run the command over every row of a table of ``what``.
+
+    ``inputs`` is the group ``--input`` joins (a required mutually exclusive group of the single form's option).
+    """
     batch = parser.add_argument_group("batch (a table in place of one pose)")
-    batch.add_argument("--input", type=_table_file, default=None, metavar="FILE",
+    (batch if inputs is None else inputs).add_argument("--input", type=_table_file, default=None, metavar="FILE",
                        help=f"CSV or Parquet table of {what}, units in the column names (see rss6_pin.cli.batch)")
     batch.add_argument("--output", type=_output_table, default=None, metavar="FILE",
                        help="CSV or Parquet table to write: the input's columns, the results, status and reason")

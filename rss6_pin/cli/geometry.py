@@ -12,7 +12,6 @@ import argparse
 import numpy as np
 
 from rss6_pin.design import Design
-from rss6_pin.errors import InvalidInputError
 from rss6_pin.kinematics.jacobian import jacobian, singularity_measures
 from rss6_pin.kinematics.position import closure_residual, forward_kinematics, gamma, home_pose, inverse_kinematics
 from rss6_pin.kinematics.rotations import rpy
@@ -62,7 +61,8 @@ def add_fk_command(subparsers: argparse._SubParsersAction, common: argparse.Argu
         "prints the pose and the closure residual |B_i - A_i| - l2 of every leg.",
         payload_refused=KINEMATIC,
     )
-    parser.add_argument(
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument(
         "--theta", nargs=6, type=finite_float, default=None, metavar=("T1", "T2", "T3", "T4", "T5", "T6"),
         help="motor angles θ_1..θ_6 [deg] (0 = input link horizontal, radially outward)",
     )
@@ -76,7 +76,7 @@ def add_fk_command(subparsers: argparse._SubParsersAction, common: argparse.Argu
         help="start orientation R = Rz(yaw) Ry(pitch) Rx(roll) [deg]",
     )
     add_branch_argument(parser)
-    add_batch_arguments(parser, "motor angles")
+    add_batch_arguments(parser, "motor angles", source)
     parser.set_defaults(func=_run_fk)
 
 
@@ -128,8 +128,6 @@ def _run_ik(args: argparse.Namespace, design: Design) -> int:
 def _run_fk(args: argparse.Namespace, design: Design) -> int:
     if args.input is not None:
         return run_batch(args, design, "fk")
-    if args.theta is None:
-        raise InvalidInputError("--theta", None, "give the six motor angles --theta T1 .. T6 [deg], or --input FILE")
     theta = np.radians(args.theta)
     guess = home_pose(design)
     if args.guess_offset is not None or args.guess_rpy is not None:

@@ -33,6 +33,7 @@ def add_model_error_command(subparsers: argparse._SubParsersAction, common: argp
         "controller (default 0..0.2 kg); --payload is refused here (it would be a payload the model knows).",
         payload_refused="is a payload the model knows; the model error is bounded over a payload range unknown to "
                         "the controller: use --payload-range LO HI",
+        compiles=True,
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR",
                         help="output folder (created if missing)")
@@ -60,6 +61,7 @@ def add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpar
         "report.html, PNG figures and runs/<case>_<trajectory>_<controller>_<plant>.npz.\n"
         "--design FILE.toml is the nominal machine the controllers know; --payload KG is a payload on it\n"
         "that the controllers do not know, and the cases' payloads (0, 0.2 kg) are added on top of it.",
+        compiles=True,
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true",
@@ -79,6 +81,7 @@ def add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.A
         "Writes DIR/histories.parquet, DIR/peaks.json, DIR/report.md, DIR/report.html and PNG figures.\n"
         "--design sets the manipulator; each case sets its own payload (--payload does not apply).",
         payload_refused="does not apply: each case sets its own payload (case I 0 kg, case II 0.2 kg); drop --payload",
+        compiles=True,
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true", help="41 samples per experiment, a short static search")

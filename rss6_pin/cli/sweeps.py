@@ -35,6 +35,7 @@ def add_workspace_command(subparsers: argparse._SubParsersAction, common: argpar
         "of J, Gosselin's global conditioning index and the static holding torque (exact model, on a\n"
         "coarser sub-grid).  Writes DIR/summary.json, DIR/points.parquet and PNG slices; finished chunks\n"
         "are kept in DIR/chunks, so rerunning the same command resumes.",
+        compiles=True,
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true", help="coarse grids (5 mm, 3°): a smoke run under 30 s")
@@ -60,6 +61,7 @@ def add_singularity_command(subparsers: argparse._SubParsersAction, common: argp
         "starts and the largest singularity-free ball of positions around home.  Writes\n"
         "DIR/summary.json and PNG maps; rerunning the same command resumes from DIR/chunks.",
         payload_refused="the singularities are kinematic and do not depend on the payload; drop --payload",
+        compiles=True,
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true", help="coarse maps and 12 starts: under 30 s")
@@ -78,6 +80,7 @@ def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: arg
         "peak holding torque.  Writes DIR/designs.parquet (designs that cannot be built or assembled\n"
         "are recorded with a status and a reason) and a Pareto plot with the paper's design marked.\n"
         "The config's [base] table (or --design) gives the fields that are not varied.",
+        compiles=True,
     )
     parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")

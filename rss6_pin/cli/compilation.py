@@ -1,0 +1,58 @@
+"""The first run's notice: say once, with an estimate, that the compiled kernels are being built.
+
+Numba compiles each ``@njit(cache=True)`` function on its first call and keeps it on disk: an index file
+``<module>.<function>-<line>.pyXY.nbi`` beside the module (in ``__pycache__``, or under ``NUMBA_CACHE_DIR``).
+A module's kernels count as built when an index of one of them is newer than the module's source (the stamp
+Numba itself compares).  When some are not, a job's command says so on stderr before its work starts; once
+they are built the notice no longer shows.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from pathlib import Path
+
+#: About what one kernel function costs to compile on the reference machine [s] (65 s for the 85 of a first
+#: ``rss6 reproduce``, measured).
+SECONDS_PER_KERNEL = 0.75
+
+_CACHED = re.compile(r"^@njit\([^)]*cache=True[^)]*\)\s*\ndef (\w+)", re.M)
+_PACKAGE = Path(__file__).resolve().parents[1]
+
+
+def kernel_modules() -> list[Path]:
+    """The source files of the compiled kernels (``kernels.py`` and ``*_kernels.py`` of every layer)."""
+    return sorted(p for p in _PACKAGE.rglob("*.py") if p.name == "kernels.py" or p.name.endswith("_kernels.py"))
+
+
+def uncached_kernels(modules: list[Path] | None = None) -> list[str]:
+    """``module.function`` of every cached kernel of the modules that have no valid index file on disk.
+
+    A module counts as built when one of its kernels has a fresh index: a kernel that no command calls never
+    gets one, and must not keep the notice showing.
+    """
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    missing = []
+    for module in kernel_modules() if modules is None else modules:
+        source_time = module.stat().st_mtime
+        place = Path(root) if root else module.parent / "__pycache__"
+        pattern = f"{module.stem}.*-*.{tag}.nbi"
+        indexes = (place.rglob(pattern) if root else place.glob(pattern)) if place.is_dir() else ()
+        if not any(p.stat().st_mtime >= source_time for p in indexes):
+            missing += [f"{module.stem}.{name}" for name in _CACHED.findall(module.read_text(encoding="utf-8"))]
+    return missing
+
+
+def announce_compilation() -> None:
+    """Print, on stderr, that the kernels compile on this first run and about how long it takes (if they do)."""
+    try:
+        missing = uncached_kernels()
+    except OSError:  # an unreadable cache only costs the notice
+        return
+    if missing:
+        seconds = max(5, round(SECONDS_PER_KERNEL * len(missing), -1 if len(missing) > 12 else 0))
+        print(f"rss6: compiling the kernels (first run, about {seconds:g} s; later runs load them from Numba's "
+              "cache)", file=sys.stderr, flush=True)
