@@ -397,3 +397,18 @@ def test_a_first_run_says_the_kernels_compile_once(tmp_path, monkeypatch):
     (tmp_path / "__pycache__" / f"demo_kernels.twice-4.py{sys.version_info.major}{sys.version_info.minor}.nbi"
      ).write_bytes(b"")
     assert compilation.uncached_kernels([module]) == []
+
+
+def test_view_workspace_draws_at_most_max_points(capsys, tmp_path):
+    import pandas as pd
+
+    rng = np.random.default_rng(3)
+    n = 50
+    pd.DataFrame({"x_m": rng.uniform(-0.05, 0.05, n), "y_m": rng.uniform(-0.05, 0.05, n), "z_m": 0.17,
+                  "roll_rad": 0.0, "pitch_rad": 0.0, "yaw_rad": 0.0, "reachable": True, "min_gamma_m2": 0.01,
+                  "condition": rng.uniform(1.0, 9.0, n)}).to_parquet(tmp_path / "points.parquet")
+    page = tmp_path / "cloud.html"
+    code, _, err = run(capsys, "view", "--workspace", str(tmp_path), "--max-points", "10", "--html", str(page))
+    assert code == 0, err
+    assert "drawing at most 10 points" in err
+    assert "50 reachable of 50 poses (10 of them drawn, at random)" in page.read_text()

@@ -18,8 +18,12 @@ from .arguments import (
     output_file,
     pose_from_args,
     positive_float,
+    positive_int,
     print_json,
 )
+
+#: The default bound of a workspace cloud's points (``--max-points``): a page of about 10 MB.
+MAX_POINTS = 200_000
 
 
 def add_view_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -52,6 +56,8 @@ def add_view_command(subparsers: argparse._SubParsersAction, common: argparse.Ar
                         help="replay a run of 'rss6 reproduce --out DIR' (DIR/runs/*.npz)")
     source.add_argument("--workspace", type=Path, metavar="DIR", default=None,
                         help="draw a sweep's DIR/points.parquet as a cloud coloured by condition number")
+    parser.add_argument("--max-points", type=positive_int, default=MAX_POINTS, metavar="N",
+                        help=f"with --workspace: draw at most N points, chosen at random (default {MAX_POINTS})")
     source.add_argument("--live", action="store_true", help="serve a live page with sliders (Ctrl-C stops it)")
     parser.add_argument("--name", default=None, metavar="RUN", help="with --run: which run (a file stem)")
     parser.add_argument("--fps", type=positive_float, default=None, metavar="N",
@@ -123,9 +129,15 @@ def _run_view(args: argparse.Namespace, design: Design) -> int:
         raise InvalidInputError("output", None, "give --html FILE.html and/or --png FILE.png (or --live)")
     from rss6_pin.viz.views import page_for_view
 
+    if args.workspace is not None:
+        print(f"{PROG}: reading {args.workspace / 'points.parquet'}; drawing at most {args.max_points} points",
+              file=sys.stderr, flush=True)
     view = page_for_view(design, label, theta_deg=args.theta, pose=None if args.theta else pose_from_args(
         args, design), check=args.check, trajectory=args.trajectory, run=args.run, run_name=args.name,
-        workspace=args.workspace, fps=args.fps, at_s=args.at_s)
+        workspace=args.workspace, fps=args.fps, at_s=args.at_s, max_points=args.max_points)
+    if args.workspace is not None:
+        print(f"{PROG}: writing the page{' and taking its screenshot' if args.png else ''}", file=sys.stderr,
+              flush=True)
     if not args.json:
         for line in view.report_lines:
             print(line)

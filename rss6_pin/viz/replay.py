@@ -241,21 +241,30 @@ def load_workspace(folder: str | os.PathLike):
     return table
 
 
-def workspace_scene(design: Design, table, design_label: str = "paper (Table I)") -> Scene:
-    """The reachable points of a sweep as a cloud coloured by log10(condition number), the machine at home."""
+def workspace_scene(design: Design, table, design_label: str = "paper (Table I)",
+                    max_points: int | None = None) -> Scene:
+    """The reachable points of a sweep as a cloud coloured by log10(condition number), the machine at home.
+
+    With ``max_points``, a larger cloud is thinned to that many points drawn at random (seed 0, in the table's
+    order), so that the page stays small enough for a browser; the caption says how many are drawn.
+    """
     from matplotlib import colormaps
 
     reachable = table[table["reachable"].astype(bool) & table["condition"].notna()]
     if len(reachable) == 0:
         raise InvalidInputError("workspace", f"{len(table)} points", "holds no reachable point to draw")
+    total = len(reachable)
+    if max_points is not None and total > max_points:
+        reachable = reachable.iloc[np.sort(np.random.default_rng(0).choice(total, max_points, replace=False))]
     points = reachable[["x_m", "y_m", "z_m"]].to_numpy(dtype=float)
     log_condition = np.log10(reachable["condition"].to_numpy(dtype=float))
     low, high = float(log_condition.min()), float(log_condition.max())
     rgb = colormaps["viridis"]((log_condition - low) / max(high - low, 1e-12))[:, :3]
     exact = ExactModel(design)
     home = build_scene(exact, exact.assemble(*home_pose(design)), design_label)
-    caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>{len(reachable)} reachable of {len(table)} "
-               "poses (positions only; several orientations may share one)"
+    drawn = "" if len(reachable) == total else f" ({len(reachable)} of them drawn, at random)"
+    caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>{total} reachable of {len(table)} "
+               f"poses{drawn} (positions only; several orientations may share one)"
                + color_bar(10**low, 10**high, "condition number of [J_v, J_ω / r_p] (log scale)", "viridis"))
     cloud = page.points_command(f"{page.ROOT}/workspace", points, rgb, size_m=0.006)
     return Scene(title=f"rss6 workspace — {design_label}", caption_html=caption, commands=[*home.commands, cloud],

@@ -29,8 +29,11 @@ class View:
 def page_for_view(design: Design, design_label: str, theta_deg=None, pose=None, check: bool = False,
                   trajectory: tuple[str, str] | None = None, run: str | os.PathLike | None = None,
                   run_name: str | None = None, workspace: str | os.PathLike | None = None,
-                  fps: float | None = None, at_s: float | None = None) -> View:
-    """Build the page of one ``rss6 view`` invocation (at most one of trajectory, run, workspace)."""
+                  fps: float | None = None, at_s: float | None = None, max_points: int | None = None) -> View:
+    """Build the page of one ``rss6 view`` invocation (at most one of trajectory, run, workspace).
+
+    ``max_points`` bounds the points of a workspace cloud (:func:`rss6_pin.viz.replay.workspace_scene`).
+    """
     from . import replay
 
     fps = replay.REPLAY_FPS if fps is None else float(fps)
@@ -42,7 +45,7 @@ def page_for_view(design: Design, design_label: str, theta_deg=None, pose=None, 
     if run is not None:
         return _replay_view(design, replay.load_run(run, run_name), design_label, fps, at_s, default_fraction=0.5)
     if workspace is not None:
-        scene = replay.workspace_scene(design, replay.load_workspace(workspace), design_label)
+        scene = replay.workspace_scene(design, replay.load_workspace(workspace), design_label, max_points)
         return View(scene.html(), (), None)
     if at_s is not None:
         raise InvalidInputError("--at", at_s, "applies to a replay (--trajectory or --run) only")
