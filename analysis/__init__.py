@@ -1,8 +1,10 @@
 """The jobs of the workbench on the 6-RSS manipulator, installed as ``rss6_pin.analysis``.
 
 Every job is ``run_<job>(out, design, settings, executor=None) -> <Job>Summary``: it writes a folder and returns
-a frozen record of the files it wrote and its headline numbers; each settings record has its ``FULL`` and
-``QUICK`` presets.
+a frozen record of the files it wrote and its headline numbers (its strict JSON form is
+:func:`rss6_pin.records.as_dict`); each settings record has its ``FULL`` and ``QUICK`` presets.  The folder is
+owned by its job (:mod:`rss6_pin.files`): a job writes only into an empty folder or one it wrote, replaces only
+the files of its own previous set, and refuses a folder another job owns, naming it.
 
 - :mod:`~rss6_pin.analysis.executor`: the one executor (in this process, a local process pool or Dask) with
   progress and a clean stop on SIGINT and SIGTERM, serving every job below;

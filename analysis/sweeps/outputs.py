@@ -4,7 +4,8 @@ Tables go through pyarrow (one row group per chunk, so a grid of millions of poi
 as one table) to a temporary sibling that is renamed when complete.  Figures are rendered by the
 reports' back-end (:mod:`rss6_pin.analysis.figures`, 150 dpi) and written atomically, lengths in mm
 and angles in degrees.  Each file is replaced on its own (not as a :func:`rss6_pin.files.write_file_set`): a
-sweep's folder also keeps its chunks, which a file set would replace.
+sweep's folder also keeps its chunks while it runs.  The sweep claims its folder before its first chunk and
+records its set last (:func:`rss6_pin.files.claim_output_folder`, :func:`rss6_pin.files.record_output_set`).
 """
 
 from __future__ import annotations

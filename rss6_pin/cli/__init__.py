@@ -6,6 +6,8 @@ Commands, by family (one module each)::
     rss6 ik        [pose] [--json]      motor angles θ_i and reachability Γ_i of a pose
     rss6 fk        --theta T1 .. T6     platform pose from motor angles (Newton, closure residual)
     rss6 jacobian  [pose] [--json]      J of Eq. (11), det J_q, det J_x, condition number
+    rss6 ik | fk | jacobian --input FILE --output FILE
+                                        the same over every row of a CSV or Parquet table (rss6_pin.cli.batch)
 
     the machine drawn or exported (rss6_pin.cli.view)
     rss6 view      --html FILE | --png FILE [--check | --trajectory | --run | --workspace | --live]
@@ -26,7 +28,8 @@ Commands, by family (one module each)::
 where ``[pose]`` is ``--position X Y Z`` (world frame, mm) or ``--offset DX DY DZ`` (from home, mm),
 and ``--rpy ROLL PITCH YAW`` or ``--zyz PHI THETA PSI`` (degrees).  Every command takes
 ``--design FILE.toml`` (a file written by :meth:`rss6_pin.Design.to_toml`), ``--payload KG`` and
-``--json`` (JSON results where a command has them, and errors as one JSON object on stderr); the jobs that
+``--json`` (one JSON object on stdout, the command's summary record with the files it wrote, and nothing
+else; errors as one JSON object on stderr); the jobs that
 run tasks in parallel (model-error, reproduce and the sweeps) take ``--workers N`` and ``--scheduler ADDRESS``
 (:func:`rss6_pin.cli.arguments.add_executor_arguments`).
 

@@ -121,7 +121,8 @@ def common_options() -> argparse.ArgumentParser:
     )
     common.add_argument(
         "--json", action="store_true",
-        help="machine-readable output: JSON results on stdout (SI units, plus degrees) and errors as one JSON "
+        help="machine-readable output: one JSON object on stdout, the command's summary record (SI units named "
+             "in the keys, plus degrees; the files written) and nothing else; errors as one JSON "
              'object on stderr ({"error", "field", "value", "rule", "message"})',
     )
     return common
