@@ -155,3 +155,13 @@ def test_a_sweep_rerun_keeps_a_users_file_and_resumes(tmp_path):
     assert (out / "notes.txt").read_text() == "mine"
     assert output_owner(out) == ("singularity", tuple(sorted((*first.files, "chunks"))))
     assert again.record["maps"] == first.record["maps"]
+
+
+def test_each_job_names_itself_as_its_command():
+    from rss6_pin.analysis.loads import job as loads
+    from rss6_pin.analysis.model_error import job as model_error
+    from rss6_pin.analysis.reproduction import job as reproduction
+    from rss6_pin.analysis.sweeps import design, singularity, workspace
+
+    names = {m.JOB for m in (loads, model_error, reproduction, design, singularity, workspace)}
+    assert names == set(JOBS)

@@ -81,6 +81,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def port_number(text: str) -> int:
+    """A TCP port, 0 (any free port) to 65535."""
+    value = nonnegative_int(text)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port; it must be an integer from 0 to 65535")
+    return value
+
+
 def toml_file(text: str) -> Path:
     """An existing file (the design TOML; its content is checked when it is loaded)."""
     path = Path(text)
@@ -235,6 +243,16 @@ def pose_from_args(args: argparse.Namespace, design: Design) -> tuple[np.ndarray
     else:
         position = home
     return position, rotation_from_args(args)
+
+
+def guess_from_args(args: argparse.Namespace, design: Design) -> tuple[list, list]:
+    """FK's start pose from ``--guess-offset`` and ``--guess-rpy`` (default: home), as lists (:func:`reference`)."""
+    home, rotation = home_pose(design)
+    if args.guess_offset is not None or args.guess_rpy is not None:
+        offset = np.asarray(args.guess_offset if args.guess_offset is not None else (0.0, 0.0, 0.0))
+        angles = np.radians(args.guess_rpy if args.guess_rpy is not None else (0.0, 0.0, 0.0))
+        home, rotation = home + offset * MM, rpy(*angles)
+    return reference(home, rotation)
 
 
 def pose_json(design: Design, position: np.ndarray, rotation: np.ndarray) -> dict:

@@ -21,7 +21,7 @@ from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError, Rss6Error, UnreachablePoseError
 from rss6_pin.files import write_bytes_atomic
 
-from .arguments import EXIT_OK, LEGS, MM, output_file, print_json, reference
+from .arguments import EXIT_OK, LEGS, MM, guess_from_args, output_file, print_json, reference
 
 #: The columns of a pose and of the six motor angles.
 POSE_COLUMNS = ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg")
@@ -130,11 +130,11 @@ def _ik_row(design: Design, args: argparse.Namespace, values: np.ndarray) -> dic
 
 
 def _fk_row(design: Design, args: argparse.Namespace, values: np.ndarray) -> dict:
-    from rss6_pin.kinematics.position import closure_residual, forward_kinematics, home_pose
+    from rss6_pin.kinematics.position import closure_residual, forward_kinematics
     from rss6_pin.kinematics.rotations import rpy_from_matrix
 
     theta = np.radians(values)
-    position, rotation = forward_kinematics(design, *reference(theta), guess=reference(*home_pose(design)),
+    position, rotation = forward_kinematics(design, *reference(theta), guess=guess_from_args(args, design),
                                             branch=args.branch, engine="numpy")
     residual = closure_residual(design, *reference(theta, position, rotation))
     pose = np.concatenate([position / MM, np.degrees(rpy_from_matrix(rotation))])

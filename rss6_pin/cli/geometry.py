@@ -13,8 +13,7 @@ import numpy as np
 
 from rss6_pin.design import Design
 from rss6_pin.kinematics.jacobian import jacobian, singularity_measures
-from rss6_pin.kinematics.position import closure_residual, forward_kinematics, gamma, home_pose, inverse_kinematics
-from rss6_pin.kinematics.rotations import rpy
+from rss6_pin.kinematics.position import closure_residual, forward_kinematics, gamma, inverse_kinematics
 from rss6_pin.tables import console_table
 
 from .arguments import (
@@ -26,6 +25,7 @@ from .arguments import (
     design_json,
     design_line,
     finite_float,
+    guess_from_args,
     new_command,
     num,
     pose_from_args,
@@ -129,13 +129,7 @@ def _run_fk(args: argparse.Namespace, design: Design) -> int:
     if args.input is not None:
         return run_batch(args, design, "fk")
     theta = np.radians(args.theta)
-    guess = home_pose(design)
-    if args.guess_offset is not None or args.guess_rpy is not None:
-        home, _ = home_pose(design)
-        offset = np.asarray(args.guess_offset if args.guess_offset is not None else (0.0, 0.0, 0.0))
-        angles = np.radians(args.guess_rpy if args.guess_rpy is not None else (0.0, 0.0, 0.0))
-        guess = (home + offset * MM, rpy(*angles))
-    position, rotation = forward_kinematics(design, *reference(theta), guess=reference(*guess),
+    position, rotation = forward_kinematics(design, *reference(theta), guess=guess_from_args(args, design),
                                             branch=args.branch, engine="numpy")
     residual = closure_residual(design, *reference(theta, position, rotation))
     worst = float(np.max(np.abs(residual)))

@@ -16,6 +16,7 @@ from .arguments import (
     new_command,
     nonnegative_float,
     output_file,
+    port_number,
     pose_from_args,
     positive_float,
     positive_int,
@@ -66,7 +67,7 @@ def add_view_command(subparsers: argparse._SubParsersAction, common: argparse.Ar
     live.add_argument("--sliders", choices=("motors", "pose"), default="motors",
                       help="sliders for the six motor angles (FK) or the six pose coordinates (IK)")
     live.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
-    live.add_argument("--port", type=int, default=None, help="port (default 7010; 0 picks a free one)")
+    live.add_argument("--port", type=port_number, default=None, help="port (default 7010; 0 picks a free one)")
     live.add_argument("--duration", dest="duration_s", type=positive_float, default=None, metavar="SECONDS",
                       help="stop serving after this time (default: until Ctrl-C)")
     parser.set_defaults(func=_run_view)
