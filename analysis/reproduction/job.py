@@ -340,7 +340,7 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     folder = check_output_folder(out, JOB)
     job = _Job(design, settings, lambda message: executor.note(job.progress(time.perf_counter() - started, message)))
     job.start()
-    with executor.pool("reproduction", unit="task") as pool:
+    with executor.pool("reproduction", unit="task", total=job.expected) as pool:
         job.scheduler.run(pool, job.on_result)
     context = dict(settings=settings, design=design, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
                    fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
