@@ -412,3 +412,15 @@ def test_view_workspace_draws_at_most_max_points(capsys, tmp_path):
     assert code == 0, err
     assert "drawing at most 10 points" in err
     assert "50 reachable of 50 poses (10 of them drawn, at random)" in page.read_text()
+
+
+def test_a_refused_folder_is_all_a_first_run_prints(capsys, monkeypatch):
+    from rss6_pin.cli import compilation
+
+    monkeypatch.setattr(compilation, "uncached_kernels", lambda modules=None: ["kernels.ik_kernel"])
+    code = main(["model-error", "--quick", "--out", "/proc/rss6-nope/out", "--json"])
+    record = json.loads(capsys.readouterr().err)
+    assert code == 1 and record["error"] == "OutputError"
+    monkeypatch.setattr(compilation, "announce_compilation", lambda: print("notice", file=sys.stderr))
+    code = main(["model-error", "--quick", "--seed", "1", "--out", "/proc/rss6-nope/out"])
+    assert code == 1 and "notice" not in capsys.readouterr().err

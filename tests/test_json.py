@@ -140,3 +140,13 @@ def test_errors_stay_json_on_stderr_with_nothing_on_stdout(capsys):
     assert main(["singularity", "--seed", "-1", "--out", "x", "--json"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and strict(err)["rule"].startswith("argument --seed")
+
+
+def test_a_first_run_says_once_that_the_kernels_compile(tmp_path, capsys, tiny_jobs, monkeypatch):
+    from rss6_pin.cli import compilation
+
+    monkeypatch.setattr(compilation, "uncached_kernels", lambda modules=None: ["kernels.ik_kernel"] * 40)
+    assert main([*_argv("reproduce", tmp_path), "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert strict(out)["command"] == "reproduce"
+    assert err.count("rss6: compiling the kernels (first run, about 30 s") == 1

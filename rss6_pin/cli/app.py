@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterator, Sequence
 
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError, OutputError, Rss6Error
+from rss6_pin.files import check_output_folder
 
 from .arguments import EXIT_ERROR, EXIT_IO_ERROR, EXIT_OK, PROG, Parser, UsageError, common_options
 from .geometry import add_fk_command, add_ik_command, add_jacobian_command
@@ -100,9 +101,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.payload_kg is not None and args.payload_refused:
                 raise InvalidInputError("--payload", args.payload_kg, args.payload_refused)
             design = _load_design(args)
-            if args.compiles:
+            if args.compiles:  # a job: its folder is checked first, so that a refusal is all it prints
                 from .compilation import announce_compilation
 
+                check_output_folder(args.out, args.command_name)
                 announce_compilation()
             code = int(args.func(args, design) or EXIT_OK)
         sys.stdout.flush()  # here, so that a reader gone away is a BrokenPipeError caught below, not at exit
