@@ -31,6 +31,7 @@ import numpy as np
 from rss6_pin.analysis.executor import LOCAL, Executor
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import write_bytes_atomic, write_json_atomic
+from rss6_pin.records import to_json
 
 logger = logging.getLogger(__name__)
 
@@ -112,7 +113,7 @@ def _read_chunk(path: Path) -> dict[str, np.ndarray]:
 
 def _check_fingerprint(directory: Path, fingerprint: dict) -> None:
     path = directory / "fingerprint.json"
-    wanted = json.loads(json.dumps(fingerprint))
+    wanted = json.loads(to_json(fingerprint))  # the form write_json_atomic stores
     if path.exists():
         stored = json.loads(path.read_text())
         if stored != wanted:

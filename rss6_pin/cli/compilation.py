@@ -3,8 +3,8 @@
 Numba compiles each ``@njit(cache=True)`` function on its first call and keeps it on disk: an index file
 ``<module>.<function>-<line>.pyXY.nbi`` beside the module (in ``__pycache__``, or under ``NUMBA_CACHE_DIR``).
 A module's kernels count as built when an index of one of them is newer than the module's source (the stamp
-Numba itself compares).  When some are not, a job's command says so on stderr before its work starts; once
-they are built the notice no longer shows.
+Numba itself compares).  When some are not, a job's command says so on stderr before its work starts; a run
+whose kernels are all built says nothing.
 """
 
 from __future__ import annotations
