@@ -424,3 +424,14 @@ def test_a_refused_folder_is_all_a_first_run_prints(capsys, monkeypatch):
     monkeypatch.setattr(compilation, "announce_compilation", lambda: print("notice", file=sys.stderr))
     code = main(["model-error", "--quick", "--seed", "1", "--out", "/proc/rss6-nope/out"])
     assert code == 1 and "notice" not in capsys.readouterr().err
+
+
+def test_a_broken_pipe_that_is_not_stdouts_is_an_error(capsys, monkeypatch):
+    from rss6_pin.cli import geometry
+
+    def broken(args, design):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(geometry, "_run_ik", broken)
+    code, _, err = run(capsys, "ik")
+    assert code == 1 and err == "rss6: error: [Errno 32] Broken pipe\n"

@@ -24,6 +24,7 @@ import dataclasses
 import json
 import os
 import re
+import select
 import sys
 from collections.abc import Callable, Iterator, Sequence
 
@@ -109,17 +110,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = int(args.func(args, design) or EXIT_OK)
         sys.stdout.flush()  # here, so that a reader gone away is a BrokenPipeError caught below, not at exit
         return code
-    except BrokenPipeError:
-        return _quiet_broken_pipe()
+    except BrokenPipeError as exc:
+        return _quiet_broken_pipe() if _stdout_gone() else _file_error(exc, as_json)
     except OutputError as exc:
         return _fail(str(exc), EXIT_IO_ERROR, exc.to_dict(), as_json)
     except Rss6Error as exc:
         return _fail(str(exc), EXIT_ERROR, exc.to_dict(), as_json)
     except OSError as exc:
-        message = f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc)
-        record = {"error": type(exc).__name__, "field": "file", "value": str(exc.filename), "rule": "must be "
-                  "readable and writable"}
-        return _fail(message, EXIT_IO_ERROR, record, as_json)
+        return _file_error(exc, as_json)
     except KeyboardInterrupt:
         return _fail("interrupted", 130, {"error": "KeyboardInterrupt", "field": "", "value": None, "rule": ""},
                      as_json)
@@ -134,6 +132,23 @@ def _json_only(args: argparse.Namespace) -> Iterator[None]:
         return
     with contextlib.redirect_stdout(sys.stderr):
         yield
+
+
+def _file_error(exc: OSError, as_json: bool) -> int:
+    message = f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc)
+    record = {"error": type(exc).__name__, "field": "file", "value": str(exc.filename), "rule": "must be "
+              "readable and writable"}
+    return _fail(message, EXIT_IO_ERROR, record, as_json)
+
+
+def _stdout_gone() -> bool:
+    """Whether the broken pipe is stdout's: its reader has closed it (a pipe with an error or hang-up pending)."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & (select.POLLERR | select.POLLHUP) for _, events in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # not a file descriptor, or no poll on this system
+        return False
 
 
 def _quiet_broken_pipe() -> int:
