@@ -29,7 +29,7 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -44,17 +44,20 @@ from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loa
 from rss6_pin.dynamics.motor import DEFAULT_TORQUE_LIMIT_NM
 from rss6_pin.engines import kernels
 from rss6_pin.errors import InvalidInputError, Rss6Error
-from rss6_pin.files import write_json_atomic
+from rss6_pin.files import claim_output_folder, record_output_set, write_json_atomic
 from rss6_pin.kinematics import boundary
 from rss6_pin.kinematics.jacobian import condition_numbers
 from rss6_pin.kinematics.limits import JointLimits, LimitMargins, limit_margins
 from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy
+from rss6_pin.records import NOT_IN_JSON
 
 from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, run_sweep
 from .grid import Grid
 from .mesh import boundary_mesh, write_mesh
 
+#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+JOB = "workspace"
 #: Memory a grid point costs while a sweep runs [bytes]: its result (min Γ, κ, flag: 17 bytes) kept for
 #: the summary and figures, plus its share of the Parquet columns being written (9 columns).
 BYTES_PER_POINT = 96
@@ -676,7 +679,7 @@ class WorkspaceSummary:
     orientation_volume_rad3: float
     orientation_gci: float | None
     dexterous_volume_m3: float
-    record: dict
+    record: dict = field(metadata=NOT_IN_JSON)
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays
@@ -747,8 +750,7 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     from .outputs import write_index, write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
 
     design = design or Design.paper()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = claim_output_folder(out, JOB)
     started = time.perf_counter()
     found = workspace(design, settings, executor, out)
     position, orientation, dexterous = found.position, found.orientation, found.dexterous
@@ -763,7 +765,9 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     write_index(out, "Workspace of the 6-RSS design", summary, summary["figures"], design)
     if not settings.keep_chunks:
         shutil.rmtree(out / "chunks", ignore_errors=True)
+    files = ("summary.json", "points.parquet", *MESH_FILES, *summary["figures"], "index.html", "scene.html")
+    record_output_set(out, JOB, (*files, "chunks"))
     return WorkspaceSummary(
-        out, ("summary.json", "points.parquet", *MESH_FILES, *summary["figures"], "index.html", "scene.html"),
+        out, files,
         position["summary"]["volume_m3"], position["summary"]["gci"], orientation["summary"]["volume_rad3"],
         orientation["summary"]["gci"], dexterous["summary"]["volume_m3"], summary)

@@ -8,13 +8,15 @@ beside the radians, each key naming its unit.
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from rss6_pin.design import Design
+from rss6_pin.errors import OutputError
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy, rpy_from_matrix, zyz
 from rss6_pin.tables import console_table
@@ -60,6 +62,33 @@ def positive_float(text: str) -> float:
     return value
 
 
+def nonnegative_int(text: str) -> int:
+    """An integer >= 0 (a seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative; it must be an integer >= 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (a count)."""
+    value = nonnegative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= 1")
+    return value
+
+
+def port_number(text: str) -> int:
+    """A TCP port, 0 (any free port) to 65535."""
+    value = nonnegative_int(text)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port; it must be an integer from 0 to 65535")
+    return value
+
+
 def toml_file(text: str) -> Path:
     """An existing file (the design TOML; its content is checked when it is loaded)."""
     path = Path(text)
@@ -69,13 +98,20 @@ def toml_file(text: str) -> Path:
 
 
 def output_file(text: str) -> Path:
-    """A file path whose directory exists (the file itself is created or replaced)."""
+    """A file path whose directory exists and that is not a file of a job's output set (created or replaced)."""
+    from rss6_pin.files import check_output_file
+
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a directory, not a file name")
     if not path.resolve().parent.is_dir():
         raise argparse.ArgumentTypeError(f"the directory of {text!r} does not exist")
-    return path
+    if not os.access(path.resolve().parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"{text!r} cannot be written (permission denied)")
+    try:
+        return check_output_file(path)
+    except OutputError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} {exc.rule}") from None
 
 
 # ----------------------------------------------------------------------------- parser
@@ -93,7 +129,8 @@ def common_options() -> argparse.ArgumentParser:
     )
     common.add_argument(
         "--json", action="store_true",
-        help="machine-readable output: JSON results on stdout (SI units, plus degrees) and errors as one JSON "
+        help="machine-readable output: one JSON object on stdout, the command's summary record (SI units named "
+             "in the keys, plus degrees; the files written) and nothing else; errors as one JSON "
              'object on stderr ({"error", "field", "value", "rule", "message"})',
     )
     return common
@@ -120,12 +157,20 @@ def new_command(
     name: str,
     summary: str,
     description: str | None = None,
+    payload_refused: str | None = None,
+    compiles: bool = False,
 ) -> argparse.ArgumentParser:
-    """Register subcommand ``name`` with a one-line ``summary`` for ``rss6 --help``."""
-    return subparsers.add_parser(
+    """Register subcommand ``name`` with a one-line ``summary`` for ``rss6 --help``.
+
+    ``payload_refused`` is the reason the command cannot use ``--payload`` (refused before any work), or None;
+    ``compiles`` marks a job that runs the compiled kernels (its first run says that they compile).
+    """
+    parser = subparsers.add_parser(
         name, parents=[common], help=summary, description=description or summary,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.set_defaults(command_name=name, payload_refused=payload_refused, compiles=compiles)
+    return parser
 
 
 def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
@@ -159,7 +204,8 @@ def add_branch_argument(parser: argparse.ArgumentParser) -> None:
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     """``--workers N`` and ``--scheduler ADDRESS``: where a job's tasks run (:func:`executor_from_args`)."""
-    parser.add_argument("--workers", type=int, default=None, metavar="N", help="local processes (default: all cores)")
+    parser.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                        help="local processes (default: all cores)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="run the tasks on a Dask distributed scheduler (tcp://host:8786) instead")
 
@@ -172,6 +218,15 @@ def executor_from_args(args: argparse.Namespace):
 
 
 # ----------------------------------------------------------------------------- poses
+def reference(*arrays: np.ndarray) -> tuple[list, ...]:
+    """``arrays`` as nested lists: plain sequences take the kinematics' NumPy checks, which need no Numba.
+
+    With ``engine="numpy"`` this keeps a single-pose command from importing Numba (about 1.5 s) for
+    microseconds of work.
+    """
+    return tuple(np.asarray(a).tolist() for a in arrays)
+
+
 def rotation_from_args(args: argparse.Namespace) -> np.ndarray:
     if getattr(args, "zyz", None) is not None:
         return zyz(*np.radians(args.zyz))
@@ -188,6 +243,16 @@ def pose_from_args(args: argparse.Namespace, design: Design) -> tuple[np.ndarray
     else:
         position = home
     return position, rotation_from_args(args)
+
+
+def guess_from_args(args: argparse.Namespace, design: Design) -> tuple[list, list]:
+    """FK's start pose from ``--guess-offset`` and ``--guess-rpy`` (default: home), as lists (:func:`reference`)."""
+    home, rotation = home_pose(design)
+    if args.guess_offset is not None or args.guess_rpy is not None:
+        offset = np.asarray(args.guess_offset if args.guess_offset is not None else (0.0, 0.0, 0.0))
+        angles = np.radians(args.guess_rpy if args.guess_rpy is not None else (0.0, 0.0, 0.0))
+        home, rotation = home + offset * MM, rpy(*angles)
+    return reference(home, rotation)
 
 
 def pose_json(design: Design, position: np.ndarray, rotation: np.ndarray) -> dict:
@@ -209,13 +274,15 @@ def design_json(args: argparse.Namespace, design: Design) -> dict:
     }
 
 
-def print_json(obj: dict) -> None:
-    print(json.dumps(obj, indent=2, allow_nan=False))
+def print_json(args: argparse.Namespace, obj: object) -> None:
+    """Print ``obj`` (a dict or a record) as the command's one strict JSON object, on the real stdout.
 
+    While a command runs with ``--json``, :func:`rss6_pin.cli.app.main` sends everything else printed to
+    stdout to stderr; ``args.json_out`` is the stdout the JSON goes to.
+    """
+    from rss6_pin.records import as_dict, to_json
 
-def json_number(value: float) -> float | None:
-    """JSON has no inf/NaN: such a value is written as null."""
-    return float(value) if math.isfinite(value) else None
+    print(to_json({"command": args.command_name, **as_dict(obj)}), file=getattr(args, "json_out", sys.stdout))
 
 
 # ----------------------------------------------------------------------------- text output

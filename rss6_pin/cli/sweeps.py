@@ -19,7 +19,10 @@ from .arguments import (
     finite_float,
     new_command,
     nonnegative_float,
+    nonnegative_int,
     positive_float,
+    positive_int,
+    print_json,
     toml_file,
 )
 
@@ -33,6 +36,7 @@ def add_workspace_command(subparsers: argparse._SubParsersAction, common: argpar
         "of J, Gosselin's global conditioning index and the static holding torque (exact model, on a\n"
         "coarser sub-grid).  Writes DIR/summary.json, DIR/points.parquet and PNG slices; finished chunks\n"
         "are kept in DIR/chunks, so rerunning the same command resumes.",
+        compiles=True,
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true", help="coarse grids (5 mm, 3°): a smoke run under 30 s")
@@ -61,11 +65,14 @@ def add_singularity_command(subparsers: argparse._SubParsersAction, common: argp
         "slices; find the nearest type II singularity to home by constrained optimisation from many\n"
         "starts and the largest singularity-free ball of positions around home.  Writes\n"
         "DIR/summary.json and PNG maps; rerunning the same command resumes from DIR/chunks.",
+        payload_refused="the singularities are kinematic and do not depend on the payload; drop --payload",
+        compiles=True,
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true", help="coarse maps and 12 starts: under 30 s")
-    parser.add_argument("--starts", type=int, default=None, metavar="N", help="starts per search (default 48)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
+    parser.add_argument("--starts", type=positive_int, default=None, metavar="N",
+                        help="starts per search (default 48)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the starts (default 0)")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_singularity)
 
@@ -78,6 +85,7 @@ def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: arg
         "peak holding torque.  Writes DIR/designs.parquet (designs that cannot be built or assembled\n"
         "are recorded with a status and a reason) and a Pareto plot with the paper's design marked.\n"
         "The config's [base] table (or --design) gives the fields that are not varied.",
+        compiles=True,
     )
     parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR",
@@ -103,6 +111,9 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
     if args.no_limits:
         settings = dataclasses.replace(settings, limits=None)
     summary = ws.run_workspace(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
     rows = []
     for name, volume, shown, gci in (
             ("position_workspace", summary.position_volume_m3 * 1e9, "mm³", summary.position_gci),
@@ -130,6 +141,9 @@ def _run_singularity(args: argparse.Namespace, design: Design) -> int:
     settings = ss.QUICK if args.quick else ss.FULL
     settings = dataclasses.replace(settings, seed=args.seed, **({} if args.starts is None else {"starts": args.starts}))
     summary = ss.run_singularity(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
     if summary.nearest_type_ii_distance_m is None:
         print(f"no type II singularity found from {summary.starts} starts")
     else:
@@ -153,6 +167,9 @@ def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
         print(f"wrote design {args.export} of {args.config} to {args.out} (use it with --design {args.out})")
         return EXIT_OK
     summary = ds.run_design_sweep(args.out, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
     print(f"{summary.designs} designs, {summary.ok} ok, {summary.designs - summary.ok} failed (see status and reason)")
     record = json.loads((args.out / "summary.json").read_text())
     if record["constraints"]:

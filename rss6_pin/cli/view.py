@@ -16,9 +16,15 @@ from .arguments import (
     new_command,
     nonnegative_float,
     output_file,
+    port_number,
     pose_from_args,
     positive_float,
+    positive_int,
+    print_json,
 )
+
+#: The default bound of a workspace cloud's points (``--max-points``): a page of about 10 MB.
+MAX_POINTS = 200_000
 
 
 def add_view_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -51,6 +57,8 @@ def add_view_command(subparsers: argparse._SubParsersAction, common: argparse.Ar
                         help="replay a run of 'rss6 reproduce --out DIR' (DIR/runs/*.npz)")
     source.add_argument("--workspace", type=Path, metavar="DIR", default=None,
                         help="draw a sweep's DIR/points.parquet as a cloud coloured by condition number")
+    parser.add_argument("--max-points", type=positive_int, default=MAX_POINTS, metavar="N",
+                        help=f"with --workspace: draw at most N points, chosen at random (default {MAX_POINTS})")
     source.add_argument("--live", action="store_true", help="serve a live page with sliders (Ctrl-C stops it)")
     parser.add_argument("--name", default=None, metavar="RUN", help="with --run: which run (a file stem)")
     parser.add_argument("--fps", type=positive_float, default=None, metavar="N",
@@ -59,7 +67,7 @@ def add_view_command(subparsers: argparse._SubParsersAction, common: argparse.Ar
     live.add_argument("--sliders", choices=("motors", "pose"), default="motors",
                       help="sliders for the six motor angles (FK) or the six pose coordinates (IK)")
     live.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
-    live.add_argument("--port", type=int, default=None, help="port (default 7010; 0 picks a free one)")
+    live.add_argument("--port", type=port_number, default=None, help="port (default 7010; 0 picks a free one)")
     live.add_argument("--duration", dest="duration_s", type=positive_float, default=None, metavar="SECONDS",
                       help="stop serving after this time (default: until Ctrl-C)")
     parser.set_defaults(func=_run_view)
@@ -109,26 +117,43 @@ def _run_view(args: argparse.Namespace, design: Design) -> int:
     if args.live:
         from rss6_pin.viz.live import serve
 
-        serve(design, args.sliders, args.host, args.port, label, args.duration_s,
-              announce=lambda url: print(f"live view at {url} ({args.sliders} sliders); Ctrl-C stops it", flush=True))
+        def announce(url: str) -> None:
+            if args.json:
+                print_json(args, {"url": url, "sliders": args.sliders})
+                args.json_out.flush()
+            else:
+                print(f"live view at {url} ({args.sliders} sliders); Ctrl-C stops it", flush=True)
+
+        serve(design, args.sliders, args.host, args.port, label, args.duration_s, announce=announce)
         return EXIT_OK
     if args.html is None and args.png is None:
         raise InvalidInputError("output", None, "give --html FILE.html and/or --png FILE.png (or --live)")
     from rss6_pin.viz.views import page_for_view
 
+    if args.workspace is not None:
+        print(f"{PROG}: reading {args.workspace / 'points.parquet'}; drawing at most {args.max_points} points",
+              file=sys.stderr, flush=True)
     view = page_for_view(design, label, theta_deg=args.theta, pose=None if args.theta else pose_from_args(
         args, design), check=args.check, trajectory=args.trajectory, run=args.run, run_name=args.name,
-        workspace=args.workspace, fps=args.fps, at_s=args.at_s)
-    for line in view.report_lines:
-        print(line)
+        workspace=args.workspace, fps=args.fps, at_s=args.at_s, max_points=args.max_points)
+    if args.workspace is not None:
+        print(f"{PROG}: writing the page{' and taking its screenshot' if args.png else ''}", file=sys.stderr,
+              flush=True)
+    if not args.json:
+        for line in view.report_lines:
+            print(line)
     from rss6_pin.viz.export import export_page
 
     exported = export_page(view.html, args.html, args.png, at_s=view.at_s)
     for error in exported.console_errors:
         print(f"{PROG}: warning: page console: {error}", file=sys.stderr)
-    for path in (exported.html_path, exported.png_path):
-        if path is not None:
-            print(f"wrote {path}")
+    written = [str(p) for p in (exported.html_path, exported.png_path) if p is not None]
+    if args.json:
+        print_json(args, {"files": written, "report_lines": list(view.report_lines),
+                          "console_errors": list(exported.console_errors)})
+        return EXIT_OK
+    for path in written:
+        print(f"wrote {path}")
     return EXIT_OK
 
 
@@ -137,10 +162,16 @@ def _run_urdf(args: argparse.Namespace, design: Design) -> int:
 
     if args.out is None:
         text = urdf.urdf_string(design)
-        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        if args.json:
+            print_json(args, {"urdf": text})
+        else:
+            sys.stdout.write(text if text.endswith("\n") else text + "\n")
         return EXIT_OK
     path = urdf.write_urdf(design, args.out)
-    print(f"wrote {path}")
+    if args.json:
+        print_json(args, {"files": [str(path)]})
+    else:
+        print(f"wrote {path}")
     return EXIT_OK
 
 
@@ -148,5 +179,8 @@ def _run_export_mjcf(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.dynamics.mjcf import write_mjcf  # lazy: only this command needs the MJCF writer
 
     path = write_mjcf(design, args.out, timestep_s=args.timestep * 1e-3, integrator=args.integrator)
-    print(f"wrote {path}")
+    if args.json:
+        print_json(args, {"files": [str(path)], "timestep_s": args.timestep * 1e-3, "integrator": args.integrator})
+    else:
+        print(f"wrote {path}")
     return EXIT_OK
