@@ -1,9 +1,12 @@
 """Cold-start compile time of the Numba kernels, measured in a fresh process with an empty on-disk cache.
 
 ``@njit(cache=True)`` compiles each kernel on its first call and writes the machine code to the cache; later
-processes load it.  This runs the first call of each public kernel function in two fresh processes that share one
-empty cache directory (``NUMBA_CACHE_DIR``): the first process compiles, the second loads.  A kernel that an
-earlier one calls is compiled with it, so each figure is what that first call adds.
+processes load it.  This runs, in two fresh processes that share one empty cache directory
+(``NUMBA_CACHE_DIR``), the first calls that ``rss6 reproduce`` makes, stage by stage in the order it meets them
+(the joint references, the exact model, one plant step, one SMC period, the compiled closed loop), then the
+remaining public kernels of the library; the first process compiles, the second loads.  A kernel that an earlier
+stage called is compiled with that stage, so each figure is what its stage adds.  The figures of the stages
+marked in :data:`REPRODUCE` add up to the cold compile of everything the reproduction needs.
 """
 
 from __future__ import annotations
@@ -13,53 +16,63 @@ import os
 import subprocess
 import sys
 
+#: The stages ``rss6 reproduce`` runs (the import and the first five stages of the probe).
+REPRODUCE = ("import", "joint references", "exact model", "plant step", "SMC period", "closed loop (LQR)")
+
 _PROBE = r"""
 import json, time
 t0 = time.perf_counter()
 import numpy as np
-from rss6_pin.dynamics import decoupled_kernels
-from rss6_pin import Design, kernels, kinematics
+from rss6_pin.design import Design
+from rss6_pin.kinematics.position import home_pose
+from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
 from rss6_pin.dynamics.decoupled import DecoupledModel
 from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.motor import Drive
+from rss6_pin.sim.control import JointReference, Measurement
+from rss6_pin.sim.simulation import Plant, SimulationSettings, simulate
+from rss6_pin.controllers.lqr import LQR
+from rss6_pin.controllers.smc import SMC
 design = Design.paper()
-model = DecoupledModel(design)
-exact = ExactModel(design)
-arrays = kernels.design_arrays(design)
-p, r = kinematics.home_pose(design)
-p, r = p[None], r[None]  # not as_poses: it would compile valid_poses before its first call is timed
-imported = time.perf_counter()
-seconds = {"import": imported - t0}
+p, r = home_pose(design)
+settings = SimulationSettings()
+poses = paper_trajectory("I", "translation").sample(design, np.arange(0.0, 0.02, settings.sample_time_s))
+seconds = {"import": time.perf_counter() - t0}
+
+
+def exact_model():
+    exact = ExactModel(design)
+    exact.motor_terms(exact.assemble(p.copy(), r.copy()))
+    exact.inverse_dynamics(p.copy(), r.copy(), np.zeros(6), np.zeros(6))
+    exact.forward_dynamics(p.copy(), r.copy(), np.zeros(6), np.zeros(6))
+    exact.motor_dynamics(np.zeros(6), np.zeros(6))
 
 
 def plant_step():
-    from rss6_pin.dynamics.motor import Drive
-    from rss6_pin.sim.simulation import Plant, SimulationSettings
+    exact = ExactModel(design)
+    state = exact.assemble(p.copy(), r.copy())
+    Plant(design, Drive.from_design(design), settings).run(state.q, state.v, np.zeros(6), np.zeros(6))
 
-    state = exact.assemble(p[0].copy(), r[0].copy())
-    Plant(design, Drive.from_design(design), SimulationSettings()).run(state.q, state.v, np.zeros(6), np.zeros(6))
+
+def smc_period():
+    smc = SMC.paper(design)
+    smc(Measurement(0.0, np.zeros(6), np.zeros(6)),
+        JointReference(np.zeros(6), np.zeros(6), np.zeros(6), p.copy(), r.copy()))
+
+
+def decoupled():
+    model = DecoupledModel(design)
+    model.evaluate(np.zeros((2, 6)), np.zeros((2, 6)))
+    model.evaluate(np.zeros(6), np.zeros(6), (p.copy(), r.copy()))
 
 
 calls = {
-    "inverse_kinematics": lambda: kernels.inverse_kinematics(arrays, p, r),
-    "jacobians": lambda: kernels.jacobians(arrays, p, r),
-    "jacobian_rate": lambda: kernels.jacobian_rate(arrays, p, r, np.zeros((1, 6))),
-    "forward_kinematics": lambda: kernels.forward_kinematics(arrays, np.zeros((1, 6)), p, r),
-    "decoupled_terms": lambda: decoupled_kernels.decoupled_terms(model, np.zeros((1, 6)), np.zeros((1, 6)), p, r),
-    "measured_model": lambda: decoupled_kernels.measured_model(model, np.zeros(6), np.zeros(6), p[0], r[0], 1e-12),
-    "valid_poses": lambda: kernels.valid_poses(p, r, 1e6, 1e-9),
-    "inverse_kinematics_pose": lambda: kernels.inverse_kinematics_pose(arrays, p[0], r[0], -1, 1e6, 1e-9),
-    "jacobian_matrices": lambda: kernels.jacobian_matrices(arrays, p, r),
-    "jacobian_pose": lambda: kernels.jacobian_pose(arrays, p[0], r[0], -1, 1e6, 1e-9, 1e-5),
-    "forward_kinematics_pose": lambda: kernels.forward_kinematics_pose(arrays, np.zeros(6), p[0].copy(),
-                                                                       r[0].copy(), 1e-12, 30, -1, 1e6, 1e-9),
-    # rss6_pin.dynamics.exact_kernels, through the ExactModel calls that run it
-    "assembly (assemble)": lambda: exact.assemble(p[0].copy(), r[0].copy()),
-    "motor_terms (KKT)": lambda: exact.motor_terms(exact.assemble(p[0].copy(), r[0].copy())),
-    "inverse_dynamics": lambda: exact.inverse_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
-    "forward_dynamics": lambda: exact.forward_dynamics(p[0].copy(), r[0].copy(), np.zeros(6), np.zeros(6)),
-    "motor_dynamics": lambda: exact.motor_dynamics(np.zeros(6), np.zeros(6)),
-    # rss6_pin.dynamics.plant_kernels and rss6_pin.sim.step_kernels, through one plant step
+    "joint references": lambda: joint_reference(design, poses),
+    "exact model": exact_model,
     "plant step": plant_step,
+    "SMC period": smc_period,
+    "closed loop (LQR)": lambda: simulate(design, LQR.paper(design), joint_reference(design, poses), settings),
+    "decoupled model (batch and one state)": decoupled,
 }
 for name, call in calls.items():
     start = time.perf_counter()
@@ -70,7 +83,8 @@ print(json.dumps(seconds))
 
 
 def measure(cache_dir: str) -> dict:
-    """Seconds per first call: {"cold": {...}, "cached": {...}} (compile, then load from the disk cache).
+    """Seconds per stage: {"cold": {...}, "cached": {...}} (compile, then load from the disk cache), each with the
+    sum of the :data:`REPRODUCE` stages under ``"reproduce"``.
 
     ``cache_dir`` must be empty: the first process compiles into it, the second loads from it (and so can
     the calling process, if it sets ``NUMBA_CACHE_DIR`` to it before it imports numba).
@@ -79,5 +93,14 @@ def measure(cache_dir: str) -> dict:
     out = {}
     for label in ("cold", "cached"):
         done = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, check=True)
-        out[label] = json.loads(done.stdout.strip().splitlines()[-1])
+        seconds = json.loads(done.stdout.strip().splitlines()[-1])
+        seconds["reproduce"] = sum(seconds[stage] for stage in REPRODUCE)
+        out[label] = seconds
     return out
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        print(json.dumps(measure(folder), indent=1))

@@ -130,7 +130,7 @@ def test_pinocchio_recursive_newton_euler_agrees_with_the_loads(exact_offset):
     for k in range(3):
         state = exact.assemble(p[k], r[k], twist[k])
         tau = rng.uniform(-0.5, 0.5, 6)
-        loads = exact.joint_loads(state, tau)
+        loads = joint_loads(exact, state, tau)
         ddq = exact.tree_acceleration(state, tau)
         pin.updateFramePlacements(model, data)  # the solve placed the joints at state.q; the frames follow them
         world = [pin.Force.Zero() for _ in range(model.njoints)]
@@ -259,17 +259,17 @@ def test_platform_newton_euler_under_any_torques(exact_offset):
 
 
 # ----------------------------------------------------------------------------- API shapes and errors
-def test_batch_equals_one_state_at_a_time_and_the_delegate(exact_paper):
+def test_batch_equals_one_state_at_a_time_and_joint_loads_at_that_state(exact_paper):
     p, r, twist, twist_dot = random_motion(PAPER, 3, seed=21)
     batch = joint_loads_from_motion(exact_paper, p, r, twist, twist_dot)
     assert batch.platform_force_n.shape == (3, 6, 3) and batch.coupler_axial_force_n.shape == (3, 6)
     one = joint_loads_from_motion(exact_paper, p[1], r[1], twist[1], twist_dot[1])
     assert one.platform_force_n.shape == (6, 3) and one.motor_torque_nm.shape == (6,)
     state = exact_paper.assemble(p[1], r[1], twist[1])
-    delegate = exact_paper.joint_loads(state, one.motor_torque_nm)
+    at_state = joint_loads(exact_paper, state, one.motor_torque_nm)
     for name, value in vars(one).items():
         np.testing.assert_allclose(value, getattr(batch, name)[1], rtol=0, atol=1e-12, err_msg=name)
-        np.testing.assert_allclose(getattr(delegate, name), value, rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(getattr(at_state, name), value, rtol=0, atol=1e-12, err_msg=name)
     axial = -np.sum(one.platform_force_n * (leg_points(PAPER, p[1], r[1], state.theta)[2]
                                             - leg_points(PAPER, p[1], r[1], state.theta)[1]), axis=1) / PAPER.l2
     np.testing.assert_allclose(one.coupler_axial_force_n, axial, atol=1e-12)

@@ -565,13 +565,6 @@ class ExactModel:
         return finite_result("forward_dynamics acceleration", twist_dot_from_local(state.rotation, state.v[idx],
                                                                                      ddq[idx]))
 
-    def joint_loads(self, state: State, tau_nm: ArrayLike):
-        """Joint loads of an assembled state under motor torques [N·m]: see
-        :func:`rss6_pin.dynamics.loads.joint_loads`."""
-        from .loads import joint_loads  # lazy: rss6_pin.loads imports this module
-
-        return joint_loads(self, state, tau_nm)
-
     # ------------------------------------------------- time stepping (the simulator's public calls)
     def step_solver(self, baumgarte_frequency_hz: float, engine: Engine = "numba") -> StepSolver:
         """The time stepping's solver: this model's own copy of the six closures, Baumgarte-stabilised (critically
