@@ -20,7 +20,8 @@ import pinocchio as pin
 from timing import Row, Subject, measure
 
 import rss6_pin
-from rss6_pin.controllers.smc import FK_TOLERANCE_M, SMC, smc_torque_kernel
+from rss6_pin.controllers import smc_kernels as law
+from rss6_pin.controllers.smc import FK_TOLERANCE_M, SMC
 from rss6_pin.dynamics import decoupled_kernels
 from rss6_pin.dynamics.decoupled import DecoupledModel
 from rss6_pin.dynamics.exact import ExactModel
@@ -227,7 +228,7 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         return decoupled.evaluate(s.theta, s.theta_dot, pose=(s.position, s.rotation))
 
     warm = [(path[0].position, path[0].rotation)]
-    gains, out = smc.gains.kernel_rows, np.empty((2, 6))
+    gains, out = tuple(law.law_gains(smc.gains)), np.empty((2, 6))
 
     def smc_kernels():
         """The SMC period's two compiled calls alone: FK warm-started at the last pose with the decoupled model
@@ -235,8 +236,8 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
         measurement, reference = calls()
         mass, bias, *warm[0] = decoupled_kernels.measured_model(smc.model, measurement.theta_rad, measurement.theta_dot,
                                                       *warm[0], FK_TOLERANCE_M)
-        smc_torque_kernel(mass, bias, measurement.theta_rad, reference.theta_rad, measurement.theta_dot,
-                          reference.theta_dot, reference.theta_ddot, gains, out)
+        law.smc_torque_kernel(mass, bias, measurement.theta_rad, reference.theta_rad, measurement.theta_dot,
+                              reference.theta_dot, reference.theta_ddot, gains, out)
         return out[0]
 
     def decoupled_checked():
@@ -249,7 +250,7 @@ def controller_rows(ctx: Context, repeats: int, min_repeat_s: float) -> list[Tab
     def decoupled_alone():
         """The one-state call evaluate runs (its checks compiled in), without building DecoupledTerms."""
         s = state()
-        return decoupled_kernels.decoupled_state(decoupled._state_block, s.theta, s.theta_dot, s.position, s.rotation)
+        return decoupled_kernels.decoupled_state(decoupled.kernel_fields, s.theta, s.theta_dot, s.position, s.rotation)
 
     common = dict(repeats=repeats, min_repeat_s=min_repeat_s)
     return [

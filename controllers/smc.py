@@ -26,7 +26,8 @@ default, as the paper used; or ``"consistent"``) evaluated at the MEASURED state
 θ, warm-started from the pose of the previous sample (the reference pose after a
 :meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
 assembly mode being tracked.  Every period is two compiled calls: FK with the decoupled model at its pose
-(:func:`rss6_pin.kinematics.kernels.measured_model`), then the law (:func:`smc_torque_kernel`); about one
+(:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`), then the law
+(:func:`rss6_pin.controllers.smc_kernels.smc_torque_kernel`); about one
 ``constraintDynamics`` in all, against about a millisecond through the checked NumPy path they are tested against
 to rounding.
 If forward kinematics fails (``ConvergenceError``) or the measured pose is singular
@@ -62,12 +63,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike
 
 from rss6_pin.design import Design
-from rss6_pin.dynamics import decoupled_kernels
 from rss6_pin.dynamics.decoupled import VARIANTS, DecoupledModel, Variant
+from rss6_pin.engines import kernels
 from rss6_pin.errors import ConvergenceError, InvalidInputError, SingularPoseError
 from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
 from rss6_pin.paper import LEGS, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
@@ -143,12 +143,6 @@ class SMCGains:
         for name, kw in checks.items():
             object.__setattr__(self, name, per_joint(name, getattr(self, name), **kw))
         object.__setattr__(self, "sample_time_s", positive_scalar("sample_time_s", self.sample_time_s))
-
-    @property
-    def kernel_rows(self) -> np.ndarray:
-        """[λ; A; F; Φ] per joint, (4, 6), as :func:`smc_torque_kernel` reads them."""
-        return np.array([self.lambda_per_s, self.damping_nms_per_rad, self.switching_gain_nm,
-                         self.boundary_layer_rad_s], dtype=float)
 
     # ------------------------------------------------------------------------- presets
     @classmethod
@@ -260,22 +254,6 @@ def smc_torque(
     return torque, s
 
 
-@njit(cache=True, error_model="numpy")
-def smc_torque_kernel(mass, bias, theta, theta_ref, theta_dot, theta_dot_ref, theta_ddot_ref, gains, out):
-    """:func:`smc_torque` compiled (the SMC's every period; tested against it to rounding): out[0] = τ, out[1] = s,
-    with ``gains`` = :attr:`SMCGains.kernel_rows`."""
-    n = theta.shape[0]
-    for i in range(n):
-        error_rate = theta_dot[i] - theta_dot_ref[i]
-        out[1, i] = error_rate + gains[0, i] * (theta[i] - theta_ref[i])
-    for i in range(n):
-        torque = bias[i]
-        for j in range(n):
-            torque += mass[i, j] * (theta_ddot_ref[j] - gains[0, j] * (theta_dot[j] - theta_dot_ref[j]))
-        ratio = min(max(out[1, i] / gains[3, i], -1.0), 1.0)
-        out[0, i] = torque - gains[1, i] * out[1, i] - gains[2, i] * ratio
-
-
 def _model_terms(
     model: DecoupledModel, theta: np.ndarray, theta_dot: np.ndarray, pose: tuple[np.ndarray, np.ndarray]
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -313,7 +291,8 @@ class SMC:
             raise InvalidInputError("variant", variant, f"must be one of {VARIANTS}")
         self.model = DecoupledModel(design, variant)
         self.gains = gains
-        self._gains = gains.kernel_rows  # once: the law runs every period
+        self._law = kernels("rss6_pin.controllers.smc_kernels")
+        self._gains = tuple(self._law.law_gains(gains))  # once: the law runs every period
         self.name = name
         self.reset()
 
@@ -371,15 +350,15 @@ class SMC:
             mass, bias = _model_terms(self.model, reference.theta_rad, theta_dot,
                                       (reference.position, reference.rotation))
         out = np.empty((2, 6))
-        smc_torque_kernel(mass, bias, theta, reference.theta_rad, theta_dot, reference.theta_dot,
+        self._law.smc_torque_kernel(mass, bias, theta, reference.theta_rad, theta_dot, reference.theta_dot,
                           reference.theta_ddot, self._gains, out)
         self.last_sliding_variable = out[1]
         return out[0]
 
     def _measured_model(self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray]):
         """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model, in one
-        compiled call (:func:`rss6_pin.kinematics.kernels.measured_model`)."""
-        mass, bias, position, rotation = decoupled_kernels.measured_model(self.model, theta, theta_dot, *guess,
-                                                                          FK_TOLERANCE_M)
+        compiled call (:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`)."""
+        mass, bias, position, rotation = kernels("rss6_pin.dynamics.decoupled_kernels").measured_model(
+            self.model, theta, theta_dot, *guess, FK_TOLERANCE_M)
         return mass, bias, (position, rotation)
 

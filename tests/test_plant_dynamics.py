@@ -23,6 +23,7 @@ from rss6_pin.dynamics.plant_kernels import (
     tree_terms_kernel,
     work_buffer,
 )
+from rss6_pin.errors import InvalidInputError
 from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
 from rss6_pin.sim.simulation import SimulationSettings, UnmodelledEffects, simulate
 
@@ -60,7 +61,7 @@ def test_tree_terms_equal_crba_and_nonlinear_effects(design):
     assert plan.legs[:, BODIES, 1].tolist() == [design.rotor_inertia] * 6  # the rotor, as armature on the motor
     mass, bias = np.empty((24, 24)), np.empty(24)
     for q, v, _ in _states(exact, 10, seed=2):
-        tree_terms_kernel(*plan, q, v, mass, bias)
+        tree_terms_kernel(tuple(plan), q, v, mass, bias)
         expected_mass = pin.crba(exact.model, exact.data, q)
         expected_mass = np.triu(expected_mass) + np.triu(expected_mass, 1).T
         expected_bias = pin.nonLinearEffects(exact.model, exact.data, q, v)
@@ -82,7 +83,7 @@ def test_tree_terms_hold_for_a_body_at_every_joint(mass_kg):
     plan = layout(exact.chain, exact.chain.constraints)
     mass, bias = np.empty((24, 24)), np.empty(24)
     for q, v, _ in _states(exact, 5, seed=5):
-        tree_terms_kernel(*plan, q, v, mass, bias)
+        tree_terms_kernel(tuple(plan), q, v, mass, bias)
         expected_mass = pin.crba(exact.model, exact.data, q)
         expected_mass = np.triu(expected_mass) + np.triu(expected_mass, 1).T
         np.testing.assert_allclose(mass, expected_mass, rtol=0, atol=1e-14 * np.abs(expected_mass).max())
@@ -94,13 +95,12 @@ def test_tree_terms_hold_for_a_body_at_every_joint(mass_kg):
 def test_solve_equals_constraint_dynamics_and_its_factorisation(design):
     exact = ExactModel(design)
     solver = exact.step_solver(FREQUENCY_HZ, engine="numpy")
-    w = 2 * np.pi * FREQUENCY_HZ
-    kernel_inputs = (*layout(exact.chain, solver.constraints), np.array([w * w, 2 * w]))
+    fields = tuple(layout(exact.chain, solver.constraints, FREQUENCY_HZ))
     acceleration, responses, work = np.empty(24), np.empty((24, 2)), work_buffer()
     for q, v, rng in _states(exact, 20, seed=1):
         tau, torques = 0.1 * rng.standard_normal(24), rng.standard_normal((6, 2))
         expected, expected_responses = _reference(solver, q, v, tau, torques)
-        residual = solve_kernel(*kernel_inputs, q, v, tau, torques, acceleration, responses, work)
+        residual = solve_kernel(fields, q, v, tau, torques, acceleration, responses, work)
         np.testing.assert_allclose(acceleration, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
         np.testing.assert_allclose(responses, expected_responses, rtol=0,
                                    atol=1e-12 * np.abs(expected_responses).max())
@@ -119,19 +119,27 @@ def test_integrate_is_pinocchios(scale):
         np.testing.assert_allclose(out, pin.integrate(exact.model, q, step), rtol=0, atol=2e-15)
 
 
+def test_a_closure_that_does_not_join_its_leg_to_the_platform_is_refused():
+    exact = ExactModel(DESIGN)
+    constraints = list(exact.chain.constraints)
+    constraints[0], constraints[1] = constraints[1], constraints[0]
+    with pytest.raises(InvalidInputError, match="constraints\\[0\\]"):
+        layout(exact.chain, constraints)
+
+
 def test_a_leg_at_its_serial_singularity_is_solved_by_pinocchio():
     """Leg 1's coupler along its first joint's axis (column 1 of L_1 is zero): the kernel refuses (-1) and the
     step solver falls back to constraintDynamics, whose answer it returns."""
     exact = ExactModel(DESIGN)
     compiled = exact.step_solver(FREQUENCY_HZ)
-    plan = layout(exact.chain, compiled.constraints)
+    plan = compiled.layout
     state = exact.assemble(*home_pose(DESIGN))
     q = state.q.copy()
     turn = plan.legs[0, 8:11]  # the second joint's placement rotation in the first joint's frame
     q[plan.indices[0, 2]] = np.arctan2(turn[2, 1], turn[2, 0])  # its x axis (the coupler) along z
     tau = np.zeros(24)
-    assert solve_kernel(*plan, compiled.kernel_inputs[-1], q, state.v, tau, np.zeros((6, 2)), np.empty(24),
-                        np.empty((24, 2)), work_buffer()) == -1.0
+    assert solve_kernel(tuple(plan), q, state.v, tau, np.zeros((6, 2)), np.empty(24), np.empty((24, 2)),
+                        work_buffer()) == -1.0
     compiled.tau_tree[:] = tau
     got = compiled.acceleration(q, state.v)
     expected, _ = _reference(ExactModel(DESIGN).step_solver(FREQUENCY_HZ, engine="numpy"), q, state.v, tau,

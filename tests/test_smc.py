@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from rss6_pin import ConvergenceError, Design, InvalidInputError, forward_kinematics, home_pose
 from rss6_pin import controllers as ctl
+from rss6_pin.controllers import smc_kernels
 from rss6_pin.dynamics import decoupled_kernels
 from rss6_pin.dynamics.decoupled import DecoupledModel
 from rss6_pin.dynamics.exact import ExactModel
@@ -288,7 +289,7 @@ def _measurement_and_reference(k: int = 0):
 
 def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None:
     fk = _RecordingFK()
-    monkeypatch.setattr(smc_module.decoupled_kernels, "measured_model", fk)
+    monkeypatch.setattr(decoupled_kernels, "measured_model", fk)
     controller = ctl.SMC.paper(PAPER)
     assert isinstance(controller, ctl.Controller) and controller.sample_time_s == T_S
     m0, reference = _measurement_and_reference(0)
@@ -310,7 +311,7 @@ def test_model_uses_the_measured_state_with_warm_started_fk(monkeypatch) -> None
 
 
 def test_fk_failure_falls_back_to_the_reference_pose(monkeypatch, caplog) -> None:
-    monkeypatch.setattr(smc_module.decoupled_kernels, "measured_model", _RecordingFK(fail=True))
+    monkeypatch.setattr(decoupled_kernels, "measured_model", _RecordingFK(fail=True))
     controller = ctl.SMC.paper(PAPER)
     measurement, reference = _measurement_and_reference(0)
     with caplog.at_level(logging.WARNING, logger=smc_module.__name__):
@@ -347,6 +348,7 @@ def test_the_compiled_law_is_smc_torque(boundary_layer: float) -> None:
         theta, theta_ref, rate, rate_ref, acc_ref = rng.normal(scale=0.05, size=(5, 6))
         expected, s = ctl.smc_torque(mass, bias, theta - theta_ref, rate - rate_ref, acc_ref, gains)
         out = np.empty((2, 6))
-        ctl.smc.smc_torque_kernel(mass, bias, theta, theta_ref, rate, rate_ref, acc_ref, gains.kernel_rows, out)
+        smc_kernels.smc_torque_kernel(mass, bias, theta, theta_ref, rate, rate_ref, acc_ref,
+                                      tuple(smc_kernels.law_gains(gains)), out)
         np.testing.assert_allclose(out[0], expected, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(out[1], s, rtol=1e-12, atol=1e-15)

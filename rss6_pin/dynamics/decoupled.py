@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -70,18 +71,16 @@ from numpy.typing import ArrayLike
 
 from rss6_pin.checks import SINGULAR_CONDITION, finite_result
 from rss6_pin.design import Design
-from rss6_pin.engines import kernels
+from rss6_pin.engines import Engine, check_engine, dispatch, kernels
 from rss6_pin.errors import InvalidInputError, SingularPoseError
 from rss6_pin.kinematics.jacobian import TYPE_ONE_LIMIT, pose_kinematics_at
 from rss6_pin.kinematics.position import (
     MAX_COORDINATE_M,
-    Engine,
     as_angles,
     as_poses,
     closure_residual,
     forward_kinematics,
     forward_kinematics_fast,
-    kernels_module,
     plain_float,
     platform_points,
 )
@@ -166,21 +165,22 @@ class DecoupledModel:
             raise InvalidInputError("variant", self.variant, f"must be one of {VARIANTS}")
 
     @functools.cached_property
-    def kernel_inputs(self) -> tuple:
-        """The design's :class:`~rss6_pin.kinematics.kernels.DesignArrays`, K_p, the constants and the singularity
-        tests' limits
-        as the compiled kernels read them (:func:`rss6_pin.kinematics.kernels.decoupled_constants`), computed once per
-        model."""
-
-        return (kernels_module().design_arrays(self.design), *_compiled().decoupled_constants(self))
+    def kernel_inputs(self):
+        """The model as the compiled kernels read it, with the singularity tests' bounds
+        (:class:`rss6_pin.dynamics.decoupled_kernels.DecoupledInputs`), built once per model."""
+        design, arrays = self.design, _kinematics().design_arrays(self.design)
+        return _compiled().DecoupledInputs(
+            arrays.packed, arrays.l1_m, arrays.l2_m,
+            np.ascontiguousarray(self.platform_inertia_platform_frame(), dtype=float),
+            float(self.joint_inertia_kg_m2), float(self.link_gravity_nm), float(design.link_damping),
+            float(design.viscous_friction), float(design.gravity_mps2), self.variant != "paper",
+            float(design.l1 * design.l2 / TYPE_ONE_LIMIT), 1.0 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6,
+            float(MAX_COORDINATE_M), float(ORTHONORMAL_TOL), float(POSE_TOLERANCE_M), 30, -1.0)
 
     @functools.cached_property
-    def _state_block(self) -> np.ndarray:
-        """The model as :func:`rss6_pin.kinematics.kernels.decoupled_state` reads it for one state, with the bounds it
-        tests
-        that state against."""
-        return _compiled().decoupled_block(self, np.array([MAX_COORDINATE_M, ORTHONORMAL_TOL, POSE_TOLERANCE_M,
-                                                                1.0 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6]))
+    def kernel_fields(self) -> tuple:
+        """:attr:`kernel_inputs` as a plain tuple, as the kernels take it (Numba types it in C)."""
+        return tuple(self.kernel_inputs)
 
     # ---------------------------------------------------------------- lumped constants
     @property
@@ -301,14 +301,9 @@ class DecoupledModel:
             return fast
         theta, single = as_angles(theta_rad, "theta_rad")
         theta_dot = _like_theta(theta_dot_rad_s, "theta_dot_rad_s", theta, single)
-        if engine == "numba":
-            position, rotation, values = self._compiled_terms(theta, theta_dot, pose, single)
-        elif engine == "numpy":
-            position, rotation = self._pose(theta, pose, single)
-            values = self._terms(theta, theta_dot, position, rotation)
-        else:
-            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-        if not kernels_module().all_finite(values["bias"]):
+        terms = dispatch({"numba": self._compiled_terms, "numpy": self._reference_terms}, engine)
+        position, rotation, values = terms(theta, theta_dot, pose, single)
+        if not _kinematics().all_finite(values["bias"]):
             finite_result("decoupled model bias N̂", values["bias"])  # raises, with its message
         values.update(theta_rad=theta, theta_dot_rad_s=theta_dot, position_m=position, rotation=rotation)
         if single:
@@ -321,14 +316,15 @@ class DecoupledModel:
         FK's (:func:`rss6_pin.kinematics.kernels.decoupled_state`); None for anything else or anything that fails a
         test:
         the checked path then names it."""
-        if not (engine == "numba" and plain_float(theta_rad, (6,)) and plain_float(theta_dot_rad_s, (6,))):
+        if not (check_engine(engine) == "numba" and plain_float(theta_rad, (6,))
+                and plain_float(theta_dot_rad_s, (6,))):
             return None
         if pose is None:
             pose = forward_kinematics_fast(self.design, theta_rad)
         if not (type(pose) in (tuple, list) and len(pose) == 2 and plain_float(pose[0], (3,))
                 and plain_float(pose[1], (3, 3))):
             return None
-        values = _compiled().decoupled_state(self._state_block, theta_rad, theta_dot_rad_s, *pose)
+        values = _compiled().decoupled_state(self.kernel_fields, theta_rad, theta_dot_rad_s, *pose)
         return None if values is None else DecoupledTerms._make(values)
 
     def _pose(self, theta: np.ndarray, pose, single: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -338,6 +334,12 @@ class DecoupledModel:
         position, rotation = _checked_pose(pose, len(theta))
         _refuse_open_pose(np.abs(closure_residual(self.design, theta, position, rotation)).max(axis=-1), single)
         return position, rotation
+
+    def _reference_terms(self, theta: np.ndarray, theta_dot: np.ndarray, pose, single: bool
+                         ) -> tuple[np.ndarray, np.ndarray, dict]:
+        """The poses of N states (:meth:`_pose`) and the NumPy reference's terms there (:meth:`_terms`)."""
+        position, rotation = self._pose(theta, pose, single)
+        return position, rotation, self._terms(theta, theta_dot, position, rotation)
 
     def _compiled_terms(self, theta: np.ndarray, theta_dot: np.ndarray, pose, single: bool
                         ) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -440,7 +442,7 @@ def _refuse_open_pose(residual: np.ndarray, single: bool) -> None:
 def _like_theta(value: ArrayLike, field: str, theta: np.ndarray, single: bool) -> np.ndarray:
     """Validate an array that must have the shape of the angles (N, 6), returned as (N, 6)."""
     expected = (6,) if single else theta.shape
-    if plain_float(value, expected) and kernels_module().all_finite(value):  # the common case, compiled
+    if plain_float(value, expected) and _kinematics().all_finite(value):  # the common case, compiled
         return value[None] if single else value
     array = np.asarray(value, dtype=float)
     if array.shape != expected:
@@ -460,6 +462,11 @@ def _checked_pose(pose: tuple[ArrayLike, ArrayLike], count: int) -> tuple[np.nda
     return position, rotation
 
 
-def _compiled():
-    """:mod:`rss6_pin.dynamics.decoupled_kernels`, imported on first use."""
+def _compiled() -> ModuleType:
+    """:mod:`rss6_pin.dynamics.decoupled_kernels`, loaded on first use."""
     return kernels("rss6_pin.dynamics.decoupled_kernels")
+
+
+def _kinematics() -> ModuleType:
+    """:mod:`rss6_pin.kinematics.kernels`, loaded on first use."""
+    return kernels("rss6_pin.kinematics.kernels")

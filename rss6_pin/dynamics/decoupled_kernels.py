@@ -7,6 +7,8 @@ compare the two to 1e-12.  Compiled on first call and cached on disk (``@njit(ca
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -26,6 +28,35 @@ from rss6_pin.kinematics.kernels import (
     poses_check_kernel,
     smallest_abs,
 )
+
+
+class DecoupledInputs(NamedTuple):
+    """A :class:`rss6_pin.dynamics.decoupled.DecoupledModel` as the kernels read it
+    (:attr:`rss6_pin.dynamics.decoupled.DecoupledModel.kernel_inputs`).
+
+    The kernels take it as ``tuple(inputs)``, its fields as a plain tuple, and name it again on entry
+    (``DecoupledInputs(*fields)``): Numba types a plain tuple in its C dispatcher, a NamedTuple in Python (a µs
+    per call, a few per cent of an SMC period).
+    """
+
+    geometry: np.ndarray  #: (6, 15) the design's packed geometry (:class:`rss6_pin.kinematics.kernels.DesignArrays`)
+    l1_m: float
+    l2_m: float
+    platform_inertia: np.ndarray  #: (6, 6) K_p, in the platform frame
+    joint_inertia_kg_m2: float  #: I_J (+ J_m)
+    link_gravity_nm: float  #: k_g
+    link_damping: float  #: c_d
+    viscous_friction: float  #: K_v
+    gravity_mps2: float  #: g
+    rotate: bool  #: K turned into the world frame (the consistent variant), else K_p itself
+    min_abs_jq_m2: float  #: the type I test on |J_q,ii|: l1 l2 / TYPE_ONE_LIMIT
+    min_jq_ratio: float  #: the same on |J_q,ii| / (l1 l2): 1 / TYPE_ONE_LIMIT
+    max_condition: float  #: the bound on κ₁(J): SINGULAR_CONDITION / 6 (κ₂ <= 6 κ₁)
+    max_coordinate_m: float  #: the one-state input test on the position's coordinates
+    orthonormal_tol: float  #: ... and on R's orthonormality
+    pose_tolerance_m: float  #: a given pose must close the legs to this
+    fk_max_iterations: int  #: the measured model's FK: Newton steps at most
+    fk_branch: float  #: ... and its branch (−1: the elbow of the home pose)
 
 
 @njit(cache=True, error_model="numpy")
@@ -55,18 +86,19 @@ def _platform_inertia_world(k_platform, r, rotate, out):
 
 
 @njit(cache=True, error_model="numpy")
-def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, out6, out66,
-                     out1):
-    """The decoupled model (Eqs. 20, 25-26) at N states (θ, θ̇) with their platform poses.
+def decoupled_kernel(fields, theta, theta_dot, position, rotation, out6, out66, out1):
+    """The decoupled model (Eqs. 20, 25-26) at N states (θ, θ̇) with their platform poses, for a
+    :class:`DecoupledInputs`' ``fields``.
 
-    ``constants`` = [I_J (+ J_m), k_g, c_d, K_v, g, rotate K (0/1)].  Fills, per state n,
+    Fills, per state n,
     out6[n] = [ξ = J⁻¹ θ̇, G, N̂, diag J_q] (4, 6), out66[n] = [J, J⁻¹, d/dt J⁻¹, K, M̂, C] (6, 6, 6) and
     out1[n] = [closure residual max_i ||B_i − A_i| − l2| (m), κ₁(J) = ‖J‖₁ ‖J⁻¹‖₁ (inf if J is singular)],
     as :meth:`rss6_pin.dynamics.decoupled.DecoupledModel.evaluate`.
     """
-    joint_inertia, link_gravity, damping, viscous, g = constants[0], constants[1], constants[2], constants[3], \
-        constants[4]
-    rotate = constants[5] != 0.0
+    model = DecoupledInputs(*fields)
+    geometry, l1, l2, k_platform = model.geometry, model.l1_m, model.l2_m, model.platform_inertia
+    joint_inertia, link_gravity, damping = model.joint_inertia_kg_m2, model.link_gravity_nm, model.link_damping
+    viscous, g, rotate = model.viscous_friction, model.gravity_mps2, model.rotate
     rcb, roa, rab = np.empty((6, 3)), np.empty((6, 3)), np.empty((6, 3))
     jx, jac_dot, work, work2 = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
     for n in range(theta.shape[0]):
@@ -113,17 +145,23 @@ def decoupled_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_p
 
 
 @njit(cache=True, error_model="numpy")
-def measured_model_kernel(geometry, l1, l2, theta, theta_dot, start_position, start_rotation, tol, max_iterations,
-                          branch, k_platform, constants, limits, position, rotation, fk_out, elbow, out6, out66, out1):
-    """ONE state θ, θ̇ (6,): :func:`fk_kernel` from the start pose (3,), (3, 3) into ``position`` (1, 3) and
-    ``rotation`` (1, 3, 3), then :func:`decoupled_kernel` there (an SMC period).  fk_out (1, 3) receives status,
-    iterations and residual.
+def measured_model_kernel(fields, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
+    """ONE state θ, θ̇ (6,) of a :class:`DecoupledInputs`' ``fields``: :func:`fk_kernel` from the ``start`` pose
+    ((3,), (3, 3)) to ``tol`` [m] into ``position`` (1, 3) and ``rotation`` (1, 3, 3), then
+    :func:`decoupled_kernel` there into ``outs`` (its out6, out66, out1: an SMC period).  fk_out (1, 3) receives
+    status, iterations and residual.
 
     Returns 0 if FK failed (the decoupled terms are not set); else −1 if the pose passes the quick tests of
-    :func:`_check_decoupled` (min |J_q,ii| > limits[0], bound of κ(J) <= limits[1]), −2 if not (the caller
-    decides exactly)."""
-    position[0, :] = start_position
-    rotation[0, :, :] = start_rotation
+    :func:`_check_decoupled` (min |J_q,ii| > ``min_abs_jq_m2``, bound of κ(J) <= ``max_condition``), −2 if not
+    (the caller decides exactly)."""
+    model = DecoupledInputs(*fields)
+    geometry, l1, l2 = model.geometry, model.l1_m, model.l2_m
+    out6, out66, out1 = outs
+    max_iterations, branch = model.fk_max_iterations, model.fk_branch
+    for i in range(3):
+        position[0, i] = start[0][i]
+        for j in range(3):
+            rotation[0, i, j] = start[1][i, j]
     angles, rates = theta.reshape(1, 6), theta_dot.reshape(1, 6)
     status, iterations, residual = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty(1)
     bad = fk_kernel(geometry, l1, l2, angles, position, rotation, tol, max_iterations, branch, status, iterations,
@@ -131,11 +169,11 @@ def measured_model_kernel(geometry, l1, l2, theta, theta_dot, start_position, st
     fk_out[0, 0], fk_out[0, 1], fk_out[0, 2] = status[0], iterations[0], residual[0]
     if bad >= 0:
         return bad
-    decoupled_kernel(geometry, l1, l2, angles, rates, position, rotation, k_platform, constants, out6, out66, out1)
+    decoupled_kernel(fields, angles, rates, position, rotation, out6, out66, out1)
     for j in range(6):
-        if not abs(out6[0, 3, j]) > limits[0]:  # NaN fails
+        if not abs(out6[0, 3, j]) > model.min_abs_jq_m2:  # NaN fails
             return -2
-    if not out1[0, 1] <= limits[1]:
+    if not out1[0, 1] <= model.max_condition:
         return -2
     return -1
 
@@ -149,7 +187,7 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
     ----------
     model : rss6_pin.dynamics.decoupled.DecoupledModel
         Supplies the geometry, K_p, I_J, k_g, c_d, K_v, g and the variant as the kernels read them
-        (:attr:`~rss6_pin.dynamics.decoupled.DecoupledModel.kernel_inputs`, :func:`decoupled_constants`).
+        (:attr:`~rss6_pin.dynamics.decoupled.DecoupledModel.kernel_inputs`).
     theta, theta_dot : ndarray (N, 6)
     position, rotation : ndarray (N, 3), (N, 3, 3)
         The platform poses of θ (the closure residual is returned for the caller's check).
@@ -167,10 +205,9 @@ def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: n
         At a type I singularity or where J is not invertible, as ``evaluate`` (the exact condition number decides
         only when the cheap bound κ₂ ≤ 6 κ₁ cannot).
     """
-    arrays, k_platform, constants, _ = model.kernel_inputs
     out6, out66, out1 = _decoupled_outputs(len(theta))
-    decoupled_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot), plain(position),
-                     plain(rotation), k_platform, constants, out6, out66, out1)
+    decoupled_kernel(model.kernel_fields, plain(theta), plain(theta_dot), plain(position), plain(rotation), out6,
+                     out66, out1)
     _check_decoupled(model.design, out6, out66, out1)
     names6 = ("twist", "gravity_torque", "bias")
     names66 = ("jacobian", "jacobian_inverse", "jacobian_inverse_dot", "platform_inertia", "mass_matrix",
@@ -195,27 +232,16 @@ def measured_model(model, theta: np.ndarray, theta_dot: np.ndarray, position: np
     SingularPoseError
         As :func:`decoupled_terms`.
     """
-    arrays, k_platform, constants, limits = model.kernel_inputs
     p, r, fk_out, elbow = np.empty((1, 3)), np.empty((1, 3, 3)), np.empty((1, 3)), np.empty((1, 6))
     out6, out66, out1 = _decoupled_outputs(1)
-    status = measured_model_kernel(arrays.packed, arrays.l1_m, arrays.l2_m, plain(theta), plain(theta_dot),
-                                   plain(position), plain(rotation), float(tol_m), 30, -1.0, k_platform, constants,
-                                   limits, p, r, fk_out, elbow, out6, out66, out1)
+    status = measured_model_kernel(model.kernel_fields, plain(theta), plain(theta_dot),
+                                   (plain(position), plain(rotation)), float(tol_m), p, r, fk_out, elbow,
+                                   (out6, out66, out1))
     if status >= 0:
         _raise_for_fk(0, int(fk_out[0, 0]), int(fk_out[0, 1]), float(fk_out[0, 2]), elbow[0], tol_m, -1, True)
     if status == -2:  # a quick test failed: decide as decoupled_terms does
         _check_decoupled(model.design, out6, out66, out1)
     return out66[0, 4], out6[0, 2], p[0], r[0]
-
-
-def decoupled_constants(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K_p (6, 6) and [I_J, k_g, c_d, K_v, g, rotate] of a DecoupledModel, as :func:`decoupled_kernel` reads them,
-    and the quick tests of :func:`_check_decoupled` as numbers, [l1 l2 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6]."""
-    design = model.design
-    constants = np.array([model.joint_inertia_kg_m2, model.link_gravity_nm, design.link_damping,
-                          design.viscous_friction, design.gravity_mps2, float(model.variant != "paper")])
-    limits = np.array([design.l1 * design.l2 / jacobian_module.TYPE_ONE_LIMIT, jacobian_module.SINGULAR_CONDITION / 6])
-    return np.ascontiguousarray(model.platform_inertia_platform_frame(), dtype=float), constants, limits
 
 
 def _decoupled_outputs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -235,61 +261,48 @@ def _check_decoupled(design: Design, out6: np.ndarray, out66: np.ndarray, out1: 
 
 
 @njit(cache=True, error_model="numpy")
-def decoupled_state_kernel(geometry, l1, l2, theta, theta_dot, position, rotation, k_platform, constants, tests,
-                           out):
-    """ONE state θ, θ̇ (6,) at its pose (3,), (3, 3): :func:`decoupled_kernel` into ``out`` (7, 6, 6), with every
-    test of :meth:`rss6_pin.dynamics.decoupled.DecoupledModel.evaluate`'s checked path.
+def decoupled_state_kernel(fields, theta, theta_dot, position, rotation, out):
+    """ONE state θ, θ̇ (6,) at its pose (3,), (3, 3) of a :class:`DecoupledInputs`' ``fields``:
+    :func:`decoupled_kernel` into ``out`` (7, 6, 6), with every test of
+    :meth:`rss6_pin.dynamics.decoupled.DecoupledModel.evaluate`'s checked path.
 
     ``out`` holds the kernel's out66 in out[:6], its out6 in out[6, :4] and its out1 in out[6, 4, :2] (one
-    allocation instead of three: the one-state call is a few µs).
+    allocation for the one-state call of a few µs).
 
-    ``tests`` = [coordinate limit [m], rotation tolerance, pose tolerance [m], type I bound on |J_q,ii| / (l1 l2),
-    bound on κ₁(J)].  Returns True if θ and θ̇ are finite, the pose passes :func:`poses_check_kernel` and closes
-    the legs to the pose tolerance, every |J_q,ii| / (l1 l2) and κ₁(J) are within their bounds (the quick tests
-    of :func:`_check_decoupled`, in the same arithmetic) and N̂ is finite.
+    Returns True if θ and θ̇ are finite, the pose passes :func:`poses_check_kernel` (``max_coordinate_m``,
+    ``orthonormal_tol``) and closes the legs to ``pose_tolerance_m``, every |J_q,ii| / (l1 l2) and κ₁(J) are
+    within their bounds (the quick tests of :func:`_check_decoupled`, in the same arithmetic) and N̂ is finite.
     """
+    model = DecoupledInputs(*fields)
+    l1, l2 = model.l1_m, model.l2_m
     for j in range(6):
         if not (np.isfinite(theta[j]) and np.isfinite(theta_dot[j])):
             return False
     p, r = position.reshape(1, 3), rotation.reshape(1, 3, 3)
-    if not poses_check_kernel(p, r, tests[0], tests[1]):
+    if not poses_check_kernel(p, r, model.max_coordinate_m, model.orthonormal_tol):
         return False
     out6, out1 = out[6, :4], out[6, 4, :2]
-    decoupled_kernel(geometry, l1, l2, theta.reshape(1, 6), theta_dot.reshape(1, 6), p, r, k_platform, constants,
-                     out6.reshape(1, 4, 6), out[:6].reshape(1, 6, 6, 6), out1.reshape(1, 2))
-    if not (out1[0] <= tests[2] and out1[1] <= tests[4]):  # NaN fails
+    decoupled_kernel(fields, theta.reshape(1, 6), theta_dot.reshape(1, 6), p, r, out6.reshape(1, 4, 6),
+                     out[:6].reshape(1, 6, 6, 6), out1.reshape(1, 2))
+    if not (out1[0] <= model.pose_tolerance_m and out1[1] <= model.max_condition):  # NaN fails
         return False
     for j in range(6):
-        if not (abs(out6[3, j]) / (l1 * l2) > tests[3] and np.isfinite(out6[2, j])):
+        if not (abs(out6[3, j]) / (l1 * l2) > model.min_jq_ratio and np.isfinite(out6[2, j])):
             return False
     return True
 
 
-def decoupled_block(model, tests: np.ndarray) -> np.ndarray:
-    """A DecoupledModel's inputs to :func:`decoupled_block_kernel` in one array (139,): the design's packed
-    geometry (6, 15), l1, l2, K_p (6, 6), the constants (6,) and the one-state tests (5,)."""
-    arrays, k_platform, constants, _ = model.kernel_inputs
-    return np.concatenate([arrays.packed.ravel(), [arrays.l1_m, arrays.l2_m], k_platform.ravel(), constants, tests])
-
-
-@njit(cache=True, error_model="numpy")
-def decoupled_block_kernel(block, theta, theta_dot, position, rotation, out):
-    """:func:`decoupled_state_kernel` with the model's inputs in one array (:func:`decoupled_block`): one argument
-    instead of six, for a call of a few µs."""
-    return decoupled_state_kernel(block[:90].reshape(6, 15), block[90], block[91], theta, theta_dot, position,
-                                  rotation, block[92:128].reshape(6, 6), block[128:134], block[134:139], out)
-
-
-def decoupled_state(block: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
+def decoupled_state(fields: tuple, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
                     rotation: np.ndarray) -> tuple | None:
     """The terms of :func:`decoupled_terms` at ONE state (6,), (6,) and its pose (3,), (3, 3), plain float arrays,
-    in one compiled call with every check (:func:`decoupled_block_kernel`, the model as :func:`decoupled_block`).
+    in one compiled call with every check (:func:`decoupled_state_kernel`, the model as the fields of its
+    :class:`DecoupledInputs`).
 
     Returns every field of ``DecoupledTerms`` without the leading axis, the inputs included, in the order of its
     fields, or None if a test failed: the caller's checked path then raises the error that names it.
     """
     out = np.empty((7, 6, 6))
-    if not decoupled_block_kernel(block, theta, theta_dot, position, rotation, out):
+    if not decoupled_state_kernel(fields, theta, theta_dot, position, rotation, out):
         return None
     vectors = out[6]  # [twist, G, N̂, diag J_q, (closure residual, κ₁)] (decoupled_kernel's out6 and out1)
     return (theta, theta_dot, position, rotation, vectors[4, 0], vectors[0], out[0], out[1], out[2], out[3], out[4],

@@ -35,6 +35,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
@@ -43,11 +44,11 @@ from numpy.typing import ArrayLike
 
 from rss6_pin.checks import SINGULAR_CONDITION, finite_array, finite_result
 from rss6_pin.design import Design, as_design
+from rss6_pin.engines import Engine, check_engine, kernels
 from rss6_pin.errors import InvalidInputError, SingularPoseError
 from rss6_pin.kinematics.jacobian import TYPE_ONE_LIMIT, PoseKinematics, checked_inverse, pose_kinematics
 from rss6_pin.kinematics.position import (
     MAX_COORDINATE_M,
-    Engine,
     as_angles,
     as_poses,
     forward_kinematics,
@@ -158,17 +159,14 @@ class ExactModel:
         """Whether a call runs the compiled path (:mod:`rss6_pin.dynamics.exact_kernels`): asked for, and a universal
         joint at
         A_i (the gimbal variant, a check of the model, always runs the NumPy reference)."""
-        if engine not in ("numba", "numpy"):
-            raise InvalidInputError("engine", engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
-        return engine == "numba" and self.chain.a_joint == "universal"
+        return check_engine(engine) == "numba" and self.chain.a_joint == "universal"
 
     @functools.cached_property
     def _tree_inputs(self) -> tuple:
         """The design's arguments of :func:`rss6_pin.dynamics.exact_kernels.tree_state_kernel`."""
-        assembly, kernels = _compiled_modules()
-        arrays, chain = kernels.design_arrays(self.design), self.chain
+        arrays, chain = _kinematics().design_arrays(self.design), self.chain
         return (arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(self._coupler_home),
-                assembly.leg_indices(chain), chain.platform_q.start, int(chain.platform_v[0]),
+                _exact().leg_indices(chain), chain.platform_q.start, int(chain.platform_v[0]),
                 np.ascontiguousarray(self._home_position))
 
     @functools.cached_property
@@ -206,8 +204,7 @@ class ExactModel:
         map S
         (v = S θ̇) and drift a₀; None where a closure block is too badly conditioned to decide here (the reference
         decides)."""
-        assembly, kernels = _compiled_modules()
-        plain = kernels.plain
+        assembly, plain = _exact(), _kinematics().plain
         q, v, rates = np.empty(self.model.nq), np.zeros(self.model.nv), plain(theta_dot)
         tangent, drift = np.empty((self.model.nv, 6)), np.empty(self.model.nv)
         status, closure_m, closure_mps = assembly.tree_state_kernel(
@@ -402,7 +399,7 @@ class ExactModel:
         reference it is tested against, the tangent-space projection Sᵀ M S, Sᵀ(M a₀ + b).
         """
         if self._compiled(engine):
-            assembly = _compiled_modules()[0]
+            assembly = _exact()
             acceleration = pin.constraintDynamics(self.model, self.data, state.q, state.v, self._no_torque,
                                                   self.chain.constraints, self.constraint_data, self.prox_settings)
             solved = self.data.constraint_chol.solve(self._unit_motor_torques)
@@ -443,7 +440,7 @@ class ExactModel:
         and a type
         II one (J not invertible) if ``type_two``; where the kernel's quick tests cannot decide, the reference
         does (and names the singularity)."""
-        assembly, kernels = _compiled_modules()
+        assembly, kernels = _exact(), _kinematics()
         p, r, xi = position, rotation, np.zeros(6) if twist is None else twist
         if not (plain_float(p, (3,)) and plain_float(r, (3, 3)) and plain_float(xi, (6,))):
             p, r = (kernels.plain(a[0]) for a in as_poses(p, r)[:2])  # the NumPy checks name what is wrong
@@ -476,7 +473,7 @@ class ExactModel:
         mass = pin.crba(model, data, state.q)
         force = pin.rnea(model, data, state.q, state.v, drift)
         rates_dot = np.empty(6)
-        if not _compiled_modules()[0].projected_terms_kernel(tangent, mass, force, jacobian,
+        if not _exact().projected_terms_kernel(tangent, mass, force, jacobian,
                                                             self.design.viscous_friction, state.theta_dot, tau,
                                                             mass_out, bias_out, rates_dot):
             raise SingularPoseError("type II (M_x = Jᵀ M J not invertible)", np.inf, SINGULAR_CONDITION)
@@ -514,7 +511,7 @@ class ExactModel:
             state = platform.state
             force = pin.rnea(self.model, self.data, state.q, state.v, platform.tangent @ twist_dot + platform.drift)
             torque = np.empty(6)
-            _compiled_modules()[0].projected_torque_kernel(platform.tangent, force, platform.jacobian_inverse,
+            _exact().projected_torque_kernel(platform.tangent, force, platform.jacobian_inverse,
                                                            self.design.viscous_friction, state.theta_dot, torque)
             return _finite("inverse_dynamics torque", torque)
         kin = self._pose(position, rotation)
@@ -600,11 +597,9 @@ class ExactModel:
         its ``engine``.  After the call, :meth:`acceleration_response`, :meth:`motor_inverse_inertia` and
         :meth:`step_closure_residual_m` describe this solve.
         """
-        from . import exact_kernels  # lazy: numba is imported on first use
-
         solver = self.step_solver(baumgarte_frequency_hz, engine)
         # the buffer's entries but the motors' stay zero
-        exact_kernels.motor_load_kernel(solver.tau_tree, self.chain.motor_v, motor_torque_nm,
+        _exact().motor_load_kernel(solver.tau_tree, self.chain.motor_v, motor_torque_nm,
                                        self.design.viscous_friction, v)
         return solver.acceleration(q, v)
 
@@ -656,17 +651,15 @@ class StepSolver:
         self.motor_rows = np.arange(6)  # the rows of rhs a compiled caller writes
         self.tau_tree = np.zeros(self._model.nv)
         self.rhs = np.zeros((6, 2))
-        #: With ``engine="numba"``, the compiled solve's inputs (a PlantLayout's arrays, then [K_p, K_d]) and its
+        #: With ``engine="numba"``, the compiled solve's :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and its
         #: work buffer, for a compiled caller (:mod:`rss6_pin.sim.loop_kernels`); None otherwise.
-        self.kernel_inputs, self.work = None, None
+        self.layout, self.work = None, None
         self._compiled = None
         if engine == "numba":
-            from . import plant_kernels as plant_dynamics  # lazy: numba is imported on first use
-
-            w = 2 * np.pi * frequency_hz
-            self._compiled = plant_dynamics
-            self.kernel_inputs = (*plant_dynamics.layout(chain, chain.constraints), np.array([w * w, 2 * w]))
-            self.work = plant_dynamics.work_buffer()
+            self._compiled = kernels("rss6_pin.dynamics.plant_kernels")
+            self.layout = self._compiled.layout(chain, chain.constraints, frequency_hz)
+            self._fields = tuple(self.layout)  # as the kernels take it (PlantLayout)
+            self.work = self._compiled.work_buffer()
             self._responses = np.empty((self._model.nv, 2))
         self._residual_m = math.nan  # the compiled solve's (nan: the last solve was Pinocchio's)
 
@@ -674,8 +667,8 @@ class StepSolver:
         """Tree acceleration (nv,) under :attr:`tau_tree` (exact KKT, mu = 0); a new array at every call."""
         if self._compiled is not None:
             acceleration = np.empty(self._model.nv)
-            self._residual_m = self._compiled.solve_kernel(*self.kernel_inputs, q, v, self.tau_tree, self.rhs,
-                                                           acceleration, self._responses, self.work)
+            self._residual_m = self._compiled.solve_kernel(self._fields, q, v, self.tau_tree, self.rhs, acceleration,
+                                                           self._responses, self.work)
             if self._residual_m >= 0:
                 return acceleration
         self._residual_m = math.nan
@@ -690,7 +683,7 @@ class StepSolver:
         """The tree accelerations (nv, k) that motor torques (6, k) add at the last solve."""
         out = np.empty((self._model.nv, torques.shape[1]))
         if self._residual_m >= 0:
-            self._compiled.response_kernel(self.kernel_inputs[3], self.work, np.ascontiguousarray(torques), out)
+            self._compiled.response_kernel(self.layout.indices, self.work, np.ascontiguousarray(torques), out)
             return out
         rhs = np.zeros((self.size + self._model.nv, torques.shape[1]))
         rhs[self.size + self._motor_v] = torques
@@ -703,26 +696,25 @@ class StepSolver:
         return math.sqrt(max(float(e @ e) for e in (cd.contact_placement_error.linear for cd in self.datas)))
 
 
-@functools.cache
-def _compiled_modules():
-    """(rss6_pin.dynamics.exact_kernels, rss6_pin.kinematics.kernels), imported on first use (they import numba), then
-    one cached call."""
-    from rss6_pin.kinematics import kernels
+def _exact() -> ModuleType:
+    """:mod:`rss6_pin.dynamics.exact_kernels`, loaded on first use."""
+    return kernels("rss6_pin.dynamics.exact_kernels")
 
-    from . import exact_kernels as assembly
 
-    return assembly, kernels
+def _kinematics() -> ModuleType:
+    """:mod:`rss6_pin.kinematics.kernels`, loaded on first use."""
+    return kernels("rss6_pin.kinematics.kernels")
 
 
 def _finite(what: str, value: np.ndarray) -> np.ndarray:
     """:func:`rss6_pin.checks.finite_result` with its common case (all finite) decided by a compiled test."""
-    return value if _compiled_modules()[1].all_finite(value) else finite_result(what, value)
+    return value if _kinematics().all_finite(value) else finite_result(what, value)
 
 
 def _vector6(value: ArrayLike, field: str) -> np.ndarray:
     """``value`` as a finite float vector of shape (6,); the common case (such an array already) is checked by a
     compiled test in well under a µs, anything else by the NumPy checks that name what is wrong."""
-    if plain_float(value, (6,)) and _compiled_modules()[1].all_finite(value):
+    if plain_float(value, (6,)) and _kinematics().all_finite(value):
         return value
     array = finite_array(field, value)
     if array.shape != (6,):

@@ -59,6 +59,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
@@ -66,6 +67,7 @@ from numpy.typing import ArrayLike
 
 from rss6_pin.checks import finite_array, finite_number
 from rss6_pin.design import Design
+from rss6_pin.engines import kernels
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.paper import TORQUE_CONSTANT_NM_PER_A
 
@@ -482,13 +484,10 @@ class Drive:
         return DriveStep(out[0], out[1], out[2], out[3], out[4])
 
     @functools.cached_property
-    def kernel_constants(self) -> np.ndarray:
-        """[torque limit, K_m, ω_c, N, L, 1 for the d-q model else 0], as
-        :func:`rss6_pin.dynamics.motor_kernels.drive_kernel`
-        reads them."""
-        params = self.params
-        return np.array([self.torque_limit_nm, params.K_m, self.pole_rad_s, float(params.N), params.L,
-                         float(self.electrical == "dq")])
+    def kernel_constants(self):
+        """The drive as :func:`rss6_pin.dynamics.motor_kernels.drive_kernel` reads it
+        (:class:`rss6_pin.dynamics.motor_kernels.DriveConstants`)."""
+        return _compiled().drive_constants(self)
 
     def describe(self) -> str:
         """One-line summary naming K_m and the assumed limits."""
@@ -501,13 +500,9 @@ class Drive:
         )
 
 
-@functools.cache
-def _compiled():
-    """:mod:`rss6_pin.dynamics.motor_kernels`, imported on first use (numba's import is not paid by every user of this
-    module)."""
-    from . import motor_kernels
-
-    return motor_kernels
+def _compiled() -> ModuleType:
+    """:mod:`rss6_pin.dynamics.motor_kernels`, loaded on first use."""
+    return kernels("rss6_pin.dynamics.motor_kernels")
 
 
 def _decay_moments(x: np.ndarray | float) -> tuple[np.ndarray | float, np.ndarray | float]:

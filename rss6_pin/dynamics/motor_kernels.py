@@ -8,8 +8,27 @@ Compiled on first call and cached on disk (``@njit(cache=True)``).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from numba import njit
+
+
+class DriveConstants(NamedTuple):
+    """A :class:`rss6_pin.dynamics.motor.Drive` as :func:`drive_kernel` reads it (:func:`drive_constants`)."""
+
+    limit_nm: float  #: the torque limit
+    torque_constant_nm_per_a: float  #: K_m
+    pole_rad_s: float  #: the current loop's pole ω_c
+    teeth: float  #: the rotor's teeth N
+    inductance_h: float  #: L
+    dq: bool  #: the d-q electrical model (else the current source)
+
+
+def drive_constants(drive) -> DriveConstants:
+    """The :class:`DriveConstants` of a :class:`rss6_pin.dynamics.motor.Drive`."""
+    params = drive.params
+    return DriveConstants(float(drive.torque_limit_nm), float(params.K_m), float(drive.pole_rad_s), float(params.N),
+                          float(params.L), drive.electrical == "dq")
 
 
 @njit(cache=True, error_model="numpy")
@@ -32,15 +51,15 @@ def _decay_factors(x):
 def drive_kernel(i_q, i_d, held, command, switch_s, h, constants, omega, out):
     """The drive over one step of length h (:meth:`rss6_pin.dynamics.motor.Drive.advance`), per motor.
 
-    ``constants`` = [limit, K_m, ω_c, N, L, d-q?] (:attr:`rss6_pin.dynamics.motor.Drive.kernel_constants`).  The command
+    ``constants`` is a :class:`DriveConstants` (:attr:`rss6_pin.dynamics.motor.Drive.kernel_constants`).  The command
     is ``held`` until ``switch_s`` into the step, then ``command`` (a piece of zero length is skipped); each
     piece is :meth:`rss6_pin.dynamics.motor.Drive.step` in closed form, with z = i_d + j i_q, the reference
     j clip(τ, ±limit)/K_m, the pole ω_c (+ j N ω for the d-q model) and the back-EMF forcing.  out[0] = i_q at
     the end, out[1] = its torque K_m i_q, out[2] = the step's mean torque, out[3] = its position-weighted mean
     torque (the pieces' moments combined), out[4] = i_d at the end.
     """
-    limit, k_m, pole_rad_s, teeth, inductance = constants[0], constants[1], constants[2], constants[3], constants[4]
-    dq = constants[5] != 0.0
+    limit, k_m, pole_rad_s = constants.limit_nm, constants.torque_constant_nm_per_a, constants.pole_rad_s
+    teeth, inductance, dq = constants.teeth, constants.inductance_h, constants.dq
     first_length = min(h, max(switch_s, 0.0))
     for j in range(i_q.shape[0]):
         z = complex(i_d[j], i_q[j])

@@ -46,6 +46,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from rss6_pin.errors import InvalidInputError
 from rss6_pin.kinematics.kernels import invert
 
 from .exact_kernels import MOTOR_V, leg_indices, quaternion_kernel
@@ -61,7 +62,12 @@ _T, _INVERSE = 6 * 3 * 6, 36
 
 
 class PlantLayout(NamedTuple):
-    """A universal-joint chain as the kernels read it (:func:`layout`)."""
+    """A universal-joint chain and its stabilised closures as the kernels read them (:func:`layout`).
+
+    The kernels called from Python take it as ``tuple(layout)``, a plain tuple of these fields, and name it again
+    on entry (``PlantLayout(*fields)``): Numba types a plain tuple in its C dispatcher, a NamedTuple in Python
+    (a µs per call, a tenth of a plant step).
+    """
 
     legs: np.ndarray  #: (6, 29, 3), rows as :data:`COUPLER_POINT` says
     platform: np.ndarray  #: (4, 3): the platform joint's placement, rotation rows then translation
@@ -69,13 +75,20 @@ class PlantLayout(NamedTuple):
     #: (7, 6): :func:`rss6_pin.dynamics.exact_kernels.leg_indices`, then the platform's first q and v index
     indices: np.ndarray
     gravity: np.ndarray  #: (3,) [m/s²], world frame
+    position_gain: float  #: Baumgarte's K_p = ω² [1/s²]
+    velocity_gain: float  #: Baumgarte's K_d = 2ω [1/s]
 
 
-def layout(chain, constraints) -> PlantLayout:
+def layout(chain, constraints, baumgarte_frequency_hz: float = 0.0) -> PlantLayout:
     """The kernels' view of a universal-joint :class:`rss6_pin.dynamics.model.ClosedChainModel` and its closures (the
-    leg
-    order of :func:`rss6_pin.dynamics.exact_kernels.leg_indices`); refused if a closure does not join its leg to the
-    platform."""
+    leg order of :func:`rss6_pin.dynamics.exact_kernels.leg_indices`), stabilised critically damped at
+    ``baumgarte_frequency_hz`` (ω = 2π f; 0: no stabilisation).
+
+    Raises
+    ------
+    InvalidInputError
+        If a closure does not join its leg's coupler to the platform.
+    """
     model = chain.model
     table = leg_indices(chain)
     legs = np.zeros((6, 29, 3))
@@ -84,7 +97,8 @@ def layout(chain, constraints) -> PlantLayout:
         joints = [model.parents[model.parents[second]], model.parents[second], second]
         if ([model.joints[j].idx_q for j in joints] != table[k, :3].tolist() or model.parents[joints[0]] != 0
                 or constraint.joint2_id != chain.platform_joint):
-            raise ValueError(f"closure {k + 1} does not join leg {k + 1}'s coupler to the platform")
+            raise InvalidInputError(f"constraints[{k}]", constraint.name,
+                                    f"must join leg {k + 1}'s coupler to the platform")
         for j, joint in enumerate(joints):
             placement, body = model.jointPlacements[joint], model.inertias[joint]
             legs[k, 4 * j:4 * j + 3], legs[k, 4 * j + 3] = placement.rotation, placement.translation
@@ -96,9 +110,10 @@ def layout(chain, constraints) -> PlantLayout:
         legs[k, PLATFORM_POINT] = constraint.joint2_placement.translation
     home = model.jointPlacements[chain.platform_joint]
     indices = np.vstack([table, [chain.platform_q.start, chain.platform_v[0], 0, 0, 0, 0]]).astype(np.int64)
+    w = 2 * np.pi * baumgarte_frequency_hz
     return PlantLayout(legs, np.vstack([home.rotation, home.translation]),
                        np.array(model.inertias[chain.platform_joint].matrix()), indices,
-                       np.array(model.gravity.linear))
+                       np.array(model.gravity.linear), float(w * w), float(2 * w))
 
 
 def work_buffer() -> np.ndarray:
@@ -324,9 +339,12 @@ def _inertia_row(inertia, i, v, v0):
 
 
 @njit(cache=True, error_model="numpy")
-def tree_terms_kernel(legs, platform, platform_inertia, indices, gravity, q, v, mass, bias):
-    """The tree's M (nv, nv) and h (nv,) in place (zero outside the diagonal blocks): the reference's ``crba``
-    and ``nonLinearEffects``, for the tests."""
+def tree_terms_kernel(fields, q, v, mass, bias):
+    """The tree's M (nv, nv) and h (nv,) in place (zero outside the diagonal blocks) for a :class:`PlantLayout`'s
+    ``fields``: the reference's ``crba`` and ``nonLinearEffects``, for the tests."""
+    plant = PlantLayout(*fields)
+    legs, platform, platform_inertia = plant.legs, plant.platform, plant.platform_inertia
+    indices, gravity = plant.indices, plant.gravity
     frames, rows = np.zeros((4, 4, 3)), np.empty((3, 6))
     frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
     leg_mass, leg_bias, rotation, origin = np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty(3)
@@ -428,15 +446,17 @@ def _eliminate(indices, k, tau, rotation, arm, gamma, leg_mass, leg_bias, leg_in
 
 
 @njit(cache=True, error_model="numpy")
-def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v, tau, torques, acceleration,
-                 responses, work):
+def solve_kernel(fields, q, v, tau, torques, acceleration, responses, work):
     """One plant step's constrained solve: the tree acceleration (nv,) under the generalised forces ``tau``
     (nv,), and the responses (nv, k) to the motor torque columns ``torques`` (6, k), in place (module docstring).
 
-    The first five arguments are a :class:`PlantLayout`'s, ``gains`` = [K_p, K_d].  Returns max_k |p_c − p_b|
-    [m], or −1 if a leg's L_k or the reduced mass matrix is singular or a term is not finite: the caller then
-    solves with Pinocchio.
+    ``fields`` are a :class:`PlantLayout`'s.  Returns max_k |p_c − p_b| [m], or −1 if a leg's L_k or the reduced
+    mass matrix is singular or a term is not finite: the caller then solves with Pinocchio.
     """
+    plant = PlantLayout(*fields)
+    legs, platform, platform_inertia = plant.legs, plant.platform, plant.platform_inertia
+    indices, gravity = plant.indices, plant.gravity
+    position_gain, velocity_gain = plant.position_gain, plant.velocity_gain
     transfer, inverse = _views(work)
     frames, threes, sixes = np.zeros((4, 4, 3)), np.empty((24, 3)), np.empty((14, 6))  # the temporaries, below
     frames[0, 0, 0] = frames[0, 1, 1] = frames[0, 2, 2] = 1.0
@@ -463,7 +483,7 @@ def solve_kernel(legs, platform, platform_inertia, indices, gravity, gains, q, v
         for i in range(3):
             error = rows[i, 3] - origin[i] - arm[i]
             square += error * error
-            gamma[i] = -(rows[i, 5] - t[i]) - gains[0] * error - gains[1] * (rows[i, 4] - b_rate[i])
+            gamma[i] = -(rows[i, 5] - t[i]) - position_gain * error - velocity_gain * (rows[i, 4] - b_rate[i])
         residual = max(residual, math.sqrt(square))
         if not _inverse3(rows[:, :3], leg_inverse):
             return -1.0

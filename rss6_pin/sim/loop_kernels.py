@@ -5,120 +5,183 @@ and the LQR of :mod:`controllers`, their ``linear_law``) needs no Python between
 (the encoders, the law, the limits, the drive with the latency's switch, the plant's constrained solve, the
 ``"ab2"`` update and the integration) is the same sequence of kernels that ``simulate``'s Python loop calls one
 by one (:func:`samples_kernel`).  The tests hold the two loops to rounding.
+
+The loop's inputs are named tuples: :class:`LoopSettings` (the run's numbers), :class:`LoopState` (what a sample
+changes), :class:`LoopLogs` (what it records) and :class:`LoopBuffers` (its work space); the plant comes as the
+fields of its :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and :class:`~rss6_pin.sim.step_kernels.PlantStep`,
+the types the Python loop's kernels take.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit
 
-from rss6_pin.dynamics.plant_kernels import integrate_kernel, solve_kernel
+from rss6_pin.dynamics.motor_kernels import DriveConstants
+from rss6_pin.dynamics.plant_kernels import PlantLayout, integrate_kernel, solve_kernel
 
-from .step_kernels import encoder_kernel, plant_load_kernel, second_order_step_kernel, within_limits_kernel
+from .step_kernels import PlantStep, encoder_kernel, plant_load_kernel, second_order_step_kernel, within_limits_kernel
 
 #: :func:`samples_kernel`'s outcome: it ran every sample asked; a sample broke the limits (the caller stops the
 #: run there, with its message); the compiled solve refused a plant step (a leg at its serial singularity: the
 #: caller runs that sample and the rest with Pinocchio's).
 RAN, STOPPED, SINGULAR = 0, 1, 2
-#: The entries of :func:`samples_kernel`'s ``numbers``.
-SAMPLE_TIME, STEP, SWITCH, RESOLUTION, MAX_ERROR, CLOSURE_LIMIT, VISCOUS, DETENT, TEETH, WEIGHT = range(10)
-#: The entries of its ``counts``.
-SUBSTEPS, DELAY, RESIDUAL_EVERY, COUNT = range(4)
+
+
+class LoopSettings(NamedTuple):
+    """The numbers of one run (:meth:`rss6_pin.sim.simulation._Loop.run_compiled`)."""
+
+    sample_time_s: float
+    step_s: float  #: the plant step h
+    switch_s: float  #: when, into a period, the new command reaches the drive (the latency's fraction)
+    resolution_rad: float  #: the encoders' count
+    max_error_rad: float  #: a joint error above this stops the run
+    closure_limit_m: float  #: a closure residual above this stops the run
+    detent_nm: float  #: the stepper's detent torque amplitude T_d (0: off)
+    teeth: float  #: the rotor's teeth N
+    substeps: int  #: plant steps per period
+    delay: int  #: whole samples of the latency
+    residual_every: int  #: the closure residual is read every this many samples
+    count: int  #: the run's samples
+
+
+class LoopState(NamedTuple):
+    """What a sample changes, stepped in place: the plant's q, v, the drive's currents, the ``"ab2"`` history,
+    two flags and the worst closure residual read so far."""
+
+    q: np.ndarray  #: (nq,)
+    v: np.ndarray  #: (nv,)
+    drive: np.ndarray  #: (2, 6) [i_q; i_d]
+    previous_a: np.ndarray  #: (nv,) the last step's acceleration
+    previous_mean: np.ndarray  #: (6,) the last step's mean torque
+    stepped: np.ndarray  #: (1,) int: 1 once a plant step was made (the ``"ab2"`` update then has a history)
+    driven: np.ndarray  #: (1,) int: 1 once i_q was set from the first command
+    worst: np.ndarray  #: (1,) the worst closure residual read [m]
+
+
+class LoopLogs(NamedTuple):
+    """What each sample k writes (row k)."""
+
+    theta: np.ndarray  #: (K, 6) θ
+    measured: np.ndarray  #: (K, 6) θ_m
+    rate: np.ndarray  #: (K, 6) θ̇_m
+    command: np.ndarray  #: (K, 6) the torque command
+    delivered: np.ndarray  #: (K, 6) the period's mean delivered torque
+    platform_q: np.ndarray  #: (K, 7) the free flyer's q
+
+
+class LoopBuffers(NamedTuple):
+    """The loop's work space."""
+
+    responses: np.ndarray  #: (nv, 2) the responses to the solver's two torque columns
+    acceleration: np.ndarray  #: (nv,)
+    update: np.ndarray  #: (3, nv) :func:`second_order_step_kernel`'s output
+    drive_out: np.ndarray  #: (5, 6) :func:`rss6_pin.dynamics.motor_kernels.drive_kernel`'s output
+    extra: np.ndarray  #: (6,) the detent torque
+    q_next: np.ndarray  #: (nq,)
+    work: np.ndarray  #: the solver's work buffer (:func:`rss6_pin.dynamics.plant_kernels.work_buffer`)
 
 
 @njit(cache=True, error_model="numpy")
-def _copy(q, v, drive, previous_a, previous_mean, flags, q_to, v_to, drive_to, previous_a_to, previous_mean_to,
-          flags_to):
-    """The loop's state copied into the second six arrays (saved before a period, restored after a refused one)."""
-    q_to[:] = q
-    v_to[:] = v
-    drive_to[:] = drive
-    previous_a_to[:] = previous_a
-    previous_mean_to[:] = previous_mean
-    flags_to[:] = flags
+def _copy(state, to):
+    """The loop's state copied into ``to`` (saved before a period, restored after a refused one)."""
+    to.q[:] = state.q
+    to.v[:] = state.v
+    to.drive[:] = state.drive
+    to.previous_a[:] = state.previous_a
+    to.previous_mean[:] = state.previous_mean
+    to.stepped[:] = state.stepped
+    to.driven[:] = state.driven
 
 
 @njit(cache=True, error_model="numpy")
-def _period(plan, drive_constants, numbers, counts, motor_q, motor_v, held, command, q, v, drive, history, flags,
-            buffers, torque):
+def _period(settings, plant, step, motor_q, held, command, state, buffers, torque):
     """One control period of the plant (``Plant.run``): ``substeps`` drive steps and ``"ab2"`` plant steps from
-    (q, v), in place on q, v, the drive's currents ``drive`` (2, 6) [i_q, i_d], ``history`` (nv,) and (6,) [the
-    last step's acceleration, its mean torque], flags[0] (1 once a step was made) and ``torque`` (the period's
-    mean).  Returns the last solve's closure residual, or −1 if the compiled solve refused a step (the state is
-    then partly stepped: the caller restores it)."""
-    legs, platform, inertia, indices, gravity, gains = plan
-    tau, rhs, responses, acceleration, update, drive_out, extra, q_next, work, motor_rows = buffers
-    previous_a, previous_mean = history
-    h = numbers[STEP]
+    the ``state``'s (q, v), in place on it (q, v, the drive's currents, the history, ``stepped``) and on
+    ``torque`` (the period's mean).  Returns the last solve's closure residual, or −1 if the compiled solve
+    refused a step (the state is then partly stepped: the caller restores it)."""
+    q, v, drive, previous_a, previous_mean = state.q, state.v, state.drive, state.previous_a, state.previous_mean
+    extra, drive_out, update = buffers.extra, buffers.drive_out, buffers.update
+    h = settings.step_s
+    shared = PlantStep(*step)
     torque[:] = 0.0
     residual = 0.0
-    for step in range(counts[SUBSTEPS]):
-        first = flags[0] == 0  # no step yet: the second-order update starts as Taylor's
+    for k in range(settings.substeps):
+        first = state.stepped[0] == 0  # no step yet: the second-order update starts as Taylor's
         for j in range(6):  # the stepper's detent torque −T_d sin(4 N θ) (Plant._detent)
-            extra[j] = 0.0 if numbers[DETENT] == 0.0 else -numbers[DETENT] * math.sin(
-                4 * numbers[TEETH] * q[motor_q[j]])
-        plant_load_kernel(drive[0], drive[1], held, command, numbers[SWITCH] - step * h, h, drive_constants, v, motor_v,
-                          numbers[VISCOUS], extra, previous_mean, first, tau, rhs, motor_rows, numbers[WEIGHT],
-                          torque, drive_out)
+            extra[j] = 0.0 if settings.detent_nm == 0.0 else -settings.detent_nm * math.sin(
+                4 * settings.teeth * q[motor_q[j]])
+        plant_load_kernel(drive[0], drive[1], held, command, settings.switch_s - k * h, v, extra, previous_mean,
+                          first, step, torque, drive_out)
         drive[0] = drive_out[0]
         drive[1] = drive_out[4]
-        residual = solve_kernel(legs, platform, inertia, indices, gravity, gains, q, v, tau, rhs, acceleration,
-                                responses, work)
+        residual = solve_kernel(plant, q, v, shared.tau_tree, shared.rhs, buffers.acceleration, buffers.responses,
+                                buffers.work)
         if residual < 0.0:
             return residual
-        second_order_step_kernel(acceleration, responses, acceleration if first else previous_a, v, h, first, update)
+        acceleration = buffers.acceleration
+        second_order_step_kernel(acceleration, buffers.responses, acceleration if first else previous_a, v, h, first,
+                                 update)
         previous_a[:] = acceleration
         previous_mean[:] = drive_out[2]
-        flags[0] = 1
-        integrate_kernel(indices, q, update[1], q_next)
-        q[:] = q_next
+        state.stepped[0] = 1
+        integrate_kernel(PlantLayout(*plant).indices, q, update[1], buffers.q_next)
+        q[:] = buffers.q_next
         v[:] = update[2]
     return residual
 
 
 @njit(cache=True, error_model="numpy")
-def samples_kernel(begin, end, law, theta_ref, theta_dot_ref, phase, numbers, counts, motor_q, motor_v, plan,
-                   drive_constants, q, v, drive, history, flags, worst, logs, platform_q, buffers):
+def samples_kernel(begin, end, law, references, settings, plant, step, state, logs, buffers):
     """Samples begin..end−1 of the closed loop, as ``simulate``'s Python loop runs them; returns (the sample
     reached, :data:`RAN` / :data:`STOPPED` / :data:`SINGULAR`).
 
-    ``law`` (3, 6) = [τ₀, K_θ, K_ω]; ``theta_ref``, ``theta_dot_ref`` (K, 6) the references; ``phase`` (6,) the
-    encoders' offset [rad]; ``numbers`` and ``counts`` as :data:`SAMPLE_TIME` and :data:`SUBSTEPS` list them;
-    ``plan`` the plant's kernel inputs (:class:`rss6_pin.dynamics.plant_kernels.PlantLayout` and its gains).  The state
-    is stepped in place: q, v, the drive's [i_q, i_d] (i_q set from the first command while flags[1] is 0),
-    ``history`` and flags[0] (:func:`_period`) and ``worst`` (1,), the worst closure residual read so far;
-    ``logs`` (5, K, 6) [θ, θ_m, θ̇_m, τ command, τ delivered] and ``platform_q`` (K, 7) are written per sample.  At
-    :data:`STOPPED` the sample's logs are written and the state is that sample's; at :data:`SINGULAR` the state is
-    restored to the sample's start, for the caller to run it.
+    ``law`` (3, 6) = [τ₀, K_θ, K_ω] (a controller's ``linear_law``); ``references`` = (θ_d, θ̇_d (K, 6), the
+    encoders' offset φ (6,) [rad]); ``settings`` a :class:`LoopSettings`; ``plant`` and ``step`` the fields of the
+    plant's :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and
+    :class:`~rss6_pin.sim.step_kernels.PlantStep`.  The :class:`LoopState` is stepped in place (i_q set from the
+    first command while ``driven`` is 0) and the :class:`LoopLogs` written per sample.  At :data:`STOPPED` the
+    sample's logs are written and the state is that sample's; at :data:`SINGULAR` the state is restored to the
+    sample's start, for the caller to run it.
     """
-    theta, measured, rate, command, delivered = logs[0], logs[1], logs[2], logs[3], logs[4]
-    saved_q, saved_v, saved_drive = q.copy(), v.copy(), drive.copy()
-    saved_a, saved_mean, saved_flags = history[0].copy(), history[1].copy(), flags.copy()
-    q0, delay, count = plan[3][6, 0], counts[DELAY], counts[COUNT]
+    theta_ref, theta_dot_ref, phase = references
+    theta, measured, rate, command = logs.theta, logs.measured, logs.rate, logs.command
+    saved = LoopState(state.q.copy(), state.v.copy(), state.drive.copy(), state.previous_a.copy(),
+                      state.previous_mean.copy(), state.stepped.copy(), state.driven.copy(), state.worst)
+    layout, constants = PlantLayout(*plant), DriveConstants(*PlantStep(*step).drive)
+    motor_q, q0, delay = layout.indices[:6, 0].copy(), layout.indices[6, 0], settings.delay
+    q, drive = state.q, state.drive
     for k in range(begin, end):
-        encoder_kernel(q, motor_q, phase, numbers[RESOLUTION], measured[k - 1], numbers[SAMPLE_TIME], k == 0,
+        encoder_kernel(q, motor_q, phase, settings.resolution_rad, measured[k - 1], settings.sample_time_s, k == 0,
                        theta[k], measured[k], rate[k])
         for j in range(6):  # the law, in the order of its NumPy form
             command[k, j] = (law[0, j] - law[1, j] * (measured[k, j] - theta_ref[k, j])
                              - law[2, j] * (rate[k, j] - theta_dot_ref[k, j]))
-        if flags[1] == 0:  # the drive was already delivering the first command: i_q = clip(τ) / K_m
-            limit = drive_constants[0]
+        if state.driven[0] == 0:  # the drive was already delivering the first command: i_q = clip(τ) / K_m
+            limit = constants.limit_nm
             for j in range(6):
-                drive[0, j] = min(max(command[k, j], -limit), limit) / drive_constants[1]
-            flags[1] = 1
-        platform_q[k] = q[q0:q0 + 7]
-        if not (within_limits_kernel(theta[k], theta_ref[k], command[k], numbers[MAX_ERROR])
-                and worst[0] <= numbers[CLOSURE_LIMIT]):
+                drive[0, j] = min(max(command[k, j], -limit), limit) / constants.torque_constant_nm_per_a
+            state.driven[0] = 1
+        logs.platform_q[k] = q[q0:q0 + 7]
+        if not (within_limits_kernel(theta[k], theta_ref[k], command[k], settings.max_error_rad)
+                and state.worst[0] <= settings.closure_limit_m):
             return k, STOPPED
-        _copy(q, v, drive, history[0], history[1], flags, saved_q, saved_v, saved_drive, saved_a, saved_mean,
-              saved_flags)
-        residual = _period(plan, drive_constants, numbers, counts, motor_q, motor_v, command[max(0, k - delay - 1)],
-                           command[max(0, k - delay)], q, v, drive, history, flags, buffers, delivered[k])
+        _copy(state, saved)
+        residual = _period(settings, plant, step, motor_q, command[max(0, k - delay - 1)], command[max(0, k - delay)],
+                           state, buffers, logs.delivered[k])
         if residual < 0.0:
-            _copy(saved_q, saved_v, saved_drive, saved_a, saved_mean, saved_flags, q, v, drive, history[0], history[1],
-                  flags)
+            _copy(saved, state)
             return k, SINGULAR
-        if k % counts[RESIDUAL_EVERY] == 0 or k == count - 1:
-            worst[0] = max(worst[0], residual)
+        if k % settings.residual_every == 0 or k == settings.count - 1:
+            state.worst[0] = max(state.worst[0], residual)
     return end, RAN
+
+
+def empty_state(q: np.ndarray, v: np.ndarray) -> LoopState:
+    """The :class:`LoopState` at the run's start: at (q, v), no current set, no step made, no residual read."""
+    nv = len(v)
+    return LoopState(q.copy(), v.copy(), np.zeros((2, 6)), np.zeros(nv), np.zeros(6), np.zeros(1, np.int64),
+                     np.zeros(1, np.int64), np.zeros(1))

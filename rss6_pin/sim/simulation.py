@@ -56,12 +56,12 @@ from rss6_pin.checks import count, finite_array, finite_number, vector
 from rss6_pin.design import Design, as_design
 from rss6_pin.dynamics.exact import ExactModel, StepSolver
 from rss6_pin.dynamics.motor import Drive
+from rss6_pin.engines import check_engine, kernels
 from rss6_pin.errors import InvalidInputError, SimulationDivergedError
 from rss6_pin.kinematics.rotations import from_quaternion
 from rss6_pin.kinematics.trajectory import JointReferences
 from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S, ENCODER_COUNTS_PER_REV
 
-from . import step_kernels
 from .control import Controller, JointReference, Measurement, prechecked
 
 #: The closure residual is read every this many control periods (50 ms at 1 ms; reading it costs about two plant
@@ -170,8 +170,7 @@ class SimulationSettings:
             raise InvalidInputError("substeps", self.substeps, "must be a positive integer")
         if self.integrator not in INTEGRATORS:
             raise InvalidInputError("integrator", self.integrator, f"must be one of {INTEGRATORS}")
-        if self.engine not in ("numba", "numpy"):
-            raise InvalidInputError("engine", self.engine, "must be 'numba' (compiled) or 'numpy' (the reference)")
+        check_engine(self.engine)
         if not isinstance(self.compiled_loop, bool):
             raise InvalidInputError("compiled_loop", self.compiled_loop, "must be True or False")
         count("counts_per_rev", self.counts_per_rev, minimum=1)
@@ -280,6 +279,12 @@ class Plant:
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._step_s = settings.plant_step_s
         self._switch_s = settings.latency_fraction * settings.sample_time_s  # when the new command reaches the drive
+        self._kernels = kernels("rss6_pin.sim.step_kernels")
+        solver = self._solver
+        #: The steps' shared inputs (:class:`rss6_pin.sim.step_kernels.PlantStep`), as the kernels take them.
+        self.step_fields = tuple(self._kernels.PlantStep(
+            tuple(drive.kernel_constants), self._step_s, self.exact.chain.motor_v, self.exact.design.viscous_friction,
+            solver.tau_tree, solver.rhs, solver.motor_rows, 1.0 / settings.substeps))
 
     @property
     def solver(self) -> StepSolver:
@@ -303,17 +308,16 @@ class Plant:
 
         Returns the new (q, v), the drive q current at the end and the mean delivered torque over the period.
         """
-        substeps, h, solver, exact = self.settings.substeps, self._step_s, self._solver, self.exact
+        substeps, h = self.settings.substeps, self._step_s
         held = command_nm if held_nm is None else held_nm
         delivered = np.zeros(6)  # the period's mean torque, summed by the kernel
         for step in range(substeps):
-            drive = np.empty((5, 6))  # i_q, torque, mean τ̄, position-weighted τ̃, i_d (step_kernels.drive_kernel)
+            drive = np.empty((5, 6))  # i_q, torque, mean τ̄, position-weighted τ̃, i_d (motor_kernels.drive_kernel)
             first = self._previous is None
-            step_kernels.plant_load_kernel(
-                current_a, self._i_d, held, command_nm, self._switch_s - step * h if held_nm is not None else 0.0,
-                h, self.drive.kernel_constants, v, exact.chain.motor_v, exact.design.viscous_friction,
-                self._detent(q), self._zeros if first else self._previous[1], first, solver.tau_tree, solver.rhs,
-                solver.motor_rows, 1.0 / substeps, delivered, drive)
+            self._kernels.plant_load_kernel(
+                current_a, self._i_d, held, command_nm, self._switch_s - step * h if held_nm is not None else 0.0, v,
+                self._detent(q), self._zeros if first else self._previous[1], first, self.step_fields, delivered,
+                drive)
             current_a, self._i_d = drive[0], drive[4]
             q, v = self._step(q, v, drive[2], first)
         return q, v, current_a, delivered
@@ -329,7 +333,7 @@ class Plant:
             return pin.integrate(exact.model, q, h * v), v
         responses = self._solver.responses()
         out = np.empty((3, len(a)))
-        step_kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
+        self._kernels.second_order_step_kernel(a, responses, a if first else self._previous[0], v, h, first, out)
         self._previous = (a, mean_nm)
         step_q, v_next = out[1], out[2]
         if self.effects.coulomb_friction_nm > 0:  # implicit: the rates the step would reach, then exactly W τ_f
@@ -417,7 +421,7 @@ def _compiled_law(controller, plant: Plant) -> np.ndarray | None:
     no encoder noise (the QP and the noise generator stay in Python); None otherwise."""
     law = getattr(controller, "linear_law", None)
     effects, settings = plant.effects, plant.settings
-    if (law is None or not settings.compiled_loop or plant.solver.kernel_inputs is None or settings.integrator != "ab2"
+    if (law is None or not settings.compiled_loop or plant.solver.layout is None or settings.integrator != "ab2"
             or effects.coulomb_friction_nm > 0 or effects.encoder_noise_counts > 0):
         return None
     law = np.ascontiguousarray(law, dtype=float)
@@ -457,7 +461,7 @@ class _Loop:
             if effects.encoder_noise_counts:
                 noise = self.phase + effects.encoder_noise_counts * self.resolution * rng.standard_normal(6)
             theta = log["theta"][k]
-            step_kernels.encoder_kernel(q, chain.motor_q, noise, self.resolution, log["measured"][k - 1],
+            plant._kernels.encoder_kernel(q, chain.motor_q, noise, self.resolution, log["measured"][k - 1],
                                         settings.sample_time_s, k == 0, theta, log["measured"][k], log["rate"][k])
             measurement = prechecked(Measurement, time_s=time_s[k], theta_rad=seen["measured"][k],
                                      theta_dot=seen["rate"][k])
@@ -468,7 +472,7 @@ class _Loop:
             if current is None:
                 current = plant.drive.current_reference(command)
             self.platform_q[k] = q[chain.platform_q]
-            if not (step_kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
+            if not (plant._kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
                     and self.worst_residual <= settings.closure_limit_m):
                 _stop(time_s[k], theta, theta_ref[k], command, self.worst_residual, settings)
             q, v, current, log["torque"][k] = plant.run(q, v, log["command"][max(0, k - delay)], current,
@@ -482,33 +486,32 @@ class _Loop:
         """Samples from the first on, in compiled chunks (:func:`rss6_pin.sim.loop_kernels.samples_kernel`), until the
         end or a step the compiled solve refuses; returns the sample the Python loop goes on from, with the plant's
         state handed over."""
-        from . import loop_kernels  # lazy: numba is imported on first use
-
+        loop_kernels = kernels("rss6_pin.sim.loop_kernels")
         plant, settings, samples, count = self.plant, self.plant.settings, self.samples, len(self.times)
-        chain, solver, nv = plant.exact.chain, plant.solver, plant.exact.model.nv
-        numbers = np.array([settings.sample_time_s, settings.plant_step_s, settings.latency_fraction
-                            * settings.sample_time_s, self.resolution, settings.max_error_rad, settings.closure_limit_m,
-                            plant.exact.design.viscous_friction, plant.effects.detent_torque_nm,
-                            plant.exact.design.rotor_teeth, 1.0 / settings.substeps])
-        counts = np.array([settings.substeps, settings.latency_samples, RESIDUAL_EVERY, count])
-        q, v, drive, flags, worst = self.q.copy(), self.v.copy(), np.zeros((2, 6)), np.zeros(2, np.int64), np.zeros(1)
-        history = (np.zeros(nv), np.zeros(6))
-        buffers = (solver.tau_tree, solver.rhs, np.empty((nv, 2)), np.empty(nv), np.empty((3, nv)), np.empty((5, 6)),
-                   np.zeros(6), np.empty(plant.exact.model.nq), solver.work, solver.motor_rows)
+        exact, solver, nv = plant.exact, plant.solver, plant.exact.model.nv
+        numbers = loop_kernels.LoopSettings(
+            settings.sample_time_s, settings.plant_step_s, settings.latency_fraction * settings.sample_time_s,
+            self.resolution, settings.max_error_rad, settings.closure_limit_m, plant.effects.detent_torque_nm,
+            float(exact.design.rotor_teeth), settings.substeps, settings.latency_samples, RESIDUAL_EVERY, count)
+        state = loop_kernels.empty_state(self.q, self.v)
+        logs = loop_kernels.LoopLogs(*self.logs, self.platform_q)
+        buffers = loop_kernels.LoopBuffers(np.empty((nv, 2)), np.empty(nv), np.empty((3, nv)), np.empty((5, 6)),
+                                           np.zeros(6), np.empty(exact.model.nq), solver.work)
+        references = (samples["theta_rad"], samples["theta_dot"], self.phase)
+        plant_fields = tuple(solver.layout)
         k, status = 0, loop_kernels.RAN
         while k < count and status == loop_kernels.RAN:
-            k, status = loop_kernels.samples_kernel(
-                k, min(k - k % 100 + 100, count), law, samples["theta_rad"], samples["theta_dot"], self.phase, numbers,
-                counts, chain.motor_q, chain.motor_v, solver.kernel_inputs, plant.drive.kernel_constants, q, v, drive,
-                history, flags, worst, self.logs, self.platform_q, buffers)
+            k, status = loop_kernels.samples_kernel(k, min(k - k % 100 + 100, count), law, references, numbers,
+                                                    plant_fields, plant.step_fields, state, logs, buffers)
             if status == loop_kernels.STOPPED:
                 _stop(float(self.times[k]), self.log["theta"][k], samples["theta_rad"][k], self.log["command"][k],
-                      float(worst[0]), settings)
+                      float(state.worst[0]), settings)
             if status == loop_kernels.RAN and self.progress is not None and k % 100 == 0:
                 self.progress(100)
-        self.q, self.v, self.worst_residual = q, v, float(worst[0])
-        self.current = drive[0].copy() if flags[1] else None
-        plant.hand_over(drive[1].copy(), (history[0].copy(), history[1].copy()) if flags[0] else None)
+        self.q, self.v, self.worst_residual = state.q, state.v, float(state.worst[0])
+        self.current = state.drive[0].copy() if state.driven[0] else None
+        plant.hand_over(state.drive[1].copy(),
+                        (state.previous_a.copy(), state.previous_mean.copy()) if state.stepped[0] else None)
         return k
 
     def result(self, references: JointReferences) -> SimulationResult:

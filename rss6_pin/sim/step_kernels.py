@@ -8,10 +8,27 @@ first call and cached on disk (``@njit(cache=True)``).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from rss6_pin.dynamics.motor_kernels import drive_kernel
+from rss6_pin.dynamics.motor_kernels import DriveConstants, drive_kernel
+
+
+class PlantStep(NamedTuple):
+    """What every step of one plant shares (:class:`rss6_pin.sim.simulation.Plant`), as :func:`plant_load_kernel`
+    reads it.  The kernels take it as ``tuple(step)``, its fields as a plain tuple, and name it again on entry:
+    Numba types a plain tuple in its C dispatcher, a NamedTuple in Python (a µs per call)."""
+
+    drive: tuple  #: the drive's :class:`~rss6_pin.dynamics.motor_kernels.DriveConstants`, as a plain tuple
+    step_s: float  #: the plant step h [s]
+    motor_v: np.ndarray  #: (6,) the motors' v indices
+    viscous_nms_per_rad: float  #: K_v
+    tau_tree: np.ndarray  #: (nv,) the solver's generalised forces
+    rhs: np.ndarray  #: (6, 2) the solver's motor-torque columns
+    motor_rows: np.ndarray  #: (6,) the rows of ``rhs`` the motors fill
+    weight: float  #: 1 / substeps: a step's share of the period's mean torque
 
 
 @njit(cache=True, error_model="numpy")
@@ -25,26 +42,31 @@ def encoder_kernel(q, motor_q, noise_rad, resolution_rad, previous, sample_time_
 
 
 @njit(cache=True, error_model="numpy")
-def plant_load_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, v, motor_v, viscous, extra_nm,
-                      previous_mean, first, tau_tree, rhs, motor_rows, weight, period_mean, out):
-    """Everything a plant step needs before its solve (:class:`rss6_pin.sim.simulation.Plant`), in one call.
+def plant_load_kernel(i_q, i_d, held, command, switch_s, v, extra_nm, previous_mean, first, fields, period_mean,
+                      out):
+    """Everything a plant step needs before its solve (:class:`rss6_pin.sim.simulation.Plant`), in one call, with
+    the :class:`PlantStep` ``fields``.
 
-    The drive's step (:func:`drive_kernel` into ``out``, with the rotor speeds v[motor_v]); the generalised
-    forces tau_tree[motor_v] = τ̄ + extra − K_v θ̇ (:meth:`rss6_pin.dynamics.exact.ExactModel.constrained_acceleration`);
-    the ``"ab2"`` step's two torque columns in the solver's right-hand side, rows ``motor_rows``: τ̄ − τ̄_prev
-    (the jump since the previous step; 0 on the ``first``) and τ̃ − τ̄ (the position weighting's excess); and
-    period_mean += weight · τ̄ (the control period's mean torque, weight = 1 / substeps).
+    The drive's step from the currents i_q, i_d (:func:`drive_kernel` into ``out``: ``held`` until ``switch_s``,
+    then ``command``, with the rotor speeds v[motor_v]); the generalised forces tau_tree[motor_v] = τ̄ + extra
+    − K_v θ̇ (:meth:`rss6_pin.dynamics.exact.ExactModel.constrained_acceleration`); the ``"ab2"`` step's two torque
+    columns in the solver's right-hand side, rows ``motor_rows``: τ̄ − τ̄_prev (the jump since the previous step;
+    0 on the ``first``) and τ̃ − τ̄ (the position weighting's excess); and period_mean += weight · τ̄ (the control
+    period's mean torque, weight = 1 / substeps).
     """
+    step = PlantStep(*fields)
+    motor_v, viscous, tau_tree, rhs, motor_rows = step.motor_v, step.viscous_nms_per_rad, step.tau_tree, step.rhs, \
+        step.motor_rows
     omega = np.empty(motor_v.shape[0])
     for j in range(motor_v.shape[0]):
         omega[j] = v[motor_v[j]]
-    drive_kernel(i_q, i_d, held, command, switch_s, h, drive_constants, omega, out)
+    drive_kernel(i_q, i_d, held, command, switch_s, step.step_s, DriveConstants(*step.drive), omega, out)
     for j in range(motor_v.shape[0]):
         mean = out[2, j]
         tau_tree[motor_v[j]] = mean + extra_nm[j] - viscous * omega[j]
         rhs[motor_rows[j], 0] = 0.0 if first else mean - previous_mean[j]
         rhs[motor_rows[j], 1] = out[3, j] - mean
-        period_mean[j] += weight * mean
+        period_mean[j] += step.weight * mean
 
 
 @njit(cache=True, error_model="numpy")
