@@ -95,11 +95,11 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def print_compile(seconds: dict) -> None:
-    cold, cached = seconds["cold"], seconds["cached"]
-    names = [k for k in cold if k != "import"]
-    print(f"Numba kernels, first call in a fresh process: {sum(cold[k] for k in names):.1f} s to compile "
-          f"({', '.join(f'{k} {cold[k]:.1f} s' for k in names)}); {sum(cached[k] for k in names):.2f} s from "
-          "the disk cache")
+    cold, cached = seconds["cold"]["wall"], seconds["cached"]["wall"]
+    names = [k for k in cold if k not in ("import", "reproduce")]
+    print(f"Numba kernels, first call in a fresh process: {cold['reproduce']:.1f} s to compile what rss6 reproduce "
+          f"needs ({', '.join(f'{k} {cold[k]:.1f} s' for k in names)}); {cached['reproduce']:.2f} s from the disk "
+          "cache")
 
 
 def _measure(args: argparse.Namespace) -> dict:

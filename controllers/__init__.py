@@ -4,6 +4,7 @@
   :class:`Measurement`, :class:`JointReference`, :class:`Controller`, is :mod:`rss6_pin.sim.control`).
 - :mod:`.lqr`: the single-link LQR of §4.1 (Eqs. 27-30).
 - :mod:`.smc`: the sliding-mode controller of §4.2 (Eqs. 31-39) on the decoupled model.
+- :mod:`.smc_kernels`: its law compiled (every period), with the gains as the kernel reads them.
 """
 
 from rss6_pin.sim.control import Controller, JointReference, Measurement

@@ -74,8 +74,8 @@ def test_tangent_map_and_drift_equal_the_projection(model, motor_rates):
         ref = model.assemble(p, r, xi, engine="numpy")
         tangent, drift, _ = model._projection(ref.q, ref.v, "motor" if motor_rates else "platform", r)
         q, v, s, a0 = np.empty(model.model.nq), np.zeros(model.model.nv), np.zeros((24, 6)), np.zeros(24)
-        status, _, _ = tree_state_kernel(*model._tree_inputs, ref.theta, p, np.ascontiguousarray(r),
-                                         ref.theta_dot if motor_rates else xi, motor_rates, 1e8 / 18, q, v, s, a0)
+        status, _, _ = tree_state_kernel(tuple(model.tree_layout), ref.theta, p, np.ascontiguousarray(r),
+                                         ref.theta_dot if motor_rates else xi, motor_rates, (q, v, s, a0))
         assert status == 0
         assert relative(s, tangent) < TOL and relative(a0, drift) < TOL
         np.testing.assert_allclose(v, ref.v, rtol=0, atol=TOL)
@@ -108,7 +108,8 @@ def test_where_the_quick_tests_fail_the_reference_decides(model, monkeypatch):
     expected = (model.assemble(p, r, xi, engine="numpy").v, model.inverse_dynamics(p, r, xi, xi_dot),
                 model.forward_dynamics(p, r, xi, tau))
     strict = ExactModel(DESIGN)
-    monkeypatch.setattr(ExactModel, "_quick_limits", np.array([np.inf, 0.0, 0.0]))
+    strict_layout = strict.tree_layout._replace(min_abs_jq_m2=np.inf, max_condition=0.0, max_closure_condition=0.0)
+    monkeypatch.setitem(strict.__dict__, "_tree_fields", tuple(strict_layout))
     np.testing.assert_allclose(strict.assemble(p, r, xi).v, expected[0], rtol=0, atol=TOL)
     assert relative(strict.inverse_dynamics(p, r, xi, xi_dot), expected[1]) < TOL
     np.testing.assert_allclose(strict.forward_dynamics(p, r, xi, tau), expected[2], rtol=0, atol=1e-11)

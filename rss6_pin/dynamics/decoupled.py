@@ -95,7 +95,7 @@ POSE_TOLERANCE_M = 1e-6
 
 class DecoupledTerms(NamedTuple):
     """Every term of the decoupled model at N states (leading axis dropped for one state): an immutable record (a
-    named tuple: one state's record is built in a tenth of a µs, where a frozen dataclass took 2).
+    named tuple: one state's record is built in a tenth of a µs).
 
     Attributes
     ----------

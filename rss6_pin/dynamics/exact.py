@@ -162,20 +162,21 @@ class ExactModel:
         return check_engine(engine) == "numba" and self.chain.a_joint == "universal"
 
     @functools.cached_property
-    def _tree_inputs(self) -> tuple:
-        """The design's arguments of :func:`rss6_pin.dynamics.exact_kernels.tree_state_kernel`."""
-        arrays, chain = _kinematics().design_arrays(self.design), self.chain
-        return (arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(self._coupler_home),
-                _exact().leg_indices(chain), chain.platform_q.start, int(chain.platform_v[0]),
-                np.ascontiguousarray(self._home_position))
+    def tree_layout(self):
+        """The model as the compiled assembly reads it, with its quick tests' bounds
+        (:class:`rss6_pin.dynamics.exact_kernels.TreeLayout`): past them the reference decides, as its own cheap
+        tests do (1-norm condition numbers within the limit over the size)."""
+        arrays, chain, design = _kinematics().design_arrays(self.design), self.chain, self.design
+        return _exact().TreeLayout(
+            arrays.packed, arrays.l1_m, arrays.l2_m, np.ascontiguousarray(self._coupler_home),
+            _exact().leg_indices(chain), chain.platform_q.start, int(chain.platform_v[0]),
+            np.ascontiguousarray(self._home_position), float(design.l1 * design.l2 / TYPE_ONE_LIMIT),
+            SINGULAR_CONDITION / 6, SINGULAR_CONDITION / 18, float(MAX_COORDINATE_M), float(ORTHONORMAL_TOL))
 
     @functools.cached_property
-    def _quick_limits(self) -> np.ndarray:
-        """The compiled path's quick tests (:func:`rss6_pin.dynamics.exact_kernels.platform_state_kernel`): past them
-        the
-        reference decides, as its own cheap tests do (1-norm condition numbers within the limit over the size)."""
-        return np.array([self.design.l1 * self.design.l2 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6,
-                         SINGULAR_CONDITION / 18, MAX_COORDINATE_M, ORTHONORMAL_TOL])
+    def _tree_fields(self) -> tuple:
+        """:attr:`tree_layout` as a plain tuple, as the kernels take it."""
+        return tuple(self.tree_layout)
 
     # ------------------------------------------------------------------ assembly
     def assemble(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None,
@@ -208,8 +209,7 @@ class ExactModel:
         q, v, rates = np.empty(self.model.nq), np.zeros(self.model.nv), plain(theta_dot)
         tangent, drift = np.empty((self.model.nv, 6)), np.empty(self.model.nv)
         status, closure_m, closure_mps = assembly.tree_state_kernel(
-            *self._tree_inputs, plain(theta), plain(p), plain(r), rates, True, self._quick_limits[2], q, v,
-            tangent, drift)
+            self._tree_fields, plain(theta), plain(p), plain(r), rates, True, (q, v, tangent, drift))
         if status != assembly.ASSEMBLED:
             return None
         twist = (v[self.chain.platform_v].reshape(2, 3) @ r.T).ravel()  # [R v; R ω] of the local [v; ω]
@@ -448,8 +448,10 @@ class ExactModel:
         theta, gamma, jq, jac = np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6, 6))
         jac_inv, q, v, s, a0 = (np.empty((6, 6)), np.empty(self.model.nq), np.zeros(self.model.nv),
                                 np.zeros((self.model.nv, 6)), np.zeros(self.model.nv))
-        status, closure_m, closure_mps = assembly.platform_state_kernel(
-            *self._tree_inputs, p, r, xi, self._quick_limits, theta, gamma, jq, jac, jac_inv, q, v, s, a0)
+        status = assembly.platform_state_kernel(self._tree_fields, p, r, xi, (theta, gamma, jq, jac, jac_inv))
+        if status == assembly.ASSEMBLED:
+            status, closure_m, closure_mps = assembly.tree_state_kernel(self._tree_fields, theta[0], p, r, xi, False,
+                                                                        (q, v, s, a0))
         if status != assembly.ASSEMBLED:
             p, r = (a[0] for a in as_poses(p, r)[:2])  # names a bad input ...
             xi = _vector6(xi, "twist")
@@ -473,9 +475,8 @@ class ExactModel:
         mass = pin.crba(model, data, state.q)
         force = pin.rnea(model, data, state.q, state.v, drift)
         rates_dot = np.empty(6)
-        if not _exact().projected_terms_kernel(tangent, mass, force, jacobian,
-                                                            self.design.viscous_friction, state.theta_dot, tau,
-                                                            mass_out, bias_out, rates_dot):
+        if not _exact().projected_terms_kernel(tangent, mass, force, jacobian, self.design.viscous_friction,
+                                               state.theta_dot, tau, mass_out, bias_out, rates_dot):
             raise SingularPoseError("type II (M_x = Jᵀ M J not invertible)", np.inf, SINGULAR_CONDITION)
         return rates_dot
 
@@ -512,7 +513,7 @@ class ExactModel:
             force = pin.rnea(self.model, self.data, state.q, state.v, platform.tangent @ twist_dot + platform.drift)
             torque = np.empty(6)
             _exact().projected_torque_kernel(platform.tangent, force, platform.jacobian_inverse,
-                                                           self.design.viscous_friction, state.theta_dot, torque)
+                                             self.design.viscous_friction, state.theta_dot, torque)
             return _finite("inverse_dynamics torque", torque)
         kin = self._pose(position, rotation)
         mass, bias, jac = self._platform_terms(kin, twist)

@@ -7,7 +7,7 @@ reference there (``engine="numpy"``), which the tests compare with to rounding:
 - :func:`tree_state_kernel`: the tree's (q, v) for motor angles and a platform pose, given the platform twist or
   the motor rates, with the tangent map S (v = S u) and the drift a₀ (a = S u̇ + a₀ on the closures).  q is
   :meth:`ExactModel._configuration` in closed form; S and a₀ are :meth:`ExactModel._projection`'s, with G written
-  from the geometry instead of Pinocchio's frame Jacobians: leg i's rows are the velocity of the coupler end B_i
+  from the geometry (the reference reads Pinocchio's frame Jacobians): leg i's rows are the velocity of the coupler end B_i
   (motor i about z⁽ⁱ⁾, the first joint at A_i about z⁽ⁱ⁾, the second about its axis a_i) minus that of the
   platform point B_i, and the drift γ = Ġ v is the difference of the two points' accelerations at zero joint
   accelerations, in closed form.
@@ -22,6 +22,7 @@ reference there (``engine="numpy"``), which the tests compare with to rounding:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -34,6 +35,30 @@ MOTOR_Q, FIRST_Q, SECOND_Q, MOTOR_V, FIRST_V, SECOND_V = range(6)
 #: here: the caller decides with its reference); a leg out of reach (Γ_i < 0); an input that fails the checks of
 #: rss6_pin.kinematics.position.as_poses (the caller runs them, for their message).
 ASSEMBLED, DOUBTFUL, UNREACHABLE, INVALID = 0, 1, 2, 3
+
+
+class TreeLayout(NamedTuple):
+    """A universal-joint :class:`rss6_pin.dynamics.exact.ExactModel` as :func:`tree_state_kernel` and
+    :func:`platform_state_kernel` read it, with their quick tests' bounds
+    (:attr:`rss6_pin.dynamics.exact.ExactModel.tree_layout`).
+
+    The kernels take it as ``tuple(layout)``, its fields as a plain tuple, and name it again on entry: Numba types
+    a plain tuple in its C dispatcher, a NamedTuple in Python (a µs per call).
+    """
+
+    geometry: np.ndarray  #: (6, 15) the design's packed geometry (:class:`rss6_pin.kinematics.kernels.DesignArrays`)
+    l1_m: float
+    l2_m: float
+    frames: np.ndarray  #: (6, 3, 3) the couplers' home frames (:func:`rss6_pin.dynamics.urdf.coupler_frames`)
+    legs: np.ndarray  #: (6, 6) :func:`leg_indices`
+    platform_q: int  #: the free flyer's first q index
+    platform_v: int  #: ... and its first v index
+    home: np.ndarray  #: (3,) the free flyer's placement
+    min_abs_jq_m2: float  #: a pose passes if every |J_q,ii| exceeds this (l1 l2 / TYPE_ONE_LIMIT) ...
+    max_condition: float  #: ... J's 1-norm condition number is within this (SINGULAR_CONDITION / 6) ...
+    max_closure_condition: float  #: ... and the closure block's within this (SINGULAR_CONDITION / 18)
+    max_coordinate_m: float  #: the inputs pass if finite, their coordinates within this ...
+    orthonormal_tol: float  #: ... and R a rotation to this (as ``as_poses``)
 
 
 def leg_indices(chain) -> np.ndarray:
@@ -102,18 +127,21 @@ def _leg_configuration(geometry, l1, l2, frame, k, theta_k, b_world, columns):
 
 
 @njit(cache=True, error_model="numpy")
-def tree_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, home, theta, position, rotation,
-                      rates, motor_rates, limit, q, v, s, a0):
-    """The tree on the closures for θ (6,), the pose (3,), (3, 3) and rates (6,); see the module.
+def tree_state_kernel(fields, theta, position, rotation, rates, motor_rates, out):
+    """The tree on the closures of a :class:`TreeLayout`'s ``fields`` for θ (6,), the pose (3,), (3, 3) and rates
+    (6,); see the module.
 
-    ``rates`` are the motor rates θ̇ when ``motor_rates``, else the platform's world twist [v; ω].  ``legs`` is
-    :func:`leg_indices`; ``platform_q``, ``platform_v`` the free flyer's first q and v index; ``home`` its
-    placement.  Writes in place q, v (zero where this chain has no joint), and the tangent-space map s (nv, 6)
-    with its drift a0 (nv,): v = s u and every closed-chain acceleration is a = s u̇ + a0, u being the rates (the
-    world twist, whose u̇ is [p̈; ω̇]), as :meth:`rss6_pin.dynamics.exact.ExactModel._projection`.  Returns (status,
+    ``rates`` are the motor rates θ̇ when ``motor_rates``, else the platform's world twist [v; ω].  Writes in place
+    ``out`` = (q, v, s, a0): q, v (zero where this chain has no joint), and the tangent-space map s (nv, 6) with
+    its drift a0 (nv,): v = s u and every closed-chain acceleration is a = s u̇ + a0, u being the rates (the world
+    twist, whose u̇ is [p̈; ω̇]), as :meth:`rss6_pin.dynamics.exact.ExactModel._projection`.  Returns (status,
     max |B_i(coupler) − B_i(platform)| [m], max |G v| [m/s]); status :data:`DOUBTFUL` when the dependent block of
-    G has a 1-norm condition number above ``limit``: the caller then decides with its reference.
+    G has a 1-norm condition number above ``max_closure_condition``: the caller then decides with its reference.
     """
+    model = TreeLayout(*fields)
+    geometry, l1, l2, frames, legs = model.geometry, model.l1_m, model.l2_m, model.frames, model.legs
+    platform_q, platform_v, home, limit = model.platform_q, model.platform_v, model.home, model.max_closure_condition
+    q, v, s, a0 = out
     columns, b_world = np.empty((6, 5, 3)), np.empty(3)
     closure_m = 0.0
     for k in range(6):
@@ -122,16 +150,22 @@ def tree_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, ho
                                         + rotation[i, 2] * geometry[k, 5])
         alpha, beta = _leg_configuration(geometry, l1, l2, frames[k], k, theta[k], b_world, columns[k])
         q[legs[k, MOTOR_Q]], q[legs[k, FIRST_Q]], q[legs[k, SECOND_Q]] = theta[k], alpha, beta
-        closure_m = max(closure_m, math.sqrt(((columns[k, 3] - b_world) ** 2).sum()))
+        square = 0.0
+        for i in range(3):
+            square += (columns[k, 3, i] - b_world[i]) ** 2
+        closure_m = max(closure_m, math.sqrt(square))
     for i in range(3):
         q[platform_q + i] = position[i] - home[i]
     quaternion_kernel(rotation, q[platform_q + 3:platform_q + 7])
     g, free = np.empty((18, 24)), np.empty(6)
     _closure_matrix(geometry, position, rotation, columns, g)
     if motor_rates:
-        free[:] = rates
-    else:
-        free[:3], free[3:] = rotation.T @ rates[:3], rotation.T @ rates[3:]  # world twist → local [v; ω]
+        for i in range(6):
+            free[i] = rates[i]
+    else:  # world twist → local [v; ω]
+        linear, angular = rotation.T @ rates[:3], rotation.T @ rates[3:]
+        for i in range(3):
+            free[i], free[3 + i] = linear[i], angular[i]
     solved, s_local, inverse, dependent = np.zeros(24), np.zeros((24, 6)), np.empty((18, 18)), np.empty(18, np.int64)
     condition, residual = _solve_closures(g, motor_rates, free, solved, s_local, inverse, dependent)
     if not condition <= limit:
@@ -152,30 +186,31 @@ def tree_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, ho
 
 
 @njit(cache=True, error_model="numpy")
-def platform_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, home, position, rotation, twist,
-                          limits, theta, gamma, jq, jac, jac_inv, q, v, s, a0):
-    """One pose (3,), (3, 3) and world twist (6,): inverse kinematics and J (written into the (1, ...) arrays
-    ``theta``, ``gamma``, ``jq``, ``jac`` as :func:`rss6_pin.kinematics.kernels.jacobian_kernel` does), J⁻¹ (6, 6),
-    the quick
-    singularity tests, then :func:`tree_state_kernel` along the twist.
+def platform_state_kernel(fields, position, rotation, twist, kinematics):
+    """One pose (3,), (3, 3) and world twist (6,) of a :class:`TreeLayout`'s ``fields``: inverse kinematics and J
+    (written into the (1, ...) arrays of ``kinematics`` = (θ, Γ, J_q, J, J⁻¹ (6, 6)) as
+    :func:`rss6_pin.kinematics.kernels.jacobian_kernel` does) and the quick singularity tests, for
+    :func:`tree_state_kernel` along the twist after it.
 
-    ``limits`` = [l1 l2 / TYPE_ONE_LIMIT (m²), SINGULAR_CONDITION / 6, SINGULAR_CONDITION / 18,
-    MAX_COORDINATE_M, ORTHONORMAL_TOL]: the inputs pass if finite, within the fourth and, for R, a rotation to the
-    fifth (as ``as_poses``); a pose passes if every |J_q,ii| exceeds the first, J's 1-norm condition number is
-    within the second and the closure block's within the third.  Returns (status,
-    max |B_i(coupler) − B_i(platform)| [m], max |G v| [m/s]).
+    The inputs pass if finite, within ``max_coordinate_m`` and, for R, a rotation to ``orthonormal_tol`` (as
+    ``as_poses``); a pose passes if every |J_q,ii| exceeds ``min_abs_jq_m2`` and J's 1-norm condition number is
+    within ``max_condition``.  Returns :data:`ASSEMBLED` if both pass (the tree state is then to be computed),
+    else the status.
     """
+    model = TreeLayout(*fields)
+    geometry, l1, l2 = model.geometry, model.l1_m, model.l2_m
+    theta, gamma, jq, jac, jac_inv = kinematics
     if not (finite_kernel(twist)
-            and poses_check_kernel(position.reshape(1, 3), rotation.reshape(1, 3, 3), limits[3], limits[4])):
-        return INVALID, np.inf, np.inf
+            and poses_check_kernel(position.reshape(1, 3), rotation.reshape(1, 3, 3), model.max_coordinate_m,
+                                   model.orthonormal_tol)):
+        return INVALID
     if jacobian_kernel(geometry, l1, l2, position.reshape(1, 3), rotation.reshape(1, 3, 3), -1.0, theta, gamma,
                        np.empty((1, 6, 6)), jq, jac) >= 0:
-        return UNREACHABLE, np.inf, np.inf
-    if not (np.abs(jq).min() > limits[0] and invert(jac[0], jac_inv)
-            and one_norm(jac[0]) * one_norm(jac_inv) <= limits[1]):
-        return DOUBTFUL, np.inf, np.inf
-    return tree_state_kernel(geometry, l1, l2, frames, legs, platform_q, platform_v, home, theta[0], position,
-                             rotation, twist, False, limits[2], q, v, s, a0)
+        return UNREACHABLE
+    if not (np.abs(jq).min() > model.min_abs_jq_m2 and invert(jac[0], jac_inv)
+            and one_norm(jac[0]) * one_norm(jac_inv) <= model.max_condition):
+        return DOUBTFUL
+    return ASSEMBLED
 
 
 @njit(cache=True, error_model="numpy")
@@ -224,11 +259,13 @@ def _closure_matrix(geometry, position, rotation, columns, g):
     d/dt (B_k(coupler) − B_k(platform)) over [motor, first, second joint of each leg (0-17), platform v, ω (18-23)],
     the free flyer's v and ω being in the platform frame."""
     g[:] = 0.0
+    arm_o, arm_a, rb = np.empty(3), np.empty(3), np.empty(3)
     for k in range(6):
         z, a = columns[k, 0], columns[k, 2]
-        arm_o = columns[k, 3] - geometry[k, :3]  # B_k(coupler) − O_k
-        arm_a = arm_o - columns[k, 1]  # B_k(coupler) − A_k
-        rb = columns[k, 4] + geometry[k, :3] - position  # R b_k
+        for i in range(3):
+            arm_o[i] = columns[k, 3, i] - geometry[k, i]  # B_k(coupler) − O_k
+            arm_a[i] = arm_o[i] - columns[k, 1, i]  # B_k(coupler) − A_k
+            rb[i] = columns[k, 4, i] + geometry[k, i] - position[i]  # R b_k
         for i in range(3):
             j, m = (i + 1) % 3, (i + 2) % 3
             row = 3 * k + i
@@ -298,45 +335,61 @@ def _scatter(legs, platform_v, rotation, motor_rates, solved, s_local, drift, v,
                                    * rotation[c - base, 1] + s_local[row, base + 2] * rotation[c - base, 2])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _cross3(a, b, out):
-    out[0], out[1], out[2] = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+@njit(cache=True, error_model="numpy")
+def _cross3(a, b):
+    """a × b of two 3-tuples."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
 @njit(cache=True, error_model="numpy")
 def _drift(geometry, rotation, columns, solved, gamma):
     """γ (18,) = d/dt (velocity of B_i(coupler) − velocity of B_i(platform)) at zero joint accelerations (the free
-    flyer's local one included), leg by leg, from the compact velocities ``solved``: the drift G a = −γ balances."""
-    z_v, arm, t1, t2, t3 = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    rate_p, omega, rb = np.zeros(3), np.zeros(3), np.zeros(3)  # ṗ, ω (world) and R b
+    flyer's local one included), leg by leg, from the compact velocities ``solved``: the drift G a = −γ balances.
+    The vectors are 3-tuples (registers, no temporaries)."""
+    linear, angular = np.zeros(3), np.zeros(3)  # ṗ, ω (world)
     for i in range(3):
         for j in range(3):
-            rate_p[i] += rotation[i, j] * solved[18 + j]
-            omega[i] += rotation[i, j] * solved[21 + j]
+            linear[i] += rotation[i, j] * solved[18 + j]
+            angular[i] += rotation[i, j] * solved[21 + j]
+    rate_p, omega = (linear[0], linear[1], linear[2]), (angular[0], angular[1], angular[2])
     for k in range(6):
         rate, first, second = solved[3 * k], solved[3 * k + 1], solved[3 * k + 2]
-        z, a, tip_c = columns[k, 0], columns[k, 2], columns[k, 3]
-        arm[:] = tip_c - geometry[k, :3] - columns[k, 1]  # B(coupler) − A
-        _cross3(z, columns[k, 1], t1)
-        v_a = rate * t1  # A's velocity
-        _cross3(z, arm, t2)
-        _cross3(a, arm, t3)
-        v_b = v_a + (rate + first) * t2 + second * t3  # B(coupler)'s velocity
-        relative = v_b - v_a
-        _cross3(z, v_b, t1)
-        acc = rate * t1
-        _cross3(z, relative, t1)
-        acc += first * t1
-        _cross3(z, a, z_v)
-        _cross3((rate + first) * z_v, arm, t1)
-        _cross3(a, relative, t2)
-        acc += second * (t1 + t2)
-        for i in range(3):
-            rb[i] = rotation[i, 0] * geometry[k, 3] + rotation[i, 1] * geometry[k, 4] + rotation[i, 2] * geometry[k, 5]
-        _cross3(omega, rb, t1)
-        _cross3(omega, t1, t2)
-        _cross3(omega, rate_p, t3)
-        gamma[3 * k:3 * k + 3] = acc - t2 - t3  # minus the platform point's ω × ṗ + ω × (ω × R b)
+        z, a = (columns[k, 0, 0], columns[k, 0, 1], columns[k, 0, 2]), (columns[k, 2, 0], columns[k, 2, 1],
+                                                                        columns[k, 2, 2])
+        link = (columns[k, 1, 0], columns[k, 1, 1], columns[k, 1, 2])
+        arm = (columns[k, 3, 0] - geometry[k, 0] - link[0], columns[k, 3, 1] - geometry[k, 1] - link[1],
+               columns[k, 3, 2] - geometry[k, 2] - link[2])  # B(coupler) − A
+        v_a = _scale3(rate, _cross3(z, link))  # A's velocity
+        t2, t3 = _cross3(z, arm), _cross3(a, arm)
+        v_b = _add3(_add3(v_a, _scale3(rate + first, t2)), _scale3(second, t3))  # B(coupler)'s velocity
+        relative = _sub3(v_b, v_a)
+        acc = _scale3(rate, _cross3(z, v_b))
+        acc = _add3(acc, _scale3(first, _cross3(z, relative)))
+        z_v = _cross3(z, a)
+        acc = _add3(acc, _scale3(second, _add3(_cross3(_scale3(rate + first, z_v), arm), _cross3(a, relative))))
+        b = (geometry[k, 3], geometry[k, 4], geometry[k, 5])
+        rb = (rotation[0, 0] * b[0] + rotation[0, 1] * b[1] + rotation[0, 2] * b[2],
+              rotation[1, 0] * b[0] + rotation[1, 1] * b[1] + rotation[1, 2] * b[2],
+              rotation[2, 0] * b[0] + rotation[2, 1] * b[1] + rotation[2, 2] * b[2])
+        turn = _cross3(omega, _cross3(omega, rb))
+        coriolis = _cross3(omega, rate_p)
+        for i in range(3):  # minus the platform point's ω × ṗ + ω × (ω × R b)
+            gamma[3 * k + i] = acc[i] - turn[i] - coriolis[i]
+
+
+@njit(cache=True, error_model="numpy")
+def _add3(a, b):
+    return a[0] + b[0], a[1] + b[1], a[2] + b[2]
+
+
+@njit(cache=True, error_model="numpy")
+def _sub3(a, b):
+    return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+
+@njit(cache=True, error_model="numpy")
+def _scale3(s, a):
+    return s * a[0], s * a[1], s * a[2]
 
 
 @njit(cache=True, error_model="numpy")

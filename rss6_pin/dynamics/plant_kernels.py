@@ -357,7 +357,9 @@ def tree_terms_kernel(fields, q, v, mass, bias):
                 mass[indices[k, MOTOR_V + i], indices[k, MOTOR_V + j]] = leg_mass[i, j]
     v0 = indices[6, 1]
     _platform(platform, platform_inertia, gravity, q, v, indices[6, 0], v0, rotation, origin, bias[v0:v0 + 6])
-    mass[v0:v0 + 6, v0:v0 + 6] = platform_inertia
+    for i in range(6):
+        for j in range(6):
+            mass[v0 + i, v0 + j] = platform_inertia[i, j]
 
 
 @njit(cache=True, error_model="numpy")
@@ -509,7 +511,8 @@ def integrate_kernel(indices, q, step, out):
     """out (nq,) ← q ⊕ step (nv,), as ``pinocchio.integrate`` on this tree: each leg joint's angle plus its
     increment; the free flyer's placement times exp6 of its [v; ω] increment (platform frame), its quaternion taken
     on the same side as q's and first-order normalised."""
-    out[:] = q
+    for i in range(q.shape[0]):
+        out[i] = q[i]
     for k in range(6):
         for j in range(3):
             out[indices[k, j]] = q[indices[k, j]] + step[indices[k, MOTOR_V + j]]

@@ -102,7 +102,7 @@ def prechecked(record_type: type, **values):
 
     For a loop that checked a whole run's inputs at once (the simulator checks every reference sample before its
     first period): the values must be read-only float arrays of the documented shapes (and a float time), as
-    the checks would have made them.  Building the record this way costs about a microsecond instead of tens.
+    the checks would have made them.  Building the record this way costs about a microsecond (the checks cost tens).
     """
     record = object.__new__(record_type)
     record.__dict__.update(values)

@@ -88,13 +88,21 @@ class LoopBuffers(NamedTuple):
 @njit(cache=True, error_model="numpy")
 def _copy(state, to):
     """The loop's state copied into ``to`` (saved before a period, restored after a refused one)."""
-    to.q[:] = state.q
-    to.v[:] = state.v
-    to.drive[:] = state.drive
-    to.previous_a[:] = state.previous_a
-    to.previous_mean[:] = state.previous_mean
-    to.stepped[:] = state.stepped
-    to.driven[:] = state.driven
+    _assign(state.q, to.q)
+    _assign(state.v, to.v)
+    _assign(state.drive[0], to.drive[0])
+    _assign(state.drive[1], to.drive[1])
+    _assign(state.previous_a, to.previous_a)
+    _assign(state.previous_mean, to.previous_mean)
+    to.stepped[0], to.driven[0] = state.stepped[0], state.driven[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _assign(values, out):
+    """out[:] = values, element by element (an array assigned to a slice compiles a shape check with its
+    message, seconds of compile time)."""
+    for i in range(values.shape[0]):
+        out[i] = values[i]
 
 
 @njit(cache=True, error_model="numpy")
@@ -116,8 +124,8 @@ def _period(settings, plant, step, motor_q, held, command, state, buffers, torqu
                 4 * settings.teeth * q[motor_q[j]])
         plant_load_kernel(drive[0], drive[1], held, command, settings.switch_s - k * h, v, extra, previous_mean,
                           first, step, torque, drive_out)
-        drive[0] = drive_out[0]
-        drive[1] = drive_out[4]
+        _assign(drive_out[0], drive[0])
+        _assign(drive_out[4], drive[1])
         residual = solve_kernel(plant, q, v, shared.tau_tree, shared.rhs, buffers.acceleration, buffers.responses,
                                 buffers.work)
         if residual < 0.0:
@@ -125,12 +133,12 @@ def _period(settings, plant, step, motor_q, held, command, state, buffers, torqu
         acceleration = buffers.acceleration
         second_order_step_kernel(acceleration, buffers.responses, acceleration if first else previous_a, v, h, first,
                                  update)
-        previous_a[:] = acceleration
-        previous_mean[:] = drive_out[2]
+        _assign(acceleration, previous_a)
+        _assign(drive_out[2], previous_mean)
         state.stepped[0] = 1
         integrate_kernel(PlantLayout(*plant).indices, q, update[1], buffers.q_next)
-        q[:] = buffers.q_next
-        v[:] = update[2]
+        _assign(buffers.q_next, q)
+        _assign(update[2], v)
     return residual
 
 
@@ -165,7 +173,7 @@ def samples_kernel(begin, end, law, references, settings, plant, step, state, lo
             for j in range(6):
                 drive[0, j] = min(max(command[k, j], -limit), limit) / constants.torque_constant_nm_per_a
             state.driven[0] = 1
-        logs.platform_q[k] = q[q0:q0 + 7]
+        _assign(q[q0:q0 + 7], logs.platform_q[k])
         if not (within_limits_kernel(theta[k], theta_ref[k], command[k], settings.max_error_rad)
                 and state.worst[0] <= settings.closure_limit_m):
             return k, STOPPED

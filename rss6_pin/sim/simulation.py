@@ -17,7 +17,7 @@ schemes (:data:`INTEGRATORS`):
   the current loop's exponential within the step, and the latency's switch, are integrated exactly).  One step
   per 1 ms sample keeps the platform within 2e-7 m of a converged run over the paper's case I translation (the
   first step, with no history, is the Taylor step with ḟ = 0);
-- ``"euler"``: semi-implicit Euler (v ← v + h a, q ← q ⊕ h v), first order, kept as the simple reference.
+- ``"euler"``: semi-implicit Euler (v ← v + h a, q ← q ⊕ h v), first order, the simple reference.
 
 The closure residual is read every :data:`RESIDUAL_EVERY` samples and its worst value over the run reported.
 

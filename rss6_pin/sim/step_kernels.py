@@ -1,5 +1,6 @@
 """Compiled per-step arithmetic of the simulator (Numba): the encoders, the plant's generalised forces and torque
-columns, the limits' check and the second-order step's update.
+columns (with :class:`PlantStep`, what a plant's steps share), the limits' check and the second-order step's
+update.
 
 Each kernel does, on the simulator's own buffers, what a NumPy expression in :mod:`rss6_pin.sim.simulation`
 would do in several calls on 6-vectors; the tests compare them with those references to rounding.  Compiled on
