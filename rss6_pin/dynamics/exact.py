@@ -205,12 +205,12 @@ class ExactModel:
         map S
         (v = S θ̇) and drift a₀; None where a closure block is too badly conditioned to decide here (the reference
         decides)."""
-        assembly, plain = _exact(), _kinematics().plain
+        compiled, plain = _exact(), _kinematics().plain
         q, v, rates = np.empty(self.model.nq), np.zeros(self.model.nv), plain(theta_dot)
         tangent, drift = np.empty((self.model.nv, 6)), np.empty(self.model.nv)
-        status, closure_m, closure_mps = assembly.tree_state_kernel(
+        status, closure_m, closure_mps = compiled.tree_state_kernel(
             self._tree_fields, plain(theta), plain(p), plain(r), rates, True, (q, v, tangent, drift))
-        if status != assembly.ASSEMBLED:
+        if status != compiled.ASSEMBLED:
             return None
         twist = (v[self.chain.platform_v].reshape(2, 3) @ r.T).ravel()  # [R v; R ω] of the local [v; ω]
         state = State(q=q, v=v, theta=theta, theta_dot=v[self.chain.motor_v], position=p, rotation=r, twist=twist,
@@ -399,12 +399,12 @@ class ExactModel:
         reference it is tested against, the tangent-space projection Sᵀ M S, Sᵀ(M a₀ + b).
         """
         if self._compiled(engine):
-            assembly = _exact()
+            compiled = _exact()
             acceleration = pin.constraintDynamics(self.model, self.data, state.q, state.v, self._no_torque,
                                                   self.chain.constraints, self.constraint_data, self.prox_settings)
             solved = self.data.constraint_chol.solve(self._unit_motor_torques)
             mass, bias = np.empty((6, 6)), np.empty(6)
-            if assembly.motor_space_kernel(solved, self._motor_rows, acceleration, self.chain.motor_v,
+            if compiled.motor_space_kernel(solved, self._motor_rows, acceleration, self.chain.motor_v,
                                            self.design.viscous_friction, state.theta_dot, mass, bias):
                 return mass, bias
         mass, bias = self._projected(state, "motor")
@@ -435,24 +435,23 @@ class ExactModel:
 
     def _platform_state(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None,
                         type_one: bool, type_two: bool) -> PlatformState:
-        """The compiled path's state of a platform pose and twist, with J, J⁻¹, S and a₀ there, in one compiled
-        call (:func:`rss6_pin.dynamics.exact_kernels.platform_state_kernel`).  Refuses a type I pose if ``type_one``
-        and a type
-        II one (J not invertible) if ``type_two``; where the kernel's quick tests cannot decide, the reference
-        does (and names the singularity)."""
-        assembly, kernels = _exact(), _kinematics()
+        """The compiled path's state of a platform pose and twist, with J, J⁻¹, S and a₀ there, in two compiled
+        calls (:func:`rss6_pin.dynamics.exact_kernels.platform_state_kernel`, then ``tree_state_kernel``).  Refuses a
+        type I pose if ``type_one`` and a type II one (J not invertible) if ``type_two``; where the kernel's quick
+        tests cannot decide, the reference does (and names the singularity)."""
+        compiled, kinematics = _exact(), _kinematics()
         p, r, xi = position, rotation, np.zeros(6) if twist is None else twist
         if not (plain_float(p, (3,)) and plain_float(r, (3, 3)) and plain_float(xi, (6,))):
-            p, r = (kernels.plain(a[0]) for a in as_poses(p, r)[:2])  # the NumPy checks name what is wrong
-            xi = kernels.plain(_vector6(xi, "twist"))
+            p, r = (kinematics.plain(a[0]) for a in as_poses(p, r)[:2])  # the NumPy checks name what is wrong
+            xi = kinematics.plain(_vector6(xi, "twist"))
         theta, gamma, jq, jac = np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 6, 6))
         jac_inv, q, v, s, a0 = (np.empty((6, 6)), np.empty(self.model.nq), np.zeros(self.model.nv),
                                 np.zeros((self.model.nv, 6)), np.zeros(self.model.nv))
-        status = assembly.platform_state_kernel(self._tree_fields, p, r, xi, (theta, gamma, jq, jac, jac_inv))
-        if status == assembly.ASSEMBLED:
-            status, closure_m, closure_mps = assembly.tree_state_kernel(self._tree_fields, theta[0], p, r, xi, False,
+        status = compiled.platform_state_kernel(self._tree_fields, p, r, xi, (theta, gamma, jq, jac, jac_inv))
+        if status == compiled.ASSEMBLED:
+            status, closure_m, closure_mps = compiled.tree_state_kernel(self._tree_fields, theta[0], p, r, xi, False,
                                                                         (q, v, s, a0))
-        if status != assembly.ASSEMBLED:
+        if status != compiled.ASSEMBLED:
             p, r = (a[0] for a in as_poses(p, r)[:2])  # names a bad input ...
             xi = _vector6(xi, "twist")
             kin = self._pose(p, r)  # ... or an unreachable leg

@@ -1,22 +1,26 @@
 """Compiled exact-model paths: the open tree assembled on the constraint manifold, its tangent map, and the
 motor-space terms read off a KKT solve.
 
-The kernels serve :class:`rss6_pin.dynamics.exact.ExactModel` (universal joints at A_i); each call keeps its NumPy
-reference there (``engine="numpy"``), which the tests compare with to rounding:
+The kernels serve :class:`rss6_pin.dynamics.exact.ExactModel` (universal joints at A_i), which hands them its
+:class:`TreeLayout`; each call keeps its NumPy reference there (``engine="numpy"``), which the tests compare with
+to rounding:
 
 - :func:`tree_state_kernel`: the tree's (q, v) for motor angles and a platform pose, given the platform twist or
   the motor rates, with the tangent map S (v = S u) and the drift a₀ (a = S u̇ + a₀ on the closures).  q is
   :meth:`ExactModel._configuration` in closed form; S and a₀ are :meth:`ExactModel._projection`'s, with G written
-  from the geometry (the reference reads Pinocchio's frame Jacobians): leg i's rows are the velocity of the coupler end B_i
-  (motor i about z⁽ⁱ⁾, the first joint at A_i about z⁽ⁱ⁾, the second about its axis a_i) minus that of the
-  platform point B_i, and the drift γ = Ġ v is the difference of the two points' accelerations at zero joint
-  accelerations, in closed form.
-- :func:`platform_state_kernel`: one pose's inverse kinematics, J, its quick singularity tests and the tree
-  state, in one call; :func:`projected_torque_kernel` and :func:`projected_terms_kernel` then give the inverse
-  and forward dynamics from one RNEA (and a CRBA): Jᵀ(τ − K_v θ̇) = Sᵀ RNEA(q, v, S ξ̇ + a₀).
+  from the geometry (the reference reads Pinocchio's frame Jacobians): leg i's rows are the velocity of the
+  coupler end B_i (motor i about z⁽ⁱ⁾, the first joint at A_i about z⁽ⁱ⁾, the second about its axis a_i) minus
+  that of the platform point B_i, and the drift γ = Ġ v is the difference of the two points' accelerations at
+  zero joint accelerations, in closed form.
+- :func:`platform_state_kernel`: one pose's inverse kinematics, J and its quick singularity tests, before the
+  tree state along the twist; :func:`projected_torque_kernel` and :func:`projected_terms_kernel` then give the
+  inverse and forward dynamics from one RNEA (and a CRBA): Jᵀ(τ − K_v θ̇) = Sᵀ RNEA(q, v, S ξ̇ + a₀).
 - :func:`motor_space_kernel`: M(θ) and h(θ, θ̇) of τ = M θ̈ + h from one ``constraintDynamics`` at τ = 0.  The
   motor block of the inverse KKT matrix is M⁻¹ (the tangent-space projection S (SᵀMS)⁻¹ Sᵀ, with S's motor rows
   the identity), and the acceleration at τ = 0 is θ̈₀ = −M⁻¹ h.
+
+No array is assigned to a slice here (each such assignment compiles a shape check with its message, seconds of
+compile time): the copies are loops.
 """
 
 from __future__ import annotations
