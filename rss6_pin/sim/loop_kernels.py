@@ -90,8 +90,8 @@ def _copy(state, to):
     """The loop's state copied into ``to`` (saved before a period, restored after a refused one)."""
     _assign(state.q, to.q)
     _assign(state.v, to.v)
-    _assign(state.drive[0], to.drive[0])
-    _assign(state.drive[1], to.drive[1])
+    for j in range(6):
+        to.drive[0, j], to.drive[1, j] = state.drive[0, j], state.drive[1, j]
     _assign(state.previous_a, to.previous_a)
     _assign(state.previous_mean, to.previous_mean)
     to.stepped[0], to.driven[0] = state.stepped[0], state.driven[0]
@@ -124,8 +124,8 @@ def _period(settings, plant, step, motor_q, held, command, state, buffers, torqu
                 4 * settings.teeth * q[motor_q[j]])
         plant_load_kernel(drive[0], drive[1], held, command, settings.switch_s - k * h, v, extra, previous_mean,
                           first, step, torque, drive_out)
-        _assign(drive_out[0], drive[0])
-        _assign(drive_out[4], drive[1])
+        for j in range(6):
+            drive[0, j], drive[1, j] = drive_out[0, j], drive_out[4, j]
         residual = solve_kernel(plant, q, v, shared.tau_tree, shared.rhs, buffers.acceleration, buffers.responses,
                                 buffers.work)
         if residual < 0.0:
@@ -134,7 +134,8 @@ def _period(settings, plant, step, motor_q, held, command, state, buffers, torqu
         second_order_step_kernel(acceleration, buffers.responses, acceleration if first else previous_a, v, h, first,
                                  update)
         _assign(acceleration, previous_a)
-        _assign(drive_out[2], previous_mean)
+        for j in range(6):
+            previous_mean[j] = drive_out[2, j]
         state.stepped[0] = 1
         integrate_kernel(PlantLayout(*plant).indices, q, update[1], buffers.q_next)
         _assign(buffers.q_next, q)
@@ -173,7 +174,8 @@ def samples_kernel(begin, end, law, references, settings, plant, step, state, lo
             for j in range(6):
                 drive[0, j] = min(max(command[k, j], -limit), limit) / constants.torque_constant_nm_per_a
             state.driven[0] = 1
-        _assign(q[q0:q0 + 7], logs.platform_q[k])
+        for i in range(7):
+            logs.platform_q[k, i] = q[q0 + i]
         if not (within_limits_kernel(theta[k], theta_ref[k], command[k], settings.max_error_rad)
                 and state.worst[0] <= settings.closure_limit_m):
             return k, STOPPED
