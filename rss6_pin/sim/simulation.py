@@ -288,7 +288,7 @@ class Plant:
 
     @property
     def solver(self) -> StepSolver:
-        """The plant's :class:`~rss6_pin.dynamics.exact.StepSolver` (its buffers and, compiled, its kernel inputs)."""
+        """The plant's :class:`~rss6_pin.dynamics.exact.StepSolver` (its buffers and, compiled, its layout)."""
         return self._solver
 
     def hand_over(self, i_d: np.ndarray, previous: tuple[np.ndarray, np.ndarray] | None) -> None:
