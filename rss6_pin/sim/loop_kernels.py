@@ -9,7 +9,8 @@ by one (:func:`samples_kernel`).  The tests hold the two loops to rounding.
 The loop's inputs are named tuples: :class:`LoopSettings` (the run's numbers), :class:`LoopState` (what a sample
 changes), :class:`LoopLogs` (what it records) and :class:`LoopBuffers` (its work space); the plant comes as the
 fields of its :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and :class:`~rss6_pin.sim.step_kernels.PlantStep`,
-the types the Python loop's kernels take.
+the types the Python loop's kernels take.  Each comes as a plain tuple of its fields and is named again on entry
+(Numba types a plain tuple in its C dispatcher, a NamedTuple in Python).
 """
 
 from __future__ import annotations
@@ -149,14 +150,15 @@ def samples_kernel(begin, end, law, references, settings, plant, step, state, lo
     reached, :data:`RAN` / :data:`STOPPED` / :data:`SINGULAR`).
 
     ``law`` (3, 6) = [τ₀, K_θ, K_ω] (a controller's ``linear_law``); ``references`` = (θ_d, θ̇_d (K, 6), the
-    encoders' offset φ (6,) [rad]); ``settings`` a :class:`LoopSettings`; ``plant`` and ``step`` the fields of the
-    plant's :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and
-    :class:`~rss6_pin.sim.step_kernels.PlantStep`.  The :class:`LoopState` is stepped in place (i_q set from the
-    first command while ``driven`` is 0) and the :class:`LoopLogs` written per sample.  At :data:`STOPPED` the
+    encoders' offset φ (6,) [rad]); the others are the fields of a :class:`LoopSettings`, of the plant's
+    :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and :class:`~rss6_pin.sim.step_kernels.PlantStep`, of a
+    :class:`LoopState`, :class:`LoopLogs` and :class:`LoopBuffers`.  The state is stepped in place (i_q set from
+    the first command while ``driven`` is 0) and the logs written per sample.  At :data:`STOPPED` the
     sample's logs are written and the state is that sample's; at :data:`SINGULAR` the state is restored to the
     sample's start, for the caller to run it.
     """
     theta_ref, theta_dot_ref, phase = references
+    settings, state, logs, buffers = LoopSettings(*settings), LoopState(*state), LoopLogs(*logs), LoopBuffers(*buffers)
     theta, measured, rate, command = logs.theta, logs.measured, logs.rate, logs.command
     saved = LoopState(state.q.copy(), state.v.copy(), state.drive.copy(), state.previous_a.copy(),
                       state.previous_mean.copy(), state.stepped.copy(), state.driven.copy(), state.worst)

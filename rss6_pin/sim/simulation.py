@@ -489,7 +489,7 @@ class _Loop:
         loop_kernels = kernels("rss6_pin.sim.loop_kernels")
         plant, settings, samples, count = self.plant, self.plant.settings, self.samples, len(self.times)
         exact, solver, nv = plant.exact, plant.solver, plant.exact.model.nv
-        numbers = loop_kernels.LoopSettings(
+        run_settings = loop_kernels.LoopSettings(
             settings.sample_time_s, settings.plant_step_s, settings.latency_fraction * settings.sample_time_s,
             self.resolution, settings.max_error_rad, settings.closure_limit_m, plant.effects.detent_torque_nm,
             float(exact.design.rotor_teeth), settings.substeps, settings.latency_samples, RESIDUAL_EVERY, count)
@@ -498,11 +498,11 @@ class _Loop:
         buffers = loop_kernels.LoopBuffers(np.empty((nv, 2)), np.empty(nv), np.empty((3, nv)), np.empty((5, 6)),
                                            np.zeros(6), np.empty(exact.model.nq), solver.work)
         references = (samples["theta_rad"], samples["theta_dot"], self.phase)
-        plant_fields = tuple(solver.layout)
+        fields = (tuple(run_settings), tuple(solver.layout), plant.step_fields, tuple(state), tuple(logs),
+                  tuple(buffers))  # as the kernels take them
         k, status = 0, loop_kernels.RAN
         while k < count and status == loop_kernels.RAN:
-            k, status = loop_kernels.samples_kernel(k, min(k - k % 100 + 100, count), law, references, numbers,
-                                                    plant_fields, plant.step_fields, state, logs, buffers)
+            k, status = loop_kernels.samples_kernel(k, min(k - k % 100 + 100, count), law, references, *fields)
             if status == loop_kernels.STOPPED:
                 _stop(float(self.times[k]), self.log["theta"][k], samples["theta_rad"][k], self.log["command"][k],
                       float(state.worst[0]), settings)
