@@ -1,1 +1,2 @@
-"""Joint loads along the paper's experiments, their peaks and the static worst case (:mod:`.job`)."""
+"""Joint loads along the paper's experiments, their peaks and the static worst case
+(:mod:`~rss6_pin.analysis.loads.job`)."""

@@ -1,3 +1,6 @@
-"""The paper's experiments on the exact plant: the runs (:mod:`.experiments`), their sensitivity
-(:mod:`.sensitivity`), the feasible frequencies (:mod:`.feasibility`), the job (:mod:`.job`) and its report
-(:mod:`.report`)."""
+"""The paper's experiments on the exact plant: the runs (:mod:`~rss6_pin.analysis.reproduction.experiments`), their
+sensitivity
+(:mod:`~rss6_pin.analysis.reproduction.sensitivity`), the feasible frequencies
+(:mod:`~rss6_pin.analysis.reproduction.feasibility`), the job (:mod:`~rss6_pin.analysis.reproduction.job`) and its
+report
+(:mod:`~rss6_pin.analysis.reproduction.report`)."""

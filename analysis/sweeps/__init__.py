@@ -1,3 +1,5 @@
-"""Sweeps over poses and designs in resumable chunks: :mod:`.grid` and :mod:`.chunks` on the one executor, the
-workspace (:mod:`.workspace`), singularity (:mod:`.singularity`) and design (:mod:`.design`) jobs, and their
-files (:mod:`.outputs`)."""
+"""Sweeps over poses and designs in resumable chunks: :mod:`~rss6_pin.analysis.sweeps.grid` and
+:mod:`~rss6_pin.analysis.sweeps.chunks` on the one executor, the
+workspace (:mod:`~rss6_pin.analysis.sweeps.workspace`), singularity (:mod:`~rss6_pin.analysis.sweeps.singularity`) and
+design (:mod:`~rss6_pin.analysis.sweeps.design`) jobs, and their
+files (:mod:`~rss6_pin.analysis.sweeps.outputs`)."""
