@@ -13,9 +13,12 @@ from numba import njit
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def cross(a0, a1, a2, b0, b1, b2):
-    """a × b of two 3-vectors given by their components; returns the three components."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+def cross(a, b):
+    """a × b of two 3-vectors (3-tuples, or 1-D arrays); returns a 3-tuple.
+
+    Tuples keep the kernels' vectors in registers: a row or slice of an array is a new array whose reference count
+    every use updates, which costs more than the arithmetic."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
 @njit(cache=True, error_model="numpy")

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from rss6_pin._jit import invert, one_norm, solve6
+from rss6_pin._jit import cross, invert, one_norm, solve6
 from rss6_pin.kinematics.kernels import finite_kernel, jacobian_kernel, poses_check_kernel
 
 #: Columns of the per-leg index table (:func:`leg_indices`): q and v indices of the motor and the two A_i joints.
@@ -341,12 +341,6 @@ def _scatter(legs, platform_v, rotation, motor_rates, solved, s_local, drift, v,
 
 
 @njit(cache=True, error_model="numpy")
-def _cross3(a, b):
-    """a × b of two 3-tuples."""
-    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True, error_model="numpy")
 def _drift(geometry, rotation, columns, solved, gamma):
     """γ (18,) = d/dt (velocity of B_i(coupler) − velocity of B_i(platform)) at zero joint accelerations (the free
     flyer's local one included), leg by leg, from the compact velocities ``solved``: the drift G a = −γ balances.
@@ -364,20 +358,20 @@ def _drift(geometry, rotation, columns, solved, gamma):
         link = (columns[k, 1, 0], columns[k, 1, 1], columns[k, 1, 2])
         arm = (columns[k, 3, 0] - geometry[k, 0] - link[0], columns[k, 3, 1] - geometry[k, 1] - link[1],
                columns[k, 3, 2] - geometry[k, 2] - link[2])  # B(coupler) − A
-        v_a = _scale3(rate, _cross3(z, link))  # A's velocity
-        t2, t3 = _cross3(z, arm), _cross3(a, arm)
+        v_a = _scale3(rate, cross(z, link))  # A's velocity
+        t2, t3 = cross(z, arm), cross(a, arm)
         v_b = _add3(_add3(v_a, _scale3(rate + first, t2)), _scale3(second, t3))  # B(coupler)'s velocity
         relative = _sub3(v_b, v_a)
-        acc = _scale3(rate, _cross3(z, v_b))
-        acc = _add3(acc, _scale3(first, _cross3(z, relative)))
-        z_v = _cross3(z, a)
-        acc = _add3(acc, _scale3(second, _add3(_cross3(_scale3(rate + first, z_v), arm), _cross3(a, relative))))
+        acc = _scale3(rate, cross(z, v_b))
+        acc = _add3(acc, _scale3(first, cross(z, relative)))
+        z_v = cross(z, a)
+        acc = _add3(acc, _scale3(second, _add3(cross(_scale3(rate + first, z_v), arm), cross(a, relative))))
         b = (geometry[k, 3], geometry[k, 4], geometry[k, 5])
         rb = (rotation[0, 0] * b[0] + rotation[0, 1] * b[1] + rotation[0, 2] * b[2],
               rotation[1, 0] * b[0] + rotation[1, 1] * b[1] + rotation[1, 2] * b[2],
               rotation[2, 0] * b[0] + rotation[2, 1] * b[1] + rotation[2, 2] * b[2])
-        turn = _cross3(omega, _cross3(omega, rb))
-        coriolis = _cross3(omega, rate_p)
+        turn = cross(omega, cross(omega, rb))
+        coriolis = cross(omega, rate_p)
         for i in range(3):  # minus the platform point's ω × ṗ + ω × (ω × R b)
             gamma[3 * k + i] = acc[i] - turn[i] - coriolis[i]
 

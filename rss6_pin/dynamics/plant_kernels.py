@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from rss6_pin._jit import invert
+from rss6_pin._jit import cross, invert
 from rss6_pin.errors import InvalidInputError
 
 from .exact_kernels import MOTOR_V, leg_indices, quaternion_kernel
@@ -128,22 +128,10 @@ def _views(work):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _cross(a, b, out):
-    out[0], out[1], out[2] = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _apply(r, x, out):
     """out ← r x for a 3 × 3 r (loops: no BLAS call for three numbers)."""
     for i in range(3):
         out[i] = r[i, 0] * x[0] + r[i, 1] * x[1] + r[i, 2] * x[2]
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _vcross(a, b):
-    """a × b of two 3-tuples.  The leg's vectors are tuples, held in registers: a view of an array (a row, a
-    slice) is a new array whose reference count every use updates, which cost more than the arithmetic."""
-    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -222,8 +210,8 @@ def _acceleration_at_zero(axes, origins, omegas, origin_rates, rates, j_last, po
     and Σ_j q̇_j ω_{j−1} × z_j (ω_{−1} = 0)."""
     acceleration, angular = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     for j in range(j_last + 1):
-        turn = _vcross(omegas[j - 1], axes[j]) if j > 0 else (0.0, 0.0, 0.0)
-        term = _vadd(_vcross(turn, _vsub(point, origins[j])), _vcross(axes[j], _vsub(rate, origin_rates[j])))
+        turn = cross(omegas[j - 1], axes[j]) if j > 0 else (0.0, 0.0, 0.0)
+        term = _vadd(cross(turn, _vsub(point, origins[j])), cross(axes[j], _vsub(rate, origin_rates[j])))
         acceleration = _vadd(acceleration, _vscale(term, rates[j]))
         angular = _vadd(angular, _vscale(turn, rates[j]))
     return acceleration, angular
@@ -248,8 +236,8 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias):
     omega0 = _vscale(axes[0], rates[0])
     omega1 = _vadd(omega0, _vscale(axes[1], rates[1]))
     omegas = (omega0, omega1, _vadd(omega1, _vscale(axes[2], rates[2])))
-    rate1 = _vcross(omega0, _vsub(origins[1], origins[0]))  # joint j's origin moves with body j − 1
-    origin_rates = ((0.0, 0.0, 0.0), rate1, _vadd(rate1, _vcross(omega1, _vsub(origins[2], origins[1]))))
+    rate1 = cross(omega0, _vsub(origins[1], origins[0]))  # joint j's origin moves with body j − 1
+    origin_rates = ((0.0, 0.0, 0.0), rate1, _vadd(rate1, cross(omega1, _vsub(origins[2], origins[1]))))
     g = (gravity[0], gravity[1], gravity[2])
     mass[:], bias[:] = 0.0, 0.0
     for body in range(3):  # each body with a mass or an inertia, and the coupler (body 2) always, for its end
@@ -257,7 +245,7 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias):
         if empty and body < 2:
             continue
         centre = _vadd(origins[body], _rotate(frames, body + 1, _row(leg, BODIES + 5 * body + 1)))
-        rate = _vadd(origin_rates[body], _vcross(omegas[body], _vsub(centre, origins[body])))
+        rate = _vadd(origin_rates[body], cross(omegas[body], _vsub(centre, origins[body])))
         acceleration, angular = _acceleration_at_zero(axes, origins, omegas, origin_rates, rates, body, centre, rate)
         if body == 2:
             _coupler_end(leg, frames, axes, origins, omegas[2], centre, rate, acceleration, angular, rows)
@@ -265,7 +253,7 @@ def _leg(legs, q, v, indices, gravity, k, frames, rows, mass, bias):
             continue
         row = BODIES + 5 * body + 2
         moment = _vadd(_inertia_times(frames, body + 1, leg, row, angular),
-                       _vcross(omegas[body], _inertia_times(frames, body + 1, leg, row, omegas[body])))
+                       cross(omegas[body], _inertia_times(frames, body + 1, leg, row, omegas[body])))
         _body_terms(frames, leg, row, body, axes, origins, centre, m, _vscale(_vsub(acceleration, g), m), moment,
                     mass, bias)  # F = m (ä⁰_c − g), N = I α⁰ + ω × I ω
     for j in range(3):
@@ -278,13 +266,13 @@ def _coupler_end(leg, frames, axes, origins, omega, centre, centre_rate, acceler
     [d p_e / d q̇_j (3 columns), p_e, ṗ_e = ṗ_c + ω × r, ä⁰_e = ä⁰_c + α⁰ × r + ω × (ω × r)], r = p_e − c."""
     end = _vadd(_row(frames[3], 3), _rotate(frames, 3, _row(leg, COUPLER_POINT)))
     r = _vsub(end, centre)
-    t = _vcross(omega, r)
+    t = cross(omega, r)
     rate = _vadd(centre_rate, t)
-    end_acceleration = _vadd(_vadd(acceleration, _vcross(angular, r)), _vcross(omega, t))
+    end_acceleration = _vadd(_vadd(acceleration, cross(angular, r)), cross(omega, t))
     for i in range(3):
         rows[i, 3], rows[i, 4], rows[i, 5] = end[i], rate[i], end_acceleration[i]
     for j in range(3):
-        column = _vcross(axes[j], _vsub(end, origins[j]))
+        column = cross(axes[j], _vsub(end, origins[j]))
         rows[0, j], rows[1, j], rows[2, j] = column
 
 
@@ -295,10 +283,10 @@ def _body_terms(frames, leg, row, body, axes, origins, centre, m, force, moment,
     M is symmetric: its upper triangle is computed and mirrored."""
     for j in range(body + 1):
         arm = _vsub(centre, origins[j])
-        linear = _vcross(axes[j], arm)
-        bias[j] += _vdot(axes[j], _vadd(_vcross(arm, force), moment))
+        linear = cross(axes[j], arm)
+        bias[j] += _vdot(axes[j], _vadd(cross(arm, force), moment))
         for n in range(j, body + 1):
-            value = (m * _vdot(linear, _vcross(axes[n], _vsub(centre, origins[n])))
+            value = (m * _vdot(linear, cross(axes[n], _vsub(centre, origins[n])))
                      + _vdot(axes[j], _inertia_times(frames, body + 1, leg, row, axes[n])))
             mass[j, n] += value
             if n != j:
@@ -322,8 +310,8 @@ def _platform(platform, platform_inertia, gravity, q, v, q0, v0, rotation, origi
                 _inertia_row(platform_inertia, 2, v, v0))
     moment = (_inertia_row(platform_inertia, 3, v, v0), _inertia_row(platform_inertia, 4, v, v0),
               _inertia_row(platform_inertia, 5, v, v0))
-    force_term = _vcross(angular, momentum)  # ξ ×* (I ξ) = [ω × p; ω × L + v × p]
-    moment_term = _vadd(_vcross(angular, moment), _vcross(linear, momentum))
+    force_term = cross(angular, momentum)  # ξ ×* (I ξ) = [ω × p; ω × L + v × p]
+    moment_term = _vadd(cross(angular, moment), cross(linear, momentum))
     for i in range(6):
         weight = platform_inertia[i, 0] * pull[0] + platform_inertia[i, 1] * pull[1] + platform_inertia[i, 2] * pull[2]
         bias[i] = weight + (force_term[i] if i < 3 else moment_term[i - 3])
@@ -477,10 +465,10 @@ def solve_kernel(fields, q, v, tau, torques, acceleration, responses, work):
     for k in range(6):
         _leg(legs, q, v, indices, gravity, k, frames, rows, leg_mass, leg_bias)
         _apply(rotation, legs[k, PLATFORM_POINT], arm)  # the platform point: ṗ_b = ṗ_o + ω × r, ä⁰_b = ω × ṗ_b
-        _cross(omega, arm, t)
+        t[0], t[1], t[2] = cross(omega, arm)
         for i in range(3):
             b_rate[i] = origin_rate[i] + t[i]
-        _cross(omega, b_rate, t)
+        t[0], t[1], t[2] = cross(omega, b_rate)
         square = 0.0
         for i in range(3):
             error = rows[i, 3] - origin[i] - arm[i]
@@ -527,7 +515,7 @@ def integrate_kernel(indices, q, step, out):
         a_v, a_wxv, diagonal = math.sin(t) / t, (1 - math.cos(t)) / t2, math.cos(t)
         a_w = (1 - a_v) / t2
     shift = _vadd(_vadd(_vscale(linear, a_v), _vscale(omega, a_w * _vdot(omega, linear))),
-                  _vscale(_vcross(omega, linear), a_wxv))  # exp6's translation V v
+                  _vscale(cross(omega, linear), a_wxv))  # exp6's translation V v
     turn = ((diagonal + a_wxv * omega[0] * omega[0], a_wxv * omega[0] * omega[1] - a_v * omega[2],
              a_wxv * omega[0] * omega[2] + a_v * omega[1]),
             (a_wxv * omega[1] * omega[0] + a_v * omega[2], diagonal + a_wxv * omega[1] * omega[1],

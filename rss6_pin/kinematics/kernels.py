@@ -120,7 +120,7 @@ def _legs(design, p, r, theta, rcb, roa, rab):
 @njit(cache=True, inline="always", error_model="numpy")
 def _jx_row(rcb, rab, k, row):
     """row ← row k of J_x (Eq. 10), [r_AB,kᵀ, (r_CB,k × r_AB,k)ᵀ]."""
-    c0, c1, c2 = cross(rcb[k, 0], rcb[k, 1], rcb[k, 2], rab[k, 0], rab[k, 1], rab[k, 2])
+    c0, c1, c2 = cross((rcb[k, 0], rcb[k, 1], rcb[k, 2]), (rab[k, 0], rab[k, 1], rab[k, 2]))
     row[0], row[1], row[2], row[3], row[4], row[5] = rab[k, 0], rab[k, 1], rab[k, 2], c0, c1, c2
 
 
@@ -128,7 +128,7 @@ def _jx_row(rcb, rab, k, row):
 def _jq_entry(design, k, roa, rab):
     """J_q,kk of Eq. (10), z⁽ᵏ⁾ · (r_OA,k × r_AB,k)."""
     t = design[0].track_rotations
-    e0, e1, e2 = cross(roa[k, 0], roa[k, 1], roa[k, 2], rab[k, 0], rab[k, 1], rab[k, 2])
+    e0, e1, e2 = cross((roa[k, 0], roa[k, 1], roa[k, 2]), (rab[k, 0], rab[k, 1], rab[k, 2]))
     return t[k, 0, 2] * e0 + t[k, 1, 2] * e1 + t[k, 2, 2] * e2
 
 
@@ -212,15 +212,15 @@ def _jacobian_dot_pose(design, rcb, roa, rab, jq, jac, twist, jac_dot):
         for j in range(6):
             rate += jac[k, j] * twist[j]
         z0, z1, z2 = t[k, 0, 2], t[k, 1, 2], t[k, 2, 2]
-        a0, a1, a2 = cross(z0, z1, z2, roa[k, 0], roa[k, 1], roa[k, 2])
+        a0, a1, a2 = cross((z0, z1, z2), (roa[k, 0], roa[k, 1], roa[k, 2]))
         a0, a1, a2 = rate * a0, rate * a1, rate * a2
-        d0, d1, d2 = cross(w0, w1, w2, rcb[k, 0], rcb[k, 1], rcb[k, 2])
+        d0, d1, d2 = cross((w0, w1, w2), (rcb[k, 0], rcb[k, 1], rcb[k, 2]))
         b0, b1, b2 = v0 + d0 - a0, v1 + d1 - a1, v2 + d2 - a2
-        e0, e1, e2 = cross(d0, d1, d2, rab[k, 0], rab[k, 1], rab[k, 2])
-        f0, f1, f2 = cross(rcb[k, 0], rcb[k, 1], rcb[k, 2], b0, b1, b2)
+        e0, e1, e2 = cross((d0, d1, d2), (rab[k, 0], rab[k, 1], rab[k, 2]))
+        f0, f1, f2 = cross((rcb[k, 0], rcb[k, 1], rcb[k, 2]), (b0, b1, b2))
         row[0], row[1], row[2], row[3], row[4], row[5] = b0, b1, b2, e0 + f0, e1 + f1, e2 + f2
-        g0, g1, g2 = cross(a0, a1, a2, rab[k, 0], rab[k, 1], rab[k, 2])
-        h0, h1, h2 = cross(roa[k, 0], roa[k, 1], roa[k, 2], b0, b1, b2)
+        g0, g1, g2 = cross((a0, a1, a2), (rab[k, 0], rab[k, 1], rab[k, 2]))
+        h0, h1, h2 = cross((roa[k, 0], roa[k, 1], roa[k, 2]), (b0, b1, b2))
         jq_dot = z0 * (g0 + h0) + z1 * (g1 + h1) + z2 * (g2 + h2)
         for j in range(6):
             jac_dot[k, j] = (row[j] - jq_dot * jac[k, j]) / jq[k]

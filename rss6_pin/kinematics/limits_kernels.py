@@ -13,6 +13,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from rss6_pin._jit import cross
+
 
 class LimitGeometry(NamedTuple):
     """A design and its :class:`~rss6_pin.kinematics.limits.JointLimits` as the kernel reads them (SI)."""
@@ -58,7 +60,7 @@ def _segment_distance(p0, p1, q0, q1):
 @njit(cache=True, error_model="numpy")
 def _tilt(u, v):
     """Angle between the unit 3-tuples u and v [rad] (atan2 of |u × v| and u · v)."""
-    c0, c1, c2 = u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]
+    c0, c1, c2 = cross(u, v)
     return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), _dot(u, v))
 
 
