@@ -17,6 +17,7 @@ refused with the figure.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import logging
@@ -29,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from rss6_pin.analysis.executor import LOCAL, Executor
+from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import write_bytes_atomic, write_json_atomic
 from rss6_pin.records import to_json
@@ -81,6 +83,11 @@ def check_memory(field: str, count: int, bytes_per_item: float, limit_bytes: flo
             f"{limit / 1e9:.4g} GB allowed{share}: use a coarser grid",
         )
     return estimate
+
+
+def design_fields(design: Design) -> dict:
+    """Every field of a :class:`~rss6_pin.Design` by name: the part of a sweep's fingerprint that names its design."""
+    return {f.name: getattr(design, f.name) for f in dataclasses.fields(design)}
 
 
 def chunk_bounds(count: int, size: int = POSES_PER_CHUNK) -> list[tuple[int, int]]:

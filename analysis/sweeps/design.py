@@ -69,7 +69,7 @@ from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy
 from rss6_pin.records import NOT_IN_JSON
 
-from .chunks import check_memory, run_sweep
+from .chunks import check_memory, design_fields, run_sweep
 from .grid import Grid
 from .pareto import pareto_mask
 from .workspace import (
@@ -440,7 +440,7 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     base = settings.base(design or Design.paper())
     out = claim_output_folder(out, JOB)
     indices = [*range(len(settings.values)), -1]
-    fingerprint = {"base": {f.name: getattr(base, f.name) for f in dataclasses.fields(Design)},
+    fingerprint = {"base": design_fields(base),
                    "fields": list(settings.fields), "values": settings.values.tolist(),
                    "metrics": dataclasses.asdict(settings.metrics)}
     run = run_sweep(functools.partial(design_chunk, base, settings), indices, out / "chunks" / "designs", fingerprint,

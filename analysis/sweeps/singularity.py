@@ -38,7 +38,7 @@ from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy, rpy_from_matrix
 from rss6_pin.records import NOT_IN_JSON
 
-from .chunks import POSES_PER_CHUNK, chunk_bounds, run_sweep
+from .chunks import POSES_PER_CHUNK, chunk_bounds, design_fields, run_sweep
 from .grid import Grid
 
 #: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
@@ -265,7 +265,7 @@ def nearest_singularity(design: Design, kind: str, dims: int, settings: Singular
     """The nearest singularity of ``kind`` over ``settings.starts`` rays in ``dims`` (3 or 6) coordinates."""
     run = run_sweep(functools.partial(nearest_start, design, kind, dims, settings.seed), list(range(settings.starts)),
                     directory,
-                    {"design": _design_key(design), "kind": kind, "dims": dims, "seed": settings.seed},
+                    {"design": design_fields(design), "kind": kind, "dims": dims, "seed": settings.seed},
                     executor, f"nearest type {kind} ({dims}-D)")
     found = [c for c in run.chunks if bool(c["found"])]
     if not found:
@@ -315,9 +315,6 @@ def map_grids(settings: SingularitySettings) -> dict[str, tuple[str, Grid]]:
     }
 
 
-def _design_key(design: Design) -> dict:
-    return {f.name: getattr(design, f.name) for f in dataclasses.fields(design)}
-
 
 @dataclass(frozen=True)
 class SingularitySummary:
@@ -351,7 +348,7 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
     maps = {}
     for name, (kind, grid) in map_grids(settings).items():
         run = run_sweep(functools.partial(map_chunk, design, kind, grid), chunk_bounds(grid.size, POSES_PER_CHUNK),
-                        out / "chunks" / f"map_{name}", {"design": _design_key(design), "grid": grid.to_dict()},
+                        out / "chunks" / f"map_{name}", {"design": design_fields(design), "grid": grid.to_dict()},
                         executor, f"singularity map {name}")
         maps[name] = (grid, run.concatenated())
     searches = {f"{kind}_{dims}": nearest_singularity(design, kind, dims, settings,

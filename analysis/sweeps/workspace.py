@@ -52,7 +52,7 @@ from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy
 from rss6_pin.records import NOT_IN_JSON
 
-from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, run_sweep
+from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, design_fields, run_sweep
 from .grid import Grid
 from .mesh import boundary_mesh, write_mesh
 
@@ -513,7 +513,7 @@ def _limits_key(limits: JointLimits | None) -> dict | None:
 def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
     """The constant-orientation position workspace; returns its summary and its arrays."""
     rotation = rpy(*settings.rotation_rpy_rad)
-    base = {"design": _design_key(design), "rotation_rpy_rad": list(settings.rotation_rpy_rad),
+    base = {"design": design_fields(design), "rotation_rpy_rad": list(settings.rotation_rpy_rad),
             "limits": _limits_key(settings.limits)}
     grid, data, faces_clear = _sweep_growing(design, rotation, settings, out, base, executor)
     admissible = data.get("admissible", data["reachable"])
@@ -606,7 +606,7 @@ def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, ex
     position = home_pose(design)[0] if settings.orientation_position_m is None else (
         np.asarray(settings.orientation_position_m, dtype=float))
     grid = orientation_grid(design, position, settings)
-    base = {"design": _design_key(design), "position_m": position.tolist(), "limits": _limits_key(settings.limits)}
+    base = {"design": design_fields(design), "position_m": position.tolist(), "limits": _limits_key(settings.limits)}
     task = functools.partial(orientation_chunk, design, position, grid, limits=settings.limits)
     data = _pose_sweep(task, grid, out / "chunks" / "orientation", base, executor,
                        "orientation workspace").concatenated()
@@ -634,7 +634,7 @@ def sweep_dexterous(design: Design, settings: WorkspaceSettings, out: Path, exec
     """The dexterous workspace over the tilt cone; returns its summary and its arrays."""
     rotations = tilt_cone(settings.tilt_rad, settings.cone_rings, settings.cone_azimuths)
     grid = position_grid(design, np.eye(3), dataclasses.replace(settings, resolution_m=settings.dexterous_resolution_m))
-    base = {"design": _design_key(design), "tilt_rad": settings.tilt_rad, "rings": settings.cone_rings,
+    base = {"design": design_fields(design), "tilt_rad": settings.tilt_rad, "rings": settings.cone_rings,
             "azimuths": settings.cone_azimuths}
     data = _pose_sweep(functools.partial(position_chunk, design, rotations, grid), grid,
                        out / "chunks" / "dexterous", base, executor, "dexterous workspace").concatenated()
@@ -660,9 +660,6 @@ def _write_meshes(out: Path, design: Design, position: dict) -> float:
         write_mesh(mesh, out / name)
     return float(mesh.volume)
 
-
-def _design_key(design: Design) -> dict:
-    return {f.name: getattr(design, f.name) for f in dataclasses.fields(design)}
 
 
 @dataclass(frozen=True)
