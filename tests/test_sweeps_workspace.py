@@ -177,6 +177,10 @@ def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     assert rows["in_workspace"].sum() * cell == pytest.approx(position["volume_m3"], rel=1e-12)
     assert not np.any(rows["in_workspace"] & ~rows["admissible"])
     assert not np.any(rows["admissible"] & ~rows["reachable"])
+    grids = json.loads(pq.read_schema(tmp_path / "points.parquet").metadata[b"rss6.grids"])
+    spacing, origin, counts = (np.asarray(grids["position"][k]) for k in ("spacing_m", "origin_m", "counts"))
+    corners = rows[["x_m", "y_m", "z_m"]].to_numpy()[[0, -1]]  # the rows run in C order over the grid named there
+    np.testing.assert_allclose(corners, [origin, origin + spacing * (counts - 1)], atol=1e-12)
     margins = [c for c in rows.columns if c.startswith("margin_")]
     assert len(margins) == 5 and rows.loc[~rows["reachable"], margins].isna().all().all()
     np.testing.assert_array_equal(rows["admissible"], rows["reachable"] & (rows[margins] > 0).all(axis=1))

@@ -10,6 +10,7 @@ records its set last (:func:`rss6_pin.files.claim_output_folder`, :func:`rss6_pi
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -95,7 +96,8 @@ def write_workspace_points(path: Path, design: Design, settings, position: dict,
 
 
 def workspace_point_tables(design: Design, settings, position: dict, orientation: dict):
-    """The row groups of points.parquet (:func:`write_workspace_points`), as pyarrow tables."""
+    """The row groups of points.parquet (:func:`write_workspace_points`), as pyarrow tables; the schema's metadata
+    ``rss6.grids`` (JSON) holds each grid's origin, spacing and counts (SI), the rows being in C order over it."""
     home = home_pose(design)[0]
     at = np.asarray(orientation["summary"]["position_m"])
 
@@ -105,8 +107,15 @@ def workspace_point_tables(design: Design, settings, position: dict, orientation
     def orientation_rows(angles):
         return np.concatenate([np.broadcast_to(at, angles.shape), angles], axis=1)
 
-    yield from _point_tables("position", position["grid"], position_rows, position["data"])
-    yield from _point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"])
+    grids = {"position": {"origin_m": (home + np.asarray(position["grid"].lo)).tolist(),
+                          "spacing_m": list(position["grid"].step), "counts": list(position["grid"].counts),
+                          "rotation_rpy_rad": list(settings.rotation_rpy_rad)},
+             "orientation": {"origin_rad": list(orientation["grid"].lo), "spacing_rad": list(orientation["grid"].step),
+                             "counts": list(orientation["grid"].counts), "position_m": at.tolist()}}
+    metadata = {b"rss6.grids": json.dumps(grids).encode()}  # rows are in C order over each grid
+    for table in (*_point_tables("position", position["grid"], position_rows, position["data"]),
+                  *_point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"])):
+        yield table.replace_schema_metadata(metadata)
 
 
 # ----------------------------------------------------------------------------- slices
