@@ -13,16 +13,19 @@ submitted while earlier ones finish) or :meth:`Executor.map` (a fixed list).  Th
 A tqdm bar (with its ETA) on stderr counts the finished tasks.  While a pool runs, SIGTERM raises
 :class:`KeyboardInterrupt` in the parent as SIGINT does; on that or any other exception the pool cancels its
 queued tasks, terminates its workers and waits for them (or cancels the tasks on the cluster), so that no
-worker outlives the job.
+worker outlives the job; a local worker also dies with its parent when the parent is killed outright (SIGKILL), by
+the parent-death signal on Linux or a watchdog elsewhere.
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -126,7 +129,8 @@ class Pool:
         elif self.slots > 1:
             context = multiprocessing.get_context(
                 "fork" if "fork" in multiprocessing.get_all_start_methods() else None)
-            self._local = ProcessPoolExecutor(self.slots, mp_context=context, initializer=_worker_signals)
+            self._local = ProcessPoolExecutor(self.slots, mp_context=context, initializer=_worker_signals,
+                                              initargs=(os.getpid(),))
         if self._client is not None or self._local is not None:
             self._catch_sigterm()
         return self
@@ -211,10 +215,40 @@ def _interrupt(number: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signal.Signals(number).name}")
 
 
-def _worker_signals() -> None:
-    """In a worker: ignore SIGINT (a terminal sends it to the whole group) and die on SIGTERM."""
+def _worker_signals(parent_pid: int) -> None:
+    """In a worker: ignore SIGINT (a terminal sends it to the whole group), die on SIGTERM, and die with the parent
+    whatever kills it (SIGKILL included, which no handler of the parent sees): on Linux the kernel sends the worker
+    SIGTERM when its parent exits (``prctl(PR_SET_PDEATHSIG)``); elsewhere a watchdog thread polls the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if not _parent_death_signal(signal.SIGTERM):
+        threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+
+#: prctl's option that arms the parent-death signal (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+#: How often the portable watchdog looks at the parent [s].
+WATCHDOG_S = 0.5
+
+
+def _parent_death_signal(number: int) -> bool:
+    """Ask the kernel to send ``number`` to this process when its parent exits; False where it cannot (not Linux)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(number), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Exit this worker as soon as its parent is gone (it is then re-parented, so getppid changes)."""
+    while os.getppid() == parent_pid:
+        time.sleep(WATCHDOG_S)
+    os._exit(1)
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -104,3 +105,34 @@ def test_a_signal_stops_the_job_and_every_worker_within_seconds(tmp_path, number
     alive = [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
     assert alive == [], f"workers outlived the job: {[p.pid for p in alive]}"
     assert not (tmp_path / "out").exists() or not (tmp_path / "out" / "tables.json").exists()
+
+
+def test_a_killed_parent_takes_its_workers_with_it(tmp_path) -> None:
+    """SIGKILL of ``rss6 reproduce --quick --workers 2`` (no handler runs): the workers die within 3 s, by the
+    parent-death signal, instead of running on as orphans holding the job's stdout."""
+    command = [sys.executable, "-c", "import sys; from rss6_pin.cli import main; sys.exit(main(sys.argv[1:]))",
+               "reproduce", "--quick", "--workers", "2", "--out", str(tmp_path / "out")]
+    job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PYTHONPATH": ""})
+    parent = psutil.Process(job.pid)
+    try:
+        deadline = time.monotonic() + 120.0
+        workers: list[psutil.Process] = []
+        while len(workers) < 2 and time.monotonic() < deadline and job.poll() is None:
+            time.sleep(0.2)
+            workers = parent.children(recursive=True)
+        assert len(workers) >= 2, "the job's pool never started"
+        time.sleep(1.0)
+        workers = parent.children(recursive=True)
+        job.kill()
+        job.wait(timeout=10.0)
+        _, alive = psutil.wait_procs(workers, timeout=3.0)
+        alive = [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
+        assert alive == [], f"workers outlived their killed parent: {[p.pid for p in alive]}"
+    finally:
+        if job.poll() is None:
+            job.kill()
+        for process in workers:  # a failed run leaves no orphan behind either
+            with contextlib.suppress(psutil.Error):
+                process.kill()
+
