@@ -256,6 +256,9 @@ def _stop(pool: ProcessPoolExecutor) -> None:
     processes = list((pool._processes or {}).values())  # the public API offers no way to stop a running task
     for process in processes:
         process.terminate()
+    call_queue = getattr(pool, "_call_queue", None)
+    if call_queue is not None:  # its feeder thread must not wait at exit on a pipe no worker reads any more
+        call_queue.cancel_join_thread()
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.join(STOP_TIMEOUT_S)
