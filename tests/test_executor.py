@@ -76,24 +76,37 @@ def test_an_unreachable_scheduler_fails_fast_with_a_clear_error() -> None:
     assert time.perf_counter() - started < 15.0  # the 2 s timeout plus Dask's start-up, not a hang
 
 
+def _job_with_busy_workers(out) -> tuple[subprocess.Popen, list[psutil.Process]]:
+    """``rss6 reproduce --quick --workers 2`` started, and its two workers once they are busy with their runs."""
+    command = [sys.executable, "-c", "import sys; from rss6_pin.cli import main; sys.exit(main(sys.argv[1:]))",
+               "reproduce", "--quick", "--workers", "2", "--out", str(out)]
+    job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                           env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PYTHONPATH": ""})
+    parent = psutil.Process(job.pid)
+    deadline = time.monotonic() + 120.0
+    workers: list[psutil.Process] = []
+    while len(workers) < 2 and time.monotonic() < deadline and job.poll() is None:
+        time.sleep(0.2)
+        workers = parent.children(recursive=True)
+    if len(workers) < 2:
+        job.kill()
+        pytest.fail("the job's pool never started")
+    time.sleep(1.0)  # the workers are busy with their first runs
+    return job, parent.children(recursive=True)
+
+
+def _survivors(workers: list[psutil.Process], timeout_s: float) -> list[int]:
+    """The pids of ``workers`` still running (not zombies) after ``timeout_s``."""
+    _, alive = psutil.wait_procs(workers, timeout=timeout_s)
+    return [p.pid for p in alive if p.status() != psutil.STATUS_ZOMBIE]
+
+
 @pytest.mark.parametrize("number", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_a_signal_stops_the_job_and_every_worker_within_seconds(tmp_path, number) -> None:
     """``rss6 reproduce --quick --workers 2``, signalled once its two workers run: the parent exits (130, the
     CLI's "interrupted") within a few seconds and none of its processes survives it."""
-    command = [sys.executable, "-c", "import sys; from rss6_pin.cli import main; sys.exit(main(sys.argv[1:]))",
-               "reproduce", "--quick", "--workers", "2", "--out", str(tmp_path / "out")]
-    job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                           env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PYTHONPATH": ""})
-    parent = psutil.Process(job.pid)
+    job, workers = _job_with_busy_workers(tmp_path / "out")
     try:
-        deadline = time.monotonic() + 120.0
-        workers: list[psutil.Process] = []
-        while len(workers) < 2 and time.monotonic() < deadline and job.poll() is None:
-            time.sleep(0.2)
-            workers = parent.children(recursive=True)
-        assert len(workers) >= 2, "the job's pool never started"
-        time.sleep(1.0)  # the workers are busy with their first runs
-        workers = parent.children(recursive=True)
         job.send_signal(number)
         _, err = job.communicate(timeout=10.0)
     finally:
@@ -101,38 +114,19 @@ def test_a_signal_stops_the_job_and_every_worker_within_seconds(tmp_path, number
             job.kill()
     assert job.returncode == 130, err[-2000:]
     assert "interrupted" in err
-    _, alive = psutil.wait_procs(workers, timeout=5.0)
-    alive = [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
-    assert alive == [], f"workers outlived the job: {[p.pid for p in alive]}"
+    assert _survivors(workers, 5.0) == [], "workers outlived the job"
     assert not (tmp_path / "out").exists() or not (tmp_path / "out" / "tables.json").exists()
 
 
 def test_a_killed_parent_takes_its_workers_with_it(tmp_path) -> None:
     """SIGKILL of ``rss6 reproduce --quick --workers 2`` (no handler runs): the workers die within 3 s, by the
     parent-death signal, instead of running on as orphans holding the job's stdout."""
-    command = [sys.executable, "-c", "import sys; from rss6_pin.cli import main; sys.exit(main(sys.argv[1:]))",
-               "reproduce", "--quick", "--workers", "2", "--out", str(tmp_path / "out")]
-    job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                           env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PYTHONPATH": ""})
-    parent = psutil.Process(job.pid)
+    job, workers = _job_with_busy_workers(tmp_path / "out")
     try:
-        deadline = time.monotonic() + 120.0
-        workers: list[psutil.Process] = []
-        while len(workers) < 2 and time.monotonic() < deadline and job.poll() is None:
-            time.sleep(0.2)
-            workers = parent.children(recursive=True)
-        assert len(workers) >= 2, "the job's pool never started"
-        time.sleep(1.0)
-        workers = parent.children(recursive=True)
         job.kill()
-        job.wait(timeout=10.0)
-        _, alive = psutil.wait_procs(workers, timeout=3.0)
-        alive = [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
-        assert alive == [], f"workers outlived their killed parent: {[p.pid for p in alive]}"
+        job.communicate(timeout=10.0)
+        assert _survivors(workers, 3.0) == [], "workers outlived their killed parent"
     finally:
-        if job.poll() is None:
-            job.kill()
         for process in workers:  # a failed run leaves no orphan behind either
             with contextlib.suppress(psutil.Error):
                 process.kill()
-
