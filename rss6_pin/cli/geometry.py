@@ -116,10 +116,7 @@ def _run_ik(args: argparse.Namespace, design: Design) -> int:
         return EXIT_OK
     rows = [[str(i), num(np.degrees(t), 6), num(g / MM**2, 3)] for i, t, g in zip(LEGS, theta, gammas,
                                                                                      strict=True)]
-    print(design_line(args, design))
-    print()
-    print(pose_text(design, position, rotation))
-    print()
+    _print_header(args, design, position, rotation)
     print(console_table(["leg", "θ_i [deg]", "Γ_i [mm²]"], rows))
     print(f"\nelbow branch δ = {args.branch:+d}; reachable: every Γ_i >= 0")
     return EXIT_OK
@@ -145,13 +142,18 @@ def _run_fk(args: argparse.Namespace, design: Design) -> int:
         })
         return EXIT_OK
     rows = [[str(i), num(t, 6), f"{r:.3e}"] for i, t, r in zip(LEGS, args.theta, residual, strict=True)]
+    _print_header(args, design, position, rotation)
+    print(console_table(["leg", "θ_i [deg]", "|B_i - A_i| - l2 [m]"], rows))
+    print(f"\nmax closure residual: {worst:.3e} m (elbow branch δ = {args.branch:+d})")
+    return EXIT_OK
+
+
+def _print_header(args: argparse.Namespace, design: Design, position: np.ndarray, rotation: np.ndarray) -> None:
+    """The console output's opening: the design, then the pose (mm, degrees), each followed by a blank line."""
     print(design_line(args, design))
     print()
     print(pose_text(design, position, rotation))
     print()
-    print(console_table(["leg", "θ_i [deg]", "|B_i - A_i| - l2 [m]"], rows))
-    print(f"\nmax closure residual: {worst:.3e} m (elbow branch δ = {args.branch:+d})")
-    return EXIT_OK
 
 
 _TWIST_COLUMNS = ("v_x [m/s]", "v_y [m/s]", "v_z [m/s]", "ω_x [rad/s]", "ω_y [rad/s]", "ω_z [rad/s]")
@@ -178,10 +180,7 @@ def _run_jacobian(args: argparse.Namespace, design: Design) -> int:
             "characteristic_length_m": measures.length_m,
         })
         return EXIT_OK
-    print(design_line(args, design))
-    print()
-    print(pose_text(design, position, rotation))
-    print()
+    _print_header(args, design, position, rotation)
     print("J = J_q⁻¹ J_x (Eq. 11): θ̇ = J [v; ω], v and ω of the platform in the world frame;")
     print("row i is the rate θ̇_i [rad/s] of leg i; entries in rad/m (v columns) and rad/rad (ω columns)")
     print()
