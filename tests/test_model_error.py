@@ -389,7 +389,7 @@ def test_unwritable_output_folder_is_refused_before_work(tmp_path, no_work):
 
 def test_unknown_variant_is_refused_before_work(tmp_path, no_work):
     with pytest.raises(InvalidInputError, match="must be one of"):
-        run_model_error(tmp_path, None, ModelErrorSettings(variants=("exact",), region=small_region(), search=TINY),
+        run_model_error(tmp_path, None, ModelErrorSettings(variants=("lumped",), region=small_region(), search=TINY),
                         SERIAL)
 
 

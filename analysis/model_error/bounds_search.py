@@ -35,7 +35,7 @@ from rss6_pin.kinematics.position import gamma
 
 from .error_bounds import Bounds, WorstCase
 from .error_region import DOF, ErrorRegion, check_region
-from .error_terms import ErrorEvaluator, PoseSupremum, rate_supremum
+from .error_terms import ESTIMATES, ErrorEvaluator, PoseSupremum, rate_supremum
 from .pose_refinement import BoxMap, run_refinements, try_pose_supremum
 from .search_settings import FULL, SearchSettings
 
@@ -84,14 +84,15 @@ def compute_bounds(
     executor: Executor | None = None,
     warm_start: Sequence[Bounds] = (),
 ) -> SearchResult:
-    """F_i = sup |Δf_i| over ``region`` for each decoupled variant (Eqs. 36-37); see the module docstring.
+    """F_i = sup |Δf_i| over ``region`` for each estimate (Eqs. 36-37); see the module docstring.
 
     Parameters
     ----------
     design : Design
         The manipulator (its payload_mass is replaced by ``region.payload_mass_range_kg``).
     region : ErrorRegion
-    variants : sequence of {"paper", "consistent"}
+    variants : sequence of {"paper", "consistent", "exact"}
+        The estimates (:data:`~rss6_pin.analysis.model_error.error_terms.ESTIMATES`).
     settings : SearchSettings
         :data:`~rss6_pin.analysis.model_error.search_settings.FULL` or
         :data:`~rss6_pin.analysis.model_error.search_settings.QUICK`
@@ -141,13 +142,13 @@ def check_seed(seed: int) -> None:
 
 
 def checked_variants(variants: Sequence[str]) -> tuple[str, ...]:
-    """``variants`` as a tuple, refused if empty or naming a variant outside ``VARIANTS``."""
+    """``variants`` as a tuple, refused if empty or naming an estimate outside ``ESTIMATES``."""
     chosen = tuple(variants)
     if not chosen:
-        raise InvalidInputError("variants", list(chosen), f"must name at least one of {VARIANTS}")
+        raise InvalidInputError("variants", list(chosen), f"must name at least one of {ESTIMATES}")
     for v in chosen:
-        if v not in VARIANTS:
-            raise InvalidInputError("variant", v, f"must be one of {VARIANTS}")
+        if v not in ESTIMATES:
+            raise InvalidInputError("variant", v, f"must be one of {ESTIMATES}")
     return chosen
 
 

@@ -145,21 +145,25 @@ class ExperimentEnvelope:
         return {k: getattr(self, k).tolist() for k in ("offset_m", "rpy_rad", "twist", "twist_dot")}
 
 
-def experiment_envelope(samples: int = 4001, design: Design | None = None) -> ExperimentEnvelope:
-    """The envelope of the four trajectories of §5 (:func:`~rss6_pin.kinematics.trajectory.paper_trajectory`), one
-    period each."""
+#: The paper's four experiments as (case, trajectory).
+EXPERIMENTS = tuple((case, kind) for case in CASE_FREQUENCY_RAD_S for kind in ("translation", "orientation"))
+
+
+def experiment_envelope(samples: int = 4001, design: Design | None = None,
+                        experiments: tuple[tuple[str, str], ...] = EXPERIMENTS) -> ExperimentEnvelope:
+    """The envelope of the trajectories of §5 (:func:`~rss6_pin.kinematics.trajectory.paper_trajectory`), one
+    period each: the four of :data:`EXPERIMENTS` by default, or those named as (case, trajectory)."""
     design = design or Design.paper()
     offset, angles = np.zeros(3), np.zeros(3)
     twist, twist_dot = np.zeros(6), np.zeros(6)
     home = home_pose(design)[0]
-    for case in CASE_FREQUENCY_RAD_S:
-        for kind in ("translation", "orientation"):
-            path = paper_trajectory(case, kind)
-            motion = path.sample(design, np.linspace(0.0, path.period_s, samples))
-            offset = np.maximum(offset, np.abs(motion.position - home).max(axis=0))
-            angles = np.maximum(angles, np.abs(rpy_from_matrix(motion.rotation)).max(axis=0))
-            twist = np.maximum(twist, np.abs(motion.twist).max(axis=0))
-            twist_dot = np.maximum(twist_dot, np.abs(motion.twist_dot).max(axis=0))
+    for case, kind in experiments:
+        path = paper_trajectory(case, kind)
+        motion = path.sample(design, np.linspace(0.0, path.period_s, samples))
+        offset = np.maximum(offset, np.abs(motion.position - home).max(axis=0))
+        angles = np.maximum(angles, np.abs(rpy_from_matrix(motion.rotation)).max(axis=0))
+        twist = np.maximum(twist, np.abs(motion.twist).max(axis=0))
+        twist_dot = np.maximum(twist_dot, np.abs(motion.twist_dot).max(axis=0))
     return ExperimentEnvelope(offset, angles, twist, twist_dot)
 
 

@@ -16,6 +16,10 @@ numerically (:mod:`rss6_pin.analysis.model_error.bounds_search`):
    the ξ box are found by enumerating the 3⁶ faces (:func:`box_quadratic_extrema`).
 
 So F_i(pose) = sup |Δf_i| over (ξ, ξ̇, payload) (:func:`pose_supremum`) is exact at every evaluated pose.
+
+Besides the two decoupled variants, the estimate may be ``"exact"`` (:data:`ESTIMATES`): the exact model with the
+nominal payload (none), as an SMC whose M̂, N̂ are the exact model would use.  Its Δf is then the payload's
+torque alone, and the same three structures hold (the estimate is rigid-body exact, quadratic in ξ).
 """
 
 from __future__ import annotations
@@ -24,18 +28,54 @@ import dataclasses
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 from tqdm import tqdm
 
 from rss6_pin.design import Design
-from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.decoupled import VARIANTS, DecoupledModel
 from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.errors import InvalidInputError
 from rss6_pin.kinematics.jacobian import pose_kinematics
 from rss6_pin.kinematics.poses import poses_from_coordinates
 
 from .error_region import DOF, ErrorRegion
+
+#: The estimates τ̂ whose error Δf = τ̂ − τ can be bounded: the decoupled variants and the exact model itself
+#: (with the nominal payload, none: its Δf is the unknown payload's torque).
+ESTIMATES: tuple[str, ...] = (*VARIANTS, "exact")
+
+
+class EstimateTerms(NamedTuple):
+    """M̂ [kg·m²], N̂ [N·m] and the holding torque Ĝ [N·m] of :class:`ExactEstimate`, as :class:`DecoupledModel`'s
+    terms name them."""
+
+    mass_matrix: np.ndarray
+    bias: np.ndarray
+    gravity_torque: np.ndarray
+
+
+class ExactEstimate:
+    """The exact model with no payload as an estimate, with the two calls of :class:`DecoupledModel` that the
+    worst cases use (:meth:`evaluate`, :meth:`torque`) for one state."""
+
+    def __init__(self, design: Design) -> None:
+        self.design = dataclasses.replace(design, payload_mass=0.0)
+        self.exact = ExactModel(self.design)
+
+    def evaluate(self, theta: np.ndarray, theta_dot: np.ndarray, pose: tuple[np.ndarray, np.ndarray]) -> EstimateTerms:
+        """M̂, N̂ and Ĝ at (θ, θ̇) with the platform pose ``pose`` (FK starts there)."""
+        state = self.exact.assemble_motors(theta, theta_dot, guess=pose)
+        mass, bias = self.exact.motor_terms(state)
+        return EstimateTerms(mass, bias, self.exact.gravity_torque(theta))
+
+    def torque(self, theta: np.ndarray, theta_dot: np.ndarray, theta_ddot: np.ndarray,
+               pose: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """τ̂ = M̂ θ̈ + N̂ [N·m]."""
+        terms = self.evaluate(theta, theta_dot, pose)
+        return terms.mass_matrix @ theta_ddot + terms.bias
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: compare fields explicitly
@@ -88,7 +128,8 @@ class ErrorEvaluator:
         its ``payload_offset`` places the payload of the exact model.
     payload_range_kg : (lo, hi)
         ExactModel is built at both ends (one model if lo == hi): M and h are affine in the mass.
-    variants : sequence of {"paper", "consistent"}
+    variants : sequence of {"paper", "consistent", "exact"}
+        The estimates (:data:`ESTIMATES`); ``"exact"`` needs a payload range from 0 kg (its nominal payload).
     """
 
     def __init__(self, design: Design, payload_range_kg: tuple[float, float], variants: Sequence[str]) -> None:
@@ -96,7 +137,11 @@ class ErrorEvaluator:
         self.payloads_kg = tuple(sorted({float(m) for m in payload_range_kg}))
         self.exact = tuple(ExactModel(dataclasses.replace(design, payload_mass=m)) for m in self.payloads_kg)
         self.variants = tuple(variants)
-        self.models = tuple(DecoupledModel(self.design, v) for v in self.variants)
+        if "exact" in self.variants and self.payloads_kg[0] != 0.0:
+            raise InvalidInputError("payload_mass_range_kg", list(payload_range_kg),
+                                    "must start at 0 kg for the 'exact' estimate (it knows no payload)")
+        self.models = tuple(ExactEstimate(self.design) if v == "exact" else DecoupledModel(self.design, v)
+                            for v in self.variants)
         first = self.exact[0]
         # A payload is a fixed link merged into the platform body: the tree layout is the same, so
         # one assembled state serves every payload model.
@@ -116,8 +161,13 @@ class ErrorEvaluator:
         kin = pose_kinematics(self.design, position, rotation, xi)
         theta, jac, jac_dot = kin.theta_rad, kin.jacobian, kin.jacobian_dot
         theta_dot = np.einsum("nij,nj->ni", jac, xi)
-        models = [m.evaluate(theta, theta_dot, pose=(position, rotation)) for m in self.models]
         mass, bias, gravity = self._exact_terms(position, rotation, xi, with_gravity, progress)
+        # The exact estimate's terms are the exact model's at payload 0 (its first end); its holding torque is
+        # only computed with the gravity terms (NaN otherwise: no caller reads it then).
+        no_gravity = np.full_like(bias[0], np.nan)
+        models = [EstimateTerms(mass[0], bias[0], no_gravity if gravity is None else gravity[0]) if v == "exact"
+                  else m.evaluate(theta, theta_dot, pose=(position, rotation))
+                  for v, m in zip(self.variants, self.models, strict=True)]
         return ErrorTerms(
             coordinates=coords, twist=xi, theta=theta, theta_dot=theta_dot, jacobian=jac,
             accel_offset=np.einsum("nij,nj->ni", jac_dot, xi),

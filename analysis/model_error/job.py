@@ -47,13 +47,14 @@ from . import search_settings
 from .bounds_search import SearchResult, check_seed, checked_variants, compute_bounds
 from .error_bounds import Bounds, load_bounds
 from .error_region import ErrorRegion, SafetyFactors, check_region, default_region, experiment_envelope
-from .error_terms import ErrorEvaluator, pose_supremum
+from .error_terms import ESTIMATES, ErrorEvaluator, pose_supremum
 from .model_comparison import error_map, home_comparison
 from .report import ModelErrorReport, index_page, render_report
 from .search_settings import SearchSettings
 
 #: The public names, with those the CLI and the reproduce job import from here.
 __all__ = [
+    "ESTIMATES",
     "FULL",
     "QUICK",
     "SENSITIVITY_MARGINS_M2",
@@ -172,7 +173,8 @@ def run_model_error(out: str | os.PathLike, design: Design | None = None, settin
     total_s = time.perf_counter() - started
     bounds = tuple(
         dataclasses.replace(b, details={**b.details, "region_origin": origin, "total_runtime_s": total_s,
-                                        "margin_sensitivity": _sensitivity_table(sensitivity, v)})
+                                        "margin_sensitivity": _sensitivity_table(sensitivity, v),
+                                        "design": dataclasses.asdict(design)})
         for v, b in enumerate(result.bounds))
     report = ModelErrorReport(design, dataclasses.replace(result, bounds=bounds), home, maps, origin, settings.smoke,
                               centre, tuple(sensitivity), total_s)
