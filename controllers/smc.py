@@ -18,12 +18,14 @@ Lyapunov argument (Eqs. 38-39) gives Σ s_i (Δf_i − F_i sgn s_i) ≤ −Σ η
 η [N·m] is the margin by which F exceeds the model-error bound, F = bound + η.
 All six joints are handled at once (vectorised, λ, A, F, Φ diagonal).
 
-Model
------
-M̂ and N̂ are :class:`rss6_pin.dynamics.decoupled.DecoupledModel` (``variant="paper"`` by
-default, as the paper used; or ``"consistent"``) evaluated at the MEASURED state
-(θ, θ̇).  The platform pose it needs comes from forward kinematics of the measured
-θ, warm-started from the pose of the previous sample (the reference pose after a
+Estimate
+--------
+M̂ and N̂ are evaluated at the MEASURED state (θ, θ̇) by the model named by ``estimate``:
+:class:`rss6_pin.dynamics.decoupled.DecoupledModel` (``"paper"`` by default, as the paper used; or
+``"consistent"``), or the exact model itself (``"exact"``, with no payload:
+:meth:`rss6_pin.dynamics.exact.ExactModel.motor_dynamics_from`, about 60 µs a period), so that the one class covers
+every estimate and F is the bound of its own error.  The platform pose it needs comes from forward kinematics of
+the measured θ, warm-started from the pose of the previous sample (the reference pose after a
 :meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
 assembly mode being tracked.  Every period is two compiled calls: FK with the decoupled model at its pose
 (:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`), then the law
@@ -52,21 +54,30 @@ inertia in K_d up to the "paper" M̂'s largest diagonal entry, 8.3e-3) has, with
 backward-difference rates, its fast sampled poles at |z| ≤ 0.75 and the slow one at e^(−λT) ≈ 0.982, the surface
 itself (:meth:`SMCGains.boundary_layer_poles` computes them).  Φ = 4 rad/s is ten
 times the rate quantum of the paper's encoders at 1 ms (2π/16384 rad / 1 ms ≈
-0.38 rad/s), so a one-count flicker moves sat(s/Φ) by < 0.1.  Φ scales with F
-(retuned F keeps F/Φ, and so the sampled loop, unchanged) and k scales with 1/T.
+0.38 rad/s), so a one-count flicker moves sat(s/Φ) by < 0.1.  :meth:`SMCGains.retuned` either scales Φ with F
+(the constant-slope retune: F/Φ, and so the sampled loop inside the layer, unchanged) or holds Φ at the paper's
+(the literal retune: a smaller F is a softer switching term); k scales with 1/T.
+
+Record
+------
+With ``record=True`` the controller keeps, per call, the estimate τ̂ = M̂ q̈_r + N̂, q̈_r and the pose it used
+(:meth:`SMC.history`): what the certificate of Eqs. 38-39 compares with the exact model along a run.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from rss6_pin.design import Design
-from rss6_pin.dynamics.decoupled import VARIANTS, DecoupledModel, Variant
+from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.engines import kernels
 from rss6_pin.errors import ConvergenceError, InvalidInputError, SingularPoseError
 from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
@@ -76,6 +87,12 @@ from rss6_pin.sim.control import JointReference, Measurement
 from .base import VelocityMeasurement, per_joint, positive_scalar, rigid_joint, sampled_loop_poles
 
 logger = logging.getLogger(__name__)
+
+#: What M̂, N̂ come from: the paper's decoupled model, SPEC's consistent one, or the exact model (no payload).
+Estimate = Literal["paper", "consistent", "exact"]
+ESTIMATES: tuple[str, ...] = ("paper", "consistent", "exact")
+#: How a retune sets Φ: scaled with F (F/Φ kept) or held at the paper's Φ.
+BoundaryLayer = Literal["scaled", "held"]
 
 #: Closure tolerance of the per-sample FK of the measured angles [m]: far below the encoders' ~30 µm at the
 #: platform, and one warm-started Newton step reaches it (1e-12 would take two).
@@ -179,15 +196,28 @@ class SMCGains:
         cls,
         bounds_F_per_joint_nm: Sequence[float] | np.ndarray,
         eta: ArrayLike = SMC_ETA_NM,
+        *,
+        boundary_layer: BoundaryLayer = "scaled",
         **kwargs,
     ) -> SMCGains:
-        """F_i = bound_i + η from a per-joint model-error bound |Δf_i| ≤ bound_i [N·m] (Eq. 37)."""
+        """F_i = bound_i + η from a per-joint model-error bound |Δf_i| ≤ bound_i [N·m] (Eq. 37).
+
+        ``boundary_layer="scaled"`` keeps the slope F/Φ of :meth:`from_switching_gain` (Φ_i ∝ F_i);
+        ``"held"`` keeps the paper's Φ (:meth:`paper`) on every joint, so that a smaller F is a softer switching
+        term.
+        """
         if np.ndim(bounds_F_per_joint_nm) != 1:
             raise InvalidInputError("bounds_F_per_joint_nm", np.shape(bounds_F_per_joint_nm),
                                     f"must hold {LEGS} bounds, one per joint")
+        if boundary_layer not in ("scaled", "held"):
+            raise InvalidInputError("boundary_layer", boundary_layer, "must be 'scaled' or 'held'")
         bounds = per_joint("bounds_F_per_joint_nm", bounds_F_per_joint_nm, non_negative=True)
         eta_nm = per_joint("eta", eta, positive=True)
-        return cls.from_switching_gain(bounds + eta_nm, eta_nm=eta_nm, **kwargs)
+        gains = cls.from_switching_gain(bounds + eta_nm, eta_nm=eta_nm, **kwargs)
+        if boundary_layer == "scaled":
+            return gains
+        held = cls.paper(**kwargs).boundary_layer_rad_s
+        return dataclasses.replace(gains, boundary_layer_rad_s=held)
 
     # ------------------------------------------------------------------------- checks
     @property
@@ -254,16 +284,19 @@ def smc_torque(
     return torque, s
 
 
-def _model_terms(
-    model: DecoupledModel, theta: np.ndarray, theta_dot: np.ndarray, pose: tuple[np.ndarray, np.ndarray]
-) -> tuple[np.ndarray, np.ndarray]:
-    """(M̂ [kg·m²], N̂ [N·m]) at (θ, θ̇) with the given platform pose, in one pass over J and d/dt(J⁻¹)."""
-    terms = model.evaluate(theta, theta_dot, pose)
-    return terms.mass_matrix, terms.bias
+class SMCHistory(NamedTuple):
+    """What a recording :class:`SMC` estimated at each call (:meth:`SMC.history`), one row per call."""
+
+    theta_rad: np.ndarray  #: (K, 6) the measured θ it was called with
+    theta_dot: np.ndarray  #: (K, 6) the measured θ̇ [rad/s]
+    estimate_nm: np.ndarray  #: (K, 6) τ̂ = M̂ q̈_r + N̂ at the measured state
+    reference_acceleration: np.ndarray  #: (K, 6) q̈_r = q̈_d − λ q̃̇ [rad/s²]
+    position_m: np.ndarray  #: (K, 3) the platform pose the estimate used
+    rotation: np.ndarray  #: (K, 3, 3)
 
 
 class SMC:
-    """Sliding-mode controller of §4.2 on the decoupled model; see the module docstring.
+    """Sliding-mode controller of §4.2; see the module docstring.
 
     Parameters
     ----------
@@ -271,9 +304,11 @@ class SMC:
         The manipulator the model describes (the payload is not known to the model).
     gains : SMCGains
         λ, F, A, Φ, η and the sample time; :meth:`paper` and :meth:`retuned` build them.
-    variant : {"paper", "consistent"}
-        Decoupled-model variant for M̂, N̂ (default "paper", as the paper used).
+    estimate : {"paper", "consistent", "exact"}
+        Where M̂, N̂ come from (default "paper", the decoupled model as the paper used it; module docstring).
     name : str
+    record : bool
+        Keep what each call estimated (:meth:`history`).
 
     Attributes
     ----------
@@ -284,16 +319,20 @@ class SMC:
         s [rad/s] at the last sample (for diagnostics).
     """
 
-    def __init__(self, design: Design, gains: SMCGains, *, variant: Variant = "paper", name: str = "SMC") -> None:
+    def __init__(self, design: Design, gains: SMCGains, *, estimate: Estimate = "paper", name: str = "SMC",
+                 record: bool = False) -> None:
         if not isinstance(gains, SMCGains):
             raise InvalidInputError("gains", type(gains).__name__, "must be an SMCGains")
-        if variant not in VARIANTS:
-            raise InvalidInputError("variant", variant, f"must be one of {VARIANTS}")
-        self.model = DecoupledModel(design, variant)
+        if estimate not in ESTIMATES:
+            raise InvalidInputError("estimate", estimate, f"must be one of {ESTIMATES}")
+        self.estimate = estimate
+        nominal = dataclasses.replace(design, payload_mass=0.0)
+        self.model = ExactModel(nominal) if estimate == "exact" else DecoupledModel(design, estimate)
         self.gains = gains
         self._law = kernels("rss6_pin.controllers.smc_kernels")
         self._gains = tuple(self._law.law_gains(gains))  # once: the law runs every period
         self.name = name
+        self.record = record
         self.reset()
 
     @property
@@ -309,10 +348,10 @@ class SMC:
     # ------------------------------------------------------------------------- presets
     @classmethod
     def paper(
-        cls, design: Design, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, *, variant: Variant = "paper"
+        cls, design: Design, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, *, estimate: Estimate = "paper"
     ) -> SMC:
         """λ = 18, η = 0.1, F = 1.6 (§5) with A, Φ from the sample time (:meth:`SMCGains.paper`)."""
-        return cls(design, SMCGains.paper(sample_time_s), variant=variant, name="SMC (paper)")
+        return cls(design, SMCGains.paper(sample_time_s), estimate=estimate, name="SMC (paper)")
 
     @classmethod
     def retuned(
@@ -322,19 +361,22 @@ class SMC:
         eta: ArrayLike = SMC_ETA_NM,
         *,
         sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
-        variant: Variant = "paper",
+        estimate: Estimate = "paper",
         lambda_per_s: ArrayLike = SMC_LAMBDA_PER_S,
+        boundary_layer: BoundaryLayer = "scaled",
     ) -> SMC:
-        """F_i = bound_i + η from six model-error bounds [N·m] (:meth:`SMCGains.retuned`)."""
-        gains = SMCGains.retuned(bounds_F_per_joint_nm, eta, sample_time_s=sample_time_s, lambda_per_s=lambda_per_s)
-        return cls(design, gains, variant=variant, name="SMC (retuned)")
+        """F_i = bound_i + η from six bounds [N·m] on the error of ``estimate`` (:meth:`SMCGains.retuned`)."""
+        gains = SMCGains.retuned(bounds_F_per_joint_nm, eta, boundary_layer=boundary_layer,
+                                 sample_time_s=sample_time_s, lambda_per_s=lambda_per_s)
+        return cls(design, gains, estimate=estimate, name="SMC (retuned)")
 
     # ------------------------------------------------------------------------- protocol
     def reset(self) -> None:
-        """Forget the warm-start pose, the fallback count and the last s."""
+        """Forget the warm-start pose, the fallback count, the last s and the record."""
         self._pose: tuple[np.ndarray, np.ndarray] | None = None
         self.fallback_count = 0
         self.last_sliding_variable: np.ndarray | None = None
+        self._history: list[tuple[np.ndarray, ...]] = []
 
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
         """τ = M̂ q̈_r + N̂ − A s − F sat(s/Φ) at the measured state [N·m], shape (6,)."""
@@ -347,18 +389,38 @@ class SMC:
             self._pose = None
             logger.warning("%s at t = %.4f s: model at the measured state failed (%s); using the "
                            "reference angles and pose", self.name, measurement.time_s, exc)
-            mass, bias = _model_terms(self.model, reference.theta_rad, theta_dot,
-                                      (reference.position, reference.rotation))
+            guess = (reference.position, reference.rotation)
+            mass, bias = self._reference_model(reference, theta_dot)
         out = np.empty((2, 6))
         self._law.smc_torque_kernel(mass, bias, theta, reference.theta_rad, theta_dot, reference.theta_dot,
-                          reference.theta_ddot, self._gains, out)
+                                    reference.theta_ddot, self._gains, out)
         self.last_sliding_variable = out[1]
+        if self.record:
+            qdd_r = reference.theta_ddot - self.gains.lambda_per_s * (theta_dot - reference.theta_dot)
+            pose = self._pose or guess
+            self._history.append((theta.copy(), theta_dot.copy(), mass @ qdd_r + bias, qdd_r, pose[0], pose[1]))
         return out[0]
 
+    def history(self) -> SMCHistory:
+        """What each call since :meth:`reset` estimated (``record=True``; empty arrays otherwise)."""
+        shapes = ((6,), (6,), (6,), (6,), (3,), (3, 3))
+        columns = zip(*self._history, strict=True) if self._history else ([] for _ in shapes)
+        return SMCHistory(*(np.array(c).reshape(-1, *shape) for c, shape in zip(columns, shapes, strict=True)))
+
+    def _reference_model(self, reference: JointReference, theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M̂, N̂) at the reference angles and pose (which close by construction) with the measured rates: the
+        fallback where the measured state has no model."""
+        pose = (reference.position, reference.rotation)
+        if self.estimate == "exact":
+            return self.model.motor_dynamics_from(reference.theta_rad, theta_dot, pose)[:2]
+        terms = self.model.evaluate(reference.theta_rad, theta_dot, pose)
+        return terms.mass_matrix, terms.bias
+
     def _measured_model(self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray]):
-        """(M̂, N̂, pose) at the measured state: FK warm-started from ``guess``, then the decoupled model, in one
-        compiled call (:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`)."""
+        """(M̂, N̂, pose) at (θ, θ̇): FK warm-started from ``guess``, then the estimate, in one compiled call for the
+        decoupled model (:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`)."""
+        if self.estimate == "exact":
+            return self.model.motor_dynamics_from(theta, theta_dot, guess)
         mass, bias, position, rotation = kernels("rss6_pin.dynamics.decoupled_kernels").measured_model(
             self.model, theta, theta_dot, *guess, FK_TOLERANCE_M)
         return mass, bias, (position, rotation)
-

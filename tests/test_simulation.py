@@ -65,7 +65,7 @@ def test_tracking_error_shrinks_with_the_sample_time():
     """
     errors = []
     for sample_time in (1e-3, 5e-4, 2.5e-4):
-        controller = SMC.paper(DESIGN, sample_time, variant="consistent")
+        controller = SMC.paper(DESIGN, sample_time, estimate="consistent")
         result = simulate(DESIGN, controller, references(SLOW, 1.0, sample_time),
                           SimulationSettings(sample_time_s=sample_time, **FINE))
         settled = result.time_s > 0.5

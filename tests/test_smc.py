@@ -221,7 +221,7 @@ def test_retuned_switching_gain() -> None:
     # Φ scales with F, so the switching slope F/Φ (and the sampled loop) is that of the paper preset
     paper = ctl.SMCGains.paper()
     np.testing.assert_allclose(gains.linear_gain_nms_per_rad, paper.linear_gain_nms_per_rad, rtol=1e-12)
-    controller = ctl.SMC.retuned(PAPER, bounds, eta=0.1, variant="consistent")
+    controller = ctl.SMC.retuned(PAPER, bounds, eta=0.1, estimate="consistent")
     assert controller.model.variant == "consistent" and controller.name == "SMC (retuned)"
     np.testing.assert_allclose(controller.gains.switching_gain_nm, gains.switching_gain_nm)
     with pytest.raises(InvalidInputError) as info:
@@ -254,10 +254,10 @@ def test_bad_gains_raise_naming_the_field(kwargs: dict, field: str) -> None:
     assert info.value.field == field
 
 
-def test_bad_variant_and_gains_type() -> None:
+def test_bad_estimate_and_gains_type() -> None:
     with pytest.raises(InvalidInputError) as info:
-        ctl.SMC(PAPER, ctl.SMCGains.paper(), variant="exact")
-    assert info.value.field == "variant"
+        ctl.SMC(PAPER, ctl.SMCGains.paper(), estimate="lumped")
+    assert info.value.field == "estimate"
     with pytest.raises(InvalidInputError) as info:
         ctl.SMC(PAPER, {"lambda_per_s": 18.0})
     assert info.value.field == "gains"
@@ -330,7 +330,7 @@ def test_fk_failure_falls_back_to_the_reference_pose(monkeypatch, caplog) -> Non
 def test_variants_give_different_models() -> None:
     measurement, reference = _measurement_and_reference(0)
     paper = ctl.SMC.paper(PAPER)(measurement, reference)
-    consistent = ctl.SMC.paper(PAPER, variant="consistent")(measurement, reference)
+    consistent = ctl.SMC.paper(PAPER, estimate="consistent")(measurement, reference)
     assert np.abs(paper - consistent).max() > 1e-3
 
 

@@ -379,13 +379,32 @@ class ExactModel:
         if not self._compiled(engine):
             return self._motor_dynamics_reference(self.assemble_motors(theta_rad, theta_dot, engine="numpy"))
         theta = as_angles(theta_rad)[0][0]
-        rate = _vector6(theta_dot, "theta_dot")
-        tree = self._compiled_motor_state(theta, *forward_kinematics(self.design, theta), rate)
-        if tree is None:  # the reference decides
-            return self._motor_dynamics_reference(self.assemble_motors(theta, rate, engine="numpy"))
-        mass, bias = np.empty((6, 6)), np.empty(6)
-        self._projected_solve(tree[0], np.eye(6), tree[1], tree[2], np.empty(0), mass, bias)
+        mass, bias, _ = self.motor_dynamics_from(theta, _vector6(theta_dot, "theta_dot"))
         return mass, _finite("motor_dynamics bias h", bias)
+
+    def motor_dynamics_from(
+        self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """(M, h) of :meth:`motor_dynamics` and the platform pose, with forward kinematics warm-started from the pose
+        ``guess`` (home if None): one Newton step near the last pose, then the compiled assembly and projection.
+
+        It is the per-period call of an SMC whose estimate is this model
+        (:class:`rss6_pin.controllers.smc.SMC` with ``estimate="exact"``), so θ (6,) and θ̇ (6,) are taken as
+        checked float arrays.
+
+        Raises
+        ------
+        ConvergenceError
+            If forward kinematics does not converge from ``guess``.
+        """
+        p, r = forward_kinematics(self.design, theta, guess=guess)
+        tree = self._compiled_motor_state(theta, p, r, theta_dot) if self._compiled("numba") else None
+        if tree is None:  # the reference decides
+            mass, bias = self._motor_dynamics_reference(self.assemble_motors(theta, theta_dot, (p, r), "numpy"))
+        else:
+            mass, bias = np.empty((6, 6)), np.empty(6)
+            self._projected_solve(tree[0], np.eye(6), tree[1], tree[2], np.empty(0), mass, bias)
+        return mass, bias, (p, r)
 
     def _motor_dynamics_reference(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         mass, bias = self.motor_terms(state, engine="numpy")
