@@ -85,6 +85,11 @@ def tiny_jobs(monkeypatch):
     monkeypatch.setattr(reproduction, "run_reproduce", _stand_in(
         reproduction.ReproduceSummary, files=("tables.json",), fitted_latency_s=math.inf, fit_target_reached=False,
         ranking=({"case": "I", "smc_peak": math.nan},), tables={}))
+    from rss6_pin.analysis.reproduction import retune
+
+    monkeypatch.setattr(retune, "load_declared_bounds", lambda path, design: {})
+    monkeypatch.setattr(reproduction, "run_retune", _stand_in(
+        reproduction.RetuneSummary, files=("tables.json",), rows=({"certificate_ratio_max": math.inf},), tables={}))
 
 
 def _argv(name: str, tmp_path: Path) -> list[str]:
@@ -99,6 +104,7 @@ def _argv(name: str, tmp_path: Path) -> list[str]:
         "view": ["view", "--html", str(tmp_path / "view.html")],
         "model-error": ["model-error", "--quick", "--out", out],
         "reproduce": ["reproduce", "--quick", "--out", out],
+        "retune": ["retune", "--quick", "--bounds", str(tmp_path / "bounds.json"), "--out", out],
         "loads": ["loads", "--quick", "--out", out],
         "export-mjcf": ["export-mjcf", "--out", str(tmp_path / "rss6.xml")],
         "workspace": ["workspace", "--out", out],
@@ -107,8 +113,8 @@ def _argv(name: str, tmp_path: Path) -> list[str]:
     }[name]
 
 
-NAMES = ["ik", "fk", "jacobian", "urdf", "view", "model-error", "reproduce", "loads", "export-mjcf", "workspace",
-         "singularity", "design-sweep"]
+NAMES = ["ik", "fk", "jacobian", "urdf", "view", "model-error", "reproduce", "retune", "loads", "export-mjcf",
+         "workspace", "singularity", "design-sweep"]
 
 
 def test_the_list_covers_every_command():
@@ -124,9 +130,10 @@ def test_every_command_prints_one_strict_json_object(tmp_path, capsys, tiny_jobs
     assert isinstance(data, dict) and data["command"] == name
     if name not in ("ik", "fk", "jacobian"):
         assert data["files"], data
-    if name in ("model-error", "reproduce", "loads", "workspace", "singularity", "design-sweep"):
+    if name in ("model-error", "reproduce", "retune", "loads", "workspace", "singularity", "design-sweep"):
         assert data["folder"] == str(tmp_path / name)
-        assert all((tmp_path / name / f).exists() for f in data["files"]) or name in ("model-error", "reproduce")
+        assert all((tmp_path / name / f).exists() for f in data["files"]) or name in ("model-error", "reproduce",
+                                                                                     "retune")
 
 
 def test_a_stand_in_null_carries_its_reason(tmp_path, capsys, tiny_jobs):

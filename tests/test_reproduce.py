@@ -10,6 +10,7 @@ import pytest
 
 from rss6_pin import Design, forward_kinematics, inverse_kinematics
 from rss6_pin.analysis.executor import Executor
+from rss6_pin.analysis.model_error.search_settings import QUICK as QUICK_SEARCH
 from rss6_pin.analysis.reproduction import job as reproduce_module
 from rss6_pin.analysis.reproduction.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
 from rss6_pin.analysis.reproduction.feasibility import highest_feasible_frequency
@@ -175,7 +176,7 @@ def test_the_declared_boundary_layer_is_its_rule():
 def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
     """0.3 % of each period and one fit round: the whole pipeline, its schema and its files."""
     settings = ReproduceSettings(duration_fraction=0.003, sensitivity_fraction=0.003, fit_rounds=1,
-                                 feasibility_phases=48, smoke=True)
+                                 feasibility_phases=48, bound_search=QUICK_SEARCH, smoke=True)
     simulated = []  # the runs sent to the pool
     queue_run = reproduce_module._Scheduler.queue_run
 

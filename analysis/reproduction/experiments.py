@@ -27,21 +27,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from rss6_pin.controllers.lqr import LQR
-from rss6_pin.controllers.smc import SMC, SMCGains
+from rss6_pin.controllers.smc import SMC
 from rss6_pin.design import Design
 from rss6_pin.dynamics.motor import Drive
 from rss6_pin.errors import InvalidInputError, SimulationDivergedError
 from rss6_pin.kinematics.jacobian import jacobian
 from rss6_pin.kinematics.rotations import log_so3
 from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
-from rss6_pin.paper import CASE_PAYLOAD_KG, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
+from rss6_pin.paper import CASE_PAYLOAD_KG
 from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.sim.assumptions import Assumptions
 from rss6_pin.sim.simulation import SimulationResult, SimulationSettings, UnmodelledEffects, simulate
 
+from .retune import PAPER_SMC, SMCTuning, certificate
+
 CASES = ("I", "II")
 TRAJECTORIES = ("translation", "orientation")
-CONTROLLERS = ("LQR", "SMC", "SMC-retuned")
+CONTROLLERS = ("LQR", "SMC")
+#: The frequency above which torque power counts as chatter [Hz]: ten times the highest reference frequency's
+#: harmonics of interest and above the drive's mechanical response, below the 500 Hz Nyquist limit at 1 ms.
+CHATTER_FREQUENCY_HZ = 50.0
 
 #: The metrics of Tables II-III, each key naming its unit (MSE of an orientation in deg·rad, SPEC).
 METRICS = {
@@ -69,7 +74,7 @@ class RunSpec:
     Parameters
     ----------
     case, trajectory, controller : str
-        Case "I" or "II"; "translation" or "orientation"; "LQR", "SMC" or "SMC-retuned".
+        Case "I" or "II"; "translation" or "orientation"; "LQR" or "SMC".
     duration_s : float
         Simulated time [s] (one full period in the reproduction).
     assumptions : Assumptions
@@ -78,8 +83,13 @@ class RunSpec:
         Label of the plant variant ("defaults", "fitted", "dq", a sensitivity point...).
     design : Design
         The nominal manipulator; the case's payload is added to the plant on top of its payload.
-    retuned_F_nm : tuple of six floats, optional
-        The model-error bound the retuned SMC uses (F_i = bound_i + η).
+    smc : SMCTuning
+        The SMC's estimate, F and Φ (:mod:`.retune`; default the paper's).
+    payload_kg : float or None
+        The payload the controllers do not know [kg], in place of the case's (None: the case's).
+    certify : bool
+        Whether an SMC run carries its certificate (:func:`~.retune.certificate`: an exact-model evaluation per
+        sample, so only the runs of the retune comparison do).
     substeps : int
         Plant steps per control period.
     """
@@ -91,13 +101,22 @@ class RunSpec:
     assumptions: Assumptions = dataclasses.field(default_factory=Assumptions)
     plant: str = "defaults"
     design: Design = dataclasses.field(default_factory=Design.paper)
-    retuned_F_nm: tuple[float, ...] | None = None
+    smc: SMCTuning = PAPER_SMC
+    payload_kg: float | None = None
+    certify: bool = False
     substeps: int = SUBSTEPS
 
     @property
+    def label(self) -> str:
+        """The controller as the tables name it: ``LQR``, ``SMC`` (the paper's) or ``SMC-<tuning>``."""
+        if self.controller == "SMC" and self.smc != PAPER_SMC:
+            return f"SMC-{self.smc.label}"
+        return self.controller
+
+    @property
     def name(self) -> str:
-        """``<case>_<trajectory>_<controller>_<plant>``, the stem of the run's files."""
-        return f"{self.case}_{self.trajectory}_{self.controller}_{self.plant}"
+        """``<case>_<trajectory>_<label>_<plant>``, the stem of the run's files."""
+        return f"{self.case}_{self.trajectory}_{self.label}_{self.plant}"
 
 
 @dataclass(frozen=True)
@@ -115,6 +134,14 @@ class RunResult:
     paper : dict or None
         The paper's figures of this case, trajectory and controller, exactly as printed (``paper.TABLES``).
     closure_residual_max_m, peak_torque_nm, torque_variation_nm_per_s : float or None
+    torque_rms_nm, time_at_limit_share : float or None
+        The rms of the torque command over joints and samples, and the share of samples with a joint's command at
+        the torque limit.
+    chatter_rms_nm, chatter_share_above_50hz : float or None
+        The rms of the per-sample change of the command, and the share of its power (mean removed) above
+        :data:`CHATTER_FREQUENCY_HZ`.
+    smc : dict or None
+        An SMC's tuning (estimate, F_i, Φ_i, the bound's region) and its :func:`~.retune.certificate`.
     """
 
     case: str
@@ -129,6 +156,11 @@ class RunResult:
     closure_residual_max_m: float | None = None
     peak_torque_nm: float | None = None
     torque_variation_nm_per_s: float | None = None
+    torque_rms_nm: float | None = None
+    time_at_limit_share: float | None = None
+    chatter_rms_nm: float | None = None
+    chatter_share_above_50hz: float | None = None
+    smc: dict | None = None
 
     @property
     def finished(self) -> bool:
@@ -147,31 +179,15 @@ class RunResult:
         return None if values is None else values[name]
 
 
-def smc_gains(assumptions: Assumptions, switching_gain_nm=SMC_SWITCHING_GAIN_NM) -> SMCGains:
-    """λ, η of the paper, F (the paper's 1.6 or a retuned F_i), A and Φ from the assumptions.
-
-    Φ scales with F (Φ_i = Φ F_i / 1.6), so a retuned F keeps the slope F/Φ, and with it the sampled loop inside
-    the boundary layer, of the declared SMC.
-    """
-    f = np.broadcast_to(np.asarray(switching_gain_nm, dtype=float), (6,))
-    return SMCGains(lambda_per_s=SMC_LAMBDA_PER_S, switching_gain_nm=f,
-                    damping_nms_per_rad=assumptions.smc_damping_nms_per_rad,
-                    boundary_layer_rad_s=assumptions.smc_boundary_layer_rad_s * f / SMC_SWITCHING_GAIN_NM,
-                    eta_nm=SMC_ETA_NM, sample_time_s=assumptions.sample_time_s)
-
-
 def make_controller(spec: RunSpec):
-    """The controller of a run; the controllers know the nominal design (no case payload)."""
+    """The controller of a run; the controllers know the nominal design (no case payload).  An SMC records what it
+    estimates where the run carries its certificate."""
     t = spec.assumptions.sample_time_s
     if spec.controller == "LQR":
         return LQR.paper(spec.design, t)
     if spec.controller == "SMC":
-        return SMC(spec.design, smc_gains(spec.assumptions), name="SMC (paper)")
-    if spec.controller == "SMC-retuned":
-        if spec.retuned_F_nm is None:
-            raise InvalidInputError("retuned_F_nm", None, "the retuned SMC needs the six model-error bounds")
-        f = np.asarray(spec.retuned_F_nm, dtype=float) + SMC_ETA_NM
-        return SMC(spec.design, smc_gains(spec.assumptions, f), name="SMC (retuned)")
+        return SMC(spec.design, spec.smc.gains(spec.assumptions), estimate=spec.smc.estimate,
+                   name=f"SMC ({spec.smc.label})", record=spec.certify)
     raise InvalidInputError("controller", spec.controller, f"must be one of {CONTROLLERS}")
 
 
@@ -223,8 +239,35 @@ def series_npz(result: SimulationResult) -> bytes:
 
 
 def plant_design(spec: RunSpec) -> Design:
-    """The simulated machine: the nominal design with the case's payload added to the design's own payload."""
-    return dataclasses.replace(spec.design, payload_mass=spec.design.payload_mass + CASE_PAYLOAD_KG[spec.case])
+    """The simulated machine: the nominal design with the case's payload (or the run's ``payload_kg``) added to the
+    design's own payload."""
+    extra = CASE_PAYLOAD_KG[spec.case] if spec.payload_kg is None else spec.payload_kg
+    return dataclasses.replace(spec.design, payload_mass=spec.design.payload_mass + extra)
+
+
+def torque_metrics(torque_nm: np.ndarray, sample_time_s: float, limit_nm: float) -> dict[str, float]:
+    """The torque figures of a run's command (K, 6): rms, the share of samples at the limit and the chatter
+    (rms of the per-sample change; share of the power, mean removed, above :data:`CHATTER_FREQUENCY_HZ`)."""
+    change = np.diff(torque_nm, axis=0)
+    spectrum = np.abs(np.fft.rfft(torque_nm - torque_nm.mean(axis=0), axis=0)) ** 2
+    frequency = np.fft.rfftfreq(len(torque_nm), sample_time_s)
+    total = float(spectrum.sum())
+    return {
+        "torque_rms_nm": float(np.sqrt(np.mean(torque_nm**2))),
+        "time_at_limit_share": float(np.mean(np.any(np.abs(torque_nm) >= limit_nm * (1 - 1e-12), axis=1))),
+        "chatter_rms_nm": float(np.sqrt(np.mean(change**2))) if len(change) else 0.0,
+        "chatter_share_above_50hz": float(spectrum[frequency > CHATTER_FREQUENCY_HZ].sum() / total) if total else 0.0,
+    }
+
+
+def smc_record(spec: RunSpec, plant: Design, controller: SMC) -> dict:
+    """The SMC's tuning and the certificate of its run (:func:`~.retune.certificate`)."""
+    gains = controller.gains
+    return {"tuning": spec.smc.label, "estimate": spec.smc.estimate, "boundary_layer": spec.smc.boundary_layer,
+            "bound_region": spec.smc.region, "switching_gain_nm": gains.switching_gain_nm.tolist(),
+            "boundary_layer_rad_s": gains.boundary_layer_rad_s.tolist(), "eta_nm": gains.eta_nm.tolist(),
+            "unknown_payload_kg": plant.payload_mass - spec.design.payload_mass,
+            "certificate": certificate(plant, gains, controller.history())}
 
 
 def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
@@ -236,11 +279,12 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
     references = joint_reference(spec.design, trajectory.sample(spec.design, times))
     drive = Drive.from_design(plant, spec.assumptions.current_loop_bandwidth_hz,
                               spec.assumptions.torque_limit_nm, spec.assumptions.motor_model)
-    summary = dict(case=spec.case, trajectory=spec.trajectory, controller=spec.controller, plant=spec.plant,
+    summary = dict(case=spec.case, trajectory=spec.trajectory, controller=spec.label, plant=spec.plant,
                    duration_s=spec.duration_s,
                    paper=PAPER_TABLES.get((spec.case, spec.trajectory, spec.controller)))
+    controller = make_controller(spec)
     try:
-        result = simulate(plant, make_controller(spec), references, settings, effects, drive)
+        result = simulate(plant, controller, references, settings, effects, drive)
     except SimulationDivergedError as exc:
         return RunResult(**summary, diverged_message=str(exc)), None
     estimated, true = platform_errors(spec.design, result, references)
@@ -249,6 +293,8 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
         **summary, estimated=table_metrics(estimated, spec.trajectory), true=table_metrics(true, spec.trajectory),
         closure_residual_max_m=result.closure_residual_max_m, peak_torque_nm=float(np.abs(torque).max()),
         torque_variation_nm_per_s=float(np.abs(np.diff(torque, axis=0)).sum() / spec.duration_s),
+        **torque_metrics(torque, settings.sample_time_s, spec.assumptions.torque_limit_nm),
+        smc=smc_record(spec, plant, controller) if spec.controller == "SMC" and spec.certify else None,
     )
     return run, series_npz(result)
 

@@ -12,7 +12,10 @@ The job, on the one executor (:mod:`rss6_pin.analysis.executor`; one model per w
    runs again at the fitted latency predict the other 47 published figures;
 4. the stepper's d-q electrical model in the loop against the current source (case I translation);
 5. the highest feasible frequency of each path (:mod:`.feasibility`);
-6. the figures, each as soon as its runs are in.
+6. the SMC retuned from computed bounds on its estimation error (:mod:`.retune`): the bounds over the declared
+   region and each experiment's envelope, one task each; then, on the declared and on the fitted plant, the
+   retuned SMCs beside the paper's, each run with its certificate, and one run built to break it;
+7. the figures, each as soon as its runs are in.
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from rss6_pin.analysis.executor import LOCAL, Executor, Pool
+from rss6_pin.analysis.model_error import search_settings
+from rss6_pin.analysis.model_error.error_bounds import Bounds
+from rss6_pin.analysis.model_error.search_settings import SearchSettings
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import check_output_folder
@@ -38,10 +44,22 @@ from rss6_pin.sim.assumptions import Assumptions
 
 from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, replica_plant, run_experiment
 from .feasibility import highest_feasible_frequency
+from .retune import (
+    BREAK_EXPERIMENT,
+    BREAK_PAYLOAD_KG,
+    DECLARED_ESTIMATES,
+    PAPER_SMC,
+    RETUNE_SEARCH,
+    bound_regions,
+    checked_bounds,
+    region_bounds,
+    tunings,
+)
 from .sensitivity import motor_model_specs, sensitivity_figure, sensitivity_rows, sensitivity_specs
 
-#: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
+#: The jobs named in the manifest of their output folders (:mod:`rss6_pin.files`).
 JOB = "reproduce"
+RETUNE_JOB = "retune"
 #: The one published figure the latency is fitted to: Table II, case I translation, LQR, "X Position MSE Value".
 FIT_TARGET = ("I", "translation", "LQR", "mse_x_m2")
 #: The latency search range [s]: from none to ten samples at 1 ms, beyond what any real-time I/O chain adds.
@@ -70,6 +88,9 @@ class ReproduceSettings:
         Rounds of the latency search (full 4, quick 2): thirds, then interpolation (:class:`ScalarSearch`).
     feasibility_phases : int
         Phases per period at which the highest feasible frequency checks the torque (full 120, quick 48).
+    bound_search : SearchSettings
+        Effort of the searches of the retuned SMCs' bounds (full :data:`~.retune.RETUNE_SEARCH`, quick the
+        model-error job's quick search).
     smoke : bool
         A smoke run (the :data:`QUICK` preset): its tables are not the reproduction, and the report says so.
     """
@@ -79,6 +100,7 @@ class ReproduceSettings:
     sensitivity_fraction: float = 0.25
     fit_rounds: int = 4
     feasibility_phases: int = 120
+    bound_search: SearchSettings = RETUNE_SEARCH
     smoke: bool = False
 
     def __post_init__(self) -> None:
@@ -94,10 +116,12 @@ class ReproduceSettings:
     def substeps(self) -> int:
         return SUBSTEPS
 
-    def table_specs(self, design: Design, assumptions: Assumptions, plant: str) -> list[RunSpec]:
-        """The paper's eight runs of ``design`` under ``assumptions``, labelled ``plant``."""
+    def table_specs(self, design: Design, assumptions: Assumptions, plant: str,
+                    certify: bool = True) -> list[RunSpec]:
+        """The paper's eight runs of ``design`` under ``assumptions``, labelled ``plant``; the SMC's with their
+        certificate if ``certify``."""
         return [RunSpec(c, k, ctl, self.duration_fraction * paper_trajectory(c, k).period_s, assumptions, plant,
-                        design, substeps=self.substeps)
+                        design, certify=certify and ctl == "SMC", substeps=self.substeps)
                 for c in CASES for k in TRAJECTORIES for ctl in ("LQR", "SMC")]
 
 
@@ -105,7 +129,7 @@ class ReproduceSettings:
 #: window, two fit rounds: about a minute).
 FULL = ReproduceSettings()
 QUICK = ReproduceSettings(duration_fraction=0.03, sensitivity_fraction=0.01, fit_rounds=2, feasibility_phases=48,
-                          smoke=True)
+                          bound_search=search_settings.QUICK, smoke=True)
 
 
 @dataclass(frozen=True)
@@ -215,16 +239,72 @@ class _Scheduler:
                 on_result(tag, args, future.result())
 
 
+class RetunePlan:
+    """The retuned SMCs of a job (:mod:`.retune`): their bounds, one task per region, then, for each plant once
+    both its assumptions and every bound are known, the retuned runs of the four experiments (the paper's SMC is a
+    table run) and, on the declared plant, the run built to break its guarantee."""
+
+    def __init__(self, design: Design, settings: ReproduceSettings,
+                 declared: dict[str, Bounds] | None = None) -> None:
+        self.design, self.settings = design, settings
+        self.regions = bound_regions()
+        self.bounds: dict[str, dict[str, Bounds]] = {} if declared is None else {"declared": dict(declared)}
+        self.waiting: dict[str, Assumptions] = {}
+
+    def expected(self, plants: tuple[str, ...]) -> int:
+        """The tasks it queues for ``plants``: the bound searches and the runs."""
+        per_plant = len(CASES) * len(TRAJECTORIES) * (len(DECLARED_ESTIMATES) + 2)
+        return len(self.regions) - len(self.bounds) + per_plant * len(plants) + 1
+
+    def start(self, scheduler: _Scheduler) -> None:
+        """Queue the bound searches not given, first (the retuned runs wait for them)."""
+        for key, region in self.regions.items():
+            if key not in self.bounds:
+                estimates = DECLARED_ESTIMATES if key == "declared" else ("paper",)
+                scheduler.queue(0, f"bounds {key}", 12.0 * len(estimates), region_bounds, self.design, region,
+                                estimates, self.settings.bound_search)
+
+    def on_bounds(self, job: _Job, key: str, bounds: tuple[Bounds, ...]) -> str:
+        """A region's bounds are in: queue the runs of the plants that waited for the last of them."""
+        self.bounds[key] = {b.variant: b for b in bounds}
+        if len(self.bounds) == len(self.regions):
+            for plant, assumptions in self.waiting.items():
+                self._queue(job, plant, assumptions)
+        return f"bounds      {key:45s} F max {max(b.F_per_joint_nm.max() for b in bounds):.3f} N·m"
+
+    def plant_ready(self, job: _Job, plant: str, assumptions: Assumptions) -> None:
+        """A plant's assumptions are known: queue its runs now, or once the bounds are in."""
+        self.waiting[plant] = assumptions
+        if len(self.bounds) == len(self.regions):
+            self._queue(job, plant, assumptions)
+
+    def _queue(self, job: _Job, plant: str, assumptions: Assumptions) -> None:
+        for case in CASES:
+            for kind in TRAJECTORIES:
+                duration = self.settings.duration_fraction * paper_trajectory(case, kind).period_s
+                for tuning in tunings(self.bounds["declared"], self.bounds[f"{case}_{kind}"].get("paper")):
+                    if tuning != PAPER_SMC:
+                        job.queue_run(1, "retune", RunSpec(case, kind, "SMC", duration, assumptions, plant,
+                                                           self.design, smc=tuning, certify=True,
+                                                           substeps=self.settings.substeps))
+                    if plant == "declared" and (case, kind, tuning.label) == BREAK_EXPERIMENT:
+                        job.queue_run(1, "retune", RunSpec(
+                            case, kind, "SMC", duration, assumptions, f"declared-{BREAK_PAYLOAD_KG:g}kg",
+                            self.design, smc=tuning, payload_kg=BREAK_PAYLOAD_KG, certify=True,
+                            substeps=self.settings.substeps))
+
+
 class _Job:
     """One reproduction while its tasks run: what is done, and what each finished task queues next."""
 
-    def __init__(self, design: Design, settings: ReproduceSettings, say: Callable[[str], None]) -> None:
+    def __init__(self, design: Design, settings: ReproduceSettings, say: Callable[[str], None],
+                 retune: RetunePlan | None = None) -> None:
         case, kind, controller, metric = FIT_TARGET
         self.design, self.settings, self.say, self.metric = design, settings, say, metric
         self.search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S,
                                    settings.fit_rounds)
         self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": [],
-                                                 "replica": []}
+                                                 "replica": [], "retune": []}
         self.series: dict[str, bytes] = {}
         self.figures: dict[str, bytes] = {}
         self.frequencies: list[dict] = []
@@ -234,12 +314,14 @@ class _Job:
                                              settings.substeps)
         self.round_results: dict[float, float] = {}
         self.motor = motor_model_specs(settings.assumptions, design, settings.sensitivity_fraction, settings.substeps)
+        self.retune = retune or RetunePlan(design, settings)
         self.completed = 0
         tables = len(settings.table_specs(design, settings.assumptions, "declared"))
         # Each fit round's two probes; the declared, fitted and replica tables, less the fitted run that is the
         # fit's best probe; the frequencies; the sensitivity and motor runs; a figure per experiment and one more.
         self.expected = (2 * settings.fit_rounds + tables * (2 + len(REPLICA_PHASES_COUNTS)) - 1 + 1
-                         + len(self.sensitivity) + len(self.motor) + len(CASES) * len(TRAJECTORIES) + 1)
+                         + len(self.sensitivity) + len(self.motor) + len(CASES) * len(TRAJECTORIES) + 1
+                         + self.retune.expected(("declared", "fitted")))
 
     def progress(self, elapsed_s: float, message: str) -> str:
         """``message`` after the tasks done / expected, the time since the start and an estimate of the rest."""
@@ -247,11 +329,22 @@ class _Job:
         eta = f"ETA {elapsed_s / self.completed * (total - self.completed):4.0f} s" if self.completed else "ETA    ?"
         return f"[{self.completed:3d}/{total} tasks, {elapsed_s:6.1f} s, {eta}] {message}"
 
+    def start_retune(self) -> None:
+        """Queue only the retuned SMCs and the paper's SMC beside them, on the declared plant (``rss6 retune``)."""
+        self.expected = self.retune.expected(("declared",)) + len(CASES) * len(TRAJECTORIES)
+        self.retune.start(self.scheduler)
+        self.retune.plant_ready(self, "declared", self.settings.assumptions)
+        for spec in self.settings.table_specs(self.design, self.settings.assumptions, "declared"):
+            if spec.controller == "SMC":
+                self.queue_run(1, "table", spec)
+
     def start(self) -> None:
         """Queue the critical path first: the fit's first round, the declared tables, then the rest."""
         design, settings = self.design, self.settings
         for probe in self.search.probes():
             self.queue_run(0, "fit", fit_spec(probe, design, settings))
+        self.retune.start(self.scheduler)
+        self.retune.plant_ready(self, "declared", settings.assumptions)
         for spec in settings.table_specs(design, settings.assumptions, "declared"):
             self.queue_run(1, "table", spec)
         self.scheduler.queue(2, "frequencies", FREQUENCIES_COST, feasible_frequencies, design, settings)
@@ -278,6 +371,8 @@ class _Job:
         elif tag == "frequencies":
             self.frequencies.extend(result)
             self.say("highest feasible frequencies")
+        elif tag.startswith("bounds "):
+            self.say(self.retune.on_bounds(self, tag.removeprefix("bounds "), result))
         else:
             self._on_run(tag, args[0], *result)
 
@@ -286,7 +381,7 @@ class _Job:
 
         self.done[dataclasses.replace(spec, plant="")] = result, npz
         self.runs[tag].append(result)
-        if npz is not None and tag in ("table", "motor"):
+        if npz is not None and tag in ("table", "motor", "retune"):
             self.series[f"runs/{spec.name}.npz"] = npz
         self.say(f"{tag:11s} {spec.name:45s} {'ok' if result.finished else 'diverged'}")
         if tag == "table" and spec.plant == "declared":
@@ -316,9 +411,10 @@ class _Job:
             fitted = dataclasses.replace(self.settings.assumptions, latency_s=latency)
             for run_spec in self.settings.table_specs(self.design, fitted, "fitted"):
                 self.queue_run(1, "table", run_spec)
+            self.retune.plant_ready(self, "fitted", fitted)
             for phase in REPLICA_PHASES_COUNTS:
                 replica = dataclasses.replace(fitted, encoder_phase_counts=phase)
-                for run_spec in self.settings.table_specs(self.design, replica, replica_plant(phase)):
+                for run_spec in self.settings.table_specs(self.design, replica, replica_plant(phase), certify=False):
                     self.queue_run(1, "replica", run_spec)
 
 
@@ -343,10 +439,46 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     with executor.pool("reproduction", unit="task", total=job.expected) as pool:
         job.scheduler.run(pool, job.on_result)
     context = dict(settings=settings, design=design, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
+                   retune_bounds=job.retune.bounds,
                    fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
     tables, files = write_outputs(folder, job.runs, job.series, job.figures, context)
     fit = tables["fit"]
     return ReproduceSummary(folder, files, fit["latency_s"], fit["target_reached"], tuple(tables["ranking"]), tables)
+
+
+def run_retune(out: str | os.PathLike, bounds: dict[str, Bounds], design: Design | None = None,
+               settings: ReproduceSettings = FULL, executor: Executor | None = None) -> RetuneSummary:
+    """``rss6 retune``: the paper's SMC and the SMCs retuned from ``bounds`` (per estimate, over the declared region:
+    :func:`~.retune.load_declared_bounds` reads a ``bounds.json``) on the four experiments, declared plant.
+
+    The envelope bounds are computed here (``settings.bound_search``).  Writes tables.json, report.md/.html,
+    retune.png and runs/*.npz into ``out``.
+    """
+    from .report import write_retune_outputs
+
+    started = time.perf_counter()
+    executor = executor or LOCAL
+    design = Design.paper() if design is None else design
+    declared = checked_bounds(bounds, design)
+    folder = check_output_folder(out, RETUNE_JOB)
+    job = _Job(design, settings, lambda message: executor.note(job.progress(time.perf_counter() - started, message)),
+               RetunePlan(design, settings, declared))
+    job.start_retune()
+    with executor.pool("retune", unit="task", total=job.expected) as pool:
+        job.scheduler.run(pool, job.on_result)
+    tables, files = write_retune_outputs(folder, job.runs, job.series, dict(
+        settings=settings, design=design, retune_bounds=job.retune.bounds, job=RETUNE_JOB))
+    return RetuneSummary(folder, files, tuple(tables["retune"]["rows"].get("declared", [])), tables)
+
+
+@dataclass(frozen=True)
+class RetuneSummary:
+    """What :func:`run_retune` wrote into ``folder``: its files, one record per SMC run and ``tables.json``."""
+
+    folder: Path
+    files: tuple[str, ...]
+    rows: tuple[dict, ...]
+    tables: dict = field(metadata=NOT_IN_JSON)
 
 
 def feasible_frequencies(design: Design, settings: ReproduceSettings) -> list[dict]:

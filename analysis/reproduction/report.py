@@ -33,6 +33,7 @@ from .experiments import (
     peak_error,
     replica_plant,
 )
+from .retune_report import retune_figure, retune_rows, retune_section
 from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
 
 TABLE_NAME = {"I": "Table II", "II": "Table III"}
@@ -272,6 +273,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     preds = predictions(runs["table"], context["target"], runs.get("replica", []), context.get("replica_phases", ()))
     fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
     motor = _motor_section(report, runs)
+    retune = _retune_outputs(report, runs, context.get("retune_bounds", {}), figures)
     _friction_and_speed(report, context["frequencies"], settings.assumptions)
     finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
     tables = {
@@ -282,7 +284,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "runs": [r.to_dict() for r in _in_order(runs["table"])], "ranking": rank,
         "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
                         "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
-        "fit": fit, "predictions": preds, "motor_model": motor,
+        "fit": fit, "predictions": preds, "motor_model": motor, "retune": retune,
         "replicas": {"encoder_phases_counts": list(context.get("replica_phases", ())),
                      "runs": [r.to_dict() for r in _in_order(runs.get("replica", []))]},
         "feasible_frequency": context["frequencies"],
@@ -292,6 +294,44 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
              **report.files(), "scene.html": scene_html(design, design_label="the reproduction's design")}
     write_file_set(out, files, context["job"])
     return tables, tuple(files)
+
+
+def write_retune_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes],
+                         context: dict) -> tuple[dict, tuple[str, ...]]:
+    """``rss6 retune``'s files: tables.json, report.md/.html, retune.png and runs/*.npz, as one set."""
+    settings, design = context["settings"], context["design"]
+    report = Report("rss6-pin: the SMC retuned from computed bounds on its estimation error")
+    report.paragraph(
+        f"The paper's four experiments on the exact plant under the declared assumptions, each table run covering "
+        f"{settings.duration_fraction:g} of a period" + (" (--quick: a smoke run)." if settings.smoke else "."))
+    figures: dict[str, bytes] = {}
+    retune = _retune_outputs(report, runs, context["retune_bounds"], figures)
+    _assumptions_section(report, settings.assumptions)
+    tables = {"assumptions": settings.assumptions.to_dict(), "quick": settings.smoke,
+              "duration_fraction": settings.duration_fraction, "design": dataclasses.asdict(design),
+              "retune": retune}
+    files = {"tables.json": to_json(tables) + "\n", **figures, **series, **report.files()}
+    write_file_set(out, files, context["job"])
+    return tables, tuple(files)
+
+
+def _retune_outputs(report: Report, runs: dict[str, list[RunResult]], bounds: dict, figures: dict[str, bytes]) -> dict:
+    """The retuned SMCs' section, figure (into ``figures``) and the ``retune`` entry of tables.json: the bounds per
+    region and estimate, and one record per SMC run and plant (:func:`~.retune_report.retune_rows`)."""
+    smc_runs = runs["table"] + runs.get("retune", [])
+    plants = sorted({r.plant for r in runs.get("retune", [])}, key=lambda p: (p != "declared", p))
+    rows = {plant: retune_rows(smc_runs, plant) for plant in plants}
+    figure = None
+    if rows.get("declared"):
+        figure = "retune.png"
+        figures[figure] = retune_figure(rows["declared"])
+    retune_section(report, rows, figure)
+    return {
+        "bounds": {key: {estimate: {"F_per_joint_nm": b.F_per_joint_nm.tolist(), "region": b.region.to_dict(),
+                                    "seed": b.seed} for estimate, b in found.items()}
+                   for key, found in bounds.items()},
+        "rows": rows,
+    }
 
 
 def _in_order(runs: list[RunResult]) -> list[RunResult]:

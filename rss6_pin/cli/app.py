@@ -34,7 +34,7 @@ from rss6_pin.files import check_output_folder
 
 from .arguments import EXIT_ERROR, EXIT_IO_ERROR, EXIT_OK, PROG, Parser, UsageError, common_options
 from .geometry import add_fk_command, add_ik_command, add_jacobian_command
-from .jobs import add_loads_command, add_model_error_command, add_reproduce_command
+from .jobs import add_loads_command, add_model_error_command, add_reproduce_command, add_retune_command
 from .sweeps import add_design_sweep_command, add_singularity_command, add_workspace_command
 from .view import add_export_mjcf_command, add_urdf_command, add_view_command
 
@@ -51,6 +51,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction, argparse.ArgumentParser], 
     add_view_command,
     add_model_error_command,
     add_reproduce_command,
+    add_retune_command,
     add_loads_command,
     add_export_mjcf_command,
     add_workspace_command,

@@ -1,4 +1,5 @@
-"""The paper's jobs: ``rss6 model-error``, ``rss6 reproduce`` and ``rss6 loads``, each writing a folder."""
+"""The paper's jobs: ``rss6 model-error``, ``rss6 reproduce``, ``rss6 retune`` and ``rss6 loads``, each writing a
+folder."""
 
 from __future__ import annotations
 
@@ -39,8 +40,9 @@ def add_model_error_command(subparsers: argparse._SubParsersAction, common: argp
                         help="output folder (created if missing)")
     parser.add_argument("--quick", action="store_true",
                         help="coarse sampling and refinement (under 30 s); the default is the full search")
-    parser.add_argument("--variant", choices=("paper", "consistent", "both"), default="both",
-                        help="decoupled-model variant(s) to bound (default: both)")
+    parser.add_argument("--variant", choices=("paper", "consistent", "exact", "both", "all"), default="both",
+                        help="estimate(s) to bound: a decoupled variant, 'exact' (the exact model without the "
+                             "payload), 'both' decoupled variants (default) or 'all' three")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the random samples (default 0)")
     parser.add_argument(
         "--payload-range", nargs=2, type=finite_float, metavar=("LO", "HI"), default=None,
@@ -72,6 +74,27 @@ def add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpar
     parser.set_defaults(func=_run_reproduce)
 
 
+def add_retune_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    parser = new_command(
+        subparsers, common, "retune", "run the SMC retuned from a bounds file beside the paper's SMC",
+        "The paper's four experiments on the exact plant under the declared assumptions with the paper's\n"
+        "SMC (F = 1.6 N·m) and the SMCs whose F_i = bound_i + η come from BOUNDS (rss6 model-error's\n"
+        "bounds.json, for this design; --variant all bounds every estimate): Φ held and scaled, the\n"
+        "consistent and the exact estimate, and F over each experiment's own envelope (computed here).\n"
+        "Every run carries its certificate max_t |Δf_i| / (F_i − η).  Writes DIR/tables.json, report.md,\n"
+        "report.html, retune.png and runs/*.npz.",
+        compiles=True,
+    )
+    parser.add_argument("--bounds", required=True, type=Path, metavar="BOUNDS.json",
+                        help="the bounds file of rss6 model-error (for this design)")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: 3 %% of each period, a coarse search")
+    parser.add_argument("--assumptions", type=Path, default=None, metavar="FILE.toml",
+                        help="TOML file overriding declared assumptions (keys of rss6_pin.sim.assumptions.Assumptions)")
+    add_executor_arguments(parser)
+    parser.set_defaults(func=_run_retune)
+
+
 def add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     parser = new_command(
         subparsers, common, "loads", "joint loads along the paper's experiments, their peaks, the static worst case",
@@ -93,7 +116,7 @@ def add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.A
 def _run_model_error(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.analysis.model_error import job as model_error  # lazy: heavy (Pinocchio models, SciPy, matplotlib)
 
-    variants = model_error.VARIANTS if args.variant == "both" else (args.variant,)
+    variants = {"both": model_error.VARIANTS, "all": model_error.ESTIMATES}.get(args.variant, (args.variant,))
     payload = args.payload_range or model_error.SafetyFactors().payload_mass_range_kg
     envelope = model_error.experiment_envelope()
     safety = model_error.SafetyFactors(payload_mass_range_kg=tuple(payload))
@@ -134,6 +157,27 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     print(console_table(headers, rows))
     print(f"\nfitted latency {summary.fitted_latency_s * 1e3:.4g} ms (target reached: {summary.fit_target_reached})")
     print(f"wrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
+    return EXIT_OK
+
+
+def _run_retune(args: argparse.Namespace, design: Design) -> int:
+    from rss6_pin.analysis.reproduction import job as reproduction  # lazy: heavy
+    from rss6_pin.analysis.reproduction.retune import load_declared_bounds
+    from rss6_pin.sim.assumptions import Assumptions
+
+    bounds = load_declared_bounds(args.bounds, design)
+    assumptions = Assumptions() if args.assumptions is None else Assumptions.from_toml(args.assumptions)
+    settings = dataclasses.replace(reproduction.QUICK if args.quick else reproduction.FULL, assumptions=assumptions)
+    summary = reproduction.run_retune(args.out, bounds, design, settings, executor_from_args(args))
+    if args.json:
+        print_json(args, summary)
+        return EXIT_OK
+    rows = [[f"{r['case']} {r['trajectory']}", r["tuning"], f"{r['F_max_nm']:.3f}", f"{r['peak_error']:.3g}",
+             r["peak_error_unit"], f"{r['chatter_rms_nm']:.4f}", f"{r['certificate_ratio_max']:.3f}"]
+            for r in summary.rows]
+    print(console_table(["experiment", "SMC", "max F [N·m]", "peak error", "unit", "chatter Δτ rms [N·m]",
+                         "max |Δf|/(F−η)"], rows))
+    print(f"\nwrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
     return EXIT_OK
 
 
