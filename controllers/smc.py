@@ -27,7 +27,9 @@ M̂ and N̂ are evaluated at the MEASURED state (θ, θ̇) by the model named by
 every estimate and F is the bound of its own error.  The platform pose it needs comes from forward kinematics of
 the measured θ, warm-started from the pose of the previous sample (the reference pose after a
 :meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
-assembly mode being tracked.  Every period is two compiled calls: FK with the decoupled model at its pose
+assembly mode being tracked.  In ``simulate`` the whole loop runs compiled with this law (:meth:`SMC.compiled_law`,
+:func:`rss6_pin.controllers.smc_kernels.smc_samples_kernel`: no Python between two samples); called from Python,
+every period is two compiled calls: FK with the decoupled model at its pose
 (:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`), then the law
 (:func:`rss6_pin.controllers.smc_kernels.smc_torque_kernel`); about one
 ``constraintDynamics`` in all, against about a millisecond through the checked NumPy path they are tested against
@@ -316,7 +318,7 @@ class SMC:
         Samples since :meth:`reset` at which forward kinematics of the measured θ failed and
         the reference pose was used instead.
     last_sliding_variable : numpy.ndarray or None
-        s [rad/s] at the last sample (for diagnostics).
+        s [rad/s] at the last Python call (for diagnostics; the compiled loop does not set it).
     """
 
     def __init__(self, design: Design, gains: SMCGains, *, estimate: Estimate = "paper", name: str = "SMC",
@@ -377,6 +379,8 @@ class SMC:
         self.fallback_count = 0
         self.last_sliding_variable: np.ndarray | None = None
         self._history: list[tuple[np.ndarray, ...]] = []
+        self._compiled_history: tuple[np.ndarray, ...] = tuple(np.empty((0, *shape)) for shape in (
+            (6,), (6,), (6,), (6,), (3,), (3, 3)))
 
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
         """τ = M̂ q̈_r + N̂ − A s − F sat(s/Φ) at the measured state [N·m], shape (6,)."""
@@ -402,10 +406,40 @@ class SMC:
         return out[0]
 
     def history(self) -> SMCHistory:
-        """What each call since :meth:`reset` estimated (``record=True``; empty arrays otherwise)."""
+        """What each call since :meth:`reset` estimated (``record=True``; empty arrays otherwise): the samples of
+        the compiled loop first, then those of Python calls."""
         shapes = ((6,), (6,), (6,), (6,), (3,), (3, 3))
         columns = zip(*self._history, strict=True) if self._history else ([] for _ in shapes)
-        return SMCHistory(*(np.array(c).reshape(-1, *shape) for c, shape in zip(columns, shapes, strict=True)))
+        called = [np.array(c).reshape(-1, *shape) for c, shape in zip(columns, shapes, strict=True)]
+        return SMCHistory(*(np.concatenate([early, late]) for early, late in
+                            zip(self._compiled_history, called, strict=True)))
+
+    # ------------------------------------------------------------------------- the compiled loop
+    def compiled_law(self, samples: dict[str, np.ndarray], phase_rad: np.ndarray) -> tuple | None:
+        """What ``simulate`` needs to run the whole loop compiled with this law
+        (:func:`~rss6_pin.controllers.smc_kernels.smc_samples_kernel`): the kernel, its law and its references, from
+        the run's reference arrays (keyed as :class:`~rss6_pin.sim.control.JointReference`'s fields) and the
+        encoders' offset; None for the exact estimate, whose Pinocchio calls stay in Python."""
+        if self.estimate == "exact":
+            return None
+        size = len(samples["theta_rad"]) if self.record else 0
+        self._keep = self._law.LawState(np.empty((1, 3)), np.empty((1, 3, 3)), np.zeros(1, np.int64),
+                                        np.empty((size, 6)), np.empty((size, 6)), np.empty((size, 12)),
+                                        np.empty((size, 12)), self.record, FK_TOLERANCE_M)
+        references = (samples["theta_rad"], samples["theta_dot"], samples["theta_ddot"], phase_rad,
+                      samples["position"], samples["rotation"])
+        return self._law.smc_samples_kernel, (self.model.kernel_fields, self._gains, tuple(self._keep)), references
+
+    def compiled_handover(self, sample: int) -> None:
+        """The compiled loop stopped before ``sample``: take over its warm-start pose and its records."""
+        keep = self._keep
+        if keep.has_pose[0]:
+            self._pose = (keep.position[0].copy(), keep.rotation[0].copy())
+        if self.record:
+            self._compiled_history = (keep.measured[:sample, :6].copy(), keep.measured[:sample, 6:].copy(),
+                                      keep.estimate[:sample].copy(),
+                                      keep.reference_acceleration[:sample].copy(), keep.poses[:sample, :3].copy(),
+                                      keep.poses[:sample, 3:].reshape(-1, 3, 3).copy())
 
     def _reference_model(self, reference: JointReference, theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M̂, N̂) at the reference angles and pose (which close by construction) with the measured rates: the

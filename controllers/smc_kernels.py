@@ -1,7 +1,8 @@
 """Compiled form of the sliding-mode law of :mod:`rss6_pin.controllers.smc` (Numba): τ = M̂ q̈_r + N̂ − A s − F sat(s/Φ)
-(Eqs. 32, 34-35), every SMC period.
+(Eqs. 32, 34-35), every SMC period, and the closed loop with that law (:func:`smc_samples_kernel`).
 
-:func:`rss6_pin.controllers.smc.smc_torque` is the NumPy reference; the tests compare the two to rounding.
+:func:`rss6_pin.controllers.smc.smc_torque` is the NumPy reference of the law and :class:`~rss6_pin.controllers.smc.SMC`
+called by ``simulate``'s Python loop the reference of the loop; the tests compare each pair to rounding.
 Compiled on first call and cached on disk (``@njit(cache=True)``).
 """
 
@@ -11,6 +12,23 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+from rss6_pin.dynamics.decoupled_kernels import measured_model_kernel
+from rss6_pin.dynamics.plant_kernels import PlantLayout
+from rss6_pin.sim.loop_kernels import (
+    RAN,
+    LoopBuffers,
+    LoopLogs,
+    LoopSettings,
+    LoopState,
+    actuate_kernel,
+    saved_state,
+    sense_kernel,
+)
+
+#: :func:`smc_samples_kernel`'s outcome where the measured state has no compiled model: the caller runs the sample
+#: in Python (the loop kernels' own outcomes are 0, 1 and 2).
+LAW = 3
 
 
 class LawGains(NamedTuple):
@@ -47,3 +65,87 @@ def smc_torque_kernel(mass, bias, theta, theta_ref, theta_dot, theta_dot_ref, th
             torque += mass[i, j] * (theta_ddot_ref[j] - lam[j] * (theta_dot[j] - theta_dot_ref[j]))
         ratio = min(max(out[1, i] / boundary[i], -1.0), 1.0)
         out[0, i] = torque - damping[i] * out[1, i] - switching[i] * ratio
+
+
+class LawState(NamedTuple):
+    """What the compiled SMC loop (:func:`smc_samples_kernel`) keeps between samples and records per sample."""
+
+    position: np.ndarray  #: (1, 3) the last measured pose, FK's next start
+    rotation: np.ndarray  #: (1, 3, 3)
+    has_pose: np.ndarray  #: (1,) int: 0 until a sample has a measured pose (then FK starts from the reference)
+    estimate: np.ndarray  #: (K, 6) τ̂ = M̂ q̈_r + N̂ per sample (when recording)
+    reference_acceleration: np.ndarray  #: (K, 6) q̈_r
+    poses: np.ndarray  #: (K, 12) the pose used: p (3) and R row by row (9)
+    measured: np.ndarray  #: (K, 12) the measured θ (6) and θ̇ (6) the law was given
+    recording: bool  #: whether to fill the three records
+    tolerance_m: float  #: FK's closure tolerance
+
+
+@njit(cache=True, error_model="numpy")
+def smc_samples_kernel(begin, end, law, references, settings, plant, step, state, logs, buffers):
+    """Samples begin..end−1 of the closed loop with the SMC's law compiled: the loop of
+    :func:`rss6_pin.sim.loop_kernels.samples_kernel` with, in place of its linear law, what :class:`SMC` does each
+    period (FK of θ_m warm-started from the last pose, the decoupled model there,
+    :func:`~rss6_pin.dynamics.decoupled_kernels.measured_model_kernel`, then :func:`smc_torque_kernel`).
+
+    ``law`` = (the model's :class:`~rss6_pin.dynamics.decoupled_kernels.DecoupledInputs` fields, the
+    :class:`LawGains` fields, the :class:`LawState` fields); ``references`` = (θ_d, θ̇_d, θ̈_d (K, 6), the
+    encoders' offset (6,), the reference poses (K, 3) and (K, 3, 3)).  Returns (the sample reached, a status of
+    the loop kernels, or :data:`LAW` where the measured state has no compiled model, FK failing or a quick test
+    undecided: the caller runs that sample in Python, where :class:`SMC` decides).
+    """
+    model_fields, gains_fields, law_fields = law
+    theta_ref, theta_dot_ref, theta_ddot_ref, phase, ref_position, ref_rotation = references
+    settings, state, logs = LoopSettings(*settings), LoopState(*state), LoopLogs(*logs)
+    buffers, keep = LoopBuffers(*buffers), LawState(*law_fields)
+    saved = saved_state(state)
+    motor_q = PlantLayout(*plant).indices[:6, 0].copy()
+    measured, rate, command = logs.measured, logs.rate, logs.command
+    lam = LawGains(*gains_fields).lambda_per_s
+    p, r, fk_out, elbow = np.empty((1, 3)), np.empty((1, 3, 3)), np.empty((1, 3)), np.empty((1, 6))
+    out6, out66, out1, torque = np.empty((1, 4, 6)), np.empty((1, 6, 6, 6)), np.empty((1, 2)), np.empty((2, 6))
+    for k in range(begin, end):
+        sense_kernel(k, phase, settings, motor_q, state, logs)
+        if keep.has_pose[0] == 0:  # the first sample (and the first after a fallback) starts from the reference
+            for i in range(3):
+                keep.position[0, i] = ref_position[k, i]
+                for j in range(3):
+                    keep.rotation[0, i, j] = ref_rotation[k, i, j]
+        if measured_model_kernel(model_fields, measured[k], rate[k], (keep.position[0], keep.rotation[0]),
+                                 keep.tolerance_m, p, r, fk_out, elbow, (out6, out66, out1)) != -1:
+            return k, LAW
+        mass, bias = out66[0, 4], out6[0, 2]
+        smc_torque_kernel(mass, bias, measured[k], theta_ref[k], rate[k], theta_dot_ref[k], theta_ddot_ref[k],
+                          gains_fields, torque)
+        _keep_pose(p, r, keep, k)
+        for j in range(6):
+            command[k, j] = torque[0, j]
+        if keep.recording:
+            for i in range(6):
+                qdd_r = theta_ddot_ref[k, i] - lam[i] * (rate[k, i] - theta_dot_ref[k, i])
+                keep.reference_acceleration[k, i] = qdd_r
+                keep.measured[k, i], keep.measured[k, 6 + i] = measured[k, i], rate[k, i]
+            for i in range(6):
+                total = bias[i]
+                for j in range(6):
+                    total += mass[i, j] * keep.reference_acceleration[k, j]
+                keep.estimate[k, i] = total
+        status = actuate_kernel(k, theta_ref[k], settings, plant, step, state, saved, logs, buffers)
+        if status != RAN:
+            return k, status
+    return end, RAN
+
+
+@njit(cache=True, error_model="numpy")
+def _keep_pose(p, r, keep, k):
+    """The sample's measured pose becomes FK's next start, and, when recording, its record row."""
+    keep.has_pose[0] = 1
+    for i in range(3):
+        keep.position[0, i] = p[0, i]
+        for j in range(3):
+            keep.rotation[0, i, j] = r[0, i, j]
+    if keep.recording:
+        for i in range(3):
+            keep.poses[k, i] = p[0, i]
+            for j in range(3):
+                keep.poses[k, 3 + 3 * i + j] = r[0, i, j]

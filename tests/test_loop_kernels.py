@@ -112,9 +112,9 @@ def test_a_refused_step_hands_the_run_to_the_python_loop(monkeypatch):
     np.testing.assert_allclose(compiled.torque_nm, python.torque_nm, rtol=0, atol=1e-7)
 
 
-def test_a_controller_without_a_linear_law_and_friction_keep_the_python_loop(monkeypatch):
-    """The SMC (no static law), Coulomb friction, encoder noise, Euler, Pinocchio's solve and compiled_loop=False
-    never reach the kernel."""
+def test_a_controller_without_a_compiled_law_and_friction_keep_the_python_loop(monkeypatch):
+    """The SMC on the exact estimate (no compiled law), Coulomb friction, encoder noise, Euler, Pinocchio's solve
+    and compiled_loop=False never reach the kernel."""
     from rss6_pin.controllers.smc import SMC
 
     def forbidden(*args):
@@ -122,7 +122,7 @@ def test_a_controller_without_a_linear_law_and_friction_keep_the_python_loop(mon
 
     monkeypatch.setattr(lk, "samples_kernel", forbidden)
     references = _references(0.05)
-    simulate(DESIGN, SMC.paper(DESIGN), references)
+    simulate(DESIGN, SMC.paper(DESIGN, estimate="exact"), references)
     for settings, effects in [(SimulationSettings(), UnmodelledEffects(coulomb_friction_nm=0.02)),
                               (SimulationSettings(), UnmodelledEffects(encoder_noise_counts=0.5)),
                               (SimulationSettings(integrator="euler"), None),

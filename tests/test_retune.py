@@ -120,11 +120,11 @@ def test_the_certificate_of_a_run_is_the_same_from_its_record_and_from_both_mode
 
 
 def test_a_payload_beyond_the_bounds_range_breaks_the_certificate_and_none_breaks_nothing():
-    """The exact estimate knows no payload: with none its Δf is zero; with 0.5 kg, beyond the 0-0.2 kg its F was
-    bounded for, |Δf| exceeds F − η and the run is marked outside its guarantee."""
+    """The exact estimate knows no payload: with none its Δf is zero (to rounding); with 0.5 kg, beyond the 0-0.2 kg
+    its F was bounded for, |Δf| exceeds F − η and the run is marked outside its guarantee."""
     exact = SMCTuning("exact-held", "exact", (0.055,) * 6, "held", "declared")
     none = short_run(exact, 0.3)
-    assert none.smc["certificate"]["ratio_max"] == 0.0 and none.smc["certificate"]["within_guarantee"]
+    assert none.smc["certificate"]["ratio_max"] < 1e-12 and none.smc["certificate"]["within_guarantee"]  # rounding
     heavy = short_run(exact, 0.3, payload_kg=0.5)
     assert heavy.smc["certificate"]["ratio_max"] > 1.0 and not heavy.smc["certificate"]["within_guarantee"]
     assert heavy.smc["unknown_payload_kg"] == pytest.approx(0.5)

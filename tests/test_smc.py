@@ -352,3 +352,30 @@ def test_the_compiled_law_is_smc_torque(boundary_layer: float) -> None:
                                       tuple(smc_kernels.law_gains(gains)), out)
         np.testing.assert_allclose(out[0], expected, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(out[1], s, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("estimate", ["paper", "consistent"])
+def test_the_compiled_smc_loop_is_the_python_loop_to_rounding(estimate) -> None:
+    """simulate with the SMC's compiled law (smc_samples_kernel) and with its Python call each period: the same
+    angles, commands and records, case II translation (a payload the model does not know) over 0.4 s."""
+    import dataclasses
+
+    from rss6_pin.analysis.reproduction.experiments import RunSpec, plant_design
+    from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+    from rss6_pin.sim.simulation import SimulationSettings, simulate
+
+    spec = RunSpec("II", "translation", "SMC", 0.4)
+    times = np.arange(0.0, spec.duration_s, T_S)
+    references = joint_reference(PAPER, paper_trajectory("II", "translation").sample(PAPER, times))
+    runs = {}
+    for compiled in (True, False):
+        controller = ctl.SMC(PAPER, ctl.SMCGains.retuned([0.4] * 6, boundary_layer="held"), estimate=estimate,
+                             record=True)
+        settings = dataclasses.replace(SimulationSettings(), compiled_loop=compiled)
+        runs[compiled] = simulate(plant_design(spec), controller, references, settings), controller.history()
+    (fast, fast_record), (slow, slow_record) = runs[True], runs[False]
+    np.testing.assert_allclose(fast.theta_rad, slow.theta_rad, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(fast.torque_command_nm, slow.torque_command_nm, rtol=0, atol=1e-12)
+    for name in fast_record._fields:
+        np.testing.assert_allclose(getattr(fast_record, name), getattr(slow_record, name), rtol=0, atol=1e-12)
+    assert len(fast_record.estimate_nm) == len(times)

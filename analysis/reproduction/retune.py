@@ -184,15 +184,12 @@ def certificate(plant: Design, gains: SMCGains, history: SMCHistory) -> dict:
     """max_t |Δf_i(t)| / (F_i − η_i) per joint along a run (Eqs. 36-39), at the states the controller measured.
 
     Δf = τ̂ − τ: the estimate τ̂ = M̂ q̈_r + N̂ the SMC recorded, minus M q̈_r + h of the exact model with the plant's
-    true payload at the same measured (θ, θ̇), warm-started from the pose the SMC used.
+    true payload at the same measured (θ, θ̇) and the pose the SMC's forward kinematics found there.
     """
-    exact = ExactModel(plant)
-    delta = np.empty_like(history.estimate_nm)
-    for k in range(len(delta)):
-        mass, bias, _ = exact.motor_dynamics_from(history.theta_rad[k], history.theta_dot[k],
-                                                  (history.position_m[k], history.rotation[k]))
-        delta[k] = history.estimate_nm[k] - (mass @ history.reference_acceleration[k] + bias)
-    return certificate_record(delta, gains)
+    mass, bias = ExactModel(plant).motor_dynamics_along(history.theta_rad, history.theta_dot, history.position_m,
+                                                        history.rotation)
+    exact = np.einsum("kij,kj->ki", mass, history.reference_acceleration) + bias
+    return certificate_record(history.estimate_nm - exact, gains)
 
 
 def certificate_record(delta_f_nm: np.ndarray, gains: SMCGains) -> dict:

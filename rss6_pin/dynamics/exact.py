@@ -406,6 +406,26 @@ class ExactModel:
             self._projected_solve(tree[0], np.eye(6), tree[1], tree[2], np.empty(0), mass, bias)
         return mass, bias, (p, r)
 
+    def motor_dynamics_along(self, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
+                             rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M, h) of :meth:`motor_dynamics` at K states (θ, θ̇) (K, 6) whose platform poses (K, 3), (K, 3, 3) are
+        known (a run's record): the compiled assembly and projection per state, with no forward kinematics, where
+        the compiled path decides (:meth:`motor_dynamics_from` from the given pose elsewhere)."""
+        compiled, count = _exact(), len(theta)
+        mass, bias = np.empty((count, 6, 6)), np.empty((count, 6))
+        q, v = np.empty(self.model.nq), np.zeros(self.model.nv)
+        tangent, drift, rates_dot = np.empty((self.model.nv, 6)), np.empty(self.model.nv), np.empty(6)
+        model, data, fields, no_torque = self.model, self.data, self._tree_fields, np.empty(0)
+        eye, viscous = np.eye(6), self.design.viscous_friction
+        for k in range(count):
+            status, _, _ = compiled.tree_state_kernel(fields, theta[k], position[k], rotation[k], theta_dot[k], True,
+                                                      (q, v, tangent, drift))
+            if status != compiled.ASSEMBLED or not compiled.projected_terms_kernel(
+                    tangent, pin.crba(model, data, q), pin.rnea(model, data, q, v, drift), eye, viscous,
+                    theta_dot[k], no_torque, mass[k], bias[k], rates_dot):
+                mass[k], bias[k], _ = self.motor_dynamics_from(theta[k], theta_dot[k], (position[k], rotation[k]))
+        return mass, bias
+
     def _motor_dynamics_reference(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         mass, bias = self.motor_terms(state, engine="numpy")
         return mass, finite_result("motor_dynamics bias h", bias)

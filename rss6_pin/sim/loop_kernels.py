@@ -145,6 +145,49 @@ def _period(settings, plant, step, motor_q, held, command, state, buffers, torqu
 
 
 @njit(cache=True, error_model="numpy")
+def sense_kernel(k, phase, settings, motor_q, state, logs):
+    """The encoders of sample k (``simulate``'s Python loop): θ, θ_m and θ̇_m into row k of the logs."""
+    encoder_kernel(state.q, motor_q, phase, settings.resolution_rad, logs.measured[k - 1], settings.sample_time_s,
+                   k == 0, logs.theta[k], logs.measured[k], logs.rate[k])
+
+
+@njit(cache=True, error_model="numpy")
+def actuate_kernel(k, theta_ref, settings, plant, step, state, saved, logs, buffers):
+    """Sample k after its command is logged: the drive's first current, the platform's log, the limits, then the
+    period of the plant; returns :data:`RAN`, :data:`STOPPED` (the limits are broken: the state is the sample's)
+    or :data:`SINGULAR` (the compiled solve refused a step: the state is restored to the sample's start)."""
+    layout, constants = PlantLayout(*plant), DriveConstants(*PlantStep(*step).drive)
+    motor_q, q0, delay = layout.indices[:6, 0], layout.indices[6, 0], settings.delay
+    q, drive, command = state.q, state.drive, logs.command
+    if state.driven[0] == 0:  # the drive was already delivering the first command: i_q = clip(τ) / K_m
+        limit = constants.limit_nm
+        for j in range(6):
+            drive[0, j] = min(max(command[k, j], -limit), limit) / constants.torque_constant_nm_per_a
+        state.driven[0] = 1
+    for i in range(7):
+        logs.platform_q[k, i] = q[q0 + i]
+    if not (within_limits_kernel(logs.theta[k], theta_ref, command[k], settings.max_error_rad)
+            and state.worst[0] <= settings.closure_limit_m):
+        return STOPPED
+    _copy(state, saved)
+    residual = _period(settings, plant, step, motor_q, command[max(0, k - delay - 1)], command[max(0, k - delay)],
+                       state, buffers, logs.delivered[k])
+    if residual < 0.0:
+        _copy(saved, state)
+        return SINGULAR
+    if k % settings.residual_every == 0 or k == settings.count - 1:
+        state.worst[0] = max(state.worst[0], residual)
+    return RAN
+
+
+@njit(cache=True, error_model="numpy")
+def saved_state(state):
+    """A copy of the loop's state, where :func:`actuate_kernel` saves a sample's start."""
+    return LoopState(state.q.copy(), state.v.copy(), state.drive.copy(), state.previous_a.copy(),
+                     state.previous_mean.copy(), state.stepped.copy(), state.driven.copy(), state.worst)
+
+
+@njit(cache=True, error_model="numpy")
 def samples_kernel(begin, end, law, references, settings, plant, step, state, logs, buffers):
     """Samples begin..end−1 of the closed loop, as ``simulate``'s Python loop runs them; returns (the sample
     reached, :data:`RAN` / :data:`STOPPED` / :data:`SINGULAR`).
@@ -155,40 +198,23 @@ def samples_kernel(begin, end, law, references, settings, plant, step, state, lo
     :class:`LoopState`, :class:`LoopLogs` and :class:`LoopBuffers`.  The state is stepped in place (i_q set from
     the first command while ``driven`` is 0) and the logs written per sample.  At :data:`STOPPED` the
     sample's logs are written and the state is that sample's; at :data:`SINGULAR` the state is restored to the
-    sample's start, for the caller to run it.
+    sample's start, for the caller to run it.  A controller with a compiled law of its own (the SMC's) runs the same
+    loop with its law in place of the linear one: :func:`sense_kernel`, the law, :func:`actuate_kernel`.
     """
     theta_ref, theta_dot_ref, phase = references
-    settings, state, logs, buffers = LoopSettings(*settings), LoopState(*state), LoopLogs(*logs), LoopBuffers(*buffers)
-    theta, measured, rate, command = logs.theta, logs.measured, logs.rate, logs.command
-    saved = LoopState(state.q.copy(), state.v.copy(), state.drive.copy(), state.previous_a.copy(),
-                      state.previous_mean.copy(), state.stepped.copy(), state.driven.copy(), state.worst)
-    layout, constants = PlantLayout(*plant), DriveConstants(*PlantStep(*step).drive)
-    motor_q, q0, delay = layout.indices[:6, 0].copy(), layout.indices[6, 0], settings.delay
-    q, drive = state.q, state.drive
+    settings, state, logs = LoopSettings(*settings), LoopState(*state), LoopLogs(*logs)
+    buffers = LoopBuffers(*buffers)
+    saved = saved_state(state)
+    motor_q = PlantLayout(*plant).indices[:6, 0].copy()
+    measured, rate, command = logs.measured, logs.rate, logs.command
     for k in range(begin, end):
-        encoder_kernel(q, motor_q, phase, settings.resolution_rad, measured[k - 1], settings.sample_time_s, k == 0,
-                       theta[k], measured[k], rate[k])
+        sense_kernel(k, phase, settings, motor_q, state, logs)
         for j in range(6):  # the law, in the order of its NumPy form
             command[k, j] = (law[0, j] - law[1, j] * (measured[k, j] - theta_ref[k, j])
                              - law[2, j] * (rate[k, j] - theta_dot_ref[k, j]))
-        if state.driven[0] == 0:  # the drive was already delivering the first command: i_q = clip(τ) / K_m
-            limit = constants.limit_nm
-            for j in range(6):
-                drive[0, j] = min(max(command[k, j], -limit), limit) / constants.torque_constant_nm_per_a
-            state.driven[0] = 1
-        for i in range(7):
-            logs.platform_q[k, i] = q[q0 + i]
-        if not (within_limits_kernel(theta[k], theta_ref[k], command[k], settings.max_error_rad)
-                and state.worst[0] <= settings.closure_limit_m):
-            return k, STOPPED
-        _copy(state, saved)
-        residual = _period(settings, plant, step, motor_q, command[max(0, k - delay - 1)], command[max(0, k - delay)],
-                           state, buffers, logs.delivered[k])
-        if residual < 0.0:
-            _copy(saved, state)
-            return k, SINGULAR
-        if k % settings.residual_every == 0 or k == settings.count - 1:
-            state.worst[0] = max(state.worst[0], residual)
+        status = actuate_kernel(k, theta_ref[k], settings, plant, step, state, saved, logs, buffers)
+        if status != RAN:
+            return k, status
     return end, RAN
 
 

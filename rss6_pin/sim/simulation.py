@@ -31,9 +31,10 @@ The loop, as in the paper's section 5 (its sample time is not given; 1 ms is our
                           (:class:`~rss6_pin.dynamics.exact.StepSolver`; one compiled call fills its buffers,
                           :func:`rss6_pin.sim.step_kernels.plant_load_kernel`)
 
-For a controller with a static linear law (``linear_law``: the PD, the LQR) the whole loop runs compiled, 100
-samples per call (:mod:`rss6_pin.sim.loop_kernels`; ``SimulationSettings.compiled_loop=False`` runs the Python loop,
-its reference), unless friction, encoder noise, Euler or Pinocchio's solve need Python.
+For a controller with a static linear law (``linear_law``: the PD, the LQR) or a compiled law of its own
+(``compiled_law``: the SMC on a decoupled model) the whole loop runs compiled, 100 samples per call
+(:mod:`rss6_pin.sim.loop_kernels`; ``SimulationSettings.compiled_loop=False`` runs the Python loop, its reference),
+unless friction, encoder noise, Euler or Pinocchio's solve need Python.
 
 Optional unmodelled effects (:class:`UnmodelledEffects`, all off by default):
 Coulomb friction at the motors (solved exactly as a box-constrained QP with proxsuite at
@@ -410,24 +411,32 @@ def simulate(
         raise InvalidInputError("references", "time step", f"must be the sample time {settings.sample_time_s} s")
     plant = Plant(plant_design, drive, settings, effects)
     loop = _Loop(plant, controller, _reference_samples(references), times, progress)
-    law = _compiled_law(controller, plant)
-    loop.run_python(0 if law is None else loop.run_compiled(law))
+    compiled = _compiled_law(controller, plant, loop)
+    loop.run_python(0 if compiled is None else loop.run_compiled(*compiled))
     return loop.result(references)
 
 
-def _compiled_law(controller, plant: Plant) -> np.ndarray | None:
-    """The controller's ``linear_law`` (3, 6) where the whole loop can run compiled (:mod:`rss6_pin.sim.loop_kernels`):
-    a static linear law, ``compiled_loop`` set, the compiled plant solve, the ``"ab2"`` step, no Coulomb friction and
-    no encoder noise (the QP and the noise generator stay in Python); None otherwise."""
-    law = getattr(controller, "linear_law", None)
+def _compiled_law(controller, plant: Plant, loop: _Loop) -> tuple | None:
+    """(the loop kernel, its ``law`` and ``references`` arguments) where the whole loop can run compiled
+    (:mod:`rss6_pin.sim.loop_kernels`): ``compiled_loop`` set, the compiled plant solve, the ``"ab2"`` step, no
+    Coulomb friction and no encoder noise (the QP and the noise generator stay in Python), and a controller with a
+    static ``linear_law`` (3, 6) or a ``compiled_law(samples, phase)`` of its own that returns them (or None);
+    None otherwise."""
     effects, settings = plant.effects, plant.settings
-    if (law is None or not settings.compiled_loop or plant.solver.layout is None or settings.integrator != "ab2"
+    if (not settings.compiled_loop or plant.solver.layout is None or settings.integrator != "ab2"
             or effects.coulomb_friction_nm > 0 or effects.encoder_noise_counts > 0):
+        return None
+    if hasattr(controller, "compiled_law"):
+        return controller.compiled_law(loop.samples, loop.phase)
+    law = getattr(controller, "linear_law", None)
+    if law is None:
         return None
     law = np.ascontiguousarray(law, dtype=float)
     if law.shape != (3, 6) or not np.isfinite(law).all():
         raise InvalidInputError("controller.linear_law", law.shape, "must be three finite rows of six: τ₀, K_θ, K_ω")
-    return law
+    samples = loop.samples
+    return (kernels("rss6_pin.sim.loop_kernels").samples_kernel, law,
+            (samples["theta_rad"], samples["theta_dot"], loop.phase))
 
 
 class _Loop:
@@ -482,10 +491,11 @@ class _Loop:
             if self.progress is not None and (k + 1) % 100 == 0:
                 self.progress(100)
 
-    def run_compiled(self, law: np.ndarray) -> int:
-        """Samples from the first on, in compiled chunks (:func:`rss6_pin.sim.loop_kernels.samples_kernel`), until the
-        end or a step the compiled solve refuses; returns the sample the Python loop goes on from, with the plant's
-        state handed over."""
+    def run_compiled(self, kernel, law, references) -> int:
+        """Samples from the first on, in compiled chunks of ``kernel`` (:func:`rss6_pin.sim.loop_kernels.samples_kernel`
+        or a controller's), until the end, a step the compiled solve refuses or a sample the law leaves to Python;
+        returns the sample the Python loop goes on from, with the plant's state handed over (and the controller's,
+        through its ``compiled_handover(k)``)."""
         loop_kernels = kernels("rss6_pin.sim.loop_kernels")
         plant, settings, samples, count = self.plant, self.plant.settings, self.samples, len(self.times)
         exact, solver, nv = plant.exact, plant.solver, plant.exact.model.nv
@@ -497,12 +507,11 @@ class _Loop:
         logs = loop_kernels.LoopLogs(*self.logs, self.platform_q)
         buffers = loop_kernels.LoopBuffers(np.empty((nv, 2)), np.empty(nv), np.empty((3, nv)), np.empty((5, 6)),
                                            np.zeros(6), np.empty(exact.model.nq), solver.work)
-        references = (samples["theta_rad"], samples["theta_dot"], self.phase)
         fields = (tuple(run_settings), tuple(solver.layout), plant.step_fields, tuple(state), tuple(logs),
                   tuple(buffers))  # as the kernels take them
         k, status = 0, loop_kernels.RAN
         while k < count and status == loop_kernels.RAN:
-            k, status = loop_kernels.samples_kernel(k, min(k - k % 100 + 100, count), law, references, *fields)
+            k, status = kernel(k, min(k - k % 100 + 100, count), law, references, *fields)
             if status == loop_kernels.STOPPED:
                 _stop(float(self.times[k]), self.log["theta"][k], samples["theta_rad"][k], self.log["command"][k],
                       float(state.worst[0]), settings)
@@ -512,6 +521,8 @@ class _Loop:
         self.current = state.drive[0].copy() if state.driven[0] else None
         plant.hand_over(state.drive[1].copy(),
                         (state.previous_a.copy(), state.previous_mean.copy()) if state.stepped[0] else None)
+        if hasattr(self.controller, "compiled_handover"):
+            self.controller.compiled_handover(k)
         return k
 
     def result(self, references: JointReferences) -> SimulationResult:
