@@ -46,19 +46,19 @@ the law acts on s with the gain k = A + F/Φ [N·m·s/rad]; as a PD on q̃ it ha
 K_p = k λ and K_d = k + M̂ λ.  A sampled loop with a zero-order hold and
 backward-difference rates stays stable and well damped while k T / M stays
 below about one; the smallest eigenvalue of the exact motor-space mass matrix at
-home is M ≈ 1.23e-3 kg·m² (diagonal ≈ 1.8e-3).  The presets therefore take
+home is M ≈ 1.23e-3 kg·m² (diagonal ≈ 1.8e-3).  The paper gives neither A nor Φ; their declared rules
+(:func:`rss6_pin.sim.assumptions.smc_damping_rule`, :func:`rss6_pin.sim.assumptions.smc_boundary_layer_rule`, the
+defaults of :class:`rss6_pin.sim.assumptions.Assumptions`, so that :meth:`SMCGains.paper` is the reproduction's SMC):
 
-    k = ρ M_ref / T,  ρ = 0.5, M_ref = 1.2e-3 kg·m²  →  k = 0.6 N·m·s/rad at 1 ms,
-    A = k/3 = 0.2 N·m·s/rad,   F/Φ = 2k/3 = 0.4 N·m·s/rad  →  Φ = 1.5 F/k = 4 rad/s for F = 1.6.
+    A = ρ M_ref / (3 T),  ρ = 0.5, M_ref = 1.2e-3 kg·m²        →  A = 0.2 N·m·s/rad at 1 ms,
+    Φ = F q_ω / η,  q_ω = 2π/16384 / T = 0.38 rad/s             →  Φ = 6.14 rad/s for F = 1.6,
 
-With these, the linear loop per joint (plant inertia 1.23e-3 … 2.6e-3 kg·m², model
-inertia in K_d up to the "paper" M̂'s largest diagonal entry, 8.3e-3) has, with
-backward-difference rates, its fast sampled poles at |z| ≤ 0.75 and the slow one at e^(−λT) ≈ 0.982, the surface
-itself (:meth:`SMCGains.boundary_layer_poles` computes them).  Φ = 4 rad/s is ten
-times the rate quantum of the paper's encoders at 1 ms (2π/16384 rad / 1 ms ≈
-0.38 rad/s), so a one-count flicker moves sat(s/Φ) by < 0.1.  :meth:`SMCGains.retuned` either scales Φ with F
-(the constant-slope retune: F/Φ, and so the sampled loop inside the layer, unchanged) or holds Φ at the paper's
-(the literal retune: a smaller F is a softer switching term); k scales with 1/T.
+so that a one-count flicker of the measured rate moves the switching torque by at most η.  Then k = 0.46 N·m·s/rad
+and k T / M_ref = 0.38, and the linear loop per joint (plant inertia 1.23e-3 … 2.6e-3 kg·m², model inertia in K_d
+up to the "paper" M̂'s largest diagonal entry, 8.3e-3) has its sampled poles inside the unit circle, the slowest at
+e^(−λT) ≈ 0.982, the surface itself (:meth:`SMCGains.boundary_layer_poles` computes them).
+:meth:`SMCGains.retuned` either scales Φ with F (the constant-slope retune: F/Φ, and so the sampled loop inside the
+layer, unchanged) or holds Φ at the paper's (the literal retune: a smaller F is a softer switching term).
 
 Record
 ------
@@ -84,6 +84,7 @@ from rss6_pin.engines import kernels
 from rss6_pin.errors import ConvergenceError, InvalidInputError, SingularPoseError
 from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S as DEFAULT_SAMPLE_TIME_S
 from rss6_pin.paper import LEGS, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
+from rss6_pin.sim.assumptions import smc_boundary_layer_rule, smc_damping_rule
 from rss6_pin.sim.control import JointReference, Measurement
 
 from .base import VelocityMeasurement, per_joint, positive_scalar, rigid_joint, sampled_loop_poles
@@ -100,13 +101,6 @@ BoundaryLayer = Literal["scaled", "held"]
 #: platform, and one warm-started Newton step reaches it (1e-12 would take two).
 FK_TOLERANCE_M = 1e-9
 
-#: Reference joint inertia for the choice of the linear gain k = A + F/Φ [kg·m²]: about the smallest
-#: eigenvalue (1.23e-3) of the exact motor-space mass matrix at home.
-REFERENCE_INERTIA_KG_M2 = 1.2e-3
-#: Target k T / M_ref of the linear part of the law (stability roughly needs < 1).
-LOOP_GAIN_RATIO = 0.5
-#: Share of k = A + F/Φ given to A; the rest is the switching term's slope F/Φ.
-DAMPING_SHARE = 1.0 / 3.0
 
 
 def sat(x: ArrayLike) -> np.ndarray:
@@ -172,25 +166,20 @@ class SMCGains:
         lambda_per_s: ArrayLike = SMC_LAMBDA_PER_S,
         eta_nm: ArrayLike = SMC_ETA_NM,
         sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
-        reference_inertia_kg_m2: float = REFERENCE_INERTIA_KG_M2,
     ) -> SMCGains:
-        """Gains for F with A and Φ from the sample time (module docstring).
-
-        k = ρ M_ref / T (ρ = 0.5), A = k/3, Φ_i = F_i / (2k/3); a joint with F_i = 0
-        gets Φ_i = 1 rad/s (its switching term is then zero anyway).
-        """
+        """Gains for F with A and Φ from the sample time by their declared rules (module docstring), Φ scaled with F
+        (Φ_i = F_i q_ω / η: the paper SMC's slope F/Φ on every joint); a joint with F_i = 0 gets Φ_i = 1 rad/s (its
+        switching term is then zero anyway)."""
         t = positive_scalar("sample_time_s", sample_time_s)
-        m_ref = positive_scalar("reference_inertia_kg_m2", reference_inertia_kg_m2)
         f = per_joint("switching_gain_nm", switching_gain_nm, non_negative=True)
-        k = LOOP_GAIN_RATIO * m_ref / t
-        slope = (1.0 - DAMPING_SHARE) * k
-        phi = np.where(f > 0.0, f / slope, 1.0)
-        return cls(lambda_per_s=lambda_per_s, switching_gain_nm=f, damping_nms_per_rad=DAMPING_SHARE * k,
+        phi = np.where(f > 0.0, smc_boundary_layer_rule(t, 1.0) * f, 1.0)
+        return cls(lambda_per_s=lambda_per_s, switching_gain_nm=f, damping_nms_per_rad=smc_damping_rule(t),
                    boundary_layer_rad_s=phi, eta_nm=eta_nm, sample_time_s=t)
 
     @classmethod
     def paper(cls, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, **kwargs) -> SMCGains:
-        """λ = 18, η = 0.1, F = 1.6 (§5); A = 0.2 N·m·s/rad and Φ = 4 rad/s at T = 1 ms."""
+        """λ = 18, η = 0.1, F = 1.6 (§5); A = 0.2 N·m·s/rad and Φ = 6.14 rad/s at T = 1 ms (the reproduction's SMC
+        under the default assumptions)."""
         return cls.from_switching_gain(SMC_SWITCHING_GAIN_NM, sample_time_s=sample_time_s, **kwargs)
 
     @classmethod

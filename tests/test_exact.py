@@ -196,3 +196,26 @@ def test_bad_inputs_are_refused_with_names(model):
         model.inverse_dynamics(p + np.array([0, 0, 0.2]), r, np.zeros(6), np.zeros(6))
     with pytest.raises(InvalidInputError, match="theta_rad"):
         model.motor_dynamics(np.zeros(7), np.zeros(6))
+
+
+def test_motor_dynamics_along_a_record_and_from_a_warm_start_equal_the_reference(model):
+    """The two compiled paths of a run's states (a batch at known poses; one state from a guess) give the NumPy
+    reference's M and h (the tangent-space projection, its own forward kinematics) to rounding (1e-12 of the
+    largest entry, as the kernels' tests)."""
+    from rss6_pin import forward_kinematics
+
+    def rounding(value, reference):
+        return np.abs(value - reference).max() <= 1e-12 * np.abs(reference).max()
+
+    rng = np.random.default_rng(3)
+    theta, theta_dot = rng.uniform(-0.08, 0.08, (40, 6)), rng.uniform(-1.0, 1.0, (40, 6))
+    poses = [forward_kinematics(DESIGN, t) for t in theta]
+    position, rotation = np.array([p for p, _ in poses]), np.array([r for _, r in poses])
+    mass, bias = model.motor_dynamics_along(theta, theta_dot, position, rotation)
+    for k in range(0, 40, 7):
+        reference_mass, reference_bias = model.motor_dynamics(theta[k], theta_dot[k], engine="numpy")
+        assert rounding(mass[k], reference_mass) and rounding(bias[k], reference_bias)
+        warm_mass, warm_bias, (p, _) = model.motor_dynamics_from(theta[k], theta_dot[k],
+                                                                 (position[k] + 1e-4, rotation[k]))
+        assert rounding(warm_mass, reference_mass) and rounding(warm_bias, reference_bias)
+        np.testing.assert_allclose(p, position[k], rtol=0, atol=1e-11)

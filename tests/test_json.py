@@ -88,8 +88,9 @@ def tiny_jobs(monkeypatch):
     from rss6_pin.analysis.reproduction import retune
 
     monkeypatch.setattr(retune, "load_declared_bounds", lambda path, design: {})
-    monkeypatch.setattr(reproduction, "run_retune", _stand_in(
-        reproduction.RetuneSummary, files=("tables.json",), rows=({"certificate_ratio_max": math.inf},), tables={}))
+    retune_stand_in = _stand_in(reproduction.RetuneSummary, files=("tables.json",),
+                                rows=({"certificate_ratio_max": math.inf},), tables={})
+    monkeypatch.setattr(reproduction, "run_retune", lambda out, bounds, *rest: retune_stand_in(out, *rest))
 
 
 def _argv(name: str, tmp_path: Path) -> list[str]:

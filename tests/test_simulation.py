@@ -10,7 +10,7 @@ import pytest
 from rss6_pin import Design, home_pose
 from rss6_pin.controllers.base import PD
 from rss6_pin.controllers.lqr import LQR
-from rss6_pin.controllers.smc import SMC
+from rss6_pin.controllers.smc import SMC, SMCGains
 from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.dynamics.motor import Drive
 from rss6_pin.errors import InvalidInputError, SimulationDivergedError
@@ -50,8 +50,10 @@ def test_both_controllers_hold_home_under_gravity(make):
     """From home at rest, each controller settles at the offset its gravity-model error predicts."""
     controller = make(1e-3)
     result = simulate(DESIGN, controller, references(HOLD, 1.5), SimulationSettings(**FINE))
-    np.testing.assert_allclose(result.joint_error_rad[-1], _holding_offset(controller), rtol=0.05, atol=2e-6)
-    assert np.abs(result.joint_error_rad[-300:]).max() < np.radians(0.1)
+    offset = _holding_offset(controller)
+    np.testing.assert_allclose(result.joint_error_rad[-1], offset, rtol=0.05, atol=2e-6)
+    # settled: the last 0.3 s stay at that offset
+    assert np.abs(result.joint_error_rad[-300:] - offset).max() < 0.05 * np.abs(offset).max() + 2e-6
 
 
 def test_tracking_error_shrinks_with_the_sample_time():
@@ -65,7 +67,10 @@ def test_tracking_error_shrinks_with_the_sample_time():
     """
     errors = []
     for sample_time in (1e-3, 5e-4, 2.5e-4):
-        controller = SMC.paper(DESIGN, sample_time, estimate="consistent")
+        k = 0.5 * 1.2e-3 / sample_time  # k T / M_ref = 0.5: A = k/3, F/Φ = 2k/3
+        gains = SMCGains(lambda_per_s=18.0, switching_gain_nm=1.6, damping_nms_per_rad=k / 3,
+                         boundary_layer_rad_s=1.6 / (2 * k / 3), sample_time_s=sample_time)
+        controller = SMC(DESIGN, gains, estimate="consistent")
         result = simulate(DESIGN, controller, references(SLOW, 1.0, sample_time),
                           SimulationSettings(sample_time_s=sample_time, **FINE))
         settled = result.time_s > 0.5

@@ -22,6 +22,7 @@ from rss6_pin.controllers import smc_kernels
 from rss6_pin.dynamics import decoupled_kernels
 from rss6_pin.dynamics.decoupled import DecoupledModel
 from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.sim.assumptions import REFERENCE_INERTIA_KG_M2
 
 smc_module = ctl.smc  # the module (its forward_kinematics is patched below)
 PAPER = Design.paper()
@@ -180,21 +181,34 @@ def test_paper_preset_and_the_choice_of_a_and_phi() -> None:
     np.testing.assert_array_equal(gains.eta_nm, 0.1)
     np.testing.assert_array_equal(gains.switching_gain_nm, 1.6)
     np.testing.assert_allclose(gains.damping_nms_per_rad, 0.2, rtol=1e-12)
-    np.testing.assert_allclose(gains.boundary_layer_rad_s, 4.0, rtol=1e-12)
+    # Φ = F q_ω / η: one count per sample (2π/16384 rad in 1 ms ≈ 0.38 rad/s) moves F sat(s/Φ) by η
+    np.testing.assert_allclose(gains.boundary_layer_rad_s, 1.6 * (2 * np.pi / 16384) / T_S / 0.1, rtol=1e-12)
     np.testing.assert_allclose(gains.model_error_bound_nm, 1.5, rtol=1e-12)
     k = gains.linear_gain_nms_per_rad
-    assert np.allclose(k * T_S / smc_module.REFERENCE_INERTIA_KG_M2, 0.5)
+    assert np.all(k * T_S / REFERENCE_INERTIA_KG_M2 < 0.5)
     # the reference inertia is no larger than the smallest eigenvalue of the exact M at home
     exact_mass, _ = ExactModel(PAPER).motor_dynamics(np.zeros(6), np.zeros(6))
-    assert smc_module.REFERENCE_INERTIA_KG_M2 <= np.linalg.eigvalsh(exact_mass).min()
-    # Φ is ten encoder counts per sample (2π/16384 rad in 1 ms ≈ 0.38 rad/s)
-    assert gains.boundary_layer_rad_s[0] >= 10 * (2 * np.pi / 16384) / T_S
+    assert REFERENCE_INERTIA_KG_M2 <= np.linalg.eigvalsh(exact_mass).min()
+
+
+def test_the_paper_preset_is_the_reproductions_smc() -> None:
+    """One paper SMC: SMCGains.paper() equals the reproduction's SMC under the default assumptions, and both follow
+    the declared rules of A and Φ when the sample time moves."""
+    from rss6_pin.analysis.reproduction.retune import PAPER_SMC
+    from rss6_pin.sim.assumptions import Assumptions
+
+    for t in (T_S, 0.5e-3, 2e-3):
+        preset, job = ctl.SMCGains.paper(t), PAPER_SMC.gains(Assumptions().at_sample_time(t))
+        for name in ("lambda_per_s", "switching_gain_nm", "damping_nms_per_rad", "boundary_layer_rad_s", "eta_nm"):
+            np.testing.assert_allclose(getattr(preset, name), getattr(job, name), rtol=1e-12, err_msg=name)
+    moved = Assumptions(smc_boundary_layer_rad_s=2.0).at_sample_time(2e-3)
+    assert moved.smc_boundary_layer_rad_s == 2.0 and moved.smc_damping_nms_per_rad == pytest.approx(0.1)
 
 
 @pytest.mark.parametrize("plant_inertia", [1.2e-3, 1.8e-3, 2.7e-3])
 @pytest.mark.parametrize("variant", ["paper", "consistent"])
 def test_paper_switching_gain_is_stable_when_sampled(plant_inertia: float, variant: str) -> None:
-    """Inside the layer, F = 1.6 with Φ = 4 rad/s, A = 0.2: sampled poles inside the unit circle."""
+    """Inside the layer, F = 1.6 with Φ = 6.14 rad/s, A = 0.2: sampled poles inside the unit circle."""
     gains = ctl.SMCGains.paper(T_S)
     m_hat = DecoupledModel(PAPER, variant).evaluate(np.zeros(6), np.zeros(6)).mass_matrix
     for velocity in ("exact", "backward_difference"):

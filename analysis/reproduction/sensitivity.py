@@ -4,7 +4,8 @@ One assumption at a time is moved over a physical range around the declared valu
 on case I translation over a window of the period, LQR and SMC each; the measure is the SMC/LQR ratio of the
 x MSE of Eq. (40), to be set beside the paper's ratio (Table II: 1.2967e-6 / 1.9606e-6 = 0.66), and the ratio
 of the peak errors (the paper's ranking: SMC's below LQR's).  Φ and A are the SMC's alone: there the LQR run is
-the declared one.
+the declared one.  Moving the sample time moves A and Φ with it, by their declared rules
+(:meth:`~rss6_pin.sim.assumptions.Assumptions.at_sample_time`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ FACTORS: dict[str, tuple[tuple[float, ...], str, float]] = {
     "torque_limit_nm": ((1.2, 5.0), "torque limit [N·m]", 1.0),
     "latency_s": ((0.0, 3e-3, 5e-3), "latency [ms]", 1e3),
     "coulomb_friction_nm": ((0.05, 0.2), "Coulomb friction [N·m]", 1.0),
+    "current_loop_bandwidth_hz": ((100.0, 2000.0), "current-loop bandwidth [Hz]", 1.0),
 }
 SMC_ONLY = ("smc_boundary_layer_rad_s", "smc_damping_nms_per_rad")
 BASELINE = "sens-declared"
@@ -49,7 +51,8 @@ def sensitivity_specs(assumptions: Assumptions, design: Design, window: float, s
         for value in values:
             if value == getattr(assumptions, factor):
                 continue
-            moved = dataclasses.replace(assumptions, **{factor: value})
+            moved = (assumptions.at_sample_time(value) if factor == "sample_time_s"
+                     else dataclasses.replace(assumptions, **{factor: value}))
             for controller in ("SMC",) if factor in SMC_ONLY else ("LQR", "SMC"):
                 specs.append(RunSpec(CASE, TRAJECTORY, controller, duration, moved, _label(factor, value), design,
                                      substeps=substeps))
@@ -99,11 +102,13 @@ def sensitivity_rows(runs: list[RunResult], assumptions: Assumptions) -> list[di
 
 def sensitivity_figure(rows: list[dict]) -> bytes:
     """SMC/LQR ratio of the x MSE and of the peak error against each assumption, the paper's ratios marked."""
-    fig = new_figure((13, 7), layout=None)  # fixed margins: the layout never changes
-    fig.subplots_adjust(left=0.075, right=0.985, top=0.92, bottom=0.16, wspace=0.34, hspace=0.32)
-    axes = fig.subplots(2, 3).ravel()
+    fig = new_figure((16, 7), layout=None)  # fixed margins: the layout never changes
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.92, bottom=0.16, wspace=0.34, hspace=0.32)
+    axes = fig.subplots(2, 4).ravel()
+    for ax in axes[len(FACTORS):]:
+        ax.set_visible(False)
     peak_paper = paper_peak_error(CASE, TRAJECTORY, "SMC") / paper_peak_error(CASE, TRAJECTORY, "LQR")
-    for ax, (factor, (_, label, scale)) in zip(axes, FACTORS.items(), strict=True):
+    for ax, (factor, (_, label, scale)) in zip(axes[:len(FACTORS)], FACTORS.items(), strict=True):
         mine = [r for r in rows if r["factor"] == factor and r["mse_ratio"] is not None]
         x = np.array([r["value"] for r in mine]) * scale
         ax.plot(x, [r["mse_ratio"] for r in mine], "o-", label="SMC/LQR, x MSE")

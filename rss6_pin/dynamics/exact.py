@@ -52,6 +52,7 @@ from rss6_pin.kinematics.position import (
     as_angles,
     as_poses,
     forward_kinematics,
+    forward_kinematics_fast,
     home_pose,
     input_link_tips,
     plain_float,
@@ -397,7 +398,12 @@ class ExactModel:
         ConvergenceError
             If forward kinematics does not converge from ``guess``.
         """
-        p, r = forward_kinematics(self.design, theta, guess=guess)
+        plain = _kinematics().plain  # the kernels' array type (a measurement's read-only view is copied)
+        theta, theta_dot = plain(theta), plain(theta_dot)
+        if guess is not None:
+            guess = (plain(guess[0]), plain(guess[1]))
+        pose = forward_kinematics_fast(self.design, theta, guess)  # one compiled call, or None: the checked one
+        p, r = pose if pose is not None else forward_kinematics(self.design, theta, guess=guess)  # names why
         tree = self._compiled_motor_state(theta, p, r, theta_dot) if self._compiled("numba") else None
         if tree is None:  # the reference decides
             mass, bias = self._motor_dynamics_reference(self.assemble_motors(theta, theta_dot, (p, r), "numpy"))
@@ -411,18 +417,21 @@ class ExactModel:
         """(M, h) of :meth:`motor_dynamics` at K states (θ, θ̇) (K, 6) whose platform poses (K, 3), (K, 3, 3) are
         known (a run's record): the compiled assembly and projection per state, with no forward kinematics, where
         the compiled path decides (:meth:`motor_dynamics_from` from the given pose elsewhere)."""
-        compiled, count = _exact(), len(theta)
+        compiled, count, plain = _exact(), len(theta), _kinematics().plain
+        nq, nv = self.model.nq, self.model.nv
+        theta, theta_dot, position, rotation = (plain(a) for a in (theta, theta_dot, position, rotation))
         mass, bias = np.empty((count, 6, 6)), np.empty((count, 6))
-        q, v = np.empty(self.model.nq), np.zeros(self.model.nv)
-        tangent, drift, rates_dot = np.empty((self.model.nv, 6)), np.empty(self.model.nv), np.empty(6)
-        model, data, fields, no_torque = self.model, self.data, self._tree_fields, np.empty(0)
+        q, v, tangent, drift = np.empty((count, nq)), np.zeros((count, nv)), np.empty((count, nv, 6)), np.empty(
+            (count, nv))
+        status = np.empty(count, dtype=np.int64)
+        compiled.tree_states_kernel(self._tree_fields, theta, position, rotation, theta_dot, q, v, tangent, drift,
+                                    status)
+        model, data, no_torque, rates_dot = self.model, self.data, np.empty(0), np.empty(6)
         eye, viscous = np.eye(6), self.design.viscous_friction
         for k in range(count):
-            status, _, _ = compiled.tree_state_kernel(fields, theta[k], position[k], rotation[k], theta_dot[k], True,
-                                                      (q, v, tangent, drift))
-            if status != compiled.ASSEMBLED or not compiled.projected_terms_kernel(
-                    tangent, pin.crba(model, data, q), pin.rnea(model, data, q, v, drift), eye, viscous,
-                    theta_dot[k], no_torque, mass[k], bias[k], rates_dot):
+            if status[k] != compiled.ASSEMBLED or not compiled.projected_terms_kernel(
+                    tangent[k], pin.crba(model, data, q[k]), pin.rnea(model, data, q[k], v[k], drift[k]), eye,
+                    viscous, theta_dot[k], no_torque, mass[k], bias[k], rates_dot):
                 mass[k], bias[k], _ = self.motor_dynamics_from(theta[k], theta_dot[k], (position[k], rotation[k]))
         return mass, bias
 

@@ -133,6 +133,16 @@ def _leg_configuration(geometry, l1, l2, frame, k, theta_k, b_world, columns):
 
 
 @njit(cache=True, error_model="numpy")
+def tree_states_kernel(fields, theta, position, rotation, rates, q, v, s, a0, status):
+    """:func:`tree_state_kernel` with motor rates at K states in one call: θ, θ̇ (K, 6) and the poses (K, 3),
+    (K, 3, 3) into q (K, nq), v (K, nv), s (K, nv, 6), a0 (K, nv) and each state's status (K,) (a run's record: the
+    dispatch of K single calls costs more than their arithmetic)."""
+    for k in range(theta.shape[0]):
+        status[k] = tree_state_kernel(fields, theta[k], position[k], rotation[k], rates[k], True,
+                                      (q[k], v[k], s[k], a0[k]))[0]
+
+
+@njit(cache=True, error_model="numpy")
 def tree_state_kernel(fields, theta, position, rotation, rates, motor_rates, out):
     """The tree on the closures of a :class:`TreeLayout`'s ``fields`` for θ (6,), the pose (3,), (3, 3) and rates
     (6,); see the module.

@@ -34,8 +34,25 @@ def _assumed(default: object, unit: str, reason: str, low: float | None = None, 
     return field(default=default, metadata={"unit": unit, "reason": reason, "range": (low, high)})
 
 
-#: Φ such that a one-count flicker of the measured rate moves the switching torque F sat(s/Φ) by η.
-DEFAULT_BOUNDARY_LAYER_RAD_S = SMC_SWITCHING_GAIN_NM * rate_quantum_rad_s(ASSUMED_SAMPLE_TIME_S) / SMC_ETA_NM
+#: The SMC's reference joint inertia [kg·m²]: about the smallest eigenvalue (1.23e-3) of the exact motor-space
+#: mass matrix at home, the inertia its sampled loop must stay damped on.
+REFERENCE_INERTIA_KG_M2 = 1.2e-3
+#: The loop gain ρ = k T / M_ref the SMC's damping A is a third of (a sampled loop stays damped while k T / M < 1).
+LOOP_GAIN_RATIO = 0.5
+
+
+def smc_damping_rule(sample_time_s: float) -> float:
+    """A of Eq. (34) by its declared rule: a third of the gain ρ M_ref / T, 0.2 N·m·s/rad at 1 ms."""
+    return LOOP_GAIN_RATIO * REFERENCE_INERTIA_KG_M2 / sample_time_s / 3.0
+
+
+def smc_boundary_layer_rule(sample_time_s: float, switching_gain_nm: float = SMC_SWITCHING_GAIN_NM) -> float:
+    """Φ of sat(s/Φ) by its declared rule, F q_ω / η: a one-count flicker of the measured rate (q_ω, one count per
+    sample) moves the switching torque F sat(s/Φ) by at most η; 6.14 rad/s at 1 ms for F = 1.6 N·m."""
+    return switching_gain_nm * rate_quantum_rad_s(sample_time_s) / SMC_ETA_NM
+
+
+DEFAULT_BOUNDARY_LAYER_RAD_S = smc_boundary_layer_rule(ASSUMED_SAMPLE_TIME_S)
 
 
 @dataclass(frozen=True)
@@ -47,7 +64,7 @@ class Assumptions:
         "1 kHz, the usual rate of a Simulink/QUARC real-time target with the Quanser Q-PIDe board the paper names",
         1e-4, 1e-2)
     smc_damping_nms_per_rad: float = _assumed(
-        0.2, "N·m·s/rad",
+        smc_damping_rule(ASSUMED_SAMPLE_TIME_S), "N·m·s/rad",
         "A of Eq. (34): a third of the gain k = 0.5 M_ref/T that keeps the sampled loop well damped "
         "(M_ref = 1.2e-3 kg·m², the smallest eigenvalue of the exact motor inertia at home)", 0.0, 5.0)
     smc_boundary_layer_rad_s: float = _assumed(
@@ -118,6 +135,17 @@ class Assumptions:
     def to_dict(self) -> dict[str, float | str]:
         """Field name (its unit in the name) → value, for tables.json."""
         return dataclasses.asdict(self)
+
+    def at_sample_time(self, sample_time_s: float) -> Assumptions:
+        """The same assumptions at another sample time, with A and Φ recomputed by their rules
+        (:func:`smc_damping_rule`, :func:`smc_boundary_layer_rule`) where they hold their rule's value (a value set
+        on its own stays)."""
+        moved: dict[str, float] = {"sample_time_s": sample_time_s}
+        if math.isclose(self.smc_damping_nms_per_rad, smc_damping_rule(self.sample_time_s), rel_tol=1e-12):
+            moved["smc_damping_nms_per_rad"] = smc_damping_rule(sample_time_s)
+        if math.isclose(self.smc_boundary_layer_rad_s, smc_boundary_layer_rule(self.sample_time_s), rel_tol=1e-12):
+            moved["smc_boundary_layer_rad_s"] = smc_boundary_layer_rule(sample_time_s)
+        return dataclasses.replace(self, **moved)
 
     def rows(self) -> list[tuple[str, str, str, bool]]:
         """(name, value with unit, reason, whether it differs from the default) per field, for reports."""
