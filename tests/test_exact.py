@@ -200,8 +200,8 @@ def test_bad_inputs_are_refused_with_names(model):
 
 def test_motor_dynamics_along_a_record_and_from_a_warm_start_equal_the_reference(model):
     """The two compiled paths of a run's states (a batch at known poses; one state from a guess) give the NumPy
-    reference's M and h (the tangent-space projection, its own forward kinematics) to rounding (1e-12 of the
-    largest entry, as the kernels' tests)."""
+    reference's M and h (the tangent-space projection, its own forward kinematics): at the same pose to rounding
+    (1e-12 of the largest entry, as the kernels' tests)."""
     from rss6_pin import forward_kinematics
 
     def rounding(value, reference):
@@ -215,7 +215,10 @@ def test_motor_dynamics_along_a_record_and_from_a_warm_start_equal_the_reference
     for k in range(0, 40, 7):
         reference_mass, reference_bias = model.motor_dynamics(theta[k], theta_dot[k], engine="numpy")
         assert rounding(mass[k], reference_mass) and rounding(bias[k], reference_bias)
+        # from a guess 0.1 mm off, FK stops within its 1e-12 m closure tolerance of the pose: M and h then agree
+        # to the pose error times their sensitivity, about 1e-11 of their largest entries (measured 2e-12)
         warm_mass, warm_bias, (p, _) = model.motor_dynamics_from(theta[k], theta_dot[k],
                                                                  (position[k] + 1e-4, rotation[k]))
-        assert rounding(warm_mass, reference_mass) and rounding(warm_bias, reference_bias)
+        for value, reference in ((warm_mass, reference_mass), (warm_bias, reference_bias)):
+            assert np.abs(value - reference).max() <= 1e-10 * np.abs(reference).max()
         np.testing.assert_allclose(p, position[k], rtol=0, atol=1e-11)
