@@ -129,3 +129,34 @@ def test_live_page_answers_its_sliders_in_a_browser():
     status = result.html.split('id="rss6-status"')[1].split("</p>")[0]
     assert "closure residual" in status and "condition number 2." in status  # the page's fetch came back
     assert result.errors == ()
+
+
+_MEASURE = ("<script>document.body.dataset.overflow = document.documentElement.scrollWidth > window.innerWidth;"
+            "document.body.dataset.cellHeights = Array.from(document.querySelectorAll('td'))"
+            ".map((td) => td.getBoundingClientRect().height).join(',');"
+            "document.body.dataset.headline = document.querySelector('h2').getBoundingClientRect().top;</script>")
+
+
+@pytest.fixture(scope="module")
+def model_error_page(tmp_path_factory):
+    """The report.html of a quick rss6 model-error run."""
+    from rss6_pin.analysis.executor import SERIAL
+    from rss6_pin.analysis.model_error.job import QUICK, run_model_error
+
+    out = tmp_path_factory.mktemp("model-error")
+    run_model_error(out, None, QUICK, SERIAL)
+    return out / "report.html"
+
+
+@pytest.mark.parametrize("width_px", [760, 1280])
+def test_the_model_error_report_fits_the_window_and_opens_on_its_verdict(model_error_page, width_px):
+    """At 760 and 1280 px: no horizontal overflow outside the tables' scroll boxes, every cell one line high, and
+    the verdict's heading in the first screen."""
+    page = model_error_page.parent / f"measured-{width_px}.html"
+    page.write_text(model_error_page.read_text().replace("</body>", _MEASURE + "</body>"))
+    result = dom(page, window_px=(width_px, 900), virtual_time_ms=500)
+    assert 'data-overflow="false"' in result.html
+    heights = [float(h) for h in result.html.split('data-cell-heights="')[1].split('"')[0].split(",")]
+    assert max(heights) < 1.5 * min(heights)
+    assert float(result.html.split('data-headline="')[1].split('"')[0]) < 900
+    assert result.errors == ()

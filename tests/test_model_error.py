@@ -420,7 +420,11 @@ def test_cli_quick_writes_bounds_report_and_figures(tmp_path, capsys):
         assert (out / name).stat().st_size > 1000
     index = (out / "index.html").read_text()  # gathers the verdict, the bounds, every figure and the scene
     assert all(f'src="{name}"' in index for name in ("bounds.png", "histograms.png", "scene.html"))
-    assert 'href="report.md"' in index and 'href="report.html"' not in index and (out / "scene.html").is_file()
+    assert 'href="report.md"' in index and 'href="report.html"' in index and 'href="bounds.json"' in index
+    assert (out / "scene.html").is_file()
+    # report.html from the same blocks as report.md: it opens on the verdict, the bounds before the inputs
+    page = (out / "report.html").read_text()
+    assert page.index("Verdict") < page.index("Bounds F_i") < page.index(">Region<") < page.index("The run")
     # fresh random states of the default region stay within the coarse bound
     paper = load_bounds(out / "bounds.json", variant="paper")
     region = paper.region

@@ -21,7 +21,7 @@ importing only those above it:
 
 Output: :func:`run_model_error` writes ``bounds.json`` (one object per variant: an
 object when one variant was run, a list of objects in the order run when several
-were; :func:`load_bounds` reads either), ``report.md`` and its PNG figures, all
+were; :func:`load_bounds` reads either), ``report.md``, ``report.html``, ``index.html`` and its PNG figures, all
 as one set (:func:`rss6_pin.files.write_file_set`) and only after every result has been computed.
 """
 
@@ -49,7 +49,7 @@ from .error_bounds import Bounds, load_bounds
 from .error_region import ErrorRegion, SafetyFactors, check_region, default_region, experiment_envelope
 from .error_terms import ESTIMATES, ErrorEvaluator, pose_supremum
 from .model_comparison import error_map, home_comparison
-from .report import ModelErrorReport, index_page, render_report
+from .report import ModelErrorReport, render_report, report_files
 from .search_settings import SearchSettings
 
 #: The public names, with those the CLI and the reproduce job import from here.
@@ -178,10 +178,10 @@ def run_model_error(out: str | os.PathLike, design: Design | None = None, settin
         for v, b in enumerate(result.bounds))
     report = ModelErrorReport(design, dataclasses.replace(result, bounds=bounds), home, maps, origin, settings.smoke,
                               centre, tuple(sensitivity), total_s)
-    text, figures = render_report(report)
+    page, figures = render_report(report)
     payload = [b.to_dict() for b in bounds]
     encoded = to_json(payload[0] if len(payload) == 1 else payload) + "\n"
-    files = {**figures, "report.md": text, "bounds.json": encoded, **index_page(report, figures, design)}
+    files = {**figures, "bounds.json": encoded, **report_files(page, design)}
     write_file_set(folder, files, JOB)
     return ModelErrorSummary(folder, tuple(files), variants,
                              tuple(float(b.F_per_joint_nm.max()) for b in bounds),

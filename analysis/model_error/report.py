@@ -1,4 +1,6 @@
-"""The model-error report: report.md (verdict, bounds, sensitivity, region, home, errors) and its figures."""
+"""The model-error report: one :class:`~rss6_pin.analysis.report.Report` (report.md, report.html and index.html
+from the same blocks) that opens on the verdict and the bounds, then the figures and tables (sensitivity, home,
+errors over the region), then the inputs (the region and the search), and its figures."""
 
 from __future__ import annotations
 
@@ -11,7 +13,6 @@ from rss6_pin.analysis.report import Report
 from rss6_pin.design import Design
 from rss6_pin.dynamics.motor import MotorParameters
 from rss6_pin.paper import SMC_SWITCHING_GAIN_NM as PAPER_F_NM
-from rss6_pin.tables import markdown_table
 from rss6_pin.viz.viewer import scene_html
 
 from .bounds_search import SearchResult
@@ -37,7 +38,7 @@ class ModelErrorReport:
     runtime_s: float
 
 
-def _region_section(report: ModelErrorReport) -> str:
+def _region_section(page: Report, report: ModelErrorReport) -> None:
     region = report.result.bounds[0].region
     bounds = region.box.bounds
     rows = [[AXIS_LABELS[j], f"{bounds[j, 0] * AXIS_SCALE[j]:.2f}", f"{bounds[j, 1] * AXIS_SCALE[j]:.2f}"]
@@ -46,17 +47,18 @@ def _region_section(report: ModelErrorReport) -> str:
               ", ".join(f"{1e3 * v:.2f}" for v in region.twist_dot_max[:3]) + " [mm/s²]"],
              ["ω_x, ω_y, ω_z [deg/s]", ", ".join(f"{math.degrees(v):.3f}" for v in region.twist_max[3:]),
               ", ".join(f"{math.degrees(v):.3f}" for v in region.twist_dot_max[3:]) + " [deg/s²]"]]
-    text = ["## Region", "",
-            "Poses in the box below whose every leg has Γ_i (Eq. 4) ≥ "
-            f"{region.gamma_margin_m2 * 1e6:.0f} mm² (the reachability margin); world-frame twist ξ = [v; ω] and "
-            "ξ̇ = [p̈; ω̇] bounded per component; payload (point mass at the platform origin, unknown to the "
-            f"controller) {region.payload_mass_range_kg[0]:g}–{region.payload_mass_range_kg[1]:g} kg.", "",
-            markdown_table(["pose coordinate (from home)", "lo", "hi"], rows), "",
-            markdown_table(["rates", "|ξ_j| ≤", "|ξ̇_j| ≤"], rates), ""]
+    page.heading("Region")
+    page.paragraph(
+        "Poses in the box below whose every leg has Γ_i (Eq. 4) ≥ "
+        f"{region.gamma_margin_m2 * 1e6:.0f} mm² (the reachability margin); world-frame twist ξ = [v; ω] and "
+        "ξ̇ = [p̈; ω̇] bounded per component; payload (point mass at the platform origin, unknown to the "
+        f"controller) {region.payload_mass_range_kg[0]:g}–{region.payload_mass_range_kg[1]:g} kg.")
+    page.table(["pose coordinate (from home)", "lo", "hi"], rows)
+    page.table(["rates", "|ξ_j| ≤", "|ξ̇_j| ≤"], rates)
     if report.region_origin is not None:
         safety = report.region_origin["safety"]
         env = report.region_origin["envelope"]
-        text += [
+        page.paragraph(
             "Default region: the envelope of the paper's four experiment trajectories (§5: x_d = y_d = 0.03 sin(ωt) m "
             "and roll = pitch = 5° sin(ωt), ω = π/10 and π/15 rad/s), whose maxima are "
             f"|x|, |y| ≤ {1e3 * env['offset_m'][0]:.0f} mm, |roll|, |pitch| ≤ {math.degrees(env['rpy_rad'][0]):.0f}°, "
@@ -68,33 +70,36 @@ def _region_section(report: ModelErrorReport) -> str:
             f"errors of Tables II-III), and rate bounds × {safety['rate_factor']:g} of the largest component of their "
             "group, applied to every component. The box bounds the union of the four trajectories, so it also holds "
             "combinations (full offset *and* full tilt) that no experiment visits; about a fifth of it is beyond the "
-            "reachability margin.", ""]
-    return "\n".join(text)
+            "reachability margin.")
 
 
-def _bounds_section(report: ModelErrorReport) -> str:
+def _bounds_section(page: Report, report: ModelErrorReport) -> None:
     bounds = report.result.bounds
-    headers = ["joint", *(f"F_i {b.variant} [N·m]" for b in bounds), *(f"largest sample, {b.variant}" for b in bounds),
-               *(f"sup at box centre, {b.variant}" for b in bounds)]
+    headers = ["joint", *(f"F_i {b.variant} [N·m]" for b in bounds),
+               *(f"largest sample, {b.variant} [N·m]" for b in bounds),
+               *(f"sup at box centre, {b.variant} [N·m]" for b in bounds)]
     rows = [[str(i + 1), *(f"{b.F_per_joint_nm[i]:.4f}" for b in bounds),
              *(f"{b.sample_max_per_joint_nm[i]:.4f}" for b in bounds),
              *(f"{report.centre.value_nm[v, i]:.4f}" for v in range(len(bounds)))] for i in range(DOF)]
-    text = ["## Bounds F_i = sup |Δf_i| (Eq. 37)", "",
-            "Δf = τ̂ − τ = (M̂ − M) θ̈ + (N̂ − h) (Eq. 36 with SPEC's (M̂ − M)), θ̈ = J ξ̇ + J̇ ξ. The sup over ξ̇ is in "
-            "closed form, over the payload at an end of its range, over ξ exact (box QP of the quadratic c(ξ)), and "
-            "over the pose by dense sampling and SLSQP refinement: F_i is the largest exact per-pose supremum "
-            "found, an estimate of the true supremum from below. The 'largest sample' column is the largest "
-            "value at the sampled (pose, random ξ) pairs before the refinement; the 'box centre' column the exact "
-            "sup over (ξ, ξ̇, payload) at the centre of the pose box (home for the default region).", "",
-            markdown_table(headers, rows), "",
-            f"The paper's experiments used F = {PAPER_F_NM:g} N·m on every joint.", "",
-            "![bounds](bounds.png)", ""]
-    for b in bounds:
-        text += [f"### Worst cases, {b.variant} variant", "", _worst_table(b), ""]
-    return "\n".join(text)
+    page.heading("Bounds F_i = sup |Δf_i| (Eq. 37)")
+    page.table(headers, rows, f"The paper's experiments used F = {PAPER_F_NM:g} N·m on every joint")
+    page.figure("bounds.png", "F_i per joint and every exact per-pose supremum of the search against Γ_i")
+    page.paragraph(
+        "Δf = τ̂ − τ = (M̂ − M) θ̈ + (N̂ − h) (Eq. 36 with SPEC's (M̂ − M)), θ̈ = J ξ̇ + J̇ ξ. The sup over ξ̇ is in "
+        "closed form, over the payload at an end of its range, over ξ exact (box QP of the quadratic c(ξ)), and "
+        "over the pose by dense sampling and SLSQP refinement: F_i is the largest exact per-pose supremum "
+        "found, an estimate of the true supremum from below. The 'largest sample' column is the largest "
+        "value at the sampled (pose, random ξ) pairs before the refinement; the 'box centre' column the exact "
+        "sup over (ξ, ξ̇, payload) at the centre of the pose box (home for the default region).")
 
 
-def _worst_table(bounds: Bounds) -> str:
+def _worst_cases_section(page: Report, report: ModelErrorReport) -> None:
+    for b in report.result.bounds:
+        page.heading(f"Worst cases, {b.variant} estimate", 3)
+        page.table(*_worst_table(b))
+
+
+def _worst_table(bounds: Bounds) -> tuple[list[str], list[list[str]]]:
     rows = []
     for w in bounds.worst_cases:
         c = w.contributions_nm
@@ -113,13 +118,14 @@ def _worst_table(bounds: Bounds) -> str:
     headers = ["joint", "Δf_i [N·m]", "offset [mm]", "roll, pitch, yaw [deg]", "Γ_i [mm²]", "payload [kg]",
                "v [mm/s] / ω [deg/s]", "p̈ [mm/s²] / ω̇ [deg/s²]", "θ̈_i [rad/s²]",
                "(M̂−M)Jξ̇ / (M̂−M)J̇ξ / Ĝ−g / velocity [N·m]"]
-    return markdown_table(headers, rows)
+    return headers, rows
 
 
-def _sensitivity_section(report: ModelErrorReport) -> str:
-    text = ["## Sensitivity to the reachability margin", ""]
+def _sensitivity_section(page: Report, report: ModelErrorReport) -> None:
+    page.heading("Sensitivity to the reachability margin")
     if not report.sensitivity:
-        return "\n".join([*text, "Not computed in this run (it is part of the full run, not of --quick).", ""])
+        page.paragraph("Not computed in this run (it is part of the full run, not of --quick).")
+        return
     bounds = report.result.bounds
     rows = []
     runs = [(bounds[0].region.gamma_margin_m2, bounds, " (this run's region)")]
@@ -127,48 +133,50 @@ def _sensitivity_section(report: ModelErrorReport) -> str:
     for margin, entries, note in sorted(runs, key=lambda run: run[0]):
         rows.append([f"{1e6 * margin:.0f}{note}", *(", ".join(f"{x:.3f}" for x in b.F_per_joint_nm) for b in entries)])
     settings = report.sensitivity[0].bounds[0].details["method"]["settings"]
-    return "\n".join([
-        *text,
+    page.paragraph(
         "The worst cases of the paper variant lie on the margin surface Γ_i = margin of their own leg, where J and "
         "J̇ grow like Γ_i^(-1/2) and Γ_i^(-3/2): F depends on how close to its type I boundary the region lets a "
         "leg come. F per joint for smaller regions (larger margins; a lighter search, "
         f"{settings['samples']} samples and {settings['refine_starts']} starts per joint, warm-started in turn so "
-        "that F can only grow as the margin shrinks):", "",
-        markdown_table(["margin Γ [mm²]", *(f"F_1..F_6 {b.variant} [N·m]" for b in bounds)], rows), "",
-        "The right panel of bounds.png shows every exact per-pose supremum of the search against Γ_i.", ""])
+        "that F can only grow as the margin shrinks); the right panel of bounds.png shows every exact per-pose "
+        "supremum of the search against Γ_i.")
+    page.table(["margin Γ [mm²]", *(f"F_1..F_6 {b.variant} [N·m]" for b in bounds)], rows)
 
 
-def _home_section(report: ModelErrorReport) -> str:
+def _estimate_label(variant: str) -> str:
+    """A row label: the decoupled model's variant, or the exact model as the estimate."""
+    return "exact model (no payload)" if variant == "exact" else f"decoupled, {variant}"
+
+
+def _home_section(page: Report, report: ModelErrorReport) -> None:
     home = report.home
     rows = [[f"exact, payload {m:g} kg", f"{home.holding_exact_nm[e, 0]:.7f}", "—"]
             for e, m in enumerate(home.payloads_kg)]
-    rows += [[f"decoupled, {v} (Eq. 20)", f"{home.holding_model_nm[k, 0]:.7f}",
+    rows += [[_estimate_label(v) + (" (Eq. 20)" if v != "exact" else ""), f"{home.holding_model_nm[k, 0]:.7f}",
               f"{home.holding_model_nm[k, 0] - home.holding_exact_nm[0, 0]:+.7f}"]
              for k, v in enumerate(home.variants)]
     eig_rows = [[f"exact, payload {m:g} kg", ", ".join(f"{1e3 * x:.3f}" for x in np.linalg.eigvalsh(mass)), "—"]
                 for m, mass in zip(home.payloads_kg, home.mass_exact, strict=True)]
     for k, v in enumerate(home.variants):
         rel = np.linalg.norm(home.mass_model[k] - home.mass_exact[0]) / np.linalg.norm(home.mass_exact[0])
-        eig_rows.append([f"decoupled, {v}", ", ".join(f"{1e3 * x:.3f}" for x in np.linalg.eigvalsh(home.mass_model[k])),
-                         f"{100 * rel:.1f} %"])
+        eigenvalues = np.linalg.eigvalsh(home.mass_model[k])
+        eig_rows.append([_estimate_label(v), ", ".join(f"{1e3 * x:.3f}" for x in eigenvalues), f"{100 * rel:.1f} %"])
     entry_rows = [[f"exact, payload {m:g} kg", *(f"{1e3 * x:+.4f}" for x in home.mass_exact[e, 0])]
                   for e, m in enumerate(home.payloads_kg)]
-    entry_rows += [[f"decoupled, {v}", *(f"{1e3 * x:+.4f}" for x in home.mass_model[k, 0])]
+    entry_rows += [[_estimate_label(v), *(f"{1e3 * x:+.4f}" for x in home.mass_model[k, 0])]
                    for k, v in enumerate(home.variants)]
-    return "\n".join([
-        "## At home (θ = 0, R = I)", "",
+    page.heading("At home (θ = 0, R = I)")
+    page.paragraph(
         "Holding torque of every joint (all six are equal at home by the 3-fold symmetry) [N·m]; the error is "
         "against the exact value without payload (the known check: Eq. 20 gives 0.190 N·m where the exact model "
-        "gives 0.2071381 N·m).", "",
-        markdown_table(["model", "holding torque [N·m]", "model − exact [N·m]"], rows), "",
-        "Mass matrix M (motor coordinates, rotor inertia included) [10⁻³ kg·m²]: eigenvalues and "
-        "‖M̂ − M‖_F / ‖M‖_F (against the exact M without payload).", "",
-        markdown_table(["model", "eigenvalues [10⁻³ kg·m²]", "relative error"], eig_rows), "",
-        "First row M_1j [10⁻³ kg·m²]:", "",
-        markdown_table(["model", *(f"j = {j}" for j in range(1, DOF + 1))], entry_rows), ""])
+        "gives 0.2071381 N·m).")
+    page.table(["model", "holding torque [N·m]", "model − exact [N·m]"], rows)
+    page.table(["model", "eigenvalues of M [10⁻³ kg·m²]", "‖M̂ − M‖_F / ‖M‖_F"], eig_rows,
+               "Mass matrix M (motor coordinates, rotor inertia included), against the exact M without payload")
+    page.table(["model", *(f"M_1{j} [10⁻³ kg·m²]" for j in range(1, DOF + 1))], entry_rows, "First row of M")
 
 
-def _region_errors_section(report: ModelErrorReport) -> str:
+def _region_errors_section(page: Report, report: ModelErrorReport) -> None:
     s = report.result.samples
     payloads = report.result.bounds[0].region.payload_mass_range_kg
     ends = sorted(set(payloads))
@@ -183,22 +191,19 @@ def _region_errors_section(report: ModelErrorReport) -> str:
                          f"{1e3 * np.diag(entry).max():.4f}", f"{1e3 * (entry - np.diag(np.diag(entry))).max():.4f}",
                          ", ".join(f"{x:.4f}" for x in s.gravity_error_max[v, e]),
                          ", ".join(f"{x:.4f}" for x in s.bias_error_max[v, e])])
-    return "\n".join([
-        "## Over the region", "",
+    page.heading("Over the region")
+    page.paragraph(
         f"At the {len(s.coordinates)} sampled poses (each with a random twist in the box): ‖M̂ − M‖_F/‖M‖_F "
         "(median / max), the range of the eigenvalues of M⁻¹M̂ (1 where M̂ = M; above 1 M̂ overestimates the "
-        "inertia), the largest |M̂ − M|_ij on and off the diagonal [10⁻³ kg·m²], and the largest |Ĝ_i − g_i| "
-        "(at rest) and |N̂_i − h_i| (at the sampled twist) per joint [N·m].", "",
-        markdown_table(["variant", "payload [kg]", "‖M̂−M‖/‖M‖", "eig(M⁻¹M̂)", "max |ΔM_ii|", "max |ΔM_ij|",
-                "max |Ĝ_i − g_i| [N·m]", "max |N̂_i − h_i| [N·m]"], rows), "",
-        "Error maps at rest, lowest payload of the range, the other coordinates at the box centre (white: out of "
-        "the region). Mass matrix:", "",
-        "![mass-matrix error maps](maps_mass.png)", "",
-        "Gravity (max_i |Ĝ_i − g_i|):", "",
-        "![gravity error maps](maps_gravity.png)", "",
-        "Distribution of Δf_i at the sampled poses with random (ξ, ξ̇, payload) drawn uniformly in the region "
-        "(log counts; dashed: ±F_i):", "",
-        "![histograms](histograms.png)", ""])
+        "inertia), the largest |M̂ − M|_ij on and off the diagonal, and the largest |Ĝ_i − g_i| (at rest) and "
+        "|N̂_i − h_i| (at the sampled twist) per joint.")
+    page.table(["estimate", "payload [kg]", "‖M̂−M‖/‖M‖", "eig(M⁻¹M̂)", "max |ΔM_ii| [10⁻³ kg·m²]",
+                "max |ΔM_ij| [10⁻³ kg·m²]", "max |Ĝ_i − g_i| [N·m]", "max |N̂_i − h_i| [N·m]"], rows)
+    page.figure("maps_mass.png", "Mass-matrix error at rest, lowest payload of the range, the other coordinates at "
+                "the box centre (white: out of the region)")
+    page.figure("maps_gravity.png", "Gravity error max_i |Ĝ_i − g_i| at rest, on the same slices")
+    page.figure("histograms.png", "Distribution of Δf_i at the sampled poses with random (ξ, ξ̇, payload) drawn "
+                "uniformly in the region (log counts; dashed: ±F_i)")
 
 
 def verdict(report: ModelErrorReport) -> str:
@@ -264,8 +269,12 @@ def _margin_clause(report: ModelErrorReport, variant: int) -> str:
     return f"; it is {values} N·m if every leg keeps Γ_i ≥ {margins} mm²"
 
 
-def render_report(report: ModelErrorReport) -> tuple[str, dict[str, bytes]]:
-    """The markdown of report.md and its figures (file name -> PNG bytes), computed in memory."""
+TITLE = "Model error of the SMC's estimates (Eqs. 26, 34-37)"
+
+
+def render_report(report: ModelErrorReport) -> tuple[Report, dict[str, bytes]]:
+    """The report (its blocks) and its figures (file name -> PNG bytes), computed in memory: the verdict and the
+    bounds first, then the worst cases, the sensitivity, home and the region's errors, then the inputs."""
     figures = {
         "bounds.png": figure_bounds(report.result, report.design),
         "maps_mass.png": figure_maps(report.maps, report.result.bounds, "mass_relative_error",
@@ -274,33 +283,35 @@ def render_report(report: ModelErrorReport) -> tuple[str, dict[str, bytes]]:
                                         "maxᵢ |Ĝᵢ − gᵢ| [N·m]"),
         "histograms.png": figure_histograms(report.result),
     }
+    page = Report(TITLE)
+    page.heading("Verdict")
+    page.paragraph(verdict(report))
+    _bounds_section(page, report)
+    _worst_cases_section(page, report)
+    _sensitivity_section(page, report)
+    _home_section(page, report)
+    _region_errors_section(page, report)
+    page.scene("scene.html", "The machine at home (a meshcat scene: drag to turn, scroll to zoom)")
+    _region_section(page, report)
+    _run_section(page, report)
+    return page, figures
+
+
+def _run_section(page: Report, report: ModelErrorReport) -> None:
     result = report.result
-    header = [
-        "# Model error of the decoupled model (Eqs. 26, 34-37)", "",
-        f"Variants: {', '.join(b.variant for b in result.bounds)}; run: {'--quick' if report.quick else 'full'} "
+    page.heading("The run")
+    page.paragraph(
+        f"Estimates: {', '.join(b.variant for b in result.bounds)}; run: {'--quick' if report.quick else 'full'} "
         f"({result.bounds[0].details['method']['sample_poses']} sampled poses, "
         f"{len(result.evaluated)} exact per-pose suprema, {result.exact_states} exact-model states); "
         f"seed {result.bounds[0].seed}; main search {result.runtime_s:.0f} s, all computations "
         f"{report.runtime_s:.0f} s. Units: N·m, mm, degrees (SI in bounds.json). All errors are motor-shaft "
         f"torques: the stepper's torque constant K_m = {report.design.torque_constant:g} N·m/A "
-        f"({MotorParameters.from_design(report.design).k_m_note}) converts them to currents and does not enter.", "",
-        "## Verdict", "", verdict(report), "",
-    ]
-    text = "\n".join([*header, _bounds_section(report), _sensitivity_section(report), _region_section(report),
-                      _home_section(report), _region_errors_section(report)])
-    return text, figures
+        f"({MotorParameters.from_design(report.design).k_m_note}) converts them to currents and does not enter.")
 
 
-def index_page(report: ModelErrorReport, figures: dict[str, bytes], design: Design) -> dict[str, str]:
-    """``index.html`` (the verdict, the bounds, every figure and an embedded scene, linking report.md) and the scene."""
-    page = Report("Model error of the decoupled model (Eqs. 26, 34-37)")
-    page.paragraph(verdict(report))
-    bounds = report.result.bounds
-    page.table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)],
-               [[str(i + 1), *(f"{b.F_per_joint_nm[i]:.4f}" for b in bounds)] for i in range(DOF)],
-               "F_i = sup |Δf_i| over the region (Eq. 37); the full report is report.md")
-    for name in figures:
-        page.figure(name, name.removesuffix(".png").replace("_", " "))
-    page.scene("scene.html", "The machine at home (a meshcat scene: drag to turn, scroll to zoom)")
-    return {"index.html": page.index_html("report", other_files=("bounds.json",), with_html=False),
+def report_files(page: Report, design: Design) -> dict[str, str]:
+    """report.md, report.html, index.html (linking bounds.json) and the embedded scene, from the report's blocks."""
+    return {"report.md": page.markdown(), "report.html": page.html(),
+            "index.html": page.index_html("report", other_files=("bounds.json",)),
             "scene.html": scene_html(design, design_label="the bounded design")}

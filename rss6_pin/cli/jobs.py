@@ -29,9 +29,10 @@ def add_model_error_command(subparsers: argparse._SubParsersAction, common: argp
         "Compare the decoupled model (Eqs. 20, 25-26; variants 'paper' and 'consistent') with the exact\n"
         "model over the paper's experiment region (envelope of the four trajectories of §5 with safety\n"
         "factors) and bound the torque error Δf = τ̂ − τ (Eq. 36) per joint, F_i = sup |Δf_i| (Eq. 37).\n"
-        "Writes DIR/bounds.json (SI; one object per variant, a list when both are run), DIR/report.md\n"
-        "and its PNG figures, as one set.  --payload-range LO HI sets the payload range unknown to the\n"
-        "controller (default 0..0.2 kg); --payload is refused here (it would be a payload the model knows).",
+        "Writes DIR/bounds.json (SI; one object per variant, a list when several are run), report.md,\n"
+        "report.html, index.html and PNG figures, as one set.  --payload-range LO HI sets the payload\n"
+        "range unknown to the controller (default 0..0.2 kg); --payload is refused here (it would be a\n"
+        "payload the model knows).",
         payload_refused="is a payload the model knows; the model error is bounded over a payload range unknown to "
                         "the controller: use --payload-range LO HI",
         compiles=True,
@@ -131,7 +132,7 @@ def _run_model_error(args: argparse.Namespace, design: Design) -> int:
     bounds = summary.bounds
     rows = [[str(i), *(num(b.F_per_joint_nm[i - 1], 4) for b in bounds)] for i in LEGS]
     print(console_table(["joint", *(f"F_i {b.variant} [N·m]" for b in bounds)], rows))
-    print(f"\nwrote {args.out / 'bounds.json'} and {args.out / 'report.md'}")
+    print(f"\nwrote {args.out / 'bounds.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
     return EXIT_OK
 
 
