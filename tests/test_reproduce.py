@@ -146,7 +146,8 @@ def test_a_run_result_round_trips_through_json():
 def test_every_assumption_has_a_reason_and_a_unit_in_its_name():
     for name, _value, reason, changed in Assumptions().rows():
         assert len(reason) > 20 and not changed, name
-        assert name == "motor_model" or name.endswith(("_s", "_rad_s", "_nm", "_hz", "_per_rad", "_counts")), name
+        units = ("_s", "_rad_s", "_nm", "_hz", "_per_rad", "_counts")
+        assert name in ("motor_model", "start") or name.endswith(units), name
 
 
 def test_assumptions_from_toml(tmp_path):

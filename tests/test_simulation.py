@@ -343,3 +343,19 @@ def test_acceleration_response_is_the_difference_of_two_solves():
     np.testing.assert_allclose(exact.acceleration_response(extra), second - first, atol=1e-10)
     both = exact.acceleration_response(np.stack([extra, 2 * extra], axis=1))
     np.testing.assert_allclose(both[:, 1], 2 * both[:, 0], rtol=1e-12, atol=1e-12)
+
+
+def test_a_run_starts_at_rest_or_moving_with_the_reference():
+    """start="reference" assembles the first state with the reference's twist: its motor rates are θ̇_d(0) (J ξ,
+    to rounding); start="rest" leaves them zero; anything else is refused."""
+    from rss6_pin.sim.simulation import Plant, _Loop, _reference_samples
+
+    refs = references(paper_trajectory("I", "translation"), 0.01)
+    for start, expected in (("rest", np.zeros(6)), ("reference", refs.theta_dot[0])):
+        settings = SimulationSettings(start=start)
+        plant = Plant(DESIGN, Drive.from_design(DESIGN), settings, UnmodelledEffects())
+        twist = refs.poses.twist[0] if start == "reference" else None
+        loop = _Loop(plant, PD(20.0, 0.5), _reference_samples(refs), refs.poses.time_s, None, twist)
+        np.testing.assert_allclose(loop.v[plant.exact.chain.motor_v], expected, rtol=1e-12, atol=1e-15)
+    with pytest.raises(InvalidInputError, match="start"):
+        SimulationSettings(start="moving")

@@ -194,7 +194,8 @@ def make_controller(spec: RunSpec):
 def simulation_inputs(assumptions: Assumptions, substeps: int) -> tuple[SimulationSettings, UnmodelledEffects]:
     """The simulator's settings and unmodelled effects under a set of assumptions."""
     settings = SimulationSettings(sample_time_s=assumptions.sample_time_s, substeps=substeps,
-                                  latency_s=assumptions.latency_s, closure_limit_m=CLOSURE_LIMIT_M)
+                                  latency_s=assumptions.latency_s, closure_limit_m=CLOSURE_LIMIT_M,
+                                  start=assumptions.start)
     effects = UnmodelledEffects(coulomb_friction_nm=assumptions.coulomb_friction_nm,
                                 detent_torque_nm=assumptions.detent_torque_nm,
                                 encoder_noise_counts=assumptions.encoder_noise_counts,

@@ -55,7 +55,13 @@ from .retune import (
     region_bounds,
     tunings,
 )
-from .sensitivity import motor_model_specs, sensitivity_figure, sensitivity_rows, sensitivity_specs
+from .sensitivity import (
+    motor_model_specs,
+    sensitivity_figure,
+    sensitivity_rows,
+    sensitivity_specs,
+    viscous_friction_specs,
+)
 
 #: The jobs named in the manifest of their output folders (:mod:`rss6_pin.files`).
 JOB = "reproduce"
@@ -304,7 +310,7 @@ class _Job:
         self.search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S,
                                    settings.fit_rounds)
         self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": [],
-                                                 "replica": [], "retune": []}
+                                                 "replica": [], "retune": [], "viscous": []}
         self.series: dict[str, bytes] = {}
         self.figures: dict[str, bytes] = {}
         self.frequencies: list[dict] = []
@@ -314,13 +320,16 @@ class _Job:
                                              settings.substeps)
         self.round_results: dict[float, float] = {}
         self.motor = motor_model_specs(settings.assumptions, design, settings.sensitivity_fraction, settings.substeps)
+        self.viscous = viscous_friction_specs(settings.assumptions, design, settings.sensitivity_fraction,
+                                              settings.substeps)
         self.retune = retune or RetunePlan(design, settings)
         self.completed = 0
         tables = len(settings.table_specs(design, settings.assumptions, "declared"))
         # Each fit round's two probes; the declared, fitted and replica tables, less the fitted run that is the
         # fit's best probe; the frequencies; the sensitivity and motor runs; a figure per experiment and one more.
         self.expected = (2 * settings.fit_rounds + tables * (2 + len(REPLICA_PHASES_COUNTS)) - 1 + 1
-                         + len(self.sensitivity) + len(self.motor) + len(CASES) * len(TRAJECTORIES) + 1
+                         + len(self.sensitivity) + len(self.motor) + len(self.viscous)
+                         + len(CASES) * len(TRAJECTORIES) + 1
                          + self.retune.expected(("declared", "fitted")))
 
     def progress(self, elapsed_s: float, message: str) -> str:
@@ -352,6 +361,8 @@ class _Job:
             self.queue_run(2, "sensitivity", spec)
         for spec in self.motor:
             self.queue_run(2, "motor", spec)
+        for spec in self.viscous:
+            self.queue_run(2, "viscous", spec)
 
     def queue_run(self, priority: int, tag: str, spec: RunSpec) -> None:
         """Queue a run, or hand over at once the result of the same simulation under another label (the fitted

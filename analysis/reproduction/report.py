@@ -178,7 +178,9 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
         f"physics (a torque-limited limit cycle), while friction would need 0.7-3.7 N·m. Searched over "
         f"[{lo * 1e3:g}, {hi * 1e3:g}] ms with two probes a round, to the paper's {target['paper']:.4g} m² "
         f"({' '.join(context['target'])}). Result: latency = {latency * 1e3:.4g} ms, which gives {value:.4g} "
-        f"({'within 10 %' if reached else 'NOT within 10 %: the report says why below'}). The other 47 figures are "
+        f"({abs(value / target['paper'] - 1) * 100:.2g} % off the target"
+        f"{'' if reached else ', beyond the 10 % the fit accepts: the report says why below'}). "
+        "The other 47 figures are "
         f"predictions: median factor off the paper {np.median(np.abs(factors)) if factors else float('nan'):.3g}, "
         f"worst {np.max(spread):.3g}×.")
     stopped = sorted((r for r in context.get("fit_runs", []) if not r.finished), key=lambda r: r.plant)
@@ -240,6 +242,32 @@ def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
     return out
 
 
+def _viscous_section(report: Report, runs: dict[str, list[RunResult]]) -> list[dict]:
+    """What the loop's damping owes to SPEC's K_v = 0.178 N·m·s/rad: the sensitivity's declared runs beside the
+    same runs with the printed 0.000455."""
+    report.heading("What the loops owe to the motors' viscous friction")
+    rows, out = [], []
+    for controller in ("LQR", "SMC"):
+        base = find_run(runs["sensitivity"], "I", "translation", controller, BASELINE)
+        low = next((r for r in runs.get("viscous", []) if r.controller == controller), None)
+        if base is None or low is None:
+            continue
+        outcome = (f"x MSE {low.metric('mse_x_m2'):.3g} m²" if low.finished
+                   else f"stopped: {low.diverged_message.split(':')[0]}")
+        out.append({"controller": controller, "declared_mse_x_m2": base.metric("mse_x_m2"),
+                    "low_kv_mse_x_m2": low.metric("mse_x_m2") if low.finished else None,
+                    "low_kv_diverged_message": low.diverged_message})
+        rows.append([controller, _fmt(base.metric("mse_x_m2")), outcome])
+    report.paragraph(
+        "SPEC fixes the motors' viscous friction at K_v = 0.178 N·m·s/rad; the paper prints 0.000455 with the unit "
+        "N·m·s/rad beside K_m, and a reader could take it for K_v. The LQR's gain K_ω = 0.0275 N·m·s/rad is six times "
+        "smaller than SPEC's K_v: the loop's damping is mostly the motors' own, so with the printed value the "
+        "sampled LQR loop loses it, while the SMC, whose A and F/Φ damp the loop themselves, keeps tracking (case I "
+        "translation over the sensitivity window, the runs below).")
+    report.table(["controller", "x MSE, K_v = 0.178 [m²]", "K_v = 0.000455 N·m·s/rad"], rows)
+    return out
+
+
 def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes],
                   figures: dict[str, bytes], context: dict) -> tuple[dict, tuple[str, ...]]:
     """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set.
@@ -273,6 +301,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     preds = predictions(runs["table"], context["target"], runs.get("replica", []), context.get("replica_phases", ()))
     fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
     motor = _motor_section(report, runs)
+    viscous = _viscous_section(report, runs)
     retune = _retune_outputs(report, runs, context.get("retune_bounds", {}), figures)
     _friction_and_speed(report, context["frequencies"], settings.assumptions)
     finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
@@ -284,7 +313,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "runs": [r.to_dict() for r in _in_order(runs["table"])], "ranking": rank,
         "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
                         "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
-        "fit": fit, "predictions": preds, "motor_model": motor, "retune": retune,
+        "fit": fit, "predictions": preds, "motor_model": motor, "viscous_friction": viscous, "retune": retune,
         "replicas": {"encoder_phases_counts": list(context.get("replica_phases", ())),
                      "runs": [r.to_dict() for r in _in_order(runs.get("replica", []))]},
         "feasible_frequency": context["frequencies"],

@@ -68,6 +68,20 @@ def motor_model_specs(assumptions: Assumptions, design: Design, window: float, s
             for c in ("LQR", "SMC")]
 
 
+#: The K_v a reader could take from the paper [N·m·s/rad]: the 0.000455 printed as "K_m ... N·m·s/rad" (SPEC fixes
+#: K_v = 0.178 and reads 0.000455 as a misprinted torque constant).
+PRINTED_VISCOUS_NMS_PER_RAD = 0.000455
+
+
+def viscous_friction_specs(assumptions: Assumptions, design: Design, window: float, substeps: int) -> list[RunSpec]:
+    """LQR and SMC on a machine whose motor viscous friction is :data:`PRINTED_VISCOUS_NMS_PER_RAD`: what the loop's
+    damping owes to SPEC's K_v."""
+    duration = window * paper_trajectory(CASE, TRAJECTORY).period_s
+    low = dataclasses.replace(design, viscous_friction=PRINTED_VISCOUS_NMS_PER_RAD)
+    return [RunSpec(CASE, TRAJECTORY, c, duration, assumptions, f"kv-{PRINTED_VISCOUS_NMS_PER_RAD:g}", low,
+                    substeps=substeps) for c in ("LQR", "SMC")]
+
+
 def paper_ratio() -> float:
     """The paper's SMC/LQR ratio of the sensitivity's metric (Table II)."""
     return PAPER_TABLES[(CASE, TRAJECTORY, "SMC")]["mse_x"] / PAPER_TABLES[(CASE, TRAJECTORY, "LQR")]["mse_x"]

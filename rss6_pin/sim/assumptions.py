@@ -24,6 +24,9 @@ from rss6_pin.dynamics.motor import ELECTRICAL_MODELS
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S, ENCODER_COUNTS_PER_REV, SMC_ETA_NM, SMC_SWITCHING_GAIN_NM
 
+#: How a run starts (:class:`rss6_pin.sim.simulation.SimulationSettings`'s ``start``).
+STARTS = ("rest", "reference")
+
 
 def rate_quantum_rad_s(sample_time_s: float) -> float:
     """The backward-difference rate of one encoder count per sample, 2π / (16384 T) [rad/s]."""
@@ -93,6 +96,11 @@ class Assumptions:
         0.0, "counts",
         "home mid-count: homing zeroes the count at home, and where the count boundaries lie around it (within "
         "half a count) is not known; the reproduction runs its fitted tables again at other phases", -0.49, 0.49)
+    start: str = _assumed(
+        "rest", "",
+        "at rest on the first reference pose: the paper's runs start from the machine at home, while its sine "
+        "references start at speed (9.4 mm/s in case I translation); 'reference' starts the mechanism moving with "
+        "the reference")
     motor_model: str = _assumed(
         "current-source", "",
         "the controllers command torque and the paper's K_m = 0.000455 is probably a misprint (SPEC): a current "
@@ -101,9 +109,10 @@ class Assumptions:
     def __post_init__(self) -> None:
         for spec in dataclasses.fields(self):
             value = getattr(self, spec.name)
-            if spec.name == "motor_model":
-                if value not in ELECTRICAL_MODELS:
-                    raise InvalidInputError(spec.name, value, f"must be one of {ELECTRICAL_MODELS}")
+            if spec.name in ("motor_model", "start"):
+                allowed = ELECTRICAL_MODELS if spec.name == "motor_model" else STARTS
+                if value not in allowed:
+                    raise InvalidInputError(spec.name, value, f"must be one of {allowed}")
                 continue
             value = finite_number(spec.name, value)
             low, high = spec.metadata["range"]

@@ -63,6 +63,7 @@ from rss6_pin.kinematics.rotations import from_quaternion
 from rss6_pin.kinematics.trajectory import JointReferences
 from rss6_pin.paper import ASSUMED_SAMPLE_TIME_S, ENCODER_COUNTS_PER_REV
 
+from .assumptions import STARTS
 from .control import Controller, JointReference, Measurement, prechecked
 
 #: The closure residual is read every this many control periods (50 ms at 1 ms; reading it costs about two plant
@@ -151,6 +152,9 @@ class SimulationSettings:
         Run the whole loop compiled where it can (default; :mod:`rss6_pin.sim.loop_kernels`: a controller with a
         static linear law, the compiled solve, ``"ab2"``, no Coulomb friction or encoder noise); False always runs
         the Python loop, the reference it is tested against.
+    start : {"rest", "reference"}
+        The mechanism starts on the first reference pose at rest (default) or moving with the reference's first
+        twist.
     """
 
     sample_time_s: float = ASSUMED_SAMPLE_TIME_S
@@ -163,6 +167,7 @@ class SimulationSettings:
     latency_s: float = 0.0
     engine: str = "numba"
     compiled_loop: bool = True
+    start: str = "rest"
 
     def __post_init__(self) -> None:
         if not (self.sample_time_s > 0 and np.isfinite(self.sample_time_s)):
@@ -174,6 +179,8 @@ class SimulationSettings:
         check_engine(self.engine)
         if not isinstance(self.compiled_loop, bool):
             raise InvalidInputError("compiled_loop", self.compiled_loop, "must be True or False")
+        if self.start not in STARTS:
+            raise InvalidInputError("start", self.start, f"must be one of {STARTS}")
         count("counts_per_rev", self.counts_per_rev, minimum=1)
         for name in ("max_error_rad", "closure_limit_m"):
             finite_number(name, getattr(self, name), positive=True)
@@ -381,8 +388,9 @@ def simulate(
 ) -> SimulationResult:
     """Run ``controller`` on the exact plant along ``references`` (sampled at the control instants).
 
-    The mechanism starts at rest on the first reference pose, with the drive
-    already delivering the first command (as if it had been holding the pose).
+    The mechanism starts on the first reference pose, at rest or with the reference's first twist
+    (``settings.start``), with the drive already delivering the first command (as if it had been holding the
+    pose).
 
     Parameters
     ----------
@@ -410,7 +418,8 @@ def simulate(
     if len(times) > 1 and not np.allclose(np.diff(times), settings.sample_time_s, rtol=1e-9, atol=1e-12):
         raise InvalidInputError("references", "time step", f"must be the sample time {settings.sample_time_s} s")
     plant = Plant(plant_design, drive, settings, effects)
-    loop = _Loop(plant, controller, _reference_samples(references), times, progress)
+    twist = references.poses.twist[0] if settings.start == "reference" else None
+    loop = _Loop(plant, controller, _reference_samples(references), times, progress, twist)
     compiled = _compiled_law(controller, plant, loop)
     loop.run_python(0 if compiled is None else loop.run_compiled(*compiled))
     return loop.result(references)
@@ -444,10 +453,11 @@ class _Loop:
     (q, v, the drive's current, the worst closure residual read), stepped sample by sample in Python
     (:meth:`run_python`) or, for a static linear law, in compiled chunks of 100 samples (:meth:`run_compiled`)."""
 
-    def __init__(self, plant: Plant, controller, samples: dict, times: np.ndarray, progress) -> None:
+    def __init__(self, plant: Plant, controller, samples: dict, times: np.ndarray, progress,
+                 twist: np.ndarray | None = None) -> None:
         self.plant, self.controller, self.samples, self.times = plant, controller, samples, times
         self.progress = progress
-        start = plant.exact.assemble(samples["position"][0], samples["rotation"][0])
+        start = plant.exact.assemble(samples["position"][0], samples["rotation"][0], twist)
         self.q, self.v, self.current, self.worst_residual = start.q, start.v, None, 0.0
         count = len(times)
         self.logs = np.zeros((5, count, 6))  # θ, θ_m, θ̇_m, τ command, τ delivered
