@@ -40,6 +40,7 @@ from rss6_pin.sim.assumptions import Assumptions
 from rss6_pin.sim.simulation import SimulationResult, SimulationSettings, UnmodelledEffects, simulate
 
 from .retune import PAPER_SMC, SMCTuning, certificate
+from .signature import limit_cycle, run_signature
 
 CASES = ("I", "II")
 TRAJECTORIES = ("translation", "orientation")
@@ -142,6 +143,9 @@ class RunResult:
         :data:`CHATTER_FREQUENCY_HZ`.
     smc : dict or None
         An SMC's tuning (estimate, F_i, Φ_i, the bound's region) and its :func:`~.retune.certificate`.
+    signature : dict or None
+        The waveform signature of the Eq. (40) error (:func:`~.signature.run_signature`) and whether the run is a
+        limit cycle (:func:`~.signature.limit_cycle`).
     """
 
     case: str
@@ -161,6 +165,7 @@ class RunResult:
     chatter_rms_nm: float | None = None
     chatter_share_above_50hz: float | None = None
     smc: dict | None = None
+    signature: dict | None = None
 
     @property
     def finished(self) -> bool:
@@ -290,12 +295,16 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
         return RunResult(**summary, diverged_message=str(exc)), None
     estimated, true = platform_errors(spec.design, result, references)
     torque = result.torque_command_nm
+    torques = torque_metrics(torque, settings.sample_time_s, spec.assumptions.torque_limit_nm)
+    shape = run_signature(estimated, references.poses.twist, spec.trajectory, settings.sample_time_s,
+                          trajectory.frequency_rad_s)
+    shape["limit_cycle"] = limit_cycle(shape["share_at_reference"], torques["time_at_limit_share"])
     run = RunResult(
         **summary, estimated=table_metrics(estimated, spec.trajectory), true=table_metrics(true, spec.trajectory),
         closure_residual_max_m=result.closure_residual_max_m, peak_torque_nm=float(np.abs(torque).max()),
         torque_variation_nm_per_s=float(np.abs(np.diff(torque, axis=0)).sum() / spec.duration_s),
-        **torque_metrics(torque, settings.sample_time_s, spec.assumptions.torque_limit_nm),
-        smc=smc_record(spec, plant, controller) if spec.controller == "SMC" and spec.certify else None,
+        **torques, smc=smc_record(spec, plant, controller) if spec.controller == "SMC" and spec.certify else None,
+        signature=shape,
     )
     return run, series_npz(result)
 

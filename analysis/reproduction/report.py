@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ import numpy as np
 from rss6_pin.analysis.figures import new_figure, png_bytes
 from rss6_pin.analysis.report import Report
 from rss6_pin.files import write_file_set
+from rss6_pin.kinematics.trajectory import paper_trajectory
 from rss6_pin.paper import ENCODER_COUNTS_PER_REV, LQR_GAIN, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
 from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.records import to_json
@@ -35,6 +37,7 @@ from .experiments import (
 )
 from .retune_report import retune_figure, retune_rows, retune_section
 from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
+from .signature import paper_signature
 
 TABLE_NAME = {"I": "Table II", "II": "Table III"}
 
@@ -242,6 +245,60 @@ def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
     return out
 
 
+def signature_rows(runs: list[RunResult]) -> list[dict]:
+    """Per experiment and controller: the paper's signature and the declared and fitted runs' (:mod:`.signature`)."""
+    rows = []
+    for case in CASES:
+        for kind in TRAJECTORIES:
+            path = paper_trajectory(case, kind)
+            amplitude = (path.amplitude_position_m[0] if kind == "translation"
+                         else math.degrees(path.amplitude_rpy_rad[0]))  # the figures' units: m or degrees
+            for controller in ("LQR", "SMC"):
+                paper = paper_signature(PAPER_TABLES[(case, kind, controller)],
+                                        tuple(PAPER_KEY[n] for n in METRICS[kind]), kind, amplitude,
+                                        path.frequency_rad_s)
+                row = {"case": case, "trajectory": kind, "controller": controller, "paper": paper}
+                for plant in ("declared", "fitted"):
+                    run = find_run(runs, case, kind, controller, plant)
+                    row[plant] = None if run is None else {**run.signature,
+                                                           "time_at_limit_share": run.time_at_limit_share}
+                rows.append(row)
+    return rows
+
+
+def _signature_section(report: Report, runs: list[RunResult]) -> list[dict]:
+    rows = signature_rows(runs)
+    report.heading("The waveform signature: what the errors look like")
+    cycles = [f"case {r['case']} {r['trajectory']} {r['controller']}" for r in rows
+              if r["fitted"] is not None and r["fitted"]["limit_cycle"]]
+    report.paragraph(
+        "Beyond their size, the paper's errors have a signature: a crest factor max|e|/rms of 1.38-1.49 (a sine: "
+        "1.41), a mean near zero and an amplitude that follows the reference speed, i.e. a sustained sinusoid at "
+        "the reference frequency, read here as a velocity lag (amplitude / (A ω)). Each run is held to the same "
+        "numbers, with the share of its error power at the reference frequency; a run with little of it and its "
+        "commands at the torque limit is a limit cycle, whose figures measure the cycle rather than the tracking. "
+        + (f"Under the fitted latency {len(cycles)} of the 8 runs are limit cycles ({', '.join(cycles)})."
+           if cycles else "No fitted run is a limit cycle."))
+
+    def cells(entry: dict | None) -> list[str]:
+        if entry is None:
+            return ["—"] * 5
+        share = entry["share_at_reference"]
+        return [_fmt(entry["crest"]), _fmt(entry["lag_s"]), "—" if share is None else f"{100 * share:.0f}",
+                f"{100 * entry['time_at_limit_share']:.0f}", "yes" if entry["limit_cycle"] else "no"]
+
+    table = []
+    for r in rows:
+        for plant in ("declared", "fitted"):
+            table.append([f"case {r['case']} {r['trajectory']}", r["controller"], plant, *cells(r[plant])])
+        table.append([f"case {r['case']} {r['trajectory']}", r["controller"], "paper", _fmt(r["paper"]["crest"]),
+                      _fmt(r["paper"]["lag_s"]), "—", "—", "—"])
+    report.table(["experiment", "controller", "run", "crest max|e|/rms", "velocity lag [s]",
+                  "power at the reference frequency [%]", "at the torque limit [%]", "limit cycle"], table,
+                 "The signature of the Eq. (40) error, mean of its two components")
+    return rows
+
+
 def _viscous_section(report: Report, runs: dict[str, list[RunResult]]) -> list[dict]:
     """What the loop's damping owes to SPEC's K_v = 0.178 N·m·s/rad: the sensitivity's declared runs beside the
     same runs with the printed 0.000455."""
@@ -300,6 +357,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     _sensitivity_section(report, sens, figures)
     preds = predictions(runs["table"], context["target"], runs.get("replica", []), context.get("replica_phases", ()))
     fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
+    shapes = _signature_section(report, runs["table"])
     motor = _motor_section(report, runs)
     viscous = _viscous_section(report, runs)
     retune = _retune_outputs(report, runs, context.get("retune_bounds", {}), figures)
@@ -313,7 +371,8 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "runs": [r.to_dict() for r in _in_order(runs["table"])], "ranking": rank,
         "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
                         "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
-        "fit": fit, "predictions": preds, "motor_model": motor, "viscous_friction": viscous, "retune": retune,
+        "fit": fit, "predictions": preds, "signature": shapes, "motor_model": motor, "viscous_friction": viscous,
+        "retune": retune,
         "replicas": {"encoder_phases_counts": list(context.get("replica_phases", ())),
                      "runs": [r.to_dict() for r in _in_order(runs.get("replica", []))]},
         "feasible_frequency": context["frequencies"],
