@@ -27,8 +27,11 @@ SET_MARKER = ".rss6-output.json"
 VERSION = "0.1.0"
 
 
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+def write_bytes_atomic(path: str | os.PathLike, data: bytes, durable: bool = False) -> Path:
     """Write ``data`` to ``path`` through a temporary sibling and an atomic rename.
+
+    With ``durable`` the data reach the disk before the rename (``fsync``), so that a power cut leaves either
+    the old file or the whole new one, never a name pointing at empty blocks.
 
     Raises
     ------
@@ -38,7 +41,11 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
-        tmp.write_bytes(data)
+        with open(tmp, "wb") as stream:
+            stream.write(data)
+            if durable:
+                stream.flush()
+                os.fsync(stream.fileno())
         os.replace(tmp, path)
     except OSError as exc:
         if isinstance(exc, OutputError):

@@ -54,11 +54,11 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_chunks(tmp_path, mon
     written = []
     original = sx._write_chunk
 
-    def crash_after_three(path, arrays):
+    def crash_after_three(path, arrays, index, digest):
         if len(written) == 3:
             raise KeyboardInterrupt("killed after 3 chunks")
         written.append(path)
-        original(path, arrays)
+        original(path, arrays, index, digest)
 
     monkeypatch.setattr(sx, "_write_chunk", crash_after_three)
     with pytest.raises(KeyboardInterrupt):
@@ -73,6 +73,49 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_chunks(tmp_path, mon
         np.testing.assert_array_equal(resumed.concatenated()[key], value)
     again = sx.run_sweep(TASK, CHUNKS, tmp_path / "cut", FINGERPRINT, ex.Executor(workers=1, progress=False))
     assert (again.reused, again.computed) == (len(CHUNKS), 0)
+
+
+def _flip_a_byte(path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x40  # inside the arrays
+    path.write_bytes(bytes(data))
+
+
+def _swap(first, second) -> None:
+    a, b = first.read_bytes(), second.read_bytes()
+    first.write_bytes(b)
+    second.write_bytes(a)
+
+
+@pytest.mark.parametrize("damage", [
+    lambda c: c[2].write_bytes(c[2].read_bytes()[:100]),  # truncated
+    lambda c: c[4].write_bytes(b""),  # empty: what a power cut leaves
+    lambda c: _flip_a_byte(c[1]),  # one bit flipped
+    lambda c: _swap(c[0], c[3]),  # two chunks swapped
+], ids=["truncated", "empty", "bit-flipped", "swapped"])
+def test_a_damaged_chunk_is_named_and_computed_again(tmp_path, caplog, damage) -> None:
+    """Each damage is found by the chunk's own checks (it cannot be read, fails its checksum, or is another chunk):
+    named in a warning, computed again, and the rerun equals a clean run byte for byte."""
+    clean = sx.run_sweep(TASK, CHUNKS, tmp_path / "clean", FINGERPRINT, ex.Executor(workers=1, progress=False))
+    sx.run_sweep(TASK, CHUNKS, tmp_path / "run", FINGERPRINT, ex.Executor(workers=1, progress=False))
+    damage(sorted((tmp_path / "run" / "chunks").glob("*.npz")))
+    with caplog.at_level("WARNING", logger=sx.__name__):
+        again = sx.run_sweep(TASK, CHUNKS, tmp_path / "run", FINGERPRINT, ex.Executor(workers=1, progress=False))
+    assert 1 <= again.computed <= 2 and "computing it again" in caplog.text and ".npz" in caplog.text
+    assert _chunk_bytes(tmp_path / "run") == _chunk_bytes(tmp_path / "clean")
+    for key, value in clean.concatenated().items():
+        np.testing.assert_array_equal(again.concatenated()[key], value)
+
+
+def test_a_chunk_of_another_sweep_is_never_mixed_in(tmp_path, caplog) -> None:
+    """fingerprint.json deleted and the sweep rerun with other arguments: the old chunks carry their sweep's
+    fingerprint, so none is reused (the deletion cannot mix two runs)."""
+    sx.run_sweep(TASK, CHUNKS, tmp_path, FINGERPRINT, ex.Executor(workers=1, progress=False))
+    (tmp_path / "fingerprint.json").unlink()
+    other = {**FINGERPRINT, "what": "another sweep"}
+    with caplog.at_level("WARNING", logger=sx.__name__):
+        again = sx.run_sweep(TASK, CHUNKS, tmp_path, other, ex.Executor(workers=1, progress=False))
+    assert (again.reused, again.computed) == (0, len(CHUNKS)) and "other arguments" in caplog.text
 
 
 def test_changed_arguments_never_mix_with_old_chunks(tmp_path) -> None:

@@ -9,7 +9,10 @@ that the same arrays always give the same bytes), so that
 - the results are identical bit for bit on every executor (same function, same arguments, same writer);
 - an interrupted sweep loses only the chunks that were running: rerunning it reuses the others;
 - ``DIR/fingerprint.json`` records the arguments of the sweep, and a rerun with other arguments is
-  refused, naming what differs, rather than mixed with the old chunks.
+  refused, naming what differs, rather than mixed with the old chunks;
+- every chunk checks itself: it holds its index, the digest of the sweep's fingerprint and a SHA-256 of its
+  arrays, and is fsynced before its rename; on a rerun a chunk that cannot be read or fails a check (truncated,
+  empty, bit-flipped, another chunk's, another sweep's) is named in a warning and computed again.
 
 The memory a sweep needs is estimated before it starts (:func:`check_memory`) and an absurd grid is
 refused with the figure.
@@ -18,6 +21,7 @@ refused with the figure.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import io
 import json
 import logging
@@ -44,7 +48,9 @@ MEMORY_FRACTION = 0.5
 POSES_PER_CHUNK = 100_000
 
 #: Recorded in every fingerprint: bump it when a task's output changes, so that old chunks are refused.
-CHUNK_FORMAT = 2
+CHUNK_FORMAT = 3
+#: The entries of a chunk file that are its own checks, not the task's arrays.
+CHECKS = ("_index", "_fingerprint", "_checksum")
 
 Task = Callable[[object], dict[str, np.ndarray]]
 
@@ -109,13 +115,39 @@ def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
-def _write_chunk(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    write_bytes_atomic(path, _npz_bytes(arrays))
+def _checksum(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 of the task's arrays as the chunk stores them."""
+    return hashlib.sha256(_npz_bytes(arrays)).hexdigest()
 
 
-def _read_chunk(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path, allow_pickle=False) as archive:
-        return {key: archive[key] for key in archive.files}
+def _write_chunk(path: Path, arrays: dict[str, np.ndarray], index: int, digest: str) -> None:
+    """The chunk ``index`` of the sweep whose fingerprint has ``digest``: its arrays and its checks, fsynced."""
+    checks = {"_index": np.array(index), "_fingerprint": np.array(digest), "_checksum": np.array(_checksum(arrays))}
+    write_bytes_atomic(path, _npz_bytes({**arrays, **checks}), durable=True)
+
+
+def _read_chunk(path: Path, index: int, digest: str) -> tuple[dict[str, np.ndarray] | None, str]:
+    """(the chunk's arrays, "") if it reads and passes its checks, else (None, why not)."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            stored = {key: archive[key] for key in archive.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        return None, f"cannot be read ({type(exc).__name__}: {exc})"
+    if any(name not in stored for name in CHECKS):
+        return None, "has no checks (an older format)"
+    arrays = {key: value for key, value in stored.items() if key not in CHECKS}
+    if int(stored["_index"]) != index:
+        return None, f"is chunk {int(stored['_index'])}, not {index}"
+    if str(stored["_fingerprint"]) != digest:
+        return None, "belongs to a sweep with other arguments"
+    if str(stored["_checksum"]) != _checksum(arrays):
+        return None, "fails its checksum"
+    return arrays, ""
+
+
+def _digest(fingerprint: dict) -> str:
+    """SHA-256 of a fingerprint in its stored (strict JSON) form."""
+    return hashlib.sha256(to_json(fingerprint).encode("utf-8")).hexdigest()
 
 
 def _check_fingerprint(directory: Path, fingerprint: dict) -> None:
@@ -169,16 +201,41 @@ def run_sweep(
     executor = executor or LOCAL
     directory = Path(directory)
     (directory / "chunks").mkdir(parents=True, exist_ok=True)
-    _check_fingerprint(directory, {**fingerprint, "chunks": len(arguments), "format": CHUNK_FORMAT})
+    stored = {**fingerprint, "chunks": len(arguments), "format": CHUNK_FORMAT}
+    _check_fingerprint(directory, stored)
+    digest = _digest(stored)
     paths = [directory / "chunks" / f"{k:05d}.npz" for k in range(len(arguments))]
-    missing = [k for k, path in enumerate(paths) if not path.exists()]
-    reused = len(paths) - len(missing)
+    chunks = _reusable_chunks(paths, digest, executor)
+    missing = [k for k in range(len(paths)) if k not in chunks]
+    reused = len(chunks)
     if reused:
         message = f"{description}: reused {reused} of {len(paths)} chunks from {directory}"
         logger.info(message)
         executor.note(message)
+
+    def keep(j: int, arrays: dict[str, np.ndarray]) -> None:
+        k = missing[j]
+        _write_chunk(paths[k], arrays, k, digest)
+        chunks[k] = {key: np.asarray(value) for key, value in arrays.items()}
+
     if missing:
-        executor.map(task, [arguments[k] for k in missing],
-                     lambda j, arrays: _write_chunk(paths[missing[j]], arrays),
-                     f"{description} ({reused} reused)", unit="chunk", initial=reused)
-    return SweepRun(tuple(_read_chunk(path) for path in paths), computed=len(missing), reused=reused)
+        executor.map(task, [arguments[k] for k in missing], keep, f"{description} ({reused} reused)", unit="chunk",
+                     initial=reused)
+    return SweepRun(tuple(chunks[k] for k in range(len(paths))), computed=len(missing), reused=reused)
+
+
+def _reusable_chunks(paths: list[Path], digest: str, executor: Executor) -> dict[int, dict[str, np.ndarray]]:
+    """The chunks already on disk that pass their checks, by index; each one that does not is named in a warning
+    (it is computed again)."""
+    found = {}
+    for k, path in enumerate(paths):
+        if not path.exists():
+            continue
+        arrays, reason = _read_chunk(path, k, digest)
+        if arrays is None:
+            message = f"chunk {path} {reason}: computing it again"
+            logger.warning(message)
+            executor.note(message)
+        else:
+            found[k] = arrays
+    return found
