@@ -6,7 +6,9 @@ owns the folder and the files of its last set.  A job writes only into an empty 
 owns (:func:`check_output_folder`, before any work); it replaces only the files of its own previous set, so
 that a user's notes and any other file beside them stay (:func:`write_file_set`, :func:`record_output_set`);
 and a folder another job owns is refused, naming that job.  A single file (a URDF, an MJCF model, a page) is
-never written over a file of a job's set (:func:`check_output_file`).
+never written over a file of a job's set (:func:`check_output_file`).  A replace killed half-way (SIGKILL, a
+power cut) is finished by the next job that checks the folder (:func:`recover_output_folder`), so that the folder
+holds either the whole earlier set or the whole new one.
 """
 
 from __future__ import annotations
@@ -85,7 +87,8 @@ def output_owner(folder: str | os.PathLike) -> tuple[str | None, tuple[str, ...]
 def check_output_folder(path: str | os.PathLike, job: str) -> Path:
     """Prove, before any long work starts, that job ``job`` may later write the folder ``path``.
 
-    The folder may be absent, empty, or owned by ``job`` (its manifest names ``job``).
+    The folder may be absent, empty, or owned by ``job`` (its manifest names ``job``).  A replace of it that was
+    killed half-way is finished first (:func:`recover_output_folder`).
 
     Raises
     ------
@@ -96,6 +99,7 @@ def check_output_folder(path: str | os.PathLike, job: str) -> Path:
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise OutputError("out", str(folder), "is a file, not a folder")
+    recover_output_folder(folder)
     owner, _ = output_owner(folder)
     if owner is not None and owner != job:
         raise OutputError("out", str(folder), f"belongs to rss6 {owner} (see its {SET_MARKER}); rss6 {job} "
@@ -196,8 +200,8 @@ def write_file_set(path: str | os.PathLike, files: Mapping[str, bytes | str], jo
     folder = check_output_folder(path, job)
     _, previous = output_owner(folder)
     parent = folder.resolve().parent
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=parent))
-    retired = Path(tempfile.mkdtemp(prefix=f".{folder.name}.retired-", dir=parent))
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-{os.getpid()}-", dir=parent))
+    retired = Path(tempfile.mkdtemp(prefix=f".{folder.name}.retired-{os.getpid()}-", dir=parent))
     moved_in: list[Path] = []
     moved_out: list[str] = []
     try:
@@ -229,3 +233,70 @@ def write_file_set(path: str | os.PathLike, files: Mapping[str, bytes | str], jo
     for name in set(previous) - set(files):
         _remove(folder, name)
     return folder
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (one of another user counts as running)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _left_by_dead_writers(parent: Path, prefix: str) -> list[tuple[int, Path]]:
+    """(pid, folder) of the siblings ``<prefix><pid>-*`` whose writer is gone."""
+    found = []
+    for path in parent.iterdir():
+        if not path.name.startswith(prefix):
+            continue
+        pid = path.name[len(prefix):].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            found.append((int(pid), path))
+    return found
+
+
+def recover_output_folder(path: str | os.PathLike) -> None:
+    """Finish the replace of :func:`write_file_set` that a killed process left in ``path``'s parent.
+
+    A complete staging folder (its manifest is written last) means the replace had begun or was about to: the
+    files of the previous set still in ``path`` move aside, the staged ones move in (the manifest last) and the
+    previous set's other files are removed, as the killed run would have.  An incomplete staging folder means
+    the replace never began: it is removed, with its empty twin.  Temporary files of :func:`write_bytes_atomic`
+    whose writer is gone are removed.  Nothing of a running writer is touched.
+    """
+    folder = Path(path)
+    parent = folder.resolve().parent
+    if not parent.is_dir():
+        return
+    retired_of = dict(_left_by_dead_writers(parent, f".{folder.name}.retired-"))
+    for pid, staging in _left_by_dead_writers(parent, f".{folder.name}.partial-"):
+        retired = retired_of.pop(pid, None)
+        if (staging / SET_MARKER).is_file():
+            _finish_replace(folder, staging, retired)
+        shutil.rmtree(staging, ignore_errors=True)
+        if retired is not None:
+            shutil.rmtree(retired, ignore_errors=True)
+    for retired in retired_of.values():  # the staging folder was already removed: the new set is in place
+        shutil.rmtree(retired, ignore_errors=True)
+    if folder.is_dir():
+        for name, pid in ((p, p.name.rsplit(".tmp", 1)[-1]) for p in folder.rglob(".*.tmp*")):
+            if pid.isdigit() and not _alive(int(pid)):
+                name.unlink(missing_ok=True)
+
+
+def _finish_replace(folder: Path, staging: Path, retired: Path | None) -> None:
+    """The rest of an interrupted replace: the staged set moves into ``folder`` (module docstring)."""
+    new = json.loads((staging / SET_MARKER).read_text(encoding="utf-8"))["files"]
+    sources = [folder / SET_MARKER] + ([retired / SET_MARKER] if retired is not None else [])
+    marker = next((m for m in sources if m.is_file()), None)
+    previous = output_owner(marker.parent)[1] if marker is not None else ()
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in (*new, SET_MARKER):
+        if os.path.lexists(staging / name):
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staging / name, folder / name)
+    for name in set(previous) - set(new):
+        _remove(folder, name)

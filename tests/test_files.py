@@ -100,3 +100,56 @@ def test_an_unwritable_place_is_named():
     with pytest.raises(OutputError, match="cannot be written") as info:
         check_output_folder("/proc/rss6-cannot-write-here/out", "loads")
     assert info.value.field == "out"
+
+
+_KILLED_WRITE = """
+import os, pathlib, signal, sys
+from rss6_pin import files
+calls = {"n": 0}
+def killing(real):
+    def call(*args):
+        calls["n"] += 1
+        if calls["n"] == int(sys.argv[2]):
+            os.kill(os.getpid(), signal.SIGKILL)  # no handler runs: what a kill -9 or a power cut leaves
+        return real(*args)
+    return call
+if sys.argv[3] == "rename":
+    files.os.replace = killing(os.replace)
+else:  # while the new set is being staged
+    pathlib.Path.write_bytes = killing(pathlib.Path.write_bytes)
+files.write_file_set(sys.argv[1], {"report.md": "new", "runs/b.npz": b"new b", "c.txt": "new c"}, "loads")
+"""
+
+
+def _tree(folder) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_replace_killed_between_any_two_steps_is_finished_by_the_next_job(tmp_path):
+    """A set replaced by a process SIGKILLed at each of its renames in turn, or while it stages the new files: the
+    next check of the folder finishes the replace (the whole new set) or, killed while staging, leaves the whole
+    old one; the user's file stays and nothing is left beside the folder."""
+    import subprocess
+    import sys
+
+    from rss6_pin.files import SET_MARKER, check_output_folder, write_file_set
+
+    old = {"report.md": "old", "runs/a.npz": b"old a", "gone.txt": "only in the old set"}
+    script = tmp_path / "killed_write.py"
+    script.write_text(_KILLED_WRITE)
+    outcomes = {}
+    for run, (step, moment) in enumerate([*((k, "rename") for k in range(1, 10)), (1, "stage"), (2, "stage")]):
+        folder = tmp_path / f"run{run}"
+        write_file_set(folder, old, "loads")
+        (folder / "notes.txt").write_text("mine")
+        before = _tree(folder)
+        subprocess.run([sys.executable, str(script), str(folder), str(step), moment], check=False)
+        check_output_folder(folder, "loads")
+        after = _tree(folder)
+        new = {"report.md": b"new", "runs/b.npz": b"new b", "c.txt": b"new c", "notes.txt": b"mine"}
+        whole_new = {k: v for k, v in after.items() if k != SET_MARKER} == new
+        assert whole_new or after == before, (step, sorted(after))
+        outcomes[(step, moment)] = "new" if whole_new else "old"
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(f".run{run}.")) == []
+    assert {o for (_, moment), o in outcomes.items() if moment == "rename"} == {"new"}
+    assert {o for (_, moment), o in outcomes.items() if moment == "stage"} == {"old"}
