@@ -148,3 +148,21 @@ def test_empty_or_inverted_ranges_are_refused(ranges, match) -> None:
 def test_a_sweep_needs_a_chunk() -> None:
     with pytest.raises(InvalidInputError, match="count"):
         sx.chunk_bounds(0)
+
+
+@pytest.mark.parametrize("value_mm", ["1e-300", "0.01", "1000"])
+def test_a_grid_step_outside_its_range_is_refused_in_mm_before_work(capsys, value_mm) -> None:
+    """rss6 workspace --resolution: refused by the parser in the user's mm, with the range and the reason (no
+    overflowed count, no traceback, no output)."""
+    from rss6_pin.cli.app import main
+
+    assert main(["workspace", "--resolution", value_mm, "--out", "never-written"]) == 2
+    message = capsys.readouterr().err
+    assert f"{value_mm} mm is outside [0.05, 100] mm" in message and "Traceback" not in message
+
+
+def test_library_steps_are_refused_with_their_range_and_an_absurd_grid_by_its_count() -> None:
+    with pytest.raises(InvalidInputError, match=r"resolution_m.*\[0.05, 100\] mm"):
+        ws.WorkspaceSettings(resolution_m=1e-6)
+    with pytest.raises(InvalidInputError, match=r"gives 1e\+300 points on axis 0"):
+        Grid.over("g", [[0.0, 1.0]], 1e-300)

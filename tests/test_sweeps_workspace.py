@@ -237,7 +237,7 @@ def test_bad_settings_and_absurd_grids_are_refused() -> None:
     with pytest.raises(InvalidInputError, match="tilt_rad"):
         ws.WorkspaceSettings(tilt_rad=2.0)
     with pytest.raises(InvalidInputError, match=r"position grid \(resolution_m\).*GB"):
-        ws.position_grid(DESIGN, np.eye(3), ws.WorkspaceSettings(resolution_m=1e-6, search_resolution_m=0.02))
+        ws.position_grid(DESIGN, np.eye(3), ws.WorkspaceSettings(resolution_m=6e-5, search_resolution_m=0.02))
 
 
 def test_the_python_api_returns_what_the_job_writes(tmp_path) -> None:

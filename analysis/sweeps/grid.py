@@ -9,6 +9,15 @@ import numpy as np
 
 from rss6_pin.errors import InvalidInputError
 
+#: The steps a position grid may have [m], and why: finer than 0.05 mm the grid of the reachable box (about
+#: 330 × 330 × 200 mm) would hold 1e11 points or more; coarser than 100 mm it has fewer points than the workspace
+#: has features (its ranges through home are 80-190 mm).
+RESOLUTION_RANGE_M = (5e-5, 0.1)
+RESOLUTION_REASON = ("finer, the grid of the reachable box would hold 1e11 points or more; coarser, fewer points "
+                     "than the workspace has features")
+#: A grid axis may hold at most this many points (a larger figure is an error in the step, not a sweep).
+MAX_AXIS_POINTS = 10**9
+
 
 @dataclass(frozen=True)
 class Grid:
@@ -37,7 +46,12 @@ class Grid:
                                         "is empty or inverted: need finite lo < hi")
             if not (np.isfinite(h) and h > 0.0):
                 raise InvalidInputError(f"{field} step", float(h), "must be finite and > 0")
-        counts = np.floor((bounds[:, 1] - bounds[:, 0]) / steps + 1e-9).astype(np.int64) + 1
+        spans = np.floor((bounds[:, 1] - bounds[:, 0]) / steps + 1e-9)
+        for k, (points, h) in enumerate(zip(spans + 1, steps, strict=True)):
+            if not points <= MAX_AXIS_POINTS:
+                raise InvalidInputError(f"{field} step", float(h), f"gives {points:.3g} points on axis {k} "
+                                        f"(more than {MAX_AXIS_POINTS:.0e}): a step this fine is not a sweep")
+        counts = spans.astype(np.int64) + 1
         return cls(tuple(bounds[:, 0].tolist()), tuple(steps.tolist()), tuple(int(c) for c in counts))
 
     @property

@@ -53,7 +53,7 @@ from rss6_pin.kinematics.rotations import exp_so3, rpy
 from rss6_pin.records import NOT_IN_JSON
 
 from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, design_fields, run_sweep
-from .grid import Grid
+from .grid import RESOLUTION_RANGE_M, RESOLUTION_REASON, Grid
 from .mesh import boundary_mesh, write_mesh
 
 #: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
@@ -138,6 +138,11 @@ class WorkspaceSettings:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InvalidInputError(name, value, "must be a finite number > 0")
+        for name in ("resolution_m", "search_resolution_m", "dexterous_resolution_m", "torque_resolution_m"):
+            value = getattr(self, name)
+            if not RESOLUTION_RANGE_M[0] <= value <= RESOLUTION_RANGE_M[1]:
+                raise InvalidInputError(name, value, f"must lie in [{RESOLUTION_RANGE_M[0] * 1e3:g}, "
+                                        f"{RESOLUTION_RANGE_M[1] * 1e3:g}] mm: {RESOLUTION_REASON}")
         if not (math.isfinite(self.tilt_rad) and 0.0 <= self.tilt_rad < math.pi / 2):
             raise InvalidInputError("tilt_rad", self.tilt_rad, "must lie in [0, π/2)")
         for name in ("condition_limit", "torque_limit_nm"):

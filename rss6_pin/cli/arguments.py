@@ -62,6 +62,18 @@ def positive_float(text: str) -> float:
     return value
 
 
+def float_in(low: float, high: float, unit: str, reason: str):
+    """The argument type of a finite number in [low, high] (in ``unit``, the user's), refused with the range and
+    ``reason``."""
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text} {unit} is outside [{low:g}, {high:g}] {unit}: {reason}")
+        return value
+    parse.__name__ = f"number in [{low:g}, {high:g}] {unit}"
+    return parse
+
+
 def nonnegative_int(text: str) -> int:
     """An integer >= 0 (a seed)."""
     try:

@@ -8,6 +8,7 @@ import json
 import math
 from pathlib import Path
 
+from rss6_pin.analysis.sweeps.grid import RESOLUTION_RANGE_M, RESOLUTION_REASON
 from rss6_pin.design import Design
 from rss6_pin.tables import console_table
 
@@ -17,6 +18,7 @@ from .arguments import (
     add_executor_arguments,
     executor_from_args,
     finite_float,
+    float_in,
     new_command,
     nonnegative_float,
     nonnegative_int,
@@ -44,7 +46,8 @@ def add_workspace_command(subparsers: argparse._SubParsersAction, common: argpar
                         help="orientation of the position workspace [deg] (default 0 0 0)")
     parser.add_argument("--tilt", type=nonnegative_float, metavar="DEG", default=None,
                         help="half-angle of the dexterous workspace's tilt cone [deg] (default 10)")
-    parser.add_argument("--resolution", type=positive_float, metavar="MM", default=None,
+    low, high = (1e3 * v for v in RESOLUTION_RANGE_M)
+    parser.add_argument("--resolution", type=float_in(low, high, "mm", RESOLUTION_REASON), metavar="MM", default=None,
                         help="step of the position grid [mm] (default 1, --quick 5)")
     parser.add_argument("--condition-limit", type=positive_float, metavar="K", default=None,
                         help="filter: usable only where the condition number of J is <= K")
