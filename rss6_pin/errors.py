@@ -229,6 +229,15 @@ def _jsonable(value: object) -> object:
         return repr(value)
 
 
+class JobFailedError(Rss6Error, RuntimeError):
+    """A job that wrote its files but none of whose runs gave a result (every one diverged, say): the files say
+    why each stopped, and the command exits with an error."""
+
+    def __init__(self, job: str, folder: str, reason: str) -> None:
+        self.field, self.value, self.rule = "job", job, reason
+        super().__init__(f"rss6 {job}: {reason} (the record of every run is in {folder})")
+
+
 class MeshcatMissingError(Rss6Error, ImportError):
     """meshcat is not installed (the viewer and the reports' 3-D scenes need it)."""
 

@@ -316,3 +316,19 @@ def test_the_latency_search_range_holds_the_fit_target():
     runs = [run_experiment(fit_spec(latency, DESIGN, ReproduceSettings()))[0] for latency in (below, above)]
     assert all(run.finished for run in runs), [run.diverged_message for run in runs]
     assert runs[0].metric(metric) < target < runs[1].metric(metric)
+
+
+def test_a_reproduction_whose_every_run_stops_writes_its_record_and_fails(tmp_path):
+    """A payload of 10⁶ kg the controllers do not know: every declared run stops within 0.1 s; tables.json still
+    records each run (strict JSON, null figures and the reason), and the job raises JobFailedError naming the first
+    reason."""
+    from rss6_pin.errors import JobFailedError
+
+    settings = ReproduceSettings(duration_fraction=0.01, sensitivity_fraction=0.003, fit_rounds=1,
+                                 feasibility_phases=48, bound_search=QUICK_SEARCH, smoke=True)
+    heavy = dataclasses.replace(DESIGN, payload_mass=1e6)
+    with pytest.raises(JobFailedError, match="every one of the paper's 8 runs"):
+        run_reproduce(tmp_path, heavy, settings, Executor(workers=2))
+    tables = json.loads((tmp_path / "tables.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    declared = [r for r in tables["runs"] if r["plant"] == "declared"]
+    assert len(declared) == 8 and all(r["estimated"] is None and r["diverged_message"] for r in declared)

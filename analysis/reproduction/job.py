@@ -34,7 +34,7 @@ from rss6_pin.analysis.model_error import search_settings
 from rss6_pin.analysis.model_error.error_bounds import Bounds
 from rss6_pin.analysis.model_error.search_settings import SearchSettings
 from rss6_pin.design import Design
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import InvalidInputError, JobFailedError
 from rss6_pin.files import check_output_folder
 from rss6_pin.kinematics.trajectory import paper_trajectory
 from rss6_pin.paper import CASE_PAYLOAD_KG
@@ -453,6 +453,11 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
                    retune_bounds=job.retune.bounds,
                    fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
     tables, files = write_outputs(folder, job.runs, job.series, job.figures, context)
+    declared = [r for r in job.runs["table"] if r.plant == "declared"]
+    if not any(r.finished for r in declared):
+        first = next((r.diverged_message for r in declared if r.diverged_message), "no run finished")
+        raise JobFailedError(JOB, str(folder), f"every one of the paper's {len(declared)} runs under the declared "
+                             f"assumptions stopped (the first: {first})")
     fit = tables["fit"]
     return ReproduceSummary(folder, files, fit["latency_s"], fit["target_reached"], tuple(tables["ranking"]), tables)
 
