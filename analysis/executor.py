@@ -20,6 +20,7 @@ the parent-death signal on Linux or a watchdog elsewhere.
 from __future__ import annotations
 
 import ctypes
+import math
 import multiprocessing
 import os
 import signal
@@ -33,10 +34,13 @@ from types import TracebackType
 
 from tqdm import tqdm
 
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import ClusterError, InvalidInputError
 
 #: Seconds to wait for a Dask scheduler before giving up (an unreachable address fails this fast).
 SCHEDULER_TIMEOUT_S = 5.0
+#: Seconds a Dask cluster may take to show its first worker, and then between two finished tasks, by default: a
+#: task of these jobs takes seconds, so minutes without one mean the workers are gone.
+WORKER_TIMEOUT_S = 300.0
 #: Seconds a terminated worker is given to exit before it is killed.
 STOP_TIMEOUT_S = 2.0
 
@@ -53,11 +57,15 @@ class Executor:
         Address of a Dask distributed scheduler (``tcp://host:8786``); overrides ``workers``.
     progress : bool
         Show a tqdm progress bar (with its ETA) and the job's notes on stderr.
+    worker_timeout_s : float
+        On a Dask cluster: how long to wait for its first worker, and then for each next finished task, before
+        the job stops with :class:`~rss6_pin.errors.ClusterError` (its finished chunks kept).
     """
 
     workers: int | None = None
     scheduler: str | None = None
     progress: bool = True
+    worker_timeout_s: float = WORKER_TIMEOUT_S
 
     def __post_init__(self) -> None:
         if self.workers is not None and (isinstance(self.workers, bool) or int(self.workers) != self.workers
@@ -65,6 +73,9 @@ class Executor:
             raise InvalidInputError("workers", self.workers, "must be an integer >= 1")
         if self.scheduler is not None and not str(self.scheduler).strip():
             raise InvalidInputError("scheduler", self.scheduler, "must be a scheduler address")
+        if not (isinstance(self.worker_timeout_s, (int, float)) and math.isfinite(self.worker_timeout_s)
+                and self.worker_timeout_s > 0):
+            raise InvalidInputError("worker_timeout_s", self.worker_timeout_s, "must be a finite number of seconds > 0")
 
     @property
     def slots(self) -> int:
@@ -124,6 +135,12 @@ class Pool:
         executor = self.executor
         if executor.scheduler is not None:
             self._client = connect(executor.scheduler)
+            try:
+                self._client.wait_for_workers(1, timeout=executor.worker_timeout_s)
+            except TimeoutError as exc:
+                self._client.close()
+                raise ClusterError(executor.scheduler, f"has no worker after {executor.worker_timeout_s:g} s "
+                                   "(--worker-timeout): start workers with dask worker ADDRESS") from exc
             threads = sum(w.get("nthreads", 1) for w in self._client.scheduler_info()["workers"].values())
             self.slots = max(1, threads)
         elif self.slots > 1:
@@ -156,7 +173,12 @@ class Pool:
         if self._client is not None:
             from distributed import wait as dask_wait
 
-            done = dask_wait(list(self.running), return_when="FIRST_COMPLETED").done
+            try:
+                done = dask_wait(list(self.running), timeout=self.executor.worker_timeout_s,
+                                 return_when="FIRST_COMPLETED").done
+            except TimeoutError as exc:
+                raise ClusterError(self.executor.scheduler, f"finished no task in {self.executor.worker_timeout_s:g} s "
+                                   "(--worker-timeout): its workers are gone or stalled") from exc
         else:
             done = wait(list(self.running), return_when=FIRST_COMPLETED).done
         ordered = [future for future in self.running if future in done]
@@ -268,14 +290,33 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 
 
 def connect(address: str, timeout_s: float = SCHEDULER_TIMEOUT_S):
-    """A ``distributed.Client`` of the scheduler at ``address``, or a clear error within ``timeout_s``."""
+    """A ``distributed.Client`` of the scheduler at ``address``, or a clear error within about ``timeout_s``.
+
+    The client is made in a thread given ``timeout_s`` and two seconds more: a server that accepts the connection
+    but is not a Dask scheduler (an HTTP or SSH server) never completes Dask's handshake, and would otherwise hold
+    the job for good.
+    """
     try:
         from distributed import Client
     except ImportError as exc:
         raise InvalidInputError("scheduler", address,
                                 "needs Dask distributed: pip install 'rss6-pin[distributed]'") from exc
-    try:
-        return Client(address, timeout=f"{timeout_s}s")
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise InvalidInputError("scheduler", address,
-                                f"cannot be reached within {timeout_s:g} s ({type(exc).__name__}: {exc})") from exc
+    outcome: dict = {}
+
+    def attempt() -> None:
+        try:
+            outcome["client"] = Client(address, timeout=f"{timeout_s}s")
+        except Exception as exc:  # reported below, with the address
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="rss6-dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 2.0)
+    if thread.is_alive():
+        raise ClusterError(address, f"accepted the connection but did not answer as a Dask scheduler within "
+                           f"{timeout_s + 2.0:g} s (is it one? an HTTP or SSH server would do this)")
+    error = outcome.get("error")
+    if error is not None:
+        raise InvalidInputError("scheduler", address, f"cannot be reached within {timeout_s:g} s "
+                                f"({type(error).__name__}: {error})") from error
+    return outcome["client"]

@@ -229,6 +229,15 @@ def _jsonable(value: object) -> object:
         return repr(value)
 
 
+class ClusterError(Rss6Error, RuntimeError):
+    """A Dask cluster that does not answer as one, has no worker, or stops finishing tasks (the job stops; the
+    chunks it finished are kept for a rerun)."""
+
+    def __init__(self, address: str, reason: str) -> None:
+        self.field, self.value, self.rule = "scheduler", address, reason
+        super().__init__(f"the Dask scheduler at {address} {reason}")
+
+
 class JobFailedError(Rss6Error, RuntimeError):
     """A job that wrote its files but none of whose runs gave a result (every one diverged, say): the files say
     why each stopped, and the command exits with an error."""

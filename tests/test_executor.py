@@ -130,3 +130,53 @@ def test_a_killed_parent_takes_its_workers_with_it(tmp_path) -> None:
         for process in workers:  # a failed run leaves no orphan behind either
             with contextlib.suppress(psutil.Error):
                 process.kill()
+
+
+def _sleep(seconds: float) -> float:
+    time.sleep(seconds)
+    return seconds
+
+
+def test_an_address_that_is_not_a_dask_scheduler_is_named_within_seconds() -> None:
+    """An HTTP server accepts the connection and never completes Dask's handshake: a ClusterError after the
+    connect deadline, not a hang."""
+    import http.server
+    import threading
+
+    from rss6_pin.errors import ClusterError
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args) -> None:  # the 400 it answers Dask's bytes with is expected
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    server.daemon_threads = True  # a handler stuck on Dask's bytes must not hold the shutdown
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    started = time.perf_counter()
+    try:
+        with pytest.raises(ClusterError, match="did not answer as a Dask scheduler"):
+            ex.connect(f"tcp://127.0.0.1:{server.server_address[1]}", timeout_s=2.0)
+    finally:
+        server.shutdown()
+    assert time.perf_counter() - started < 10.0
+
+
+def test_a_cluster_without_workers_or_progress_stops_the_job_with_the_deadline() -> None:
+    """--worker-timeout: a scheduler with no worker is named after the deadline; so is one whose tasks stop
+    finishing (here a task longer than the deadline)."""
+    distributed = pytest.importorskip("distributed")
+    from rss6_pin.errors import ClusterError
+
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=0, processes=False, protocol="tcp://",
+                                  dashboard_address=None) as cluster:
+        executor = ex.Executor(scheduler=cluster.scheduler_address, progress=False, worker_timeout_s=1.0)
+        with pytest.raises(ClusterError, match="has no worker after 1 s"), executor.pool("none"):
+            pass
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=1, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", dashboard_address=None) as cluster:
+        executor = ex.Executor(scheduler=cluster.scheduler_address, progress=False, worker_timeout_s=1.0)
+        with pytest.raises(ClusterError, match="finished no task in 1 s"), executor.pool("stalled") as pool:
+            pool.submit(_sleep, 3.0)
+            pool.finished()
+    with pytest.raises(InvalidInputError, match="worker_timeout_s"):
+        ex.Executor(worker_timeout_s=0.0)

@@ -220,13 +220,18 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
                         help="local processes (default: all cores)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="run the tasks on a Dask distributed scheduler (tcp://host:8786) instead")
+    parser.add_argument("--worker-timeout", type=positive_float, default=None, metavar="SECONDS",
+                        help="with --scheduler: how long to wait for a first worker and then for each finished "
+                             "task before stopping (default 300)")
 
 
 def executor_from_args(args: argparse.Namespace):
-    """The :class:`~rss6_pin.analysis.executor.Executor` of ``--workers`` and ``--scheduler``, with progress."""
-    from rss6_pin.analysis.executor import Executor  # lazy: tqdm and the pools only for the jobs
+    """The :class:`~rss6_pin.analysis.executor.Executor` of ``--workers``, ``--scheduler`` and ``--worker-timeout``,
+    with progress."""
+    from rss6_pin.analysis.executor import WORKER_TIMEOUT_S, Executor  # lazy: tqdm and the pools only for the jobs
 
-    return Executor(workers=args.workers, scheduler=args.scheduler, progress=True)
+    timeout = WORKER_TIMEOUT_S if args.worker_timeout is None else args.worker_timeout
+    return Executor(workers=args.workers, scheduler=args.scheduler, progress=True, worker_timeout_s=timeout)
 
 
 # ----------------------------------------------------------------------------- poses
