@@ -66,13 +66,18 @@ def add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpar
         "that the controllers do not know, and the cases' payloads (0, 0.2 kg) are added on top of it.",
         compiles=True,
     )
+    _add_closed_loop_arguments(parser, "a smoke run: 3 %% of each period, a short sensitivity window and fit "
+                               "(about a minute)")
+    parser.set_defaults(func=_run_reproduce)
+
+
+def _add_closed_loop_arguments(parser: argparse.ArgumentParser, quick_help: str) -> None:
+    """``--out``, ``--quick``, ``--assumptions`` and the executor's: what the closed-loop jobs share."""
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
-    parser.add_argument("--quick", action="store_true",
-                        help="a smoke run: 3 %% of each period, a short sensitivity window and fit (about a minute)")
+    parser.add_argument("--quick", action="store_true", help=quick_help)
     parser.add_argument("--assumptions", type=Path, default=None, metavar="FILE.toml",
                         help="TOML file overriding declared assumptions (keys of rss6_pin.sim.assumptions.Assumptions)")
     add_executor_arguments(parser)
-    parser.set_defaults(func=_run_reproduce)
 
 
 def add_retune_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -88,11 +93,7 @@ def add_retune_command(subparsers: argparse._SubParsersAction, common: argparse.
     )
     parser.add_argument("--bounds", required=True, type=Path, metavar="BOUNDS.json",
                         help="the bounds file of rss6 model-error (for this design)")
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
-    parser.add_argument("--quick", action="store_true", help="a smoke run: 3 %% of each period, a coarse search")
-    parser.add_argument("--assumptions", type=Path, default=None, metavar="FILE.toml",
-                        help="TOML file overriding declared assumptions (keys of rss6_pin.sim.assumptions.Assumptions)")
-    add_executor_arguments(parser)
+    _add_closed_loop_arguments(parser, "a smoke run: 3 %% of each period, a coarse search")
     parser.set_defaults(func=_run_retune)
 
 
@@ -138,10 +139,8 @@ def _run_model_error(args: argparse.Namespace, design: Design) -> int:
 
 def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.analysis.reproduction import job as reproduction  # lazy: heavy
-    from rss6_pin.sim.assumptions import Assumptions
 
-    assumptions = Assumptions() if args.assumptions is None else Assumptions.from_toml(args.assumptions)
-    settings = dataclasses.replace(reproduction.QUICK if args.quick else reproduction.FULL, assumptions=assumptions)
+    settings = _reproduction_settings(args)
     # The controllers ignore Design.payload_mass, so --payload is a payload they do not know, under the cases'.
     summary = reproduction.run_reproduce(args.out, design, settings, executor_from_args(args))
     if args.json:
@@ -161,15 +160,22 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     return EXIT_OK
 
 
+def _reproduction_settings(args: argparse.Namespace):
+    """The reproduction's settings of ``--quick`` and ``--assumptions`` (reproduce, retune)."""
+    from rss6_pin.analysis.reproduction import job as reproduction  # lazy: heavy
+    from rss6_pin.sim.assumptions import Assumptions
+
+    assumptions = Assumptions() if args.assumptions is None else Assumptions.from_toml(args.assumptions)
+    return dataclasses.replace(reproduction.QUICK if args.quick else reproduction.FULL, assumptions=assumptions)
+
+
 def _run_retune(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.analysis.reproduction import job as reproduction  # lazy: heavy
     from rss6_pin.analysis.reproduction.retune import load_declared_bounds
-    from rss6_pin.sim.assumptions import Assumptions
 
     bounds = load_declared_bounds(args.bounds, design)
-    assumptions = Assumptions() if args.assumptions is None else Assumptions.from_toml(args.assumptions)
-    settings = dataclasses.replace(reproduction.QUICK if args.quick else reproduction.FULL, assumptions=assumptions)
-    summary = reproduction.run_retune(args.out, bounds, design, settings, executor_from_args(args))
+    summary = reproduction.run_retune(args.out, bounds, design, _reproduction_settings(args),
+                                      executor_from_args(args))
     if args.json:
         print_json(args, summary)
         return EXIT_OK
