@@ -4,7 +4,8 @@
 processes load it.  This runs, in two fresh processes that share one empty cache directory
 (``NUMBA_CACHE_DIR``), the first calls that ``rss6 reproduce`` makes, stage by stage in the order it meets them
 (the joint references and Jacobians, the exact inverse dynamics of the feasibility check, one plant step, one
-SMC period, the compiled closed loop), then the other compiled calls of the exact and the decoupled models; the
+SMC period, the compiled closed loops of the LQR and of the SMC, the certificate's batch of exact-model states),
+then the other compiled calls of the exact and the decoupled models; the
 first process compiles, the second loads.  A kernel that an earlier
 stage called is compiled with that stage, so each figure is what its stage adds.  The figures of the stages
 marked in :data:`REPRODUCE` add up to the cold compile of everything the reproduction needs.  Each stage is timed
@@ -19,8 +20,9 @@ import os
 import subprocess
 import sys
 
-#: The stages ``rss6 reproduce`` runs (the import and the first five stages of the probe).
-REPRODUCE = ("import", "joint references", "inverse dynamics", "plant step", "SMC period", "closed loop (LQR)")
+#: The stages ``rss6 reproduce`` runs (the import and the first seven stages of the probe).
+REPRODUCE = ("import", "joint references", "inverse dynamics", "plant step", "SMC period", "closed loop (LQR)",
+             "closed loop (SMC)", "certificate states")
 
 _PROBE = r"""
 import json, time
@@ -36,7 +38,7 @@ from rss6_pin.dynamics.motor import Drive
 from rss6_pin.sim.control import JointReference, Measurement
 from rss6_pin.sim.simulation import Plant, SimulationSettings, simulate
 from rss6_pin.controllers.lqr import LQR
-from rss6_pin.controllers.smc import SMC
+from rss6_pin.controllers.smc import SMC, SMCGains
 design = Design.paper()
 p, r = home_pose(design)
 settings = SimulationSettings()
@@ -80,6 +82,10 @@ calls = {
     "plant step": plant_step,
     "SMC period": smc_period,
     "closed loop (LQR)": lambda: simulate(design, LQR.paper(design), joint_reference(design, poses), settings),
+    "closed loop (SMC)": lambda: simulate(design, SMC(design, SMCGains.paper(), record=True),
+                                          joint_reference(design, poses), settings),
+    "certificate states": lambda: ExactModel(design).motor_dynamics_along(
+        np.zeros((2, 6)), np.zeros((2, 6)), np.stack([p, p]), np.stack([r, r])),
     "exact model (its other calls)": exact_model,
     "decoupled model (batch and one state)": decoupled,
 }
