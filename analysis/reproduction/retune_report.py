@@ -8,6 +8,10 @@ report's section; :func:`retune_figure` draws F against chatter against tracking
 
 from __future__ import annotations
 
+import math
+
+from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
+
 from rss6_pin.analysis.figures import new_figure, png_bytes
 from rss6_pin.analysis.report import Report
 
@@ -64,13 +68,22 @@ def retune_figure(rows: list[dict]) -> bytes:
     for ax, (case, kind) in zip(axes.ravel(), [(c, k) for c in CASES for k in TRAJECTORIES], strict=True):
         chosen = [r for r in rows if r["case"] == case and r["trajectory"] == kind and r["unknown_payload_kg"]
                   <= 0.2 + 1e-12]
+        labels: dict[tuple[float, float], list[str]] = {}  # SMCs within 6 % of each other share one label
         for r in chosen:
             marker = "o" if r["within_guarantee"] else "x"
-            ax.scatter(r["chatter_rms_nm"], r["peak_error"], s=30 + 60 * r["F_max_nm"], marker=marker)
-            ax.annotate(f"{r['tuning']} (F {r['F_max_nm']:.2f})", (r["chatter_rms_nm"], r["peak_error"]),
-                        fontsize=7, xytext=(4, 2), textcoords="offset points")
+            point = (r["chatter_rms_nm"], r["peak_error"])
+            ax.scatter(*point, s=30 + 60 * r["F_max_nm"], marker=marker)
+            same = next((p for p in labels if math.isclose(p[0], point[0], rel_tol=0.06)
+                         and math.isclose(p[1], point[1], rel_tol=0.06)), point)
+            labels.setdefault(same, []).append(f"{r['tuning']} (F {r['F_max_nm']:.2f})")
+        for point, names in labels.items():
+            ax.annotate(" ≈ ".join(names), point, fontsize=7, xytext=(4, 2), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):  # plain numbers at 1, 2, 5 × 10^k: these ranges span about a decade
+            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FormatStrFormatter("%g"))
+            axis.set_minor_formatter(NullFormatter())
         ax.set_title(f"case {case}, {kind}", fontsize=9)
         ax.set_xlabel("chatter: rms of the per-sample Δτ [N·m]")
         ax.set_ylabel(f"peak error (Eq. 40) [{'mm' if kind == 'translation' else 'deg'}]")
