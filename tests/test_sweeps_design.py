@@ -100,8 +100,14 @@ def test_latin_hypercube_is_seeded_and_spans_the_ranges(tmp_path) -> None:
     ("[base]\nl9 = 1.0\n[fields.l2]\nrange = [0.2, 0.3]\n", "base.l9"),
     ("method = 'lhs'\nsamples = 0\n[fields.l2]\nrange = [0.2, 0.3]\n", "samples = 0"),
     ("", "the config must vary at least one field"),
+    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "max"\n', "two or more"),
+    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "max"\nspeed = "max"\n', "objectives.speed"),
+    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "most"\ngci = "max"\n', "objectives.volume_m3"),
+    ('constraints = ["gci > 0.2"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "constraints"),
+    ('constraints = ["speed >= 1"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "unknown metric"),
 ])
 def test_bad_configs_name_the_field_and_value(tmp_path, text, match) -> None:
+    """Fields, ranges, method, keys, objectives and constraints: each refusal names the field and the value."""
     with pytest.raises(InvalidInputError, match=match):
         ds.load_config(_config(tmp_path, text))
 
@@ -191,18 +197,6 @@ def test_the_documented_config_runs(tmp_path) -> None:
         table = ds.run_design_sweep(tmp_path / f"doc{k}", None, short, SERIAL).table
         assert np.all(table["status"] == "ok")
         assert np.isfinite(table["worst_condition"][-1])  # the task box is reachable for the paper's design
-
-
-@pytest.mark.parametrize(("text", "match"), [
-    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "max"\n', "two or more"),
-    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "max"\nspeed = "max"\n', "objectives.speed"),
-    ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "most"\ngci = "max"\n', "objectives.volume_m3"),
-    ('constraints = ["gci > 0.2"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "constraints"),
-    ('constraints = ["speed >= 1"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "unknown metric"),
-])
-def test_bad_objectives_and_constraints_are_refused(tmp_path, text, match) -> None:
-    with pytest.raises(InvalidInputError, match=match):
-        ds.load_config(_config(tmp_path, text))
 
 
 def test_cli_design_sweep_and_a_clear_error(tmp_path, capsys) -> None:
