@@ -275,6 +275,10 @@ def smc_torque(
     return torque, s
 
 
+#: The shape of one row of each :class:`SMCHistory` field.
+HISTORY_SHAPES = ((6,), (6,), (6,), (6,), (3,), (3, 3))
+
+
 class SMCHistory(NamedTuple):
     """What a recording :class:`SMC` estimated at each call (:meth:`SMC.history`), one row per call."""
 
@@ -368,8 +372,7 @@ class SMC:
         self.fallback_count = 0
         self.last_sliding_variable: np.ndarray | None = None
         self._history: list[tuple[np.ndarray, ...]] = []
-        self._compiled_history: tuple[np.ndarray, ...] = tuple(np.empty((0, *shape)) for shape in (
-            (6,), (6,), (6,), (6,), (3,), (3, 3)))
+        self._compiled_history: tuple[np.ndarray, ...] = tuple(np.empty((0, *shape)) for shape in HISTORY_SHAPES)
 
     def __call__(self, measurement: Measurement, reference: JointReference) -> np.ndarray:
         """τ = M̂ q̈_r + N̂ − A s − F sat(s/Φ) at the measured state [N·m], shape (6,)."""
@@ -397,9 +400,8 @@ class SMC:
     def history(self) -> SMCHistory:
         """What each call since :meth:`reset` estimated (``record=True``; empty arrays otherwise): the samples of
         the compiled loop first, then those of Python calls."""
-        shapes = ((6,), (6,), (6,), (6,), (3,), (3, 3))
-        columns = zip(*self._history, strict=True) if self._history else ([] for _ in shapes)
-        called = [np.array(c).reshape(-1, *shape) for c, shape in zip(columns, shapes, strict=True)]
+        columns = zip(*self._history, strict=True) if self._history else ([] for _ in HISTORY_SHAPES)
+        called = [np.array(c).reshape(-1, *shape) for c, shape in zip(columns, HISTORY_SHAPES, strict=True)]
         return SMCHistory(*(np.concatenate([early, late]) for early, late in
                             zip(self._compiled_history, called, strict=True)))
 
