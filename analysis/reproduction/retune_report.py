@@ -118,7 +118,11 @@ def _ratio(rows: list[dict], tuning: str, key: str) -> list[float]:
 
 
 def _span(values: list[float]) -> str:
-    return "—" if not values else f"{min(values):.2g}-{max(values):.2g}×"
+    """The range of ratios, "0.54-0.6×", or one figure where both ends print alike ("1×")."""
+    if not values:
+        return "—"
+    low, high = f"{min(values):.2g}", f"{max(values):.2g}"
+    return f"{low}×" if low == high else f"{low}-{high}×"
 
 
 def summary_sentences(rows: list[dict]) -> str:
