@@ -22,7 +22,7 @@ import sys
 
 #: The stages ``rss6 reproduce`` runs (the import and the first seven stages of the probe).
 REPRODUCE = ("import", "joint references", "inverse dynamics", "plant step", "SMC period", "closed loop (LQR)",
-             "closed loop (SMC)", "certificate states")
+             "closed loop (SMC)", "closed loop (exact-estimate SMC)", "certificate states")
 
 _PROBE = r"""
 import json, time
@@ -84,6 +84,8 @@ calls = {
     "closed loop (LQR)": lambda: simulate(design, LQR.paper(design), joint_reference(design, poses), settings),
     "closed loop (SMC)": lambda: simulate(design, SMC(design, SMCGains.paper(), record=True),
                                           joint_reference(design, poses), settings),
+    "closed loop (exact-estimate SMC)": lambda: simulate(
+        design, SMC(design, SMCGains.paper(), estimate="exact", record=True), joint_reference(design, poses), settings),
     "certificate states": lambda: ExactModel(design).motor_dynamics_along(
         np.zeros((2, 6)), np.zeros((2, 6)), np.stack([p, p]), np.stack([r, r])),
     "exact model (its other calls)": exact_model,

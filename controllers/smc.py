@@ -23,14 +23,15 @@ Estimate
 M̂ and N̂ are evaluated at the MEASURED state (θ, θ̇) by the model named by ``estimate``:
 :class:`rss6_pin.dynamics.decoupled.DecoupledModel` (``"paper"`` by default, as the paper used; or
 ``"consistent"``), or the exact model itself (``"exact"``, with no payload:
-:meth:`rss6_pin.dynamics.exact.ExactModel.motor_dynamics_from`, about 60 µs a period), so that the one class covers
+:meth:`rss6_pin.dynamics.exact.ExactModel.motor_dynamics_from`, about 25 µs a period), so that the one class covers
 every estimate and F is the bound of its own error.  The platform pose it needs comes from forward kinematics of
 the measured θ, warm-started from the pose of the previous sample (the reference pose after a
 :meth:`SMC.reset`), so that Newton takes one or two steps and stays on the
 assembly mode being tracked.  In ``simulate`` the whole loop runs compiled with this law (:meth:`SMC.compiled_law`,
 :func:`rss6_pin.controllers.smc_kernels.smc_samples_kernel`: no Python between two samples); called from Python,
 every period is two compiled calls: FK with the decoupled model at its pose
-(:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`), then the law
+(:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`; for the exact estimate FK, then
+:func:`rss6_pin.dynamics.plant_kernels.motor_terms_kernel`), then the law
 (:func:`rss6_pin.controllers.smc_kernels.smc_torque_kernel`); about one
 ``constraintDynamics`` in all, against about a millisecond through the checked NumPy path they are tested against
 to rounding.
@@ -69,6 +70,7 @@ With ``record=True`` the controller keeps, per call, the estimate τ̂ = M̂ q̈
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -78,7 +80,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rss6_pin.design import Design
-from rss6_pin.dynamics.decoupled import DecoupledModel
+from rss6_pin.dynamics.decoupled import MEASURED_FK_BRANCH, MEASURED_FK_MAX_ITERATIONS, DecoupledModel
 from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.engines import kernels
 from rss6_pin.errors import ConvergenceError, InvalidInputError, SingularPoseError
@@ -410,16 +412,22 @@ class SMC:
         """What ``simulate`` needs to run the whole loop compiled with this law
         (:func:`~rss6_pin.controllers.smc_kernels.smc_samples_kernel`): the kernel, its law and its references, from
         the run's reference arrays (keyed as :class:`~rss6_pin.sim.control.JointReference`'s fields) and the
-        encoders' offset; None for the exact estimate, whose Pinocchio calls stay in Python."""
-        if self.estimate == "exact":
-            return None
+        encoders' offset."""
         size = len(samples["theta_rad"]) if self.record else 0
         self._keep = self._law.LawState(np.empty((1, 3)), np.empty((1, 3, 3)), np.zeros(1, np.int64),
                                         np.empty((size, 6)), np.empty((size, 6)), np.empty((size, 12)),
                                         np.empty((size, 12)), self.record, FK_TOLERANCE_M)
         references = (samples["theta_rad"], samples["theta_dot"], samples["theta_ddot"], phase_rad,
                       samples["position"], samples["rotation"])
-        return self._law.smc_samples_kernel, (self.model.kernel_fields, self._gains, tuple(self._keep)), references
+        return self._law.smc_samples_kernel, (self._estimate_fields, self._gains, tuple(self._keep)), references
+
+    @functools.cached_property
+    def _estimate_fields(self) -> tuple:
+        """The estimate as the compiled loop reads it (:func:`~rss6_pin.controllers.smc_kernels.measured_estimate`)."""
+        if self.estimate != "exact":
+            return self.model.kernel_fields
+        return tuple(self._law.ExactEstimate(*self.model.motor_terms_fields, float(self.design.viscous_friction),
+                                             MEASURED_FK_MAX_ITERATIONS, MEASURED_FK_BRANCH))
 
     def compiled_handover(self, sample: int) -> None:
         """The compiled loop stopped before ``sample``: take over its warm-start pose and its records."""
@@ -445,7 +453,7 @@ class SMC:
         """(M̂, N̂, pose) at (θ, θ̇): FK warm-started from ``guess``, then the estimate, in one compiled call for the
         decoupled model (:func:`rss6_pin.dynamics.decoupled_kernels.measured_model`)."""
         if self.estimate == "exact":
-            return self.model.motor_dynamics_from(theta, theta_dot, guess)
+            return self.model.motor_dynamics_from(theta, theta_dot, guess, FK_TOLERANCE_M)
         mass, bias, position, rotation = kernels("rss6_pin.dynamics.decoupled_kernels").measured_model(
             self.model, theta, theta_dot, *guess, FK_TOLERANCE_M)
         return mass, bias, (position, rotation)

@@ -12,9 +12,10 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
-from rss6_pin.dynamics.decoupled_kernels import measured_model_kernel
-from rss6_pin.dynamics.plant_kernels import PlantLayout
+from rss6_pin.dynamics.decoupled_kernels import measured_model_kernel, measured_pose_kernel
+from rss6_pin.dynamics.plant_kernels import PlantLayout, motor_terms_kernel
 from rss6_pin.sim.loop_kernels import (
     RAN,
     LoopBuffers,
@@ -67,6 +68,50 @@ def smc_torque_kernel(mass, bias, theta, theta_ref, theta_dot, theta_dot_ref, th
         out[0, i] = torque - damping[i] * out[1, i] - switching[i] * ratio
 
 
+class ExactEstimate(NamedTuple):
+    """The exact model as the compiled SMC loop reads it (``estimate="exact"``: :meth:`SMC.compiled_law`).
+
+    The loop takes its fields as a plain tuple; :func:`measured_estimate` tells it from a
+    :class:`~rss6_pin.dynamics.decoupled_kernels.DecoupledInputs`' by their number, when the loop is compiled."""
+
+    tree: tuple  #: :class:`~rss6_pin.dynamics.exact_kernels.TreeLayout` fields (the first: the kinematics record)
+    plant: tuple  #: :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` fields, without stabilisation
+    buffers: tuple  #: :class:`~rss6_pin.dynamics.plant_kernels.MotorBuffers` fields
+    viscous_friction: float  #: K_v [N·m·s/rad]
+    fk_max_iterations: int  #: forward kinematics of the measured θ: Newton steps at most ...
+    fk_branch: float  #: ... and its branch
+
+
+def measured_estimate(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
+    """M̂ (6, 6) into ``outs[1][0, 4]`` and N̂ (6,) into ``outs[0][0, 2]`` (the slots of
+    :func:`~rss6_pin.dynamics.decoupled_kernels.measured_model_kernel`) at ONE measured state, for the estimate
+    whose fields ``model`` are: a :class:`~rss6_pin.dynamics.decoupled_kernels.DecoupledInputs`'
+    (``measured_model_kernel``) or an :class:`ExactEstimate`'s (:func:`measured_pose_kernel`, then
+    :func:`~rss6_pin.dynamics.plant_kernels.motor_terms_kernel`).  Returns −1 where the estimate is set, else
+    FK's outcome (>= 0) or −2 (a test undecided: the caller decides).  Compiled code only: Numba picks the form
+    from the type of ``model`` as it compiles the caller."""
+    raise NotImplementedError("measured_estimate runs in compiled code only")
+
+
+@overload(measured_estimate)
+def _measured_estimate(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
+    def decoupled(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
+        return measured_model_kernel(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs)
+
+    def exact(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
+        fields = ExactEstimate(*model)
+        bad = measured_pose_kernel(fields.tree[0], fields.fk_max_iterations, fields.fk_branch, theta, start, tol,
+                                   position, rotation, fk_out, elbow)
+        if bad >= 0:
+            return bad
+        if not motor_terms_kernel(fields.tree, fields.plant, theta, position[0], rotation[0], theta_dot,
+                                  fields.viscous_friction, fields.buffers, outs[1][0, 4], outs[0][0, 2]):
+            return -2
+        return -1
+
+    return exact if len(model) == len(ExactEstimate._fields) else decoupled
+
+
 class LawState(NamedTuple):
     """What the compiled SMC loop (:func:`smc_samples_kernel`) keeps between samples and records per sample."""
 
@@ -85,14 +130,14 @@ class LawState(NamedTuple):
 def smc_samples_kernel(begin, end, law, references, settings, plant, step, state, logs, buffers):
     """Samples begin..end−1 of the closed loop with the SMC's law compiled: the loop of
     :func:`rss6_pin.sim.loop_kernels.samples_kernel` with, in place of its linear law, what :class:`SMC` does each
-    period (FK of θ_m warm-started from the last pose, the decoupled model there,
-    :func:`~rss6_pin.dynamics.decoupled_kernels.measured_model_kernel`, then :func:`smc_torque_kernel`).
+    period (FK of θ_m warm-started from the last pose, the estimate there, :func:`measured_estimate`, then
+    :func:`smc_torque_kernel`).
 
-    ``law`` = (the model's :class:`~rss6_pin.dynamics.decoupled_kernels.DecoupledInputs` fields, the
-    :class:`LawGains` fields, the :class:`LawState` fields); ``references`` = (θ_d, θ̇_d, θ̈_d (K, 6), the
-    encoders' offset (6,), the reference poses (K, 3) and (K, 3, 3)).  Returns (the sample reached, a status of
-    the loop kernels, or :data:`LAW` where the measured state has no compiled model, FK failing or a quick test
-    undecided: the caller runs that sample in Python, where :class:`SMC` decides).
+    ``law`` = (the estimate's fields: a :class:`~rss6_pin.dynamics.decoupled_kernels.DecoupledInputs`' or an
+    :class:`ExactEstimate`'s, the :class:`LawGains` fields, the :class:`LawState` fields); ``references`` = (θ_d,
+    θ̇_d, θ̈_d (K, 6), the encoders' offset (6,), the reference poses (K, 3) and (K, 3, 3)).  Returns (the sample
+    reached, a status of the loop kernels, or :data:`LAW` where the measured state has no compiled model, FK
+    failing or a quick test undecided: the caller runs that sample in Python, where :class:`SMC` decides).
     """
     model_fields, gains_fields, law_fields = law
     theta_ref, theta_dot_ref, theta_ddot_ref, phase, ref_position, ref_rotation = references
@@ -111,8 +156,8 @@ def smc_samples_kernel(begin, end, law, references, settings, plant, step, state
                 keep.position[0, i] = ref_position[k, i]
                 for j in range(3):
                     keep.rotation[0, i, j] = ref_rotation[k, i, j]
-        if measured_model_kernel(model_fields, measured[k], rate[k], (keep.position[0], keep.rotation[0]),
-                                 keep.tolerance_m, p, r, fk_out, elbow, (out6, out66, out1)) != -1:
+        if measured_estimate(model_fields, measured[k], rate[k], (keep.position[0], keep.rotation[0]),
+                             keep.tolerance_m, p, r, fk_out, elbow, (out6, out66, out1)) != -1:
             return k, LAW
         mass, bias = out66[0, 4], out6[0, 2]
         smc_torque_kernel(mass, bias, measured[k], theta_ref[k], rate[k], theta_dot_ref[k], theta_ddot_ref[k],

@@ -368,7 +368,7 @@ def test_the_compiled_law_is_smc_torque(boundary_layer: float) -> None:
         np.testing.assert_allclose(out[1], s, rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize("estimate", ["paper", "consistent"])
+@pytest.mark.parametrize("estimate", ["paper", "consistent", "exact"])
 def test_the_compiled_smc_loop_is_the_python_loop_to_rounding(estimate) -> None:
     """simulate with the SMC's compiled law (smc_samples_kernel) and with its Python call each period: the same
     angles, commands and records, case II translation (a payload the model does not know) over 0.4 s."""

@@ -92,6 +92,9 @@ VARIANTS: tuple[str, ...] = ("paper", "consistent")
 
 #: A pose passed with ``pose=`` must close every leg, ||B_i − A_i| − l2| ≤ this [m].
 POSE_TOLERANCE_M = 1e-6
+#: Forward kinematics of a measured θ (an SMC period, warm-started from the last pose): Newton steps at most, and
+#: the branch (−1: the elbow of the home pose).
+MEASURED_FK_MAX_ITERATIONS, MEASURED_FK_BRANCH = 30, -1.0
 
 
 class DecoupledTerms(NamedTuple):
@@ -176,7 +179,8 @@ class DecoupledModel:
             float(self.joint_inertia_kg_m2), float(self.link_gravity_nm), float(design.link_damping),
             float(design.viscous_friction), float(design.gravity_mps2), self.variant != "paper",
             float(design.l1 * design.l2 / TYPE_ONE_LIMIT), 1.0 / TYPE_ONE_LIMIT, SINGULAR_CONDITION / 6,
-            float(MAX_COORDINATE_M), float(ORTHONORMAL_TOL), float(POSE_TOLERANCE_M), 30, -1.0)
+            float(MAX_COORDINATE_M), float(ORTHONORMAL_TOL), float(POSE_TOLERANCE_M), MEASURED_FK_MAX_ITERATIONS,
+            MEASURED_FK_BRANCH)
 
     @functools.cached_property
     def kernel_fields(self) -> tuple:

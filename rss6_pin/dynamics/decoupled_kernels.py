@@ -144,38 +144,44 @@ def decoupled_kernel(fields, theta, theta_dot, position, rotation, out6, out66, 
 
 
 @njit(cache=True, error_model="numpy")
+def measured_pose_kernel(design, max_iterations, branch, theta, start, tol, position, rotation, fk_out, elbow):
+    """The platform pose of ONE measured θ (6,): :func:`~rss6_pin.kinematics.kernels.fk_kernel` of the kinematics
+    record ``design`` from the ``start`` pose ((3,), (3, 3)) to ``tol`` [m], at most ``max_iterations`` Newton
+    steps on ``branch``, into ``position`` (1, 3) and ``rotation`` (1, 3, 3).  fk_out (1, 3) receives status,
+    iterations and residual.  Returns fk_kernel's outcome: negative where FK converged."""
+    for i in range(3):
+        position[0, i] = start[0][i]
+        for j in range(3):
+            rotation[0, i, j] = start[1][i, j]
+    status, iterations, residual = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty(1)
+    bad = fk_kernel(design, theta.reshape(1, 6), position, rotation, tol, max_iterations, branch, status,
+                    iterations, residual, elbow)
+    fk_out[0, 0], fk_out[0, 1], fk_out[0, 2] = status[0], iterations[0], residual[0]
+    return bad
+
+
+@njit(cache=True, error_model="numpy")
 def measured_model_kernel(fields, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
-    """ONE state θ, θ̇ (6,) of a :class:`DecoupledInputs`' ``fields``: :func:`fk_kernel` from the ``start`` pose
-    ((3,), (3, 3)) to ``tol`` [m] into ``position`` (1, 3) and ``rotation`` (1, 3, 3), then
-    :func:`decoupled_kernel` there into ``outs`` (its out6, out66, out1: an SMC period).  fk_out (1, 3) receives
-    status, iterations and residual.
+    """ONE state θ, θ̇ (6,) of a :class:`DecoupledInputs`' ``fields``: :func:`measured_pose_kernel` from the
+    ``start`` pose to ``tol`` [m] into ``position`` (1, 3) and ``rotation`` (1, 3, 3), then
+    :func:`decoupled_kernel` there into ``outs`` (its out6, out66, out1: an SMC period).
 
     Returns 0 if FK failed (the decoupled terms are not set); else −1 if the pose passes the quick tests of
     :func:`_check_decoupled` (min |J_q,ii| > ``min_abs_jq_m2``, bound of κ(J) <= ``max_condition``), −2 if not
     (the caller decides exactly)."""
     model = DecoupledInputs(*fields)
-    design = model.design
     out6, out66, out1 = outs
-    max_iterations, branch = model.fk_max_iterations, model.fk_branch
-    for i in range(3):
-        position[0, i] = start[0][i]
-        for j in range(3):
-            rotation[0, i, j] = start[1][i, j]
-    angles, rates = theta.reshape(1, 6), theta_dot.reshape(1, 6)
-    status, iterations, residual = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty(1)
-    bad = fk_kernel(design, angles, position, rotation, tol, max_iterations, branch, status, iterations, residual,
-                    elbow)
-    fk_out[0, 0], fk_out[0, 1], fk_out[0, 2] = status[0], iterations[0], residual[0]
+    bad = measured_pose_kernel(model.design, model.fk_max_iterations, model.fk_branch, theta, start, tol, position,
+                               rotation, fk_out, elbow)
     if bad >= 0:
         return bad
-    decoupled_kernel(fields, angles, rates, position, rotation, out6, out66, out1)
+    decoupled_kernel(fields, theta.reshape(1, 6), theta_dot.reshape(1, 6), position, rotation, out6, out66, out1)
     for j in range(6):
         if not abs(out6[0, 3, j]) > model.min_abs_jq_m2:  # NaN fails
             return -2
     if not out1[0, 1] <= model.max_condition:
         return -2
     return -1
-
 
 
 def decoupled_terms(model, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,

@@ -179,6 +179,25 @@ class ExactModel:
         """:attr:`tree_layout` as a plain tuple, as the kernels take it."""
         return tuple(self.tree_layout)
 
+    @property
+    def motor_terms_fields(self) -> tuple[tuple, tuple, tuple]:
+        """(the :attr:`tree_layout`, the closures and the work arrays) as
+        :func:`rss6_pin.dynamics.plant_kernels.motor_terms_kernel` takes them: :meth:`motor_dynamics_from` for a
+        compiled caller (the SMC's loop with the exact estimate)."""
+        return self._tree_fields, self._motor_fields, self._motor_buffers
+
+    @functools.cached_property
+    def _motor_fields(self) -> tuple:
+        """The tree and its closures as the compiled motor-space terms read them
+        (:func:`rss6_pin.dynamics.plant_kernels.motor_terms_kernel`: a
+        :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` without stabilisation), as a plain tuple."""
+        return tuple(_plant().layout(self.chain, self.chain.constraints))
+
+    @functools.cached_property
+    def _motor_buffers(self) -> tuple:
+        """The work arrays of the compiled motor-space terms (one model per thread, as its ``pinocchio.Data``)."""
+        return tuple(_plant().motor_buffers(self.model.nq, self.model.nv))
+
     # ------------------------------------------------------------------ assembly
     def assemble(self, position: ArrayLike, rotation: ArrayLike, twist: ArrayLike | None = None,
                  engine: Engine = "numba") -> State:
@@ -384,10 +403,12 @@ class ExactModel:
         return mass, _finite("motor_dynamics bias h", bias)
 
     def motor_dynamics_from(
-        self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray] | None = None
+        self, theta: np.ndarray, theta_dot: np.ndarray, guess: tuple[np.ndarray, np.ndarray] | None = None,
+        tol_m: float = 1e-12,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """(M, h) of :meth:`motor_dynamics` and the platform pose, with forward kinematics warm-started from the pose
-        ``guess`` (home if None): one Newton step near the last pose, then the compiled assembly and projection.
+        ``guess`` (home if None) to ``tol_m`` [m]: one Newton step near the last pose, then the compiled assembly
+        and solve (:func:`rss6_pin.dynamics.plant_kernels.motor_terms_kernel`).
 
         It is the per-period call of an SMC whose estimate is this model
         (:class:`rss6_pin.controllers.smc.SMC` with ``estimate="exact"``), so θ (6,) and θ̇ (6,) are taken as
@@ -402,37 +423,31 @@ class ExactModel:
         theta, theta_dot = plain(theta), plain(theta_dot)
         if guess is not None:
             guess = (plain(guess[0]), plain(guess[1]))
-        pose = forward_kinematics_fast(self.design, theta, guess)  # one compiled call, or None: the checked one
-        p, r = pose if pose is not None else forward_kinematics(self.design, theta, guess=guess)  # names why
-        tree = self._compiled_motor_state(theta, p, r, theta_dot) if self._compiled("numba") else None
-        if tree is None:  # the reference decides
+        pose = forward_kinematics_fast(self.design, theta, guess, tol_m)  # one compiled call, or None: ...
+        if pose is None:  # ... the checked one, which names why
+            pose = forward_kinematics(self.design, theta, guess=guess, tol_m=tol_m)
+        p, r = pose
+        mass, bias = np.empty((6, 6)), np.empty(6)
+        if not (self._compiled("numba") and _plant().motor_terms_kernel(
+                self._tree_fields, self._motor_fields, theta, p, r, theta_dot, self.design.viscous_friction,
+                self._motor_buffers, mass, bias)):  # the reference decides
             mass, bias = self._motor_dynamics_reference(self.assemble_motors(theta, theta_dot, (p, r), "numpy"))
-        else:
-            mass, bias = np.empty((6, 6)), np.empty(6)
-            self._projected_solve(tree[0], np.eye(6), tree[1], tree[2], np.empty(0), mass, bias)
         return mass, bias, (p, r)
 
     def motor_dynamics_along(self, theta: np.ndarray, theta_dot: np.ndarray, position: np.ndarray,
                              rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M, h) of :meth:`motor_dynamics` at K states (θ, θ̇) (K, 6) whose platform poses (K, 3), (K, 3, 3) are
-        known (a run's record): the compiled assembly and projection per state, with no forward kinematics, where
-        the compiled path decides (:meth:`motor_dynamics_from` from the given pose elsewhere)."""
-        compiled, count, plain = _exact(), len(theta), _kinematics().plain
-        nq, nv = self.model.nq, self.model.nv
+        known (a run's record): the compiled assembly and solve per state, in one call, with no forward kinematics,
+        where the compiled path decides (:meth:`motor_dynamics_from` from the given pose elsewhere)."""
+        count, plain = len(theta), _kinematics().plain
         theta, theta_dot, position, rotation = (plain(a) for a in (theta, theta_dot, position, rotation))
-        mass, bias = np.empty((count, 6, 6)), np.empty((count, 6))
-        q, v, tangent, drift = np.empty((count, nq)), np.zeros((count, nv)), np.empty((count, nv, 6)), np.empty(
-            (count, nv))
-        status = np.empty(count, dtype=np.int64)
-        compiled.tree_states_kernel(self._tree_fields, theta, position, rotation, theta_dot, q, v, tangent, drift,
-                                    status)
-        model, data, no_torque, rates_dot = self.model, self.data, np.empty(0), np.empty(6)
-        eye, viscous = np.eye(6), self.design.viscous_friction
-        for k in range(count):
-            if status[k] != compiled.ASSEMBLED or not compiled.projected_terms_kernel(
-                    tangent[k], pin.crba(model, data, q[k]), pin.rnea(model, data, q[k], v[k], drift[k]), eye,
-                    viscous, theta_dot[k], no_torque, mass[k], bias[k], rates_dot):
-                mass[k], bias[k], _ = self.motor_dynamics_from(theta[k], theta_dot[k], (position[k], rotation[k]))
+        mass, bias, assembled = np.empty((count, 6, 6)), np.empty((count, 6)), np.zeros(count, dtype=np.int64)
+        if self._compiled("numba"):
+            _plant().motor_terms_along_kernel(self._tree_fields, self._motor_fields, theta, position, rotation,
+                                              theta_dot, self.design.viscous_friction, self._motor_buffers, mass,
+                                              bias, assembled)
+        for k in np.flatnonzero(assembled == 0):
+            mass[k], bias[k], _ = self.motor_dynamics_from(theta[k], theta_dot[k], (position[k], rotation[k]))
         return mass, bias
 
     def _motor_dynamics_reference(self, state: State) -> tuple[np.ndarray, np.ndarray]:
@@ -747,6 +762,11 @@ class StepSolver:
 def _exact() -> ModuleType:
     """:mod:`rss6_pin.dynamics.exact_kernels`, loaded on first use."""
     return kernels("rss6_pin.dynamics.exact_kernels")
+
+
+def _plant() -> ModuleType:
+    """:mod:`rss6_pin.dynamics.plant_kernels`, loaded on first use."""
+    return kernels("rss6_pin.dynamics.plant_kernels")
 
 
 def _kinematics() -> ModuleType:

@@ -29,6 +29,11 @@ so they are written here in the world frame.
 
   the same a as the KKT solve.  The T_k and the inverse of that 6 × 6 matrix are kept for the accelerations that
   motor torques add (:func:`response_kernel`).
+- **The motors' view.**  :func:`motor_terms_kernel` assembles the tree on the closures for (θ, pose, θ̇)
+  (:func:`rss6_pin.dynamics.exact_kernels.tree_state_kernel`), solves at τ = 0 with the six unit motor torques as
+  responses, and reads M(θ) and h(θ, θ̇) of τ = M θ̈ + h off them
+  (:func:`~rss6_pin.dynamics.exact_kernels.motor_space_kernel`): the exact model as an SMC's estimate and a
+  certificate's reference see it, with no Pinocchio call.
 - **The step.**  :func:`integrate_kernel` is ``pinocchio.integrate`` on this tree (the free flyer's exp6), for
   the compiled closed loop of :mod:`rss6_pin.sim.loop_kernels`.
 
@@ -49,7 +54,7 @@ from numba import njit
 from rss6_pin._jit import cross, invert
 from rss6_pin.errors import InvalidInputError
 
-from .exact_kernels import MOTOR_V, leg_indices, quaternion_kernel
+from .exact_kernels import ASSEMBLED, MOTOR_V, leg_indices, motor_space_kernel, quaternion_kernel, tree_state_kernel
 
 #: Rows of a leg's entry in :attr:`PlantLayout.legs`: each joint's placement in its parent (rotation rows, then
 #: translation: 4 rows) for the motor, the first and the second joint at A_i (rows 0-11); the coupler end in the
@@ -492,6 +497,55 @@ def solve_kernel(fields, q, v, tau, torques, acceleration, responses, work):
         if not np.isfinite(acceleration[i]):
             return -1.0
     return residual
+
+
+class MotorBuffers(NamedTuple):
+    """The work arrays of :func:`motor_terms_kernel` (:func:`motor_buffers`), made once per caller."""
+
+    q: np.ndarray  #: (nq,) the assembled tree
+    v: np.ndarray  #: (nv,)
+    tangent: np.ndarray  #: (nv, 6) S at the motor rates
+    drift: np.ndarray  #: (nv,) a₀
+    no_torque: np.ndarray  #: (nv,) zeros: the solve at τ = 0
+    unit_torques: np.ndarray  #: (6, 6) the identity: the six unit motor torques
+    acceleration: np.ndarray  #: (nv,) the tree acceleration at τ = 0
+    responses: np.ndarray  #: (nv, 6) the accelerations each unit motor torque adds
+    work: np.ndarray  #: :func:`work_buffer`
+
+
+def motor_buffers(nq: int, nv: int) -> MotorBuffers:
+    """Fresh :class:`MotorBuffers` for a tree of nq coordinates and nv rates."""
+    return MotorBuffers(np.empty(nq), np.zeros(nv), np.empty((nv, 6)), np.empty(nv), np.zeros(nv), np.eye(6),
+                        np.empty(nv), np.empty((nv, 6)), work_buffer())
+
+
+@njit(cache=True, error_model="numpy")
+def motor_terms_kernel(tree, fields, theta, position, rotation, theta_dot, viscous, buffers, mass, bias):
+    """M (6, 6) and h (6,) of τ = M θ̈ + h at one state (θ, θ̇ (6,), its pose (3,), (3, 3)) in place (module
+    docstring): ``tree`` a :class:`~rss6_pin.dynamics.exact_kernels.TreeLayout`'s fields, ``fields`` a
+    :class:`PlantLayout`'s without stabilisation, ``viscous`` K_v [N·m·s/rad], ``buffers`` a
+    :class:`MotorBuffers`' fields.  Returns False where the assembly is doubtful, a leg or the reduced mass
+    matrix singular or M⁻¹ not invertible: the caller decides with Pinocchio."""
+    work = MotorBuffers(*buffers)
+    status = tree_state_kernel(tree, theta, position, rotation, theta_dot, True,
+                               (work.q, work.v, work.tangent, work.drift))[0]
+    if status != ASSEMBLED:
+        return False
+    if solve_kernel(fields, work.q, work.v, work.no_torque, work.unit_torques, work.acceleration, work.responses,
+                    work.work) < 0:
+        return False
+    motor_v = PlantLayout(*fields).indices[:6, MOTOR_V].copy()
+    return motor_space_kernel(work.responses, motor_v, work.acceleration, motor_v, viscous, theta_dot, mass, bias)
+
+
+@njit(cache=True, error_model="numpy")
+def motor_terms_along_kernel(tree, fields, theta, position, rotation, theta_dot, viscous, buffers, mass, bias,
+                             assembled):
+    """:func:`motor_terms_kernel` at K states (K, 6), poses (K, 3), (K, 3, 3) into mass (K, 6, 6), bias (K, 6)
+    and ``assembled`` (K,) (1 where the kernel decided, 0 where the caller must)."""
+    for k in range(theta.shape[0]):
+        assembled[k] = motor_terms_kernel(tree, fields, theta[k], position[k], rotation[k], theta_dot[k], viscous,
+                                          buffers, mass[k], bias[k])
 
 
 @njit(cache=True, error_model="numpy")
