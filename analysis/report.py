@@ -13,10 +13,17 @@ links to every file.
 
 from __future__ import annotations
 
+import dataclasses
 import html
+import math
+import platform
 import re
+import shlex
+import sys
 from dataclasses import dataclass, field
 
+from rss6_pin.design import Design
+from rss6_pin.files import VERSION
 from rss6_pin.tables import markdown_table
 
 #: A table cell that is one number (optionally signed, decimal or scientific), and nothing else.
@@ -64,6 +71,117 @@ def denoise(rows: list[list[str]]) -> list[list[str]]:
     return out
 
 
+#: Each Design field as a designer reads it: (what it is, unit, factor from SI).
+DESIGN_UNITS: dict[str, tuple[str, str, float]] = {
+    "l1": ("input link length l1", "mm", 1e3),
+    "l2": ("coupler length l2", "mm", 1e3),
+    "r_b": ("base radius r_b (motor points O_i)", "mm", 1e3),
+    "r_p": ("platform radius r_p (points B_i)", "mm", 1e3),
+    "lambda_b": ("offset angles λ_b,i of the O_i", "deg", math.degrees(1.0)),
+    "lambda_p": ("offset angles λ_p,i of the B_i", "deg", math.degrees(1.0)),
+    "m_l1": ("input link mass", "kg", 1.0),
+    "m_l2": ("coupler mass", "kg", 1.0),
+    "m_p": ("platform mass", "kg", 1.0),
+    "input_link_radius": ("input link radius (solid cylinder)", "mm", 1e3),
+    "coupler_radius": ("coupler radius (solid cylinder)", "mm", 1e3),
+    "platform_thickness": ("platform thickness (solid disc)", "mm", 1e3),
+    "rotor_inertia": ("rotor inertia J_m", "g·cm²", 1e7),
+    "viscous_friction": ("motor viscous friction K_v", "N·m·s/rad", 1.0),
+    "link_damping": ("link damping c_d", "N·m·s/rad", 1.0),
+    "phase_resistance": ("phase resistance R", "Ω", 1.0),
+    "phase_inductance": ("phase inductance L", "mH", 1e3),
+    "torque_constant": ("torque constant K_m", "N·m/A", 1.0),
+    "rotor_teeth": ("rotor teeth N", "", 1.0),
+    "payload_mass": ("payload mass (point mass)", "kg", 1.0),
+    "payload_offset": ("payload offset (platform frame)", "mm", 1e3),
+    "gravity_mps2": ("gravity", "m/s²", 1.0),
+}
+
+
+def designer_value(name: str, value: object) -> str:
+    """A Design field's value in designer units (:data:`DESIGN_UNITS`), four significant digits per number."""
+    factor = DESIGN_UNITS.get(name, ("", "", 1.0))[2]
+    values = value if isinstance(value, tuple) else (value,)
+    return ", ".join(f"{float(v) * factor:.4g}" for v in values)
+
+
+def design_rows(design: Design) -> list[list[str]]:
+    """One row per Design field: what it is, its value in designer units, the unit (SI in the JSON files)."""
+    return [[DESIGN_UNITS[f.name][0], designer_value(f.name, getattr(design, f.name)), DESIGN_UNITS[f.name][1]]
+            for f in dataclasses.fields(design)]
+
+
+#: A record key's SI suffix, the unit a designer reads and the factor to it (longest suffixes first).
+SI_SUFFIXES: tuple[tuple[str, str, float], ...] = (
+    ("_rad3", "deg³", math.degrees(1.0) ** 3), ("_rad_s", "deg/s", math.degrees(1.0)), ("_m3", "L", 1e3),
+    ("_m2", "mm²", 1e6), ("_nm", "N·m", 1.0), ("_rad", "deg", math.degrees(1.0)), ("_kg", "kg", 1.0),
+    ("_hz", "Hz", 1.0), ("_n", "N", 1.0), ("_s", "s", 1.0), ("_m", "mm", 1e3),
+)
+
+
+def _designer(value: object, factor: float) -> str:
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int) and factor == 1.0:
+        return str(value)
+    if isinstance(value, int | float):
+        return f"{value * factor:.4g}"
+    if isinstance(value, list | tuple):
+        inner = [_designer(v, factor) for v in value]
+        return ", ".join(f"[{v}]" if isinstance(item, list | tuple) else v for v, item in zip(inner, value,
+                                                                                              strict=True))
+    return str(value)
+
+
+def _si_unit(key: str) -> tuple[str, str, float] | None:
+    """(the key without its SI suffix, the designer's unit, the factor) of :data:`SI_SUFFIXES`, or None."""
+    for suffix, unit, factor in SI_SUFFIXES:
+        if key.endswith(suffix):
+            return key.removesuffix(suffix), unit, factor
+    return None
+
+
+def si_rows(record: dict, omit: tuple[str, ...] = (), prefix: str = "",
+            inherited: tuple[str, float] = ("", 1.0)) -> list[list[str]]:
+    """A JSON record's entries as [what, value, unit] rows in designer units: the SI suffix of each key
+    (:data:`SI_SUFFIXES`: ``_m`` → mm, ``_rad`` → degrees, ``_m3`` → litres ...) names the unit and is dropped
+    from the label; a nested record's rows are prefixed with its key and take its unit where theirs have none;
+    four significant digits; the keys ``omit`` are left out at every level."""
+    rows = []
+    for key, value in record.items():
+        if key in omit:
+            continue
+        found = _si_unit(key)
+        label, unit, factor = found if found is not None else (key, *inherited)
+        if isinstance(value, dict):
+            rows += si_rows(value, omit, f"{prefix}{label.replace('_', ' ')} / ", (unit, factor))
+        else:
+            rows.append([prefix + label.replace("_", " "), _designer(value, factor), unit])
+    return rows
+
+
+def column_format(values: list[float], digits: int = 4) -> list[str]:
+    """A column's numbers with one format: as many decimals as give its largest magnitude ``digits`` significant
+    digits (none for whole numbers); NaN as "–"."""
+    finite = [abs(v) for v in values if math.isfinite(v)]
+    largest = max(finite, default=0.0)
+    decimals = 0 if largest == 0 or all(float(v).is_integer() for v in finite) else max(
+        0, digits - 1 - math.floor(math.log10(largest)))
+    return [f"{v:.{decimals}f}" if math.isfinite(v) else "–" for v in values]
+
+
+def run_rows() -> list[list[str]]:
+    """The command line of this process and the versions that produced a report."""
+    import numpy
+    import pinocchio
+
+    argv = ["rss6", *sys.argv[1:]] if sys.argv and sys.argv[0].endswith("rss6") else ["python", *sys.argv]
+    return [["command line", shlex.join(argv)], ["rss6_pin", VERSION], ["Pinocchio", pinocchio.__version__],
+            ["NumPy", numpy.__version__], ["Python", platform.python_version()]]
+
+
 def _anchor(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-") or "section"
 
@@ -90,6 +208,15 @@ class Report:
     def scene(self, filename: str, caption: str) -> None:
         """Embed a standalone scene page of the set (``filename``, e.g. written by ``rss6_pin.viz.viewer``)."""
         self.blocks.append(("scene", (filename, caption)))
+
+    def inputs(self, design: Design, settings: dict, design_caption: str = "The design") -> None:
+        """The closing section of every job's report: the design, the job's settings (a JSON record, in designer
+        units: :func:`si_rows`) and the run (command line, versions)."""
+        self.heading("Inputs")
+        self.table(["design parameter", "value", "unit"], design_rows(design), f"{design_caption} (SI in the JSON)")
+        if settings:
+            self.table(["setting", "value", "unit"], si_rows(settings), "The settings (SI in the JSON)")
+        self.table(["run", ""], run_rows(), "The run")
 
     def markdown(self) -> str:
         out = [f"# {self.title}", ""]
@@ -164,6 +291,8 @@ class Report:
         nav = f"<nav><h2>Contents</h2><ul>{toc}</ul><p>Files: {links}</p></nav>" if toc else f"<p>Files: {links}</p>"
         return self._page(self.title, [f"<h1>{esc(self.title)}</h1>", nav, *self._body()])
 
-    def files(self, stem: str = "report") -> dict[str, str]:
-        """``stem.md``, ``stem.html`` and ``index.html`` (name → text), for :func:`rss6_pin.files.write_file_set`."""
-        return {f"{stem}.md": self.markdown(), f"{stem}.html": self.html(), "index.html": self.index_html(stem)}
+    def files(self, stem: str = "report", other_files: tuple[str, ...] = ()) -> dict[str, str]:
+        """``stem.md``, ``stem.html`` and ``index.html`` linking ``other_files`` (name → text), for
+        :func:`rss6_pin.files.write_file_set`."""
+        return {f"{stem}.md": self.markdown(), f"{stem}.html": self.html(),
+                "index.html": self.index_html(stem, other_files)}

@@ -134,29 +134,48 @@ def test_live_page_answers_its_sliders_in_a_browser():
 _MEASURE = ("<script>document.body.dataset.overflow = document.documentElement.scrollWidth > window.innerWidth;"
             "document.body.dataset.cellHeights = Array.from(document.querySelectorAll('td'))"
             ".map((td) => td.getBoundingClientRect().height).join(',');"
-            "document.body.dataset.headline = document.querySelector('h2').getBoundingClientRect().top;</script>")
+            "document.body.dataset.firstSection = document.querySelector('h2[id]').getBoundingClientRect().top;"
+            "</script>")
+
+
+#: Every job that writes a report folder, and its quick command line (output folder appended).
+JOB_COMMANDS = {
+    "reproduce": ["reproduce", "--quick", "--workers", "1"],
+    "model-error": ["model-error", "--quick", "--workers", "1"],
+    "loads": ["loads", "--quick"],
+    "workspace": ["workspace", "--quick", "--workers", "1"],
+    "singularity": ["singularity", "--quick", "--workers", "1"],
+    "design-sweep": ["design-sweep", "--quick", "--workers", "1", "--config", "{config}"],
+}
 
 
 @pytest.fixture(scope="module")
-def model_error_page(tmp_path_factory):
-    """The report.html of a quick rss6 model-error run."""
-    from rss6_pin.analysis.executor import SERIAL
-    from rss6_pin.analysis.model_error.job import QUICK, run_model_error
-
-    out = tmp_path_factory.mktemp("model-error")
-    run_model_error(out, None, QUICK, SERIAL)
-    return out / "report.html"
+def job_pages(tmp_path_factory):
+    """The index.html of a quick run of every job."""
+    folder = tmp_path_factory.mktemp("jobs")
+    config = folder / "sweep.toml"
+    config.write_text('method = "lhs"\nsamples = 3\nseed = 0\n[fields.r_p]\nrange = [0.13, 0.16]\n')
+    pages = {}
+    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+        for job, command in JOB_COMMANDS.items():
+            out = folder / job
+            assert main([*(a.format(config=config) for a in command), "--out", str(out)]) == 0, job
+            pages[job] = out / "index.html"
+    return pages
 
 
 @pytest.mark.parametrize("width_px", [760, 1280])
-def test_the_model_error_report_fits_the_window_and_opens_on_its_verdict(model_error_page, width_px):
-    """At 760 and 1280 px: no horizontal overflow outside the tables' scroll boxes, every cell one line high, and
-    the verdict's heading in the first screen."""
-    page = model_error_page.parent / f"measured-{width_px}.html"
-    page.write_text(model_error_page.read_text().replace("</body>", _MEASURE + "</body>"))
+@pytest.mark.parametrize("job", sorted(JOB_COMMANDS))
+def test_every_jobs_page_fits_the_window_and_opens_on_its_results(job_pages, job, width_px):
+    """Each job's index.html at 760 and 1280 px: no horizontal overflow outside the tables' scroll boxes, every
+    table cell one line high (no number broken across lines), the first section of results in the first screen,
+    and no console error."""
+    index = job_pages[job]
+    page = index.parent / f"measured-{width_px}.html"
+    page.write_text(index.read_text().replace("</body>", _MEASURE + "</body>"))
     result = dom(page, window_px=(width_px, 900), virtual_time_ms=500)
     assert 'data-overflow="false"' in result.html
     heights = [float(h) for h in result.html.split('data-cell-heights="')[1].split('"')[0].split(",")]
     assert max(heights) < 1.5 * min(heights)
-    assert float(result.html.split('data-headline="')[1].split('"')[0]) < 900
+    assert float(result.html.split('data-first-section="')[1].split('"')[0]) < 900
     assert result.errors == ()

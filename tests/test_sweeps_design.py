@@ -140,6 +140,13 @@ model_error_f_max_nm = "min"
     costs = np.column_stack([-table["volume_m3"], -table["gci"], table["model_error_f_max_nm"]])[feasible]
     np.testing.assert_array_equal(table["pareto"][feasible], _brute_force_front(costs))
     assert not np.any(table["pareto"] & ~feasible)
+    # the report's table of designs: one row per design, the volume in litres, the Pareto set marked
+    section = (tmp_path / "out" / "report.md").read_text().split("## The designs")[1].split("## Inputs")[0]
+    rows = [line.split(" | ") for line in section.splitlines() if line.startswith("| ")][1:]  # past the header
+    assert len(rows) == len(table["design"])
+    volumes = [float(row[3]) for row in rows]
+    np.testing.assert_allclose(volumes, table["volume_m3"] * 1e3, rtol=0, atol=5e-4 * max(volumes))
+    assert [row[-2] == "yes" for row in rows] == list(table["pareto"])
 
 
 def test_a_constraint_no_design_meets_names_the_closest_design(tmp_path, capsys) -> None:

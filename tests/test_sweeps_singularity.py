@@ -93,3 +93,6 @@ def test_run_singularity_writes_the_summary_and_maps(tmp_path) -> None:
     assert ball["limited_by"] == "type I" and ball["radius_m"] == ball["type_i_distance_m"]
     for name in summary["figures"]:
         assert (tmp_path / name).stat().st_size > 10_000
+    report = (tmp_path / "report.md").read_text()  # the headline first, in mm and degrees
+    headline = report.split("## What was found")[1].split("##")[0]
+    assert f"{nearest['distance_m'] * 1e3:.3g} mm" in headline and f"{ball['radius_m'] * 1e3:.3g} mm" in headline

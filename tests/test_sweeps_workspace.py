@@ -164,8 +164,11 @@ def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
     assert loads["motor_torque_nm"] == pytest.approx(position["peak_holding_torque_nm"], rel=1e-12)
     assert loads["platform_force_n"] > 0 and loads["bearing_force_n"] > loads["platform_force_n"]
     index = (tmp_path / "index.html").read_text()  # a page gathering the numbers, the slices and the scene
-    assert "volume_m3" in index and 'src="scene.html"' in index
+    litres = f"{position['usable_volume_m3'] * 1e3:.3g} L"  # the headline, in a designer's units
+    assert litres in index and 'src="scene.html"' in index and 'href="points.parquet"' in index
     assert all(f'src="{name}"' in index for name in on_disk["figures"])
+    assert index.index('id="what-was-found"') < index.index("<img") < index.index('id="inputs"')
+    assert (tmp_path / "report.md").read_text().count(litres) == 1
     table = pq.read_table(tmp_path / "points.parquet").to_pandas()
     assert list(table.columns)[:9] == ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable",
                                        "min_gamma_m2", "condition"]

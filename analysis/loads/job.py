@@ -264,7 +264,7 @@ def run_loads(out: str | os.PathLike, design: Design | None = None, settings: Lo
     figures = {f"loads_{r.name}.png": history_figure(r) for r in results}
     figures["loads_peaks.png"] = peaks_figure(summary)
     files = {"histories.parquet": _parquet(results), "peaks.json": to_json(summary) + "\n", **figures,
-             **_report(summary, results).files()}
+             **_report(summary, results, base, settings).files(other_files=("peaks.json", "histories.parquet"))}
     write_file_set(folder, files, JOB)
     experiments = summary["experiments"]
     return LoadsSummary(
@@ -370,16 +370,37 @@ def peaks_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
-def _report(summary: dict, results: list[ExperimentResult]) -> Report:
+def loads_headline(summary: dict) -> str:
+    """What the job found, in a sentence or two (N, N·m)."""
+    experiments, worst = summary["experiments"], summary["static_worst"]["II"]["peaks"]
+
+    def largest(name: str) -> tuple[float, str]:
+        value, where = max((max(e["peaks"][name]), f"case {e['case']} {e['trajectory']}") for e in experiments)
+        return value, where
+
+    (torque, at), (force, force_at) = largest("motor_torque_nm"), largest("bearing_force_n")
+    moment, compression = largest("bearing_moment_nm")[0], largest("coupler_compression_n")[0]
+    return (f"Along the paper's four experiments the motors deliver at most {torque:.3g} N·m ({at}); the motor "
+            f"bearings carry at most {force:.3g} N ({force_at}) and {moment:.3g} N·m, the couplers at most "
+            f"{compression:.3g} N of compression. At rest anywhere in the experiments' pose box (case II, its "
+            f"payload) the motors need at most {max(worst['motor_torque_nm']):.3g} N·m and the bearings carry "
+            f"{max(worst['bearing_force_n']):.3g} N.")
+
+
+def _report(summary: dict, results: list[ExperimentResult], design: Design, settings: LoadsSettings) -> Report:
     report = Report("Joint loads of the paper's experiments")
+    report.heading("What was found")
+    report.paragraph(loads_headline(summary))
+    header, rows = peaks_rows(summary)
+    report.table(header, rows, "Largest peak over the six joints")
+    report.figure("loads_peaks.png", "Peak joint loads per leg, per experiment and static worst case")
+    report.heading("What the loads are")
     report.paragraph(
         "Loads that realise each reference platform motion exactly (feed-forward torques of the exact inverse "
         "dynamics, no controller), from the closure forces of the constrained dynamics and Newton-Euler of each "
-        "coupler and input link (rss6_pin.dynamics.loads). World frame, SI. Bearing moments are about the motor point "
-        "O_i "
-        "with the axial component (the motor's) removed. Static loads: at rest under gravity and the payload.")
-    header, rows = peaks_rows(summary)
-    report.table(header, rows, "Largest peak over the six joints")
+        "coupler and input link (rss6_pin.dynamics.loads). World frame; SI in peaks.json and histories.parquet. "
+        "Bearing moments are about the motor point O_i with the axial component (the motor's) removed. Static "
+        "loads: at rest under gravity and the payload.")
     names = list(summary["experiments"][0]["motion_part"])
     report.table(
         ["load", *(f"{e['case']} {e['trajectory']}" for e in summary["experiments"])],
@@ -396,6 +417,5 @@ def _report(summary: dict, results: list[ExperimentResult]) -> Report:
                 for n in PEAK_QUANTITIES]
         report.table(["quantity", *(f"leg {i}" for i in range(1, 7))], rows, "Peak per joint")
         report.figure(f"loads_{result.name}.png", f"Joint loads, case {result.case} {result.kind}")
-    report.heading("Peaks")
-    report.figure("loads_peaks.png", "Peak joint loads per leg, per experiment and static worst case")
+    report.inputs(design, dataclasses.asdict(settings), "The design (each case's payload replaces its payload)")
     return report

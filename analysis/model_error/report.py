@@ -294,6 +294,7 @@ def render_report(report: ModelErrorReport) -> tuple[Report, dict[str, bytes]]:
     page.scene("scene.html", "The machine at home (a meshcat scene: drag to turn, scroll to zoom)")
     _region_section(page, report)
     _run_section(page, report)
+    page.inputs(report.design, {})
     return page, figures
 
 

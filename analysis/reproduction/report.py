@@ -35,7 +35,7 @@ from .experiments import (
     peak_error,
     replica_plant,
 )
-from .retune_report import retune_figure, retune_rows, retune_section
+from .retune_report import retune_figure, retune_rows, retune_section, summary_sentences
 from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
 from .signature import paper_signature
 
@@ -126,6 +126,27 @@ def run_figure(lqr_npz: bytes, smc_npz: bytes, case: str, kind: str, plant: str)
     fig.suptitle(f"Case {case}, {kind}, {plant} assumptions")
     fig.legend(lines, [f"joint {i}" for i in range(1, len(lines) + 1)], loc="lower center", ncol=len(lines))
     return png_bytes(fig)
+
+
+def _headline(rank: list[dict], fit: dict, retune: dict, residual_m: float | None, smoke: bool) -> Report:
+    """The report's first section: what the reproduction found, in a few sentences from its numbers."""
+    lead = Report("")
+    lead.heading("What was found" + (" (--quick: a smoke run, not the reproduction)" if smoke else ""))
+    below = {plant: [r["smc_below_lqr"] for r in rank if r["plant"] == plant] for plant in ("declared", "fitted")}
+    text = (f"The SMC's peak error is below the LQR's in {sum(v is True for v in below['declared'])} of "
+            f"{len(below['declared'])} experiments under the declared assumptions (the paper: in all four)")
+    if below["fitted"] and fit.get("latency_s") is not None:
+        reached = "reached within 10 %" if fit["target_reached"] else "not reached"
+        text += (f", and in {sum(v is True for v in below['fitted'])} of {len(below['fitted'])} under the loop "
+                 f"latency fitted to one published figure ({fit['latency_s'] * 1e3:.3g} ms, that figure {reached})")
+    text += "."
+    if residual_m is not None:
+        text += f" The loop closures held to {residual_m * 1e6:.2g} µm on every finished run."
+    lead.paragraph(text)
+    declared = retune.get("rows", {}).get("declared")
+    if declared:
+        lead.paragraph("The SMC retuned from the computed bound, declared plant: " + summary_sentences(declared))
+    return lead
 
 
 def _assumptions_section(report: Report, assumptions: Assumptions) -> None:
@@ -343,7 +364,6 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         f"rates. 'declared': the assumptions below; 'fitted': the same with the fitted latency. Each table run covers "
         f"{settings.duration_fraction:g} of a period"
         + (" (--quick: a smoke run, not the reproduction)." if settings.smoke else "."))
-    report.scene("scene.html", "The simulated machine at home (a meshcat scene: drag to turn, scroll to zoom)")
     _assumptions_section(report, settings.assumptions)
     rank = ranking(runs["table"], "declared") + ranking(runs["table"], "fitted")
     _ranking_section(report, rank)
@@ -362,7 +382,11 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     viscous = _viscous_section(report, runs)
     retune = _retune_outputs(report, runs, context.get("retune_bounds", {}), figures)
     _friction_and_speed(report, context["frequencies"], settings.assumptions)
+    report.scene("scene.html", "The simulated machine at home (a meshcat scene: drag to turn, scroll to zoom)")
+    report.inputs(design, {k: v for k, v in dataclasses.asdict(settings).items() if k != "assumptions"},
+                  "The design the controllers know (each case's payload on top)")
     finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
+    report.blocks[0:0] = _headline(rank, fit, retune, max(finished) if finished else None, settings.smoke).blocks
     tables = {
         "assumptions": settings.assumptions.to_dict(),
         "assumption_reasons": {name: reason for name, _, reason, _ in settings.assumptions.rows()},
@@ -379,7 +403,8 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "closure_residual_max_m": max(finished) if finished else None,
     }
     files = {"tables.json": to_json(tables) + "\n", **figures, **series,
-             **report.files(), "scene.html": scene_html(design, design_label="the reproduction's design")}
+             **report.files(other_files=("tables.json",)),
+             "scene.html": scene_html(design, design_label="the reproduction's design")}
     write_file_set(out, files, context["job"])
     return tables, tuple(files)
 
@@ -398,7 +423,7 @@ def write_retune_outputs(out: Path, runs: dict[str, list[RunResult]], series: di
     tables = {"assumptions": settings.assumptions.to_dict(), "quick": settings.smoke,
               "duration_fraction": settings.duration_fraction, "design": dataclasses.asdict(design),
               "retune": retune}
-    files = {"tables.json": to_json(tables) + "\n", **figures, **series, **report.files()}
+    files = {"tables.json": to_json(tables) + "\n", **figures, **series, **report.files(other_files=("tables.json",))}
     write_file_set(out, files, context["job"])
     return tables, tuple(files)
 

@@ -92,17 +92,24 @@ def retune_figure(rows: list[dict]) -> bytes:
 
 
 def _row_cells(r: dict) -> list[str]:
-    return [f"case {r['case']} {r['trajectory']}", r["tuning"], r["estimate"], r["bound_region"],
-            f"{r['F_max_nm']:.3f}", f"{min(r['boundary_layer_rad_s']):.3g}", f"{r['peak_error']:.3g}",
-            f"{r['mse']:.3g}", f"{r['torque_rms_nm']:.3f}", f"{r['peak_torque_nm']:.3f}",
+    return [f"case {r['case']}", r["tuning"], r["estimate"], r["bound_region"],
+            f"{r['F_max_nm']:.3f}", f"{min(r['boundary_layer_rad_s']):.2f}", f"{r['peak_error']:.4f}",
+            f"{r['mse']:.3e}", f"{r['torque_rms_nm']:.3f}", f"{r['peak_torque_nm']:.3f}",
             f"{100 * r['time_at_limit_share']:.1f}", f"{r['chatter_rms_nm']:.4f}",
             f"{100 * r['chatter_share_above_50hz']:.1f}", f"{r['certificate_ratio_max']:.3f}",
             "yes" if r["within_guarantee"] else "**no**"]
 
 
-HEADER = ["experiment", "SMC", "estimate", "bound over", "max F [N·m]", "Φ [rad/s]", "peak error [mm | deg]",
-          "MSE [mm² | deg·rad]", "τ rms [N·m]", "τ peak [N·m]", "at limit [%]", "chatter Δτ rms [N·m]",
-          "power > 50 Hz [%]", "max |Δf|/(F−η)", "within guarantee"]
+#: The columns of the retune tables, one per trajectory kind so that every column holds one unit.
+UNITS = {"translation": ("mm", "mm²"), "orientation": ("deg", "deg·rad")}
+
+
+def header(kind: str) -> list[str]:
+    """The columns of a table of ``kind`` runs (peak error and MSE in that kind's units)."""
+    peak, mse = UNITS[kind]
+    return ["experiment", "SMC", "estimate", "bound over", "max F [N·m]", "Φ [rad/s]", f"peak error [{peak}]",
+            f"MSE [{mse}]", "τ rms [N·m]", "τ peak [N·m]", "at limit [%]", "chatter Δτ rms [N·m]",
+            "power > 50 Hz [%]", "max |Δf|/(F−η)", "within guarantee"]
 
 
 def _ratio(rows: list[dict], tuning: str, key: str) -> list[float]:
@@ -166,7 +173,11 @@ def retune_section(report: Report, rows_by_plant: dict[str, list[dict]], figure:
         if not rows:
             continue
         report.paragraph(f"Plant '{plant}': {summary_sentences(rows)}")
-        report.table(HEADER, [_row_cells(r) for r in rows], f"The SMCs side by side, plant '{plant}'")
+        for kind in TRAJECTORIES:
+            chosen = [r for r in rows if r["trajectory"] == kind]
+            if chosen:
+                report.table(header(kind), [_row_cells(r) for r in chosen],
+                             f"The SMCs side by side, plant '{plant}', {kind}")
     if figure is not None:
         report.figure(figure, "F against chatter against tracking (declared plant): a cross is a run outside its "
                       "guarantee; the marker grows with max F_i")

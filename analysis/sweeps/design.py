@@ -430,10 +430,12 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
                      executor: Executor | None = None) -> DesignSweepSummary:
     """Evaluate every design of ``settings`` and the base design (``design`` with the config's ``[base]``).
 
-    Writes DIR/designs.parquet, DIR/pareto.png, DIR/summary.json and DIR/index.html; ``executor`` runs the
+    Writes DIR/designs.parquet, DIR/pareto.png, DIR/summary.json and the report (report.md, report.html,
+    index.html with the table of designs: :mod:`.pages`); ``executor`` runs the
     designs (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
     """
-    from .outputs import write_design_outputs, write_index  # lazy: pyarrow, matplotlib
+    from .outputs import write_design_outputs  # lazy: pyarrow, matplotlib
+    from .pages import design_sweep_report, write_report
 
     if settings is None:
         raise InvalidInputError("settings", None, "a design sweep needs its config: load_config(path)")
@@ -465,8 +467,8 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
         "closest_design": None if candidates.size else closest_design(table, settings.constraints),
         "computed_chunks": run.computed, "reused_chunks": run.reused}
     write_json_atomic(out / "summary.json", summary)
-    write_index(out, "Design sweep", {"sweep": summary}, ["pareto.png"], base)
-    files = ("designs.parquet", "pareto.png", "summary.json", "index.html", "scene.html")
+    pages = write_report(out, design_sweep_report(summary, table, base), base, ("designs.parquet", "summary.json"))
+    files = ("designs.parquet", "pareto.png", "summary.json", *pages)
     record_output_set(out, JOB, (*files, "chunks"))
     pareto = tuple(int(k) for k in table["design"][table["pareto"]])
     return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, run.computed, run.reused, table)

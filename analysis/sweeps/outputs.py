@@ -23,10 +23,9 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from rss6_pin.analysis.figures import DPI, png_bytes
-from rss6_pin.analysis.report import Report
 from rss6_pin.design import Design
 from rss6_pin.errors import OutputError
-from rss6_pin.files import write_bytes_atomic, write_text_atomic
+from rss6_pin.files import write_bytes_atomic
 from rss6_pin.kinematics.position import home_pose
 
 from .grid import Grid
@@ -288,30 +287,3 @@ def write_design_outputs(out: Path, table: dict[str, np.ndarray], fields: Sequen
                  + (f"; {failed} could not be built or assembled" if failed else ""), fontsize=9)
     ax.legend(loc="best", fontsize=8)
     return [parquet, write_bytes_atomic(out / "pareto.png", png_bytes(fig))]
-
-
-def write_index(out: Path, title: str, summary: dict, figures: list[str], design: Design) -> None:
-    """DIR/index.html (the summary's numbers as a table, every figure, an embedded scene) and DIR/scene.html."""
-    from rss6_pin.viz.viewer import scene_html  # lazy: meshcat's page assets
-
-    page = Report(title)
-    rows = [[f"{section} / {key}", _cell(value)] for section, entries in summary.items() if isinstance(entries, dict)
-            for key, value in entries.items() if isinstance(value, int | float | str | list) and _short(value)]
-    page.table(["quantity (SI units: m, rad, m³)", "value"], rows, "From summary.json")
-    for name in figures:
-        page.figure(name, name.removesuffix(".png").replace("_", " "))
-    page.scene("scene.html", "The design at home (a meshcat scene: drag to turn, scroll to zoom)")
-    write_text_atomic(out / "scene.html", scene_html(design, design_label="the swept design"))
-    write_text_atomic(out / "index.html", page.index_html("summary", other_files=("summary.json",), with_html=False))
-
-
-def _short(value: object) -> bool:
-    return not isinstance(value, list) or (len(value) <= 6 and all(not isinstance(v, list | dict) for v in value))
-
-
-def _cell(value: object) -> str:
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    if isinstance(value, list):
-        return ", ".join(_cell(v) for v in value)
-    return str(value)

@@ -336,11 +336,13 @@ class SingularitySummary:
 
 def run_singularity(out: str | os.PathLike, design: Design | None = None, settings: SingularitySettings = FULL,
                     executor: Executor | None = None) -> SingularitySummary:
-    """Maps, the nearest type II singularity and the singularity-free ball; writes DIR/summary.json, PNGs, index.html.
+    """Maps, the nearest type II singularity and the singularity-free ball; writes DIR/summary.json, PNGs and the
+    report (report.md, report.html, index.html: :mod:`.pages`).
 
     ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
     """
-    from .outputs import write_index, write_singularity_figures  # lazy: matplotlib
+    from .outputs import write_singularity_figures  # lazy: matplotlib
+    from .pages import singularity_report, write_report
 
     design = design or Design.paper()
     out = claim_output_folder(out, JOB)
@@ -369,9 +371,9 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
     summary["figures"] = [p.name for p in write_singularity_figures(out, design, maps, nearest)]
     summary["runtime_s"] = time.perf_counter() - started
     write_json_atomic(out / "summary.json", summary)
-    write_index(out, "Singularities of the 6-RSS design", summary, summary["figures"], design)
+    pages = write_report(out, singularity_report(summary, design), design, ("summary.json",))
     ball = summary["singularity_free_ball"]
-    files = ("summary.json", *summary["figures"], "index.html", "scene.html")
+    files = ("summary.json", *summary["figures"], *pages)
     record_output_set(out, JOB, (*files, "chunks"))
     return SingularitySummary(
         out, files, settings.starts,

@@ -744,12 +744,13 @@ def workspace(design: Design | None = None, settings: WorkspaceSettings = FULL, 
 def run_workspace(out: str | os.PathLike, design: Design | None = None, settings: WorkspaceSettings = FULL,
                   executor: Executor | None = None) -> WorkspaceSummary:
     """Sweep the three workspaces (:func:`workspace`) and write DIR/summary.json, DIR/points.parquet, the
-    boundary mesh, the PNG slices and DIR/index.html.
+    boundary mesh, the PNG slices and the report (report.md, report.html, index.html: :mod:`.pages`).
 
     ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`); DIR/chunks keeps them
     until the run finishes (``settings.keep_chunks`` keeps them after).
     """
-    from .outputs import write_index, write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
+    from .outputs import write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
+    from .pages import workspace_report, write_report
 
     design = design or Design.paper()
     out = claim_output_folder(out, JOB)
@@ -764,10 +765,11 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
                "settings": {k: v for k, v in dataclasses.asdict(settings).items()},
                "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
     write_json_atomic(out / "summary.json", summary)
-    write_index(out, "Workspace of the 6-RSS design", summary, summary["figures"], design)
+    data = ("summary.json", "points.parquet", *MESH_FILES)
+    pages = write_report(out, workspace_report(summary, design), design, data)
     if not settings.keep_chunks:
         shutil.rmtree(out / "chunks", ignore_errors=True)
-    files = ("summary.json", "points.parquet", *MESH_FILES, *summary["figures"], "index.html", "scene.html")
+    files = (*data, *summary["figures"], *pages)
     record_output_set(out, JOB, (*files, "chunks"))
     return WorkspaceSummary(
         out, files,
