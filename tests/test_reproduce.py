@@ -332,3 +332,16 @@ def test_a_reproduction_whose_every_run_stops_writes_its_record_and_fails(tmp_pa
     tables = json.loads((tmp_path / "tables.json").read_text(), parse_constant=lambda c: pytest.fail(c))
     declared = [r for r in tables["runs"] if r["plant"] == "declared"]
     assert len(declared) == 8 and all(r["estimated"] is None and r["diverged_message"] for r in declared)
+
+
+def test_the_ranking_shows_translations_in_mm_and_orientations_in_degrees():
+    """The ranking's cells (report and console) read the paper's Table II in a designer's units: case I
+    translation's largest |max| or |min| of the SMC is y's min, −0.0018 m = 1.8 mm; orientation's is θ's max,
+    0.2939°, printed as is."""
+    from rss6_pin.analysis.reproduction.experiments import paper_peak_error
+    from rss6_pin.analysis.reproduction.report import ranking_cells
+
+    for kind, expected in (("translation", "1.8000"), ("orientation", "0.2939")):
+        row = {"trajectory": kind, "paper_smc_peak": paper_peak_error("I", kind, "SMC"), "paper_lqr_peak": None,
+               "smc_peak": None, "lqr_peak": None}
+        assert ranking_cells(row) == [expected, "—", "—", "—"]

@@ -320,6 +320,10 @@ def find_run(runs: list[RunResult], case: str, kind: str, controller: str, plant
                  == (case, kind, controller, plant) and r.finished), None)
 
 
+#: The peak error (Eq. 40) of each trajectory kind in a designer's unit: (unit, factor from the tables' m or deg).
+PEAK_ERROR_UNITS = {"translation": ("mm", 1e3), "orientation": ("deg", 1.0)}
+
+
 def peak_error(run: RunResult, which: str = "estimated") -> float:
     """The largest |max| or |min| of the run's two error components (the paper's "peak error")."""
     names = METRICS[run.trajectory][:4]

@@ -28,6 +28,7 @@ from .experiments import (
     CASES,
     METRICS,
     PAPER_KEY,
+    PEAK_ERROR_UNITS,
     TRAJECTORIES,
     RunResult,
     find_run,
@@ -44,6 +45,14 @@ TABLE_NAME = {"I": "Table II", "II": "Table III"}
 
 def _fmt(value: float | None) -> str:
     return "—" if value is None else f"{value:.4g}"
+
+
+def ranking_cells(row: dict) -> list[str]:
+    """A ranking row's four peak errors (the paper's SMC and LQR, the run's) in its trajectory's designer unit
+    (:data:`~.experiments.PEAK_ERROR_UNITS`), four decimals."""
+    factor = PEAK_ERROR_UNITS[row["trajectory"]][1]
+    return ["—" if row[key] is None else f"{row[key] * factor:.4f}"
+            for key in ("paper_smc_peak", "paper_lqr_peak", "smc_peak", "lqr_peak")]
 
 
 def ranking(runs: list[RunResult], plant: str) -> list[dict]:
@@ -165,12 +174,10 @@ def _ranking_section(report: Report, rows: list[dict]) -> None:
         "What the verdicts rest on: the 'declared' rows on the declared latency, boundary layer Φ and damping A "
         "and on the absence of friction (the sensitivity below shows how far each moves the ratio); the 'fitted' "
         "rows on the fitted latency being the only unmodelled effect.")
-    table = [[f"{r['case']} {r['trajectory']}", r["plant"], _fmt(r["paper_smc_peak"]), _fmt(r["paper_lqr_peak"]),
-              _fmt(r["smc_peak"]), _fmt(r["lqr_peak"]),
-              {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in rows]
-    report.table(["experiment", "plant", "paper SMC", "paper LQR", "SMC", "LQR", "SMC below LQR"], table,
-                 "Peak |max| or |min| of the two error components (m or deg), Eq. 40; the paper: SMC below LQR in all "
-                 "four")
+    table = [[f"{r['case']} {r['trajectory']}", r["plant"], PEAK_ERROR_UNITS[r["trajectory"]][0],
+              *ranking_cells(r), {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in rows]
+    report.table(["experiment", "plant", "unit", "paper SMC", "paper LQR", "SMC", "LQR", "SMC below LQR"], table,
+                 "Peak |max| or |min| of the two error components, Eq. 40; the paper: SMC below LQR in all four")
 
 
 def _sensitivity_section(report: Report, rows: list[dict], figures: dict[str, bytes]) -> None:

@@ -15,7 +15,7 @@ from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 from rss6_pin.analysis.figures import new_figure, png_bytes
 from rss6_pin.analysis.report import Report
 
-from .experiments import CASES, METRICS, TRAJECTORIES, RunResult, peak_error
+from .experiments import CASES, METRICS, PEAK_ERROR_UNITS, TRAJECTORIES, RunResult, peak_error
 from .retune import BREAK_PAYLOAD_KG
 
 #: The tunings in the order the tables show them.
@@ -27,9 +27,8 @@ def _tracking(run: RunResult) -> tuple[float, float]:
     translation, degrees and deg·rad for an orientation."""
     names = METRICS[run.trajectory]
     mse = max(run.metric(names[4]), run.metric(names[5]))
-    if run.trajectory == "translation":
-        return peak_error(run) * 1e3, mse * 1e6
-    return peak_error(run), mse
+    factor = PEAK_ERROR_UNITS[run.trajectory][1]
+    return peak_error(run) * factor, mse * factor ** 2
 
 
 def retune_rows(runs: list[RunResult], plant: str) -> list[dict]:
@@ -49,7 +48,7 @@ def retune_rows(runs: list[RunResult], plant: str) -> list[dict]:
                     "switching_gain_nm": smc["switching_gain_nm"], "F_max_nm": max(smc["switching_gain_nm"]),
                     "boundary_layer_rad_s": smc["boundary_layer_rad_s"],
                     "peak_error": peak, "mse": mse,
-                    "peak_error_unit": "mm" if kind == "translation" else "deg",
+                    "peak_error_unit": PEAK_ERROR_UNITS[kind][0],
                     "mse_unit": "mm^2" if kind == "translation" else "deg*rad",
                     "torque_rms_nm": run.torque_rms_nm, "peak_torque_nm": run.peak_torque_nm,
                     "time_at_limit_share": run.time_at_limit_share, "chatter_rms_nm": run.chatter_rms_nm,
@@ -86,7 +85,7 @@ def retune_figure(rows: list[dict]) -> bytes:
             axis.set_minor_formatter(NullFormatter())
         ax.set_title(f"case {case}, {kind}", fontsize=9)
         ax.set_xlabel("chatter: rms of the per-sample Δτ [N·m]")
-        ax.set_ylabel(f"peak error (Eq. 40) [{'mm' if kind == 'translation' else 'deg'}]")
+        ax.set_ylabel(f"peak error (Eq. 40) [{PEAK_ERROR_UNITS[kind][0]}]")
         ax.grid(True, which="both", alpha=0.3)
     return png_bytes(fig)
 

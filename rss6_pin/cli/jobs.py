@@ -147,13 +147,13 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
         print_json(args, summary)
         return EXIT_OK
 
-    def text(value: float | None) -> str:
-        return "—" if value is None else f"{value:.3g}"
+    from rss6_pin.analysis.reproduction.experiments import PEAK_ERROR_UNITS
+    from rss6_pin.analysis.reproduction.report import ranking_cells
 
-    rows = [[r["case"], r["trajectory"], r["plant"], text(r["smc_peak"]), text(r["lqr_peak"]),
-             text(r["paper_smc_peak"]), text(r["paper_lqr_peak"]), str(r["smc_below_lqr"])]
-            for r in summary.ranking]
-    headers = ["case", "trajectory", "plant", "SMC peak", "LQR peak", "paper SMC", "paper LQR", "SMC < LQR"]
+    rows = [[r["case"], r["trajectory"], r["plant"], PEAK_ERROR_UNITS[r["trajectory"]][0], *ranking_cells(r),
+             {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in summary.ranking]
+    headers = ["case", "trajectory", "plant", "peak error unit", "paper SMC", "paper LQR", "SMC", "LQR",
+               "SMC below LQR"]
     print(console_table(headers, rows))
     print(f"\nfitted latency {summary.fitted_latency_s * 1e3:.4g} ms (target reached: {summary.fit_target_reached})")
     print(f"wrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
