@@ -119,7 +119,7 @@ class UnreachablePoseError(Rss6Error, ValueError):
         self.rule = "Γ_i >= 0 for every leg (Eq. 4)"
         where = "" if pose_index is None else f"pose {pose_index}: "
         detail = ", ".join(
-            f"leg {leg}: Γ = {g:.3g} m² < 0" for leg, g in zip(self.legs, self.gammas, strict=False)
+            f"leg {leg}: Γ = {g * 1e6:.4g} mm² < 0" for leg, g in zip(self.legs, self.gammas, strict=False)
         )
         super().__init__(f"{where}{detail}; the pose is out of reach")
 

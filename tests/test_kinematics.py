@@ -407,7 +407,7 @@ def test_unreachable_pose_names_each_failing_leg_and_gamma(design):
     message = str(error)
     assert "leg 2" in message and "leg 3" in message and "Γ" in message
     assert "leg 1" not in message
-    assert f"{error.gammas[0]:.3g}" in message
+    assert f"Γ = {error.gammas[0] * 1e6:.4g} mm²" in message  # the reference Γ, in mm² as the reports print it
     assert isinstance(error, ValueError)
 
 

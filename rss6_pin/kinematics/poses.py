@@ -113,7 +113,7 @@ def sample_poses(
     if count == 0:
         raise InvalidInputError(
             "region", box.to_dict(),
-            f"holds no reachable pose (every Γ_i > {margin_m2:g} m² failed in {max_draws} rounds)",
+            f"holds no reachable pose (every Γ_i > {margin_m2 * 1e6:g} mm² failed in {max_draws} rounds)",
         )
     raise InvalidInputError("region", box.to_dict(), f"only {count} of {n} reachable poses found")
 
