@@ -164,12 +164,12 @@ def si_rows(record: dict, omit: tuple[str, ...] = (), prefix: str = "",
 
 def column_format(values: list[float], digits: int = 4) -> list[str]:
     """A column's numbers with one format: as many decimals as give its largest magnitude ``digits`` significant
-    digits (none for whole numbers); NaN as "–"."""
+    digits (none for whole numbers); NaN as "—"."""
     finite = [abs(v) for v in values if math.isfinite(v)]
     largest = max(finite, default=0.0)
     decimals = 0 if largest == 0 or all(float(v).is_integer() for v in finite) else max(
         0, digits - 1 - math.floor(math.log10(largest)))
-    return [f"{v:.{decimals}f}" if math.isfinite(v) else "–" for v in values]
+    return [f"{v:.{decimals}f}" if math.isfinite(v) else "—" for v in values]
 
 
 def run_rows() -> list[list[str]]:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from rss6_pin.analysis.figures import new_figure, png_bytes
-from rss6_pin.analysis.report import Report
+from rss6_pin.analysis.report import Report, column_format
 from rss6_pin.files import write_file_set
 from rss6_pin.kinematics.trajectory import paper_trajectory
 from rss6_pin.paper import ENCODER_COUNTS_PER_REV, LQR_GAIN, SMC_ETA_NM, SMC_LAMBDA_PER_S, SMC_SWITCHING_GAIN_NM
@@ -96,20 +96,44 @@ def predictions(runs: list[RunResult], target: tuple[str, str, str, str], replic
     return out
 
 
+def metric_label(name: str) -> tuple[str, float]:
+    """A Table II-III metric key as a row label in a designer's units ("max x [mm]", "MSE φ [deg·rad]") and the
+    factor from the key's unit (m → mm, m² → mm²; degrees and deg·rad, the paper's, as they are)."""
+    kind, axis = name.split("_")[:2]
+    symbol = {"phi": "φ", "theta": "θ"}.get(axis, axis)
+    if kind == "mse":
+        unit, factor = ("mm²", 1e6) if name.endswith("_m2") else ("deg·rad", 1.0)
+        return f"MSE {symbol} [{unit}]", factor
+    unit, factor = ("mm", 1e3) if name.endswith("_m") else ("deg", 1.0)
+    return f"{kind} {symbol} [{unit}]", factor
+
+
+def _row_format(values: list[float | None]) -> list[str]:
+    """One row's numbers in one format: the fixed decimals that give its largest magnitude four significant digits
+    (:func:`~rss6_pin.analysis.report.column_format`) where its nonzero magnitudes lie within three decades of each
+    other, else three significant digits in scientific notation (the paper's figures beside errors a thousand
+    times smaller)."""
+    sizes = [abs(v) for v in values if v is not None and v != 0 and math.isfinite(v)]
+    if sizes and max(sizes) > 1e3 * min(sizes):
+        return ["—" if v is None else f"{v:.2e}" for v in values]
+    return column_format([math.nan if v is None else v for v in values])
+
+
 def _side_by_side(report: Report, runs: list[RunResult], case: str) -> None:
     for kind in TRAJECTORIES:
         header = ["metric", "paper SMC", "paper LQR", "declared SMC", "declared LQR", "fitted SMC", "fitted LQR",
                   "true SMC", "true LQR"]
         rows = []
         for name in METRICS[kind]:
-            row = [name] + [_fmt(PAPER_TABLES[(case, kind, c)][PAPER_KEY[name]]) for c in ("SMC", "LQR")]
+            label, factor = metric_label(name)
+            values = [PAPER_TABLES[(case, kind, c)][PAPER_KEY[name]] for c in ("SMC", "LQR")]
             for plant in ("declared", "fitted"):
-                row += [_fmt(_metric(find_run(runs, case, kind, c, plant), name)) for c in ("SMC", "LQR")]
-            row += [_fmt(_metric(find_run(runs, case, kind, c, "declared"), name, "true")) for c in ("SMC", "LQR")]
-            rows.append(row)
+                values += [_metric(find_run(runs, case, kind, c, plant), name) for c in ("SMC", "LQR")]
+            values += [_metric(find_run(runs, case, kind, c, "declared"), name, "true") for c in ("SMC", "LQR")]
+            rows.append([label, *_row_format([None if v is None else v * factor for v in values])])
         report.table(header, rows, f"{TABLE_NAME[case]}, {kind}: the paper as printed beside the simulation "
-                                   "(Eq. 40 estimates; 'true' = simulated pose, declared plant). Orientation MSEs in "
-                                   "deg·rad, the paper's unit.")
+                                   "(Eq. 40 estimates; 'true' = simulated pose, declared plant); orientation MSEs in "
+                                   "deg·rad, the paper's unit")
 
 
 def _metric(run: RunResult | None, name: str, which: str = "estimated") -> float | None:
