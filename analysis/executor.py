@@ -155,13 +155,13 @@ class Pool:
     def submit(self, function: Callable, *args) -> Future:
         """Run ``function(*args)`` on a worker; the returned future is also collected by :meth:`finished`."""
         if self._client is not None:
-            future = self._client.submit(function, *args, pure=False)
+            future = self._client.submit(one_blas_thread, function, *args, pure=False)
         elif self._local is not None:
-            future = self._local.submit(function, *args)
+            future = self._local.submit(one_blas_thread, function, *args)
         else:
             future = Future()
             try:
-                future.set_result(function(*args))
+                future.set_result(one_blas_thread(function, *args))
             except Exception as exc:
                 future.set_exception(exc)
         self.running[future] = None
@@ -235,6 +235,20 @@ class Pool:
 
 def _interrupt(number: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signal.Signals(number).name}")
+
+
+def one_blas_thread(function: Callable, *args):
+    """``function(*args)`` with BLAS limited to one thread (threadpoolctl), wherever the task runs.
+
+    A matrix product split over threads sums in another order and differs in its last bits, and a search that
+    compares such values (the model-error bound's) can then take another path: a task must give the same bytes in
+    this process, in a local worker and on a Dask worker (which pins BLAS to one thread itself), whatever
+    ``OPENBLAS_NUM_THREADS`` says.  The tasks are the parallel unit; BLAS threads would only compete with them.
+    """
+    from threadpoolctl import threadpool_limits  # lazy: it inspects the loaded libraries
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return function(*args)
 
 
 def _worker_signals(parent_pid: int) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import subprocess
@@ -180,3 +181,36 @@ def test_a_cluster_without_workers_or_progress_stops_the_job_with_the_deadline()
             pool.finished()
     with pytest.raises(InvalidInputError, match="worker_timeout_s"):
         ex.Executor(worker_timeout_s=0.0)
+
+
+def test_sweeps_give_the_same_bytes_in_this_process_on_a_local_pool_and_on_dask(tmp_path) -> None:
+    """singularity --quick and a design sweep (whose model-error bound a two-thread BLAS moved by 5e-4 N·m) on
+    three executors: this process with BLAS at two threads, a local pool of two workers forked with BLAS at one, a
+    Dask cluster; every task runs with BLAS at one thread (ex.one_blas_thread), so their files are byte for byte the
+    same (without it the first two differ)."""
+    distributed = pytest.importorskip("distributed")  # a test dependency ([test] extra): never skipped in CI
+    from threadpoolctl import threadpool_limits
+
+    from rss6_pin.analysis.sweeps import design as ds
+    from rss6_pin.analysis.sweeps import singularity as ss
+
+    config = tmp_path / "sweep.toml"
+    config.write_text('method = "lhs"\nsamples = 2\nseed = 0\n[fields.r_p]\nrange = [0.13, 0.16]\n')
+    sweep = ds.load_config(config, ds.QUICK_METRICS)
+
+    def run(executor: ex.Executor, label: str) -> dict[str, bytes]:
+        ss.run_singularity(tmp_path / f"s-{label}", None, ss.QUICK, executor)
+        ds.run_design_sweep(tmp_path / f"d-{label}", None, sweep, executor)
+        summary = json.loads((tmp_path / f"s-{label}" / "summary.json").read_text())
+        summary.pop("runtime_s")
+        return {"singularity": json.dumps(summary).encode(),
+                "designs": (tmp_path / f"d-{label}" / "designs.parquet").read_bytes()}
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        here = run(ex.Executor(workers=1, progress=False), "here")
+    with threadpool_limits(limits=1, user_api="blas"):
+        local = run(ex.Executor(workers=2, progress=False), "local")
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", dashboard_address=None) as cluster:
+        dask = run(ex.Executor(scheduler=cluster.scheduler_address, progress=False), "dask")
+    assert here == local == dask
