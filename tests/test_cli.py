@@ -207,6 +207,11 @@ def test_unreachable_jacobian_exit_2(capsys):
         (["ik", "--design", "/nonexistent/design.toml"], "not an existing file"),
         (["jacobian", "--length", "0"], "must be > 0"),
         (["urdf", "--out", "/nonexistent/dir/robot.urdf"], "does not exist"),
+        # a name that is not UTF-8 (a surrogate-escaped byte, as Python decodes it from argv): refused up front
+        (["urdf", "--out", "robot\udcff.urdf"], "is not valid UTF-8"),
+        (["workspace", "--quick", "--out", "sweep\udcff"], "is not valid UTF-8"),
+        (["loads", "--quick", "--out", "loads\udcfe"], "is not valid UTF-8"),
+        (["reproduce", "--quick", "--out", "run\udcfe"], "is not valid UTF-8"),
     ],
 )
 def test_bad_arguments_are_refused_by_argparse(capsys, argv, message):

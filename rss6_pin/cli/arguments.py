@@ -109,11 +109,31 @@ def toml_file(text: str) -> Path:
     return path
 
 
+def _utf8_path(text: str) -> Path:
+    """``text`` as a path, refused where it is not valid UTF-8 (the reports, the manifest and ``--json`` name it)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not valid UTF-8: the reports and JSON files name it; choose a UTF-8 name") from exc
+    return Path(text)
+
+
+def output_folder(text: str) -> Path:
+    """An output folder's path (the job checks the folder itself before any work): valid UTF-8."""
+    return _utf8_path(text)
+
+
+def add_output_folder(parser: argparse.ArgumentParser, help: str = "output folder (created if missing)") -> None:
+    """A job's ``--out DIR`` (:func:`output_folder`)."""
+    parser.add_argument("--out", required=True, type=output_folder, metavar="DIR", help=help)
+
+
 def output_file(text: str) -> Path:
     """A file path whose directory exists and that is not a file of a job's output set (created or replaced)."""
     from rss6_pin.files import check_output_file
 
-    path = Path(text)
+    path = _utf8_path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a directory, not a file name")
     if not path.resolve().parent.is_dir():

@@ -14,6 +14,7 @@ from .arguments import (
     EXIT_OK,
     LEGS,
     add_executor_arguments,
+    add_output_folder,
     executor_from_args,
     finite_float,
     new_command,
@@ -37,8 +38,7 @@ def add_model_error_command(subparsers: argparse._SubParsersAction, common: argp
                         "the controller: use --payload-range LO HI",
         compiles=True,
     )
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
-                        help="output folder (created if missing)")
+    add_output_folder(parser)
     parser.add_argument("--quick", action="store_true",
                         help="coarse sampling and refinement (under 30 s); the default is the full search")
     parser.add_argument("--variant", choices=("paper", "consistent", "exact", "both", "all"), default="both",
@@ -73,7 +73,7 @@ def add_reproduce_command(subparsers: argparse._SubParsersAction, common: argpar
 
 def _add_closed_loop_arguments(parser: argparse.ArgumentParser, quick_help: str) -> None:
     """``--out``, ``--quick``, ``--assumptions`` and the executor's: what the closed-loop jobs share."""
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    add_output_folder(parser)
     parser.add_argument("--quick", action="store_true", help=quick_help)
     parser.add_argument("--assumptions", type=Path, default=None, metavar="FILE.toml",
                         help="TOML file overriding declared assumptions (keys of rss6_pin.sim.assumptions.Assumptions)")
@@ -108,7 +108,7 @@ def add_loads_command(subparsers: argparse._SubParsersAction, common: argparse.A
         payload_refused="does not apply: each case sets its own payload (case I 0 kg, case II 0.2 kg); drop --payload",
         compiles=True,
     )
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    add_output_folder(parser)
     parser.add_argument("--quick", action="store_true", help="41 samples per experiment, a short static search")
     parser.add_argument("--seed", type=nonnegative_int, default=0,
                         help="seed of the static search's random poses (default 0)")

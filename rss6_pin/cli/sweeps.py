@@ -6,7 +6,6 @@ import argparse
 import dataclasses
 import json
 import math
-from pathlib import Path
 
 from rss6_pin.analysis.sweeps.grid import RESOLUTION_RANGE_M, RESOLUTION_REASON
 from rss6_pin.design import Design
@@ -16,6 +15,7 @@ from .arguments import (
     EXIT_OK,
     MM,
     add_executor_arguments,
+    add_output_folder,
     executor_from_args,
     finite_float,
     float_in,
@@ -40,7 +40,7 @@ def add_workspace_command(subparsers: argparse._SubParsersAction, common: argpar
         "are kept in DIR/chunks, so rerunning the same command resumes.",
         compiles=True,
     )
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    add_output_folder(parser)
     parser.add_argument("--quick", action="store_true", help="coarse grids (5 mm, 3°): a smoke run under 30 s")
     parser.add_argument("--rpy", nargs=3, type=finite_float, metavar=("ROLL", "PITCH", "YAW"), default=None,
                         help="orientation of the position workspace [deg] (default 0 0 0)")
@@ -71,7 +71,7 @@ def add_singularity_command(subparsers: argparse._SubParsersAction, common: argp
         payload_refused="the singularities are kinematic and do not depend on the payload; drop --payload",
         compiles=True,
     )
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (created if missing)")
+    add_output_folder(parser)
     parser.add_argument("--quick", action="store_true", help="coarse maps and 12 starts: under 30 s")
     parser.add_argument("--starts", type=positive_int, default=None, metavar="N",
                         help="starts per search (default 48)")
@@ -91,8 +91,7 @@ def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: arg
         compiles=True,
     )
     parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
-                        help="output folder (created if missing); with --export, the Design TOML file to write")
+    add_output_folder(parser, "output folder (created if missing); with --export, the Design TOML file to write")
     parser.add_argument("--quick", action="store_true", help="coarse per-design grids: a smoke run under 30 s")
     parser.add_argument("--export", type=int, metavar="K", default=None,
                         help="write design K of the config (its 'design' column; -1: the base) as a Design TOML "
