@@ -172,6 +172,7 @@ class Pool:
         """Wait until at least one task is done; the done futures (no longer running), in submission order."""
         if self._client is not None:
             from distributed import wait as dask_wait
+            from distributed.client import FuturesCancelledError
 
             try:
                 done = dask_wait(list(self.running), timeout=self.executor.worker_timeout_s,
@@ -179,6 +180,10 @@ class Pool:
             except TimeoutError as exc:
                 raise ClusterError(self.executor.scheduler, f"finished no task in {self.executor.worker_timeout_s:g} s "
                                    "(--worker-timeout): its workers are gone or stalled") from exc
+            except FuturesCancelledError as exc:  # the scheduler is gone: every task it held is cancelled
+                what = "was lost" if "connection-lost" in str(exc) else "cancelled its tasks"
+                raise ClusterError(self.executor.scheduler, f"{what} with {len(self.running)} tasks running (the "
+                                   "finished ones are kept: the same command resumes from them)") from exc
         else:
             done = wait(list(self.running), return_when=FIRST_COMPLETED).done
         ordered = [future for future in self.running if future in done]

@@ -6,6 +6,7 @@ import contextlib
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -14,7 +15,7 @@ import psutil
 import pytest
 
 from rss6_pin.analysis import executor as ex
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import ClusterError, InvalidInputError
 
 
 def _square(x: int) -> int:
@@ -214,3 +215,33 @@ def test_sweeps_give_the_same_bytes_in_this_process_on_a_local_pool_and_on_dask(
                                   protocol="tcp://", dashboard_address=None) as cluster:
         dask = run(ex.Executor(scheduler=cluster.scheduler_address, progress=False), "dask")
     assert here == local == dask
+
+
+def test_a_lost_scheduler_is_named_as_lost_and_stops_the_pool_within_seconds() -> None:
+    """A scheduler killed while its workers run the pool's tasks: the pool stops with a ClusterError that says the
+    scheduler was lost (not a traceback), within seconds."""
+    pytest.importorskip("distributed")  # a test dependency ([test] extra): never skipped in CI
+    with socket.socket() as probe:  # a free port
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
+            "--no-dashboard"]
+    scheduler = subprocess.Popen(dask, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        executor = ex.Executor(scheduler=address, progress=False, worker_timeout_s=60.0)
+        with pytest.raises(ClusterError, match="was lost with 2 tasks running"):
+            with executor.pool("sleeps") as pool:
+                for _ in range(2):
+                    pool.submit(time.sleep, 30.0)
+                time.sleep(2.0)  # the worker has started the first
+                scheduler.kill()
+                started = time.monotonic()
+                pool.finished()
+        assert time.monotonic() - started < 15.0
+    finally:
+        for process in (scheduler, worker):
+            process.kill()
+            process.wait()
