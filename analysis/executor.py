@@ -10,8 +10,9 @@ submitted while earlier ones finish) or :meth:`Executor.map` (a fixed list).  Th
   SIGINT and keep the default SIGTERM, so that the parent alone decides when they stop;
 - ``scheduler``: a Dask distributed cluster at that address (the tasks must not rely on the parent's files).
 
-A tqdm bar (with its ETA) on stderr counts the finished tasks.  While a pool runs, SIGTERM raises
-:class:`KeyboardInterrupt` in the parent as SIGINT does; on that or any other exception the pool cancels its
+A tqdm bar (with its ETA) on stderr counts the finished tasks.  While a pool runs, SIGINT and SIGTERM are noted
+and raise :class:`KeyboardInterrupt` in the parent at the pool's next poll (within :data:`POLL_S`, never inside a
+lock of ``concurrent.futures``); on that or any other exception the pool cancels its
 queued tasks, terminates its workers and waits for them (or cancels the tasks on the cluster), so that no
 worker outlives the job; a local worker also dies with its parent when the parent is killed outright (SIGKILL), by
 the parent-death signal on Linux or a watchdog elsewhere.
@@ -129,7 +130,8 @@ class Pool:
         self._client = None
         self._bar: tqdm | None = None
         self._grows = total is None  # the bar's total counts the tasks submitted so far
-        self._signals: dict[int, object] = {}
+        self._signals: dict[int, object] = {}  # the handlers this pool replaced
+        self._signalled: int | None = None  # SIGINT or SIGTERM received while it ran
 
     def __enter__(self) -> Pool:
         executor = self.executor
@@ -149,11 +151,12 @@ class Pool:
             self._local = ProcessPoolExecutor(self.slots, mp_context=context, initializer=_worker_signals,
                                               initargs=(os.getpid(),))
         if self._client is not None or self._local is not None:
-            self._catch_sigterm()
+            self._catch_signals()
         return self
 
     def submit(self, function: Callable, *args) -> Future:
         """Run ``function(*args)`` on a worker; the returned future is also collected by :meth:`finished`."""
+        self._stop_if_signalled()
         if self._client is not None:
             future = self._client.submit(one_blas_thread, function, *args, pure=False)
         elif self._local is not None:
@@ -170,22 +173,33 @@ class Pool:
 
     def finished(self) -> list:
         """Wait until at least one task is done; the done futures (no longer running), in submission order."""
+        if not self.running:
+            return []
         if self._client is not None:
             from distributed import wait as dask_wait
             from distributed.client import FuturesCancelledError
 
-            try:
-                done = dask_wait(list(self.running), timeout=self.executor.worker_timeout_s,
-                                 return_when="FIRST_COMPLETED").done
-            except TimeoutError as exc:
-                raise ClusterError(self.executor.scheduler, f"finished no task in {self.executor.worker_timeout_s:g} s "
-                                   "(--worker-timeout): its workers are gone or stalled") from exc
-            except FuturesCancelledError as exc:  # the scheduler is gone: every task it held is cancelled
-                what = "was lost" if "connection-lost" in str(exc) else "cancelled its tasks"
-                raise ClusterError(self.executor.scheduler, f"{what} with {len(self.running)} tasks running (the "
-                                   "finished ones are kept: the same command resumes from them)") from exc
+            deadline = time.monotonic() + self.executor.worker_timeout_s
+            done = set()
+            while not done:
+                self._stop_if_signalled()
+                if time.monotonic() > deadline:
+                    raise ClusterError(self.executor.scheduler, f"finished no task in "
+                                       f"{self.executor.worker_timeout_s:g} s (--worker-timeout): its workers are "
+                                       "gone or stalled")
+                try:
+                    done = dask_wait(list(self.running), timeout=POLL_S, return_when="FIRST_COMPLETED").done
+                except TimeoutError:
+                    continue
+                except FuturesCancelledError as exc:  # the scheduler is gone: every task it held is cancelled
+                    what = "was lost" if "connection-lost" in str(exc) else "cancelled its tasks"
+                    raise ClusterError(self.executor.scheduler, f"{what} with {len(self.running)} tasks running "
+                                       "(the finished ones are kept: the same command resumes from them)") from exc
         else:
-            done = wait(list(self.running), return_when=FIRST_COMPLETED).done
+            done = set()
+            while not done:
+                self._stop_if_signalled()
+                done = wait(list(self.running), timeout=POLL_S, return_when=FIRST_COMPLETED).done
         ordered = [future for future in self.running if future in done]
         for future in ordered:
             del self.running[future]
@@ -232,14 +246,20 @@ class Pool:
             return None
         return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
 
-    def _catch_sigterm(self) -> None:
-        """While the pool runs, SIGTERM unwinds the parent as SIGINT does (signal handlers: main thread only)."""
+    def _catch_signals(self) -> None:
+        """While the pool runs, SIGINT and SIGTERM are noted, and the pool stops at its next :meth:`submit` or
+        :meth:`finished` poll (within :data:`POLL_S`): a KeyboardInterrupt raised anywhere could leave a lock of
+        ``concurrent.futures`` held and the stop waiting on it for good.  Signal handlers: main thread only."""
         if threading.current_thread() is threading.main_thread():
-            self._signals[signal.SIGTERM] = signal.signal(signal.SIGTERM, _interrupt)
+            for number in (signal.SIGINT, signal.SIGTERM):
+                self._signals[number] = signal.signal(number, self._note_signal)
 
+    def _note_signal(self, number: int, frame: object) -> None:
+        self._signalled = number
 
-def _interrupt(number: int, frame: object) -> None:
-    raise KeyboardInterrupt(f"signal {signal.Signals(number).name}")
+    def _stop_if_signalled(self) -> None:
+        if self._signalled is not None:
+            raise KeyboardInterrupt(f"signal {signal.Signals(self._signalled).name}")
 
 
 def one_blas_thread(function: Callable, *args):
@@ -270,6 +290,8 @@ def _worker_signals(parent_pid: int) -> None:
 
 #: prctl's option that arms the parent-death signal (linux/prctl.h).
 PR_SET_PDEATHSIG = 1
+#: How often a waiting pool looks for a signal, and the portable watchdog at the parent [s].
+POLL_S = 0.2
 #: How often the portable watchdog looks at the parent [s].
 WATCHDOG_S = 0.5
 

@@ -2,9 +2,9 @@
 several moments of its run.
 
 Each trial reruns ``rss6 workspace --quick --workers 2`` into a copy of the folder of a finished earlier run, and
-signals it: before its pool starts, while the pool's first chunks run, and later.  Within 3 s no process of the job
-may be left, the earlier run's files must be as they were, byte for byte, and a rerun must finish with the earlier
-run's numbers.
+signals it: before its pool starts, while the pool's first chunks run, and later.  The job must stop within 2 s of
+SIGTERM or SIGINT, no process of it may be left 3 s later, the earlier run's files must be as they were, byte for
+byte, and a rerun must finish with the earlier run's numbers.
 """
 
 from __future__ import annotations
@@ -78,7 +78,10 @@ def test_a_signalled_sweep_leaves_no_process_and_the_earlier_results_whole(earli
         seen = {p.pid: p for p in [*seen, *parent.children(recursive=True)]}.values()
         assert job.poll() is None, "the job ended before the signal: a later moment is no longer mid-run"
         job.send_signal(SIGNALS[name])
+        sent = time.monotonic()
         job.communicate(timeout=10.0)
+        if name != "SIGKILL":  # the job's own stop: the queued chunks cancelled, the workers stopped
+            assert time.monotonic() - sent < 2.0, "the job took more than 2 s to stop"
         _, alive = psutil.wait_procs(list(seen), timeout=3.0)
         assert [p.pid for p in alive if p.status() != psutil.STATUS_ZOMBIE] == [], "a process outlived the job"
     finally:

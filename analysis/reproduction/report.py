@@ -43,8 +43,14 @@ from .signature import paper_signature
 TABLE_NAME = {"I": "Table II", "II": "Table III"}
 
 
-def _fmt(value: float | None) -> str:
-    return "—" if value is None else f"{value:.4g}"
+def _fmt(value: float | None, spec: str) -> str:
+    """One cell in its column's format ``spec``; "—" for a figure that does not exist (a run that stopped)."""
+    return "—" if value is None else format(value, spec)
+
+
+def _mm2(value_m2: float | None) -> str:
+    """An x MSE [m²] in mm², three significant digits in scientific notation (these span decades)."""
+    return _fmt(None if value_m2 is None else value_m2 * 1e6, ".2e")
 
 
 def ranking_cells(row: dict) -> list[str]:
@@ -212,9 +218,10 @@ def _sensitivity_section(report: Report, rows: list[dict], figures: dict[str, by
         f"The paper's SMC/LQR ratio of the x MSE is {paper_ratio():.3g}. The assumptions that put the SMC's peak "
         f"error below the LQR's somewhere in their range: {', '.join(reversing) or 'none'}.")
     table = [[r["factor"], f"{r['value'] * FACTORS[r['factor']][2]:.4g}" + (" (declared)" if r["declared"] else ""),
-              _fmt(r["lqr_mse_x_m2"]), _fmt(r["smc_mse_x_m2"]), _fmt(r["mse_ratio"]), _fmt(r["peak_ratio"])]
+              _mm2(r["lqr_mse_x_m2"]), _mm2(r["smc_mse_x_m2"]), _fmt(r["mse_ratio"], ".3f"),
+              _fmt(r["peak_ratio"], ".3f")]
              for r in rows]
-    report.table(["assumption", "value (figure's unit)", "LQR x MSE [m²]", "SMC x MSE [m²]", "SMC/LQR MSE",
+    report.table(["assumption", "value (figure's unit)", "LQR x MSE [mm²]", "SMC x MSE [mm²]", "SMC/LQR MSE",
                   "SMC/LQR peak"], table, "Sensitivity (— : the run diverged or hit the torque limit's stop)")
     if "sensitivity.png" in figures:
         report.figure("sensitivity.png", "The SMC/LQR ratios against each assumption; dotted: the paper's ratios")
@@ -249,10 +256,11 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
     report.paragraph(text + (" (--quick: a smoke run.)" if settings.smoke else ""))
     report.table(["run", "metric", "paper", "predicted", "factor", "factor over the encoder phase"],
                  [[f"{r['case']} {r['trajectory']} {r['controller']}",
-                   r["metric"] + (" (fitted)" if r["fitted"] else ""),
-                   _fmt(r["paper"]), _fmt(r["predicted"]), _fmt(r["factor"]),
+                   metric_label(r["metric"])[0] + (" (fitted)" if r["fitted"] else ""),
+                   *(_fmt(None if v is None else v * metric_label(r["metric"])[1], ".3e")
+                     for v in (r["paper"], r["predicted"])), _fmt(r["factor"], ".3f"),
                    "—" if r.get("factor_range") is None else
-                   f"{_fmt(r['factor_range'][0])} to {_fmt(r['factor_range'][1])}"] for r in rows],
+                   f"{_fmt(r['factor_range'][0], '.3f')} to {_fmt(r['factor_range'][1], '.3f')}"] for r in rows],
                  "Every published figure beside the fitted plant's (orientation MSEs in deg·rad, the paper's unit)")
     return {"latency_s": latency, "fitted_value": value, "target_reached": reached,
             "range_s": [lo, hi], "tried": {f"{k:.6g}": v for k, v in search.tried.items()}, "text": text}
@@ -285,15 +293,15 @@ def _motor_section(report: Report, runs: dict[str, list[RunResult]]) -> dict:
         change = other.metric("mse_x_m2") / base.metric("mse_x_m2") - 1
         out[controller] = {"plant": other.plant, "mse_x_m2": other.metric("mse_x_m2"),
                            "declared_mse_x_m2": base.metric("mse_x_m2"), "relative_change": change}
-        rows.append([controller, other.plant, _fmt(base.metric("mse_x_m2")), _fmt(other.metric("mse_x_m2")),
-                     f"{100 * change:.3g} %"])
+        rows.append([controller, other.plant, _mm2(base.metric("mse_x_m2")), _mm2(other.metric("mse_x_m2")),
+                     f"{100 * change:.1f} %"])
     report.paragraph(
         "The d-q equations of the hybrid stepper (Eq. 23 with the derived sign of L N ω i_d; a-b and d-q agree under "
         "rss6_pin.dynamics.motor.park) behind the same current loop, against the ideal current source, case I "
         "translation "
         "over the sensitivity window. With the printed K_m = 0.000455 the back-EMF is micro-volts: the "
         "torque-source simplification holds at the paper's speeds if the difference below is small.")
-    report.table(["controller", "model", "declared x MSE [m²]", "x MSE with the other model [m²]", "change"], rows)
+    report.table(["controller", "model", "declared x MSE [mm²]", "x MSE with the other model [mm²]", "change"], rows)
     return out
 
 
@@ -336,15 +344,16 @@ def _signature_section(report: Report, runs: list[RunResult]) -> list[dict]:
         if entry is None:
             return ["—"] * 5
         share = entry["share_at_reference"]
-        return [_fmt(entry["crest"]), _fmt(entry["lag_s"]), "—" if share is None else f"{100 * share:.0f}",
-                f"{100 * entry['time_at_limit_share']:.0f}", "yes" if entry["limit_cycle"] else "no"]
+        return [_fmt(entry["crest"], ".2f"), _fmt(entry["lag_s"], ".3f"),
+                "—" if share is None else f"{100 * share:.0f}", f"{100 * entry['time_at_limit_share']:.0f}",
+                "yes" if entry["limit_cycle"] else "no"]
 
     table = []
     for r in rows:
         for plant in ("declared", "fitted"):
             table.append([f"case {r['case']} {r['trajectory']}", r["controller"], plant, *cells(r[plant])])
-        table.append([f"case {r['case']} {r['trajectory']}", r["controller"], "paper", _fmt(r["paper"]["crest"]),
-                      _fmt(r["paper"]["lag_s"]), "—", "—", "—"])
+        table.append([f"case {r['case']} {r['trajectory']}", r["controller"], "paper", _fmt(r["paper"]["crest"], ".2f"),
+                      _fmt(r["paper"]["lag_s"], ".3f"), "—", "—", "—"])
     report.table(["experiment", "controller", "run", "crest max|e|/rms", "velocity lag [s]",
                   "power at the reference frequency [%]", "at the torque limit [%]", "limit cycle"], table,
                  "The signature of the Eq. (40) error, mean of its two components")
@@ -361,19 +370,19 @@ def _viscous_section(report: Report, runs: dict[str, list[RunResult]]) -> list[d
         low = next((r for r in runs.get("viscous", []) if r.controller == controller), None)
         if base is None or low is None:
             continue
-        outcome = (f"x MSE {low.metric('mse_x_m2'):.3g} m²" if low.finished
+        outcome = (f"x MSE {_mm2(low.metric('mse_x_m2'))} mm²" if low.finished
                    else f"stopped: {low.diverged_message.split(':')[0]}")
         out.append({"controller": controller, "declared_mse_x_m2": base.metric("mse_x_m2"),
                     "low_kv_mse_x_m2": low.metric("mse_x_m2") if low.finished else None,
                     "low_kv_diverged_message": low.diverged_message})
-        rows.append([controller, _fmt(base.metric("mse_x_m2")), outcome])
+        rows.append([controller, _mm2(base.metric("mse_x_m2")), outcome])
     report.paragraph(
         "SPEC fixes the motors' viscous friction at K_v = 0.178 N·m·s/rad; the paper prints 0.000455 with the unit "
         "N·m·s/rad beside K_m, and a reader could take it for K_v. The LQR's gain K_ω = 0.0275 N·m·s/rad is six times "
         "smaller than SPEC's K_v: the loop's damping is mostly the motors' own, so with the printed value the "
         "sampled LQR loop loses it, while the SMC, whose A and F/Φ damp the loop themselves, keeps tracking (case I "
         "translation over the sensitivity window, the runs below).")
-    report.table(["controller", "x MSE, K_v = 0.178 [m²]", "K_v = 0.000455 N·m·s/rad"], rows)
+    report.table(["controller", "x MSE, K_v = 0.178 [mm²]", "K_v = 0.000455 N·m·s/rad"], rows)
     return out
 
 
