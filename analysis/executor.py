@@ -239,6 +239,8 @@ class Pool:
                 signal.signal(number, handler)
             if held is not None:
                 signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        if kind is None:  # a signal noted after the last poll, while the pool finished: the job stops here
+            self._stop_if_signalled()
 
     def _hold_signals(self) -> set | None:
         """Block SIGINT and SIGTERM while the workers stop (delivered afterwards); the previous mask, or None."""

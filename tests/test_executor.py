@@ -245,3 +245,15 @@ def test_a_lost_scheduler_is_named_as_lost_and_stops_the_pool_within_seconds() -
         for process in (scheduler, worker):
             process.kill()
             process.wait()
+
+
+def test_a_signal_noted_as_the_pool_finishes_still_stops_the_job() -> None:
+    """SIGTERM after the last task is collected, while the pool shuts down normally: the job stops (the signal is
+    not lost with the pool's handler) and no worker is left."""
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+        with ex.Executor(workers=2, progress=False).pool("one") as pool:
+            pool.submit(_square, 3)
+            pool.finished()
+            os.kill(os.getpid(), signal.SIGTERM)  # noted by the pool's handler, acted on at its exit
+            time.sleep(0.1)
+    assert _children() == []

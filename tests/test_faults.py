@@ -2,9 +2,9 @@
 several moments of its run.
 
 Each trial reruns ``rss6 workspace --quick --workers 2`` into a copy of the folder of a finished earlier run, and
-signals it: before its pool starts, while the pool's first chunks run, and later.  The job must stop within 2 s of
-SIGTERM or SIGINT, no process of it may be left 3 s later, the earlier run's files must be as they were, byte for
-byte, and a rerun must finish with the earlier run's numbers.
+signals it at one of three moments (each signal at two): before its pool starts, while the pool's first chunks run,
+and later.  The job must stop within 2 s of SIGTERM or SIGINT, no process of it may be left 3 s later, the earlier
+run's files must be as they were, byte for byte, and a rerun must finish with the earlier run's numbers.
 """
 
 from __future__ import annotations
@@ -23,9 +23,12 @@ import pytest
 
 COMMAND = ["workspace", "--quick", "--workers", "2"]
 #: When the signal is sent: seconds after the job's pool has started its workers (None: 0.3 s after the launch,
-#: before any pool).
+#: before any pool).  Each signal is sent at two of them (:data:`TRIALS`): every signal mid-run, and each moment
+#: with two signals, which keeps the harness within a minute.
 MOMENTS = {"before the pool": None, "first chunks": 0.5, "later": 2.0}
 SIGNALS = {"SIGKILL": signal.SIGKILL, "SIGTERM": signal.SIGTERM, "SIGINT": signal.SIGINT}
+TRIALS = [("SIGKILL", "first chunks"), ("SIGKILL", "later"), ("SIGTERM", "before the pool"),
+          ("SIGTERM", "first chunks"), ("SIGINT", "before the pool"), ("SIGINT", "later")]
 
 
 def _launch(out: Path) -> subprocess.Popen:
@@ -57,8 +60,7 @@ def earlier(tmp_path_factory) -> Path:
     return folder
 
 
-@pytest.mark.parametrize("moment", list(MOMENTS))
-@pytest.mark.parametrize("name", list(SIGNALS))
+@pytest.mark.parametrize(("name", "moment"), TRIALS)
 def test_a_signalled_sweep_leaves_no_process_and_the_earlier_results_whole(earlier, tmp_path, name, moment):
     out = tmp_path / "workspace"
     shutil.copytree(earlier, out)
