@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from rss6_pin import Design
-from rss6_pin.analysis.executor import SERIAL
+from rss6_pin.analysis.executor import SERIAL, Executor
 from rss6_pin.analysis.sweeps import workspace as ws
 from rss6_pin.analysis.sweeps.grid import Grid
 from rss6_pin.errors import InvalidInputError, UnreachablePoseError
@@ -25,6 +25,7 @@ from rss6_pin.kinematics.rotations import rpy
 
 DESIGN = Design.paper()
 HOME = home_pose(DESIGN)[0]
+TWO_WORKERS = Executor(workers=2, progress=False)
 #: Coarse settings for tests: every grid a few thousand points.
 TINY = ws.WorkspaceSettings(resolution_m=0.01, search_resolution_m=0.02, orientation_step_rad=math.radians(4.0),
                             orientation_search_step_rad=math.radians(8.0), dexterous_resolution_m=0.02,
@@ -136,8 +137,16 @@ def test_dexterous_workspace_at_zero_tilt_is_the_position_workspace() -> None:
     assert tilted["reachable"].sum() < one["reachable"].sum()
 
 
-def test_run_workspace_writes_summary_points_and_figures(tmp_path) -> None:
-    summary = ws.run_workspace(tmp_path, DESIGN, TINY, SERIAL)
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    """(the summary, the folder) of one run_workspace of TINY, on two local workers (the bytes do not depend on the
+    executor: tests/test_executor.py)."""
+    folder = tmp_path_factory.mktemp("workspace")
+    return ws.run_workspace(folder, DESIGN, TINY, TWO_WORKERS), folder
+
+
+def test_run_workspace_writes_summary_points_and_figures(written) -> None:
+    summary, tmp_path = written
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk["position_workspace"]["volume_m3"] == summary.position_volume_m3
     assert on_disk == json.loads(json.dumps(summary.record))
@@ -243,10 +252,10 @@ def test_bad_settings_and_absurd_grids_are_refused() -> None:
         ws.position_grid(DESIGN, np.eye(3), ws.WorkspaceSettings(resolution_m=6e-5, search_resolution_m=0.02))
 
 
-def test_the_python_api_returns_what_the_job_writes(tmp_path) -> None:
+def test_the_python_api_returns_what_the_job_writes(written) -> None:
     """workspace() in memory: the same figures as summary.json and the same rows as points.parquet."""
     found = ws.workspace(DESIGN, TINY, SERIAL)
-    ws.run_workspace(tmp_path, DESIGN, TINY, SERIAL)
+    tmp_path = written[1]
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     for name in ("position_workspace", "orientation_workspace", "dexterous_workspace"):
         in_memory = json.loads(json.dumps(found.summary[name]))
