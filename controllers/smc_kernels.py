@@ -82,34 +82,46 @@ class ExactEstimate(NamedTuple):
     fk_branch: float  #: ... and its branch
 
 
+@njit(cache=True, error_model="numpy")
+def exact_estimate_kernel(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
+    """:func:`measured_estimate` for an :class:`ExactEstimate`'s fields ``model``: the pose of θ
+    (:func:`~rss6_pin.dynamics.decoupled_kernels.measured_pose_kernel`), then M and h there
+    (:func:`~rss6_pin.dynamics.plant_kernels.motor_terms_kernel`)."""
+    fields = ExactEstimate(*model)
+    bad = measured_pose_kernel(fields.tree[0], fields.fk_max_iterations, fields.fk_branch, theta, start, tol,
+                               position, rotation, fk_out, elbow)
+    if bad >= 0:
+        return bad
+    if not motor_terms_kernel(fields.tree, fields.plant, theta, position[0], rotation[0], theta_dot,
+                              fields.viscous_friction, fields.buffers, outs[1][0, 4], outs[0][0, 2]):
+        return -2
+    return -1
+
+
+def _estimate_kernel(count: int):
+    """The kernel of :func:`measured_estimate` for estimate fields of ``count`` entries."""
+    return exact_estimate_kernel if count == len(ExactEstimate._fields) else measured_model_kernel
+
+
 def measured_estimate(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
     """M̂ (6, 6) into ``outs[1][0, 4]`` and N̂ (6,) into ``outs[0][0, 2]`` (the slots of
     :func:`~rss6_pin.dynamics.decoupled_kernels.measured_model_kernel`) at ONE measured state, for the estimate
     whose fields ``model`` are: a :class:`~rss6_pin.dynamics.decoupled_kernels.DecoupledInputs`'
-    (``measured_model_kernel``) or an :class:`ExactEstimate`'s (:func:`measured_pose_kernel`, then
-    :func:`~rss6_pin.dynamics.plant_kernels.motor_terms_kernel`).  Returns −1 where the estimate is set, else
-    FK's outcome (>= 0) or −2 (a test undecided: the caller decides).  Compiled code only: Numba picks the form
-    from the type of ``model`` as it compiles the caller."""
-    raise NotImplementedError("measured_estimate runs in compiled code only")
+    (``measured_model_kernel``) or an :class:`ExactEstimate`'s (:func:`exact_estimate_kernel`).  Returns −1 where
+    the estimate is set, else FK's outcome (>= 0) or −2 (a test undecided: the caller decides).  In compiled code
+    Numba picks the kernel from the type of ``model`` as it compiles the caller (the overload below)."""
+    return _estimate_kernel(len(model))(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow,
+                                        outs)
 
 
 @overload(measured_estimate)
 def _measured_estimate(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
-    def decoupled(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
-        return measured_model_kernel(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs)
+    kernel = _estimate_kernel(len(model))
 
-    def exact(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
-        fields = ExactEstimate(*model)
-        bad = measured_pose_kernel(fields.tree[0], fields.fk_max_iterations, fields.fk_branch, theta, start, tol,
-                                   position, rotation, fk_out, elbow)
-        if bad >= 0:
-            return bad
-        if not motor_terms_kernel(fields.tree, fields.plant, theta, position[0], rotation[0], theta_dot,
-                                  fields.viscous_friction, fields.buffers, outs[1][0, 4], outs[0][0, 2]):
-            return -2
-        return -1
+    def estimate(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs):
+        return kernel(model, theta, theta_dot, start, tol, position, rotation, fk_out, elbow, outs)
 
-    return exact if len(model) == len(ExactEstimate._fields) else decoupled
+    return estimate
 
 
 class LawState(NamedTuple):

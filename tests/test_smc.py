@@ -393,3 +393,20 @@ def test_the_compiled_smc_loop_is_the_python_loop_to_rounding(estimate) -> None:
     for name in fast_record._fields:
         np.testing.assert_allclose(getattr(fast_record, name), getattr(slow_record, name), rtol=0, atol=1e-12)
     assert len(fast_record.estimate_nm) == len(times)
+
+
+def test_the_exact_estimate_kernel_is_the_exact_model_from_the_same_start():
+    """measured_estimate with an exact SMC's fields, called from Python as the compiled loop calls it: the pose of
+    forward_kinematics and M, h of ExactModel.motor_dynamics (the NumPy reference) there, to rounding."""
+    controller = ctl.SMC(PAPER, ctl.SMCGains.paper(), estimate="exact")
+    theta, rate = np.array([0.03, -0.02, 0.01, 0.04, -0.01, 0.02]), np.linspace(-0.5, 0.5, 6)
+    p, r = np.empty((1, 3)), np.empty((1, 3, 3))
+    outs = (np.empty((1, 4, 6)), np.empty((1, 6, 6, 6)), np.empty((1, 2)))
+    status = smc_kernels.measured_estimate(controller._estimate_fields, theta, rate, home_pose(PAPER), 1e-12, p, r,
+                                           np.empty((1, 3)), np.empty((1, 6)), outs)
+    assert status == -1
+    position, _ = forward_kinematics(PAPER, theta)
+    np.testing.assert_allclose(p[0], position, rtol=0, atol=1e-11)
+    mass, bias = ExactModel(PAPER).motor_dynamics(theta, rate, engine="numpy")
+    np.testing.assert_allclose(outs[1][0, 4], mass, rtol=0, atol=1e-12 * np.abs(mass).max())
+    np.testing.assert_allclose(outs[0][0, 2], bias, rtol=0, atol=1e-12 * np.abs(bias).max())
