@@ -98,17 +98,13 @@ DESIGN_UNITS: dict[str, tuple[str, str, float]] = {
 }
 
 
-def designer_value(name: str, value: object) -> str:
-    """A Design field's value in designer units (:data:`DESIGN_UNITS`), four significant digits per number."""
-    factor = DESIGN_UNITS.get(name, ("", "", 1.0))[2]
-    values = value if isinstance(value, tuple) else (value,)
-    return ", ".join(f"{float(v) * factor:.4g}" for v in values)
-
-
 def design_rows(design: Design) -> list[list[str]]:
     """One row per Design field: what it is, its value in designer units, the unit (SI in the JSON files)."""
-    return [[DESIGN_UNITS[f.name][0], designer_value(f.name, getattr(design, f.name)), DESIGN_UNITS[f.name][1]]
-            for f in dataclasses.fields(design)]
+    rows = []
+    for f in dataclasses.fields(design):
+        label, unit, factor = DESIGN_UNITS[f.name]
+        rows.append([label, _designer(getattr(design, f.name), factor), unit])
+    return rows
 
 
 #: A record key's SI suffix, the unit a designer reads and the factor to it (longest suffixes first).

@@ -15,8 +15,12 @@ from rss6_pin.analysis.report import DESIGN_UNITS, Report, column_format, si_row
 from rss6_pin.design import Design
 from rss6_pin.files import write_text_atomic
 
+from .outputs import METRIC_AXES
+
 #: The files every sweep report writes.
 REPORT_FILES = ("report.md", "report.html", "index.html", "scene.html")
+#: The per-design metrics of the designs table (the design sweep's axes, the task box's reachability aside).
+DESIGN_METRICS = {key: axis for key, axis in METRIC_AXES.items() if key != "task_box_reachable"}
 #: Record entries that describe how a grid was laid out, not what it found (they stay in summary.json).
 GRID_KEYS = ("grid", "torque_grid", "nearest_direction", "torque_note", "note", "rotation")
 _MM, _DEG = 1e3, math.degrees(1.0)
@@ -26,9 +30,7 @@ def write_report(out: Path, page: Report, design: Design, data_files: tuple[str,
     """DIR/report.md, report.html, index.html (linking ``data_files``) and the scene of ``design``; their names."""
     from rss6_pin.viz.viewer import scene_html  # lazy: meshcat's page assets
 
-    files = {"report.md": page.markdown(), "report.html": page.html(),
-             "index.html": page.index_html("report", other_files=data_files),
-             "scene.html": scene_html(design, design_label="the swept design")}
+    files = {**page.files("report", data_files), "scene.html": scene_html(design, design_label="the swept design")}
     for name, text in files.items():
         write_text_atomic(out / name, text)
     return REPORT_FILES
@@ -155,17 +157,6 @@ def _field_unit(name: str) -> tuple[str, float]:
     return ("deg", _DEG) if name.endswith("_rad") else ("", 1.0)
 
 
-#: The per-design metrics of the designs table: column header and factor from SI.
-DESIGN_METRICS = {
-    "volume_m3": ("volume [L]", 1e3),
-    "reachable_volume_m3": ("reachable volume [L]", 1e3),
-    "gci": ("GCI", 1.0),
-    "worst_condition": ("worst condition in the task box", 1.0),
-    "peak_holding_torque_nm": ("peak holding torque [N·m]", 1.0),
-    "model_error_f_max_nm": ("model-error max F_i [N·m]", 1.0),
-}
-
-
 def designs_table(table: dict[str, np.ndarray], fields: list[str]) -> tuple[list[str], list[list[str]]]:
     """The designs, one row each: the swept fields and the metrics in designer units, one format per column,
     whether it is feasible and in the Pareto set, its status."""
@@ -185,7 +176,7 @@ def designs_table(table: dict[str, np.ndarray], fields: list[str]) -> tuple[list
 
 def design_sweep_headline(summary: dict, table: dict[str, np.ndarray]) -> str:
     """What the design sweep found, in a few sentences."""
-    objectives = ", ".join(f"{DESIGN_METRICS.get(key, (key, 1))[0]} ({sense})"
+    objectives = ", ".join(f"{METRIC_AXES.get(key, (key, 1))[0]} ({sense})"
                            for key, sense in summary["objectives"].items())
     text = (f"{summary['designs']} designs varying {', '.join(summary['fields'])}: {summary['ok']} built and "
             f"assembled, {summary['feasible']} feasible. The Pareto set over {objectives} holds "
@@ -210,9 +201,8 @@ def design_sweep_report(summary: dict, table: dict[str, np.ndarray], base: Desig
     page.heading("The designs")
     header, rows = designs_table(table, summary["fields"])
     page.table(header, rows, "Every design of the sweep (SI in designs.parquet)")
-    settings = {"method": summary.get("method"), **summary["metrics"],
-                "constraints": ", ".join(summary["constraints"]) or "none"}
-    page.inputs(base, {k: v for k, v in settings.items() if v is not None}, "The base design (the fields not swept)")
+    settings = {**summary["metrics"], "constraints": ", ".join(summary["constraints"]) or "none"}
+    page.inputs(base, settings, "The base design (the fields not swept)")
     return page
 
 
