@@ -145,6 +145,7 @@ class Pool:
                                    "(--worker-timeout): start workers with dask worker ADDRESS") from exc
             threads = sum(w.get("nthreads", 1) for w in self._client.scheduler_info()["workers"].values())
             self.slots = max(1, threads)
+            self._note_multithreaded_blas()
         elif self.slots > 1:
             context = multiprocessing.get_context(
                 "fork" if "fork" in multiprocessing.get_all_start_methods() else None)
@@ -153,6 +154,15 @@ class Pool:
         if self._client is not None or self._local is not None:
             self._catch_signals()
         return self
+
+    def _note_multithreaded_blas(self) -> None:
+        """Say which Dask workers run BLAS on more than one thread: their files may differ from a local run's in the
+        last bits (see :func:`one_blas_thread`)."""
+        many = {worker: n for worker, n in self._client.run(blas_threads).items() if n > 1}
+        if many:
+            self.executor.note(f"{len(many)} Dask worker(s) run BLAS on {max(many.values())} threads "
+                               f"({', '.join(sorted(many))}): their results may differ from a local run's in the "
+                               "last bits; start them with OPENBLAS_NUM_THREADS=1 (a nanny does)")
 
     def submit(self, function: Callable, *args) -> Future:
         """Run ``function(*args)`` on a worker; the returned future is also collected by :meth:`finished`."""
@@ -265,17 +275,29 @@ class Pool:
 
 
 def one_blas_thread(function: Callable, *args):
-    """``function(*args)`` with BLAS limited to one thread (threadpoolctl), wherever the task runs.
+    """``function(*args)`` with BLAS limited to one thread (threadpoolctl), where this thread can set it.
 
     A matrix product split over threads sums in another order and differs in its last bits, and a search that
-    compares such values (the model-error bound's) can then take another path: a task must give the same bytes in
-    this process, in a local worker and on a Dask worker (which pins BLAS to one thread itself), whatever
-    ``OPENBLAS_NUM_THREADS`` says.  The tasks are the parallel unit; BLAS threads would only compete with them.
+    compares such values (the model-error bound's, the nearest singularity's SLSQP) can then take another path: a task
+    must give the same bytes in this process and in a local worker, whatever ``OPENBLAS_NUM_THREADS`` says.  The tasks
+    are the parallel unit; BLAS threads would only compete with them.
+
+    OpenBLAS takes the limit only from a process's main thread (measured with its pthreads build, 0.3.30): a Dask
+    worker runs its tasks in other threads, so its BLAS keeps the count it started with.  A nanny-started worker starts
+    with ``OPENBLAS_NUM_THREADS=1`` (Dask's ``distributed.nanny.pre-spawn-environ``); :func:`blas_threads` lets
+    the pool say when a worker does not.
     """
     from threadpoolctl import threadpool_limits  # lazy: it inspects the loaded libraries
 
     with threadpool_limits(limits=1, user_api="blas"):
         return function(*args)
+
+
+def blas_threads() -> int:
+    """The most threads any BLAS loaded in this process runs on (1 when none is loaded)."""
+    from threadpoolctl import threadpool_info
+
+    return max([lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"], default=1)
 
 
 def _worker_signals(parent_pid: int) -> None:

@@ -64,6 +64,23 @@ def test_tasks_submitted_while_others_finish_all_run_on_dask() -> None:
     assert done == [4, 16, 4, 16]
 
 
+def test_the_pool_says_when_dask_workers_run_blas_on_more_than_one_thread(capsys) -> None:
+    """Workers in this process (processes=False) keep its BLAS at two threads: the pool names them on stderr; the
+    nanny-started workers of the byte-for-byte test run at one (that test checks it)."""
+    distributed = pytest.importorskip("distributed")
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=2, user_api="blas"), distributed.LocalCluster(
+            host="127.0.0.1", n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+            dashboard_address=None) as cluster:
+        if ex.blas_threads() < 2:
+            pytest.fail("this machine's BLAS cannot run two threads, so no worker can be named")
+        with ex.Executor(scheduler=cluster.scheduler_address).pool("blas") as pool:
+            pool.submit(_square, 3)
+            pool.finished()
+    assert "1 Dask worker(s) run BLAS on 2 threads" in capsys.readouterr().err
+
+
 def test_bad_executor_options_are_refused() -> None:
     with pytest.raises(InvalidInputError, match="workers = 0"):
         ex.Executor(workers=0)
@@ -185,10 +202,11 @@ def test_a_cluster_without_workers_or_progress_stops_the_job_with_the_deadline()
 
 
 def test_sweeps_give_the_same_bytes_in_this_process_on_a_local_pool_and_on_dask(tmp_path) -> None:
-    """singularity --quick and a design sweep (whose model-error bound a two-thread BLAS moved by 5e-4 N·m) on
-    three executors: this process with BLAS at two threads, a local pool of two workers forked with BLAS at one, a
-    Dask cluster; every task runs with BLAS at one thread (ex.one_blas_thread), so their files are byte for byte the
-    same (without it the first two differ)."""
+    """singularity --quick and a design sweep (whose model-error bound a two-thread BLAS moved by 5e-4 N·m, and the
+    nearest singularity's search by 1e-9 m) on three executors: this process with BLAS at two threads, a local pool
+    of two workers forked with BLAS at one, a Dask cluster of two nanny-started worker processes; every task runs
+    with BLAS at one thread (ex.one_blas_thread in the first two, the nanny's OPENBLAS_NUM_THREADS=1 on Dask), so
+    their files are byte for byte the same (without it the first two differ)."""
     distributed = pytest.importorskip("distributed")  # a test dependency ([test] extra): never skipped in CI
     from threadpoolctl import threadpool_limits
 
@@ -211,8 +229,9 @@ def test_sweeps_give_the_same_bytes_in_this_process_on_a_local_pool_and_on_dask(
         here = run(ex.Executor(workers=1, progress=False), "here")
     with threadpool_limits(limits=1, user_api="blas"):
         local = run(ex.Executor(workers=2, progress=False), "local")
-    with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=False,
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=True,
                                   protocol="tcp://", dashboard_address=None) as cluster:
+        assert all(n == 1 for n in cluster.get_client().run(ex.blas_threads).values())
         dask = run(ex.Executor(scheduler=cluster.scheduler_address, progress=False), "dask")
     assert here == local == dask
 
