@@ -14,7 +14,7 @@ from rss6_pin.analysis import executor as ex
 from rss6_pin.analysis.sweeps import chunks as sx
 from rss6_pin.analysis.sweeps import workspace as ws
 from rss6_pin.analysis.sweeps.grid import Grid
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import InvalidInputError, OutputError
 
 DESIGN = Design.paper()
 GRID = Grid.over("test grid", [[-0.06, 0.05], [-0.05, 0.05], [-0.03, 0.15]], 0.01)  # 2508 offsets
@@ -116,6 +116,31 @@ def test_a_chunk_of_another_sweep_is_never_mixed_in(tmp_path, caplog) -> None:
     with caplog.at_level("WARNING", logger=sx.__name__):
         again = sx.run_sweep(TASK, CHUNKS, tmp_path, other, ex.Executor(workers=1, progress=False))
     assert (again.reused, again.computed) == (0, len(CHUNKS)) and "other arguments" in caplog.text
+
+
+def test_a_sweep_that_keeps_only_its_masks_reads_the_rest_back_from_its_chunks(tmp_path) -> None:
+    """kept=("reachable",): the parent holds that mask alone; every other array, whole or over rows that cross
+    chunk boundaries, reads back equal to a sweep that kept everything; a chunk file replaced after the sweep is
+    named, not read."""
+    serial = ex.Executor(workers=1, progress=False)
+    full = sx.Columns(sx.run_sweep(TASK, CHUNKS, tmp_path / "full", FINGERPRINT, serial), CHUNKS)
+    run = sx.run_sweep(TASK, CHUNKS, tmp_path / "lean", FINGERPRINT, serial, kept=("reachable",))
+    assert all(set(chunk) == {"reachable"} for chunk in run.chunks)
+    lean = sx.Columns(run, CHUNKS)
+    assert set(lean) == set(full) == {"reachable", "min_gamma_m2", "condition"} and "condition" in lean
+    for name in full:
+        np.testing.assert_array_equal(lean[name], full[name])
+    for start, stop in ((0, 1), (240, 260), (499, 1001), (2500, GRID.size)):
+        rows = lean.rows(start, stop)
+        assert rows.keys() == full.rows(start, stop).keys()
+        for name, values in rows.items():
+            np.testing.assert_array_equal(values, full[name][start:stop])
+    lean["workspace"] = lean["reachable"] & (lean["min_gamma_m2"] > 1e-4)
+    assert lean.rows(0, 5)["workspace"].shape == (5,)
+    chunks = tmp_path / "lean" / "chunks"
+    (chunks / "00003.npz").write_bytes((chunks / "00004.npz").read_bytes())
+    with pytest.raises(OutputError, match=r"00003\.npz.*changed while the sweep ran"):
+        lean["condition"]
 
 
 def test_changed_arguments_never_mix_with_old_chunks(tmp_path) -> None:

@@ -65,7 +65,7 @@ def test_the_singularity_free_ball_is_free(tmp_path) -> None:
     h = 0.002
     grid = Grid.over("ball box", [[-0.04, 0.04]] * 3, h)
     data = ws.position_chunk(DESIGN, np.eye(3)[None], grid, (0, grid.size), with_condition=False)
-    grid_ball = ws.workspace_measures(grid, data, data["reachable"], "m3")["largest_ball_radius_m"]
+    grid_ball = ws.workspace_measures(grid, data["reachable"], data, data["reachable"], "m3")["largest_ball_radius_m"]
     assert radius - 1e-12 <= grid_ball <= radius + 2 * h
 
 

@@ -27,7 +27,7 @@ import json
 import logging
 import os
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, MutableMapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +35,7 @@ import numpy as np
 
 from rss6_pin.analysis.executor import LOCAL, Executor
 from rss6_pin.design import Design
-from rss6_pin.errors import InvalidInputError
+from rss6_pin.errors import InvalidInputError, OutputError
 from rss6_pin.files import write_bytes_atomic, write_json_atomic
 from rss6_pin.records import to_json
 
@@ -57,15 +57,96 @@ Task = Callable[[object], dict[str, np.ndarray]]
 
 @dataclass(frozen=True)
 class SweepRun:
-    """The chunks of a finished sweep, in order, and how many were computed or reused."""
+    """The chunks of a finished sweep, in order: the arrays the parent kept of each, and the files that hold them all.
+
+    ``names`` are the arrays every chunk holds; ``paths`` its chunk files and ``digest`` the sweep's fingerprint digest,
+    through which :meth:`read` reads back an array that was not kept.
+    """
 
     chunks: tuple[dict[str, np.ndarray], ...]
     computed: int
     reused: int
+    names: tuple[str, ...] = ()
+    paths: tuple[Path, ...] = ()
+    digest: str = ""
 
     def concatenated(self) -> dict[str, np.ndarray]:
-        """Every array of every chunk joined along its first axis."""
+        """Every kept array of every chunk joined along its first axis."""
         return {key: np.concatenate([c[key] for c in self.chunks]) for key in self.chunks[0]}
+
+    def read(self, k: int, names: Sequence[str]) -> dict[str, np.ndarray]:
+        """The arrays ``names`` of chunk ``k``: kept ones from memory, the others from its file.
+
+        Raises
+        ------
+        OutputError
+            If the file no longer holds chunk ``k`` of this sweep (it changed while the job ran).
+        """
+        wanted = [name for name in names if name not in self.chunks[k]]
+        found = {name: self.chunks[k][name] for name in names if name in self.chunks[k]}
+        if wanted:
+            try:
+                with np.load(self.paths[k], allow_pickle=False) as archive:
+                    if int(archive["_index"]) != k or str(archive["_fingerprint"]) != self.digest:
+                        raise OutputError(str(self.paths[k]), "another chunk", "it changed while the sweep ran")
+                    found.update({name: archive[name] for name in wanted})
+            except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+                if isinstance(exc, OutputError):
+                    raise
+                raise OutputError(str(self.paths[k]), type(exc).__name__,
+                                  f"a chunk of this sweep cannot be read back ({exc})") from exc
+        return found
+
+
+class Columns(MutableMapping):
+    """The per-point arrays of a pose sweep by name, whole: the ones held in memory (kept by the sweep, or set since)
+    and the others read back from its chunk files each time they are asked for, so that a large grid's parent holds
+    only what one step of its summary needs.
+
+    :meth:`rows` gives every array over a range of points, for writers that stream (points.parquet).
+    """
+
+    def __init__(self, run: SweepRun, bounds: Sequence[tuple[int, int]]) -> None:
+        self._run, self._bounds = run, list(bounds)
+        self._held = run.concatenated()
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self._held:
+            return self._held[name]
+        if name not in self._run.names:
+            raise KeyError(name)
+        whole = None
+        for k, (start, stop) in enumerate(self._bounds):
+            part = self._run.read(k, (name,))[name]
+            whole = np.empty(self._bounds[-1][1], dtype=part.dtype) if whole is None else whole
+            whole[start:stop] = part
+        return whole
+
+    def __setitem__(self, name: str, values: np.ndarray) -> None:
+        self._held[name] = values
+
+    def __delitem__(self, name: str) -> None:
+        del self._held[name]
+
+    def __iter__(self):
+        return iter(dict.fromkeys([*self._run.names, *self._held]))
+
+    def __len__(self) -> int:
+        return len(set(self._run.names) | set(self._held))
+
+    def __contains__(self, name: object) -> bool:  # without reading the array
+        return name in self._held or name in self._run.names
+
+    def rows(self, start: int, stop: int) -> dict[str, np.ndarray]:
+        """Every array over points [start, stop): held ones sliced, the others read from the chunks that hold them."""
+        result = {name: values[start:stop] for name, values in self._held.items()}
+        unread = [name for name in self._run.names if name not in self._held]
+        if unread:
+            parts = [(max(a, start) - a, min(b, stop) - a, k) for k, (a, b) in enumerate(self._bounds)
+                     if a < stop and b > start]
+            read = [(lo, hi, self._run.read(k, unread)) for lo, hi, k in parts]
+            result.update({name: np.concatenate([arrays[name][lo:hi] for lo, hi, arrays in read]) for name in unread})
+        return result
 
 
 # ----------------------------------------------------------------------------- memory
@@ -174,6 +255,7 @@ def run_sweep(
     fingerprint: dict,
     executor: Executor | None = None,
     description: str = "sweep",
+    kept: Sequence[str] | None = None,
 ) -> SweepRun:
     """Run ``task`` on every chunk argument, resuming from the chunks already in ``directory``.
 
@@ -192,6 +274,9 @@ def run_sweep(
         Default: :data:`~rss6_pin.analysis.executor.LOCAL`.
     description : str
         Label of the progress bar.
+    kept : sequence of str, optional
+        The arrays of each chunk the parent holds in memory (default: all); the others stay in the chunk files
+        (:meth:`SweepRun.read`, :class:`Columns`), which bounds the parent's memory on a large grid.
 
     Raises
     ------
@@ -205,7 +290,14 @@ def run_sweep(
     _check_fingerprint(directory, stored)
     digest = _digest(stored)
     paths = [directory / "chunks" / f"{k:05d}.npz" for k in range(len(arguments))]
-    chunks = _reusable_chunks(paths, digest, executor)
+    names: list[str] = []
+
+    def held(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if not names:
+            names.extend(sorted(arrays))
+        return {key: np.asarray(value) for key, value in arrays.items() if kept is None or key in kept}
+
+    chunks = {k: held(arrays) for k, arrays in _reusable_chunks(paths, digest, executor)}
     missing = [k for k in range(len(paths)) if k not in chunks]
     reused = len(chunks)
     if reused:
@@ -216,18 +308,18 @@ def run_sweep(
     def keep(j: int, arrays: dict[str, np.ndarray]) -> None:
         k = missing[j]
         _write_chunk(paths[k], arrays, k, digest)
-        chunks[k] = {key: np.asarray(value) for key, value in arrays.items()}
+        chunks[k] = held(arrays)
 
     if missing:
         executor.map(task, [arguments[k] for k in missing], keep, f"{description} ({reused} reused)", unit="chunk",
                      initial=reused)
-    return SweepRun(tuple(chunks[k] for k in range(len(paths))), computed=len(missing), reused=reused)
+    return SweepRun(tuple(chunks[k] for k in range(len(paths))), computed=len(missing), reused=reused,
+                    names=tuple(names), paths=tuple(paths), digest=digest)
 
 
-def _reusable_chunks(paths: list[Path], digest: str, executor: Executor) -> dict[int, dict[str, np.ndarray]]:
-    """The chunks already on disk that pass their checks, by index; each one that does not is named in a warning
-    (it is computed again)."""
-    found = {}
+def _reusable_chunks(paths: list[Path], digest: str, executor: Executor) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """(index, arrays) of each chunk already on disk that passes its checks, one at a time; each one that does not
+    is named in a warning (it is computed again)."""
     for k, path in enumerate(paths):
         if not path.exists():
             continue
@@ -237,5 +329,4 @@ def _reusable_chunks(paths: list[Path], digest: str, executor: Executor) -> dict
             logger.warning(message)
             executor.note(message)
         else:
-            found[k] = arrays
-    return found
+            yield k, arrays

@@ -355,7 +355,7 @@ def design_metrics(design: Design, metrics: MetricSettings) -> dict[str, float]:
     grid = position_grid(design, identity, settings)
     data = position_chunk(design, identity[None], grid, (0, grid.size), limits=settings.limits)
     component, _, _ = home_component(grid, data["admissible"])
-    workspace = workspace_measures(grid, {**data, "reachable": component}, component, "m3")
+    workspace = workspace_measures(grid, component, data, component, "m3")
     reachable_volume = float(np.count_nonzero(data["reachable"]) * np.prod(grid.step))
     task = Grid.over("metrics.task_box_m", metrics.task_box_m, metrics.task_resolution_m)
     check_memory("metrics.task_box_m", task.size, BYTES_PER_POINT)

@@ -1,8 +1,9 @@
 """Files of the sweeps: Parquet tables written atomically, and PNG slices of gridded values.
 
-Tables go through pyarrow (one row group per chunk, so a grid of millions of points is never held
-as one table) to a temporary sibling that is renamed when complete.  Figures are rendered by the
-reports' back-end (:mod:`rss6_pin.analysis.figures`, 150 dpi) and written atomically, lengths in mm
+Tables go through pyarrow in row groups of :data:`ROWS_PER_GROUP` points, one group at a time, read from the
+sweep's chunks where its parent does not hold them (a grid of millions of points is never held as one table), to
+a temporary sibling that is renamed when complete.  Figures are rendered by the reports' back-end
+(:mod:`rss6_pin.analysis.figures`, 150 dpi) and written atomically, lengths in mm
 and angles in degrees.  Each file is replaced on its own (not as a :func:`rss6_pin.files.write_file_set`): a
 sweep's folder also keeps its chunks while it runs.  The sweep claims its folder before its first chunk and
 records its set last (:func:`rss6_pin.files.claim_output_folder`, :func:`rss6_pin.files.record_output_set`).
@@ -10,6 +11,7 @@ records its set last (:func:`rss6_pin.files.claim_output_folder`, :func:`rss6_pi
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 from collections.abc import Iterable, Sequence
@@ -28,6 +30,7 @@ from rss6_pin.errors import OutputError
 from rss6_pin.files import write_bytes_atomic
 from rss6_pin.kinematics.position import home_pose
 
+from .chunks import Columns
 from .grid import Grid
 
 #: Rows per row group of points.parquet.
@@ -70,18 +73,22 @@ LIMIT_COLUMNS = ("margin_cone_a_rad", "margin_cone_b_rad", "margin_travel_rad", 
                  "margin_link_clearance_m", "admissible", "in_workspace")
 
 
-def _point_tables(kind: str, grid: Grid, coordinates, data: dict[str, np.ndarray]):
-    """Row groups of points.parquet; ``coordinates(points)`` maps grid points to (n, 6) [x y z roll pitch yaw]."""
+def _point_tables(kind: str, grid: Grid, coordinates, data: Columns):
+    """Row groups of points.parquet; ``coordinates(points)`` maps grid points to (n, 6) [x y z roll pitch yaw].
+
+    Each group's arrays come from ``data.rows``: read from the chunk files where the parent does not hold them.
+    """
     extra = [name for name in LIMIT_COLUMNS if name in data or (name == "in_workspace" and "workspace" in data)]
     for start in range(0, grid.size, ROWS_PER_GROUP):
-        rows = slice(start, min(start + ROWS_PER_GROUP, grid.size))
-        pose = coordinates(grid.points(rows.start, rows.stop))
-        condition = data["condition"][rows]
+        stop = min(start + ROWS_PER_GROUP, grid.size)
+        block = data.rows(start, stop)
+        pose = coordinates(grid.points(start, stop))
+        condition = block["condition"]
         arrays = [pa.array(pose[:, k]) for k in range(6)] + [
-            pa.array(data["reachable"][rows]), pa.array(data["min_gamma_m2"][rows]),
+            pa.array(block["reachable"]), pa.array(block["min_gamma_m2"]),
             pa.array(condition, mask=np.isnan(condition)), pa.array(np.full(len(condition), kind))]
         for name in extra:
-            values = data["workspace" if name == "in_workspace" else name][rows]
+            values = block["workspace" if name == "in_workspace" else name]
             arrays.append(pa.array(values, mask=np.isnan(values)) if values.dtype.kind == "f" else pa.array(values))
         yield pa.Table.from_arrays(arrays, names=[*POINT_COLUMNS, *extra])
 
@@ -112,8 +119,9 @@ def workspace_point_tables(design: Design, settings, position: dict, orientation
              "orientation": {"origin_rad": list(orientation["grid"].lo), "spacing_rad": list(orientation["grid"].step),
                              "counts": list(orientation["grid"].counts), "position_m": at.tolist()}}
     metadata = {b"rss6.grids": json.dumps(grids).encode()}  # rows are in C order over each grid
-    for table in (*_point_tables("position", position["grid"], position_rows, position["data"]),
-                  *_point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"])):
+    for table in itertools.chain(_point_tables("position", position["grid"], position_rows, position["data"]),
+                                 _point_tables("orientation", orientation["grid"], orientation_rows,
+                                               orientation["data"])):  # one row group at a time
         yield table.replace_schema_metadata(metadata)
 
 

@@ -29,6 +29,7 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,15 +53,17 @@ from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy
 from rss6_pin.records import NOT_IN_JSON
 
-from .chunks import POSES_PER_CHUNK, SweepRun, check_memory, chunk_bounds, design_fields, run_sweep
+from .chunks import POSES_PER_CHUNK, Columns, check_memory, chunk_bounds, design_fields, run_sweep
 from .grid import RESOLUTION_RANGE_M, RESOLUTION_REASON, Grid
 from .mesh import boundary_mesh, write_mesh
 
 #: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
 JOB = "workspace"
-#: Memory a grid point costs while a sweep runs [bytes]: its result (min Γ, κ, flag: 17 bytes) kept for
-#: the summary and figures, plus its share of the Parquet columns being written (9 columns).
-BYTES_PER_POINT = 96
+#: Memory a grid point may cost while a sweep runs [bytes], about twice what was measured: the parent holds the masks
+#: (:data:`MASKS` and the workspace, 3 bytes), the component labels (4), one column read back from the chunks at a
+#: time (8) and the mesh's copy of the grid; 0.8 mm (4.05e7 points) peaked at 1.30 GB PSS for the whole process tree
+#: on 2 workers, 0.9 GB of it the processes themselves (``benchmarks/bench_memory.py``).
+BYTES_PER_POINT = 32
 #: The declared limits (:class:`~rss6_pin.kinematics.limits.JointLimits`' defaults, each with its reason).
 DEFAULT_LIMITS = JointLimits()
 #: Poses per chunk of the holding-torque sweep (≈ 8 ms each on one core: a chunk of some seconds).
@@ -356,7 +359,8 @@ def sub_grid(grid: Grid, step: float) -> tuple[Grid, np.ndarray]:
 BLOCK = 1_000_000
 
 
-def workspace_measures(grid: Grid, data: dict[str, np.ndarray], usable: np.ndarray, unit: str) -> dict:
+def workspace_measures(grid: Grid, reachable: np.ndarray, data: Mapping[str, np.ndarray], usable: np.ndarray,
+                       unit: str) -> dict:
     """Volume, bounding box and GCI of a swept grid, and the largest ball and cube around 0 wholly usable.
 
     The ball radius is the distance from the origin of the grid coordinates (home) to the nearest grid
@@ -364,7 +368,6 @@ def workspace_measures(grid: Grid, data: dict[str, np.ndarray], usable: np.ndarr
     its half-width is the nearest such point in the ∞-norm.
     """
     cell = float(np.prod(grid.step))
-    reachable = data["reachable"]
     cube = reachable.reshape(grid.counts)
     box = []
     for axis in range(len(grid.counts)):
@@ -404,10 +407,10 @@ def nearest_sample(grid: Grid, sub: Grid, stride: np.ndarray, values: np.ndarray
     return result
 
 
-def usable_mask(grid: Grid, data: dict[str, np.ndarray], settings: WorkspaceSettings,
+def usable_mask(grid: Grid, reachable: np.ndarray, data: Mapping[str, np.ndarray], settings: WorkspaceSettings,
                 torque: tuple[Grid, np.ndarray, np.ndarray] | None) -> np.ndarray:
-    """Reachable, κ ≤ condition_limit and (nearest torque sample) ≤ torque_limit_nm, as asked."""
-    usable = data["reachable"].copy()
+    """``reachable``, κ ≤ condition_limit and (nearest torque sample) ≤ torque_limit_nm, as asked."""
+    usable = reachable.copy()
     if settings.condition_limit is not None:
         usable &= data["condition"] <= settings.condition_limit
     if settings.torque_limit_nm is not None and torque is not None:
@@ -418,9 +421,16 @@ def usable_mask(grid: Grid, data: dict[str, np.ndarray], settings: WorkspaceSett
 
 
 # ----------------------------------------------------------------------------- sweeps
-def _pose_sweep(task, grid: Grid, directory: Path, fingerprint: dict, executor: Executor, label: str) -> SweepRun:
+#: The per-pose arrays a sweep's parent holds when its chunks stay on disk: the masks its connected components and
+#: faces need; κ and the margins are read back from the chunks when a step of the summary asks (bounded memory).
+MASKS = ("reachable", "admissible")
+
+
+def _pose_sweep(task, grid: Grid, directory: Path, fingerprint: dict, executor: Executor, label: str,
+                kept: Sequence[str] | None) -> Columns:
     bounds = chunk_bounds(grid.size, POSES_PER_CHUNK)
-    return run_sweep(task, bounds, directory, {**fingerprint, "grid": grid.to_dict()}, executor, label)
+    return Columns(run_sweep(task, bounds, directory, {**fingerprint, "grid": grid.to_dict()}, executor, label, kept),
+                   bounds)
 
 
 def _torque_sweep(design: Design, position: np.ndarray, rotation: np.ndarray, directory: Path,
@@ -494,13 +504,13 @@ def home_component(grid: Grid, admissible: np.ndarray) -> tuple[np.ndarray, int,
 
 
 def _sweep_growing(design: Design, rotation: np.ndarray, settings: WorkspaceSettings, out: Path,
-                   base: dict, executor: Executor) -> tuple[Grid, dict[str, np.ndarray], bool]:
+                   base: dict, executor: Executor, kept: Sequence[str] | None) -> tuple[Grid, Columns, bool]:
     """The position sweep on a grid that grows until no reachable pose lies on its faces."""
     grid = position_grid(design, rotation, settings)
     for attempt in range(MAX_GROWTH + 1):
         task = functools.partial(position_chunk, design, rotation[None], grid, limits=settings.limits)
         name = "position" if attempt == 0 else f"position-grown-{attempt}"
-        data = _pose_sweep(task, grid, out / "chunks" / name, base, executor, "position workspace").concatenated()
+        data = _pose_sweep(task, grid, out / "chunks" / name, base, executor, "position workspace", kept)
         faces = faces_touched(grid, data["reachable"])
         if not faces:
             return grid, data, True
@@ -515,12 +525,14 @@ def _limits_key(limits: JointLimits | None) -> dict | None:
                                         for k, v in dataclasses.asdict(limits).items()}
 
 
-def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
-    """The constant-orientation position workspace; returns its summary and its arrays."""
+def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor,
+                   kept: Sequence[str] | None = None) -> dict:
+    """The constant-orientation position workspace; returns its summary and its arrays (``kept``: as
+    :func:`~rss6_pin.analysis.sweeps.chunks.run_sweep`)."""
     rotation = rpy(*settings.rotation_rpy_rad)
     base = {"design": design_fields(design), "rotation_rpy_rad": list(settings.rotation_rpy_rad),
             "limits": _limits_key(settings.limits)}
-    grid, data, faces_clear = _sweep_growing(design, rotation, settings, out, base, executor)
+    grid, data, faces_clear = _sweep_growing(design, rotation, settings, out, base, executor, kept)
     admissible = data.get("admissible", data["reachable"])
     component, islands, island_points = home_component(grid, admissible)
     data["workspace"] = component
@@ -529,7 +541,7 @@ def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, execu
     peak, loads = _torque_sweep(design, position, np.broadcast_to(rotation, (len(position), 3, 3)),
                                 out / "chunks" / "position_torque", {**base, "grid": sub.to_dict()}, executor,
                                 "position holding torque")
-    usable = usable_mask(grid, {**data, "reachable": component}, settings, (sub, stride, peak))
+    usable = usable_mask(grid, component, data, settings, (sub, stride, peak))
     summary = {"rotation_rpy_rad": list(settings.rotation_rpy_rad), "resolution_m": settings.resolution_m,
                **position_measures(design, grid, data, usable, rotation, settings),
                "islands": islands, "island_volume_m3": island_points * float(np.prod(grid.step)),
@@ -538,7 +550,7 @@ def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, execu
             "home_m": home_pose(design)[0]}
 
 
-def position_measures(design: Design, grid: Grid, data: dict[str, np.ndarray], usable: np.ndarray,
+def position_measures(design: Design, grid: Grid, data: Mapping[str, np.ndarray], usable: np.ndarray,
                       rotation: np.ndarray, settings: WorkspaceSettings) -> dict:
     """The position workspace's figures (SI): volumes with and without each limit, boxes relative to home and
     absolute, κ over the workspace, the ranges through home and the inscribed ball and cube (exact boundary)."""
@@ -574,7 +586,7 @@ def _bounding_box(grid: Grid, mask: np.ndarray) -> np.ndarray:
     return np.asarray(box)
 
 
-def _volumes_without_each_limit(grid: Grid, data: dict[str, np.ndarray], cell: float) -> dict[str, float]:
+def _volumes_without_each_limit(grid: Grid, data: Mapping[str, np.ndarray], cell: float) -> dict[str, float]:
     """Per limit, the volume of home's component with every other limit kept and that one dropped [m³]."""
     volumes = {}
     with np.errstate(invalid="ignore"):
@@ -606,23 +618,23 @@ def _exact_figures(design: Design, rotation: np.ndarray, settings: WorkspaceSett
     return result
 
 
-def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
+def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor,
+                      kept: Sequence[str] | None = None) -> dict:
     """The orientation workspace at a position; returns its summary and its arrays."""
     position = home_pose(design)[0] if settings.orientation_position_m is None else (
         np.asarray(settings.orientation_position_m, dtype=float))
     grid = orientation_grid(design, position, settings)
     base = {"design": design_fields(design), "position_m": position.tolist(), "limits": _limits_key(settings.limits)}
     task = functools.partial(orientation_chunk, design, position, grid, limits=settings.limits)
-    data = _pose_sweep(task, grid, out / "chunks" / "orientation", base, executor,
-                       "orientation workspace").concatenated()
+    data = _pose_sweep(task, grid, out / "chunks" / "orientation", base, executor, "orientation workspace", kept)
     data["workspace"], islands, _ = home_component(grid, data.get("admissible", data["reachable"]))
     sub, stride = sub_grid(grid, settings.torque_step_rad)
     angles = sub.points()
     peak, loads = _torque_sweep(design, np.broadcast_to(position, (len(angles), 3)),
                                 rpy(angles[:, 0], angles[:, 1], angles[:, 2]), out / "chunks" / "orientation_torque",
                                 {**base, "grid": sub.to_dict()}, executor, "orientation holding torque")
-    usable = usable_mask(grid, {**data, "reachable": data["workspace"]}, settings, (sub, stride, peak))
-    measures = workspace_measures(grid, {**data, "reachable": data["workspace"]}, usable, "rad3")
+    usable = usable_mask(grid, data["workspace"], data, settings, (sub, stride, peak))
+    measures = workspace_measures(grid, data["workspace"], data, usable, "rad3")
     measures["reachable_volume_rad3"] = float(np.count_nonzero(data["reachable"]) * np.prod(grid.step))
     measures["islands"] = islands
     box = measures.pop("bounding_box")
@@ -635,15 +647,16 @@ def sweep_orientation(design: Design, settings: WorkspaceSettings, out: Path, ex
     return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable}
 
 
-def sweep_dexterous(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor) -> dict:
+def sweep_dexterous(design: Design, settings: WorkspaceSettings, out: Path, executor: Executor,
+                     kept: Sequence[str] | None = None) -> dict:
     """The dexterous workspace over the tilt cone; returns its summary and its arrays."""
     rotations = tilt_cone(settings.tilt_rad, settings.cone_rings, settings.cone_azimuths)
     grid = position_grid(design, np.eye(3), dataclasses.replace(settings, resolution_m=settings.dexterous_resolution_m))
     base = {"design": design_fields(design), "tilt_rad": settings.tilt_rad, "rings": settings.cone_rings,
             "azimuths": settings.cone_azimuths}
     data = _pose_sweep(functools.partial(position_chunk, design, rotations, grid), grid,
-                       out / "chunks" / "dexterous", base, executor, "dexterous workspace").concatenated()
-    measures = workspace_measures(grid, data, data["reachable"], "m3")
+                       out / "chunks" / "dexterous", base, executor, "dexterous workspace", kept)
+    measures = workspace_measures(grid, data["reachable"], data, data["reachable"], "m3")
     box = measures.pop("bounding_box")
     home = home_pose(design)[0]
     summary = {"tilt_rad": settings.tilt_rad, "orientations_checked": len(rotations),
@@ -694,8 +707,10 @@ class Workspace:
         The figures of ``summary.json``: ``position_workspace``, ``orientation_workspace`` and
         ``dexterous_workspace``.
     position, orientation, dexterous : dict
-        Each sweep's grid (``"grid"``) and per-pose arrays (``"data"``: ``reachable``, ``min_gamma_m2``,
-        ``condition``, the limits' margins, ``admissible``, ``workspace``).
+        Each sweep's grid (``"grid"``) and per-pose arrays (``"data"``, a
+        :class:`~rss6_pin.analysis.sweeps.chunks.Columns`: ``reachable``, ``min_gamma_m2``, ``condition``, the
+        limits' margins, ``admissible``, ``workspace``); with a ``chunks`` folder, all but the masks are read from
+        its chunk files when asked, and stay readable while it exists.
     """
 
     design: Design
@@ -718,7 +733,8 @@ def workspace(design: Design | None = None, settings: WorkspaceSettings = FULL, 
     """Sweep the position, orientation and dexterous workspaces of ``design`` and return them in memory.
 
     ``chunks`` is the folder that keeps finished chunks so that a rerun resumes (default: a temporary one,
-    removed on return).
+    removed on return, and every per-pose array held in memory). With it, the parent holds only the masks
+    (:data:`MASKS`, a few bytes a pose) and reads κ and the margins back from the chunks when a step needs them.
 
     Examples
     --------
@@ -733,9 +749,10 @@ def workspace(design: Design | None = None, settings: WorkspaceSettings = FULL, 
     design = design or Design.paper()
     with contextlib.ExitStack() as stack:
         folder = Path(chunks) if chunks is not None else Path(stack.enter_context(tempfile.TemporaryDirectory()))
-        position = sweep_position(design, settings, folder, executor)
-        orientation = sweep_orientation(design, settings, folder, executor)
-        dexterous = sweep_dexterous(design, settings, folder, executor)
+        kept = None if chunks is None else MASKS
+        position = sweep_position(design, settings, folder, executor, kept)
+        orientation = sweep_orientation(design, settings, folder, executor, kept)
+        dexterous = sweep_dexterous(design, settings, folder, executor, kept)
     summary = {"position_workspace": position["summary"], "orientation_workspace": orientation["summary"],
                "dexterous_workspace": dexterous["summary"]}
     return Workspace(design, settings, summary, position, orientation, dexterous)
