@@ -4,7 +4,7 @@ A file is written through a temporary sibling and renamed, so a crash never leav
 output folder holds a manifest, :data:`SET_MARKER` (``{"job", "version", "files"}``), that names the job that
 owns the folder and the files of its last set.  A job writes only into an empty folder or one its own kind
 owns (:func:`check_output_folder`, before any work); it replaces only the files of its own previous set, so
-that a user's notes and any other file beside them stay (:func:`write_file_set`, :func:`record_output_set`);
+that a user's notes and any other file beside them stay (:func:`write_file_set`, :func:`output_set`);
 and a folder another job owns is refused, naming that job.  A single file (a URDF, an MJCF model, a page) is
 never written over a file of a job's set (:func:`check_output_file`).  A replace killed half-way (SIGKILL, a
 power cut) is finished by the next job that checks the folder (:func:`recover_output_folder`), so that the folder
@@ -13,11 +13,12 @@ holds either the whole earlier set or the whole new one.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
 from .errors import OutputError
@@ -139,28 +140,15 @@ def check_output_file(path: str | os.PathLike) -> Path:
 def claim_output_folder(path: str | os.PathLike, job: str) -> Path:
     """Check the folder (:func:`check_output_folder`), create it, and record ``job`` as its owner.
 
-    For the jobs that write their folder file by file (the sweeps): the manifest is written first, with the
-    files of the job's previous set if there is one, so that an interrupted run still owns its folder.
+    For the jobs that keep work in their folder while they run (the sweeps' chunks): the manifest is written first,
+    with the files of the job's previous set if there is one, so that an interrupted run still owns its folder; the
+    job then writes its files through :func:`output_set`.
     """
     folder = check_output_folder(path, job)
     folder.mkdir(parents=True, exist_ok=True)
     owner, files = output_owner(folder)
     if owner is None:
         _write_manifest(folder, job, files)
-    return folder
-
-
-def record_output_set(path: str | os.PathLike, job: str, files: Iterable[str]) -> Path:
-    """Record ``files`` (names relative to the folder; a name may be a folder) as the set of ``job`` in ``path``.
-
-    The files of the job's previous set that are not in ``files`` are removed; nothing else is.
-    """
-    folder = claim_output_folder(path, job)
-    names = sorted(set(files))
-    _, previous = output_owner(folder)
-    for name in sorted(set(previous) - set(names)):
-        _remove(folder, name)
-    _write_manifest(folder, job, names)
     return folder
 
 
@@ -191,32 +179,57 @@ def _remove(folder: Path, name: str) -> None:
 def write_file_set(path: str | os.PathLike, files: Mapping[str, bytes | str], job: str) -> Path:
     """Write ``files`` (name → content; names may hold sub-folders) as the set of ``job`` in the folder ``path``.
 
-    The new files are written into a staging folder beside ``path``; then the files of the job's previous set
-    move aside, the new ones (the manifest last) move in, and the old ones are deleted.  A failure at any point
-    before the manifest moves puts the previous set back, so that ``path`` holds either the whole earlier set
-    or the whole new one, and no temporary litter.  Files that are not in the job's previous set (a user's
-    notes) are never touched.  The folder is checked by :func:`check_output_folder`.
+    The files are written into a staging folder and replace the job's previous set as :func:`output_set` says: ``path``
+    holds either the whole earlier set or the whole new one, and no temporary litter; files that are not in the job's
+    previous set (a user's notes) are never touched.
     """
-    folder = check_output_folder(path, job)
-    _, previous = output_owner(folder)
-    parent = folder.resolve().parent
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-{os.getpid()}-", dir=parent))
-    retired = Path(tempfile.mkdtemp(prefix=f".{folder.name}.retired-{os.getpid()}-", dir=parent))
-    moved_in: list[Path] = []
-    moved_out: list[str] = []
-    try:
+    with output_set(path, job) as staging:
         for name, content in files.items():
             target = staging / name
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(content.encode("utf-8") if isinstance(content, str) else content)
-        (staging / SET_MARKER).write_text(_manifest_text(job, files), encoding="utf-8")
+    return Path(path)
+
+
+@contextlib.contextmanager
+def output_set(path: str | os.PathLike, job: str, kept: Iterable[str] = ()) -> Iterator[Path]:
+    """A staging folder beside ``path``; the files written into it become the set of ``job`` in ``path`` when the
+    ``with`` block ends without an error.
+
+    For jobs whose files are large or written one by one (a sweep's Parquet table, meshes and figures) as well as
+    for :func:`write_file_set`.  At the end the files of the job's previous set move aside, the staged ones (the
+    manifest last) move in, and the old ones are deleted; a failure at any point before the manifest moves puts the
+    previous set back, and a kill is finished or undone by the next job that checks the folder
+    (:func:`recover_output_folder`).  ``kept`` names entries already in ``path`` that belong to the new set and stay
+    where they are (a sweep's chunks).  An error inside the block removes the staging folder and leaves ``path`` as
+    it was.  The folder is checked by :func:`check_output_folder`.
+    """
+    folder = check_output_folder(path, job)
+    kept = tuple(kept)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-{os.getpid()}-", dir=folder.resolve().parent))
+    try:
+        yield staging
+        staged = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if not p.is_dir())
+        _replace_set(folder, staging, job, staged, kept)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _replace_set(folder: Path, staging: Path, job: str, staged: list[str], kept: tuple[str, ...]) -> None:
+    """Move the ``staged`` files of ``staging`` into ``folder`` as the new set of ``job`` (:func:`output_set`)."""
+    _, previous = output_owner(folder)
+    retired = Path(tempfile.mkdtemp(prefix=f".{folder.name}.retired-{os.getpid()}-", dir=folder.resolve().parent))
+    (staging / SET_MARKER).write_text(_manifest_text(job, (*staged, *kept)), encoding="utf-8")
+    moved_in: list[Path] = []
+    moved_out: list[str] = []
+    try:
         folder.mkdir(parents=True, exist_ok=True)
         for name in (*previous, SET_MARKER):
-            if os.path.lexists(folder / name):
+            if name not in kept and os.path.lexists(folder / name):
                 (retired / name).parent.mkdir(parents=True, exist_ok=True)
                 os.replace(folder / name, retired / name)
                 moved_out.append(name)
-        for name in (*files, SET_MARKER):
+        for name in (*staged, SET_MARKER):
             (folder / name).parent.mkdir(parents=True, exist_ok=True)
             os.replace(staging / name, folder / name)
             moved_in.append(folder / name)
@@ -228,11 +241,9 @@ def write_file_set(path: str | os.PathLike, files: Mapping[str, bytes | str], jo
             os.replace(retired / name, folder / name)
         raise
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
         shutil.rmtree(retired, ignore_errors=True)
-    for name in set(previous) - set(files):
+    for name in set(previous) - {*staged, *kept}:
         _remove(folder, name)
-    return folder
 
 
 def _alive(pid: int) -> bool:

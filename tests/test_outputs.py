@@ -23,7 +23,7 @@ from rss6_pin.files import (
     check_output_folder,
     claim_output_folder,
     output_owner,
-    record_output_set,
+    output_set,
     write_file_set,
 )
 
@@ -82,17 +82,27 @@ def test_a_manifest_without_a_job_is_an_unknown_owner(tmp_path):
         check_output_folder(tmp_path / "old", "loads")
 
 
-def test_a_sweep_claims_its_folder_first_and_records_its_set_last(tmp_path):
+def test_a_sweep_claims_its_folder_first_and_replaces_its_set_as_one_keeping_its_chunks(tmp_path):
+    """claim_output_folder, then output_set: the chunks stay where they are and belong to the set, the figure the
+    rerun no longer draws goes, the user's notes stay; an error inside the block leaves the earlier set whole."""
     out = claim_output_folder(tmp_path / "sweep", "workspace")
     assert output_owner(out) == ("workspace", ())
     (out / "chunks").mkdir()
     (out / "chunks" / "00000.npz").write_bytes(b"chunk")
-    for name in ("summary.json", "old.png"):
-        (out / name).write_text(name)
-    record_output_set(out, "workspace", ("summary.json", "old.png", "chunks"))
+    with output_set(out, "workspace", kept=("chunks",)) as staging:
+        for name in ("summary.json", "old.png"):
+            (staging / name).write_text(name)
+    assert output_owner(out) == ("workspace", ("chunks", "old.png", "summary.json"))
     (out / "notes.txt").write_text("mine")
-    record_output_set(out, "workspace", ("summary.json", "chunks"))  # a rerun that draws one figure fewer
+    earlier = _contents(out)
+    with pytest.raises(RuntimeError, match="killed"), output_set(out, "workspace", kept=("chunks",)) as staging:
+        (staging / "summary.json").write_text("new")
+        raise RuntimeError("killed while writing")
+    assert _contents(out) == earlier and not list(tmp_path.glob(".sweep.*"))
+    with output_set(out, "workspace", kept=("chunks",)) as staging:  # a rerun that draws one figure fewer
+        (staging / "summary.json").write_text("new")
     assert sorted(_contents(out)) == sorted([SET_MARKER, "chunks/00000.npz", "notes.txt", "summary.json"])
+    assert (out / "summary.json").read_text() == "new" and (out / "chunks" / "00000.npz").read_bytes() == b"chunk"
     with pytest.raises(OutputError, match="belongs to rss6 workspace"):
         claim_output_folder(out, "singularity")
 

@@ -7,8 +7,10 @@ core's ``singularity_measures`` (J assembled another way, condition by ``np.lina
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import shutil
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -252,9 +254,16 @@ def test_bad_settings_and_absurd_grids_are_refused() -> None:
         ws.position_grid(DESIGN, np.eye(3), ws.WorkspaceSettings(resolution_m=6e-5, search_resolution_m=0.02))
 
 
-def test_the_python_api_returns_what_the_job_writes(written) -> None:
-    """workspace() in memory: the same figures as summary.json and the same rows as points.parquet."""
-    found = ws.workspace(DESIGN, TINY, SERIAL)
+@pytest.fixture(scope="module")
+def in_memory() -> ws.Workspace:
+    """workspace() of TINY in this process, every per-pose array held (a temporary chunks folder)."""
+    return ws.workspace(DESIGN, TINY, SERIAL)
+
+
+def test_the_python_api_returns_what_the_job_writes(written, in_memory) -> None:
+    """workspace() in memory: the same figures as summary.json and the same rows as points.parquet (which the job
+    wrote from arrays read back from its chunks)."""
+    found = in_memory
     tmp_path = written[1]
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     for name in ("position_workspace", "orientation_workspace", "dexterous_workspace"):
@@ -265,3 +274,32 @@ def test_the_python_api_returns_what_the_job_writes(written) -> None:
     table = pq.read_table(tmp_path / "points.parquet").to_pandas()
     frame = found.points()
     assert list(frame.columns) == list(table.columns) and frame.equals(table)
+
+
+def test_a_rerun_that_fails_while_writing_its_files_leaves_the_earlier_set_whole(written, in_memory, tmp_path,
+                                                                                monkeypatch) -> None:
+    """The files go through a staging folder (files.output_set): a rerun with other settings (its rows carry another
+    yaw) whose figures fail after its points.parquet and meshes were written leaves the earlier files byte for byte
+    and no staging folder; the next rerun replaces the set as one, keeping the user's notes."""
+    from rss6_pin.analysis.sweeps import outputs
+
+    folder = tmp_path / "ws"
+    shutil.copytree(written[1], folder)
+    (folder / "notes.txt").write_text("mine")
+    earlier = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    monkeypatch.setattr(ws, "workspace", lambda *args, **kwargs: in_memory)
+    other = dataclasses.replace(TINY, rotation_rpy_rad=(0.0, 0.0, 0.01))
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt("killed while drawing the figures")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(outputs, "write_workspace_figures", killed)
+        with pytest.raises(KeyboardInterrupt):
+            ws.run_workspace(folder, DESIGN, other, SERIAL)
+    assert {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()} == earlier
+    assert [p.name for p in tmp_path.iterdir()] == ["ws"]
+    rerun = ws.run_workspace(folder, DESIGN, other, SERIAL)
+    assert sorted(p.name for p in folder.iterdir()) == sorted([*rerun.files, ".rss6-output.json", "notes.txt"])
+    assert pq.read_table(folder / "points.parquet").column("yaw_rad")[0].as_py() == 0.01
+    assert json.loads((folder / "summary.json").read_text())["settings"]["rotation_rpy_rad"] == [0.0, 0.0, 0.01]

@@ -64,7 +64,7 @@ from rss6_pin.analysis.model_error.error_region import (
 from rss6_pin.analysis.model_error.search_settings import QUICK
 from rss6_pin.design import Design
 from rss6_pin.errors import DesignError, InvalidInputError, Rss6Error
-from rss6_pin.files import claim_output_folder, record_output_set, write_json_atomic
+from rss6_pin.files import claim_output_folder, output_set, write_json_atomic
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy
 from rss6_pin.records import NOT_IN_JSON
@@ -458,7 +458,6 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     if candidates.size:
         chosen = pd.DataFrame({name: table[name][candidates] for name in settings.objectives})
         table["pareto"][candidates] = pareto_mask(chosen, settings.objectives)
-    write_design_outputs(out, table, settings.fields, settings.objectives)
     summary = {
         "designs": len(indices), "ok": int(np.sum(table["status"] == "ok")), "fields": list(settings.fields),
         "metrics": dataclasses.asdict(settings.metrics), "objectives": settings.objectives,
@@ -466,10 +465,12 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
         "feasible": int(candidates.size), "pareto": [int(k) for k in table["design"][table["pareto"]]],
         "closest_design": None if candidates.size else closest_design(table, settings.constraints),
         "computed_chunks": run.computed, "reused_chunks": run.reused}
-    write_json_atomic(out / "summary.json", summary)
-    pages = write_report(out, design_sweep_report(summary, table, base), base, ("designs.parquet", "summary.json"))
+    with output_set(out, JOB, kept=("chunks",)) as staging:
+        write_design_outputs(staging, table, settings.fields, settings.objectives)
+        write_json_atomic(staging / "summary.json", summary)
+        pages = write_report(staging, design_sweep_report(summary, table, base), base,
+                             ("designs.parquet", "summary.json"))
     files = ("designs.parquet", "pareto.png", "summary.json", *pages)
-    record_output_set(out, JOB, (*files, "chunks"))
     pareto = tuple(int(k) for k in table["design"][table["pareto"]])
     return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, run.computed, run.reused, table)
 

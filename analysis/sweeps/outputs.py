@@ -4,9 +4,9 @@ Tables go through pyarrow in row groups of :data:`ROWS_PER_GROUP` points, one gr
 sweep's chunks where its parent does not hold them (a grid of millions of points is never held as one table), to
 a temporary sibling that is renamed when complete.  Figures are rendered by the reports' back-end
 (:mod:`rss6_pin.analysis.figures`, 150 dpi) and written atomically, lengths in mm
-and angles in degrees.  Each file is replaced on its own (not as a :func:`rss6_pin.files.write_file_set`): a
-sweep's folder also keeps its chunks while it runs.  The sweep claims its folder before its first chunk and
-records its set last (:func:`rss6_pin.files.claim_output_folder`, :func:`rss6_pin.files.record_output_set`).
+and angles in degrees.  A sweep claims its folder before its first chunk (:func:`rss6_pin.files.claim_output_folder`)
+and writes these files into the staging folder of :func:`rss6_pin.files.output_set`, which replaces its previous set
+as one (its chunks stay where they are).
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ from scipy.optimize import brentq, minimize
 from rss6_pin.analysis.executor import Executor
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
-from rss6_pin.files import claim_output_folder, record_output_set, write_json_atomic
+from rss6_pin.files import claim_output_folder, output_set, write_json_atomic
 from rss6_pin.kinematics.jacobian import jacobian_x, singularity_measures
 from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy, rpy_from_matrix
@@ -368,13 +368,13 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
                  for name, (grid, d) in maps.items()},
         "settings": dataclasses.asdict(settings),
     }
-    summary["figures"] = [p.name for p in write_singularity_figures(out, design, maps, nearest)]
-    summary["runtime_s"] = time.perf_counter() - started
-    write_json_atomic(out / "summary.json", summary)
-    pages = write_report(out, singularity_report(summary, design), design, ("summary.json",))
+    with output_set(out, JOB, kept=("chunks",)) as staging:
+        summary["figures"] = [p.name for p in write_singularity_figures(staging, design, maps, nearest)]
+        summary["runtime_s"] = time.perf_counter() - started
+        write_json_atomic(staging / "summary.json", summary)
+        pages = write_report(staging, singularity_report(summary, design), design, ("summary.json",))
     ball = summary["singularity_free_ball"]
     files = ("summary.json", *summary["figures"], *pages)
-    record_output_set(out, JOB, (*files, "chunks"))
     return SingularitySummary(
         out, files, settings.starts,
         nearest.get("distance_m"), nearest.get("distance_rad"), nearest.get("residual"), ball["radius_m"],

@@ -45,7 +45,7 @@ from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loa
 from rss6_pin.dynamics.motor import DEFAULT_TORQUE_LIMIT_NM
 from rss6_pin.engines import kernels
 from rss6_pin.errors import InvalidInputError, Rss6Error
-from rss6_pin.files import claim_output_folder, record_output_set, write_json_atomic
+from rss6_pin.files import claim_output_folder, output_set, write_json_atomic
 from rss6_pin.kinematics import boundary
 from rss6_pin.kinematics.jacobian import condition_numbers
 from rss6_pin.kinematics.limits import JointLimits, LimitMargins, limit_margins
@@ -774,20 +774,20 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     started = time.perf_counter()
     found = workspace(design, settings, executor, out)
     position, orientation, dexterous = found.position, found.orientation, found.dexterous
-    write_workspace_points(out / "points.parquet", design, settings, position, orientation)
-    position["summary"]["mesh_volume_m3"] = _write_meshes(out, design, position)
-    figures = write_workspace_figures(out, position, orientation)
-    summary = {"position_workspace": position["summary"], "orientation_workspace": orientation["summary"],
-               "dexterous_workspace": dexterous["summary"],
-               "settings": {k: v for k, v in dataclasses.asdict(settings).items()},
-               "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
-    write_json_atomic(out / "summary.json", summary)
-    data = ("summary.json", "points.parquet", *MESH_FILES)
-    pages = write_report(out, workspace_report(summary, design), design, data)
+    with output_set(out, JOB, kept=("chunks",)) as staging:
+        write_workspace_points(staging / "points.parquet", design, settings, position, orientation)
+        position["summary"]["mesh_volume_m3"] = _write_meshes(staging, design, position)
+        figures = write_workspace_figures(staging, position, orientation)
+        summary = {"position_workspace": position["summary"], "orientation_workspace": orientation["summary"],
+                   "dexterous_workspace": dexterous["summary"],
+                   "settings": {k: v for k, v in dataclasses.asdict(settings).items()},
+                   "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
+        write_json_atomic(staging / "summary.json", summary)
+        data = ("summary.json", "points.parquet", *MESH_FILES)
+        pages = write_report(staging, workspace_report(summary, design), design, data)
     if not settings.keep_chunks:
         shutil.rmtree(out / "chunks", ignore_errors=True)
     files = (*data, *summary["figures"], *pages)
-    record_output_set(out, JOB, (*files, "chunks"))
     return WorkspaceSummary(
         out, files,
         position["summary"]["volume_m3"], position["summary"]["gci"], orientation["summary"]["volume_rad3"],
