@@ -30,7 +30,10 @@ def _fail_on_three(x: int) -> int:
 
 
 def _children() -> list[psutil.Process]:
-    return [p for p in psutil.Process().children(recursive=True) if p.status() != psutil.STATUS_ZOMBIE]
+    """This process's live descendants, without multiprocessing's resource tracker: the nanny-started Dask workers of
+    one test start it, and it lives as long as this process, by design (it is not a worker)."""
+    return [p for p in psutil.Process().children(recursive=True)
+            if p.status() != psutil.STATUS_ZOMBIE and "multiprocessing.resource_tracker" not in " ".join(p.cmdline())]
 
 
 @pytest.mark.parametrize("workers", [1, 2])
