@@ -10,15 +10,17 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from rss6_pin import Design
 from rss6_pin.analysis.executor import SERIAL
 from rss6_pin.analysis.sweeps import singularity as ss
 from rss6_pin.analysis.sweeps import workspace as ws
 from rss6_pin.analysis.sweeps.grid import Grid
+from rss6_pin.errors import InvalidInputError
 from rss6_pin.kinematics.jacobian import jacobian_x
 from rss6_pin.kinematics.position import gamma, home_pose
-from rss6_pin.kinematics.rotations import log_so3
+from rss6_pin.kinematics.rotations import log_so3, rpy
 
 DESIGN = Design.paper()
 HOME = home_pose(DESIGN)[0]
@@ -96,3 +98,24 @@ def test_run_singularity_writes_the_summary_and_maps(tmp_path) -> None:
     report = (tmp_path / "report.md").read_text()  # the headline first, in mm and degrees
     headline = report.split("## What was found")[1].split("##")[0]
     assert f"{nearest['distance_m'] * 1e3:.3g} mm" in headline and f"{ball['radius_m'] * 1e3:.3g} mm" in headline
+
+
+def test_the_python_api_returns_what_the_job_writes(tmp_path) -> None:
+    """singularity() in memory: the summary.json figures (but the run time and figure names) and, per slice, a
+    table whose poses reproduce the map's det J_q by the closed form l1⁶ Π √Γ_i of the core's gamma."""
+    settings = ss.SingularitySettings(**{**TINY.__dict__, "starts": 2})
+    ss.run_singularity(tmp_path, DESIGN, settings, SERIAL)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    found = ss.singularity(DESIGN, settings, SERIAL)
+    assert json.loads(json.dumps(found.summary)) == {k: v for k, v in on_disk.items()
+                                                     if k not in ("runtime_s", "figures")}
+    for name in ("xy", "xz", "rp"):
+        table = found.map_points(name)
+        assert len(table) == found.maps[name][0].size
+        reach = table[np.isfinite(table["det_jq"])].iloc[::25]
+        rotation = rpy(reach["roll_rad"].to_numpy(), reach["pitch_rad"].to_numpy(), reach["yaw_rad"].to_numpy())
+        closed = [DESIGN.l1**6 * np.prod(np.sqrt(gamma(DESIGN, p, r))) for p, r in
+                  zip(reach[["x_m", "y_m", "z_m"]].to_numpy(), rotation, strict=True)]
+        np.testing.assert_allclose(np.abs(reach["det_jq"]), closed, rtol=1e-9)
+    with pytest.raises(InvalidInputError, match="is not a slice"):
+        found.map_points("yz")

@@ -18,15 +18,18 @@ type I boundary and the type II set found the same way.  Every start is one chun
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
 import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy.optimize import brentq, minimize
 
 from rss6_pin.analysis.executor import Executor
@@ -334,28 +337,71 @@ class SingularitySummary:
     record: dict = field(metadata=NOT_IN_JSON)
 
 
-def run_singularity(out: str | os.PathLike, design: Design | None = None, settings: SingularitySettings = FULL,
-                    executor: Executor | None = None) -> SingularitySummary:
-    """Maps, the nearest type II singularity and the singularity-free ball; writes DIR/summary.json, PNGs and the
-    report (report.md, report.html, index.html: :mod:`.pages`).
+@dataclass(frozen=True, eq=False)  # holds arrays
+class Singularity:
+    """The singularity maps and searches of a design, in memory (SI): what :func:`run_singularity` writes out.
 
-    ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
+    Attributes
+    ----------
+    summary : dict
+        The figures of ``summary.json`` but the run time: ``nearest_type_ii``, ``singularity_free_ball``, ``maps``
+        and ``settings``.
+    maps : dict
+        Per slice (``"xy"``, ``"xz"``, ``"rp"``), its grid and its arrays ``det_jq`` [m¹²], ``det_jx`` [m⁹] and
+        ``sigma_min_relative`` (NaN out of reach), in the grid's C order.
+    nearest : dict
+        The nearest type II singularity found (6-D search), with its pose coordinates ``c`` = [Δp, r].
     """
-    from .outputs import write_singularity_figures  # lazy: matplotlib
-    from .pages import singularity_report, write_report
 
+    design: Design
+    settings: SingularitySettings
+    summary: dict
+    maps: dict[str, tuple[Grid, dict[str, np.ndarray]]]
+    nearest: dict
+
+    def map_points(self, name: str) -> pd.DataFrame:
+        """The slice ``name`` as a table: one row per grid point, its world pose (SI) and its three measures."""
+        if name not in self.maps:
+            raise InvalidInputError("name", name, f"is not a slice: choose one of {sorted(self.maps)}")
+        grid, data = self.maps[name]
+        points, home = grid.points(), home_pose(self.design)[0]
+        if name == "rp":
+            pose = np.concatenate([np.broadcast_to(home, points.shape), points], axis=1)
+        else:
+            pose = np.concatenate([home + points, np.zeros_like(points)], axis=1)
+        columns = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad")
+        return pd.DataFrame({**dict(zip(columns, pose.T, strict=True)), **data})
+
+
+def singularity(design: Design | None = None, settings: SingularitySettings = FULL, executor: Executor | None = None,
+                chunks: str | os.PathLike | None = None) -> Singularity:
+    """Map the singularity measures over three slices and search the nearest singularities of ``design``, in memory.
+
+    ``chunks`` is the folder that keeps finished chunks so that a rerun resumes (default: a temporary one, removed
+    on return); ``executor`` runs them (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from rss6_pin import Design
+    >>> from rss6_pin.analysis.sweeps.singularity import QUICK, singularity
+    >>> found = singularity(dataclasses.replace(Design.paper(), r_p=0.16), QUICK)     # doctest: +SKIP
+    >>> found.summary["singularity_free_ball"]["radius_m"] * 1e3                    # mm  # doctest: +SKIP
+    >>> found.map_points("xy").query("sigma_min_relative < 0.05")                   # doctest: +SKIP
+    """
     design = design or Design.paper()
-    out = claim_output_folder(out, JOB)
-    started = time.perf_counter()
-    maps = {}
-    for name, (kind, grid) in map_grids(settings).items():
-        run = run_sweep(functools.partial(map_chunk, design, kind, grid), chunk_bounds(grid.size, POSES_PER_CHUNK),
-                        out / "chunks" / f"map_{name}", {"design": design_fields(design), "grid": grid.to_dict()},
-                        executor, f"singularity map {name}")
-        maps[name] = (grid, run.concatenated())
-    searches = {f"{kind}_{dims}": nearest_singularity(design, kind, dims, settings,
-                                                      out / "chunks" / f"nearest_{kind}_{dims}", executor)
-                for kind, dims in (("II", 6), ("II", 3), ("I", 3))}
+    with contextlib.ExitStack() as stack:
+        folder = Path(chunks) if chunks is not None else Path(stack.enter_context(tempfile.TemporaryDirectory()))
+        maps = {}
+        for name, (kind, grid) in map_grids(settings).items():
+            run = run_sweep(functools.partial(map_chunk, design, kind, grid), chunk_bounds(grid.size, POSES_PER_CHUNK),
+                            folder / "chunks" / f"map_{name}",
+                            {"design": design_fields(design), "grid": grid.to_dict()}, executor,
+                            f"singularity map {name}")
+            maps[name] = (grid, run.concatenated())
+        searches = {f"{kind}_{dims}": nearest_singularity(design, kind, dims, settings,
+                                                          folder / "chunks" / f"nearest_{kind}_{dims}", executor)
+                    for kind, dims in (("II", 6), ("II", 3), ("I", 3))}
     nearest = searches["II_6"]
     summary = {
         "nearest_type_ii": {k: v for k, v in nearest.items() if k not in ("c", "residual")} | {
@@ -368,8 +414,26 @@ def run_singularity(out: str | os.PathLike, design: Design | None = None, settin
                  for name, (grid, d) in maps.items()},
         "settings": dataclasses.asdict(settings),
     }
+    return Singularity(design, settings, summary, maps, nearest)
+
+
+def run_singularity(out: str | os.PathLike, design: Design | None = None, settings: SingularitySettings = FULL,
+                    executor: Executor | None = None) -> SingularitySummary:
+    """Compute :func:`singularity` and write DIR/summary.json, PNGs and the report (report.md, report.html,
+    index.html: :mod:`.pages`); DIR/chunks keeps the finished chunks, so that a rerun resumes.
+
+    ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`).
+    """
+    from .outputs import write_singularity_figures  # lazy: matplotlib
+    from .pages import singularity_report, write_report
+
+    design = design or Design.paper()
+    out = claim_output_folder(out, JOB)
+    started = time.perf_counter()
+    found = singularity(design, settings, executor, out)
+    summary, nearest = dict(found.summary), found.nearest
     with output_set(out, JOB, kept=("chunks",)) as staging:
-        summary["figures"] = [p.name for p in write_singularity_figures(staging, design, maps, nearest)]
+        summary["figures"] = [p.name for p in write_singularity_figures(staging, design, found.maps, nearest)]
         summary["runtime_s"] = time.perf_counter() - started
         write_json_atomic(staging / "summary.json", summary)
         pages = write_report(staging, singularity_report(summary, design), design, ("summary.json",))
