@@ -102,6 +102,41 @@ def test_ik_json_at_home(capsys):
     assert data["design"] == {"file": None, "payload_mass_kg": 0.0, "z_home_m": design.z_home}
 
 
+@pytest.mark.parametrize(("offset", "rpy", "violated"), [
+    (("10", "0", "20"), ("5", "0", "0"), ()),
+    (("0", "0", "150"), ("0", "0", "0"), ("cone of the joints at A_i", "travel of the input links")),
+])
+def test_ik_shows_each_limit_margin_as_the_workspace_sweep_computes_it(capsys, tmp_path, offset, rpy, violated):
+    """The margins of rss6 ik (NumPy reference, one pose) equal the compiled kernel's that the workspace sweep runs;
+    the cone margins are the cone less the largest tilt shown; the violated limits say NO; a batch gives the same."""
+    from rss6_pin.kinematics.limits import JointLimits, limit_margins
+
+    data = run_json(capsys, "ik", "--offset", *offset, "--rpy", *rpy)
+    design, limits = Design.paper(), JointLimits()
+    compiled = limit_margins(design, limits, np.array([data["position_m"]]), np.array([data["rotation"]]),
+                             np.array([data["theta_rad"]]))
+    for name, value in data["limit_margins"].items():
+        np.testing.assert_allclose(value, getattr(compiled, name)[0], rtol=1e-12, atol=1e-13)
+    assert data["limit_margins"]["cone_a_rad"] == pytest.approx(limits.cone_a_rad - max(data["joint_tilt_a_rad"]))
+    assert data["limit_margins"]["cone_b_rad"] == pytest.approx(limits.cone_b_rad - max(data["joint_tilt_b_rad"]))
+    assert data["admissible"] is (not violated)
+    code, out, _ = run(capsys, "ik", "--offset", *offset, "--rpy", *rpy)
+    shown_no = {line.split("  ")[1].strip() for line in out.splitlines() if line.rstrip().endswith(" NO")}
+    assert code == 0 and shown_no == set(violated)
+    home = home_pose(design)[0] / 1e-3
+    row = dict(zip(("x_mm", "y_mm", "z_mm"), home + np.array(offset, dtype=float), strict=True))
+    row |= dict(zip(("roll_deg", "pitch_deg", "yaw_deg"), np.array(rpy, dtype=float), strict=True))
+    (tmp_path / "pose.csv").write_text(",".join(row) + "\n" + ",".join(map(str, row.values())) + "\n")
+    run_json(capsys, "ik", "--input", str(tmp_path / "pose.csv"), "--output", str(tmp_path / "out.csv"))
+    import pandas as pd
+
+    batch = pd.read_csv(tmp_path / "out.csv").iloc[0]
+    assert batch["margin_travel_deg"] == pytest.approx(np.degrees(data["limit_margins"]["travel_rad"]), rel=1e-9)
+    assert batch["margin_link_clearance_mm"] == pytest.approx(data["limit_margins"]["link_clearance_m"] * 1e3,
+                                                              rel=1e-9)
+    assert bool(batch["admissible"]) is data["admissible"]
+
+
 def test_ik_position_offset_and_orientation_options_agree(capsys):
     z_home_mm = Design.paper().z_home * 1e3
     by_offset = run_json(capsys, "ik", "--offset", "10", "-5", "3", "--rpy", "2", "-3", "1")

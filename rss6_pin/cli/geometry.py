@@ -13,6 +13,7 @@ import numpy as np
 
 from rss6_pin.design import Design
 from rss6_pin.kinematics.jacobian import jacobian, singularity_measures
+from rss6_pin.kinematics.limits import JointLimits, limits_at_pose
 from rss6_pin.kinematics.position import closure_residual, forward_kinematics, gamma, inverse_kinematics
 from rss6_pin.tables import console_table
 
@@ -98,12 +99,23 @@ def add_jacobian_command(subparsers: argparse._SubParsersAction, common: argpars
     parser.set_defaults(func=_run_jacobian)
 
 
+#: The margins ``rss6 ik`` shows: (field of LimitMargins, what it limits, designer unit, factor from SI).
+LIMIT_ROWS = (
+    ("cone_a_rad", "cone of the joints at A_i", "deg", 180.0 / np.pi),
+    ("cone_b_rad", "cone of the joints at B_i", "deg", 180.0 / np.pi),
+    ("travel_rad", "travel of the input links", "deg", 180.0 / np.pi),
+    ("coupler_clearance_m", "clearance between couplers", "mm", 1.0 / MM),
+    ("link_clearance_m", "clearance coupler - other input link", "mm", 1.0 / MM),
+)
+
+
 def _run_ik(args: argparse.Namespace, design: Design) -> int:
     if args.input is not None:
         return run_batch(args, design, "ik")
     position, rotation = pose_from_args(args, design)
     gammas = gamma(design, *reference(position, rotation))
     theta = inverse_kinematics(design, *reference(position, rotation), branch=args.branch, engine="numpy")
+    limits = limits_at_pose(design, JointLimits(), position, rotation, theta)
     if args.json:
         print_json(args, {
             "design": design_json(args, design),
@@ -112,13 +124,24 @@ def _run_ik(args: argparse.Namespace, design: Design) -> int:
             "theta_rad": theta.tolist(),
             "theta_deg": np.degrees(theta).tolist(),
             "gamma_m2": gammas.tolist(),
+            "joint_tilt_a_rad": limits.tilt_a_rad.tolist(),
+            "joint_tilt_b_rad": limits.tilt_b_rad.tolist(),
+            "limit_margins": limits.margins._asdict(),
+            "admissible": limits.admissible,
         })
         return EXIT_OK
-    rows = [[str(i), num(np.degrees(t), 6), num(g / MM**2, 3)] for i, t, g in zip(LEGS, theta, gammas,
-                                                                                     strict=True)]
+    rows = [[str(i), num(np.degrees(t), 6), num(g / MM**2, 3), num(np.degrees(a), 2), num(np.degrees(b), 2)]
+            for i, t, g, a, b in zip(LEGS, theta, gammas, limits.tilt_a_rad, limits.tilt_b_rad, strict=True)]
     _print_header(args, design, position, rotation)
-    print(console_table(["leg", "θ_i [deg]", "Γ_i [mm²]"], rows))
+    print(console_table(["leg", "θ_i [deg]", "Γ_i [mm²]", "tilt at A_i [deg]", "tilt at B_i [deg]"], rows))
     print(f"\nelbow branch δ = {args.branch:+d}; reachable: every Γ_i >= 0")
+    print()
+    print(console_table(["limit (the declared defaults)", "margin", "unit", "holds"],
+                        [[label, num(getattr(limits.margins, name) * factor, 2), unit,
+                          "yes" if getattr(limits.margins, name) > 0 else "NO"]
+                         for name, label, unit, factor in LIMIT_ROWS]))
+    print(f"\nadmissible: {'yes, every margin > 0' if limits.admissible else 'no, a limit is violated'} "
+          "(rss6_pin.kinematics.limits.JointLimits; the paper gives none of these values)")
     return EXIT_OK
 
 

@@ -160,6 +160,26 @@ def _margins(design: Design, limits: JointLimits, p: np.ndarray, r: np.ndarray, 
     )
 
 
+class PoseLimits(NamedTuple):
+    """The limits at one pose: each joint's tilt and each limit's margin (SI), and whether every margin is positive."""
+
+    tilt_a_rad: np.ndarray  #: (6,) tilt of each joint at A_i from its housing's axis
+    tilt_b_rad: np.ndarray  #: (6,) the same at B_i
+    margins: LimitMargins  #: each a float
+    admissible: bool
+
+
+def limits_at_pose(design: Design, limits: JointLimits, position: ArrayLike, rotation: ArrayLike,
+                   theta_rad: ArrayLike) -> PoseLimits:
+    """The :class:`PoseLimits` of one pose and its motor angles θ (6,), on the NumPy reference (no compilation: a
+    single pose answers at once, as ``rss6 ik`` does)."""
+    p, r, theta = (np.asarray(v, dtype=float)[None] for v in (position, rotation, theta_rad))
+    tilt_a, tilt_b = joint_tilts(design, limits, p.tolist(), r.tolist(), theta.tolist())
+    margins = LimitMargins(*(float(m[0]) for m in limit_margins(design, limits, p.tolist(), r.tolist(),
+                                                                 theta.tolist(), engine="numpy")))
+    return PoseLimits(tilt_a[0], tilt_b[0], margins, bool(admissible(margins)))
+
+
 def admissible(margins: LimitMargins) -> np.ndarray:
     """True (N,) where every margin is positive (NaN fails)."""
     return np.logical_and.reduce([np.asarray(m) > 0.0 for m in margins])
