@@ -20,6 +20,7 @@ from rss6_pin.cli.app import main
 from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.kinematics.jacobian import jacobian
+from rss6_pin.kinematics.limits import MARGIN_LABELS
 from rss6_pin.kinematics.position import home_pose, input_link_tips, platform_points
 from rss6_pin.viz.export import export_page, external_resources
 from rss6_pin.viz.live import LiveModel, LiveServer
@@ -160,6 +161,23 @@ def test_check_command_prints_gaps_and_residual(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "closure residual" in out and "Γ_i" in out
     assert "visualizer" not in out and "http" not in out  # no word of a server: none was started
+
+
+def test_check_and_live_views_show_the_limit_margins_rss6_ik_gives(tmp_path, capsys):
+    """At a reachable pose that violates two declared limits: view --check (margins from the state Pinocchio
+    assembled), the live view and rss6 ik (closed-form IK) give the same margins; both views name the violation."""
+    assert main(["ik", "--offset", "0", "0", "150", "--json"]) == 0
+    ik = json.loads(capsys.readouterr().out)
+    assert main(["view", "--check", "--html", str(tmp_path / "c.html"), "--offset", "0", "0", "150"]) == 0
+    out = capsys.readouterr().out
+    line = next(text for text in out.splitlines() if text.startswith("limit margins"))
+    for name, label, unit, factor in MARGIN_LABELS:
+        assert f"{label} {ik['limit_margins'][name] * factor:.2f} {unit}" in line
+    assert "admissible: no" in out and "not admissible" in (tmp_path / "c.html").read_text()
+    answer = LiveModel(Design.paper(), "pose").solve([0.0, 0.0, 150.0, 0.0, 0.0, 0.0]).to_json()
+    assert answer["ok"] and answer["admissible"] is False
+    assert [v.split(" (")[0] for v in answer["violated"]] == ["cone of the joints at A_i", "travel of the input links"]
+    assert LiveModel(Design.paper(), "pose").solve([5.0, 0.0, 0.0, 0.0, 0.0, 0.0]).to_json()["admissible"] is True
 
 
 # ----------------------------------------------------------------------------- replays

@@ -120,21 +120,19 @@ def _pose(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _ik_row(design: Design, args: argparse.Namespace, values: np.ndarray) -> dict:
-    from rss6_pin.kinematics.limits import JointLimits, limits_at_pose
+    from rss6_pin.kinematics.limits import MARGIN_LABELS, JointLimits, limits_at_pose
     from rss6_pin.kinematics.position import gamma, inverse_kinematics
 
     position, rotation = _pose(values)
     pose = reference(position, rotation)
     gammas = gamma(design, *pose)
     theta = inverse_kinematics(design, *pose, branch=args.branch, engine="numpy")
-    margins = limits_at_pose(design, JointLimits(), position, rotation, theta)
+    limits = limits_at_pose(design, JointLimits(), position, rotation, theta)
     return {**{f"theta{i}_deg": float(np.degrees(t)) for i, t in zip(LEGS, theta, strict=True)},
             **{f"gamma{i}_mm2": float(g / MM**2) for i, g in zip(LEGS, gammas, strict=True)},
-            **{f"margin_{name.removesuffix('_rad')}_deg": float(np.degrees(getattr(margins.margins, name)))
-               for name in ("cone_a_rad", "cone_b_rad", "travel_rad")},
-            **{f"margin_{name.removesuffix('_m')}_mm": float(getattr(margins.margins, name) / MM)
-               for name in ("coupler_clearance_m", "link_clearance_m")},
-            "admissible": margins.admissible}
+            **{f"margin_{name.rsplit('_', 1)[0]}_{unit}": float(getattr(limits.margins, name) * factor)
+               for name, _, unit, factor in MARGIN_LABELS},
+            "admissible": limits.admissible}
 
 
 def _fk_row(design: Design, args: argparse.Namespace, values: np.ndarray) -> dict:

@@ -13,7 +13,7 @@ import numpy as np
 
 from rss6_pin.design import Design
 from rss6_pin.kinematics.jacobian import jacobian, singularity_measures
-from rss6_pin.kinematics.limits import JointLimits, limits_at_pose
+from rss6_pin.kinematics.limits import MARGIN_LABELS, JointLimits, limits_at_pose
 from rss6_pin.kinematics.position import closure_residual, forward_kinematics, gamma, inverse_kinematics
 from rss6_pin.tables import console_table
 
@@ -99,16 +99,6 @@ def add_jacobian_command(subparsers: argparse._SubParsersAction, common: argpars
     parser.set_defaults(func=_run_jacobian)
 
 
-#: The margins ``rss6 ik`` shows: (field of LimitMargins, what it limits, designer unit, factor from SI).
-LIMIT_ROWS = (
-    ("cone_a_rad", "cone of the joints at A_i", "deg", 180.0 / np.pi),
-    ("cone_b_rad", "cone of the joints at B_i", "deg", 180.0 / np.pi),
-    ("travel_rad", "travel of the input links", "deg", 180.0 / np.pi),
-    ("coupler_clearance_m", "clearance between couplers", "mm", 1.0 / MM),
-    ("link_clearance_m", "clearance coupler - other input link", "mm", 1.0 / MM),
-)
-
-
 def _run_ik(args: argparse.Namespace, design: Design) -> int:
     if args.input is not None:
         return run_batch(args, design, "ik")
@@ -139,7 +129,7 @@ def _run_ik(args: argparse.Namespace, design: Design) -> int:
     print(console_table(["limit (the declared defaults)", "margin", "unit", "holds"],
                         [[label, num(getattr(limits.margins, name) * factor, 2), unit,
                           "yes" if getattr(limits.margins, name) > 0 else "NO"]
-                         for name, label, unit, factor in LIMIT_ROWS]))
+                         for name, label, unit, factor in MARGIN_LABELS]))
     print(f"\nadmissible: {'yes, every margin > 0' if limits.admissible else 'no, a limit is violated'} "
           "(rss6_pin.kinematics.limits.JointLimits; the paper gives none of these values)")
     return EXIT_OK

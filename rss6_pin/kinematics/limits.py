@@ -160,6 +160,16 @@ def _margins(design: Design, limits: JointLimits, p: np.ndarray, r: np.ndarray, 
     )
 
 
+#: Each margin as a designer reads it: (field of :class:`LimitMargins`, what it limits, unit, factor from SI).
+MARGIN_LABELS = (
+    ("cone_a_rad", "cone of the joints at A_i", "deg", 180.0 / math.pi),
+    ("cone_b_rad", "cone of the joints at B_i", "deg", 180.0 / math.pi),
+    ("travel_rad", "travel of the input links", "deg", 180.0 / math.pi),
+    ("coupler_clearance_m", "clearance between couplers", "mm", 1e3),
+    ("link_clearance_m", "clearance coupler - other input link", "mm", 1e3),
+)
+
+
 class PoseLimits(NamedTuple):
     """The limits at one pose: each joint's tilt and each limit's margin (SI), and whether every margin is positive."""
 

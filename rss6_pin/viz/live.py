@@ -4,8 +4,9 @@
 127.0.0.1 (another address only when asked).  Each slider move asks the server for the state: in ``motors``
 mode the six motor angles go through forward kinematics (Newton from the last good pose), in ``pose`` mode
 the six pose coordinates through inverse kinematics (Eqs. 3-6).  The answer carries the new placements of
-every part, the closure residual and the condition number; an unreachable slider position is answered with
-its reason, shown in red, while the machine stays at the last reachable state.
+every part, the closure residual, the condition number and the margins of the declared joint limits (a violated
+limit is named, in red); an unreachable slider position is answered with its reason, shown in red, while the
+machine stays at the last reachable state.
 
 The server is the standard library's; the page is :mod:`rss6_pin.viz.page`'s, so the live scene is the
 same scene as a static export.  meshcat's own ZeroMQ server is not needed.
@@ -26,6 +27,7 @@ from rss6_pin.design import Design
 from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.errors import InvalidInputError, Rss6Error
 from rss6_pin.kinematics.jacobian import singularity_measures
+from rss6_pin.kinematics.limits import MARGIN_LABELS, JointLimits, PoseLimits, limits_at_pose
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy
 
@@ -54,10 +56,16 @@ class LiveState:
     condition: float | None
     theta_deg: list[float] | None
     commands: list[str]
+    limits: PoseLimits | None = None
 
     def to_json(self) -> dict:
+        """The answer the page reads; ``violated`` names each limit whose margin is not positive, in mm or degrees."""
+        violated = [] if self.limits is None else [
+            f"{label} ({getattr(self.limits.margins, name) * factor:.2f} {unit})"
+            for name, label, unit, factor in MARGIN_LABELS if not getattr(self.limits.margins, name) > 0]
         return {"ok": self.ok, "message": self.message, "closure_residual_m": self.closure_residual_m,
-                "condition": self.condition, "theta_deg": self.theta_deg, "commands": self.commands}
+                "condition": self.condition, "theta_deg": self.theta_deg, "commands": self.commands,
+                "admissible": None if self.limits is None else self.limits.admissible, "violated": violated}
 
 
 class LiveModel:
@@ -92,13 +100,14 @@ class LiveModel:
                     position = home_pose(self.design)[0] + np.asarray(values[:3]) * _MM
                     state = self.exact.assemble(position, rpy(*np.radians(values[3:])))
                 condition = float(singularity_measures(self.design, state.position, state.rotation).condition)
+                limits = limits_at_pose(self.design, JointLimits(), state.position, state.rotation, state.theta)
             except Rss6Error as exc:
                 return LiveState(False, f"not reachable: {exc}", None, None, None, [])
             self._last_pose = (state.position, state.rotation)
             commands = [page.transform_command(f"{page.ROOT}/{part.name}", page.mesh_transform(part.shape, world))
                         for part, world in zip(self.parts.parts, self.parts.placements(state.q), strict=True)]
         return LiveState(True, "", state.closure_position_m, condition if np.isfinite(condition) else None,
-                         [float(v) for v in np.degrees(state.theta)], page.encode(commands))
+                         [float(v) for v in np.degrees(state.theta)], page.encode(commands), limits)
 
     def page(self, design_label: str) -> str:
         """The live page: the scene at home, the sliders and the script that asks for each new state."""
@@ -131,10 +140,12 @@ async function rss6Update() {
       for (const c of answer.commands) {
         viewer.handle_command_bytearray(Uint8Array.from(atob(c), (ch) => ch.charCodeAt(0)));
       }
-      rss6Status.className = "";
+      rss6Status.className = answer.admissible ? "" : "bad";
       rss6Status.textContent = "closure residual " + (answer.closure_residual_m * 1000).toExponential(2)
         + " mm; condition number " + (answer.condition === null ? "∞" : answer.condition.toFixed(2))
-        + "; θ = (" + answer.theta_deg.map((t) => t.toFixed(2)).join(", ") + ")°";
+        + "; θ = (" + answer.theta_deg.map((t) => t.toFixed(2)).join(", ") + ")°; "
+        + (answer.admissible ? "admissible (every declared limit holds)"
+                             : "violates the declared " + answer.violated.join(", "));
     } else {
       rss6Status.className = "bad";
       rss6Status.textContent = answer.message;

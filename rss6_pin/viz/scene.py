@@ -16,6 +16,7 @@ import pinocchio as pin
 
 from rss6_pin.dynamics.exact import ExactModel, State
 from rss6_pin.dynamics.urdf import urdf_string
+from rss6_pin.kinematics.limits import JointLimits, PoseLimits, limits_at_pose
 from rss6_pin.kinematics.position import gamma, home_pose
 
 #: Radius of the B_i marker as the platform places it, in coupler radii (drawn around the coupler's marker).
@@ -174,11 +175,15 @@ class ClosureCheck:
         Γ_i of Eq. (4) [m²]: the distance of each leg to its type I boundary (0 there).
     gamma_home_m2 : ndarray, shape (6,)
         Γ_i at the home pose [m²], the scale of the colours.
+    limits : PoseLimits
+        Each joint's tilt and the margin of every declared limit (:class:`~rss6_pin.kinematics.limits.JointLimits`'
+        defaults), as ``rss6 ik`` and the workspace sweep give them.
     """
 
     gap_m: np.ndarray
     gamma_m2: np.ndarray
     gamma_home_m2: np.ndarray
+    limits: PoseLimits
 
     @property
     def residual_m(self) -> float:
@@ -195,4 +200,6 @@ def closure_check(exact: ExactModel, state: State) -> ClosureCheck:
     gaps = np.array([np.linalg.norm(data.oMf[int(fc)].translation - data.oMf[int(fp)].translation)
                      for fc, fp in zip(chain.coupler_frames, chain.platform_frames, strict=True)])
     return ClosureCheck(gap_m=gaps, gamma_m2=gamma(exact.design, state.position, state.rotation),
-                        gamma_home_m2=gamma(exact.design, *home_pose(exact.design)))
+                        gamma_home_m2=gamma(exact.design, *home_pose(exact.design)),
+                        limits=limits_at_pose(exact.design, JointLimits(), state.position, state.rotation,
+                                              state.theta))

@@ -27,6 +27,7 @@ from rss6_pin.design import Design
 from rss6_pin.dynamics.exact import ExactModel, State
 from rss6_pin.errors import InvalidInputError
 from rss6_pin.files import write_text_atomic
+from rss6_pin.kinematics.limits import MARGIN_LABELS, PoseLimits
 from rss6_pin.kinematics.position import home_pose
 from rss6_pin.kinematics.rotations import rpy_from_matrix
 
@@ -98,19 +99,33 @@ def part_commands(parts: MachineParts, placements: np.ndarray, leg_rgb: np.ndarr
     return commands
 
 
+def limits_html(limits: PoseLimits) -> str:
+    """The margin of every declared limit as a table (a violated one in red) and whether the pose is admissible."""
+    rows = "".join(
+        f"<tr><td>{html.escape(label)}</td><td{' class=bad' if getattr(limits.margins, name) <= 0 else ''}>"
+        f"{getattr(limits.margins, name) * factor:.2f} {unit}</td></tr>"
+        for name, label, unit, factor in MARGIN_LABELS)
+    verdict = "admissible" if limits.admissible else "<b class=bad>not admissible</b>"
+    return (f"<table><tr><th>limit (declared defaults)</th><th>margin</th></tr>{rows}</table>"
+            f"<p>{verdict}: every margin &gt; 0 is needed (the paper gives none of these limits)</p>")
+
+
 def _check_caption(check: ClosureCheck, leg_rgb: np.ndarray) -> str:
     rows = []
+    tilt_a, tilt_b = np.degrees(check.limits.tilt_a_rad), np.degrees(check.limits.tilt_b_rad)
     for i in range(6):
         gap_mm = check.gap_m[i] / _MM
         flag = ' class="bad"' if gap_mm >= 0.001 else ""
         rows.append(f'<tr><td><span class="swatch" style="background:#{page.hex_color(leg_rgb[i]):06x}"></span> '
-                    f"{i + 1}</td><td>{check.gamma_m2[i] / _MM**2:.0f}</td><td{flag}>{gap_mm:.3f}</td></tr>")
+                    f"{i + 1}</td><td>{check.gamma_m2[i] / _MM**2:.0f}</td><td{flag}>{gap_mm:.3f}</td>"
+                    f"<td>{tilt_a[i]:.1f}</td><td>{tilt_b[i]:.1f}</td></tr>")
     return ("<p>B<sub>i</sub>: yellow where the platform puts it, magenta where the coupler end does (hidden "
             "inside the yellow when the loop closes); legs coloured by Γ<sub>i</sub>/Γ<sub>i</sub>(home): red 0 "
             "(type I boundary) → green ≥ 1</p>"
-            "<table><tr><th>leg</th><th>Γ<sub>i</sub> [mm²]</th><th>gap [mm]</th></tr>" + "".join(rows)
+            "<table><tr><th>leg</th><th>Γ<sub>i</sub> [mm²]</th><th>gap [mm]</th><th>tilt A<sub>i</sub> [°]</th>"
+            "<th>tilt B<sub>i</sub> [°]</th></tr>" + "".join(rows)
             + f'</table><p>closure residual: <b{" class=bad" if check.residual_m >= 1e-6 else ""}>'
-            f"{check.residual_m / _MM:.3g} mm</b></p>")
+            f"{check.residual_m / _MM:.3g} mm</b></p>" + limits_html(check.limits))
 
 
 def build_scene(exact: ExactModel, state: State, design_label: str = "paper (Table I)", check: bool = False,

@@ -13,6 +13,7 @@ import numpy as np
 
 from rss6_pin.design import Design
 from rss6_pin.errors import InvalidInputError
+from rss6_pin.kinematics.limits import MARGIN_LABELS
 
 _MM = 1e-3
 
@@ -58,9 +59,17 @@ def page_for_view(design: Design, design_label: str, theta_deg=None, pose=None, 
     if check:
         gaps = ", ".join(f"{g / _MM:.3g}" for g in scene.check.gap_m)
         gammas = ", ".join(f"{g / _MM**2:.0f}" for g in scene.check.gamma_m2)
+        limits = scene.check.limits
+        tilts = "; ".join(f"{np.degrees(a):.1f}/{np.degrees(b):.1f}"
+                          for a, b in zip(limits.tilt_a_rad, limits.tilt_b_rad, strict=True))
+        margins = ", ".join(f"{label} {getattr(limits.margins, name) * factor:.2f} {unit}"
+                            for name, label, unit, factor in MARGIN_LABELS)
         lines = (f"closure gaps |B_i(coupler) - B_i(platform)| [mm]: {gaps}",
                  f"Γ_i [mm²]: {gammas}",
-                 f"closure residual: {scene.check.residual_m / _MM:.3g} mm")
+                 f"closure residual: {scene.check.residual_m / _MM:.3g} mm",
+                 f"joint tilts at A_i/B_i [deg]: {tilts}",
+                 f"limit margins (declared defaults): {margins}",
+                 f"admissible: {'yes' if limits.admissible else 'no, a limit is violated'}")
     return View(scene.html(), lines, None)
 
 
