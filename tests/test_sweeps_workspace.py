@@ -183,18 +183,26 @@ def test_run_workspace_writes_summary_points_and_figures(written) -> None:
     table = pq.read_table(tmp_path / "points.parquet").to_pandas()
     assert list(table.columns)[:9] == ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable",
                                        "min_gamma_m2", "condition"]
-    assert len(table) == position["points"] + on_disk["orientation_workspace"]["points"]
     assert table["condition"].isna().equals(~table["reachable"])
     rows = table[table["workspace"] == "position"]
     cell = TINY.resolution_m**3
-    assert rows["reachable"].sum() * cell == pytest.approx(position["reachable_volume_m3"], rel=1e-12)
     assert rows["in_workspace"].sum() * cell == pytest.approx(position["volume_m3"], rel=1e-12)
+    assert rows["admissible"].sum() * cell == pytest.approx(position["volume_m3"] + position["island_volume_m3"],
+                                                            rel=1e-12)
     assert not np.any(rows["in_workspace"] & ~rows["admissible"])
     assert not np.any(rows["admissible"] & ~rows["reachable"])
     grids = json.loads(pq.read_schema(tmp_path / "points.parquet").metadata[b"rss6.grids"])
     spacing, origin, counts = (np.asarray(grids["position"][k]) for k in ("spacing_m", "origin_m", "counts"))
-    corners = rows[["x_m", "y_m", "z_m"]].to_numpy()[[0, -1]]  # the rows run in C order over the grid named there
-    np.testing.assert_allclose(corners, [origin, origin + spacing * (counts - 1)], atol=1e-12)
+    index = np.stack(np.unravel_index(rows["grid_index"].to_numpy(), tuple(counts)), axis=1)
+    np.testing.assert_allclose(rows[["x_m", "y_m", "z_m"]], origin + spacing * index, atol=1e-12)  # placed on the grid
+    # The default rows: every admissible pose and its 6-neighbours (the shell), each non-admissible one next to one.
+    admissible = {tuple(i) for i in index[rows["admissible"].to_numpy()]}
+    steps = np.vstack([np.eye(3, dtype=int), -np.eye(3, dtype=int)])
+    shell = index[~rows["admissible"].to_numpy()]
+    assert len(shell) and all(any(tuple(i + d) in admissible for d in steps) for i in shell)
+    assert all(tuple(i + d) in {tuple(j) for j in index} for i in list(admissible)[::7] for d in steps
+               if np.all((i + d >= 0) & (i + d < counts)))
+    assert len(rows) < position["points"] and grids["position"]["rows"].startswith("the admissible points")
     margins = [c for c in rows.columns if c.startswith("margin_")]
     assert len(margins) == 5 and rows.loc[~rows["reachable"], margins].isna().all().all()
     np.testing.assert_array_equal(rows["admissible"], rows["reachable"] & (rows[margins] > 0).all(axis=1))
@@ -274,6 +282,14 @@ def test_the_python_api_returns_what_the_job_writes(written, in_memory) -> None:
     table = pq.read_table(tmp_path / "points.parquet").to_pandas()
     frame = found.points()
     assert list(frame.columns) == list(table.columns) and frame.equals(table)
+    every = dataclasses.replace(found, settings=dataclasses.replace(TINY, all_points=True)).points()  # --all-points
+    position = every[every["workspace"] == "position"]
+    assert len(every) == on_disk["position_workspace"]["points"] + on_disk["orientation_workspace"]["points"]
+    np.testing.assert_array_equal(position["grid_index"], np.arange(len(position)))
+    assert position["reachable"].sum() * TINY.resolution_m**3 == pytest.approx(
+        on_disk["position_workspace"]["reachable_volume_m3"], rel=1e-12)
+    assert frame.equals(every[every.set_index(["workspace", "grid_index"]).index.isin(
+        frame.set_index(["workspace", "grid_index"]).index)].reset_index(drop=True))
 
 
 def test_a_rerun_that_fails_while_writing_its_files_leaves_the_earlier_set_whole(written, in_memory, tmp_path,

@@ -23,6 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from scipy import ndimage
 
 from rss6_pin.analysis.figures import DPI, png_bytes
 from rss6_pin.design import Design
@@ -64,7 +65,7 @@ def write_parquet_atomic(path: Path, tables: Iterable[pa.Table]) -> Path:
 
 
 POINT_COLUMNS = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable", "min_gamma_m2",
-                 "condition", "workspace")
+                 "condition", "workspace", "grid_index")
 
 
 #: Columns a sweep with limits adds: each limit's margin (SI, null out of reach), admissibility (reachable and
@@ -73,20 +74,33 @@ LIMIT_COLUMNS = ("margin_cone_a_rad", "margin_cone_b_rad", "margin_travel_rad", 
                  "margin_link_clearance_m", "admissible", "in_workspace")
 
 
-def _point_tables(kind: str, grid: Grid, coordinates, data: Columns):
+def shell_rows(grid: Grid, data: Columns) -> np.ndarray:
+    """The grid points points.parquet keeps by default, flat (N,): the admissible ones (reachable where the sweep has
+    no limits) and every point 6-adjacent to one of them, the boundary's outer layer."""
+    admissible = (data["admissible"] if "admissible" in data else data["reachable"]).reshape(grid.counts)
+    return ndimage.binary_dilation(admissible, ndimage.generate_binary_structure(admissible.ndim, 1)).ravel()
+
+
+def _point_tables(kind: str, grid: Grid, coordinates, data: Columns, all_points: bool):
     """Row groups of points.parquet; ``coordinates(points)`` maps grid points to (n, 6) [x y z roll pitch yaw].
 
     Each group's arrays come from ``data.rows``: read from the chunk files where the parent does not hold them.
+    Without ``all_points`` only the rows of :func:`shell_rows` are written; ``grid_index`` places every row on its
+    grid (the flat C-order index).
     """
     extra = [name for name in LIMIT_COLUMNS if name in data or (name == "in_workspace" and "workspace" in data)]
+    kept = None if all_points else shell_rows(grid, data)
     for start in range(0, grid.size, ROWS_PER_GROUP):
         stop = min(start + ROWS_PER_GROUP, grid.size)
-        block = data.rows(start, stop)
-        pose = coordinates(grid.points(start, stop))
+        rows = np.arange(start, stop) if kept is None else start + np.flatnonzero(kept[start:stop])
+        if not len(rows):
+            continue
+        block = {name: values[rows - start] for name, values in data.rows(start, stop).items()}
+        pose = coordinates(grid.points(start, stop)[rows - start])
         condition = block["condition"]
         arrays = [pa.array(pose[:, k]) for k in range(6)] + [
             pa.array(block["reachable"]), pa.array(block["min_gamma_m2"]),
-            pa.array(condition, mask=np.isnan(condition)), pa.array(np.full(len(condition), kind))]
+            pa.array(condition, mask=np.isnan(condition)), pa.array(np.full(len(condition), kind)), pa.array(rows)]
         for name in extra:
             values = block["workspace" if name == "in_workspace" else name]
             arrays.append(pa.array(values, mask=np.isnan(values)) if values.dtype.kind == "f" else pa.array(values))
@@ -94,9 +108,11 @@ def _point_tables(kind: str, grid: Grid, coordinates, data: Columns):
 
 
 def write_workspace_points(path: Path, design: Design, settings, position: dict, orientation: dict) -> Path:
-    """DIR/points.parquet: one row per pose of the position and orientation grids (world frame, SI).
+    """DIR/points.parquet: a row per pose of the position and orientation grids that ``settings.all_points`` keeps
+    (default: the admissible poses and their shell, :func:`shell_rows`), world frame, SI.
 
-    ``condition`` is null where the pose is out of reach; ``workspace`` says which grid the row is of.
+    ``condition`` is null where the pose is out of reach; ``workspace`` says which grid the row is of and
+    ``grid_index`` where on it.
     """
     return write_parquet_atomic(path, workspace_point_tables(design, settings, position, orientation))
 
@@ -113,15 +129,17 @@ def workspace_point_tables(design: Design, settings, position: dict, orientation
     def orientation_rows(angles):
         return np.concatenate([np.broadcast_to(at, angles.shape), angles], axis=1)
 
+    rows = "every grid point" if settings.all_points else "the admissible points and the points 6-adjacent to them"
     grids = {"position": {"origin_m": (home + np.asarray(position["grid"].lo)).tolist(),
                           "spacing_m": list(position["grid"].step), "counts": list(position["grid"].counts),
-                          "rotation_rpy_rad": list(settings.rotation_rpy_rad)},
+                          "rotation_rpy_rad": list(settings.rotation_rpy_rad), "rows": rows},
              "orientation": {"origin_rad": list(orientation["grid"].lo), "spacing_rad": list(orientation["grid"].step),
-                             "counts": list(orientation["grid"].counts), "position_m": at.tolist()}}
+                             "counts": list(orientation["grid"].counts), "position_m": at.tolist(), "rows": rows}}
     metadata = {b"rss6.grids": json.dumps(grids).encode()}  # rows are in C order over each grid
-    for table in itertools.chain(_point_tables("position", position["grid"], position_rows, position["data"]),
-                                 _point_tables("orientation", orientation["grid"], orientation_rows,
-                                               orientation["data"])):  # one row group at a time
+    for table in itertools.chain(  # one row group at a time
+            _point_tables("position", position["grid"], position_rows, position["data"], settings.all_points),
+            _point_tables("orientation", orientation["grid"], orientation_rows, orientation["data"],
+                          settings.all_points)):
         yield table.replace_schema_metadata(metadata)
 
 

@@ -114,6 +114,10 @@ class WorkspaceSettings:
     keep_chunks : bool
         Keep DIR/chunks after a finished run (a finished run removes them: they serve only to resume an
         interrupted one).
+    all_points : bool
+        Write every grid pose to points.parquet; by default it holds the admissible poses and the shell of grid poses
+        6-adjacent to them (the boundary as the grid resolves it): for the paper's design at 0.8 mm, 1.10e6 of
+        4.04e7 grid poses (2.7 %; the file shrinks from 783 MB).
     """
 
     rotation_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -134,6 +138,7 @@ class WorkspaceSettings:
     limits: JointLimits | None = DEFAULT_LIMITS
     inscribed_anywhere: bool = True
     keep_chunks: bool = False
+    all_points: bool = False
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "search_resolution_m", "orientation_step_rad", "orientation_search_step_rad",

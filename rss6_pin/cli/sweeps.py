@@ -57,6 +57,9 @@ def add_workspace_command(subparsers: argparse._SubParsersAction, common: argpar
                         help="leave out the joint cones, the input links' travel and interference (Γ_i >= 0 only)")
     parser.add_argument("--keep-chunks", action="store_true",
                         help="keep DIR/chunks after a finished run (they serve to resume an interrupted one)")
+    parser.add_argument("--all-points", action="store_true",
+                        help="write every grid pose to points.parquet (default: the admissible poses and the shell "
+                             "of poses next to them)")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_workspace)
 
@@ -108,7 +111,7 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
                "tilt_rad": None if args.tilt is None else math.radians(args.tilt),
                "resolution_m": None if args.resolution is None else args.resolution * MM,
                "condition_limit": args.condition_limit, "torque_limit_nm": args.torque_limit,
-               "keep_chunks": args.keep_chunks or None}
+               "keep_chunks": args.keep_chunks or None, "all_points": args.all_points or None}
     settings = dataclasses.replace(settings, **{k: v for k, v in changes.items() if v is not None})
     if args.no_limits:
         settings = dataclasses.replace(settings, limits=None)
