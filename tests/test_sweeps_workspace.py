@@ -139,6 +139,25 @@ def test_dexterous_workspace_at_zero_tilt_is_the_position_workspace() -> None:
     assert tilted["reachable"].sum() < one["reachable"].sum()
 
 
+def test_the_dexterous_workspace_with_limits_is_admissible_at_every_orientation_of_the_cone() -> None:
+    """With the joint limits, a position is in the dexterous workspace iff it is within every limit at every rotation
+    of the cone: checked pose by pose with the single-pose NumPy margins on the positions the Γ-only check keeps."""
+    from rss6_pin.kinematics.limits import limits_at_pose
+
+    cone = ws.tilt_cone(math.radians(10.0), 1, 4)
+    grid = ws.position_grid(DESIGN, np.eye(3), TINY)
+    limited = ws.position_chunk(DESIGN, cone, grid, (0, grid.size), limits=ws.DEFAULT_LIMITS)
+    plain = ws.position_chunk(DESIGN, cone, grid, (0, grid.size))
+    np.testing.assert_array_equal(limited["reachable"], plain["reachable"])
+    assert 0 < limited["admissible"].sum() < plain["reachable"].sum()
+    for k in np.flatnonzero(plain["reachable"])[::3]:
+        p = HOME + grid.points(k, k + 1)[0]
+        every = all(limits_at_pose(DESIGN, ws.DEFAULT_LIMITS, p, r,
+                                   inverse_kinematics(DESIGN, p.tolist(), r.tolist(), engine="numpy")).admissible
+                    for r in cone)
+        assert limited["admissible"][k] == every, k
+
+
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
     """(the summary, the folder) of one run_workspace of TINY, on two local workers (the bytes do not depend on the
@@ -206,8 +225,19 @@ def test_run_workspace_writes_summary_points_and_figures(written) -> None:
     margins = [c for c in rows.columns if c.startswith("margin_")]
     assert len(margins) == 5 and rows.loc[~rows["reachable"], margins].isna().all().all()
     np.testing.assert_array_equal(rows["admissible"], rows["reachable"] & (rows[margins] > 0).all(axis=1))
-    for name in ("workspace_condition.png", "workspace_torque.png"):
+    for name in ("workspace_condition.png", "workspace_torque.png", "workspace_tilt.png", "workspace_torsion.png",
+                 "workspace_speed.png", "workspace_force.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+    # The capability maps (tests/test_capability.py checks their values): one row per sub-grid point, a value where
+    # the position is admissible, the summary's ranges over the workspace within the table's.
+    capability = position["capability"]
+    maps = pq.read_table(tmp_path / "capability.parquet").to_pandas()
+    assert len(maps) == math.prod(capability["grid"]["counts"]) and "capability.parquet" in summary.files
+    assert capability["points"] <= maps["max_tilt_rad"].notna().sum() < len(maps)
+    for name in ("max_tilt_rad", "max_torsion_rad", "speed_gain_min_m_per_rad", "force_gain_min_n_per_nm"):
+        low, high = capability[name]["range"]
+        assert maps[name].min() <= low <= high <= maps[name].max()
+    assert capability["max_tilt_rad"]["at_home"] >= math.radians(10.0)  # home is in the 10° dexterous workspace
     # The boundary mesh, in mm: its volume is the workspace's grid volume to the boundary's discretisation.
     assert {"workspace.stl", "workspace.ply"} <= set(summary.files)
     assert position["mesh_volume_m3"] == pytest.approx(position["volume_m3"], rel=0.1)  # 10 mm cells: coarse

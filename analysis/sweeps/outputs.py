@@ -220,24 +220,41 @@ def _nearest_index(grid: Grid, axis: int, value: float) -> int:
     return int(np.clip(np.round((value - grid.lo[axis]) / grid.step[axis]), 0, grid.counts[axis] - 1))
 
 
-def workspace_panels(position: tuple[Grid, np.ndarray], orientation: tuple[Grid, np.ndarray],
-                     home_m: np.ndarray, reachable_z: tuple[float, float], heights: int = 4) -> list[Panel]:
-    """x-y slices at ``heights`` heights over the reachable z range, x-z at y = home, roll-pitch at yaw 0."""
-    grid, values = position
+def position_panels(grid: Grid, values: np.ndarray, home_m: np.ndarray, reachable_z: tuple[float, float],
+                    heights: int = 4) -> list[Panel]:
+    """x-y slices of a position grid at ``heights`` heights over the reachable z range, then x-z at y = home."""
     offset = tuple(float(v) for v in home_m)
-    mm, deg = (1e3,) * 3, (180.0 / np.pi,) * 3
+    mm = (1e3,) * 3
     z_values = np.linspace(*reachable_z, heights + 2)[1:-1]
     panels = [Panel(grid, values, (0, 1), _nearest_index(grid, 2, z), mm, _XYZ_LABELS, offset) for z in z_values]
     panels.append(Panel(grid, values, (0, 2), _nearest_index(grid, 1, 0.0), mm, _XYZ_LABELS, offset))
-    rpy_grid, rpy_values = orientation
-    panels.append(Panel(rpy_grid, rpy_values, (0, 1), _nearest_index(rpy_grid, 2, 0.0), deg, _RPY_LABELS))
     return panels
 
 
+def workspace_panels(position: tuple[Grid, np.ndarray], orientation: tuple[Grid, np.ndarray],
+                     home_m: np.ndarray, reachable_z: tuple[float, float], heights: int = 4) -> list[Panel]:
+    """:func:`position_panels`, then the orientation grid's roll-pitch slice at yaw 0."""
+    rpy_grid, rpy_values = orientation
+    return [*position_panels(*position, home_m, reachable_z, heights),
+            Panel(rpy_grid, rpy_values, (0, 1), _nearest_index(rpy_grid, 2, 0.0), (180.0 / np.pi,) * 3, _RPY_LABELS)]
+
+
+#: The capability maps drawn (:mod:`.capability`): file, column, colour label, factor from SI.
+CAPABILITY_FIGURES = (
+    ("workspace_tilt.png", "max_tilt_rad", "largest tilt reachable at every azimuth [deg]", 180.0 / np.pi),
+    ("workspace_torsion.png", "max_torsion_rad", "largest torsion about the normal, both ways [deg]", 180.0 / np.pi),
+    ("workspace_speed.png", "speed_gain_min_m_per_rad", "least platform speed per motor rate [mm/s per rad/s]", 1e3),
+    ("workspace_force.png", "force_gain_min_n_per_nm", "least platform force per motor torque [N per N·m]", 1.0),
+)
+
+
 def write_workspace_figures(out: Path, position: dict, orientation: dict) -> list[Path]:
-    """workspace_condition.png (κ on the fine grids) and workspace_torque.png (peak holding torque)."""
+    """workspace_condition.png (κ on the fine grids), workspace_torque.png (peak holding torque) and the capability
+    maps of :data:`CAPABILITY_FIGURES` (position workspace, on the torque sub-grid)."""
     home = position["home_m"]
     box = np.asarray(position["summary"]["bounding_box_m"])[2] - home[2]
+    rot = np.degrees(position["summary"]["rotation_rpy_rad"])
+    at = f"rpy = ({rot[0]:.3g}, {rot[1]:.3g}, {rot[2]:.3g})°"
     paths = []
     for name, pick, label, log in (
         ("workspace_condition.png", lambda s: (s["grid"], s["data"]["condition"]),
@@ -246,11 +263,26 @@ def write_workspace_figures(out: Path, position: dict, orientation: dict) -> lis
          "peak static holding torque max |τ_i| [N·m]", False),
     ):
         panels = workspace_panels(pick(position), pick(orientation), home, (box[0], box[1]))
-        rot = np.degrees(position["summary"]["rotation_rpy_rad"])
-        title = (f"Position workspace at rpy = ({rot[0]:.3g}, {rot[1]:.3g}, {rot[2]:.3g})° (x-y, x-z slices) "
+        title = (f"Position workspace at {at} (x-y, x-z slices) "
                  "and orientation workspace at its position (roll-pitch at yaw 0); white: out of reach")
         paths.append(plot_panels(out / name, panels, label, log, title))
+    sub, maps = position["capability"]
+    for name, column, label, factor in CAPABILITY_FIGURES:
+        panels = position_panels(sub, maps[column] * factor, home, (box[0], box[1]))
+        title = (f"Position workspace at {at}: x-y and x-z slices of the {sub.step[0] * 1e3:g} mm sub-grid; "
+                 "white: not admissible")
+        paths.append(plot_panels(out / name, panels, label, False, title))
     return paths
+
+
+def write_capability_table(path: Path, position: dict) -> Path:
+    """DIR/capability.parquet: one row per point of the capability sub-grid, its world position and the maps of
+    :mod:`.capability` (SI; null where the position is not admissible at the sweep's orientation)."""
+    sub, maps = position["capability"]
+    xyz = position["home_m"] + sub.points()
+    columns = {"x_m": xyz[:, 0], "y_m": xyz[:, 1], "z_m": xyz[:, 2], **maps}
+    table = pa.table({k: pa.array(v, mask=np.isnan(v)) if k in maps else pa.array(v) for k, v in columns.items()})
+    return write_parquet_atomic(path, [table])
 
 
 def write_singularity_figures(out: Path, design: Design, maps: dict, nearest: dict) -> list[Path]:

@@ -54,7 +54,20 @@ def _opening(page: Report, headline: str, figures: list[str], captions: dict[str
 WORKSPACE_FIGURES = {
     "workspace_condition.png": "Position workspace at R = I: slices through home, colour = condition number of J",
     "workspace_torque.png": "Peak static holding torque over the position workspace [N·m]",
+    "workspace_tilt.png": "Largest tilt of the platform reachable at every azimuth, per position [deg]",
+    "workspace_torsion.png": "Largest torsion about the platform's normal, both ways, per position [deg]",
+    "workspace_speed.png": "Least platform speed per unit motor rate, per position [mm/s per rad/s]",
+    "workspace_force.png": "Least platform force per unit motor torque, per position [N per N·m]",
 }
+#: The capability maps as the page shows them: (summary key, what it is, unit, factor from SI).
+CAPABILITY_ROWS = (
+    ("max_tilt_rad", "largest tilt at every azimuth", "deg", _DEG),
+    ("max_torsion_rad", "largest torsion about the normal", "deg", _DEG),
+    ("speed_gain_min_m_per_rad", "least speed per motor rate", "mm/s per rad/s", _MM),
+    ("speed_gain_max_m_per_rad", "most speed per motor rate", "mm/s per rad/s", _MM),
+    ("force_gain_min_n_per_nm", "least force per motor torque", "N per N·m", 1.0),
+    ("force_gain_max_n_per_nm", "most force per motor torque", "N per N·m", 1.0),
+)
 
 
 def workspace_headline(summary: dict) -> str:
@@ -71,8 +84,16 @@ def workspace_headline(summary: dict) -> str:
     text += (f"Orientations at the home position: the largest roll-pitch-yaw ball has "
              f"{orientation['largest_ball_radius_rad'] * _DEG:.3g}° radius. ")
     if dexterous.get("volume_m3") is not None:
-        text += (f"Dexterous workspace (every tilt up to {dexterous['tilt_rad'] * _DEG:.3g}°): "
+        text += (f"Dexterous workspace (every tilt up to {dexterous['tilt_rad'] * _DEG:.3g}°, within the limits): "
                  f"{dexterous['volume_m3'] * 1e3:.3g} L. ")
+    capability = position["capability"]
+    tilt, torsion = capability["max_tilt_rad"]["at_home"], capability["max_torsion_rad"]["at_home"]
+    if tilt is not None:
+        speed, force = capability["speed_gain_min_m_per_rad"]["range"], capability["force_gain_min_n_per_nm"]["range"]
+        text += (f"At home the platform tilts {tilt * _DEG:.0f}° every way and turns ±{torsion * _DEG:.0f}° about its "
+                 f"normal; over the workspace, the least platform speed a motor rate of 1 rad/s gives ranges over "
+                 f"{speed[0] * _MM:.3g}-{speed[1] * _MM:.3g} mm/s, and the least force 1 N·m of motor torque holds "
+                 f"over {force[0]:.3g}-{force[1]:.3g} N. ")
     if position.get("peak_holding_torque_nm") is not None:
         text += (f"Peak static holding torque {position['peak_holding_torque_nm']:.3g} N·m over the positions and "
                  f"{orientation['peak_holding_torque_nm']:.3g} N·m over the orientations "
@@ -81,14 +102,27 @@ def workspace_headline(summary: dict) -> str:
     return text
 
 
+def _capability_cells(entry: dict, factor: float) -> list[str]:
+    at_home, span = entry["at_home"], entry["range"]
+    return ["—" if at_home is None else f"{at_home * factor:.3g}",
+            "—" if span is None else f"{span[0] * factor:.3g} - {span[1] * factor:.3g}"]
+
+
 def workspace_report(summary: dict, design: Design) -> Report:
     """The workspace sweep's report (:func:`rss6_pin.analysis.sweeps.workspace.run_workspace`'s summary)."""
     page = Report("Workspace of the 6-RSS design")
     _opening(page, workspace_headline(summary), summary["figures"], WORKSPACE_FIGURES)
     page.heading("Position workspace (R = I)")
     position = summary["position_workspace"]
-    _quantity_table(page, {k: v for k, v in position.items() if k != "volume_without_limit_m3"},
+    _quantity_table(page, {k: v for k, v in position.items() if k not in ("volume_without_limit_m3", "capability")},
                     "Position workspace (SI in summary.json)")
+    capability = position["capability"]
+    page.table(["what a position offers", "at home", "over the workspace", "unit"],
+               [[label, *_capability_cells(capability[key], factor), unit]
+                for key, label, unit, factor in CAPABILITY_ROWS],
+               f"On the {capability['grid']['step'][0] * 1e3:g} mm sub-grid ({capability['points']} positions of the "
+               f"workspace; angles scanned in {capability['angle_step_rad'] * _DEG:g}° steps, "
+               f"{capability['azimuths']} tilt axes); capability.parquet holds every point")
     limits = position.get("volume_without_limit_m3") or {}
     usable = position["usable_volume_m3"]
     if limits:

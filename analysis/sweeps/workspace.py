@@ -48,11 +48,12 @@ from rss6_pin.errors import InvalidInputError, Rss6Error
 from rss6_pin.files import claim_output_folder, output_set, write_json_atomic
 from rss6_pin.kinematics import boundary
 from rss6_pin.kinematics.jacobian import condition_numbers
-from rss6_pin.kinematics.limits import JointLimits, LimitMargins, limit_margins
+from rss6_pin.kinematics.limits import JointLimits, LimitMargins, admissible, limit_margins
 from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy
 from rss6_pin.records import NOT_IN_JSON
 
+from . import capability
 from .chunks import POSES_PER_CHUNK, Columns, check_memory, chunk_bounds, design_fields, run_sweep
 from .grid import RESOLUTION_RANGE_M, RESOLUTION_REASON, Grid
 from .mesh import boundary_mesh, write_mesh
@@ -103,6 +104,9 @@ class WorkspaceSettings:
         :mod:`rss6_pin.dynamics.motor`: the paper gives none).
     torque_resolution_m, torque_step_rad : float
         Steps of the sub-grids on which the holding torque is computed (position, orientation).
+    capability_resolution_m : float
+        Step of the sub-grid of the capability maps (:mod:`.capability`: largest tilt and torsion, speed and force
+        transmission): each admissible position scans about 900 orientations, 5 mm keeps that to seconds.
     limits : JointLimits or None
         The physical limits beyond Eq. (4) (joint cones, input-link travel, interference), each default an
         assumption with its reason (:class:`~rss6_pin.kinematics.limits.JointLimits`); None: Γ_i ≥ 0 only.
@@ -134,6 +138,7 @@ class WorkspaceSettings:
     torque_limit_nm: float | None = None
     motor_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM
     torque_resolution_m: float = 0.02
+    capability_resolution_m: float = 0.005
     torque_step_rad: float = math.radians(6.0)
     limits: JointLimits | None = DEFAULT_LIMITS
     inscribed_anywhere: bool = True
@@ -142,11 +147,13 @@ class WorkspaceSettings:
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "search_resolution_m", "orientation_step_rad", "orientation_search_step_rad",
-                     "dexterous_resolution_m", "torque_resolution_m", "torque_step_rad", "motor_limit_nm"):
+                     "dexterous_resolution_m", "torque_resolution_m", "torque_step_rad", "motor_limit_nm",
+                     "capability_resolution_m"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InvalidInputError(name, value, "must be a finite number > 0")
-        for name in ("resolution_m", "search_resolution_m", "dexterous_resolution_m", "torque_resolution_m"):
+        for name in ("resolution_m", "search_resolution_m", "dexterous_resolution_m", "torque_resolution_m",
+                     "capability_resolution_m"):
             value = getattr(self, name)
             if not RESOLUTION_RANGE_M[0] <= value <= RESOLUTION_RANGE_M[1]:
                 raise InvalidInputError(name, value, f"must lie in [{RESOLUTION_RANGE_M[0] * 1e3:g}, "
@@ -169,6 +176,7 @@ FULL = WorkspaceSettings()
 QUICK = WorkspaceSettings(resolution_m=0.005, search_resolution_m=0.02, orientation_step_rad=math.radians(3.0),
                           orientation_search_step_rad=math.radians(6.0), dexterous_resolution_m=0.01,
                           cone_rings=2, cone_azimuths=8, torque_resolution_m=0.04, torque_step_rad=math.radians(10),
+                          capability_resolution_m=0.01,
                           inscribed_anywhere=False)
 
 
@@ -228,21 +236,33 @@ def position_chunk(design: Design, rotations: np.ndarray, grid: Grid, bounds: tu
                    with_condition: bool = True, limits: JointLimits | None = None) -> dict[str, np.ndarray]:
     """Measures of the positions ``grid`` points[start:stop] (offsets from home) at every rotation.
 
-    With several rotations (a dexterous check) a position counts as reachable only if it is at each
-    of them; each rotation is checked only at the positions that passed the ones before, so min Γ is
-    the minimum over the rotations checked (negative, but not the minimum over all, where one failed).
-    κ is then not computed.
+    With several rotations (a dexterous check) a position counts as reachable only if it is at each of them, and
+    (given ``limits``) as admissible only if it is within every limit at each of them; each rotation is checked
+    only at the positions that passed the ones before, so min Γ is the minimum over the rotations checked
+    (negative, but not the minimum over all, where one failed).  κ is then not computed.
     """
     position = home_pose(design)[0] + grid.points(*bounds)
     if len(rotations) == 1:
         return pose_measures(design, position, rotations[0], with_condition, limits)
     worst = np.full(len(position), np.inf)
-    alive = np.arange(len(position))
+    alive, passing = np.arange(len(position)), np.arange(len(position))
     for rotation in rotations:
-        worst[alive] = np.minimum(worst[alive],
-                                  inverse_kinematics_masked(design, position[alive], rotation)[2].min(axis=1))
-        alive = alive[worst[alive] >= 0.0]
-    return {"min_gamma_m2": worst, "reachable": worst >= 0.0}
+        theta, _, gamma = inverse_kinematics_masked(design, position[alive], rotation)
+        worst[alive] = np.minimum(worst[alive], gamma.min(axis=1))
+        reach = worst[alive] >= 0.0
+        if limits is not None:
+            inside = np.isin(alive, passing) & reach
+            admitted = np.zeros(len(alive), dtype=bool)
+            if np.any(inside):
+                rotation_n = np.broadcast_to(rotation, (int(inside.sum()), 3, 3))
+                admitted[inside] = admissible(limit_margins(design, limits, position[alive][inside], rotation_n,
+                                                            theta[inside]))
+            passing = alive[admitted]
+        alive = alive[reach]
+    result = {"min_gamma_m2": worst, "reachable": worst >= 0.0}
+    if limits is not None:
+        result["admissible"] = np.isin(np.arange(len(position)), passing)
+    return result
 
 
 def orientation_chunk(design: Design, position_m: np.ndarray, grid: Grid, bounds: tuple[int, int],
@@ -447,6 +467,35 @@ def _torque_sweep(design: Design, position: np.ndarray, rotation: np.ndarray, di
     return joined["peak_torque_nm"], {name: joined[f"peak_{name}"] for name in PEAK_QUANTITIES}
 
 
+#: Positions per chunk of the capability sweep (each scans about 900 orientations).
+CAPABILITY_POSITIONS_PER_CHUNK = 250
+
+
+def _capability_sweep(design: Design, rotation: np.ndarray, settings: WorkspaceSettings, position: np.ndarray,
+                      directory: Path, fingerprint: dict, executor: Executor) -> dict[str, np.ndarray]:
+    """The :mod:`.capability` maps of the sub-grid ``position`` (N, 3) at ``rotation``."""
+    chunks = [position[a:b] for a, b in chunk_bounds(len(position), CAPABILITY_POSITIONS_PER_CHUNK)]
+    task = functools.partial(capability.capability_chunk, design, settings.limits, rotation)
+    return run_sweep(task, chunks, directory, {**fingerprint, "positions": len(position)}, executor,
+                     "position capability").concatenated()
+
+
+def capability_measures(design: Design, rotation: np.ndarray, settings: WorkspaceSettings, grid: Grid,
+                        sub: tuple[Grid, np.ndarray], component: np.ndarray, maps: dict[str, np.ndarray]) -> dict:
+    """The capability maps' figures (SI): their values at home (computed there) and their range over the points of
+    the sub-grid ``sub`` (its grid and strides) that lie in the workspace."""
+    sub_grid_, stride = sub
+    inside = component.reshape(grid.counts)[tuple(slice(None, None, int(s)) for s in stride)].ravel()
+    home = capability.capability_chunk(design, settings.limits, rotation, home_pose(design)[0][None])
+    result = {"grid": sub_grid_.to_dict(), "angle_step_rad": capability.ANGLE_STEP_RAD,
+              "azimuths": capability.AZIMUTHS, "points": int(np.count_nonzero(inside))}
+    for name in capability.COLUMNS:
+        values = maps[name][inside & np.isfinite(maps[name])]
+        result[name] = {"at_home": float(home[name][0]) if np.isfinite(home[name][0]) else None,
+                        "range": [float(values.min()), float(values.max())] if values.size else None}
+    return result
+
+
 def _torque_measures(peak: np.ndarray, loads: dict[str, np.ndarray], settings: WorkspaceSettings,
                      sub: Grid) -> dict:
     finite = peak[np.isfinite(peak)]
@@ -546,13 +595,18 @@ def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, execu
     peak, loads = _torque_sweep(design, position, np.broadcast_to(rotation, (len(position), 3, 3)),
                                 out / "chunks" / "position_torque", {**base, "grid": sub.to_dict()}, executor,
                                 "position holding torque")
+    fine, fine_stride = sub_grid(grid, settings.capability_resolution_m)
+    maps = _capability_sweep(design, rotation, settings, home_pose(design)[0] + fine.points(),
+                             out / "chunks" / "position_capability", {**base, "grid": fine.to_dict()}, executor)
     usable = usable_mask(grid, component, data, settings, (sub, stride, peak))
     summary = {"rotation_rpy_rad": list(settings.rotation_rpy_rad), "resolution_m": settings.resolution_m,
                **position_measures(design, grid, data, usable, rotation, settings),
                "islands": islands, "island_volume_m3": island_points * float(np.prod(grid.step)),
-               "grid_faces_clear": faces_clear, **_torque_measures(peak, loads, settings, sub)}
+               "grid_faces_clear": faces_clear, **_torque_measures(peak, loads, settings, sub),
+               "capability": capability_measures(design, rotation, settings, grid, (fine, fine_stride), component,
+                                                 maps)}
     return {"summary": summary, "grid": grid, "data": data, "torque": (sub, stride, peak), "usable": usable,
-            "home_m": home_pose(design)[0]}
+            "capability": (fine, maps), "home_m": home_pose(design)[0]}
 
 
 def position_measures(design: Design, grid: Grid, data: Mapping[str, np.ndarray], usable: np.ndarray,
@@ -658,14 +712,17 @@ def sweep_dexterous(design: Design, settings: WorkspaceSettings, out: Path, exec
     rotations = tilt_cone(settings.tilt_rad, settings.cone_rings, settings.cone_azimuths)
     grid = position_grid(design, np.eye(3), dataclasses.replace(settings, resolution_m=settings.dexterous_resolution_m))
     base = {"design": design_fields(design), "tilt_rad": settings.tilt_rad, "rings": settings.cone_rings,
-            "azimuths": settings.cone_azimuths}
-    data = _pose_sweep(functools.partial(position_chunk, design, rotations, grid), grid,
+            "azimuths": settings.cone_azimuths, "limits": _limits_key(settings.limits)}
+    data = _pose_sweep(functools.partial(position_chunk, design, rotations, grid, limits=settings.limits), grid,
                        out / "chunks" / "dexterous", base, executor, "dexterous workspace", kept)
-    measures = workspace_measures(grid, data["reachable"], data, data["reachable"], "m3")
+    admitted = data.get("admissible", data["reachable"])
+    measures = workspace_measures(grid, admitted, data, admitted, "m3")
     box = measures.pop("bounding_box")
     home = home_pose(design)[0]
     summary = {"tilt_rad": settings.tilt_rad, "orientations_checked": len(rotations),
-               "volume_m3": measures.pop("volume_m3"), "resolution_m": settings.dexterous_resolution_m,
+               "volume_m3": measures.pop("volume_m3"),
+               "reachable_volume_m3": float(np.count_nonzero(data["reachable"]) * np.prod(grid.step)),
+               "resolution_m": settings.dexterous_resolution_m,
                "bounding_box_m": None if box is None else (np.asarray(box) + home[:, None]).tolist(), **measures}
     return {"summary": summary, "grid": grid, "data": data}
 
@@ -765,13 +822,14 @@ def workspace(design: Design | None = None, settings: WorkspaceSettings = FULL, 
 
 def run_workspace(out: str | os.PathLike, design: Design | None = None, settings: WorkspaceSettings = FULL,
                   executor: Executor | None = None) -> WorkspaceSummary:
-    """Sweep the three workspaces (:func:`workspace`) and write DIR/summary.json, DIR/points.parquet, the
-    boundary mesh, the PNG slices and the report (report.md, report.html, index.html: :mod:`.pages`).
+    """Sweep the three workspaces (:func:`workspace`) and write DIR/summary.json, DIR/points.parquet,
+    DIR/capability.parquet, the boundary mesh, the PNG slices and the report (report.md, report.html, index.html:
+    :mod:`.pages`).
 
     ``executor`` runs the chunks (default: :data:`~rss6_pin.analysis.executor.LOCAL`); DIR/chunks keeps them
     until the run finishes (``settings.keep_chunks`` keeps them after).
     """
-    from .outputs import write_workspace_figures, write_workspace_points  # lazy: pyarrow, plots
+    from .outputs import write_capability_table, write_workspace_figures, write_workspace_points  # lazy: plots
     from .pages import workspace_report, write_report
 
     design = design or Design.paper()
@@ -781,6 +839,7 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
     position, orientation, dexterous = found.position, found.orientation, found.dexterous
     with output_set(out, JOB, kept=("chunks",)) as staging:
         write_workspace_points(staging / "points.parquet", design, settings, position, orientation)
+        write_capability_table(staging / "capability.parquet", position)
         position["summary"]["mesh_volume_m3"] = _write_meshes(staging, design, position)
         figures = write_workspace_figures(staging, position, orientation)
         summary = {"position_workspace": position["summary"], "orientation_workspace": orientation["summary"],
@@ -788,7 +847,7 @@ def run_workspace(out: str | os.PathLike, design: Design | None = None, settings
                    "settings": {k: v for k, v in dataclasses.asdict(settings).items()},
                    "figures": [p.name for p in figures], "runtime_s": time.perf_counter() - started}
         write_json_atomic(staging / "summary.json", summary)
-        data = ("summary.json", "points.parquet", *MESH_FILES)
+        data = ("summary.json", "points.parquet", "capability.parquet", *MESH_FILES)
         pages = write_report(staging, workspace_report(summary, design), design, data)
     if not settings.keep_chunks:
         shutil.rmtree(out / "chunks", ignore_errors=True)

@@ -121,9 +121,10 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
         return EXIT_OK
     rows = []
     for name, volume, shown, gci in (
-            ("position_workspace", summary.position_volume_m3 * 1e9, "mm³", summary.position_gci),
-            ("orientation_workspace", summary.orientation_volume_rad3, "rad³", summary.orientation_gci),
-            ("dexterous_workspace", summary.dexterous_volume_m3 * 1e9, "mm³", None)):
+            ("position_workspace", summary.position_volume_m3 * 1e3, "L", summary.position_gci),
+            ("orientation_workspace", summary.orientation_volume_rad3 * math.degrees(1.0) ** 3, "deg³",
+             summary.orientation_gci),
+            ("dexterous_workspace", summary.dexterous_volume_m3 * 1e3, "L", None)):
         rows.append([name, f"{volume:.4g} {shown}", "—" if gci is None else f"{gci:.3f}"])
     print(console_table(["workspace", "volume", "GCI"], rows))
     position = summary.record["position_workspace"]
@@ -135,8 +136,9 @@ def _run_workspace(args: argparse.Namespace, design: Design) -> int:
                            f"{math.degrees(ranges[axis][1]):+.1f}°" for axis in ("roll_rad", "pitch_rad", "yaw_rad")))
     print(f"ball around home {position['ball_around_home']['radius_m'] * 1e3:.2f} mm, cube around home "
           f"±{position['cube_around_home']['half_width_m'] * 1e3:.2f} mm")
-    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'}, the boundary mesh "
-          f"({', '.join(ws.MESH_FILES)}, mm) and PNG slices")
+    print(f"\nwrote {args.out / 'summary.json'}, {args.out / 'points.parquet'}, {args.out / 'capability.parquet'}, "
+          f"the boundary mesh ({', '.join(ws.MESH_FILES)}, mm), the PNG slices and the report "
+          f"{args.out / 'index.html'}")
     return EXIT_OK
 
 
