@@ -269,18 +269,24 @@ def test_the_grid_grows_off_every_face_it_touches() -> None:
     assert all(tuple(np.round(x / 0.01).astype(int)) in on_lattice for x in grid.points())  # the same lattice
 
 
-def test_the_position_grid_has_no_reachable_pose_on_its_faces(tmp_path) -> None:
-    position = ws.sweep_position(DESIGN, ws.WorkspaceSettings(**{**TINY.__dict__, "limits": None}), tmp_path, SERIAL)
+def test_the_position_grid_has_no_reachable_pose_on_its_faces(in_memory) -> None:
+    """The grid grows until no reachable pose (every Γ_i ≥ 0: the limits do not change it) lies on a face."""
+    position = in_memory.position
     assert position["summary"]["grid_faces_clear"]
     assert ws.faces_touched(position["grid"], position["data"]["reachable"]) == []
 
 
-def test_filters_shrink_the_usable_workspace(tmp_path) -> None:
-    settings = ws.WorkspaceSettings(**{**TINY.__dict__, "condition_limit": 5.0, "torque_limit_nm": 0.25})
-    position = ws.sweep_position(DESIGN, settings, tmp_path, SERIAL)
-    summary, data = position["summary"], position["data"]
-    assert summary["usable_volume_m3"] < summary["volume_m3"]
-    assert not np.any(position["usable"] & ~(data["condition"] <= 5.0))
+def test_filters_shrink_the_usable_workspace(in_memory) -> None:
+    """κ ≤ 5 and a holding torque ≤ 0.25 N·m (nearest torque sample) keep a part of the workspace, and only poses
+    that meet both."""
+    position = in_memory.position
+    data, (sub, stride, peak) = position["data"], position["torque"]
+    settings = dataclasses.replace(TINY, condition_limit=5.0, torque_limit_nm=0.25)
+    usable = ws.usable_mask(position["grid"], data["workspace"], data, settings, position["torque"])
+    assert 0 < usable.sum() < data["workspace"].sum()
+    assert not np.any(usable & ~(data["condition"] <= 5.0))
+    assert np.all(ws.nearest_sample(position["grid"], sub, stride, peak)[usable] <= 0.25)
+    assert np.array_equal(position["usable"], data["workspace"])  # TINY filters nothing
 
 
 def test_bad_settings_and_absurd_grids_are_refused() -> None:
