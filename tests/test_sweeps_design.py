@@ -105,6 +105,9 @@ def test_latin_hypercube_is_seeded_and_spans_the_ranges(tmp_path) -> None:
     ('[fields.l2]\nrange = [0.2, 0.3]\n[objectives]\nvolume_m3 = "most"\ngci = "max"\n', "objectives.volume_m3"),
     ('constraints = ["gci > 0.2"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "constraints"),
     ('constraints = ["speed >= 1"]\n[fields.l2]\nrange = [0.2, 0.3]\n', "unknown metric"),
+    ('method = "optimise"\npopulation = 1\n[fields.l2]\nrange = [0.2, 0.3]\n', "population = 1: must be an integer"),
+    ('method = "optimise"\ngenerations = 0\n[fields.l2]\nrange = [0.2, 0.3]\n', "generations = 0"),
+    ('method = "optimise"\nseed = 1.5\n[fields.l2]\nrange = [0.2, 0.3]\n', "seed = 1.5"),
 ])
 def test_bad_configs_name_the_field_and_value(tmp_path, text, match) -> None:
     """Fields, ranges, method, keys, objectives and constraints: each refusal names the field and the value."""
@@ -190,7 +193,8 @@ def test_the_symmetric_gap_moves_every_pair_about_its_centre() -> None:
 
 
 def test_the_documented_config_runs(tmp_path) -> None:
-    """The config example of docs/sweeps.md, read and run on its first two designs."""
+    """The config examples of docs/sweeps.md, read and run on their first two designs (a search on one generation
+    of two)."""
     import dataclasses
     import re
     from pathlib import Path
@@ -200,7 +204,9 @@ def test_the_documented_config_runs(tmp_path) -> None:
     assert examples
     for k, text in enumerate(examples):
         settings = ds.load_config(_config(tmp_path, text), ds.QUICK_METRICS)
-        short = dataclasses.replace(settings, values=settings.values[:2])
+        search = None if settings.search is None else dataclasses.replace(settings.search, population=2,
+                                                                           generations=1)
+        short = dataclasses.replace(settings, values=settings.values[:2], search=search)
         table = ds.run_design_sweep(tmp_path / f"doc{k}", None, short, SERIAL).table
         assert np.all(table["status"] == "ok")
         assert np.isfinite(table["worst_condition"][-1])  # the task box is reachable for the paper's design
@@ -224,3 +230,59 @@ def test_the_python_api_returns_the_table_the_job_writes(tmp_path) -> None:
     ds.run_design_sweep(tmp_path / "out", None, settings, SERIAL)
     written = pq.read_table(tmp_path / "out" / "designs.parquet").to_pandas()
     assert list(frame.columns) == list(written.columns) and frame.equals(written)
+
+
+OPTIMISED = """
+method = "optimise"
+population = 4
+generations = 2
+seed = 0
+constraints = ["gci >= 0.2"]
+[fields.r_p]
+range = [0.13, 0.16]
+[objectives]
+volume_m3 = "max"
+peak_holding_torque_nm = "min"
+"""
+
+
+def test_the_search_costs_are_the_objectives_to_minimise_and_the_constraints_as_g_le_0() -> None:
+    """By hand: a maximised metric enters negated, ``m >= v`` as v − m, ``m <= v`` as m − v; a failed design or a
+    NaN metric costs FAILED_COST."""
+    from rss6_pin.analysis.sweeps.optimise import FAILED_COST, costs
+
+    ok = {"status": np.array("ok"), "volume_m3": np.array(2e-3), "gci": np.array(0.3), "worst_condition": np.array(9.0)}
+    nan = {**ok, "worst_condition": np.array(np.nan)}
+    failed = {**ok, "status": np.array("invalid")}
+    f, g = costs([ok, nan, failed], {"volume_m3": "max", "worst_condition": "min"},
+                 (("gci", ">=", 0.25), ("worst_condition", "<=", 10.0)))
+    np.testing.assert_allclose(f, [[-2e-3, 9.0], [-2e-3, FAILED_COST], [FAILED_COST, FAILED_COST]])
+    np.testing.assert_allclose(g, [[-0.05, -1.0], [-0.05, FAILED_COST], [FAILED_COST, FAILED_COST]])
+
+
+def test_an_optimised_sweep_is_seeded_resumable_and_exports_the_designs_it_chose(tmp_path, capsys) -> None:
+    """NSGA-II (method = "optimise"): population × generations designs within the range, then the base; a rerun
+    asks for the same designs and reuses every chunk; the Pareto set is the brute-force front of the feasible
+    designs; --export K --designs writes design K of the run."""
+    path = _config(tmp_path, OPTIMISED)
+    settings = ds.load_config(path, ds.QUICK_METRICS)
+    assert settings.search == ds.SearchSettings(population=4, generations=2, seed=0) and len(settings.values) == 0
+    first = ds.run_design_sweep(tmp_path / "out", None, settings, SERIAL)
+    table = first.table
+    assert list(table["generation"]) == [0] * 4 + [1] * 4 + [-1] and list(table["design"]) == [*range(8), -1]
+    assert np.all((table["r_p"][:8] >= 0.13) & (table["r_p"][:8] <= 0.16)) and first.computed_chunks == 9
+    again = ds.run_design_sweep(tmp_path / "out", None, settings, SERIAL)
+    assert (again.computed_chunks, again.reused_chunks) == (0, 9)
+    np.testing.assert_array_equal(again.table["r_p"], table["r_p"])
+    feasible = table["feasible"] & (table["status"] == "ok")
+    front = _brute_force_front(np.stack([-table["volume_m3"][feasible], table["peak_holding_torque_nm"][feasible]],
+                                        axis=1))
+    np.testing.assert_array_equal(table["pareto"][feasible], front)
+    best = int(table["design"][table["pareto"]][0])
+    target = tmp_path / "chosen.toml"
+    assert main(["design-sweep", "--config", str(path), "--export", str(best), "--designs",
+                 str(tmp_path / "out" / "designs.parquet"), "--out", str(target)]) == 0
+    assert Design.from_toml(target).r_p == pytest.approx(float(table["r_p"][best]), abs=0.0)
+    capsys.readouterr()
+    assert main(["design-sweep", "--config", str(path), "--export", "1", "--out", str(tmp_path / "x.toml")]) == 2
+    assert "--designs" in capsys.readouterr().err

@@ -2,9 +2,12 @@
 
 A config file (TOML) names the fields and their ranges::
 
-    method = "lhs"          # "grid" (every combination) or "lhs" (seeded Latin hypercube, scipy.stats.qmc)
+    method = "lhs"          # "grid" (every combination), "lhs" (seeded Latin hypercube, scipy.stats.qmc)
+                            # or "optimise" (NSGA-II over the ranges: :mod:`.optimise`)
     samples = 16            # lhs: number of designs
-    seed = 0                # lhs: seed of the hypercube
+    seed = 0                # lhs: seed of the hypercube; optimise: seed of the search
+    population = 12         # optimise: designs per generation
+    generations = 5         # optimise: generations
     [base]                  # optional: fixed Design fields (default: the paper's design, or --design)
     payload_mass = 0.2
     [fields.r_p]            # a scalar field ...
@@ -71,6 +74,7 @@ from rss6_pin.records import NOT_IN_JSON
 
 from .chunks import check_memory, design_fields, run_sweep
 from .grid import Grid
+from .optimise import SearchSettings, nsga2
 from .pareto import pareto_mask
 from .workspace import (
     BYTES_PER_POINT,
@@ -131,6 +135,11 @@ class DesignSweepSettings:
         The config's ``[base]`` table: fixed Design fields set on the job's design before the varied ones.
     source : dict
         The config as read.
+    ranges : ndarray, shape (fields, 2), optional
+        Each field's [lo, hi].
+    search : SearchSettings, optional
+        With ``method = "optimise"``: NSGA-II's settings; ``values`` is then empty and the designs are the ones the
+        search asks for (:func:`run_design_sweep`).
     """
 
     fields: tuple[str, ...]
@@ -140,6 +149,8 @@ class DesignSweepSettings:
     source: dict
     objectives: dict = dataclasses.field(default_factory=lambda: dict(DEFAULT_OBJECTIVES))
     constraints: tuple[tuple[str, str, float], ...] = ()
+    ranges: np.ndarray | None = None
+    search: SearchSettings | None = None
 
     def base(self, design: Design) -> Design:
         """``design`` with the config's ``[base]`` fields."""
@@ -237,9 +248,11 @@ def _ranges(table: dict) -> tuple[tuple[str, ...], np.ndarray, list[int]]:
 
 
 def design_values(table: dict) -> tuple[tuple[str, ...], np.ndarray]:
-    """The varied fields and one row of values per design, from a config table."""
+    """The varied fields and one row of values per design, from a config table (none for a search)."""
     names, ranges, points = _ranges(table)
     method = table.get("method", "grid")
+    if method == "optimise":
+        return names, np.empty((0, len(names)))
     if method == "grid":
         axes = [np.linspace(lo, hi, n) for (lo, hi), n in zip(ranges, points, strict=True)]
         check_memory("designs (grid)", math.prod(points), 1e6)  # each design: ~1 MB of grids while it runs
@@ -252,7 +265,7 @@ def design_values(table: dict) -> tuple[tuple[str, ...], np.ndarray]:
             raise InvalidInputError("seed", seed, "must be an integer")
         unit = qmc.LatinHypercube(d=len(names), rng=np.random.default_rng(seed)).random(samples)
         return names, qmc.scale(unit, ranges[:, 0], ranges[:, 1])
-    raise InvalidInputError("method", method, 'must be "grid" or "lhs"')
+    raise InvalidInputError("method", method, 'must be "grid", "lhs" or "optimise"')
 
 
 def load_config(path: str | os.PathLike, metrics: MetricSettings | None = None) -> DesignSweepSettings:
@@ -266,7 +279,8 @@ def load_config(path: str | os.PathLike, metrics: MetricSettings | None = None) 
             table = tomllib.load(stream)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError("config", str(path), f"is not valid TOML: {exc}") from exc
-    known = {"method", "samples", "seed", "base", "fields", "metrics", "objectives", "constraints"}
+    known = {"method", "samples", "seed", "population", "generations", "base", "fields", "metrics", "objectives",
+             "constraints"}
     for key in table:
         if key not in known:
             raise InvalidInputError(key, table[key], f"unknown key in {path}; known keys: {sorted(known)}")
@@ -285,8 +299,11 @@ def load_config(path: str | os.PathLike, metrics: MetricSettings | None = None) 
     fields, values = design_values(table)
     chosen = MetricSettings(**given) if "metrics" in table or metrics is None else metrics
     objectives = _objectives(table.get("objectives", DEFAULT_OBJECTIVES))
+    search = None
+    if table.get("method") == "optimise":
+        search = SearchSettings(**{key: table[key] for key in ("population", "generations", "seed") if key in table})
     return DesignSweepSettings(fields, values, chosen, dict(table.get("base", {})), table, objectives,
-                               _constraints(table.get("constraints", [])))
+                               _constraints(table.get("constraints", [])), _ranges(table)[1], search)
 
 
 def _objectives(table: object) -> dict[str, str]:
@@ -391,11 +408,12 @@ def model_error_bound(design: Design) -> float:
     return float(np.max(bounds.F_per_joint_nm))
 
 
-def design_chunk(base: Design, settings: DesignSweepSettings, index: int) -> dict[str, np.ndarray]:
-    """Metrics, status and reason of design ``index`` (−1: the base design itself, e.g. the paper's)."""
+def design_chunk(base: Design, settings: DesignSweepSettings, row: np.ndarray | None) -> dict[str, np.ndarray]:
+    """Metrics, status and reason of the design with the fields' values ``row`` (None: the base design itself, e.g.
+    the paper's)."""
     values = {name: math.nan for name in METRICS}
     try:
-        design = base if index < 0 else apply_values(base, settings.fields, settings.values[index])
+        design = base if row is None else apply_values(base, settings.fields, row)
         values |= design_metrics(design, settings.metrics)
         status, reason = "ok", ""
     except DesignError as exc:
@@ -441,30 +459,46 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
         raise InvalidInputError("settings", None, "a design sweep needs its config: load_config(path)")
     base = settings.base(design or Design.paper())
     out = claim_output_folder(out, JOB)
-    indices = [*range(len(settings.values)), -1]
-    fingerprint = {"base": design_fields(base),
-                   "fields": list(settings.fields), "values": settings.values.tolist(),
-                   "metrics": dataclasses.asdict(settings.metrics)}
-    run = run_sweep(functools.partial(design_chunk, base, settings), indices, out / "chunks" / "designs", fingerprint,
-                    executor, "design sweep")
-    columns = {name: np.stack([c[name] for c in run.chunks]) for name in (*METRICS, "status", "reason")}
-    values = np.concatenate([settings.values, [[_base_value(base, key) for key in settings.fields]]])
-    table = {"design": np.array(indices), **{key: values[:, k] for k, key in enumerate(settings.fields)},
-             **columns, "is_paper": np.array([False] * len(settings.values) + [base == Design.paper()])}
+    runs = []
+
+    def evaluate(name: str, rows: list[np.ndarray | None]) -> list[dict[str, np.ndarray]]:
+        fingerprint = {"base": design_fields(base), "fields": list(settings.fields),
+                       "values": [None if row is None else np.asarray(row).tolist() for row in rows],
+                       "metrics": dataclasses.asdict(settings.metrics)}
+        runs.append(run_sweep(functools.partial(design_chunk, base, settings), rows, out / "chunks" / name,
+                              fingerprint, executor, f"design sweep ({name})"))
+        return list(runs[-1].chunks)
+
+    if settings.search is None:
+        results = evaluate("designs", [*settings.values, None])
+        values, generation = settings.values, None
+    else:
+        asked = nsga2(settings.ranges, settings.objectives, settings.constraints, settings.search,
+                      lambda g, rows: evaluate(f"generation-{g:03d}", list(rows)))
+        results = [c for run in runs for c in run.chunks] + evaluate("base", [None])
+        values = np.concatenate(asked)
+        generation = np.concatenate([np.full(len(rows), g) for g, rows in enumerate(asked)] + [[-1]])
+    count = len(values)
+    columns = {name: np.stack([c[name] for c in results]) for name in (*METRICS, "status", "reason")}
+    values = np.concatenate([values, [[_base_value(base, key) for key in settings.fields]]])
+    table = {"design": np.r_[np.arange(count), -1], **{key: values[:, k] for k, key in enumerate(settings.fields)},
+             **({} if generation is None else {"generation": generation}),
+             **columns, "is_paper": np.array([False] * count + [base == Design.paper()])}
     table["task_box_reachable"] = table["task_box_reachable"] == 1.0
     table["feasible"] = feasible(table, settings.constraints)
-    table["pareto"] = np.zeros(len(indices), dtype=bool)
+    table["pareto"] = np.zeros(count + 1, dtype=bool)
     candidates = np.flatnonzero(table["feasible"])
     if candidates.size:
         chosen = pd.DataFrame({name: table[name][candidates] for name in settings.objectives})
         table["pareto"][candidates] = pareto_mask(chosen, settings.objectives)
     summary = {
-        "designs": len(indices), "ok": int(np.sum(table["status"] == "ok")), "fields": list(settings.fields),
+        "designs": count + 1, "ok": int(np.sum(table["status"] == "ok")), "fields": list(settings.fields),
         "metrics": dataclasses.asdict(settings.metrics), "objectives": settings.objectives,
         "constraints": [f"{m} {op} {v:g}" for m, op, v in settings.constraints],
         "feasible": int(candidates.size), "pareto": [int(k) for k in table["design"][table["pareto"]]],
         "closest_design": None if candidates.size else closest_design(table, settings.constraints),
-        "computed_chunks": run.computed, "reused_chunks": run.reused}
+        "computed_chunks": sum(run.computed for run in runs), "reused_chunks": sum(run.reused for run in runs),
+        "search": None if settings.search is None else dataclasses.asdict(settings.search)}
     with output_set(out, JOB, kept=("chunks",)) as staging:
         write_design_outputs(staging, table, settings.fields, settings.objectives)
         write_json_atomic(staging / "summary.json", summary)
@@ -472,7 +506,8 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
                              ("designs.parquet", "summary.json"))
     files = ("designs.parquet", "pareto.png", "summary.json", *pages)
     pareto = tuple(int(k) for k in table["design"][table["pareto"]])
-    return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, run.computed, run.reused, table)
+    return DesignSweepSummary(out, files, summary["designs"], summary["ok"], pareto, summary["computed_chunks"],
+                              summary["reused_chunks"], table)
 
 
 def design_sweep(config: str | os.PathLike | DesignSweepSettings, design: Design | None = None,
@@ -493,11 +528,26 @@ def design_sweep(config: str | os.PathLike | DesignSweepSettings, design: Design
     return pd.DataFrame(summary.table)
 
 
-def exported_design(settings: DesignSweepSettings, index: int, design: Design | None = None) -> Design:
-    """Design ``index`` of a sweep (−1: the base design), to write with :meth:`~rss6_pin.Design.to_toml`."""
+def exported_design(settings: DesignSweepSettings, index: int, design: Design | None = None,
+                    table: pd.DataFrame | None = None) -> Design:
+    """Design ``index`` of a sweep (−1: the base design), to write with :meth:`~rss6_pin.Design.to_toml`.
+
+    A search's designs exist only once it ran: ``table`` is then its ``designs.parquet``, whose row ``index`` gives
+    the fields' values.
+    """
+    base = settings.base(design or Design.paper())
+    if settings.search is not None and index != -1:
+        if table is None:
+            raise InvalidInputError("export", index, "an optimised sweep's designs are those it evaluated: pass its "
+                                    "designs.parquet (--designs DIR/designs.parquet)")
+        rows = table[table["design"] == index]
+        if len(rows) != 1 or any(key not in table.columns for key in settings.fields):
+            last = int(table["design"].max())
+            raise InvalidInputError("export", index, f"is not a design of that table (0 to {last}, or -1) or the "
+                                    "table is of another config")
+        return apply_values(base, settings.fields, rows[list(settings.fields)].to_numpy(dtype=float)[0])
     if not (isinstance(index, int) and -1 <= index < len(settings.values)):
         raise InvalidInputError("export", index, f"a design of this sweep: -1 (the base) to {len(settings.values) - 1}")
-    base = settings.base(design or Design.paper())
     return base if index < 0 else apply_values(base, settings.fields, settings.values[index])
 
 

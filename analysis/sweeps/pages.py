@@ -195,6 +195,9 @@ def designs_table(table: dict[str, np.ndarray], fields: list[str]) -> tuple[list
     """The designs, one row each: the swept fields and the metrics in designer units, one format per column,
     whether it is feasible and in the Pareto set, its status."""
     header, columns = ["design"], [[str(int(d)) if d >= 0 else "base (−1)" for d in table["design"]]]
+    if "generation" in table:  # a search's designs
+        header.append("generation")
+        columns.append([str(int(g)) if g >= 0 else "" for g in table["generation"]])
     for name in fields:
         unit, factor = _field_unit(name)
         header.append(f"{name} [{unit}]" if unit else name)
@@ -216,6 +219,10 @@ def design_sweep_headline(summary: dict, table: dict[str, np.ndarray]) -> str:
             f"assembled, {summary['feasible']} feasible. The Pareto set over {objectives} holds "
             f"{len(summary['pareto'])}: design{'s' if len(summary['pareto']) != 1 else ''} "
             f"{', '.join(str(d) for d in summary['pareto'])}.")
+    search = summary.get("search")
+    if search is not None:
+        text += (f" The designs are those NSGA-II asked for over {search['generations']} generations of "
+                 f"{search['population']} (seed {search['seed']}), then the base.")
     closest = summary.get("closest_design")
     if closest is not None:
         text += (f" No design meets the constraints ({', '.join(summary['constraints'])}); the closest is design "

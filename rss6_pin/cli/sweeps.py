@@ -6,9 +6,11 @@ import argparse
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 from rss6_pin.analysis.sweeps.grid import RESOLUTION_RANGE_M, RESOLUTION_REASON
 from rss6_pin.design import Design
+from rss6_pin.errors import InvalidInputError
 from rss6_pin.tables import console_table
 
 from .arguments import (
@@ -86,7 +88,8 @@ def add_singularity_command(subparsers: argparse._SubParsersAction, common: argp
 def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     parser = new_command(
         subparsers, common, "design-sweep", "vary Design fields over ranges: workspace, GCI, conditioning, torque",
-        "Vary Design fields over the ranges of a TOML config (a grid or a seeded Latin hypercube) and\n"
+        "Vary Design fields over the ranges of a TOML config (a grid, a seeded Latin hypercube or an\n"
+        "NSGA-II search over the config's objectives and constraints) and\n"
         "compute per design the workspace volume, GCI, worst condition number in a task box and the\n"
         "peak holding torque.  Writes DIR/designs.parquet (designs that cannot be built or assembled\n"
         "are recorded with a status and a reason) and a Pareto plot with the paper's design marked.\n"
@@ -99,6 +102,9 @@ def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: arg
     parser.add_argument("--export", type=int, metavar="K", default=None,
                         help="write design K of the config (its 'design' column; -1: the base) as a Design TOML "
                              "file at --out, for any command's --design, instead of sweeping")
+    parser.add_argument("--designs", type=Path, metavar="FILE.parquet", default=None,
+                        help="with --export of an optimised sweep (method = \"optimise\"): the designs.parquet of "
+                             "its run, which holds the designs the search chose")
     add_executor_arguments(parser)
     parser.set_defaults(func=_run_design_sweep)
 
@@ -169,7 +175,14 @@ def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
 
     settings = ds.load_config(args.config, ds.QUICK_METRICS if args.quick else None)
     if args.export is not None:
-        chosen = ds.exported_design(settings, args.export, design)
+        table = None
+        if args.designs is not None:
+            import pandas as pd
+
+            if not args.designs.is_file():
+                raise InvalidInputError("--designs", str(args.designs), "is not a file (a run's designs.parquet)")
+            table = pd.read_parquet(args.designs)
+        chosen = ds.exported_design(settings, args.export, design, table)
         chosen.to_toml(args.out)
         print(f"wrote design {args.export} of {args.config} to {args.out} (use it with --design {args.out})")
         return EXIT_OK
