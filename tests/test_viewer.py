@@ -25,7 +25,14 @@ from rss6_pin.kinematics.position import home_pose, input_link_tips, platform_po
 from rss6_pin.viz.export import export_page, external_resources
 from rss6_pin.viz.live import LiveModel, LiveServer
 from rss6_pin.viz.page import camera_view
-from rss6_pin.viz.replay import load_run, load_workspace, trajectory_motion, workspace_scene
+from rss6_pin.viz.replay import (
+    load_run,
+    load_workspace,
+    load_workspace_mesh,
+    trajectory_motion,
+    workspace_mesh_scene,
+    workspace_scene,
+)
 from rss6_pin.viz.scene import MachineParts, closure_check
 from rss6_pin.viz.viewer import assembled_state, build_scene, write_scene_html
 
@@ -242,10 +249,40 @@ def test_workspace_cloud_from_a_parquet_fixture(tmp_path):
     scene = workspace_scene(Design.paper(), load_workspace(tmp_path))
     cloud = scene.commands[-1]
     assert cloud["object"]["object"]["type"] == "Points"
-    assert f"{int(reachable.sum())} reachable of 60" in scene.caption_html
+    assert f"{int(reachable.sum())} of the 60 poses of the table reachable" in scene.caption_html
+    assert len(cloud["object"]["geometries"][0]["data"]["attributes"]["position"]["array"].data) == (
+        4 * 3 * reachable.sum())  # float32 x, y, z per point
+    # A sweep's table: only the position grid's poses in the workspace are drawn.
+    inside = reachable & (rng.uniform(size=60) > 0.5)
+    table.assign(in_workspace=inside, workspace=np.where(np.arange(60) < 50, "position", "orientation")
+                 ).to_parquet(tmp_path / "points.parquet")
+    scene = workspace_scene(Design.paper(), load_workspace(tmp_path))
+    assert f"{int(inside[:50].sum())} of the 60 poses of the table in the position workspace" in scene.caption_html
     table.drop(columns="condition").to_parquet(tmp_path / "points.parquet")
     with pytest.raises(InvalidInputError, match="condition"):
         load_workspace(tmp_path)
+
+
+def test_workspace_mesh_view_draws_the_boundary_in_metres(tmp_path, capsys):
+    """A 100 × 60 × 40 mm box written in mm as workspace.stl: the view draws its 12 triangles in metres around the
+    machine; --mesh needs --workspace, and a folder without the mesh is named."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(100.0, 60.0, 40.0))
+    box.apply_translation(home_pose(Design.paper())[0] * 1e3)
+    box.export(tmp_path / "workspace.stl")
+    vertices, faces = load_workspace_mesh(tmp_path)
+    np.testing.assert_allclose(vertices.max(axis=0) - vertices.min(axis=0), [0.1, 0.06, 0.04], atol=1e-9)
+    scene = workspace_mesh_scene(Design.paper(), vertices, faces)
+    surface = scene.commands[-1]
+    assert surface["object"]["geometries"][0]["type"] == "BufferGeometry" and "12 triangles" in scene.caption_html
+    assert "100 × 60 × 40 mm" in scene.caption_html
+    assert main(["view", "--workspace", str(tmp_path), "--mesh", "--html", str(tmp_path / "m.html")]) == 0
+    assert "12 triangles" in (tmp_path / "m.html").read_text()
+    assert main(["view", "--mesh", "--html", str(tmp_path / "n.html")]) == 2
+    assert "--mesh" in capsys.readouterr().err
+    with pytest.raises(InvalidInputError, match=r"workspace\.stl"):
+        load_workspace_mesh(tmp_path / "nowhere")
 
 
 # ----------------------------------------------------------------------------- live

@@ -59,6 +59,8 @@ def add_view_command(subparsers: argparse._SubParsersAction, common: argparse.Ar
                         help="draw a sweep's DIR/points.parquet as a cloud coloured by condition number")
     parser.add_argument("--max-points", type=positive_int, default=MAX_POINTS, metavar="N",
                         help=f"with --workspace: draw at most N points, chosen at random (default {MAX_POINTS})")
+    parser.add_argument("--mesh", action="store_true",
+                        help="with --workspace: draw the boundary mesh DIR/workspace.stl instead of the points")
     source.add_argument("--live", action="store_true", help="serve a live page with sliders (Ctrl-C stops it)")
     parser.add_argument("--name", default=None, metavar="RUN", help="with --run: which run (a file stem)")
     parser.add_argument("--fps", type=positive_float, default=None, metavar="N",
@@ -131,11 +133,12 @@ def _run_view(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.viz.views import page_for_view
 
     if args.workspace is not None:
-        print(f"{PROG}: reading {args.workspace / 'points.parquet'}; drawing at most {args.max_points} points",
+        print(f"{PROG}: reading {args.workspace / 'workspace.stl'}" if args.mesh else
+              f"{PROG}: reading {args.workspace / 'points.parquet'}; drawing at most {args.max_points} points",
               file=sys.stderr, flush=True)
     view = page_for_view(design, label, theta_deg=args.theta, pose=None if args.theta else pose_from_args(
         args, design), check=args.check, trajectory=args.trajectory, run=args.run, run_name=args.name,
-        workspace=args.workspace, fps=args.fps, at_s=args.at_s, max_points=args.max_points)
+        workspace=args.workspace, fps=args.fps, at_s=args.at_s, max_points=args.max_points, mesh=args.mesh)
     if args.workspace is not None:
         print(f"{PROG}: writing the page{' and taking its screenshot' if args.png else ''}", file=sys.stderr,
               flush=True)

@@ -139,6 +139,16 @@ def points_command(path: str, points_m: np.ndarray, rgb: np.ndarray, size_m: flo
     return meshcat.commands.SetObject(geometry, material, meshcat.path.Path(tuple(path.strip("/").split("/")))).lower()
 
 
+def triangles_command(path: str, vertices_m: np.ndarray, faces: np.ndarray, rgba) -> dict:
+    """A triangle mesh: ``vertices_m`` (V, 3) world positions, ``faces`` (F, 3) vertex indices, one colour (rgba in
+    0..1; an opacity below 1 draws it see-through, both sides lit)."""
+    meshcat, _ = _meshcat()
+    geometry = meshcat.geometry.TriangularMeshGeometry(np.asarray(vertices_m, np.float32), np.asarray(faces, np.int32))
+    material = meshcat.geometry.MeshLambertMaterial(color=hex_color(rgba[:3]), opacity=float(rgba[3]),
+                                                    transparent=bool(rgba[3] < 1.0))
+    return meshcat.commands.SetObject(geometry, material, meshcat.path.Path(tuple(path.strip("/").split("/")))).lower()
+
+
 def mesh_transform(shape: str, world: np.ndarray) -> np.ndarray:
     """The meshcat transform of a part whose axis is its local z (a meshcat cylinder's is its y)."""
     return world @ _Y_TO_Z if shape == "cylinder" else world

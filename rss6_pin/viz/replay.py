@@ -241,16 +241,63 @@ def load_workspace(folder: str | os.PathLike):
     return table
 
 
+#: The boundary mesh ``rss6 workspace`` writes (millimetres), which ``rss6 view --workspace DIR --mesh`` draws.
+MESH_FILE = "workspace.stl"
+#: Colour of the drawn workspace boundary (rgba): a light blue, see-through so that the machine shows inside.
+MESH_RGBA = (0.25, 0.55, 0.95, 0.45)
+
+
+def load_workspace_mesh(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices [m] (V, 3) and triangles (F, 3) of the sweep's ``folder/workspace.stl`` (written in mm).
+
+    Raises
+    ------
+    InvalidInputError
+        If the file is missing or holds no triangle.
+    """
+    import trimesh  # lazy: only this view reads meshes
+
+    path = Path(folder) / MESH_FILE
+    if not path.is_file():
+        raise InvalidInputError("workspace", str(folder), f"holds no {MESH_FILE} (written by rss6 workspace)")
+    try:
+        mesh = trimesh.load_mesh(path, file_type="stl")
+    except (ValueError, OSError) as exc:
+        raise InvalidInputError("workspace", str(path), f"is not a readable STL mesh ({exc})") from exc
+    if len(mesh.faces) == 0:
+        raise InvalidInputError("workspace", str(path), "holds no triangle")
+    return np.asarray(mesh.vertices) * 1e-3, np.asarray(mesh.faces)
+
+
+def workspace_mesh_scene(design: Design, vertices_m: np.ndarray, faces: np.ndarray,
+                         design_label: str = "paper (Table I)") -> Scene:
+    """The workspace's boundary mesh, see-through, with the machine at home inside it."""
+    exact = ExactModel(design)
+    home = build_scene(exact, exact.assemble(*home_pose(design)), design_label)
+    extent = (vertices_m.max(axis=0) - vertices_m.min(axis=0)) * 1e3
+    caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>the boundary of the position workspace "
+               f"({len(faces)} triangles, {extent[0]:.0f} × {extent[1]:.0f} × {extent[2]:.0f} mm), the machine at "
+               "home")
+    surface = page.triangles_command(f"{page.ROOT}/workspace", vertices_m, faces, MESH_RGBA)
+    return Scene(title=f"rss6 workspace — {design_label}", caption_html=caption, commands=[*home.commands, surface],
+                 check=home.check)
+
+
 def workspace_scene(design: Design, table, design_label: str = "paper (Table I)",
                     max_points: int | None = None) -> Scene:
-    """The reachable points of a sweep as a cloud coloured by log10(condition number), the machine at home.
+    """The points of a sweep as a cloud coloured by log10(condition number), the machine at home.
 
-    With ``max_points``, a larger cloud is thinned to that many points drawn at random (seed 0, in the table's
-    order), so that the page stays small enough for a browser; the caption says how many are drawn.
+    The points drawn are the position grid's poses in the workspace where the table says (``rss6 workspace``'s
+    ``in_workspace``), else every reachable one.  With ``max_points``, a larger cloud is thinned to that many points
+    drawn at random (seed 0, in the table's order), so that the page stays small enough for a browser; the caption
+    says how many are drawn.
     """
     from matplotlib import colormaps
 
-    reachable = table[table["reachable"].astype(bool) & table["condition"].notna()]
+    drawn_rows = table["reachable"].astype(bool) & table["condition"].notna()
+    if "in_workspace" in table.columns:
+        drawn_rows &= table["in_workspace"].astype(bool) & (table["workspace"] == "position")
+    reachable = table[drawn_rows]
     if len(reachable) == 0:
         raise InvalidInputError("workspace", f"{len(table)} points", "holds no reachable point to draw")
     total = len(reachable)
@@ -263,8 +310,10 @@ def workspace_scene(design: Design, table, design_label: str = "paper (Table I)"
     exact = ExactModel(design)
     home = build_scene(exact, exact.assemble(*home_pose(design)), design_label)
     drawn = "" if len(reachable) == total else f" ({len(reachable)} of them drawn, at random)"
-    caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>{total} reachable of {len(table)} "
-               f"poses{drawn} (positions only; several orientations may share one)"
+    which = ("in the position workspace" if "in_workspace" in table.columns else
+             "reachable (positions only; several orientations may share one)")
+    caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>{total} of the {len(table)} poses of the table "
+               f"{drawn}{which}"
                + color_bar(10**low, 10**high, "condition number of [J_v, J_ω / r_p] (log scale)", "viridis"))
     cloud = page.points_command(f"{page.ROOT}/workspace", points, rgb, size_m=0.006)
     return Scene(title=f"rss6 workspace — {design_label}", caption_html=caption, commands=[*home.commands, cloud],

@@ -30,10 +30,12 @@ class View:
 def page_for_view(design: Design, design_label: str, theta_deg=None, pose=None, check: bool = False,
                   trajectory: tuple[str, str] | None = None, run: str | os.PathLike | None = None,
                   run_name: str | None = None, workspace: str | os.PathLike | None = None,
-                  fps: float | None = None, at_s: float | None = None, max_points: int | None = None) -> View:
+                  fps: float | None = None, at_s: float | None = None, max_points: int | None = None,
+                  mesh: bool = False) -> View:
     """Build the page of one ``rss6 view`` invocation (at most one of trajectory, run, workspace).
 
-    ``max_points`` bounds the points of a workspace cloud (:func:`rss6_pin.viz.replay.workspace_scene`).
+    ``max_points`` bounds the points of a workspace cloud (:func:`rss6_pin.viz.replay.workspace_scene`); with
+    ``mesh`` the workspace is drawn as its boundary mesh instead (:func:`rss6_pin.viz.replay.workspace_mesh_scene`).
     """
     from . import replay
 
@@ -45,8 +47,11 @@ def page_for_view(design: Design, design_label: str, theta_deg=None, pose=None, 
         return _replay_view(case_design, motion, design_label, fps, at_s, default_fraction=0.25)
     if run is not None:
         return _replay_view(design, replay.load_run(run, run_name), design_label, fps, at_s, default_fraction=0.5)
+    if mesh and workspace is None:
+        raise InvalidInputError("--mesh", True, "applies to --workspace DIR only")
     if workspace is not None:
-        scene = replay.workspace_scene(design, replay.load_workspace(workspace), design_label, max_points)
+        scene = (replay.workspace_mesh_scene(design, *replay.load_workspace_mesh(workspace), design_label) if mesh
+                 else replay.workspace_scene(design, replay.load_workspace(workspace), design_label, max_points))
         return View(scene.html(), (), None)
     if at_s is not None:
         raise InvalidInputError("--at", at_s, "applies to a replay (--trajectory or --run) only")
