@@ -202,7 +202,7 @@ def test_run_workspace_writes_summary_points_and_figures(written) -> None:
     table = pq.read_table(tmp_path / "points.parquet").to_pandas()
     assert list(table.columns)[:9] == ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "reachable",
                                        "min_gamma_m2", "condition"]
-    assert table["condition"].isna().equals(~table["reachable"])
+    assert table["condition"].isna().equals(~table["admissible"])  # κ where a workspace could hold the pose
     rows = table[table["workspace"] == "position"]
     cell = TINY.resolution_m**3
     assert rows["in_workspace"].sum() * cell == pytest.approx(position["volume_m3"], rel=1e-12)

@@ -111,7 +111,7 @@ def write_workspace_points(path: Path, design: Design, settings, position: dict,
     """DIR/points.parquet: a row per pose of the position and orientation grids that ``settings.all_points`` keeps
     (default: the admissible poses and their shell, :func:`shell_rows`), world frame, SI.
 
-    ``condition`` is null where the pose is out of reach; ``workspace`` says which grid the row is of and
+    ``condition`` is null where the pose is not admissible; ``workspace`` says which grid the row is of and
     ``grid_index`` where on it.
     """
     return write_parquet_atomic(path, workspace_point_tables(design, settings, position, orientation))

@@ -38,7 +38,7 @@ import pandas as pd
 import pyarrow as pa
 from scipy import ndimage
 
-from rss6_pin.analysis.executor import Executor
+from rss6_pin.analysis.executor import LOCAL, Executor
 from rss6_pin.design import Design
 from rss6_pin.dynamics.exact import ExactModel
 from rss6_pin.dynamics.loads import PEAK_QUANTITIES, load_magnitudes, static_loads
@@ -201,19 +201,24 @@ MARGIN_COLUMNS = tuple(f"margin_{name}" for name in LimitMargins._fields)
 
 def pose_measures(design: Design, position: np.ndarray, rotation: np.ndarray,
                   with_condition: bool = True, limits: JointLimits | None = None) -> dict[str, np.ndarray]:
-    """min_i Γ_i [m²], reachability, κ (NaN where unreachable) and, given limits, their margins and the
-    admissibility of N poses, each of shape (N,)."""
+    """min_i Γ_i [m²], reachability, κ and, given limits, their margins and the admissibility of N poses, each of
+    shape (N,).
+
+    κ is computed where the pose is admissible (reachable and, given limits, within every one) and NaN elsewhere:
+    no workspace holds the other poses, and κ's SVD is most of a chunk's cost (benchmarks/bench_sweeps.py).
+    """
     theta, ok, gamma = inverse_kinematics_masked(design, position, rotation)
     reachable = np.all(ok, axis=1)
     result = {"min_gamma_m2": gamma.min(axis=1), "reachable": reachable}
     if limits is not None:
         result.update(_limit_columns(design, limits, position, rotation, theta, reachable))
     if with_condition:
+        where = result.get("admissible", reachable)
         condition = np.full(len(position), np.nan)
-        if np.any(reachable):
-            rot = rotation if rotation.ndim == 2 else rotation[reachable]
-            jac = homogeneous_jacobian(design, position[reachable], rot, theta[reachable])
-            condition[reachable] = condition_numbers(jac)
+        if np.any(where):
+            rot = rotation if rotation.ndim == 2 else rotation[where]
+            jac = homogeneous_jacobian(design, position[where], rot, theta[where])
+            condition[where] = condition_numbers(jac)
         result["condition"] = condition
     return result
 
@@ -312,7 +317,11 @@ def tilt_cone(tilt_rad: float, rings: int, azimuths: int) -> np.ndarray:
 
 
 def located_grid(field: str, reachable, search: Grid, step: float) -> Grid:
-    """The grid of ``step`` over the bounding box of the reachable points of ``search``, widened by a step.
+    """The grid of ``step`` over the bounding box of the reachable points of ``search``, widened by two of its steps.
+
+    The reachable set reaches up to a search step beyond the last reachable search point, and at 1 mm it does
+    (up to 3.6 mm beyond, for the paper's design); one step more keeps the fine grid from touching it, where a grid
+    that touches it is swept again, grown (:func:`grown`).
 
     ``reachable(points) -> bool array`` tests points of the search grid.
 
@@ -325,9 +334,10 @@ def located_grid(field: str, reachable, search: Grid, step: float) -> Grid:
     good = points[reachable(points)]
     if not len(good):
         raise InvalidInputError(field, search.to_dict(), "holds no reachable pose")
-    widen = np.asarray(search.step)
+    widen = 2.0 * np.asarray(search.step)
+    last = np.asarray(search.lo) + np.asarray(search.step) * (np.asarray(search.counts) - 1)
     lo = np.maximum(good.min(axis=0) - widen, np.asarray(search.lo))
-    hi = np.minimum(good.max(axis=0) + widen, np.asarray(search.lo) + widen * (np.asarray(search.counts) - 1))
+    hi = np.minimum(good.max(axis=0) + widen, last)
     # Align the fine grid on the search grid's origin so that refining it nests the grids.
     lo = np.asarray(search.lo) + np.floor((lo - np.asarray(search.lo)) / step + 1e-9) * step
     return Grid.over(field, np.stack([lo, hi], axis=1), step)
@@ -600,7 +610,7 @@ def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, execu
                              out / "chunks" / "position_capability", {**base, "grid": fine.to_dict()}, executor)
     usable = usable_mask(grid, component, data, settings, (sub, stride, peak))
     summary = {"rotation_rpy_rad": list(settings.rotation_rpy_rad), "resolution_m": settings.resolution_m,
-               **position_measures(design, grid, data, usable, rotation, settings),
+               **position_measures(design, grid, data, usable, rotation, settings, executor),
                "islands": islands, "island_volume_m3": island_points * float(np.prod(grid.step)),
                "grid_faces_clear": faces_clear, **_torque_measures(peak, loads, settings, sub),
                "capability": capability_measures(design, rotation, settings, grid, (fine, fine_stride), component,
@@ -610,7 +620,7 @@ def sweep_position(design: Design, settings: WorkspaceSettings, out: Path, execu
 
 
 def position_measures(design: Design, grid: Grid, data: Mapping[str, np.ndarray], usable: np.ndarray,
-                      rotation: np.ndarray, settings: WorkspaceSettings) -> dict:
+                      rotation: np.ndarray, settings: WorkspaceSettings, executor: Executor | None = None) -> dict:
     """The position workspace's figures (SI): volumes with and without each limit, boxes relative to home and
     absolute, κ over the workspace, the ranges through home and the inscribed ball and cube (exact boundary)."""
     cell, home = float(np.prod(grid.step)), home_pose(design)[0]
@@ -631,7 +641,7 @@ def position_measures(design: Design, grid: Grid, data: Mapping[str, np.ndarray]
     }
     if settings.limits is not None:
         result["volume_without_limit_m3"] = _volumes_without_each_limit(grid, data, cell)
-    result.update(_exact_figures(design, rotation, settings))
+    result.update(_exact_figures(design, rotation, settings, executor))
     return result
 
 
@@ -658,20 +668,33 @@ def _volumes_without_each_limit(grid: Grid, data: Mapping[str, np.ndarray], cell
     return volumes
 
 
-def _exact_figures(design: Design, rotation: np.ndarray, settings: WorkspaceSettings) -> dict:
-    """The ranges through home and the inscribed ball and cube, from the exact boundary (rays, bisection)."""
+def exact_figure(design: Design, rotation: np.ndarray, limits: JointLimits | None, name: str):
+    """One figure of the exact boundary (rays, bisection: :mod:`rss6_pin.kinematics.boundary`) at home: ``"ranges"``
+    through it, the ``"ball"`` or ``"cube"`` around it, or the ``"largest_ball"`` or ``"largest_cube"`` anywhere."""
     home = home_pose(design)[0]
-    ranges = boundary.ranges(design, home, rotation, settings.limits)
-    ball = boundary.inscribed_ball(design, home, rotation, settings.limits)
-    cube = boundary.inscribed_cube(design, home, rotation, settings.limits)
+    if name == "ranges":
+        return boundary.ranges(design, home, rotation, limits)
+    if name in ("ball", "cube"):
+        return (boundary.inscribed_ball if name == "ball" else boundary.inscribed_cube)(design, home, rotation, limits)
+    return boundary.largest_inscribed(design, name.removeprefix("largest_"), rotation, limits)
+
+
+def _exact_figures(design: Design, rotation: np.ndarray, settings: WorkspaceSettings, executor: Executor) -> dict:
+    """The ranges through home and the inscribed ball and cube, from the exact boundary, each a task of
+    ``executor`` (the searches anywhere take seconds each)."""
+    names = ["ranges", "ball", "cube"] + (["largest_ball", "largest_cube"] if settings.inscribed_anywhere else [])
+    found = {}
+    (executor or LOCAL).map(functools.partial(exact_figure, design, rotation, settings.limits), names,
+                             lambda k, value: found.__setitem__(names[k], value), "exact boundary")
+    ranges, ball, cube = found["ranges"], found["ball"], found["cube"]
     result = {
         "ranges_through_home": {name: list(value) for name, value in zip(ranges._fields, ranges, strict=True)},
         "ball_around_home": {"radius_m": ball.size_m, "nearest_direction": ball.nearest_direction.tolist()},
         "cube_around_home": {"half_width_m": cube.size_m, "nearest_direction": cube.nearest_direction.tolist()},
     }
-    if settings.inscribed_anywhere:
-        for kind, size in (("ball", "radius_m"), ("cube", "half_width_m")):
-            best = boundary.largest_inscribed(design, kind, rotation, settings.limits)
+    for kind, size in (("ball", "radius_m"), ("cube", "half_width_m")):
+        if f"largest_{kind}" in found:
+            best = found[f"largest_{kind}"]
             result[f"largest_{kind}"] = {size: best.size_m, "centre_m": best.centre_m.tolist(),
                                          "nearest_direction": best.nearest_direction.tolist()}
     return result
