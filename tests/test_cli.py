@@ -451,7 +451,8 @@ def test_view_workspace_draws_at_most_max_points(capsys, tmp_path):
     code, _, err = run(capsys, "view", "--workspace", str(tmp_path), "--max-points", "10", "--html", str(page))
     assert code == 0, err
     assert "drawing at most 10 points" in err
-    assert "50 reachable of 50 poses (10 of them drawn, at random)" in page.read_text()
+    text = page.read_text()
+    assert "50 of the 50 poses of the table reachable" in text and "(10 of them drawn, at random)" in text
 
 
 def test_a_refused_folder_is_all_a_first_run_prints(capsys, monkeypatch):

@@ -313,7 +313,7 @@ def workspace_scene(design: Design, table, design_label: str = "paper (Table I)"
     which = ("in the position workspace" if "in_workspace" in table.columns else
              "reachable (positions only; several orientations may share one)")
     caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>{total} of the {len(table)} poses of the table "
-               f"{drawn}{which}"
+               f"{which}{drawn}"
                + color_bar(10**low, 10**high, "condition number of [J_v, J_ω / r_p] (log scale)", "viridis"))
     cloud = page.points_command(f"{page.ROOT}/workspace", points, rgb, size_m=0.006)
     return Scene(title=f"rss6 workspace — {design_label}", caption_html=caption, commands=[*home.commands, cloud],
