@@ -72,7 +72,7 @@ def tiny_jobs(monkeypatch):
     tiny_ws = ws.WorkspaceSettings(resolution_m=0.01, search_resolution_m=0.02, orientation_step_rad=math.radians(4.0),
                                    orientation_search_step_rad=math.radians(8.0), dexterous_resolution_m=0.02,
                                    cone_rings=1, cone_azimuths=4, torque_resolution_m=0.06,
-                                   torque_step_rad=math.radians(16.0))
+                                   torque_step_rad=math.radians(16.0), inscribed_anywhere=False)
     tiny_ss = ss.SingularitySettings(map_resolution_m=0.02, map_step_rad=math.radians(8.0), starts=2, seed=0)
     real_ws, real_ss = ws.run_workspace, ss.run_singularity
     monkeypatch.setattr(ws, "run_workspace", lambda out, design, settings, executor: real_ws(out, design, tiny_ws,

@@ -28,11 +28,12 @@ from rss6_pin.kinematics.rotations import rpy
 DESIGN = Design.paper()
 HOME = home_pose(DESIGN)[0]
 TWO_WORKERS = Executor(workers=2, progress=False)
-#: Coarse settings for tests: every grid a few thousand points.
+#: Coarse settings for tests: every grid a few thousand points; no search of the largest ball and cube anywhere
+#: (seconds each: tests/test_boundary.py checks it, test_the_searches_anywhere_reach_the_summary its wiring).
 TINY = ws.WorkspaceSettings(resolution_m=0.01, search_resolution_m=0.02, orientation_step_rad=math.radians(4.0),
                             orientation_search_step_rad=math.radians(8.0), dexterous_resolution_m=0.02,
                             cone_rings=1, cone_azimuths=4, torque_resolution_m=0.06,
-                            torque_step_rad=math.radians(16.0))
+                            torque_step_rad=math.radians(16.0), inscribed_anywhere=False)
 
 
 def _box_poses(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -355,3 +356,26 @@ def test_a_rerun_that_fails_while_writing_its_files_leaves_the_earlier_set_whole
     assert sorted(p.name for p in folder.iterdir()) == sorted([*rerun.files, ".rss6-output.json", "notes.txt"])
     assert pq.read_table(folder / "points.parquet").column("yaw_rad")[0].as_py() == 0.01
     assert json.loads((folder / "summary.json").read_text())["settings"]["rotation_rpy_rad"] == [0.0, 0.0, 0.01]
+
+
+def test_the_searches_anywhere_reach_the_summary(monkeypatch) -> None:
+    """With inscribed_anywhere, the largest ball and cube anywhere (boundary.largest_inscribed, a stand-in here, as the
+    ball around home: the searches themselves are tests/test_boundary.py's) are tasks of the executor whose results
+    land in the summary."""
+    from rss6_pin.kinematics import boundary
+
+    asked, centre = [], HOME + np.array([0.0, 0.0, 0.02])
+
+    def stand_in(design, kind, rotation, limits):
+        asked.append(kind)
+        return boundary.Inscribed(centre, 0.01 if kind == "ball" else 0.007, np.array([1.0, 0.0, 0.0]))
+
+    monkeypatch.setattr(boundary, "largest_inscribed", stand_in)
+    monkeypatch.setattr(boundary, "inscribed_ball", lambda design, centre, rotation, limits: boundary.Inscribed(
+        centre, 0.02, np.array([0.0, 1.0, 0.0])))  # the ball around home, seconds too
+    figures = ws._exact_figures(DESIGN, np.eye(3), dataclasses.replace(TINY, inscribed_anywhere=True), SERIAL)
+    assert sorted(asked) == ["ball", "cube"]
+    assert figures["largest_ball"] == {"radius_m": 0.01, "centre_m": centre.tolist(),
+                                       "nearest_direction": [1.0, 0.0, 0.0]}
+    assert figures["largest_cube"]["half_width_m"] == 0.007
+    assert "largest_ball" not in ws._exact_figures(DESIGN, np.eye(3), TINY, SERIAL)
