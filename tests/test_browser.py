@@ -14,6 +14,7 @@ import threading
 
 import numpy as np
 import pytest
+from quick_jobs import QUICK_JOBS
 
 from rss6_pin import Design
 from rss6_pin.analysis.report import Report
@@ -139,14 +140,6 @@ _MEASURE = ("<script>document.body.dataset.overflow = document.documentElement.s
 
 
 #: Every job that writes a report folder, and its quick command line (output folder appended).
-JOB_COMMANDS = {
-    "reproduce": ["reproduce", "--quick", "--workers", "1"],
-    "model-error": ["model-error", "--quick", "--workers", "1"],
-    "loads": ["loads", "--quick"],
-    "workspace": ["workspace", "--quick", "--workers", "1"],
-    "singularity": ["singularity", "--quick", "--workers", "1"],
-    "design-sweep": ["design-sweep", "--quick", "--workers", "1", "--config", "{config}"],
-}
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +150,7 @@ def job_pages(tmp_path_factory):
     config.write_text('method = "lhs"\nsamples = 3\nseed = 0\n[fields.r_p]\nrange = [0.13, 0.16]\n')
     pages = {}
     with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
-        for job, command in JOB_COMMANDS.items():
+        for job, command in QUICK_JOBS.items():
             out = folder / job
             assert main([*(a.format(config=config) for a in command), "--out", str(out)]) == 0, job
             pages[job] = out / "index.html"
@@ -165,7 +158,7 @@ def job_pages(tmp_path_factory):
 
 
 @pytest.mark.parametrize("width_px", [760, 1280])
-@pytest.mark.parametrize("job", sorted(JOB_COMMANDS))
+@pytest.mark.parametrize("job", sorted(QUICK_JOBS))
 def test_every_jobs_page_fits_the_window_and_opens_on_its_results(job_pages, job, width_px):
     """Each job's index.html at 760 and 1280 px: no horizontal overflow outside the tables' scroll boxes, every
     table cell one line high (no number broken across lines), the first section of results in the first screen,

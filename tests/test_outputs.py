@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import pytest
+from quick_jobs import QUICK_JOBS
 
 from rss6_pin.analysis.executor import SERIAL
 from rss6_pin.cli.app import main
@@ -27,15 +28,6 @@ from rss6_pin.files import (
     write_file_set,
 )
 
-#: The jobs that own a folder, and the command line of each that writes into ``{out}`` (quick, tiny).
-JOBS = {
-    "reproduce": ["reproduce", "--quick", "--workers", "1"],
-    "model-error": ["model-error", "--quick", "--workers", "1"],
-    "loads": ["loads", "--quick"],
-    "workspace": ["workspace", "--quick", "--workers", "1"],
-    "singularity": ["singularity", "--quick", "--workers", "1"],
-    "design-sweep": ["design-sweep", "--quick", "--workers", "1", "--config", "{config}"],
-}
 #: The commands that write one file, and the option naming it.
 FILE_COMMANDS = {
     "urdf": ["urdf", "--out"],
@@ -125,15 +117,15 @@ def config(tmp_path) -> Path:
 
 
 def _command(job: str, out: Path, config: Path) -> list[str]:
-    return [a.format(config=config) for a in JOBS[job]] + ["--out", str(out)]
+    return [a.format(config=config) for a in QUICK_JOBS[job]] + ["--out", str(out)]
 
 
-@pytest.mark.parametrize("owner", sorted(JOBS))
+@pytest.mark.parametrize("owner", sorted(QUICK_JOBS))
 def test_every_job_refuses_the_folder_of_every_other_job_before_any_work(tmp_path, capsys, config, owner):
     out = write_file_set(tmp_path / owner, {"index.html": "<p>theirs</p>", "summary.json": "{}"}, owner)
     (out / "notes.txt").write_text("mine")
     before = _contents(out)
-    for job in sorted(set(JOBS) - {owner}):
+    for job in sorted(set(QUICK_JOBS) - {owner}):
         assert main(_command(job, out, config)) == 1, job
         err = capsys.readouterr().err
         assert f"belongs to rss6 {owner}" in err and f"rss6 {job} writes only" in err, (job, err)
@@ -144,7 +136,7 @@ def test_every_job_refuses_the_folder_of_every_other_job_before_any_work(tmp_pat
     assert _contents(out) == before
 
 
-@pytest.mark.parametrize("job", sorted(JOBS))
+@pytest.mark.parametrize("job", sorted(QUICK_JOBS))
 def test_every_job_refuses_a_folder_of_a_users_files(tmp_path, capsys, config, job):
     mine = tmp_path / "mine"
     mine.mkdir()
@@ -174,4 +166,4 @@ def test_each_job_names_itself_as_its_command():
     from rss6_pin.analysis.sweeps import design, singularity, workspace
 
     names = {m.JOB for m in (loads, model_error, reproduction, design, singularity, workspace)}
-    assert names == set(JOBS)
+    assert names == set(QUICK_JOBS)
