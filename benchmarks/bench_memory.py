@@ -22,6 +22,7 @@ import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import psutil
@@ -69,6 +70,34 @@ def row_bytes() -> int:
     return sum(value.itemsize for value in arrays.values()) + 1
 
 
+class JobRun(NamedTuple):
+    """One timed ``rss6 workspace`` run: its position grid's poses, wall time and peak tree memory."""
+
+    points: int
+    wall_s: float
+    peak_rss_bytes: int
+    peak_pss_bytes: int
+
+
+def run_workspace_job(resolution_mm: float, workers: int) -> JobRun:
+    """Run ``rss6 workspace --resolution R --workers N`` into a temporary folder and measure it.
+
+    Raises
+    ------
+    SystemExit
+        If the job fails.
+    """
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "workspace"
+        command = [sys.executable, "-c", "from rss6_pin.cli import main; raise SystemExit(main())", "workspace",
+                   "--resolution", str(resolution_mm), "--workers", str(workers), "--out", str(out)]
+        code, rss, pss, wall = peak_memory(command)
+        if code != 0:
+            raise SystemExit(f"{' '.join(command)} exited with {code}")
+        points = json.loads((out / "summary.json").read_text())["position_workspace"]["points"]
+    return JobRun(points, wall, rss, pss)
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=float, default=0.8, help="position grid step [mm] (default 0.8)")
@@ -78,20 +107,13 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = get_argument_parser().parse_args(argv)
-    with tempfile.TemporaryDirectory() as folder:
-        out = Path(folder) / "workspace"
-        command = [sys.executable, "-c", "from rss6_pin.cli import main; raise SystemExit(main())", "workspace",
-                   "--resolution", str(args.resolution), "--workers", str(args.workers), "--out", str(out)]
-        code, rss, pss, wall = peak_memory(command)
-        if code != 0:
-            raise SystemExit(f"{' '.join(command)} exited with {code}")
-        points = json.loads((out / "summary.json").read_text())["position_workspace"]["points"]
-    whole = points * row_bytes()
-    print(f"rss6 workspace --resolution {args.resolution:g} --workers {args.workers}: {points:.3g} grid poses, "
-          f"{wall:.0f} s")
+    job = run_workspace_job(args.resolution, args.workers)
+    whole = job.points * row_bytes()
+    print(f"rss6 workspace --resolution {args.resolution:g} --workers {args.workers}: {job.points:.3g} grid poses, "
+          f"{job.wall_s:.0f} s")
     print(f"{'':34s}{'peak PSS':>10s}{'peak RSS':>10s}{'grid whole':>12s}{'PSS / whole':>13s}  target")
-    print(f"{'process tree [GB]':34s}{pss / 1e9:10.2f}{rss / 1e9:10.2f}{whole / 1e9:12.2f}{pss / whole:13.2f}"
-          f"  PSS ≤ {TARGET_GB} GB")
+    print(f"{'process tree [GB]':34s}{job.peak_pss_bytes / 1e9:10.2f}{job.peak_rss_bytes / 1e9:10.2f}"
+          f"{whole / 1e9:12.2f}{job.peak_pss_bytes / whole:13.2f}  PSS ≤ {TARGET_GB} GB")
     return 0
 
 

@@ -14,8 +14,12 @@ Rows (subject / peer, both per pose):
    against their NumPy reference on the same poses.
 
 Issue 9's target, a full position workspace at 1 mm (about 2e7 grid poses, 4.7e6 of them reachable, for the
-paper's design) in under a minute on 2 cores, needs row 1 at ≲ 6 µs per pose on one core.  Nothing here is
-asserted: see benchmarks/README.md.
+paper's design) in under a minute on 2 cores, needs row 1 at ≲ 6 µs per pose on one core.
+
+With ``--job`` it also runs the whole job, ``rss6 workspace`` at 1 mm on 2 workers (about a minute), and prints its
+wall time per grid pose beside row 1's kernel time per pose over the 2 cores (the job's cost beyond the chunks:
+the exact boundary, the torque and capability sub-grids, the files), its peak memory (``bench_memory.py``), and
+issue 21's targets: ≤ 20 s and ≤ 1.5 GB.  Nothing here is asserted: see benchmarks/README.md.
 """
 
 from __future__ import annotations
@@ -72,15 +76,41 @@ def get_argument_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=9, help="interleaved repeats per row (default 9)")
     parser.add_argument("--min-repeat", type=float, default=0.05, help="least duration of one repeat [s]")
+    parser.add_argument("--job", action="store_true",
+                        help="also time the whole rss6 workspace job at 1 mm on 2 workers (about a minute)")
     return parser
+
+
+#: Issue 21's targets for the whole 1 mm job on 2 cores.
+JOB_TARGET_S, JOB_TARGET_GB = 20.0, 1.5
+
+
+def print_job(chunk: Row) -> None:
+    """Time the whole 1 mm job and print it against row 1's kernel time (``chunk``) spread over 2 cores."""
+    from bench_memory import run_workspace_job
+
+    job = run_workspace_job(1.0, 2)
+    per_pose = job.wall_s / job.points
+    print(f"\nrss6 workspace --resolution 1 --workers 2: {job.points:.3g} grid poses in {job.wall_s:.1f} s "
+          f"(target ≤ {JOB_TARGET_S:g} s), peak PSS {job.peak_pss_bytes / 1e9:.2f} GB (target ≤ {JOB_TARGET_GB:g} GB)")
+    print(f"per grid pose: {per_pose * 1e9:.0f} ns of wall time, against position_chunk's "
+          f"{chunk.subject_s / 2 * 1e9:.0f} ns on each of 2 cores: {per_pose / (chunk.subject_s / 2):.2f}×")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = get_argument_parser().parse_args(argv)
     if args.repeats < 1 or not args.min_repeat > 0:
         raise SystemExit("--repeats must be >= 1 and --min-repeat > 0")
-    return report("Workspace-sweep kernels: time per pose and ratio to a peer timed in the same run",
-                  lambda: run(args.repeats, args.min_repeat))
+    rows = []
+
+    def kernels() -> list[Row]:
+        rows.extend(run(args.repeats, args.min_repeat))
+        return rows
+
+    code = report("Workspace-sweep kernels: time per pose and ratio to a peer timed in the same run", kernels)
+    if args.job:
+        print_job(rows[0])
+    return code
 
 
 if __name__ == "__main__":
