@@ -24,7 +24,8 @@ import numpy as np
 
 from rss6_pin.design import Design
 from rss6_pin.engines import kernels
-from rss6_pin.kinematics.limits import JointLimits, admissible, limit_margins
+from rss6_pin.kinematics.boundary import admissible_mask
+from rss6_pin.kinematics.limits import JointLimits
 from rss6_pin.kinematics.position import inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy
 
@@ -35,20 +36,16 @@ MAX_ANGLE_RAD = math.radians(90.0)
 #: Tilt axes scanned, every 45° about the normal: the tilt of a 6-RSS platform is limited in about six directions
 #: (its legs), so eight axes find the least of them to within a few degrees.
 AZIMUTHS = 8
-#: The map columns of :func:`capability_chunk`.
-COLUMNS = ("max_tilt_rad", "max_torsion_rad", "speed_gain_min_m_per_rad", "speed_gain_max_m_per_rad",
-           "force_gain_min_n_per_nm", "force_gain_max_n_per_nm")
-
-
-def admissible_poses(design: Design, limits: JointLimits | None, position: np.ndarray,
-                     rotation: np.ndarray) -> np.ndarray:
-    """True (N,) where the pose is reachable and, given ``limits``, within every limit."""
-    theta, ok, _ = inverse_kinematics_masked(design, position, rotation)
-    result = np.all(ok, axis=1)
-    if limits is not None and np.any(result):
-        margins = limit_margins(design, limits, position[result], rotation[result], theta[result])
-        result[result] = admissible(margins)
-    return result
+#: The map columns of :func:`capability_chunk`, each as a designer reads it: what it is, unit, factor from SI.
+LABELS = {
+    "max_tilt_rad": ("largest tilt at every azimuth", "deg", 180.0 / math.pi),
+    "max_torsion_rad": ("largest torsion about the normal, both ways", "deg", 180.0 / math.pi),
+    "speed_gain_min_m_per_rad": ("least platform speed per motor rate", "mm/s per rad/s", 1e3),
+    "speed_gain_max_m_per_rad": ("most platform speed per motor rate", "mm/s per rad/s", 1e3),
+    "force_gain_min_n_per_nm": ("least platform force per motor torque", "N per N·m", 1.0),
+    "force_gain_max_n_per_nm": ("most platform force per motor torque", "N per N·m", 1.0),
+}
+COLUMNS = tuple(LABELS)
 
 
 def scan_rotations(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,14 +85,14 @@ def capability_chunk(design: Design, limits: JointLimits | None, rotation: np.nd
     """The :data:`COLUMNS` of N positions at the orientation ``rotation`` (SI)."""
     n = len(position)
     result = {name: np.full(n, np.nan) for name in COLUMNS}
-    here = admissible_poses(design, limits, position, np.broadcast_to(rotation, (n, 3, 3)))
+    here = admissible_mask(design, position, np.broadcast_to(rotation, (n, 3, 3)), limits)
     if not np.any(here):
         return result
     p = position[here]
     for name, scans in zip(("max_tilt_rad", "max_torsion_rad"), scan_rotations(rotation), strict=True):
         k, steps = scans.shape[:2]
         poses = np.repeat(p, k * steps, axis=0)
-        flags = admissible_poses(design, limits, poses, np.tile(scans.reshape(-1, 3, 3), (len(p), 1, 1)))
+        flags = admissible_mask(design, poses, np.tile(scans.reshape(-1, 3, 3), (len(p), 1, 1)), limits)
         result[name][here] = largest_angle(flags.reshape(len(p), k, steps))
     sigma = transmission(design, p, rotation)
     result["speed_gain_min_m_per_rad"][here], result["speed_gain_max_m_per_rad"][here] = 1.0 / sigma.T

@@ -20,12 +20,14 @@ refused with the figure.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import io
 import json
 import logging
 import os
+import tempfile
 import zipfile
 from collections.abc import Callable, Iterator, MutableMapping, Sequence
 from dataclasses import dataclass
@@ -82,19 +84,19 @@ class SweepRun:
         OutputError
             If the file no longer holds chunk ``k`` of this sweep (it changed while the job ran).
         """
-        wanted = [name for name in names if name not in self.chunks[k]]
         found = {name: self.chunks[k][name] for name in names if name in self.chunks[k]}
-        if wanted:
-            try:
-                with np.load(self.paths[k], allow_pickle=False) as archive:
-                    if int(archive["_index"]) != k or str(archive["_fingerprint"]) != self.digest:
-                        raise OutputError(str(self.paths[k]), "another chunk", "it changed while the sweep ran")
-                    found.update({name: archive[name] for name in wanted})
-            except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
-                if isinstance(exc, OutputError):
-                    raise
-                raise OutputError(str(self.paths[k]), type(exc).__name__,
-                                  f"a chunk of this sweep cannot be read back ({exc})") from exc
+        wanted = [name for name in names if name not in found]
+        if not wanted:
+            return found
+        try:
+            with np.load(self.paths[k], allow_pickle=False) as archive:
+                index, digest = int(archive["_index"]), str(archive["_fingerprint"])
+                found.update({name: archive[name] for name in wanted})
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+            raise OutputError(str(self.paths[k]), type(exc).__name__,
+                              f"a chunk of this sweep cannot be read back ({exc})") from exc
+        if index != k or digest != self.digest:
+            raise OutputError(str(self.paths[k]), "another chunk", "it changed while the sweep ran")
         return found
 
 
@@ -115,12 +117,7 @@ class Columns(MutableMapping):
             return self._held[name]
         if name not in self._run.names:
             raise KeyError(name)
-        whole = None
-        for k, (start, stop) in enumerate(self._bounds):
-            part = self._run.read(k, (name,))[name]
-            whole = np.empty(self._bounds[-1][1], dtype=part.dtype) if whole is None else whole
-            whole[start:stop] = part
-        return whole
+        return self._gather(0, self._bounds[-1][1], [name])[name]
 
     def __setitem__(self, name: str, values: np.ndarray) -> None:
         self._held[name] = values
@@ -139,14 +136,33 @@ class Columns(MutableMapping):
 
     def rows(self, start: int, stop: int) -> dict[str, np.ndarray]:
         """Every array over points [start, stop): held ones sliced, the others read from the chunks that hold them."""
-        result = {name: values[start:stop] for name, values in self._held.items()}
         unread = [name for name in self._run.names if name not in self._held]
-        if unread:
-            parts = [(max(a, start) - a, min(b, stop) - a, k) for k, (a, b) in enumerate(self._bounds)
-                     if a < stop and b > start]
-            read = [(lo, hi, self._run.read(k, unread)) for lo, hi, k in parts]
-            result.update({name: np.concatenate([arrays[name][lo:hi] for lo, hi, arrays in read]) for name in unread})
+        held = {name: values[start:stop] for name, values in self._held.items()}
+        return {**held, **self._gather(start, stop, unread)}
+
+    def _gather(self, start: int, stop: int, names: list[str]) -> dict[str, np.ndarray]:
+        """The arrays ``names`` over points [start, stop), filled chunk by chunk from the chunk files."""
+        result: dict[str, np.ndarray] = {}
+        for k, (a, b) in enumerate(self._bounds):
+            if a >= stop or b <= start:
+                continue
+            lo, hi = max(a, start), min(b, stop)
+            for name, part in self._run.read(k, names).items():
+                if name not in result:
+                    result[name] = np.empty(stop - start, dtype=part.dtype)
+                result[name][lo - start:hi - start] = part[lo - a:hi - a]
         return result
+
+
+@contextlib.contextmanager
+def chunks_folder(path: str | os.PathLike | None) -> Iterator[Path]:
+    """``path``, or where it is None a temporary folder removed on exit: where a sweep run for its result in memory
+    keeps its chunks."""
+    if path is not None:
+        yield Path(path)
+        return
+    with tempfile.TemporaryDirectory() as folder:
+        yield Path(folder)
 
 
 # ----------------------------------------------------------------------------- memory

@@ -475,7 +475,8 @@ def run_design_sweep(out: str | os.PathLike, design: Design | None = None, setti
     else:
         asked = nsga2(settings.ranges, settings.objectives, settings.constraints, settings.search,
                       lambda g, rows: evaluate(f"generation-{g:03d}", list(rows)))
-        results = [c for run in runs for c in run.chunks] + evaluate("base", [None])
+        results = [c for run in runs for c in run.chunks]  # every generation's, in order
+        results += evaluate("base", [None])
         values = np.concatenate(asked)
         generation = np.concatenate([np.full(len(rows), g) for g, rows in enumerate(asked)] + [[-1]])
     count = len(values)

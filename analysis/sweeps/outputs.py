@@ -31,6 +31,7 @@ from rss6_pin.errors import OutputError
 from rss6_pin.files import write_bytes_atomic
 from rss6_pin.kinematics.position import home_pose
 
+from .capability import LABELS
 from .chunks import Columns
 from .grid import Grid
 
@@ -239,18 +240,15 @@ def workspace_panels(position: tuple[Grid, np.ndarray], orientation: tuple[Grid,
             Panel(rpy_grid, rpy_values, (0, 1), _nearest_index(rpy_grid, 2, 0.0), (180.0 / np.pi,) * 3, _RPY_LABELS)]
 
 
-#: The capability maps drawn (:mod:`.capability`): file, column, colour label, factor from SI.
-CAPABILITY_FIGURES = (
-    ("workspace_tilt.png", "max_tilt_rad", "largest tilt reachable at every azimuth [deg]", 180.0 / np.pi),
-    ("workspace_torsion.png", "max_torsion_rad", "largest torsion about the normal, both ways [deg]", 180.0 / np.pi),
-    ("workspace_speed.png", "speed_gain_min_m_per_rad", "least platform speed per motor rate [mm/s per rad/s]", 1e3),
-    ("workspace_force.png", "force_gain_min_n_per_nm", "least platform force per motor torque [N per N·m]", 1.0),
-)
+#: The capability maps drawn (:mod:`.capability`, labelled by its :data:`~.capability.LABELS`): file, column.
+CAPABILITY_FIGURES = (("workspace_tilt.png", "max_tilt_rad"), ("workspace_torsion.png", "max_torsion_rad"),
+                      ("workspace_speed.png", "speed_gain_min_m_per_rad"),
+                      ("workspace_force.png", "force_gain_min_n_per_nm"))
 
 
 def write_workspace_figures(out: Path, position: dict, orientation: dict) -> list[Path]:
     """workspace_condition.png (κ on the fine grids), workspace_torque.png (peak holding torque) and the capability
-    maps of :data:`CAPABILITY_FIGURES` (position workspace, on the torque sub-grid)."""
+    maps of :data:`CAPABILITY_FIGURES` (position workspace, on the capability sub-grid)."""
     home = position["home_m"]
     box = np.asarray(position["summary"]["bounding_box_m"])[2] - home[2]
     rot = np.degrees(position["summary"]["rotation_rpy_rad"])
@@ -267,11 +265,12 @@ def write_workspace_figures(out: Path, position: dict, orientation: dict) -> lis
                  "and orientation workspace at its position (roll-pitch at yaw 0); white: out of reach")
         paths.append(plot_panels(out / name, panels, label, log, title))
     sub, maps = position["capability"]
-    for name, column, label, factor in CAPABILITY_FIGURES:
+    for name, column in CAPABILITY_FIGURES:
+        label, unit, factor = LABELS[column]
         panels = position_panels(sub, maps[column] * factor, home, (box[0], box[1]))
         title = (f"Position workspace at {at}: x-y and x-z slices of the {sub.step[0] * 1e3:g} mm sub-grid; "
                  "white: not admissible")
-        paths.append(plot_panels(out / name, panels, label, False, title))
+        paths.append(plot_panels(out / name, panels, f"{label} [{unit}]", False, title))
     return paths
 
 

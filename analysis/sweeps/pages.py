@@ -15,6 +15,7 @@ from rss6_pin.analysis.report import DESIGN_UNITS, Report, column_format, si_row
 from rss6_pin.design import Design
 from rss6_pin.files import write_text_atomic
 
+from .capability import LABELS
 from .outputs import METRIC_AXES
 
 #: The files every sweep report writes.
@@ -59,15 +60,6 @@ WORKSPACE_FIGURES = {
     "workspace_speed.png": "Least platform speed per unit motor rate, per position [mm/s per rad/s]",
     "workspace_force.png": "Least platform force per unit motor torque, per position [N per N·m]",
 }
-#: The capability maps as the page shows them: (summary key, what it is, unit, factor from SI).
-CAPABILITY_ROWS = (
-    ("max_tilt_rad", "largest tilt at every azimuth", "deg", _DEG),
-    ("max_torsion_rad", "largest torsion about the normal", "deg", _DEG),
-    ("speed_gain_min_m_per_rad", "least speed per motor rate", "mm/s per rad/s", _MM),
-    ("speed_gain_max_m_per_rad", "most speed per motor rate", "mm/s per rad/s", _MM),
-    ("force_gain_min_n_per_nm", "least force per motor torque", "N per N·m", 1.0),
-    ("force_gain_max_n_per_nm", "most force per motor torque", "N per N·m", 1.0),
-)
 
 
 def workspace_headline(summary: dict) -> str:
@@ -119,7 +111,7 @@ def workspace_report(summary: dict, design: Design) -> Report:
     capability = position["capability"]
     page.table(["what a position offers", "at home", "over the workspace", "unit"],
                [[label, *_capability_cells(capability[key], factor), unit]
-                for key, label, unit, factor in CAPABILITY_ROWS],
+                for key, (label, unit, factor) in LABELS.items()],
                f"On the {capability['grid']['step'][0] * 1e3:g} mm sub-grid ({capability['points']} positions of the "
                f"workspace; angles scanned in {capability['angle_step_rad'] * _DEG:g}° steps, "
                f"{capability['azimuths']} tilt axes); capability.parquet holds every point")

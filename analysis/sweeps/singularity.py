@@ -18,12 +18,10 @@ type I boundary and the type II set found the same way.  Every start is one chun
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +39,7 @@ from rss6_pin.kinematics.position import home_pose, inverse_kinematics_masked
 from rss6_pin.kinematics.rotations import exp_so3, rpy, rpy_from_matrix
 from rss6_pin.records import NOT_IN_JSON
 
-from .chunks import POSES_PER_CHUNK, chunk_bounds, design_fields, run_sweep
+from .chunks import POSES_PER_CHUNK, chunk_bounds, chunks_folder, design_fields, run_sweep
 from .grid import Grid
 
 #: The job named in the manifest of its output folder (:mod:`rss6_pin.files`).
@@ -390,8 +388,7 @@ def singularity(design: Design | None = None, settings: SingularitySettings = FU
     >>> found.map_points("xy").query("sigma_min_relative < 0.05")                   # doctest: +SKIP
     """
     design = design or Design.paper()
-    with contextlib.ExitStack() as stack:
-        folder = Path(chunks) if chunks is not None else Path(stack.enter_context(tempfile.TemporaryDirectory()))
+    with chunks_folder(chunks) as folder:
         maps = {}
         for name, (kind, grid) in map_grids(settings).items():
             run = run_sweep(functools.partial(map_chunk, design, kind, grid), chunk_bounds(grid.size, POSES_PER_CHUNK),

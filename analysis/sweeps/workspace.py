@@ -21,13 +21,11 @@ costs milliseconds per pose, so it is computed on a coarser sub-grid (``torque_r
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import math
 import os
 import shutil
-import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -54,7 +52,7 @@ from rss6_pin.kinematics.rotations import exp_so3, rpy
 from rss6_pin.records import NOT_IN_JSON
 
 from . import capability
-from .chunks import POSES_PER_CHUNK, Columns, check_memory, chunk_bounds, design_fields, run_sweep
+from .chunks import POSES_PER_CHUNK, Columns, check_memory, chunk_bounds, chunks_folder, design_fields, run_sweep
 from .grid import RESOLUTION_RANGE_M, RESOLUTION_REASON, Grid
 from .mesh import boundary_mesh, write_mesh
 
@@ -832,8 +830,7 @@ def workspace(design: Design | None = None, settings: WorkspaceSettings = FULL, 
     >>> found.points().query("in_workspace").shape                   # doctest: +SKIP
     """
     design = design or Design.paper()
-    with contextlib.ExitStack() as stack:
-        folder = Path(chunks) if chunks is not None else Path(stack.enter_context(tempfile.TemporaryDirectory()))
+    with chunks_folder(chunks) as folder:
         kept = None if chunks is None else MASKS
         position = sweep_position(design, settings, folder, executor, kept)
         orientation = sweep_orientation(design, settings, folder, executor, kept)
