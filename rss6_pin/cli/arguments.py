@@ -101,8 +101,8 @@ def port_number(text: str) -> int:
     return value
 
 
-def toml_file(text: str) -> Path:
-    """An existing file (the design TOML; its content is checked when it is loaded)."""
+def existing_file(text: str) -> Path:
+    """An existing file (a design TOML, a sweep config, a run's table: its content is checked where it is read)."""
     path = Path(text)
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"{text!r} is not an existing file")
@@ -152,7 +152,7 @@ def common_options() -> argparse.ArgumentParser:
     common = Parser(add_help=False)
     group = common.add_argument_group("design")
     group.add_argument(
-        "--design", dest="design_file", metavar="FILE.toml", type=toml_file, default=None,
+        "--design", dest="design_file", metavar="FILE.toml", type=existing_file, default=None,
         help="design file written by Design.to_toml (default: the paper's Table I design)",
     )
     group.add_argument(

@@ -6,7 +6,6 @@ import argparse
 import dataclasses
 import json
 import math
-from pathlib import Path
 
 from rss6_pin.analysis.sweeps.grid import RESOLUTION_RANGE_M, RESOLUTION_REASON
 from rss6_pin.design import Design
@@ -19,6 +18,7 @@ from .arguments import (
     add_executor_arguments,
     add_output_folder,
     executor_from_args,
+    existing_file,
     finite_float,
     float_in,
     new_command,
@@ -27,7 +27,6 @@ from .arguments import (
     positive_float,
     positive_int,
     print_json,
-    toml_file,
 )
 
 
@@ -96,13 +95,13 @@ def add_design_sweep_command(subparsers: argparse._SubParsersAction, common: arg
         "The config's [base] table (or --design) gives the fields that are not varied.",
         compiles=True,
     )
-    parser.add_argument("--config", required=True, type=toml_file, metavar="FILE.toml", help="the sweep config")
+    parser.add_argument("--config", required=True, type=existing_file, metavar="FILE.toml", help="the sweep config")
     add_output_folder(parser, "output folder (created if missing); with --export, the Design TOML file to write")
     parser.add_argument("--quick", action="store_true", help="coarse per-design grids: a smoke run under 30 s")
     parser.add_argument("--export", type=int, metavar="K", default=None,
                         help="write design K of the config (its 'design' column; -1: the base) as a Design TOML "
                              "file at --out, for any command's --design, instead of sweeping")
-    parser.add_argument("--designs", type=Path, metavar="FILE.parquet", default=None,
+    parser.add_argument("--designs", type=existing_file, metavar="FILE.parquet", default=None,
                         help="with --export of an optimised sweep (method = \"optimise\"): the designs.parquet of "
                              "its run, which holds the designs the search chose")
     add_executor_arguments(parser)
@@ -175,13 +174,13 @@ def _run_design_sweep(args: argparse.Namespace, design: Design) -> int:
 
     settings = ds.load_config(args.config, ds.QUICK_METRICS if args.quick else None)
     if args.export is not None:
-        table = None
-        if args.designs is not None:
-            import pandas as pd
+        import pandas as pd
 
-            if not args.designs.is_file():
-                raise InvalidInputError("--designs", str(args.designs), "is not a file (a run's designs.parquet)")
-            table = pd.read_parquet(args.designs)
+        try:
+            table = None if args.designs is None else pd.read_parquet(args.designs)
+        except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+            raise InvalidInputError("--designs", str(args.designs),
+                                    f"cannot be read as a Parquet table: {exc}") from exc
         chosen = ds.exported_design(settings, args.export, design, table)
         chosen.to_toml(args.out)
         print(f"wrote design {args.export} of {args.config} to {args.out} (use it with --design {args.out})")

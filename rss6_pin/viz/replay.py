@@ -272,15 +272,20 @@ def load_workspace_mesh(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarr
 def workspace_mesh_scene(design: Design, vertices_m: np.ndarray, faces: np.ndarray,
                          design_label: str = "paper (Table I)") -> Scene:
     """The workspace's boundary mesh, see-through, with the machine at home inside it."""
+    extent = (vertices_m.max(axis=0) - vertices_m.min(axis=0)) * 1e3
+    caption = (f"the boundary of the position workspace ({len(faces)} triangles, {extent[0]:.0f} × {extent[1]:.0f} × "
+               f"{extent[2]:.0f} mm), the machine at home")
+    return _workspace_at_home(design, design_label, caption,
+                              page.triangles_command(f"{page.ROOT}/workspace", vertices_m, faces, MESH_RGBA))
+
+
+def _workspace_at_home(design: Design, design_label: str, caption_html: str, drawn: dict) -> Scene:
+    """The machine at home, titled as a workspace page, with the meshcat command ``drawn`` (a cloud or a mesh)."""
     exact = ExactModel(design)
     home = build_scene(exact, exact.assemble(*home_pose(design)), design_label)
-    extent = (vertices_m.max(axis=0) - vertices_m.min(axis=0)) * 1e3
-    caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>the boundary of the position workspace "
-               f"({len(faces)} triangles, {extent[0]:.0f} × {extent[1]:.0f} × {extent[2]:.0f} mm), the machine at "
-               "home")
-    surface = page.triangles_command(f"{page.ROOT}/workspace", vertices_m, faces, MESH_RGBA)
-    return Scene(title=f"rss6 workspace — {design_label}", caption_html=caption, commands=[*home.commands, surface],
-                 check=home.check)
+    return Scene(title=f"rss6 workspace — {design_label}",
+                 caption_html=f"<h1>rss6 workspace — {html.escape(design_label)}</h1>{caption_html}",
+                 commands=[*home.commands, drawn], check=home.check)
 
 
 def workspace_scene(design: Design, table, design_label: str = "paper (Table I)",
@@ -307,14 +312,10 @@ def workspace_scene(design: Design, table, design_label: str = "paper (Table I)"
     log_condition = np.log10(reachable["condition"].to_numpy(dtype=float))
     low, high = float(log_condition.min()), float(log_condition.max())
     rgb = colormaps["viridis"]((log_condition - low) / max(high - low, 1e-12))[:, :3]
-    exact = ExactModel(design)
-    home = build_scene(exact, exact.assemble(*home_pose(design)), design_label)
     drawn = "" if len(reachable) == total else f" ({len(reachable)} of them drawn, at random)"
     which = ("in the position workspace" if "in_workspace" in table.columns else
              "reachable (positions only; several orientations may share one)")
-    caption = (f"<h1>rss6 workspace — {html.escape(design_label)}</h1>{total} of the {len(table)} poses of the table "
-               f"{which}{drawn}"
+    caption = (f"{total} of the {len(table)} poses of the table {which}{drawn}"
                + color_bar(10**low, 10**high, "condition number of [J_v, J_ω / r_p] (log scale)", "viridis"))
-    cloud = page.points_command(f"{page.ROOT}/workspace", points, rgb, size_m=0.006)
-    return Scene(title=f"rss6 workspace — {design_label}", caption_html=caption, commands=[*home.commands, cloud],
-                 check=home.check)
+    return _workspace_at_home(design, design_label, caption,
+                              page.points_command(f"{page.ROOT}/workspace", points, rgb, size_m=0.006))
