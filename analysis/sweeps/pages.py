@@ -213,7 +213,8 @@ def design_sweep_headline(summary: dict, table: dict[str, np.ndarray]) -> str:
             f"{', '.join(str(d) for d in summary['pareto'])}.")
     search = summary.get("search")
     if search is not None:
-        text += (f" The designs are those NSGA-II asked for over {search['generations']} generations of "
+        plural = "s" if search["generations"] != 1 else ""
+        text += (f" The designs are those NSGA-II asked for over {search['generations']} generation{plural} of "
                  f"{search['population']} (seed {search['seed']}), then the base.")
     closest = summary.get("closest_design")
     if closest is not None:
