@@ -1,6 +1,6 @@
 """The compiled closed loop (rss6_pin.sim.loop_kernels) against simulate's Python loop (``compiled_loop=False``: the
-controller called from Python, Pinocchio's integrate), over latency, substeps, detent, encoder phase and both
-controllers with a static law."""
+controller called from Python, Pinocchio's integrate), over latency, substeps, detent, encoder phase, the drive's
+command paths (torque gain, rate source) and both controllers with a static law."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from rss6_pin import Design
 from rss6_pin.controllers.base import PD
 from rss6_pin.controllers.lqr import LQR
 from rss6_pin.dynamics.exact import ExactModel
+from rss6_pin.dynamics.motor import Drive
 from rss6_pin.errors import SimulationDivergedError
 from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
 from rss6_pin.sim import loop_kernels as lk
@@ -27,11 +28,11 @@ def _references(duration_s: float, trajectory: str = "translation"):
     return joint_reference(DESIGN, paper_trajectory("I", trajectory).sample(DESIGN, times))
 
 
-def _both(controller, duration_s=0.4, settings=None, effects=None, trajectory="translation"):
+def _both(controller, duration_s=0.4, settings=None, effects=None, trajectory="translation", drive=None):
     settings = settings or SimulationSettings(counts_per_rev=FINE)
     references = _references(duration_s, trajectory)
-    return [simulate(DESIGN, controller, references, dataclasses.replace(settings, compiled_loop=compiled), effects)
-            for compiled in (True, False)]
+    return [simulate(DESIGN, controller, references, dataclasses.replace(settings, compiled_loop=compiled), effects,
+                     drive) for compiled in (True, False)]
 
 
 def _pd() -> PD:
@@ -39,18 +40,22 @@ def _pd() -> PD:
 
 
 CASES = {
-    "default": (SimulationSettings(counts_per_rev=FINE), None),
-    "latency 2.4 samples, 3 substeps": (SimulationSettings(counts_per_rev=FINE, latency_s=2.4e-3, substeps=3), None),
+    "default": (SimulationSettings(counts_per_rev=FINE), None, None),
+    "latency 2.4 samples, 3 substeps": (SimulationSettings(counts_per_rev=FINE, latency_s=2.4e-3, substeps=3), None,
+                                        None),
     "detent and encoder phase": (SimulationSettings(counts_per_rev=FINE),
-                                 UnmodelledEffects(detent_torque_nm=0.01, encoder_phase_counts=0.3)),
+                                 UnmodelledEffects(detent_torque_nm=0.01, encoder_phase_counts=0.3), None),
+    "torque gain 0.6": (SimulationSettings(counts_per_rev=FINE), None, Drive.from_design(DESIGN, torque_gain=0.6)),
+    "rate source, latency 1.5 samples": (SimulationSettings(counts_per_rev=FINE, latency_s=1.5e-3), None,
+                                         Drive.from_design(DESIGN, rate_gain_rad_s_per_nm=0.5)),
 }
 
 
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize("make", [_pd, lambda: LQR.paper(DESIGN)], ids=["PD", "LQR"])
 def test_the_compiled_loop_is_the_python_loop(case, make):
-    settings, effects = CASES[case]
-    compiled, python = _both(make(), settings=settings, effects=effects, trajectory="orientation")
+    settings, effects, drive = CASES[case]
+    compiled, python = _both(make(), settings=settings, effects=effects, trajectory="orientation", drive=drive)
     np.testing.assert_allclose(compiled.theta_rad, python.theta_rad, rtol=0, atol=1e-11)
     np.testing.assert_allclose(compiled.position, python.position, rtol=0, atol=1e-12)
     np.testing.assert_allclose(compiled.rotation, python.rotation, rtol=0, atol=1e-11)

@@ -270,15 +270,22 @@ def test_position_weighted_torque_is_the_exact_moment(dt: float, electrical: str
     assert float(out.position_torque_nm[0]) == pytest.approx(moment, rel=1e-9)
 
 
+#: The drive's command paths: a torque source, a torque gain, a rate source.
+COMMAND_PATHS = {"torque": {}, "gain 0.6": {"torque_gain": 0.6}, "rate source": {"rate_gain_rad_s_per_nm": 0.7}}
+
+
+@pytest.mark.parametrize("path", COMMAND_PATHS)
 @pytest.mark.parametrize("electrical", ["current-source", "dq"])
 @pytest.mark.parametrize("dt", [0.0, 1e-7, 1e-3])
-def test_the_compiled_drive_step_is_the_reference_step(dt: float, electrical: str) -> None:
-    """Drive.advance (the simulator's compiled drive) equals Drive.step (NumPy) to rounding, both models, with
-    rotor speeds and a d current for the d-q model."""
+def test_the_compiled_drive_step_is_the_reference_step(dt: float, electrical: str, path: str) -> None:
+    """Drive.advance (the simulator's compiled drive) equals Drive.step (NumPy) to rounding, both models and every
+    command path, with rotor speeds (read by the d-q model and the rate source) and a d current for the d-q
+    model."""
     rng = np.random.default_rng(3)
-    drive = Drive(PAPER, torque_limit_nm=0.8, electrical=electrical)
+    drive = Drive(PAPER, torque_limit_nm=0.8, electrical=electrical, **COMMAND_PATHS[path])
     i_q, command = rng.uniform(-1, 1, 6) * drive.current_limit_a, rng.uniform(-2, 2, 6)
-    omega = rng.uniform(-5, 5, 6) if electrical == "dq" else np.zeros(6)
+    moving = electrical == "dq" or drive.rate_gain_rad_s_per_nm > 0
+    omega = rng.uniform(-5, 5, 6) if moving else np.zeros(6)
     i_d = rng.uniform(-0.1, 0.1, 6) if electrical == "dq" else np.zeros(6)
     fast, reference = drive.advance(i_q, command, dt, omega, i_d), drive.step(i_q, command, dt, omega, i_d)
     for name in ("i_q_a", "torque_nm", "mean_torque_nm", "position_torque_nm", "i_d_a"):
@@ -311,6 +318,33 @@ def test_the_drive_step_with_a_command_switch_is_exact(switch_s: float, electric
     np.testing.assert_allclose([out.i_q_a[0], out.i_d_a[0]], [two.i_q_a[0], two.i_d_a[0]], rtol=1e-12, atol=1e-15)
     assert float(out.mean_torque_nm[0]) == pytest.approx(mean / dt, rel=1e-9)
     assert float(out.position_torque_nm[0]) == pytest.approx(moment, rel=1e-9)
+
+
+def test_a_torque_gain_scales_the_demanded_torque_before_the_limit() -> None:
+    drive = Drive(PAPER, torque_limit_nm=0.8, torque_gain=0.5)
+    np.testing.assert_allclose(drive.limited_torque([1.0, 2.0, -0.3]), [0.5, 0.8, -0.15], rtol=1e-15)
+
+
+def test_a_rate_source_drive_tracks_a_ramp_with_the_closed_form_lag() -> None:
+    """A rotor (inertia J, viscous K_v) on a rate-source drive (G, B) under the sampled position law
+    u = K_θ (θ_d − θ) at 1 kHz tracks a ramp θ_d = r t with the steady lag e = r (1 + K_v / B) / (G K_θ).
+
+    At the steady ramp ω = r and the drive's torque B (G u − ω) balances K_v r, so u = r (B + K_v) / (B G); the
+    loop is of type 1, so neither the sampling nor the current loop changes its velocity error constant.  The rotor
+    is stepped by the drive's exact mean torque over ten substeps a sample (Euler on ω, whose fixed point is the
+    same balance)."""
+    gain, loop, stiffness, inertia, viscous, rate, h = 0.5, 0.4, 20.0, 2e-3, 0.178, 0.3, 1e-3
+    drive = Drive(PAPER, torque_limit_nm=50.0, rate_gain_rad_s_per_nm=gain, rate_loop_nms_per_rad=loop)
+    theta, omega, i_q, zero, substeps = 0.0, np.zeros(1), np.zeros(1), np.zeros(1), 10
+    for k in range(4000):
+        error = rate * k * h - theta
+        command = np.array([stiffness * error])
+        for _ in range(substeps):
+            out = drive.advance(i_q, command, h / substeps, omega, zero)
+            i_q = out.i_q_a
+            omega = omega + h / substeps * (out.mean_torque_nm - viscous * omega) / inertia
+            theta += h / substeps * float(omega[0])
+    assert error == pytest.approx(rate * (1 + viscous / loop) / (gain * stiffness), rel=1e-9)
 
 
 def test_zero_step_and_continuous_derivative() -> None:
@@ -349,7 +383,8 @@ def test_bad_motor_parameter_type() -> None:
     ("field", "value"),
     [("bandwidth_hz", 0.0), ("bandwidth_hz", -500.0), ("bandwidth_hz", math.inf),
      ("torque_limit_nm", 0.0), ("torque_limit_nm", -1.0), ("torque_limit_nm", math.nan),
-     ("params", Design.paper())],
+     ("torque_gain", 0.0), ("torque_gain", math.inf), ("rate_gain_rad_s_per_nm", -0.1),
+     ("rate_loop_nms_per_rad", 0.0), ("params", Design.paper())],
 )
 def test_bad_drive(field: str, value: object) -> None:
     kwargs = {"params": PAPER, field: value}

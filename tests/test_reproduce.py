@@ -146,8 +146,9 @@ def test_a_run_result_round_trips_through_json():
 def test_every_assumption_has_a_reason_and_a_unit_in_its_name():
     for name, _value, reason, changed in Assumptions().rows():
         assert len(reason) > 20 and not changed, name
-        units = ("_s", "_rad_s", "_nm", "_hz", "_per_rad", "_counts")
-        assert name in ("motor_model", "start") or name.endswith(units), name
+        units = ("_s", "_rad_s", "_nm", "_hz", "_per_rad", "_per_nm", "_counts")
+        dimensionless = ("motor_model", "start", "torque_gain")
+        assert name in dimensionless or name.endswith(units), name
 
 
 def test_assumptions_from_toml(tmp_path):

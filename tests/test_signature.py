@@ -56,3 +56,32 @@ def test_the_papers_signature_is_a_sine_read_as_a_lag(key):
     first = (abs(figures[keys[0]]) + abs(figures[keys[2]])) / 2 / (amplitude * omega)
     second = (abs(figures[keys[1]]) + abs(figures[keys[3]])) / 2 / (amplitude * omega)
     assert shape["lag_s"] == pytest.approx((first + second) / 2, rel=1e-12)
+
+
+def test_a_time_offset_logs_a_perfect_tracker_with_the_lag_of_its_offset():
+    """A perfect tracker (θ_m = θ_d) whose measurement is logged δ late (Assumptions.log_time_offset_s): the
+    Eq. (40) error pairs θ_d(t) with the reference of t + δ, so it is x_d(t) − x_d(t + δ) = A sin ωt − A sin ω(t + δ)
+    (of amplitude 2 A sin(ωδ/2)) to first order in the step Δx = A ω δ ≈ 0.1 mm, and its signature's lag is
+    sin(ωδ)/ω.  The second-order term of the inverse kinematics is about Δx / (2 l) ≈ 1e-3 of it for links of
+    l ≈ 5 cm: the tolerance is ten times that."""
+    from rss6_pin import Design
+    from rss6_pin.analysis.reproduction.experiments import logged_references, platform_errors
+    from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+    from rss6_pin.sim.simulation import SimulationResult, SimulationSettings
+
+    design, trajectory, offset = Design.paper(), paper_trajectory("I", "translation"), 0.01
+    times = np.arange(0.0, trajectory.period_s, 0.01)
+    references = joint_reference(design, trajectory.sample(design, times))
+    poses = references.poses
+    tracker = SimulationResult(times, references.theta_rad, references.theta_rad, references.theta_rad,
+                               np.zeros_like(times), np.zeros_like(times), poses.position, poses.rotation, 0.0,
+                               SimulationSettings())
+    logged = logged_references(design, trajectory, times, offset)
+    estimated, true = platform_errors(design, tracker, references, logged)
+    amplitude, omega = trajectory.amplitude_position_m[0], trajectory.frequency_rad_s
+    expected = amplitude * (np.sin(omega * times) - np.sin(omega * (times + offset)))
+    scale = 2 * amplitude * math.sin(omega * offset / 2)
+    np.testing.assert_allclose(estimated[:, 0], expected, rtol=0, atol=1e-2 * scale)
+    np.testing.assert_allclose(true, 0.0, atol=1e-15)  # the true error knows no log
+    shape = signature(estimated[:, 0], logged.poses.twist[:, 0], 0.01, omega)
+    assert shape["lag_s"] == pytest.approx(math.sin(omega * offset) / omega, rel=1e-3)

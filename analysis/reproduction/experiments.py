@@ -208,14 +208,28 @@ def simulation_inputs(assumptions: Assumptions, substeps: int) -> tuple[Simulati
     return settings, effects
 
 
-def platform_errors(design: Design, result: SimulationResult, references) -> tuple[np.ndarray, np.ndarray]:
-    """Estimated (Eq. 40) and true platform errors, each (K, 6): [δp (m); δφ (rad)], world frame."""
+def platform_errors(design: Design, result: SimulationResult, references,
+                    logged=None) -> tuple[np.ndarray, np.ndarray]:
+    """Estimated (Eq. 40) and true platform errors, each (K, 6): [δp (m); δφ (rad)], world frame.
+
+    ``logged`` (default ``references``) is the reference the log pairs with each measurement: with a time offset δ
+    (:func:`logged_references`) the measurement taken at t_k meets the reference of t_k + δ, and J is taken at that
+    reference's pose.  The true error is always against the reference of t_k.
+    """
+    logged = references if logged is None else logged
+    jac = jacobian(design, logged.poses.position, logged.poses.rotation)
+    estimated = np.linalg.solve(jac, (result.theta_measured_rad - logged.theta_rad)[..., None])[..., 0]
     poses = references.poses
-    jac = jacobian(design, poses.position, poses.rotation)
-    estimated = np.linalg.solve(jac, result.measured_error_rad[..., None])[..., 0]
     rotation_error = log_so3(result.rotation @ np.swapaxes(poses.rotation, 1, 2))
     true = np.concatenate([result.position - poses.position, rotation_error], axis=1)
     return estimated, true
+
+
+def logged_references(design: Design, trajectory, times_s: np.ndarray, offset_s: float):
+    """The references the log pairs with the measurements of ``times_s`` when the measurement's stamp is ``offset_s``
+    late (Assumptions.log_time_offset_s): those of t + δ.  A perfect tracker of x_d = A sin ωt then logs the error
+    A sin ωt − A sin ω(t + δ), of amplitude 2 A sin(ωδ/2): a pure lag of δ."""
+    return joint_reference(design, trajectory.sample(design, times_s + offset_s))
 
 
 def table_metrics(errors: np.ndarray, trajectory: str) -> dict[str, float]:
@@ -283,8 +297,10 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
     settings, effects = simulation_inputs(spec.assumptions, spec.substeps)
     times = np.arange(0.0, spec.duration_s, settings.sample_time_s)
     references = joint_reference(spec.design, trajectory.sample(spec.design, times))
-    drive = Drive.from_design(plant, spec.assumptions.current_loop_bandwidth_hz,
-                              spec.assumptions.torque_limit_nm, spec.assumptions.motor_model)
+    assumptions = spec.assumptions
+    drive = Drive.from_design(plant, assumptions.current_loop_bandwidth_hz, assumptions.torque_limit_nm,
+                              assumptions.motor_model, assumptions.torque_gain,
+                              assumptions.rate_source_gain_rad_s_per_nm)
     summary = dict(case=spec.case, trajectory=spec.trajectory, controller=spec.label, plant=spec.plant,
                    duration_s=spec.duration_s,
                    paper=PAPER_TABLES.get((spec.case, spec.trajectory, spec.controller)))
@@ -293,10 +309,12 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
         result = simulate(plant, controller, references, settings, effects, drive)
     except SimulationDivergedError as exc:
         return RunResult(**summary, diverged_message=str(exc)), None
-    estimated, true = platform_errors(spec.design, result, references)
+    logged = references if assumptions.log_time_offset_s == 0 else logged_references(
+        spec.design, trajectory, times, assumptions.log_time_offset_s)
+    estimated, true = platform_errors(spec.design, result, references, logged)
     torque = result.torque_command_nm
-    torques = torque_metrics(torque, settings.sample_time_s, spec.assumptions.torque_limit_nm)
-    shape = run_signature(estimated, references.poses.twist, spec.trajectory, settings.sample_time_s,
+    torques = torque_metrics(torque, settings.sample_time_s, assumptions.torque_limit_nm)
+    shape = run_signature(estimated, logged.poses.twist, spec.trajectory, settings.sample_time_s,
                           trajectory.frequency_rad_s)
     shape["limit_cycle"] = limit_cycle(shape["share_at_reference"], torques["time_at_limit_share"])
     run = RunResult(

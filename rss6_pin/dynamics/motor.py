@@ -82,6 +82,12 @@ ELECTRICAL_MODELS = ("current-source", "dq")
 #: hybrid-stepper holding torque.  The paper gives no limit.
 DEFAULT_TORQUE_LIMIT_NM = 1.2
 
+#: The speed loop of a rate-source :class:`Drive` [N·m·s/rad]: B in τ = B (G u − ω).  A microstepping drive fed a
+#: step rate holds the rotor on its step train through the stepper's magnetic stiffness; B = 0.4 N·m·s/rad puts
+#: that follower's pole at B / J = 330 rad/s (53 Hz) on the 1.2e-3 kg·m² reference inertia of the motor space,
+#: the mid-band resonance of a loaded hybrid stepper, and keeps the 1 ms explicit step well damped (h B / J = 0.33).
+RATE_LOOP_NMS_PER_RAD = 0.4
+
 
 # ----------------------------------------------------------------- validation
 def _pair(field: str, value: ArrayLike) -> np.ndarray:
@@ -335,11 +341,17 @@ class DriveStep(NamedTuple):
 class Drive:
     """Current-controlled stepper drive with a first-order current loop.
 
-    The drive takes a torque command τ_cmd, limits it to ±``torque_limit_nm``,
-    sets the references i_q* = τ_cmd / K_m and i_d* = 0, and its closed current
-    loop is first order with its pole at −2π·``bandwidth_hz``:
+    The drive takes a command u, turns it into the torque it demands (:meth:`demanded_torque`), limits that to
+    ±``torque_limit_nm``, sets the references i_q* = τ* / K_m and i_d* = 0, and its closed current loop is first
+    order with its pole at −2π·``bandwidth_hz``:
 
         di_q/dt = ω_c (i_q* − i_q),  ω_c = 2π f_bw,   τ_em = K_m i_q.
+
+    The demanded torque is τ* = g u for a torque source (the controllers' command in N·m, g = 1 by default), or,
+    for a rate source (``rate_gain_rad_s_per_nm`` G > 0, the microstepping drive turning the command into a step
+    rate), τ* = g B (G u − ω): the rotor is held on the commanded speed G u by a stiff speed loop of gain B
+    (:data:`RATE_LOOP_NMS_PER_RAD`), so that a position law u = K_θ e tracks a ramp of rate r with the lag
+    r (1 + K_v / B) / (G K_θ) (a velocity servo: the plant's inertia then hardly matters).
 
     The d loop is the same, so i_d stays 0 from a zero start and is not a state.
     The drive is ideal beyond that: it ignores the back-EMF and any supply
@@ -362,25 +374,37 @@ class Drive:
         What the loop drives: an ideal current source (the default), or the stepper's d-q electrical
         equations (Eq. 23 with the derived sign), so that back-EMF and the rotating-frame coupling
         perturb the currents (:meth:`step`).
+    torque_gain : float
+        g, the delivered torque per demanded torque, > 0 (1: the command is delivered as it is).
+    rate_gain_rad_s_per_nm : float
+        G, the commanded rotor speed per unit of command [rad/s per N·m], >= 0; 0 (the default) makes the drive a
+        torque source.
+    rate_loop_nms_per_rad : float
+        B, the speed loop of a rate source [N·m·s/rad], > 0.
 
     Raises
     ------
     InvalidInputError
-        Non-positive or non-finite bandwidth or torque limit.
+        A non-positive or non-finite bandwidth, torque limit, torque gain or speed loop, or a negative rate gain.
     """
 
     params: MotorParameters
     bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ
     torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM
     electrical: str = "current-source"
+    torque_gain: float = 1.0
+    rate_gain_rad_s_per_nm: float = 0.0
+    rate_loop_nms_per_rad: float = RATE_LOOP_NMS_PER_RAD
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, MotorParameters):
             raise InvalidInputError("params", self.params, "must be a MotorParameters")
         if self.electrical not in ELECTRICAL_MODELS:
             raise InvalidInputError("electrical", self.electrical, f"must be one of {ELECTRICAL_MODELS}")
-        for name in ("bandwidth_hz", "torque_limit_nm"):
+        for name in ("bandwidth_hz", "torque_limit_nm", "torque_gain", "rate_loop_nms_per_rad"):
             object.__setattr__(self, name, finite_number(name, getattr(self, name), positive=True))
+        object.__setattr__(self, "rate_gain_rad_s_per_nm",
+                           finite_number("rate_gain_rad_s_per_nm", self.rate_gain_rad_s_per_nm, non_negative=True))
 
     @classmethod
     def from_design(
@@ -389,9 +413,12 @@ class Drive:
         bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
         torque_limit_nm: float = DEFAULT_TORQUE_LIMIT_NM,
         electrical: str = "current-source",
+        torque_gain: float = 1.0,
+        rate_gain_rad_s_per_nm: float = 0.0,
     ) -> Drive:
         """Drive for the motor of a :class:`~rss6_pin.Design`."""
-        return cls(MotorParameters.from_design(design), bandwidth_hz, torque_limit_nm, electrical)
+        return cls(MotorParameters.from_design(design), bandwidth_hz, torque_limit_nm, electrical, torque_gain,
+                   rate_gain_rad_s_per_nm)
 
     @property
     def pole_rad_s(self) -> float:
@@ -408,22 +435,29 @@ class Drive:
         """Current that gives the torque limit, torque_limit_nm / K_m [A] (bookkeeping)."""
         return self.torque_limit_nm / self.params.K_m
 
-    def limited_torque(self, tau_cmd_nm: ArrayLike) -> np.ndarray:
-        """Torque command clipped to ±``torque_limit_nm`` [N·m]."""
-        tau = finite_array("tau_cmd_nm", tau_cmd_nm)
-        return np.clip(tau, -self.torque_limit_nm, self.torque_limit_nm)
+    def demanded_torque(self, tau_cmd_nm: ArrayLike, omega_rad_s: ArrayLike = 0.0) -> np.ndarray:
+        """τ* = g u (torque source) or g B (G u − ω) (rate source, ω the rotor speed) [N·m] (class docstring)."""
+        command = finite_array("tau_cmd_nm", tau_cmd_nm)
+        if self.rate_gain_rad_s_per_nm == 0.0:
+            return self.torque_gain * command
+        speed_error = self.rate_gain_rad_s_per_nm * command - finite_array("omega_rad_s", omega_rad_s)
+        return self.torque_gain * self.rate_loop_nms_per_rad * speed_error
 
-    def current_reference(self, tau_cmd_nm: ArrayLike) -> np.ndarray:
-        """i_q* = clip(τ_cmd) / K_m [A]."""
-        return self.limited_torque(tau_cmd_nm) / self.params.K_m
+    def limited_torque(self, tau_cmd_nm: ArrayLike, omega_rad_s: ArrayLike = 0.0) -> np.ndarray:
+        """The demanded torque clipped to ±``torque_limit_nm`` [N·m]."""
+        return np.clip(self.demanded_torque(tau_cmd_nm, omega_rad_s), -self.torque_limit_nm, self.torque_limit_nm)
+
+    def current_reference(self, tau_cmd_nm: ArrayLike, omega_rad_s: ArrayLike = 0.0) -> np.ndarray:
+        """i_q* = clip(τ*) / K_m [A], with ω the rotor speed (read by a rate source only)."""
+        return self.limited_torque(tau_cmd_nm, omega_rad_s) / self.params.K_m
 
     def torque(self, i_q_a: ArrayLike) -> np.ndarray:
         """Delivered electromagnetic torque K_m i_q [N·m] (Eq. 23)."""
         return self.params.K_m * finite_array("i_q_a", i_q_a)
 
-    def current_derivative(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike) -> np.ndarray:
+    def current_derivative(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike, omega_rad_s: ArrayLike = 0.0) -> np.ndarray:
         """di_q/dt = ω_c (i_q* − i_q) [A/s], for use inside an ODE right-hand side."""
-        return self.pole_rad_s * (self.current_reference(tau_cmd_nm) - finite_array("i_q_a", i_q_a))
+        return self.pole_rad_s * (self.current_reference(tau_cmd_nm, omega_rad_s) - finite_array("i_q_a", i_q_a))
 
     def step(self, i_q_a: ArrayLike, tau_cmd_nm: ArrayLike, dt_s: float, omega_rad_s: ArrayLike = 0.0,
              i_d_a: ArrayLike = 0.0) -> DriveStep:
@@ -448,14 +482,14 @@ class Drive:
         dt_s : float
             Step length [s], >= 0.
         omega_rad_s : array_like
-            Rotor speed over the step [rad/s] (used by the d-q model only).
+            Rotor speed over the step [rad/s] (read by the d-q model and by a rate source's speed loop).
         """
         dt = finite_number("dt_s", dt_s, non_negative=True)
         i0 = finite_array("i_d_a", i_d_a) + 1j * finite_array("i_q_a", i_q_a)
-        ref = 1j * self.current_reference(tau_cmd_nm)
+        omega = finite_array("omega_rad_s", omega_rad_s)
+        ref = 1j * self.current_reference(tau_cmd_nm, omega)
         pole, forcing = self.pole_rad_s, self.pole_rad_s * ref
         if self.electrical == "dq":
-            omega = finite_array("omega_rad_s", omega_rad_s)
             pole = pole + 1j * self.params.N * omega
             forcing = forcing - 1j * self.params.K_m * omega / self.params.L
         final = forcing / pole
@@ -497,6 +531,10 @@ class Drive:
             f"(assumption: typical NEMA-17/23 holding torque; paper gives none); "
             f"K_m = {self.params.K_m:g} N·m/A ({self.params.k_m_note}) → "
             f"current limit {self.current_limit_a:.4g} A (bookkeeping)"
+            + ("" if self.torque_gain == 1.0 else f"; torque gain {self.torque_gain:.4g}")
+            + ("" if self.rate_gain_rad_s_per_nm == 0.0 else
+               f"; rate source: {self.rate_gain_rad_s_per_nm:.4g} rad/s per N·m, speed loop "
+               f"{self.rate_loop_nms_per_rad:g} N·m·s/rad")
         )
 
 

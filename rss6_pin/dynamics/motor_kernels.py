@@ -22,13 +22,27 @@ class DriveConstants(NamedTuple):
     teeth: float  #: the rotor's teeth N
     inductance_h: float  #: L
     dq: bool  #: the d-q electrical model (else the current source)
+    torque_gain: float  #: g, delivered per demanded torque
+    rate_gain_rad_s_per_nm: float  #: G (0: a torque source)
+    rate_loop_nms_per_rad: float  #: B, a rate source's speed loop
 
 
 def drive_constants(drive) -> DriveConstants:
     """The :class:`DriveConstants` of a :class:`rss6_pin.dynamics.motor.Drive`."""
     params = drive.params
     return DriveConstants(float(drive.torque_limit_nm), float(params.K_m), float(drive.pole_rad_s), float(params.N),
-                          float(params.L), drive.electrical == "dq")
+                          float(params.L), drive.electrical == "dq", float(drive.torque_gain),
+                          float(drive.rate_gain_rad_s_per_nm), float(drive.rate_loop_nms_per_rad))
+
+
+@njit(cache=True, error_model="numpy")
+def limited_torque_kernel(constants, command, omega):
+    """The demanded torque of one motor clipped to the limit (:meth:`rss6_pin.dynamics.motor.Drive.limited_torque`):
+    g u for a torque source, g B (G u − ω) for a rate source."""
+    demand = command if constants.rate_gain_rad_s_per_nm == 0.0 else constants.rate_loop_nms_per_rad * (
+        constants.rate_gain_rad_s_per_nm * command - omega)
+    limit = constants.limit_nm
+    return min(max(constants.torque_gain * demand, -limit), limit)
 
 
 @njit(cache=True, error_model="numpy")
@@ -54,11 +68,12 @@ def drive_kernel(i_q, i_d, held, command, switch_s, h, constants, omega, out):
     ``constants`` is a :class:`DriveConstants` (:attr:`rss6_pin.dynamics.motor.Drive.kernel_constants`).  The command
     is ``held`` until ``switch_s`` into the step, then ``command`` (a piece of zero length is skipped); each
     piece is :meth:`rss6_pin.dynamics.motor.Drive.step` in closed form, with z = i_d + j i_q, the reference
-    j clip(τ, ±limit)/K_m, the pole ω_c (+ j N ω for the d-q model) and the back-EMF forcing.  out[0] = i_q at
-    the end, out[1] = its torque K_m i_q, out[2] = the step's mean torque, out[3] = its position-weighted mean
-    torque (the pieces' moments combined), out[4] = i_d at the end.
+    j clip(τ*, ±limit)/K_m (:func:`limited_torque_kernel`, at the step's rotor speed ω), the pole ω_c (+ j N ω
+    for the d-q model) and the back-EMF forcing.  out[0] = i_q at the end, out[1] = its torque K_m i_q, out[2] =
+    the step's mean torque, out[3] = its position-weighted mean torque (the pieces' moments combined), out[4] =
+    i_d at the end.
     """
-    limit, k_m, pole_rad_s = constants.limit_nm, constants.torque_constant_nm_per_a, constants.pole_rad_s
+    k_m, pole_rad_s = constants.torque_constant_nm_per_a, constants.pole_rad_s
     teeth, inductance, dq = constants.teeth, constants.inductance_h, constants.dq
     first_length = min(h, max(switch_s, 0.0))
     for j in range(i_q.shape[0]):
@@ -69,7 +84,8 @@ def drive_kernel(i_q, i_d, held, command, switch_s, h, constants, omega, out):
         for piece in range(2):
             length = first_length if piece == 0 else h - first_length
             if piece == 1 or length > 0.0:  # the second piece always runs (for h = 0 it is the identity)
-                reference = complex(0.0, min(max(held[j] if piece == 0 else command[j], -limit), limit) / k_m)
+                demand = limited_torque_kernel(constants, held[j] if piece == 0 else command[j], omega[j])
+                reference = complex(0.0, demand / k_m)
                 final = (pole_rad_s * reference - emf) / pole
                 decay, mean_factor, position_factor = _decay_factors(pole * length)
                 piece_mean = k_m * (final + (z - final) * mean_factor).imag

@@ -96,6 +96,18 @@ class Assumptions:
         0.0, "counts",
         "home mid-count: homing zeroes the count at home, and where the count boundaries lie around it (within "
         "half a count) is not known; the reproduction runs its fitted tables again at other phases", -0.49, 0.49)
+    torque_gain: float = _assumed(
+        1.0, "",
+        "1: the drive delivers the torque commanded (the gains in SI, K_m of SPEC); a gain in other units or a "
+        "mis-scaled command path would show as another value", 0.01, 20.0)
+    rate_source_gain_rad_s_per_nm: float = _assumed(
+        0.0, "rad/s per N·m",
+        "0: a torque source, as the paper's Eq. (22) models the motors; the paper's microstepping drives take "
+        "step-rate commands, which a rate source of this gain models (Drive)", 0.0, 100.0)
+    log_time_offset_s: float = _assumed(
+        0.0, "s",
+        "0: the logged measurement and the reference share one clock; a late stamp on the measurement would add "
+        "a pure lag to the error of Eq. (40)", -0.5, 0.5)
     start: str = _assumed(
         "rest", "",
         "at rest on the first reference pose: the paper's runs start from the machine at home, while its sine "

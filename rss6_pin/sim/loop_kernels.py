@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from rss6_pin.dynamics.motor_kernels import DriveConstants
+from rss6_pin.dynamics.motor_kernels import DriveConstants, limited_torque_kernel
 from rss6_pin.dynamics.plant_kernels import PlantLayout, integrate_kernel, solve_kernel
 
 from .step_kernels import PlantStep, encoder_kernel, plant_load_kernel, second_order_step_kernel, within_limits_kernel
@@ -156,13 +156,14 @@ def actuate_kernel(k, theta_ref, settings, plant, step, state, saved, logs, buff
     """Sample k after its command is logged: the drive's first current, the platform's log, the limits, then the
     period of the plant; returns :data:`RAN`, :data:`STOPPED` (the limits are broken: the state is the sample's)
     or :data:`SINGULAR` (the compiled solve refused a step: the state is restored to the sample's start)."""
-    layout, constants = PlantLayout(*plant), DriveConstants(*PlantStep(*step).drive)
+    layout, shared = PlantLayout(*plant), PlantStep(*step)
+    constants = DriveConstants(*shared.drive)
     motor_q, q0, delay = layout.indices[:6, 0], layout.indices[6, 0], settings.delay
     q, drive, command = state.q, state.drive, logs.command
-    if state.driven[0] == 0:  # the drive was already delivering the first command: i_q = clip(τ) / K_m
-        limit = constants.limit_nm
+    if state.driven[0] == 0:  # the drive was already delivering the first command: i_q = clip(τ*) / K_m
         for j in range(6):
-            drive[0, j] = min(max(command[k, j], -limit), limit) / constants.torque_constant_nm_per_a
+            drive[0, j] = limited_torque_kernel(constants, command[k, j], state.v[shared.motor_v[j]]) / \
+                constants.torque_constant_nm_per_a
         state.driven[0] = 1
     for i in range(7):
         logs.platform_q[k, i] = q[q0 + i]

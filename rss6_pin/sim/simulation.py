@@ -489,7 +489,7 @@ class _Loop:
                                 rotation=samples["rotation"][k])
             command = _command(self.controller(measurement, target), log["command"][k])
             if current is None:
-                current = plant.drive.current_reference(command)
+                current = plant.drive.current_reference(command, v[chain.motor_v])
             self.platform_q[k] = q[chain.platform_q]
             if not (plant._kernels.within_limits_kernel(theta, theta_ref[k], command, settings.max_error_rad)
                     and self.worst_residual <= settings.closure_limit_m):
