@@ -12,9 +12,10 @@ from rss6_pin import Design, forward_kinematics, inverse_kinematics
 from rss6_pin.analysis.executor import Executor
 from rss6_pin.analysis.model_error.search_settings import QUICK as QUICK_SEARCH
 from rss6_pin.analysis.reproduction import job as reproduce_module
+from rss6_pin.analysis.reproduction.candidates import FIT_TARGETS
 from rss6_pin.analysis.reproduction.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
 from rss6_pin.analysis.reproduction.feasibility import highest_feasible_frequency
-from rss6_pin.analysis.reproduction.job import FIT_TARGET, ReproduceSettings, ScalarSearch, run_reproduce
+from rss6_pin.analysis.reproduction.job import ReproduceSettings, ScalarSearch, run_reproduce
 from rss6_pin.analysis.reproduction.sensitivity import FACTORS
 from rss6_pin.cli.app import main
 from rss6_pin.dynamics.exact import ExactModel
@@ -27,6 +28,7 @@ from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.sim.assumptions import Assumptions, rate_quantum_rad_s
 
 DESIGN = Design.paper()
+FIT_TARGET = FIT_TARGETS["LQR"]  # the primary fit's figure
 
 
 def test_table_metrics_of_a_sine_are_its_amplitude_and_half_its_square():
@@ -308,13 +310,13 @@ def test_the_latency_search_range_holds_the_fit_target():
     the search range, and both runs finish (the second-order plant step holds the closures to about 4e-6 m through
     the torque-limited limit cycle, below the runs' 1e-5 m check)."""
     from rss6_pin.analysis.reproduction.experiments import run_experiment
-    from rss6_pin.analysis.reproduction.job import FIT_RANGE_S, FIT_TARGET, fit_spec
 
-    case, kind, controller, metric = FIT_TARGET
+    fit = ReproduceSettings().fits()[0]
+    case, kind, controller, metric = fit.figure
     target = PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]]
-    below, above = 5e-3, 6e-3
-    assert FIT_RANGE_S[0] < below < above < FIT_RANGE_S[1]
-    runs = [run_experiment(fit_spec(latency, DESIGN, ReproduceSettings()))[0] for latency in (below, above)]
+    below, above = 5e-3, 6e-3  # the search's unit runs linearly from 0 to 10 ms
+    assert fit.candidate.field == "latency_s" and fit.candidate.value(0.5) == 5e-3
+    runs = [run_experiment(fit.spec(latency / 10e-3, DESIGN, ReproduceSettings()))[0] for latency in (below, above)]
     assert all(run.finished for run in runs), [run.diverged_message for run in runs]
     assert runs[0].metric(metric) < target < runs[1].metric(metric)
 

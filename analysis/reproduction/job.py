@@ -42,6 +42,7 @@ from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.records import NOT_IN_JSON
 from rss6_pin.sim.assumptions import Assumptions
 
+from .candidates import CANDIDATES, FIT_TARGETS, PRIMARY_FIT, Candidate, by_field, fit_plant, ranked
 from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, replica_plant, run_experiment
 from .feasibility import highest_feasible_frequency
 from .retune import (
@@ -66,10 +67,6 @@ from .sensitivity import (
 #: The jobs named in the manifest of their output folders (:mod:`rss6_pin.files`).
 JOB = "reproduce"
 RETUNE_JOB = "retune"
-#: The one published figure the latency is fitted to: Table II, case I translation, LQR, "X Position MSE Value".
-FIT_TARGET = ("I", "translation", "LQR", "mse_x_m2")
-#: The latency search range [s]: from none to ten samples at 1 ms, beyond what any real-time I/O chain adds.
-FIT_RANGE_S = (0.0, 10e-3)
 #: What the feasible frequencies cost, in the scheduler's unit (seconds of LQR closed loop): about 30, measured.
 FREQUENCIES_COST = 30.0
 #: The encoders' sub-count phases (Assumptions.encoder_phase_counts) at which the fitted tables run again: with the
@@ -91,7 +88,10 @@ class ReproduceSettings:
         Fraction of each period simulated by the table runs (full 1, quick 0.03) and by the sensitivity
         runs (full 0.25, quick 0.01).
     fit_rounds : int
-        Rounds of the latency search (full 4, quick 2): thirds, then interpolation (:class:`ScalarSearch`).
+        Rounds of each candidate's search (full 4, quick 2): thirds, then interpolation (:class:`ScalarSearch`).
+    candidates : tuple of str
+        The Assumptions fields fitted as candidate explanations (default: every one of
+        :data:`~.candidates.CANDIDATES`; the primary fit, the latency, always runs).
     feasibility_phases : int
         Phases per period at which the highest feasible frequency checks the torque (full 120, quick 48).
     bound_search : SearchSettings
@@ -105,6 +105,7 @@ class ReproduceSettings:
     duration_fraction: float = 1.0
     sensitivity_fraction: float = 0.25
     fit_rounds: int = 4
+    candidates: tuple[str, ...] = tuple(c.field for c in CANDIDATES)
     feasibility_phases: int = 120
     bound_search: SearchSettings = RETUNE_SEARCH
     smoke: bool = False
@@ -117,10 +118,22 @@ class ReproduceSettings:
         for name in ("fit_rounds", "feasibility_phases"):
             if getattr(self, name) < 1:
                 raise InvalidInputError(name, getattr(self, name), "must be >= 1")
+        known = tuple(c.field for c in CANDIDATES)
+        unknown = sorted(set(self.candidates) - set(known))
+        if unknown:
+            raise InvalidInputError("candidates", unknown, f"unknown; known: {known}")
 
     @property
     def substeps(self) -> int:
         return SUBSTEPS
+
+    def fits(self, published: dict = PAPER_TABLES) -> list[Fit]:
+        """The fits this job runs: every candidate to each target figure of ``published`` (the paper's tables, or a
+        synthetic set of the same shape), the primary one first."""
+        fields = (PRIMARY_FIT[0], *(f for f in self.candidates if f != PRIMARY_FIT[0]))
+        out = [Fit(by_field(f), t, ScalarSearch(_target_value(t, published), 0.0, 1.0, self.fit_rounds))
+               for f in fields for t in FIT_TARGETS]
+        return sorted(out, key=lambda fit: (fit.key != PRIMARY_FIT))
 
     def table_specs(self, design: Design, assumptions: Assumptions, plant: str,
                     certify: bool = True) -> list[RunSpec]:
@@ -151,6 +164,7 @@ class ReproduceSummary:
     fitted_latency_s: float
     fit_target_reached: bool
     ranking: tuple[dict, ...]
+    candidates: tuple[dict, ...]
     tables: dict = field(metadata=NOT_IN_JSON)
 
 
@@ -205,12 +219,55 @@ class ScalarSearch:
         return x, finite[x], bool(abs(np.log(finite[x] / self.target)) < np.log(1.1))
 
 
-def fit_spec(latency_s: float, design: Design, settings: ReproduceSettings) -> RunSpec:
-    """The run of the fitted figure at a given loop latency."""
-    case, kind, controller, _ = FIT_TARGET
-    assumptions = dataclasses.replace(settings.assumptions, latency_s=latency_s)
-    return RunSpec(case, kind, controller, settings.duration_fraction * paper_trajectory(case, kind).period_s,
-                   assumptions, f"fit-{latency_s * 1e3:.4g}ms", design, substeps=settings.substeps)
+def _target_value(target: str, published: dict) -> float:
+    """The published value of a fit's target figure (:data:`~.candidates.FIT_TARGETS`)."""
+    case, kind, controller, metric = FIT_TARGETS[target]
+    return published[(case, kind, controller)][PAPER_KEY[metric]]
+
+
+@dataclass
+class Fit:
+    """One candidate fitted to one target figure: its search on the unit variable of :meth:`Candidate.value`, and
+    the probes of the round in flight."""
+
+    candidate: Candidate
+    target: str
+    search: ScalarSearch
+    round_results: dict[float, float] = field(default_factory=dict)
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return self.candidate.field, self.target
+
+    @property
+    def figure(self) -> tuple[str, str, str, str]:
+        """The target figure: (case, trajectory, controller, metric)."""
+        return FIT_TARGETS[self.target]
+
+    @property
+    def plant(self) -> str:
+        """The label of the fit's eight runs (:func:`~.candidates.fit_plant`)."""
+        return fit_plant(*self.key)
+
+    def assumptions(self, base: Assumptions, unit: float) -> Assumptions:
+        return dataclasses.replace(base, **{self.candidate.field: self.candidate.value(unit)})
+
+    def spec(self, unit: float, design: Design, settings: ReproduceSettings) -> RunSpec:
+        """The run of the target figure at ``unit`` of the search."""
+        case, kind, controller, _ = self.figure
+        value = self.candidate.value(unit) * self.candidate.display
+        return RunSpec(case, kind, controller, settings.duration_fraction * paper_trajectory(case, kind).period_s,
+                       self.assumptions(settings.assumptions, unit), f"fit-{self.candidate.short}@{self.target}"
+                       f"-{value:.4g}", design, substeps=settings.substeps)
+
+    def best(self) -> tuple[float, float, bool]:
+        """(the fitted value, SI; the target figure there; whether it is within 10 %): :meth:`ScalarSearch.best`."""
+        unit, value, reached = self.search.best()
+        return (self.candidate.value(unit) if np.isfinite(unit) else float("nan")), value, reached
+
+    def tried(self) -> dict[float, float]:
+        """Each probed value (SI) → the target figure there (inf: the run stopped)."""
+        return {self.candidate.value(u): v for u, v in self.search.tried.items()}
 
 
 class _Scheduler:
@@ -304,13 +361,13 @@ class _Job:
     """One reproduction while its tasks run: what is done, and what each finished task queues next."""
 
     def __init__(self, design: Design, settings: ReproduceSettings, say: Callable[[str], None],
-                 retune: RetunePlan | None = None) -> None:
-        case, kind, controller, metric = FIT_TARGET
-        self.design, self.settings, self.say, self.metric = design, settings, say, metric
-        self.search = ScalarSearch(PAPER_TABLES[(case, kind, controller)][PAPER_KEY[metric]], *FIT_RANGE_S,
-                                   settings.fit_rounds)
-        self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "motor": [],
-                                                 "replica": [], "retune": [], "viscous": []}
+                 retune: RetunePlan | None = None, published: dict = PAPER_TABLES) -> None:
+        self.design, self.settings, self.say = design, settings, say
+        self.fits = settings.fits(published)
+        self.selection_only = False  # set by start_selection: the primary fit is then one candidate among others
+        self.probing: dict[RunSpec, tuple[Fit, float]] = {}  # a probe's run → its fit and unit
+        self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "candidate": [],
+                                                 "motor": [], "replica": [], "retune": [], "viscous": []}
         self.series: dict[str, bytes] = {}
         self.figures: dict[str, bytes] = {}
         self.frequencies: list[dict] = []
@@ -318,16 +375,16 @@ class _Job:
         self.done: dict[RunSpec, tuple[RunResult, bytes | None]] = {}  # every finished simulation, label blanked
         self.sensitivity = sensitivity_specs(settings.assumptions, design, settings.sensitivity_fraction,
                                              settings.substeps)
-        self.round_results: dict[float, float] = {}
         self.motor = motor_model_specs(settings.assumptions, design, settings.sensitivity_fraction, settings.substeps)
         self.viscous = viscous_friction_specs(settings.assumptions, design, settings.sensitivity_fraction,
                                               settings.substeps)
         self.retune = retune or RetunePlan(design, settings)
         self.completed = 0
         tables = len(settings.table_specs(design, settings.assumptions, "declared"))
-        # Each fit round's two probes; the declared, fitted and replica tables, less the fitted run that is the
-        # fit's best probe; the frequencies; the sensitivity and motor runs; a figure per experiment and one more.
-        self.expected = (2 * settings.fit_rounds + tables * (2 + len(REPLICA_PHASES_COUNTS)) - 1 + 1
+        # Each fit's rounds of two probes and its tables, less the run that is its best probe; the declared and
+        # replica tables; the frequencies; the sensitivity and motor runs; a figure per experiment and one more.
+        self.expected = (len(self.fits) * (2 * settings.fit_rounds + tables - 1)
+                         + tables * (1 + len(REPLICA_PHASES_COUNTS)) + 1
                          + len(self.sensitivity) + len(self.motor) + len(self.viscous)
                          + len(CASES) * len(TRAJECTORIES) + 1
                          + self.retune.expected(("declared", "fitted")))
@@ -347,11 +404,21 @@ class _Job:
             if spec.controller == "SMC":
                 self.queue_run(1, "table", spec)
 
+    def start_selection(self) -> None:
+        """Queue only the model selection (:func:`run_selection`): the declared tables and every fit."""
+        self.selection_only = True
+        tables = self.settings.table_specs(self.design, self.settings.assumptions, "declared", certify=False)
+        self.expected = len(self.fits) * (2 * self.settings.fit_rounds + len(tables) - 1) + len(tables)
+        for fit in self.fits:
+            self._queue_probes(fit)
+        for spec in tables:
+            self.queue_run(1, "table", spec)
+
     def start(self) -> None:
         """Queue the critical path first: the fit's first round, the declared tables, then the rest."""
         design, settings = self.design, self.settings
-        for probe in self.search.probes():
-            self.queue_run(0, "fit", fit_spec(probe, design, settings))
+        for fit in self.fits:
+            self._queue_probes(fit)
         self.retune.start(self.scheduler)
         self.retune.plant_ready(self, "declared", settings.assumptions)
         for spec in settings.table_specs(design, settings.assumptions, "declared"):
@@ -395,7 +462,7 @@ class _Job:
         if npz is not None and tag in ("table", "motor", "retune"):
             self.series[f"runs/{spec.name}.npz"] = npz
         self.say(f"{tag:11s} {spec.name:45s} {'ok' if result.finished else 'diverged'}")
-        if tag == "table" and spec.plant == "declared":
+        if tag == "table" and spec.plant == "declared" and not self.selection_only:
             names = [f"runs/{spec.case}_{spec.trajectory}_{c}_declared.npz" for c in ("LQR", "SMC")]
             if all(name in self.series for name in names):
                 self.scheduler.queue(0, f"figure errors_case{spec.case}_{spec.trajectory}.png", 0.0, run_figure,
@@ -406,24 +473,36 @@ class _Job:
         if tag == "fit":
             self._on_fit_run(spec, result)
 
+    def _queue_probes(self, fit: Fit) -> None:
+        """The next round of a fit's search (the primary fit's first: the retune's fitted plant waits for it)."""
+        for unit in fit.search.probes():
+            spec = fit.spec(unit, self.design, self.settings)
+            self.probing[dataclasses.replace(spec, plant="")] = fit, unit
+            self.queue_run(0 if fit.key == PRIMARY_FIT else 1, "fit", spec)
+
     def _on_fit_run(self, spec: RunSpec, result: RunResult) -> None:
-        """Two probes make a round; then the next round, or the fitted plant's tables."""
-        self.round_results[spec.assumptions.latency_s] = result.metric(self.metric) if result.finished else np.inf
-        if len(self.round_results) < 2:
+        """Two probes make a round; then the next round, or the fit's tables at its fitted value."""
+        fit, unit = self.probing[dataclasses.replace(spec, plant="")]
+        fit.round_results[unit] = result.metric(fit.figure[3]) if result.finished else np.inf
+        if len(fit.round_results) < 2:
             return
-        self.search.update(self.round_results)
-        self.round_results = {}
-        if not self.search.finished:
-            for probe in self.search.probes():
-                self.queue_run(0, "fit", fit_spec(probe, self.design, self.settings))
+        fit.search.update(fit.round_results)
+        fit.round_results = {}
+        if not fit.search.finished:
+            self._queue_probes(fit)
             return
-        latency = self.search.best()[0]
-        if np.isfinite(latency):
-            fitted = dataclasses.replace(self.settings.assumptions, latency_s=latency)
-            for run_spec in self.settings.table_specs(self.design, fitted, "fitted"):
-                self.queue_run(1, "table", run_spec)
-            self.retune.plant_ready(self, "fitted", fitted)
-            for phase in REPLICA_PHASES_COUNTS:
+        unit = fit.search.best()[0]
+        if not np.isfinite(unit):
+            return
+        fitted = fit.assumptions(self.settings.assumptions, unit)
+        if fit.key != PRIMARY_FIT or self.selection_only:
+            for run_spec in self.settings.table_specs(self.design, fitted, fit.plant, certify=False):
+                self.queue_run(2, "candidate", run_spec)
+            return
+        for run_spec in self.settings.table_specs(self.design, fitted, "fitted"):
+            self.queue_run(1, "table", run_spec)
+        self.retune.plant_ready(self, "fitted", fitted)
+        for phase in REPLICA_PHASES_COUNTS:
                 replica = dataclasses.replace(fitted, encoder_phase_counts=phase)
                 for run_spec in self.settings.table_specs(self.design, replica, replica_plant(phase), certify=False):
                     self.queue_run(1, "replica", run_spec)
@@ -449,9 +528,8 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     job.start()
     with executor.pool("reproduction", unit="task", total=job.expected) as pool:
         job.scheduler.run(pool, job.on_result)
-    context = dict(settings=settings, design=design, fit=job.search, frequencies=job.frequencies, target=FIT_TARGET,
-                   retune_bounds=job.retune.bounds,
-                   fit_range_s=FIT_RANGE_S, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
+    context = dict(settings=settings, design=design, fits=job.fits, frequencies=job.frequencies,
+                   retune_bounds=job.retune.bounds, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
     tables, files = write_outputs(folder, job.runs, job.series, job.figures, context)
     declared = [r for r in job.runs["table"] if r.plant == "declared"]
     if not any(r.finished for r in declared):
@@ -459,7 +537,29 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
         raise JobFailedError(JOB, str(folder), f"every one of the paper's {len(declared)} runs under the declared "
                              f"assumptions stopped (the first: {first})")
     fit = tables["fit"]
-    return ReproduceSummary(folder, files, fit["latency_s"], fit["target_reached"], tuple(tables["ranking"]), tables)
+    return ReproduceSummary(folder, files, fit["latency_s"], fit["target_reached"], tuple(tables["ranking"]),
+                            tuple(tables["candidates"]["rows"]), tables)
+
+
+def run_selection(design: Design | None = None, settings: ReproduceSettings = FULL, executor: Executor | None = None,
+                  published: dict = PAPER_TABLES) -> list[dict]:
+    """The model selection alone (:mod:`.candidates`): every candidate of ``settings`` fitted to each target figure
+    of ``published`` (default the paper's Tables II-III; a dict of the same shape, e.g. tables a simulation made
+    under a known candidate value, tests the protocol), its eight runs, and the rows of
+    :func:`~.selection_report.selection_rows`, the declared plant's first, then the fits best first
+    (:func:`~.candidates.ranked`).  Writes nothing."""
+    from .selection_report import selection_rows
+
+    started = time.perf_counter()
+    executor = executor or LOCAL
+    design = Design.paper() if design is None else design
+    job = _Job(design, settings, lambda message: executor.note(job.progress(time.perf_counter() - started, message)),
+               published=published)
+    job.start_selection()
+    with executor.pool("model selection", unit="task", total=job.expected) as pool:
+        job.scheduler.run(pool, job.on_result)
+    rows = selection_rows(job.runs["table"] + job.runs["candidate"], job.fits, published)
+    return rows[:1] + ranked(rows[1:])
 
 
 def run_retune(out: str | os.PathLike, bounds: dict[str, Bounds], design: Design | None = None,

@@ -37,6 +37,8 @@ from .experiments import (
     replica_plant,
 )
 from .retune_report import retune_figure, retune_rows, retune_section, summary_sentences
+from .selection_report import FIGURE as SELECTION_FIGURE
+from .selection_report import selection_figure, selection_rows, selection_section, selection_sentences
 from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
 from .signature import paper_signature
 
@@ -228,9 +230,9 @@ def _sensitivity_section(report: Report, rows: list[dict], figures: dict[str, by
 
 
 def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
-    search, settings = context["fit"], context["settings"]
-    lo, hi = context["fit_range_s"]
-    latency, value, reached = search.best()
+    fit, settings = context["fits"][0], context["settings"]  # the primary fit: the latency, to the LQR's figure
+    lo, hi = fit.candidate.low, fit.candidate.high
+    latency, value, reached = fit.best()
     target = next(r for r in rows if r["fitted"])
     factors = [r["factor"] for r in rows if r["factor"] is not None and not r["fitted"]]
     spread = np.exp(np.abs(np.log(np.abs(factors)))) if factors else np.array([np.nan])
@@ -239,7 +241,7 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
         f"effect that can make the paper's stiff LQR (K_p = 80 N·m/rad) err by millimetres without breaking the "
         f"physics (a torque-limited limit cycle), while friction would need 0.7-3.7 N·m. Searched over "
         f"[{lo * 1e3:g}, {hi * 1e3:g}] ms with two probes a round, to the paper's {target['paper']:.4g} m² "
-        f"({' '.join(context['target'])}). Result: latency = {latency * 1e3:.4g} ms, which gives {value:.4g} "
+        f"({' '.join(fit.figure)}). Result: latency = {latency * 1e3:.4g} ms, which gives {value:.4g} "
         f"({abs(value / target['paper'] - 1) * 100:.2g} % off the target"
         f"{'' if reached else ', beyond the 10 % the fit accepts: the report says why below'}). "
         "The other 47 figures are "
@@ -263,7 +265,7 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
                    f"{_fmt(r['factor_range'][0], '.3f')} to {_fmt(r['factor_range'][1], '.3f')}"] for r in rows],
                  "Every published figure beside the fitted plant's (orientation MSEs in deg·rad, the paper's unit)")
     return {"latency_s": latency, "fitted_value": value, "target_reached": reached,
-            "range_s": [lo, hi], "tried": {f"{k:.6g}": v for k, v in search.tried.items()}, "text": text}
+            "range_s": [lo, hi], "tried": {f"{k:.6g}": v for k, v in fit.tried().items()}, "text": text}
 
 
 def _phase_spread_text(rows: list[dict], phases: tuple[float, ...]) -> str:
@@ -415,9 +417,16 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
                 report.figure(f"errors_case{case}_{kind}.png", f"Case {case}, {kind}, declared assumptions")
     sens = sensitivity_rows(runs["sensitivity"], settings.assumptions)
     _sensitivity_section(report, sens, figures)
-    preds = predictions(runs["table"], context["target"], runs.get("replica", []), context.get("replica_phases", ()))
-    fit = _fit_section(report, {**context, "fit_runs": runs["fit"]}, preds)
+    preds = predictions(runs["table"], context["fits"][0].figure, runs.get("replica", []),
+                        context.get("replica_phases", ()))
+    primary = f"fit-{context['fits'][0].candidate.short}@{context['fits'][0].target}-"
+    fit = _fit_section(report, {**context, "fit_runs": [r for r in runs["fit"] if r.plant.startswith(primary)]},
+                       preds)
     shapes = _signature_section(report, runs["table"])
+    chosen = runs["table"] + runs["candidate"]
+    selection = selection_rows(chosen, context["fits"])
+    figures = {**figures, SELECTION_FIGURE: selection_figure(chosen, selection)}
+    selection_section(report, selection, figures)
     motor = _motor_section(report, runs)
     viscous = _viscous_section(report, runs)
     retune = _retune_outputs(report, runs, context.get("retune_bounds", {}), figures)
@@ -435,7 +444,10 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
         "runs": [r.to_dict() for r in _in_order(runs["table"])], "ranking": rank,
         "sensitivity": {"rows": sens, "paper_mse_ratio": paper_ratio(),
                         "runs": [r.to_dict() for r in _in_order(runs["sensitivity"])]},
-        "fit": fit, "predictions": preds, "signature": shapes, "motor_model": motor, "viscous_friction": viscous,
+        "fit": fit, "predictions": preds, "signature": shapes,
+        "candidates": {"rows": selection, "sentences": selection_sentences(selection),
+                       "runs": [r.to_dict() for r in _in_order(runs["candidate"])]},
+        "motor_model": motor, "viscous_friction": viscous,
         "retune": retune,
         "replicas": {"encoder_phases_counts": list(context.get("replica_phases", ())),
                      "runs": [r.to_dict() for r in _in_order(runs.get("replica", []))]},
