@@ -408,16 +408,16 @@ class SMC:
                             zip(self._compiled_history, called, strict=True)))
 
     # ------------------------------------------------------------------------- the compiled loop
-    def compiled_law(self, samples: dict[str, np.ndarray], phase_rad: np.ndarray) -> tuple | None:
+    def compiled_law(self, samples: dict[str, np.ndarray], offsets_rad: np.ndarray) -> tuple | None:
         """What ``simulate`` needs to run the whole loop compiled with this law
         (:func:`~rss6_pin.controllers.smc_kernels.smc_samples_kernel`): the kernel, its law and its references, from
         the run's reference arrays (keyed as :class:`~rss6_pin.sim.control.JointReference`'s fields) and the
-        encoders' offset."""
+        encoders' offsets per sample (K, 6) [rad]."""
         size = len(samples["theta_rad"]) if self.record else 0
         self._keep = self._law.LawState(np.empty((1, 3)), np.empty((1, 3, 3)), np.zeros(1, np.int64),
                                         np.empty((size, 6)), np.empty((size, 6)), np.empty((size, 12)),
                                         np.empty((size, 12)), self.record, FK_TOLERANCE_M)
-        references = (samples["theta_rad"], samples["theta_dot"], samples["theta_ddot"], phase_rad,
+        references = (samples["theta_rad"], samples["theta_dot"], samples["theta_ddot"], offsets_rad,
                       samples["position"], samples["rotation"])
         return self._law.smc_samples_kernel, (self._estimate_fields, self._gains, tuple(self._keep)), references
 

@@ -147,12 +147,12 @@ def smc_samples_kernel(begin, end, law, references, settings, plant, step, state
 
     ``law`` = (the estimate's fields: a :class:`~rss6_pin.dynamics.decoupled_kernels.DecoupledInputs`' or an
     :class:`ExactEstimate`'s, the :class:`LawGains` fields, the :class:`LawState` fields); ``references`` = (θ_d,
-    θ̇_d, θ̈_d (K, 6), the encoders' offset (6,), the reference poses (K, 3) and (K, 3, 3)).  Returns (the sample
+    θ̇_d, θ̈_d (K, 6), the encoders' offsets (K, 6), the reference poses (K, 3) and (K, 3, 3)).  Returns (the sample
     reached, a status of the loop kernels, or :data:`LAW` where the measured state has no compiled model, FK
     failing or a quick test undecided: the caller runs that sample in Python, where :class:`SMC` decides).
     """
     model_fields, gains_fields, law_fields = law
-    theta_ref, theta_dot_ref, theta_ddot_ref, phase, ref_position, ref_rotation = references
+    theta_ref, theta_dot_ref, theta_ddot_ref, offsets, ref_position, ref_rotation = references
     settings, state, logs = LoopSettings(*settings), LoopState(*state), LoopLogs(*logs)
     buffers, keep = LoopBuffers(*buffers), LawState(*law_fields)
     saved = saved_state(state)
@@ -162,7 +162,7 @@ def smc_samples_kernel(begin, end, law, references, settings, plant, step, state
     p, r, fk_out, elbow = np.empty((1, 3)), np.empty((1, 3, 3)), np.empty((1, 3)), np.empty((1, 6))
     out6, out66, out1, torque = np.empty((1, 4, 6)), np.empty((1, 6, 6, 6)), np.empty((1, 2)), np.empty((2, 6))
     for k in range(begin, end):
-        sense_kernel(k, phase, settings, motor_q, state, logs)
+        sense_kernel(k, offsets, settings, motor_q, state, logs)
         if keep.has_pose[0] == 0:  # the first sample (and the first after a fallback) starts from the reference
             for i in range(3):
                 keep.position[0, i] = ref_position[k, i]

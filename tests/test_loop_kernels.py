@@ -1,6 +1,7 @@
 """The compiled closed loop (rss6_pin.sim.loop_kernels) against simulate's Python loop (``compiled_loop=False``: the
-controller called from Python, Pinocchio's integrate), over latency, substeps, detent, encoder phase, the drive's
-command paths (torque gain, rate source) and both controllers with a static law."""
+controller called from Python, Pinocchio's integrate, proxsuite's friction QP), over latency, substeps, detent,
+encoder phase and noise, Coulomb friction, the drive's command paths (torque gain, rate source) and both
+controllers with a static law."""
 
 from __future__ import annotations
 
@@ -48,6 +49,10 @@ CASES = {
     "torque gain 0.6": (SimulationSettings(counts_per_rev=FINE), None, Drive.from_design(DESIGN, torque_gain=0.6)),
     "rate source, latency 1.5 samples": (SimulationSettings(counts_per_rev=FINE, latency_s=1.5e-3), None,
                                          Drive.from_design(DESIGN, rate_gain_rad_s_per_nm=0.5)),
+    "Coulomb friction 0.03 N·m": (SimulationSettings(counts_per_rev=FINE), UnmodelledEffects(coulomb_friction_nm=0.03),
+                                  None),
+    "encoder noise": (SimulationSettings(counts_per_rev=FINE), UnmodelledEffects(encoder_noise_counts=2e6, seed=3),
+                      None),
 }
 
 
@@ -118,8 +123,8 @@ def test_a_refused_step_hands_the_run_to_the_python_loop(monkeypatch):
 
 
 def test_a_controller_without_a_compiled_law_and_friction_keep_the_python_loop(monkeypatch):
-    """The SMC on the exact estimate (no compiled law), Coulomb friction, encoder noise, Euler, Pinocchio's solve
-    and compiled_loop=False never reach the kernel."""
+    """The SMC on the exact estimate (no compiled law), Euler, Pinocchio's solve and compiled_loop=False never
+    reach the kernel."""
     from rss6_pin.controllers.smc import SMC
 
     def forbidden(*args):
@@ -128,9 +133,7 @@ def test_a_controller_without_a_compiled_law_and_friction_keep_the_python_loop(m
     monkeypatch.setattr(lk, "samples_kernel", forbidden)
     references = _references(0.05)
     simulate(DESIGN, SMC.paper(DESIGN, estimate="exact"), references)
-    for settings, effects in [(SimulationSettings(), UnmodelledEffects(coulomb_friction_nm=0.02)),
-                              (SimulationSettings(), UnmodelledEffects(encoder_noise_counts=0.5)),
-                              (SimulationSettings(integrator="euler"), None),
+    for settings, effects in [(SimulationSettings(integrator="euler"), None),
                               (SimulationSettings(engine="numpy"), None),
                               (SimulationSettings(compiled_loop=False), None)]:
         simulate(DESIGN, _pd(), references, settings, effects)

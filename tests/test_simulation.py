@@ -205,6 +205,32 @@ def test_friction_qp_satisfies_coulombs_law_on_six_coupled_joints():
     assert np.all(np.sign(torque[~stuck]) == -np.sign(after[~stuck]))
 
 
+def test_the_compiled_friction_qp_is_the_exact_solution_proxsuite_approaches():
+    """box_qp_kernel (the compiled loop's friction QP) on 500 random coupled problems: its KKT residual is
+    rounding (1e-14 of the rates), it agrees with proxsuite's solve to proxsuite's own accuracy (1e-7 of τ_c:
+    its eps_abs of 1e-12 is on the scaled problem), and for one joint it is the closed form clip(−J u / h)."""
+    from rss6_pin.sim.step_kernels import box_qp_kernel
+
+    rng, h = np.random.default_rng(11), 1e-3
+    x, work = np.empty(6), np.empty((8, 6))
+    for _ in range(500):
+        a = rng.normal(size=(6, 6))
+        inverse_inertia = a @ a.T + 0.05 * np.eye(6)
+        rate, limit = rng.normal(size=6) * rng.uniform(0.01, 10.0), rng.uniform(0.01, 1.0)
+        hessian = 0.5 * h * (inverse_inertia + inverse_inertia.T)
+        assert box_qp_kernel(hessian, rate, limit, x, work) >= 0
+        residual = hessian @ x + rate
+        at_bound = np.abs(x) == limit
+        assert np.all(np.abs(x) <= limit) and np.all(np.sign(x[at_bound]) * residual[at_bound] <= 0)
+        np.testing.assert_allclose(residual[~at_bound], 0.0, atol=1e-14 * np.abs(rate).max())
+        np.testing.assert_allclose(x, coulomb_friction_torque(inverse_inertia, rate, h, limit), rtol=0,
+                                   atol=1e-7 * limit)
+    one, work1 = np.empty(1), np.empty((8, 1))
+    for rate in (-2.0, -0.05, 0.0, 0.04, 1.0):
+        box_qp_kernel(np.array([[h / 2e-3]]), np.array([rate]), 0.3, one, work1)
+        assert one[0] == pytest.approx(np.clip(-2e-3 * rate / h, -0.3, 0.3), rel=1e-15, abs=1e-300)
+
+
 def test_stick_slip_of_one_joint_follows_the_closed_form():
     """J θ̈ = τ₀ sin t − τ_f with Coulomb friction τ_c < τ₀: stuck until τ₀ sin t₁ = τ_c, then
     ω(t) = (τ₀ (cos t₁ − cos t) − τ_c (t − t₁)) / J until ω returns to 0 at t₂, where τ₀ sin t₂ < τ_c: stuck again.

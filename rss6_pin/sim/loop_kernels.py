@@ -22,9 +22,16 @@ import numpy as np
 from numba import njit
 
 from rss6_pin.dynamics.motor_kernels import DriveConstants, limited_torque_kernel
-from rss6_pin.dynamics.plant_kernels import PlantLayout, integrate_kernel, solve_kernel
+from rss6_pin.dynamics.plant_kernels import PlantLayout, integrate_kernel, response_kernel, solve_kernel
 
-from .step_kernels import PlantStep, encoder_kernel, plant_load_kernel, second_order_step_kernel, within_limits_kernel
+from .step_kernels import (
+    PlantStep,
+    box_qp_kernel,
+    encoder_kernel,
+    plant_load_kernel,
+    second_order_step_kernel,
+    within_limits_kernel,
+)
 
 #: :func:`samples_kernel`'s outcome: it ran every sample asked; a sample broke the limits (the caller stops the
 #: run there, with its message); the compiled solve refused a plant step (a leg at its serial singularity: the
@@ -47,6 +54,7 @@ class LoopSettings(NamedTuple):
     delay: int  #: whole samples of the latency
     residual_every: int  #: the closure residual is read every this many samples
     count: int  #: the run's samples
+    coulomb_nm: float  #: the Coulomb friction at each motor τ_c (0: off)
 
 
 class LoopState(NamedTuple):
@@ -84,6 +92,11 @@ class LoopBuffers(NamedTuple):
     extra: np.ndarray  #: (6,) the detent torque
     q_next: np.ndarray  #: (nq,)
     work: np.ndarray  #: the solver's work buffer (:func:`rss6_pin.dynamics.plant_kernels.work_buffer`)
+    unit_torques: np.ndarray  #: (6, 6) the identity: the six unit motor torques
+    unit_responses: np.ndarray  #: (nv, 6) the tree accelerations they add at the step's solve
+    friction_hessian: np.ndarray  #: (6, 6) the friction QP's h W
+    friction: np.ndarray  #: (2, 6) the motors' free rates, then the friction torques
+    friction_work: np.ndarray  #: (8, 6) :func:`~rss6_pin.sim.step_kernels.box_qp_kernel`'s work space
 
 
 @njit(cache=True, error_model="numpy")
@@ -134,6 +147,8 @@ def _period(settings, plant, step, motor_q, held, command, state, buffers, torqu
         acceleration = buffers.acceleration
         second_order_step_kernel(acceleration, buffers.responses, acceleration if first else previous_a, v, h, first,
                                  update)
+        if settings.coulomb_nm > 0.0:
+            _friction(settings, plant, shared, buffers, update)
         _assign(acceleration, previous_a)
         for j in range(6):
             previous_mean[j] = drive_out[2, j]
@@ -145,9 +160,31 @@ def _period(settings, plant, step, motor_q, held, command, state, buffers, torqu
 
 
 @njit(cache=True, error_model="numpy")
-def sense_kernel(k, phase, settings, motor_q, state, logs):
+def _friction(settings, plant, shared, buffers, update):
+    """The implicit Coulomb friction of a step (``Plant._step``): the box QP of maximal dissipation on the step's
+    motor-space inverse inertia W and the rates it would reach without friction (:func:`box_qp_kernel`, the
+    compiled form of :func:`rss6_pin.sim.simulation.coulomb_friction_torque`), its accelerations added exactly to
+    the step's increments (update[1] += ½ h² W_tree τ_f, update[2] += h W_tree τ_f)."""
+    h, motor_v, responses = settings.step_s, shared.motor_v, buffers.unit_responses
+    response_kernel(PlantLayout(*plant).indices, buffers.work, buffers.unit_torques, responses)
+    free, torque = buffers.friction[0], buffers.friction[1]
+    for i in range(6):
+        free[i] = update[2, motor_v[i]]
+        for j in range(6):
+            buffers.friction_hessian[i, j] = 0.5 * h * (responses[motor_v[i], j] + responses[motor_v[j], i])
+    box_qp_kernel(buffers.friction_hessian, free, settings.coulomb_nm, torque, buffers.friction_work)
+    for r in range(responses.shape[0]):
+        extra = 0.0
+        for j in range(6):
+            extra += responses[r, j] * torque[j]
+        update[1, r] += 0.5 * h * h * extra
+        update[2, r] += h * extra
+
+
+@njit(cache=True, error_model="numpy")
+def sense_kernel(k, offsets, settings, motor_q, state, logs):
     """The encoders of sample k (``simulate``'s Python loop): θ, θ_m and θ̇_m into row k of the logs."""
-    encoder_kernel(state.q, motor_q, phase, settings.resolution_rad, logs.measured[k - 1], settings.sample_time_s,
+    encoder_kernel(state.q, motor_q, offsets[k], settings.resolution_rad, logs.measured[k - 1], settings.sample_time_s,
                    k == 0, logs.theta[k], logs.measured[k], logs.rate[k])
 
 
@@ -194,22 +231,23 @@ def samples_kernel(begin, end, law, references, settings, plant, step, state, lo
     reached, :data:`RAN` / :data:`STOPPED` / :data:`SINGULAR`).
 
     ``law`` (3, 6) = [τ₀, K_θ, K_ω] (a controller's ``linear_law``); ``references`` = (θ_d, θ̇_d (K, 6), the
-    encoders' offset φ (6,) [rad]); the others are the fields of a :class:`LoopSettings`, of the plant's
-    :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and :class:`~rss6_pin.sim.step_kernels.PlantStep`, of a
-    :class:`LoopState`, :class:`LoopLogs` and :class:`LoopBuffers`.  The state is stepped in place (i_q set from
+    encoders' offsets φ (K, 6) [rad]: the count phase and the noise); the others are the fields of a
+    :class:`LoopSettings`, of the plant's :class:`~rss6_pin.dynamics.plant_kernels.PlantLayout` and
+    :class:`~rss6_pin.sim.step_kernels.PlantStep`, of a :class:`LoopState`, :class:`LoopLogs` and
+    :class:`LoopBuffers`.  The state is stepped in place (i_q set from
     the first command while ``driven`` is 0) and the logs written per sample.  At :data:`STOPPED` the
     sample's logs are written and the state is that sample's; at :data:`SINGULAR` the state is restored to the
     sample's start, for the caller to run it.  A controller with a compiled law of its own (the SMC's) runs the same
     loop with its law in place of the linear one: :func:`sense_kernel`, the law, :func:`actuate_kernel`.
     """
-    theta_ref, theta_dot_ref, phase = references
+    theta_ref, theta_dot_ref, offsets = references
     settings, state, logs = LoopSettings(*settings), LoopState(*state), LoopLogs(*logs)
     buffers = LoopBuffers(*buffers)
     saved = saved_state(state)
     motor_q = PlantLayout(*plant).indices[:6, 0].copy()
     measured, rate, command = logs.measured, logs.rate, logs.command
     for k in range(begin, end):
-        sense_kernel(k, phase, settings, motor_q, state, logs)
+        sense_kernel(k, offsets, settings, motor_q, state, logs)
         for j in range(6):  # the law, in the order of its NumPy form
             command[k, j] = (law[0, j] - law[1, j] * (measured[k, j] - theta_ref[k, j])
                              - law[2, j] * (rate[k, j] - theta_dot_ref[k, j]))

@@ -34,7 +34,7 @@ The loop, as in the paper's section 5 (its sample time is not given; 1 ms is our
 For a controller with a static linear law (``linear_law``: the PD, the LQR) or a compiled law of its own
 (``compiled_law``: the SMC on a decoupled model) the whole loop runs compiled, 100 samples per call
 (:mod:`rss6_pin.sim.loop_kernels`; ``SimulationSettings.compiled_loop=False`` runs the Python loop, its reference),
-unless friction, encoder noise, Euler or Pinocchio's solve need Python.
+unless Euler or Pinocchio's solve need Python.
 
 Optional unmodelled effects (:class:`UnmodelledEffects`, all off by default):
 Coulomb friction at the motors (solved exactly as a box-constrained QP with proxsuite at
@@ -150,7 +150,7 @@ class SimulationSettings:
         ``pinocchio.constraintDynamics``, the reference it is tested against (:meth:`ExactModel.step_solver`).
     compiled_loop : bool
         Run the whole loop compiled where it can (default; :mod:`rss6_pin.sim.loop_kernels`: a controller with a
-        static linear law, the compiled solve, ``"ab2"``, no Coulomb friction or encoder noise); False always runs
+        static linear law, the compiled solve, ``"ab2"``); False always runs
         the Python loop, the reference it is tested against.
     start : {"rest", "reference"}
         The mechanism starts on the first reference pose at rest (default) or moving with the reference's first
@@ -427,16 +427,16 @@ def simulate(
 
 def _compiled_law(controller, plant: Plant, loop: _Loop) -> tuple | None:
     """(the loop kernel, its ``law`` and ``references`` arguments) where the whole loop can run compiled
-    (:mod:`rss6_pin.sim.loop_kernels`): ``compiled_loop`` set, the compiled plant solve, the ``"ab2"`` step, no
-    Coulomb friction and no encoder noise (the QP and the noise generator stay in Python), and a controller with a
-    static ``linear_law`` (3, 6) or a ``compiled_law(samples, phase)`` of its own that returns them (or None);
-    None otherwise."""
-    effects, settings = plant.effects, plant.settings
-    if (not settings.compiled_loop or plant.solver.layout is None or settings.integrator != "ab2"
-            or effects.coulomb_friction_nm > 0 or effects.encoder_noise_counts > 0):
+    (:mod:`rss6_pin.sim.loop_kernels`): ``compiled_loop`` set, the compiled plant solve, the ``"ab2"`` step, and a
+    controller with a static ``linear_law`` (3, 6) or a ``compiled_law(samples, offsets)`` of its own that returns
+    them (or None); None otherwise.  Coulomb friction runs compiled too
+    (:func:`rss6_pin.sim.step_kernels.box_qp_kernel` in place of proxsuite's solve), and encoder noise (drawn up
+    front, :attr:`_Loop.offsets`)."""
+    settings = plant.settings
+    if not settings.compiled_loop or plant.solver.layout is None or settings.integrator != "ab2":
         return None
     if hasattr(controller, "compiled_law"):
-        return controller.compiled_law(loop.samples, loop.phase)
+        return controller.compiled_law(loop.samples, loop.offsets)
     law = getattr(controller, "linear_law", None)
     if law is None:
         return None
@@ -445,7 +445,7 @@ def _compiled_law(controller, plant: Plant, loop: _Loop) -> tuple | None:
         raise InvalidInputError("controller.linear_law", law.shape, "must be three finite rows of six: τ₀, K_θ, K_ω")
     samples = loop.samples
     return (kernels("rss6_pin.sim.loop_kernels").samples_kernel, law,
-            (samples["theta_rad"], samples["theta_dot"], loop.phase))
+            (samples["theta_rad"], samples["theta_dot"], loop.offsets))
 
 
 class _Loop:
@@ -464,23 +464,25 @@ class _Loop:
         self.log = dict(zip(("theta", "measured", "rate", "command", "torque"), self.logs, strict=True))
         self.platform_q = np.zeros((count, 7))
         self.resolution = 2 * np.pi / plant.settings.counts_per_rev
-        self.phase = np.full(6, plant.effects.encoder_phase_counts * self.resolution)  # added to θ like noise
+        #: (K, 6) what each sample's encoders add to θ before they quantise it [rad]: the phase of the count
+        #: boundaries and the encoder noise, drawn up front (seeded) so that both loops read the same counts.
+        self.offsets = np.full((count, 6), plant.effects.encoder_phase_counts * self.resolution)
+        if plant.effects.encoder_noise_counts:
+            rng = np.random.default_rng(plant.effects.seed)
+            self.offsets += plant.effects.encoder_noise_counts * self.resolution * rng.standard_normal((count, 6))
         controller.reset()
 
     def run_python(self, begin: int) -> None:
         """Samples ``begin``.. to the end, one Python call per step."""
         plant, samples, log = self.plant, self.samples, self.log
-        settings, effects = plant.settings, plant.effects
+        settings = plant.settings
         seen = {name: _read_only(log[name]) for name in ("measured", "rate")}  # what the controller is handed
-        rng = np.random.default_rng(effects.seed)
         chain, count, delay = plant.exact.chain, len(self.times), settings.latency_samples
         time_s, theta_ref = self.times.tolist(), samples["theta_rad"]
-        q, v, current, noise = self.q, self.v, self.current, self.phase
+        q, v, current = self.q, self.v, self.current
         for k in range(begin, count):
-            if effects.encoder_noise_counts:
-                noise = self.phase + effects.encoder_noise_counts * self.resolution * rng.standard_normal(6)
             theta = log["theta"][k]
-            plant._kernels.encoder_kernel(q, chain.motor_q, noise, self.resolution, log["measured"][k - 1],
+            plant._kernels.encoder_kernel(q, chain.motor_q, self.offsets[k], self.resolution, log["measured"][k - 1],
                                         settings.sample_time_s, k == 0, theta, log["measured"][k], log["rate"][k])
             measurement = prechecked(Measurement, time_s=time_s[k], theta_rad=seen["measured"][k],
                                      theta_dot=seen["rate"][k])
@@ -512,11 +514,13 @@ class _Loop:
         run_settings = loop_kernels.LoopSettings(
             settings.sample_time_s, settings.plant_step_s, settings.latency_fraction * settings.sample_time_s,
             self.resolution, settings.max_error_rad, settings.closure_limit_m, plant.effects.detent_torque_nm,
-            float(exact.design.rotor_teeth), settings.substeps, settings.latency_samples, RESIDUAL_EVERY, count)
+            float(exact.design.rotor_teeth), settings.substeps, settings.latency_samples, RESIDUAL_EVERY, count,
+            plant.effects.coulomb_friction_nm)
         state = loop_kernels.empty_state(self.q, self.v)
         logs = loop_kernels.LoopLogs(*self.logs, self.platform_q)
         buffers = loop_kernels.LoopBuffers(np.empty((nv, 2)), np.empty(nv), np.empty((3, nv)), np.empty((5, 6)),
-                                           np.zeros(6), np.empty(exact.model.nq), solver.work)
+                                           np.zeros(6), np.empty(exact.model.nq), solver.work, np.eye(6),
+                                           np.empty((nv, 6)), np.empty((6, 6)), np.empty((2, 6)), np.empty((8, 6)))
         fields = (tuple(run_settings), tuple(solver.layout), plant.step_fields, tuple(state), tuple(logs),
                   tuple(buffers))  # as the kernels take them
         k, status = 0, loop_kernels.RAN

@@ -9,6 +9,7 @@ first call and cached on disk (``@njit(cache=True)``).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -77,6 +78,97 @@ def within_limits_kernel(theta, theta_ref, command, max_error):
         if not (abs(theta[j] - theta_ref[j]) <= max_error and np.isfinite(command[j])):
             return False
     return True
+
+
+#: The active-set iterations :func:`box_qp_kernel` allows: each adds or drops one bound, and six variables settle
+#: in a few; far more means a Hessian that is not positive definite.
+BOX_QP_ITERATIONS = 64
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_free(hessian, gradient, state, x, work):
+    """The Newton step p on the free variables (state 0) at x into work[6]: H_FF p_F = −(H x + g)_F and p = 0 on
+    the bounds, by a Cholesky factorisation of H_FF in work[:6] (work[7] holds the free indices' right-hand side)."""
+    n = x.shape[0]
+    free = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        if state[i] == 0:
+            free[m] = i
+            m += 1
+    chol, step, compact = work[:6], work[6], work[7]
+    for a in range(m):
+        i = free[a]
+        residual = gradient[i]
+        for j in range(n):
+            residual += hessian[i, j] * x[j]
+        compact[a] = -residual
+        for b in range(a + 1):
+            total = hessian[i, free[b]]
+            for k in range(b):
+                total -= chol[a, k] * chol[b, k]
+            chol[a, b] = math.sqrt(total) if a == b else total / chol[b, b]
+    for a in range(m):  # L y = r, then Lᵀ p = y
+        for k in range(a):
+            compact[a] -= chol[a, k] * compact[k]
+        compact[a] /= chol[a, a]
+    for a in range(m - 1, -1, -1):
+        for k in range(a + 1, m):
+            compact[a] -= chol[k, a] * compact[k]
+        compact[a] /= chol[a, a]
+    for i in range(n):
+        step[i] = 0.0
+    for a in range(m):
+        step[free[a]] = compact[a]
+
+
+@njit(cache=True, error_model="numpy")
+def box_qp_kernel(hessian, gradient, bound, x, work):
+    """min ½ xᵀ H x + gᵀ x subject to −bound ≤ x_i ≤ bound, H (6, 6) symmetric positive definite, exactly: the
+    compiled form of :func:`rss6_pin.sim.simulation.coulomb_friction_torque` (whose reference solve is proxsuite's).
+
+    A primal active-set method (Nocedal & Wright, Algorithm 16.3) from x = 0: the Newton step on the free variables,
+    cut at the first bound it reaches (which joins the working set); at the minimiser of a working set, the bound
+    whose multiplier has the wrong sign (the gradient pushing x back inside) leaves it.  Finite for a strictly
+    convex QP.  ``work`` (8, 6) holds the factorisation and the step.  Returns the iterations used, or −1 if
+    :data:`BOX_QP_ITERATIONS` did not settle it.
+    """
+    n = x.shape[0]
+    state = np.zeros(n, np.int64)  # 0 free, +1 at +bound, −1 at −bound
+    step = work[6]
+    for i in range(n):
+        x[i] = 0.0
+    at_minimum = False
+    for iteration in range(BOX_QP_ITERATIONS):
+        if not at_minimum:
+            _solve_free(hessian, gradient, state, x, work)
+            length, blocking = 1.0, -1
+            for i in range(n):
+                if state[i] == 0 and step[i] != 0.0:
+                    room = ((bound if step[i] > 0 else -bound) - x[i]) / step[i]
+                    if room < length:
+                        length, blocking = room, i
+            for i in range(n):
+                x[i] += length * step[i]
+            if blocking >= 0:
+                state[blocking] = 1 if step[blocking] > 0 else -1
+                x[blocking] = state[blocking] * bound
+            else:
+                at_minimum = True
+            continue
+        worst, leaving = 0.0, -1
+        for i in range(n):  # the multiplier of a bound: −s_i (H x + g)_i must be >= 0
+            if state[i] != 0:
+                residual = gradient[i]
+                for j in range(n):
+                    residual += hessian[i, j] * x[j]
+                if state[i] * residual > worst:
+                    worst, leaving = state[i] * residual, i
+        if leaving < 0:
+            return iteration
+        state[leaving] = 0
+        at_minimum = False
+    return -1
 
 
 @njit(cache=True, error_model="numpy")
