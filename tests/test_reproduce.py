@@ -12,7 +12,7 @@ from rss6_pin import Design, forward_kinematics, inverse_kinematics
 from rss6_pin.analysis.executor import Executor
 from rss6_pin.analysis.model_error.search_settings import QUICK as QUICK_SEARCH
 from rss6_pin.analysis.reproduction import job as reproduce_module
-from rss6_pin.analysis.reproduction.candidates import FIT_TARGETS
+from rss6_pin.analysis.reproduction.candidates import CANDIDATES, FIT_TARGETS, ranked
 from rss6_pin.analysis.reproduction.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
 from rss6_pin.analysis.reproduction.feasibility import highest_feasible_frequency
 from rss6_pin.analysis.reproduction.job import ReproduceSettings, ScalarSearch, run_reproduce
@@ -204,9 +204,19 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
         assert {PAPER_KEY[k] for k in run.estimated} == set(run.paper)
     assert on_disk["assumptions"] == Assumptions().to_dict()
     assert len(on_disk["predictions"]) == 48 and sum(p["fitted"] for p in on_disk["predictions"]) == 1
-    # the fitted tables again at the other encoder phases, and each prediction's range over the three
+    # the model selection: every candidate fitted to each target, the declared plant first and the pair last
+    selection = on_disk["candidates"]["rows"]
+    assert selection[0]["plant"] == "declared" and selection[-1]["target"] == "both"
+    assert {(r["field"], r["target"]) for r in selection[1:-1]} == {
+        (c.field, t) for c in CANDIDATES for t in FIT_TARGETS}
+    assert list(summary.candidates) == json.loads(json.dumps(tables["candidates"]["rows"]))
+    # the fitted tables again at the other encoder phases, and those of each target's winning fit
+    winners = {ranked([r for r in selection[1:-1] if r["target"] == t and r["value"] is not None])[0]["plant"]
+               for t in FIT_TARGETS}
+    replicated = [r["plant"].rsplit("-phase", 1)[0] for r in on_disk["replicas"]["runs"]]
+    assert set(replicated) == {"fitted"} | winners
+    assert len(replicated) == 8 * len(reproduce_module.REPLICA_PHASES_COUNTS) * len({"fitted"} | winners)
     assert on_disk["replicas"]["encoder_phases_counts"] == list(reproduce_module.REPLICA_PHASES_COUNTS)
-    assert len(on_disk["replicas"]["runs"]) == 8 * len(reproduce_module.REPLICA_PHASES_COUNTS)
     for row in on_disk["predictions"]:
         low, high = row["factor_range"]
         assert low <= row["factor"] <= high and set(row["phase_factors"]) == {

@@ -327,9 +327,9 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
     return run, series_npz(result)
 
 
-def replica_plant(phase_counts: float) -> str:
-    """The plant label of a fitted table run again at another encoder phase (``rss6 reproduce``'s replicas)."""
-    return f"fitted-phase{phase_counts:+.2f}"
+def replica_plant(phase_counts: float, plant: str = "fitted") -> str:
+    """The plant label of a fit's table run again at another encoder phase (``rss6 reproduce``'s replicas)."""
+    return f"{plant}-phase{phase_counts:+.2f}"
 
 
 def find_run(runs: list[RunResult], case: str, kind: str, controller: str, plant: str) -> RunResult | None:

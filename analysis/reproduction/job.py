@@ -42,7 +42,7 @@ from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.records import NOT_IN_JSON
 from rss6_pin.sim.assumptions import Assumptions
 
-from .candidates import CANDIDATES, FIT_TARGETS, PRIMARY_FIT, Candidate, by_field, fit_plant, ranked
+from .candidates import CANDIDATES, FIT_TARGETS, PRIMARY_FIT, Candidate, by_field, fit_plant, ranked, score
 from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, replica_plant, run_experiment
 from .feasibility import highest_feasible_frequency
 from .retune import (
@@ -228,12 +228,15 @@ def _target_value(target: str, published: dict) -> float:
 @dataclass
 class Fit:
     """One candidate fitted to one target figure: its search on the unit variable of :meth:`Candidate.value`, and
-    the probes of the round in flight."""
+    the probes of the round in flight.  A stage of a :class:`PairFit` carries the other candidate's value in
+    ``base`` and the pair's plant label in ``label``."""
 
     candidate: Candidate
     target: str
     search: ScalarSearch
     round_results: dict[float, float] = field(default_factory=dict)
+    base: Assumptions | None = None
+    label: str | None = None
 
     @property
     def key(self) -> tuple[str, str]:
@@ -246,19 +249,21 @@ class Fit:
 
     @property
     def plant(self) -> str:
-        """The label of the fit's eight runs (:func:`~.candidates.fit_plant`)."""
-        return fit_plant(*self.key)
+        """The label of the fit's eight runs (:func:`~.candidates.fit_plant`, or its pair's)."""
+        return self.label or fit_plant(*self.key)
 
     def assumptions(self, base: Assumptions, unit: float) -> Assumptions:
-        return dataclasses.replace(base, **{self.candidate.field: self.candidate.value(unit)})
+        """``base`` (or the fit's own) with the candidate at ``unit`` of its search."""
+        return dataclasses.replace(self.base or base, **{self.candidate.field: self.candidate.value(unit)})
 
     def spec(self, unit: float, design: Design, settings: ReproduceSettings) -> RunSpec:
         """The run of the target figure at ``unit`` of the search."""
         case, kind, controller, _ = self.figure
         value = self.candidate.value(unit) * self.candidate.display
+        prefix = "" if self.label is None else f"{self.label}-"
         return RunSpec(case, kind, controller, settings.duration_fraction * paper_trajectory(case, kind).period_s,
-                       self.assumptions(settings.assumptions, unit), f"fit-{self.candidate.short}@{self.target}"
-                       f"-{value:.4g}", design, substeps=settings.substeps)
+                       self.assumptions(settings.assumptions, unit), f"fit-{prefix}{self.candidate.short}"
+                       f"@{self.target}-{value:.4g}", design, substeps=settings.substeps)
 
     def best(self) -> tuple[float, float, bool]:
         """(the fitted value, SI; the target figure there; whether it is within 10 %): :meth:`ScalarSearch.best`."""
@@ -268,6 +273,44 @@ class Fit:
     def tried(self) -> dict[float, float]:
         """Each probed value (SI) → the target figure there (inf: the run stopped)."""
         return {self.candidate.value(u): v for u, v in self.search.tried.items()}
+
+
+#: Cycles of a :class:`PairFit`: each fits its two candidates once, one after the other.
+PAIR_CYCLES = 2
+#: The plant label of the pair fit's eight runs.
+PAIR_PLANT = "pair"
+
+
+@dataclass
+class PairFit:
+    """Two candidates fitted together to the two target figures (:data:`~.candidates.FIT_TARGETS`): alternating
+    one-scalar searches (block coordinate descent), each stage fitting one of the two to its figure while the other
+    holds its latest value, from the values of their single fits, :data:`PAIR_CYCLES` cycles.
+
+    ``members`` are (candidate, target) twice: the better of the two targets' winners, and the best fit of another
+    candidate to the other figure (:meth:`_Job.start_pair`)."""
+
+    members: tuple[tuple[Candidate, str], tuple[Candidate, str]]
+    values: dict[str, float]
+    stage: int = 0
+
+    def next_fit(self, settings: ReproduceSettings, published: dict) -> Fit | None:
+        """The next stage's fit, or None after the last."""
+        if self.stage >= 2 * PAIR_CYCLES:
+            return None
+        candidate, target = self.members[self.stage % 2]
+        held = {f: v for f, v in self.values.items() if f != candidate.field}
+        return Fit(candidate, target, ScalarSearch(_target_value(target, published), 0.0, 1.0, settings.fit_rounds),
+                   base=dataclasses.replace(settings.assumptions, **held), label=PAIR_PLANT)
+
+    def assumptions(self, base: Assumptions) -> Assumptions:
+        return dataclasses.replace(base, **self.values)
+
+    def describe(self) -> dict:
+        """The pair for the report: its candidates, their targets and fitted values (SI)."""
+        return {"fields": [c.field for c, _ in self.members], "labels": [c.label for c, _ in self.members],
+                "targets": [t for _, t in self.members], "displays": [c.display for c, _ in self.members],
+                "values": [self.values[c.field] for c, _ in self.members], "plant": PAIR_PLANT}
 
 
 class _Scheduler:
@@ -363,8 +406,11 @@ class _Job:
     def __init__(self, design: Design, settings: ReproduceSettings, say: Callable[[str], None],
                  retune: RetunePlan | None = None, published: dict = PAPER_TABLES) -> None:
         self.design, self.settings, self.say = design, settings, say
-        self.fits = settings.fits(published)
+        self.fits, self.published = settings.fits(published), published
         self.selection_only = False  # set by start_selection: the primary fit is then one candidate among others
+        self.searching = len(self.fits)  # fits whose search goes on
+        self.fit_tables: dict[str, int] = {}  # a fit's plant → its table runs in
+        self.pair: PairFit | None = None
         self.probing: dict[RunSpec, tuple[Fit, float]] = {}  # a probe's run → its fit and unit
         self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "candidate": [],
                                                  "motor": [], "replica": [], "retune": [], "viscous": []}
@@ -383,8 +429,10 @@ class _Job:
         tables = len(settings.table_specs(design, settings.assumptions, "declared"))
         # Each fit's rounds of two probes and its tables, less the run that is its best probe; the declared and
         # replica tables; the frequencies; the sensitivity and motor runs; a figure per experiment and one more.
+        # The pair's stages and its tables; the replicas of the winning fit of each target.
         self.expected = (len(self.fits) * (2 * settings.fit_rounds + tables - 1)
-                         + tables * (1 + len(REPLICA_PHASES_COUNTS)) + 1
+                         + 2 * PAIR_CYCLES * 2 * settings.fit_rounds + tables - 1
+                         + tables * (1 + len(REPLICA_PHASES_COUNTS) * (1 + len(FIT_TARGETS))) + 1
                          + len(self.sensitivity) + len(self.motor) + len(self.viscous)
                          + len(CASES) * len(TRAJECTORIES) + 1
                          + self.retune.expected(("declared", "fitted")))
@@ -472,6 +520,9 @@ class _Job:
                                  sensitivity_rows(self.runs[tag], self.settings.assumptions))
         if tag == "fit":
             self._on_fit_run(spec, result)
+        if tag in ("table", "candidate") and spec.plant in self.fit_tables:
+            self.fit_tables[spec.plant] += 1
+            self._after_single_fits()
 
     def _queue_probes(self, fit: Fit) -> None:
         """The next round of a fit's search (the primary fit's first: the retune's fitted plant waits for it)."""
@@ -491,10 +542,16 @@ class _Job:
         if not fit.search.finished:
             self._queue_probes(fit)
             return
+        if fit.label == PAIR_PLANT:
+            self._on_pair_stage(fit)
+            return
+        self.searching -= 1
         unit = fit.search.best()[0]
         if not np.isfinite(unit):
+            self._after_single_fits()
             return
         fitted = fit.assumptions(self.settings.assumptions, unit)
+        self.fit_tables[fit.plant] = 0
         if fit.key != PRIMARY_FIT or self.selection_only:
             for run_spec in self.settings.table_specs(self.design, fitted, fit.plant, certify=False):
                 self.queue_run(2, "candidate", run_spec)
@@ -503,9 +560,69 @@ class _Job:
             self.queue_run(1, "table", run_spec)
         self.retune.plant_ready(self, "fitted", fitted)
         for phase in REPLICA_PHASES_COUNTS:
+            replica = dataclasses.replace(fitted, encoder_phase_counts=phase)
+            for run_spec in self.settings.table_specs(self.design, replica, replica_plant(phase), certify=False):
+                self.queue_run(1, "replica", run_spec)
+
+    def winners(self) -> dict[str, Fit]:
+        """The best single fit of each target figure (:func:`~.candidates.ranked`) among those with tables."""
+        runs = self.runs["table"] + self.runs["candidate"]
+        out = {}
+        for target in FIT_TARGETS:
+            rows = [{"fit": f, "score": score(runs, f.plant, self.published)} for f in self.fits
+                    if f.target == target and f.plant in self.fit_tables]
+            if rows:
+                out[target] = ranked(rows)[0]["fit"]
+        return out
+
+    def _after_single_fits(self) -> None:
+        """Once every single fit's search and tables are in (not in the selection alone): the winners' replicas at
+        the other encoder phases, and the pair fit (:class:`PairFit`)."""
+        if (self.selection_only or self.searching or self.pair is not None
+                or any(n < len(CASES) * len(TRAJECTORIES) * 2 for n in self.fit_tables.values())):
+            return
+        winners = self.winners()
+        for fit in {f.plant: f for f in winners.values()}.values():
+            if fit.plant == "fitted":
+                continue  # the primary fit has its replicas
+            fitted = fit.assumptions(self.settings.assumptions, fit.search.best()[0])
+            for phase in REPLICA_PHASES_COUNTS:
                 replica = dataclasses.replace(fitted, encoder_phase_counts=phase)
-                for run_spec in self.settings.table_specs(self.design, replica, replica_plant(phase), certify=False):
+                for run_spec in self.settings.table_specs(self.design, replica, replica_plant(phase, fit.plant),
+                                                          certify=False):
                     self.queue_run(1, "replica", run_spec)
+        self.start_pair(winners)
+
+    def start_pair(self, winners: dict[str, Fit]) -> None:
+        """The pair fit: the better of the two targets' winners, and the best fit of another candidate to the other
+        target; none if no such fit has tables."""
+        runs = self.runs["table"] + self.runs["candidate"]
+        if not winners:
+            return
+        first = ranked([{"fit": f, "score": score(runs, f.plant, self.published)} for f in winners.values()])[0]["fit"]
+        others = [{"fit": f, "score": score(runs, f.plant, self.published)} for f in self.fits
+                  if f.target != first.target and f.candidate != first.candidate and f.plant in self.fit_tables]
+        if not others:
+            return
+        second = ranked(others)[0]["fit"]
+        self.pair = PairFit(((first.candidate, first.target), (second.candidate, second.target)),
+                            {f.candidate.field: f.best()[0] for f in (first, second)})
+        self._queue_probes(self.pair.next_fit(self.settings, self.published))
+
+    def _on_pair_stage(self, fit: Fit) -> None:
+        """A stage of the pair fit is done: its value is kept (if it found one), then the next stage or the
+        pair's tables."""
+        value = fit.best()[0]
+        if np.isfinite(value):
+            self.pair.values[fit.candidate.field] = value
+        self.pair.stage += 1
+        following = self.pair.next_fit(self.settings, self.published)
+        if following is not None:
+            self._queue_probes(following)
+            return
+        for run_spec in self.settings.table_specs(self.design, self.pair.assumptions(self.settings.assumptions),
+                                                  PAIR_PLANT, certify=False):
+            self.queue_run(2, "candidate", run_spec)
 
 
 def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings: ReproduceSettings = FULL,
@@ -529,6 +646,7 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     with executor.pool("reproduction", unit="task", total=job.expected) as pool:
         job.scheduler.run(pool, job.on_result)
     context = dict(settings=settings, design=design, fits=job.fits, frequencies=job.frequencies,
+                   pair=None if job.pair is None else job.pair.describe(),
                    retune_bounds=job.retune.bounds, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
     tables, files = write_outputs(folder, job.runs, job.series, job.figures, context)
     declared = [r for r in job.runs["table"] if r.plant == "declared"]

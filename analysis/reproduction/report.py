@@ -75,6 +75,7 @@ def ranking(runs: list[RunResult], plant: str) -> list[dict]:
                    "smc_peak": None if smc is None else peak_error(smc),
                    "lqr_peak": None if lqr is None else peak_error(lqr)}
             row["smc_below_lqr"] = (None if smc is None or lqr is None else bool(row["smc_peak"] < row["lqr_peak"]))
+            row["limit_cycles"] = [c for c, run in (("SMC", smc), ("LQR", lqr)) if _cycle_mark(run)]
             out.append(row)
     return out
 
@@ -127,10 +128,18 @@ def _row_format(values: list[float | None]) -> list[str]:
     return column_format([math.nan if v is None else v for v in values])
 
 
+def _cycle_mark(run: RunResult | None) -> str:
+    """" (limit cycle)" for a run labelled so by its signature (:func:`~.signature.limit_cycle`), else ""."""
+    return " (limit cycle)" if run is not None and run.signature and run.signature.get("limit_cycle") else ""
+
+
 def _side_by_side(report: Report, runs: list[RunResult], case: str) -> None:
     for kind in TRAJECTORIES:
         header = ["metric", "paper SMC", "paper LQR", "declared SMC", "declared LQR", "fitted SMC", "fitted LQR",
                   "true SMC", "true LQR"]
+        for column in range(3, 7):  # a limit cycle's figures measure the cycle: its column says so
+            plant, controller = header[column].split()
+            header[column] += _cycle_mark(find_run(runs, case, kind, controller, plant))
         rows = []
         for name in METRICS[kind]:
             label, factor = metric_label(name)
@@ -207,7 +216,8 @@ def _ranking_section(report: Report, rows: list[dict]) -> None:
         "and on the absence of friction (the sensitivity below shows how far each moves the ratio); the 'fitted' "
         "rows on the fitted latency being the only unmodelled effect.")
     table = [[f"{r['case']} {r['trajectory']}", r["plant"], PEAK_ERROR_UNITS[r["trajectory"]][0],
-              *ranking_cells(r), {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in rows]
+              *ranking_cells(r), {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]
+              + (" (limit cycle: " + ", ".join(r["limit_cycles"]) + ")" if r["limit_cycles"] else "")] for r in rows]
     report.table(["experiment", "plant", "unit", "paper SMC", "paper LQR", "SMC", "LQR", "SMC below LQR"], table,
                  "Peak |max| or |min| of the two error components, Eq. 40; the paper: SMC below LQR in all four")
 
@@ -423,8 +433,9 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     fit = _fit_section(report, {**context, "fit_runs": [r for r in runs["fit"] if r.plant.startswith(primary)]},
                        preds)
     shapes = _signature_section(report, runs["table"])
-    chosen = runs["table"] + runs["candidate"]
-    selection = selection_rows(chosen, context["fits"])
+    chosen = runs["table"] + runs["candidate"] + runs.get("replica", [])
+    selection = selection_rows(chosen, context["fits"], pair=context.get("pair"),
+                               phases=context.get("replica_phases", ()))
     figures = {**figures, SELECTION_FIGURE: selection_figure(chosen, selection)}
     selection_section(report, selection, figures)
     motor = _motor_section(report, runs)

@@ -13,11 +13,11 @@ from rss6_pin.analysis.report import Report
 from rss6_pin.paper import TABLES as PAPER_TABLES
 
 from .candidates import FIT_TARGETS, WITHIN_FACTOR, paper_lag_s, score
-from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run
+from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, replica_plant
 
 #: The parts of the tables the sentences speak of: each case's figures of one controller (12 figures each).
 PARTS = tuple((case, controller) for case in CASES for controller in ("LQR", "SMC"))
-#: A part counts as explained by a fit with at least this share of its figures within 2×.
+#: A part counts as explained by a fit with more than this share of its figures within 2×.
 EXPLAINED_SHARE = 0.5
 #: The file name of the waveform figure.
 FIGURE = "candidates_lag.png"
@@ -38,20 +38,35 @@ def part_within(runs: list[RunResult], plant: str, published: dict = PAPER_TABLE
     return out
 
 
-def selection_rows(runs: list[RunResult], fits: list, published: dict = PAPER_TABLES) -> list[dict]:
-    """One row per fit (each a :class:`~.job.Fit`), and one for the declared plant (no fit), with their scores
-    against the ``published`` tables (the paper's, or a synthetic set of the same shape)."""
-    rows = [{"candidate": "none (declared)", "field": None, "target": None, "plant": "declared", "value": None,
-             "target_value": None, "reached": None, "score": score(runs, "declared", published),
-             "parts": part_within(runs, "declared", published)}]
+def selection_rows(runs: list[RunResult], fits: list, published: dict = PAPER_TABLES, pair: dict | None = None,
+                   phases: tuple[float, ...] = ()) -> list[dict]:
+    """One row per fit (each a :class:`~.job.Fit`), one for the declared plant (no fit) first and one for the pair
+    fit (``pair``: :meth:`~.job.PairFit.describe`) last, with their scores against the ``published`` tables (the
+    paper's, or a synthetic set of the same shape).  A fit whose runs were repeated at the encoder ``phases``
+    (:func:`~.experiments.replica_plant`) also has the range of its count within 2× over them."""
+    def scored(row: dict) -> dict:
+        row.update(score=score(runs, row["plant"], published), parts=part_within(runs, row["plant"], published))
+        again = [score(runs, replica_plant(p, row["plant"]), published) for p in phases]
+        if again and all(s["runs"] for s in again):
+            counts = [row["score"]["within_2x"]] + [s["within_2x"] for s in again]
+            row["within_2x_over_phases"] = [min(counts), max(counts)]
+        return row
+
+    rows = [scored({"candidate": "none (declared)", "field": None, "target": None, "plant": "declared",
+                    "value": None, "value_text": "—", "reached": None})]
     for fit in fits:
-        value, figure, reached = fit.best()
-        rows.append({"candidate": fit.candidate.label, "field": fit.candidate.field, "target": fit.target,
-                     "plant": fit.plant, "value": None if not math.isfinite(value) else value,
-                     "display": fit.candidate.display, "why": fit.candidate.why,
-                     "target_value": None if not math.isfinite(figure) else figure, "reached": reached,
-                     "score": score(runs, fit.plant, published),
-                     "parts": part_within(runs, fit.plant, published)})
+        value, _, reached = fit.best()
+        known = math.isfinite(value)
+        rows.append(scored({"candidate": fit.candidate.label, "field": fit.candidate.field, "target": fit.target,
+                            "plant": fit.plant, "value": value if known else None,
+                            "value_text": f"{value * fit.candidate.display:.4g}" if known else "—",
+                            "display": fit.candidate.display, "why": fit.candidate.why, "reached": reached}))
+    if pair is not None:
+        rows.append(scored({"candidate": " + ".join(pair["labels"]), "field": "+".join(pair["fields"]),
+                            "target": "both", "plant": pair["plant"], "value": pair["values"],
+                            "value_text": " / ".join(f"{v * d:.4g}" for v, d in
+                                                     zip(pair["values"], pair["displays"], strict=True)),
+                            "reached": None}))
     return rows
 
 
@@ -61,7 +76,7 @@ def _best(rows: list[dict]) -> dict:
 
 def selection_sentences(rows: list[dict]) -> list[str]:
     """What the evidence favours, in plain sentences from the rows' numbers."""
-    declared, fits = rows[0], [r for r in rows[1:] if r["value"] is not None]
+    declared, fits = rows[0], [r for r in rows[1:] if r["value"] is not None and r["target"] != "both"]
     out = [f"Under the declared assumptions {declared['score']['within_2x']} of the 48 published figures come "
            f"within a factor {WITHIN_FACTOR:g}."]
     for target in FIT_TARGETS:
@@ -71,15 +86,23 @@ def selection_sentences(rows: list[dict]) -> list[str]:
         best = _best(mine)
         cycles = best["score"]["limit_cycles"]
         out.append(
-            f"Fitted to the {target}'s x MSE of Table II, {best['candidate']} = "
-            f"{best['value'] * best['display']:.4g} explains the most: {best['score']['within_2x']} of 48 within "
+            f"Fitted to the {target}'s x MSE of Table II, {best['candidate']} = {best['value_text']} explains the "
+            f"most: {best['score']['within_2x']} of 48 within "
             f"{WITHIN_FACTOR:g}× (median factor {10 ** best['score']['median_log10_factor']:.3g}), "
             f"{best['score']['orderings_kept']} of {best['score']['orderings']} of the paper's orderings"
             + (f"; {cycles} of its runs are limit cycles, so its figures measure a cycle, not tracking" if cycles
-               else "") + ".")
+               else "")
+            + ("" if "within_2x_over_phases" not in best else
+               " (over the encoder phases: {} to {} of 48)".format(*best["within_2x_over_phases"])) + ".")
+    pair = next((r for r in rows if r["target"] == "both"), None)
+    if pair is not None:
+        out.append(f"The pair {pair['candidate']} = {pair['value_text']}, fitted together to both figures, gives "
+                   f"{pair['score']['within_2x']} of 48 within {WITHIN_FACTOR:g}× (median factor "
+                   f"{10 ** pair['score']['median_log10_factor']:.3g}) and keeps {pair['score']['orderings_kept']} of "
+                   f"{pair['score']['orderings']} orderings.")
     for part in (f"{c} {ctl}" for c, ctl in PARTS):
         top = max(fits or rows, key=lambda r: r["parts"][part])
-        if top["parts"][part] >= EXPLAINED_SHARE * 12:
+        if top["parts"][part] > EXPLAINED_SHARE * 12:
             out.append(f"Case {part}: best explained by {top['candidate']} fitted to the {top['target']} "
                        f"({top['parts'][part]} of its 12 figures within {WITHIN_FACTOR:g}×).")
         else:
@@ -97,7 +120,7 @@ def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
     axes = figure.subplots(len(FIT_TARGETS), 1, sharex=True)
     for ax, target in zip(np.atleast_1d(axes), FIT_TARGETS, strict=True):
         ax.plot(x, [paper_lag_s(*label) for label in labels], "ks-", lw=2, label="paper (read as a lag)")
-        shown = [rows[0]] + [r for r in rows[1:] if r["target"] == target and r["value"] is not None]
+        shown = [rows[0]] + [r for r in rows[1:] if r["target"] in (target, "both") and r["value"] is not None]
         for k, row in enumerate(shown):
             lags, cycle = [], []
             for label in labels:
@@ -136,12 +159,14 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
 
     def cells(row: dict) -> list[str]:
         s = row["score"]
-        value = "—" if row["value"] is None else f"{row['value'] * row['display']:.4g}"
+        phases = row.get("within_2x_over_phases")
         reached = {True: "yes", False: "no", None: "—"}[row["reached"]]
         lag = "—" if s["median_log10_lag"] is None else f"{10 ** s['median_log10_lag']:.3g}"
         share = "—" if s["median_share_at_reference"] is None else f"{100 * s['median_share_at_reference']:.0f}"
-        worst = "∞" if not math.isfinite(s["worst_log10_factor"]) else f"{10 ** s['worst_log10_factor']:.3g}"
-        return [row["candidate"], row["target"] or "—", value, reached, f"{s['within_2x']}",
+        worst = ("∞" if not math.isfinite(s["worst_log10_factor"]) else "> 10⁴"
+                 if s["worst_log10_factor"] > 4 else f"{10 ** s['worst_log10_factor']:.3g}")
+        return [row["candidate"], row["target"] or "—", row["value_text"], reached,
+                f"{s['within_2x']}" + ("" if phases is None else " ({}-{} over the phases)".format(*phases)),
                 f"{10 ** s['median_log10_factor']:.3g}" if math.isfinite(s["median_log10_factor"]) else "∞", worst,
                 f"{s['orderings_kept']}/{s['orderings']}", lag, share,
                 f"{s['limit_cycles']}/{s['runs']}" + (" (limit cycle)" if s["limit_cycles"] else "")]
@@ -149,7 +174,8 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
     report.table(["candidate (its unit)", "fitted to", "value", "target within 10 %", "of 48 within 2×",
                   "median factor", "worst factor", "orderings kept", "median lag factor",
                   "power at the reference [%]", "limit cycles / runs"],
-                 [cells(r) for r in rows], "Every fit and its scores; factors are max(x/paper, paper/x)")
+                 [cells(r) for r in rows], "Every fit and its scores; factors are max(x/paper, paper/x), ∞ for a "
+                 "figure of a stopped run or of the other sign")
     report.table(["candidate", "why it might be there"],
                  [[r["candidate"], r["why"]] for r in rows[1:] if r["target"] == next(iter(FIT_TARGETS))],
                  "The candidates")

@@ -151,11 +151,17 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     from rss6_pin.analysis.reproduction.report import ranking_cells
 
     rows = [[r["case"], r["trajectory"], r["plant"], PEAK_ERROR_UNITS[r["trajectory"]][0], *ranking_cells(r),
-             {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]] for r in summary.ranking]
+             {True: "yes", False: "no", None: "—"}[r["smc_below_lqr"]]
+             + (" (limit cycle)" if r["limit_cycles"] else "")] for r in summary.ranking]
     headers = ["case", "trajectory", "plant", "peak error unit", "paper SMC", "paper LQR", "SMC", "LQR",
                "SMC below LQR"]
     print(console_table(headers, rows))
     print(f"\nfitted latency {summary.fitted_latency_s * 1e3:.4g} ms (target reached: {summary.fit_target_reached})")
+    fits = [r for r in summary.candidates[1:] if r["value"] is not None]
+    print(console_table(["candidate (its unit)", "fitted to", "value", "of 48 within 2x", "orderings kept"],
+                        [[r["candidate"], r["target"], r["value_text"], str(r["score"]["within_2x"]),
+                          f"{r['score']['orderings_kept']}/{r['score']['orderings']}"]
+                         for r in sorted(fits, key=lambda r: -r["score"]["within_2x"])[:5]]))
     print(f"wrote {args.out / 'tables.json'}, {args.out / 'report.md'} and {args.out / 'report.html'}")
     return EXIT_OK
 
