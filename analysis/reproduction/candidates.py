@@ -178,5 +178,9 @@ def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> 
 
 def ranked(rows: list[dict]) -> list[dict]:
     """Fit rows (each with its ``score``) best first: the most figures within 2×, then the smallest median
-    factor."""
-    return sorted(rows, key=lambda row: (-row["score"]["within_2x"], row["score"]["median_log10_factor"]))
+    factor (an infinite one, null in JSON, last)."""
+    def median(row: dict) -> float:
+        value = row["score"]["median_log10_factor"]
+        return math.inf if value is None else value
+
+    return sorted(rows, key=lambda row: (-row["score"]["within_2x"], median(row)))

@@ -12,7 +12,7 @@ from rss6_pin.analysis.figures import new_figure, png_bytes
 from rss6_pin.analysis.report import Report
 from rss6_pin.paper import TABLES as PAPER_TABLES
 
-from .candidates import FIT_TARGETS, WITHIN_FACTOR, paper_lag_s, score
+from .candidates import FIT_TARGETS, WITHIN_FACTOR, paper_lag_s, ranked, score
 from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, replica_plant
 
 #: The parts of the tables the sentences speak of: each case's figures of one controller (12 figures each).
@@ -70,10 +70,6 @@ def selection_rows(runs: list[RunResult], fits: list, published: dict = PAPER_TA
     return rows
 
 
-def _best(rows: list[dict]) -> dict:
-    return max(rows, key=lambda r: (r["score"]["within_2x"], -r["score"]["median_log10_factor"]))
-
-
 def selection_sentences(rows: list[dict]) -> list[str]:
     """What the evidence favours, in plain sentences from the rows' numbers."""
     declared, fits = rows[0], [r for r in rows[1:] if r["value"] is not None and r["target"] != "both"]
@@ -83,7 +79,7 @@ def selection_sentences(rows: list[dict]) -> list[str]:
         mine = [r for r in fits if r["target"] == target]
         if not mine:
             continue
-        best = _best(mine)
+        best = ranked(mine)[0]
         cycles = best["score"]["limit_cycles"]
         out.append(
             f"Fitted to the {target}'s x MSE of Table II, {best['candidate']} = {best['value_text']} explains the "
@@ -101,13 +97,15 @@ def selection_sentences(rows: list[dict]) -> list[str]:
                    f"{10 ** pair['score']['median_log10_factor']:.3g}) and keeps {pair['score']['orderings_kept']} of "
                    f"{pair['score']['orderings']} orderings.")
     for part in (f"{c} {ctl}" for c, ctl in PARTS):
-        top = max(fits or rows, key=lambda r: r["parts"][part])
-        if top["parts"][part] > EXPLAINED_SHARE * 12:
-            out.append(f"Case {part}: best explained by {top['candidate']} fitted to the {top['target']} "
-                       f"({top['parts'][part]} of its 12 figures within {WITHIN_FACTOR:g}×).")
+        most = max(r["parts"][part] for r in fits or rows)
+        names = " and ".join(f"{r['candidate']} fitted to the {r['target']}" for r in fits or rows
+                             if r["parts"][part] == most)
+        if most > EXPLAINED_SHARE * 12:
+            out.append(f"Case {part}: best explained by {names} ({most} of its 12 figures within "
+                       f"{WITHIN_FACTOR:g}×).")
         else:
-            out.append(f"Case {part}: no candidate explains it (at most {top['parts'][part]} of its 12 figures "
-                       f"within {WITHIN_FACTOR:g}×, by {top['candidate']} fitted to the {top['target']}).")
+            out.append(f"Case {part}: no candidate explains it (at most {most} of its 12 figures within "
+                       f"{WITHIN_FACTOR:g}×, by {names}).")
     return out
 
 
@@ -116,7 +114,7 @@ def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
     one panel per target figure; a hollow marker is a limit cycle."""
     labels = [(c, k, ctl) for c in CASES for k in TRAJECTORIES for ctl in ("LQR", "SMC")]
     x = np.arange(len(labels))
-    figure = new_figure((10.0, 6.5))
+    figure = new_figure((12.0, 6.5))
     axes = figure.subplots(len(FIT_TARGETS), 1, sharex=True)
     for ax, target in zip(np.atleast_1d(axes), FIT_TARGETS, strict=True):
         ax.plot(x, [paper_lag_s(*label) for label in labels], "ks-", lw=2, label="paper (read as a lag)")
@@ -138,7 +136,7 @@ def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
         ax.set_ylabel("velocity lag [s]")
         ax.set_title(f"fitted to the {target}'s x MSE (Table II); hollow: a limit cycle", fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, ncol=3, loc="lower right")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_xticks(x, [f"{c} {k[:6]}.\n{ctl}" for c, k, ctl in labels], fontsize=8)
     return png_bytes(figure)
 
