@@ -37,8 +37,7 @@ from .experiments import (
     replica_plant,
 )
 from .retune_report import retune_figure, retune_rows, retune_section, summary_sentences
-from .selection_report import FIGURE as SELECTION_FIGURE
-from .selection_report import selection_figure, selection_rows, selection_section, selection_sentences
+from .selection_report import selection_outputs, selection_sentences
 from .sensitivity import BASELINE, FACTORS, paper_ratio, sensitivity_rows
 from .signature import paper_signature
 
@@ -433,11 +432,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     fit = _fit_section(report, {**context, "fit_runs": [r for r in runs["fit"] if r.plant.startswith(primary)]},
                        preds)
     shapes = _signature_section(report, runs["table"])
-    chosen = runs["table"] + runs["candidate"] + runs.get("replica", [])
-    selection = selection_rows(chosen, context["fits"], pair=context.get("pair"),
-                               phases=context.get("replica_phases", ()))
-    figures = {**figures, SELECTION_FIGURE: selection_figure(chosen, selection)}
-    selection_section(report, selection, figures)
+    selection, figures = selection_outputs(report, runs, context, figures)
     motor = _motor_section(report, runs)
     viscous = _viscous_section(report, runs)
     retune = _retune_outputs(report, runs, context.get("retune_bounds", {}), figures)

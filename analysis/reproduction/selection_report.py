@@ -141,6 +141,17 @@ def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
     return png_bytes(figure)
 
 
+def selection_outputs(report: Report, runs: dict[str, list[RunResult]], context: dict,
+                      figures: dict[str, bytes]) -> tuple[list[dict], dict[str, bytes]]:
+    """The section of a reproduction's report (:func:`selection_section`) from the job's runs (by tag) and its
+    context (its fits, pair and replica phases): the rows and the figures with the lag figure added."""
+    chosen = runs["table"] + runs["candidate"] + runs.get("replica", [])
+    rows = selection_rows(chosen, context["fits"], pair=context.get("pair"), phases=context.get("replica_phases", ()))
+    figures = {**figures, FIGURE: selection_figure(chosen, rows)}
+    selection_section(report, rows, figures)
+    return rows, figures
+
+
 def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes]) -> None:
     """The section: sentences, the table of fits, the figure."""
     report.heading("Which unmodelled effect explains the paper's tables")
