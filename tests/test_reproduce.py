@@ -229,7 +229,7 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
         assert (tmp_path / name).stat().st_size > 1000
     assert 'src="scene.html"' in (tmp_path / "index.html").read_text()
     report = (tmp_path / "report.md").read_text()
-    assert report.index("Assumptions") < report.index("Table II") and "before any" in report.lower()
+    assert report.index("## Assumptions") < report.index("## Case I (Table II)") and "before any" in report.lower()
     with np.load(tmp_path / "runs" / "I_translation_SMC_declared.npz") as data:
         k = len(data["time_s"])
         shapes = {name: data[name].shape for name in data.files}

@@ -135,20 +135,24 @@ def orderings(runs: list[RunResult], plant: str) -> dict[str, bool | None]:
     return out
 
 
-def paper_lag_s(case: str, kind: str, controller: str, paper: dict = PAPER_TABLES) -> float:
-    """The velocity lag the published figures give (:func:`~.signature.paper_signature`) [s]."""
+def paper_shape(case: str, kind: str, controller: str, paper: dict = PAPER_TABLES) -> dict[str, float]:
+    """The crest factor and the velocity lag [s] the published figures give (:func:`~.signature.paper_signature`)."""
     trajectory = paper_trajectory(case, kind)
     amplitude = (trajectory.amplitude_position_m[0] if kind == "translation"
                  else math.degrees(trajectory.amplitude_rpy_rad[0]))
     keys = tuple(PAPER_KEY[name] for name in METRICS[kind])
-    return paper_signature(paper[(case, kind, controller)], keys, kind, amplitude,
-                           trajectory.frequency_rad_s)["lag_s"]
+    return paper_signature(paper[(case, kind, controller)], keys, kind, amplitude, trajectory.frequency_rad_s)
+
+
+def paper_lag_s(case: str, kind: str, controller: str, paper: dict = PAPER_TABLES) -> float:
+    """The velocity lag the published figures give [s] (:func:`paper_shape`)."""
+    return paper_shape(case, kind, controller, paper)["lag_s"]
 
 
 def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> dict:
     """A fit's scores (module docstring) from its plant's eight runs, on all 48 ``published`` figures (the fitted
     one among them).  A figure of a stopped run counts as not explained (factor ∞)."""
-    factors, lags, shares, cycles = [], [], [], 0
+    factors, lags, crests, shares, cycles = [], [], [], [], 0
     for (case, kind, controller), paper in published.items():
         run = find_run(runs, case, kind, controller, plant)
         for name in METRICS[kind]:
@@ -156,9 +160,12 @@ def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> 
             factors.append(math.inf if not value or value * paper[PAPER_KEY[name]] <= 0
                            else abs(math.log10(value / paper[PAPER_KEY[name]])))
         if run is not None and run.signature is not None:
-            lag = run.signature.get("lag_s")
+            shape = paper_shape(case, kind, controller, published)
+            lag, crest = run.signature.get("lag_s"), run.signature.get("crest")
             if lag is not None and lag > 0:
-                lags.append(abs(math.log10(lag / paper_lag_s(case, kind, controller, published))))
+                lags.append(abs(math.log10(lag / shape["lag_s"])))
+            if crest is not None:
+                crests.append(abs(math.log10(crest / shape["crest"])))
             if run.signature.get("share_at_reference") is not None:
                 shares.append(run.signature["share_at_reference"])
             cycles += bool(run.signature.get("limit_cycle"))
@@ -170,6 +177,7 @@ def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> 
         "median_log10_factor": float(np.median(factors)), "worst_log10_factor": float(np.max(factors)),
         "orderings_kept": sum(ours[k] is paper[k] for k in paper), "orderings": len(paper),
         "median_log10_lag": float(np.median(lags)) if lags else None,
+        "median_log10_crest": float(np.median(crests)) if crests else None,
         "median_share_at_reference": float(np.median(shares)) if shares else None,
         "limit_cycles": cycles, "runs": sum(find_run(runs, c, k, ctl, plant) is not None
                                             for (c, k, ctl) in published),

@@ -177,7 +177,8 @@ def run_figure(lqr_npz: bytes, smc_npz: bytes, case: str, kind: str, plant: str)
     return png_bytes(fig)
 
 
-def _headline(rank: list[dict], fit: dict, retune: dict, residual_m: float | None, smoke: bool) -> Report:
+def _headline(rank: list[dict], fit: dict, retune: dict, residual_m: float | None, smoke: bool,
+              selection: list[dict]) -> Report:
     """The report's first section: what the reproduction found, in a few sentences from its numbers."""
     lead = Report("")
     lead.heading("What was found" + (" (--quick: a smoke run, not the reproduction)" if smoke else ""))
@@ -192,6 +193,7 @@ def _headline(rank: list[dict], fit: dict, retune: dict, residual_m: float | Non
     if residual_m is not None:
         text += f" The loop closures held to {residual_m * 1e6:.2g} µm on every finished run."
     lead.paragraph(text)
+    lead.paragraph("Which unmodelled effect explains the tables: " + " ".join(selection_sentences(selection)[1:3]))
     declared = retune.get("rows", {}).get("declared")
     if declared:
         lead.paragraph("The SMC retuned from the computed bound, declared plant: " + summary_sentences(declared))
@@ -246,9 +248,10 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
     factors = [r["factor"] for r in rows if r["factor"] is not None and not r["fitted"]]
     spread = np.exp(np.abs(np.log(np.abs(factors)))) if factors else np.array([np.nan])
     text = (
-        f"One scalar of one unmodelled effect is fitted: the loop latency (I/O, PWM, driver), because it is the one "
-        f"effect that can make the paper's stiff LQR (K_p = 80 N·m/rad) err by millimetres without breaking the "
-        f"physics (a torque-limited limit cycle), while friction would need 0.7-3.7 N·m. Searched over "
+        f"The primary fit, whose plant is the 'fitted' one of the tables above and of the retuned SMCs below: the "
+        f"loop latency (I/O, PWM, driver), which makes the paper's stiff LQR (K_p = 80 N·m/rad) err by millimetres "
+        f"through a torque-limited limit cycle; the model selection further down fits six other candidates the "
+        f"same way. Searched over "
         f"[{lo * 1e3:g}, {hi * 1e3:g}] ms with two probes a round, to the paper's {target['paper']:.4g} m² "
         f"({' '.join(fit.figure)}). Result: latency = {latency * 1e3:.4g} ms, which gives {value:.4g} "
         f"({abs(value / target['paper'] - 1) * 100:.2g} % off the target"
@@ -441,7 +444,8 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     report.inputs(design, {k: v for k, v in dataclasses.asdict(settings).items() if k != "assumptions"},
                   "The design the controllers know (each case's payload on top)")
     finished = [r.closure_residual_max_m for group in runs.values() for r in group if r.finished]
-    report.blocks[0:0] = _headline(rank, fit, retune, max(finished) if finished else None, settings.smoke).blocks
+    report.blocks[0:0] = _headline(rank, fit, retune, max(finished) if finished else None, settings.smoke,
+                                   selection).blocks
     tables = {
         "assumptions": settings.assumptions.to_dict(),
         "assumption_reasons": {name: reason for name, _, reason, _ in settings.assumptions.rows()},

@@ -160,9 +160,9 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
         "(the LQR's x MSE of Table II, and separately the SMC's); the eight runs at the fitted value then predict "
         "all 48 figures. A fit is scored on those figures (within a factor 2, median and worst factor), on the "
         "paper's eight orderings (SMC below LQR in each experiment, case II below case I for each controller and "
-        "trajectory) and on the waveform: the velocity lag of the error against the paper's, and the share of "
-        "its power at the reference frequency (a run with little of it and its commands at the torque limit is a "
-        "limit cycle).")
+        "trajectory) and on the waveform: the velocity lag and the crest factor max|e|/rms of the error against "
+        "the paper's (as factors), and the share of its power at the reference frequency (a run with little of it "
+        "and its commands at the torque limit is a limit cycle).")
     for sentence in selection_sentences(rows):
         report.paragraph(sentence)
 
@@ -171,17 +171,18 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
         phases = row.get("within_2x_over_phases")
         reached = {True: "yes", False: "no", None: "—"}[row["reached"]]
         lag = "—" if s["median_log10_lag"] is None else f"{10 ** s['median_log10_lag']:.3g}"
+        crest = "—" if s["median_log10_crest"] is None else f"{10 ** s['median_log10_crest']:.3g}"
         share = "—" if s["median_share_at_reference"] is None else f"{100 * s['median_share_at_reference']:.0f}"
         worst = ("∞" if not math.isfinite(s["worst_log10_factor"]) else "> 10⁴"
                  if s["worst_log10_factor"] > 4 else f"{10 ** s['worst_log10_factor']:.3g}")
         return [row["candidate"], row["target"] or "—", row["value_text"], reached,
                 f"{s['within_2x']}" + ("" if phases is None else " ({}-{} over the phases)".format(*phases)),
                 f"{10 ** s['median_log10_factor']:.3g}" if math.isfinite(s["median_log10_factor"]) else "∞", worst,
-                f"{s['orderings_kept']}/{s['orderings']}", lag, share,
+                f"{s['orderings_kept']}/{s['orderings']}", lag, crest, share,
                 f"{s['limit_cycles']}/{s['runs']}" + (" (limit cycle)" if s["limit_cycles"] else "")]
 
     report.table(["candidate (its unit)", "fitted to", "value", "target within 10 %", "of 48 within 2×",
-                  "median factor", "worst factor", "orderings kept", "median lag factor",
+                  "median factor", "worst factor", "orderings kept", "median lag factor", "median crest factor",
                   "power at the reference [%]", "limit cycles / runs"],
                  [cells(r) for r in rows], "Every fit and its scores; factors are max(x/paper, paper/x), ∞ for a "
                  "figure of a stopped run or of the other sign")
