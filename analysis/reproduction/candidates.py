@@ -36,8 +36,8 @@ class Candidate(NamedTuple):
 
     ``low``, ``high`` bound its physical range (SI); ``log`` searches it on a log scale; ``grows`` says whether the
     errors grow with the value (the search runs from the value with the smaller errors to the other);
-    ``label`` names it with its display unit, ``display`` the factor from SI; ``why`` is the sentence the report
-    prints.
+    ``label`` names it, ``unit`` is its display unit and ``display`` the factor from SI; ``why`` is the sentence
+    the report prints.
     """
 
     field: str
@@ -47,8 +47,20 @@ class Candidate(NamedTuple):
     log: bool
     grows: bool
     label: str
+    unit: str
     display: float
     why: str
+
+    def shown(self, value: float) -> str:
+        """A value (SI) in the display unit, four significant digits: "207.9 ms"."""
+        return f"{value * self.display:.4g} {self.unit}".strip()
+
+    def at_range_end(self, value: float) -> bool:
+        """Whether a fitted value sits at the end of the range where the errors are largest (within the last
+        probe's step of 1/81 of the range): the search ran out of range before it reached its target."""
+        share = (math.log(value / self.low) / math.log(self.high / self.low) if self.log
+                 else (value - self.low) / (self.high - self.low))
+        return (share if self.grows else 1.0 - share) > 1.0 - 1.0 / 81.0 - 1e-9
 
     def value(self, unit: float) -> float:
         """The candidate's value at ``unit`` in [0, 1] of its search (0: the end with the smaller errors)."""
@@ -65,20 +77,21 @@ def _open_loop_hz(design: Design) -> float:
 
 #: The candidates (module docstring), each one scalar over its physical range.
 CANDIDATES = (
-    Candidate("latency_s", "latency", 0.0, 10e-3, False, True, "latency [ms]", 1e3,
+    Candidate("latency_s", "latency", 0.0, 10e-3, False, True, "latency", "ms", 1e3,
               "I/O, PWM and the driver add delay to any real-time loop; up to ten samples at 1 ms"),
     Candidate("current_loop_bandwidth_hz", "bandwidth", _open_loop_hz(Design.paper()), 2000.0, True, False,
-              "current-loop bandwidth [Hz]", 1.0,
+              "current-loop bandwidth", "Hz", 1.0,
               "the drive's current loop may be slow, down to none at all (the winding's own L/R pole)"),
-    Candidate("coulomb_friction_nm", "coulomb", 0.0, 0.5, False, True, "Coulomb friction [N·m]", 1.0,
+    Candidate("coulomb_friction_nm", "coulomb", 0.0, 0.5, False, True, "Coulomb friction", "N·m", 1.0,
               "the steppers' bearings and the spherical joints have dry friction, which Eq. (22) leaves out"),
-    Candidate("torque_gain", "gain", 0.02, 1.0, True, False, "torque gain", 1.0,
+    Candidate("torque_gain", "gain", 0.02, 1.0, True, False, "torque gain", "", 1.0,
               "the gains may be in other units than SI, or the command path may scale the torque"),
-    Candidate("rate_source_gain_rad_s_per_nm", "rate", 2e-3, 2.0, True, False, "rate-source gain [rad/s per N·m]",
-              1.0, "the paper's microstepping drives take step-rate (PWM) commands: the command may set a speed"),
-    Candidate("log_time_offset_s", "offset", 0.0, 0.4, False, True, "log time offset [ms]", 1e3,
+    Candidate("rate_source_gain_rad_s_per_nm", "rate", 2e-3, 2.0, True, False, "rate-source gain",
+              "rad/s per N·m", 1.0,
+              "the paper's microstepping drives take step-rate (PWM) commands: the command may set a speed"),
+    Candidate("log_time_offset_s", "offset", 0.0, 0.4, False, True, "log time offset", "ms", 1e3,
               "the logged measurement may be stamped late against the reference (a pure lag in Eq. 40)"),
-    Candidate("encoder_noise_counts", "noise", 0.0, 10.0, False, True, "encoder noise [counts]", 1.0,
+    Candidate("encoder_noise_counts", "noise", 0.0, 10.0, False, True, "encoder noise", "counts", 1.0,
               "electrical noise on the encoder lines adds counts the controller acts on"),
 )
 #: The published figure each fit is fitted to, by the controller that names it: Table II, case I translation,
@@ -171,6 +184,7 @@ def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> 
             cycles += bool(run.signature.get("limit_cycle"))
     paper = paper_orderings(published)
     ours = orderings(runs, plant)
+    ratio = smc_lqr_ratio(runs, plant)
     factors = np.array(factors)
     return {
         "within_2x": int(np.sum(factors <= math.log10(WITHIN_FACTOR))), "figures": len(factors),
@@ -181,7 +195,27 @@ def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> 
         "median_share_at_reference": float(np.median(shares)) if shares else None,
         "limit_cycles": cycles, "runs": sum(find_run(runs, c, k, ctl, plant) is not None
                                             for (c, k, ctl) in published),
+        "smc_lqr_mse_ratio": ratio, "targets_within_10_percent": targets_within(runs, plant, published),
     }
+
+
+def smc_lqr_ratio(runs: list[RunResult], plant: str) -> float | None:
+    """The SMC's x MSE over the LQR's, case I translation (the paper's: 1.2967e-6 / 1.9606e-6 = 0.66)."""
+    smc, lqr = (find_run(runs, "I", "translation", c, plant) for c in ("SMC", "LQR"))
+    if smc is None or lqr is None or not lqr.metric("mse_x_m2"):
+        return None
+    return smc.metric("mse_x_m2") / lqr.metric("mse_x_m2")
+
+
+def targets_within(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> dict[str, bool | None]:
+    """Per target figure (:data:`FIT_TARGETS`), whether the plant's run gives it within 10 % (None: no run)."""
+    out = {}
+    for target, (case, kind, controller, metric) in FIT_TARGETS.items():
+        run = find_run(runs, case, kind, controller, plant)
+        printed = published[(case, kind, controller)][PAPER_KEY[metric]]
+        value = None if run is None else run.metric(metric)
+        out[target] = None if value is None else bool(value > 0 and abs(math.log(value / printed)) < math.log(1.1))
+    return out
 
 
 def ranked(rows: list[dict]) -> list[dict]:

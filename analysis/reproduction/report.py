@@ -257,7 +257,7 @@ def _fit_section(report: Report, context: dict, rows: list[dict]) -> dict:
         f"({abs(value / target['paper'] - 1) * 100:.2g} % off the target"
         f"{'' if reached else ', beyond the 10 % the fit accepts: the report says why below'}). "
         "The other 47 figures are "
-        f"predictions: median factor off the paper {np.median(np.abs(factors)) if factors else float('nan'):.3g}, "
+        f"predictions: median factor off the paper {np.median(spread):.3g} (max(x/paper, paper/x)), "
         f"worst {np.max(spread):.3g}×.")
     stopped = sorted((r for r in context.get("fit_runs", []) if not r.finished), key=lambda r: r.plant)
     if not reached:
@@ -400,6 +400,20 @@ def _viscous_section(report: Report, runs: dict[str, list[RunResult]]) -> list[d
     return out
 
 
+def _introduction(report: Report, settings) -> None:
+    """What the report simulates, and the plant labels its tables use."""
+    report.paragraph(
+        f"Closed-loop simulation of the paper's four trajectories with its LQR (K = [{LQR_GAIN[0]:g} N·m/rad, "
+        f"{LQR_GAIN[1]:g} N·m·s/rad]) and SMC (λ = {SMC_LAMBDA_PER_S:g} 1/s, η = {SMC_ETA_NM:g} N·m, "
+        f"F = {SMC_SWITCHING_GAIN_NM:g} N·m) on the exact constrained dynamics, encoders of {ENCODER_COUNTS_PER_REV} "
+        f"counts/rev, backward-difference rates. 'declared': the assumptions below; 'fitted': the same with the "
+        f"latency fitted to one figure (the primary fit); '<candidate>@<controller>' (in tables.json): a candidate "
+        f"effect fitted to that controller's figure, 'pair': two fitted together (the model selection). "
+        + ("Each table run covers one full period" if settings.duration_fraction == 1 else
+           f"Each table run covers {settings.duration_fraction:g} of a period")
+        + (" (--quick: a smoke run, not the reproduction)." if settings.smoke else "."))
+
+
 def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str, bytes],
                   figures: dict[str, bytes], context: dict) -> tuple[dict, tuple[str, ...]]:
     """Write tables.json, report.md/.html, figures and runs/*.npz into ``out`` as one set.
@@ -411,13 +425,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     """
     settings, design = context["settings"], context["design"]
     report = Report("rss6-pin: the paper's experiments on the exact plant, under declared assumptions")
-    report.paragraph(
-        f"Closed-loop simulation of the paper's four trajectories with its LQR (K = {list(LQR_GAIN)}) and SMC "
-        f"(λ = {SMC_LAMBDA_PER_S:g}, η = {SMC_ETA_NM:g}, F = {SMC_SWITCHING_GAIN_NM:g}) on the exact constrained "
-        f"dynamics, encoders of {ENCODER_COUNTS_PER_REV} counts/rev, backward-difference "
-        f"rates. 'declared': the assumptions below; 'fitted': the same with the fitted latency. Each table run covers "
-        f"{settings.duration_fraction:g} of a period"
-        + (" (--quick: a smoke run, not the reproduction)." if settings.smoke else "."))
+    _introduction(report, settings)
     _assumptions_section(report, settings.assumptions)
     rank = ranking(runs["table"], "declared") + ranking(runs["table"], "fitted")
     _ranking_section(report, rank)

@@ -1,6 +1,6 @@
-"""The model selection's part of the reproduction report (:mod:`.candidates`): a table of the fits and their scores,
-the waveform figure (the paper's velocity lags against each fit's) and the sentences that say which candidate
-explains which part of the tables, and which part none does."""
+"""The model selection's part of the reproduction report (:mod:`.candidates`): two tables of the fits and their
+scores (the figures, then the waveform), the waveform figure (the paper's velocity lags against each fit's) and the
+sentences that say which candidate explains which part of the tables, and which part none does."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from rss6_pin.analysis.figures import new_figure, png_bytes
 from rss6_pin.analysis.report import Report
 from rss6_pin.paper import TABLES as PAPER_TABLES
 
-from .candidates import FIT_TARGETS, WITHIN_FACTOR, paper_lag_s, ranked, score
+from .candidates import FIT_TARGETS, WITHIN_FACTOR, by_field, paper_lag_s, ranked, score
 from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, replica_plant
+from .sensitivity import paper_ratio
 
 #: The parts of the tables the sentences speak of: each case's figures of one controller (12 figures each).
 PARTS = tuple((case, controller) for case in CASES for controller in ("LQR", "SMC"))
@@ -38,6 +39,17 @@ def part_within(runs: list[RunResult], plant: str, published: dict = PAPER_TABLE
     return out
 
 
+def _fit_row(fit) -> dict:
+    """The row of one :class:`~.job.Fit` before its scores."""
+    value, _, reached = fit.best()
+    known, candidate = math.isfinite(value), fit.candidate
+    end = known and candidate.at_range_end(value)
+    return {"candidate": candidate.label, "field": candidate.field, "target": fit.target, "plant": fit.plant,
+            "value": value if known else None, "at_range_end": end, "why": candidate.why,
+            "value_text": "—" if not known else candidate.shown(value) + (" (range end)" if end else ""),
+            "reached": reached}
+
+
 def selection_rows(runs: list[RunResult], fits: list, published: dict = PAPER_TABLES, pair: dict | None = None,
                    phases: tuple[float, ...] = ()) -> list[dict]:
     """One row per fit (each a :class:`~.job.Fit`), one for the declared plant (no fit) first and one for the pair
@@ -54,20 +66,26 @@ def selection_rows(runs: list[RunResult], fits: list, published: dict = PAPER_TA
 
     rows = [scored({"candidate": "none (declared)", "field": None, "target": None, "plant": "declared",
                     "value": None, "value_text": "—", "reached": None})]
-    for fit in fits:
-        value, _, reached = fit.best()
-        known = math.isfinite(value)
-        rows.append(scored({"candidate": fit.candidate.label, "field": fit.candidate.field, "target": fit.target,
-                            "plant": fit.plant, "value": value if known else None,
-                            "value_text": f"{value * fit.candidate.display:.4g}" if known else "—",
-                            "display": fit.candidate.display, "why": fit.candidate.why, "reached": reached}))
+    rows += [scored(_fit_row(fit)) for fit in fits]
     if pair is not None:
+        shown = [by_field(f).shown(v) for f, v in zip(pair["fields"], pair["values"], strict=True)]
         rows.append(scored({"candidate": " + ".join(pair["labels"]), "field": "+".join(pair["fields"]),
                             "target": "both", "plant": pair["plant"], "value": pair["values"],
-                            "value_text": " / ".join(f"{v * d:.4g}" for v, d in
-                                                     zip(pair["values"], pair["displays"], strict=True)),
-                            "reached": None}))
+                            "value_text": " and ".join(shown), "reached": None}))
     return rows
+
+
+def _names(rows: list[dict]) -> str:
+    """"a, b and c" of the rows' candidates and targets."""
+    names = [f"{r['candidate']} fitted to the {r['target']}" for r in rows]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _over_phases(row: dict) -> str:
+    low, high = row.get("within_2x_over_phases", (None, None))
+    if low is None:
+        return ""
+    return f" (over the encoder phases: {low} of 48)" if low == high else f" ({low}-{high} over the encoder phases)"
 
 
 def selection_sentences(rows: list[dict]) -> list[str]:
@@ -75,49 +93,59 @@ def selection_sentences(rows: list[dict]) -> list[str]:
     declared, fits = rows[0], [r for r in rows[1:] if r["value"] is not None and r["target"] != "both"]
     out = [f"Under the declared assumptions {declared['score']['within_2x']} of the 48 published figures come "
            f"within a factor {WITHIN_FACTOR:g}."]
-    for target in FIT_TARGETS:
-        mine = [r for r in fits if r["target"] == target]
-        if not mine:
-            continue
-        best = ranked(mine)[0]
-        cycles = best["score"]["limit_cycles"]
+    best = {target: ranked([r for r in fits if r["target"] == target])[0] for target in FIT_TARGETS
+            if any(r["target"] == target for r in fits)}
+    for target, row in best.items():
+        s, cycles = row["score"], row["score"]["limit_cycles"]
+        ratio = s["smc_lqr_mse_ratio"]
         out.append(
-            f"Fitted to the {target}'s x MSE of Table II, {best['candidate']} = {best['value_text']} explains the "
-            f"most: {best['score']['within_2x']} of 48 within "
-            f"{WITHIN_FACTOR:g}× (median factor {10 ** best['score']['median_log10_factor']:.3g}), "
-            f"{best['score']['orderings_kept']} of {best['score']['orderings']} of the paper's orderings"
+            f"Fitted to the {target}'s x MSE of Table II, the {row['candidate']} ({row['value_text']}) explains the "
+            f"most: {s['within_2x']} of 48 within {WITHIN_FACTOR:g}×{_over_phases(row)}, median factor "
+            f"{10 ** s['median_log10_factor']:.3g}, {s['orderings_kept']} of {s['orderings']} of the paper's "
+            f"orderings"
+            + ("" if ratio is None else f", an SMC/LQR x MSE ratio of {ratio:.3g} (the paper's {paper_ratio():.2f})")
             + (f"; {cycles} of its runs are limit cycles, so its figures measure a cycle, not tracking" if cycles
-               else "")
-            + ("" if "within_2x_over_phases" not in best else
-               " (over the encoder phases: {} to {} of 48)".format(*best["within_2x_over_phases"])) + ".")
+               else "") + ".")
+    winners = list(best.values())
+    if len(winners) == 2 and winners[0]["field"] == winners[1]["field"]:
+        out.append(f"The same effect wins for both figures, but at two values ({winners[0]['value_text']} and "
+                   f"{winners[1]['value_text']}): one value does not give both.")
+    if any(r["field"] == "log_time_offset_s" for r in winners):
+        out.append("A log time offset delays the logged measurement against the reference for any controller alike: "
+                   "under it the two controllers' errors are nearly the reference's own change over the offset, so "
+                   "the tables would then measure how the errors were logged, not how the loops track; an offset "
+                   "of 0.1-0.2 s is 100-200 samples at 1 kHz, far more than a stable loop's latency.")
     pair = next((r for r in rows if r["target"] == "both"), None)
     if pair is not None:
-        out.append(f"The pair {pair['candidate']} = {pair['value_text']}, fitted together to both figures, gives "
+        hit = pair["score"]["targets_within_10_percent"]
+        out.append(f"The pair {pair['candidate']} ({pair['value_text']}), fitted together to both figures, gives "
                    f"{pair['score']['within_2x']} of 48 within {WITHIN_FACTOR:g}× (median factor "
-                   f"{10 ** pair['score']['median_log10_factor']:.3g}) and keeps {pair['score']['orderings_kept']} of "
-                   f"{pair['score']['orderings']} orderings.")
+                   f"{10 ** pair['score']['median_log10_factor']:.3g}), keeps {pair['score']['orderings_kept']} of "
+                   f"{pair['score']['orderings']} orderings, and reaches "
+                   + (" and ".join(f"the {t}'s figure" for t, ok in hit.items() if ok) or "neither figure")
+                   + " within 10 %.")
     for part in (f"{c} {ctl}" for c, ctl in PARTS):
         most = max(r["parts"][part] for r in fits or rows)
-        names = " and ".join(f"{r['candidate']} fitted to the {r['target']}" for r in fits or rows
-                             if r["parts"][part] == most)
-        if most > EXPLAINED_SHARE * 12:
-            out.append(f"Case {part}: best explained by {names} ({most} of its 12 figures within "
+        top = [r for r in fits or rows if r["parts"][part] == most]
+        if most > EXPLAINED_SHARE * 12 and most > declared["parts"][part]:
+            out.append(f"Case {part}: best explained by {_names(top)} ({most} of its 12 figures within "
                        f"{WITHIN_FACTOR:g}×).")
         else:
             out.append(f"Case {part}: no candidate explains it (at most {most} of its 12 figures within "
-                       f"{WITHIN_FACTOR:g}×, by {names}).")
+                       f"{WITHIN_FACTOR:g}×, where the declared plant gives {declared['parts'][part]}).")
     return out
 
 
 def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
     """The velocity lag of each experiment and controller: the paper's beside the declared runs' and each fit's,
-    one panel per target figure; a hollow marker is a limit cycle."""
+    one panel per target figure (the pair dashed in both); a hollow marker is a limit cycle, and a run that stopped
+    or whose error leads the reference (lag ≤ 0) has no marker."""
     labels = [(c, k, ctl) for c in CASES for k in TRAJECTORIES for ctl in ("LQR", "SMC")]
     x = np.arange(len(labels))
-    figure = new_figure((12.0, 6.5))
+    figure = new_figure((12.0, 7.0))
     axes = figure.subplots(len(FIT_TARGETS), 1, sharex=True)
     for ax, target in zip(np.atleast_1d(axes), FIT_TARGETS, strict=True):
-        ax.plot(x, [paper_lag_s(*label) for label in labels], "ks-", lw=2, label="paper (read as a lag)")
+        ax.plot(x, [paper_lag_s(*label) for label in labels], "ks-", lw=2.5, label="paper (read as a lag)")
         shown = [rows[0]] + [r for r in rows[1:] if r["target"] in (target, "both") and r["value"] is not None]
         for k, row in enumerate(shown):
             lags, cycle = [], []
@@ -126,12 +154,12 @@ def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
                 lag = None if run is None or run.signature is None else run.signature.get("lag_s")
                 lags.append(lag if lag is not None and lag > 0 else np.nan)
                 cycle.append(bool(run is not None and run.signature and run.signature.get("limit_cycle")))
-            color = f"C{k}"
-            ax.plot(x, lags, "-", color=color, lw=0.8, label=row["candidate"])
-            lags = np.array(lags)
-            cycle = np.array(cycle)
-            ax.plot(x[~cycle], lags[~cycle], "o", color=color)
-            ax.plot(x[cycle], lags[cycle], "o", mfc="none", color=color)
+            color, lags, cycle = f"C{k % 10}", np.array(lags), np.array(cycle)
+            dashed = row["target"] == "both"
+            ax.plot(x, lags, "--" if dashed else "-", color=color, lw=1.6 if dashed else 0.9,
+                    label=row["candidate"] + (f" ({row['value_text']})" if row["value"] is not None else ""))
+            ax.plot(x[~cycle], lags[~cycle], "o", color=color, ms=5)
+            ax.plot(x[cycle], lags[cycle], "o", mfc="none", color=color, ms=7)
         ax.set_yscale("log")
         ax.set_ylabel("velocity lag [s]")
         ax.set_title(f"fitted to the {target}'s x MSE (Table II); hollow: a limit cycle", fontsize=9)
@@ -139,6 +167,64 @@ def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_xticks(x, [f"{c} {k[:6]}.\n{ctl}" for c, k, ctl in labels], fontsize=8)
     return png_bytes(figure)
+
+
+def _figure_cells(row: dict) -> list[str]:
+    s, phases = row["score"], row.get("within_2x_over_phases")
+    word = {True: "yes", False: "no", None: "—"}
+    reached = (word[row["reached"]] if row["target"] != "both" else
+               ", ".join(f"{t} {word[ok]}" for t, ok in s["targets_within_10_percent"].items()))
+    worst = ("∞" if not math.isfinite(s["worst_log10_factor"]) else "> 10⁴"
+             if s["worst_log10_factor"] > 4 else f"{10 ** s['worst_log10_factor']:.3g}")
+    median = f"{10 ** s['median_log10_factor']:.3g}" if math.isfinite(s["median_log10_factor"]) else "∞"
+    within = f"{s['within_2x']}" + ("" if phases is None else
+                                    f" ({phases[0]}-{phases[1]})" if phases[0] != phases[1] else f" ({phases[0]})")
+    ratio = "—" if s["smc_lqr_mse_ratio"] is None else f"{s['smc_lqr_mse_ratio']:.3g}"
+    return [row["candidate"], row["target"] or "—", row["value_text"], reached, within, median, worst,
+            f"{s['orderings_kept']}/{s['orderings']}", ratio]
+
+
+def _waveform_cells(row: dict) -> list[str]:
+    s = row["score"]
+
+    def factor(key: str) -> str:
+        return "—" if s[key] is None else f"{10 ** s[key]:.3g}"
+
+    share = "—" if s["median_share_at_reference"] is None else f"{100 * s['median_share_at_reference']:.0f}"
+    return [row["candidate"], row["target"] or "—", factor("median_log10_lag"), factor("median_log10_crest"), share,
+            f"{s['runs']}", f"{s['limit_cycles']}"]
+
+
+def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes]) -> None:
+    """The section: what it does, the sentences, the two tables, the figure and the candidates."""
+    report.heading("Which unmodelled effect explains the paper's tables")
+    report.paragraph(
+        "Each candidate is one physical scalar, fitted by bracketing to ONE published figure chosen beforehand "
+        "(the LQR's x MSE of Table II, and separately the SMC's); the eight runs at the fitted value then predict "
+        "all 48 figures. A fit is scored on those figures (within a factor 2, median and worst factor), on the "
+        "paper's eight orderings (SMC below LQR in each experiment, case II below case I for each controller and "
+        "trajectory) and on the waveform: the velocity lag and the crest factor max|e|/rms of the error against "
+        "the paper's (as factors), and the share of its power at the reference frequency (a run with little of it "
+        "and its commands at the torque limit is a limit cycle). The winning fit of each figure runs again at "
+        "±⅓ encoder count; the pair fits the overall winner and the best other candidate on the other figure "
+        "together, by alternating searches.")
+    for sentence in selection_sentences(rows):
+        report.paragraph(sentence)
+    report.table(["candidate", "fitted to", "value", "target within 10 %", "of 48 within 2×", "median factor",
+                  "worst factor", "orderings kept", f"SMC/LQR x MSE, I transl. (paper {paper_ratio():.2f})"],
+                 [_figure_cells(r) for r in rows],
+                 "The fits against the 48 figures: a factor is max(x/paper, paper/x), ∞ for a figure of a stopped "
+                 "run or of the other sign; in brackets, the count within 2× over the encoder phases")
+    report.table(["candidate", "fitted to", "median lag factor", "median crest factor",
+                  "median power at the reference [%]", "runs finished (of 8)", "limit cycles"],
+                 [_waveform_cells(r) for r in rows],
+                 "The fits' waveforms against the paper's signature, medians over the finished runs")
+    if FIGURE in figures:
+        report.figure(FIGURE, "The velocity lag of each run's Eq. (40) error against the paper's, per fit")
+    report.table(["candidate", "range", "why it might be there"],
+                 [[c.label, f"{c.shown(c.low)} to {c.shown(c.high)}" + (", log scale" if c.log else ""), c.why]
+                  for c in (by_field(r["field"]) for r in rows[1:] if r["target"] == next(iter(FIT_TARGETS)))],
+                 "The candidates: each an Assumptions field, searched over its physical range")
 
 
 def selection_outputs(report: Report, runs: dict[str, list[RunResult]], context: dict,
@@ -150,44 +236,3 @@ def selection_outputs(report: Report, runs: dict[str, list[RunResult]], context:
     figures = {**figures, FIGURE: selection_figure(chosen, rows)}
     selection_section(report, rows, figures)
     return rows, figures
-
-
-def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes]) -> None:
-    """The section: sentences, the table of fits, the figure."""
-    report.heading("Which unmodelled effect explains the paper's tables")
-    report.paragraph(
-        "Each candidate is one physical scalar, fitted by bracketing to ONE published figure chosen beforehand "
-        "(the LQR's x MSE of Table II, and separately the SMC's); the eight runs at the fitted value then predict "
-        "all 48 figures. A fit is scored on those figures (within a factor 2, median and worst factor), on the "
-        "paper's eight orderings (SMC below LQR in each experiment, case II below case I for each controller and "
-        "trajectory) and on the waveform: the velocity lag and the crest factor max|e|/rms of the error against "
-        "the paper's (as factors), and the share of its power at the reference frequency (a run with little of it "
-        "and its commands at the torque limit is a limit cycle).")
-    for sentence in selection_sentences(rows):
-        report.paragraph(sentence)
-
-    def cells(row: dict) -> list[str]:
-        s = row["score"]
-        phases = row.get("within_2x_over_phases")
-        reached = {True: "yes", False: "no", None: "—"}[row["reached"]]
-        lag = "—" if s["median_log10_lag"] is None else f"{10 ** s['median_log10_lag']:.3g}"
-        crest = "—" if s["median_log10_crest"] is None else f"{10 ** s['median_log10_crest']:.3g}"
-        share = "—" if s["median_share_at_reference"] is None else f"{100 * s['median_share_at_reference']:.0f}"
-        worst = ("∞" if not math.isfinite(s["worst_log10_factor"]) else "> 10⁴"
-                 if s["worst_log10_factor"] > 4 else f"{10 ** s['worst_log10_factor']:.3g}")
-        return [row["candidate"], row["target"] or "—", row["value_text"], reached,
-                f"{s['within_2x']}" + ("" if phases is None else " ({}-{} over the phases)".format(*phases)),
-                f"{10 ** s['median_log10_factor']:.3g}" if math.isfinite(s["median_log10_factor"]) else "∞", worst,
-                f"{s['orderings_kept']}/{s['orderings']}", lag, crest, share,
-                f"{s['limit_cycles']}/{s['runs']}" + (" (limit cycle)" if s["limit_cycles"] else "")]
-
-    report.table(["candidate (its unit)", "fitted to", "value", "target within 10 %", "of 48 within 2×",
-                  "median factor", "worst factor", "orderings kept", "median lag factor", "median crest factor",
-                  "power at the reference [%]", "limit cycles / runs"],
-                 [cells(r) for r in rows], "Every fit and its scores; factors are max(x/paper, paper/x), ∞ for a "
-                 "figure of a stopped run or of the other sign")
-    report.table(["candidate", "why it might be there"],
-                 [[r["candidate"], r["why"]] for r in rows[1:] if r["target"] == next(iter(FIT_TARGETS))],
-                 "The candidates")
-    if FIGURE in figures:
-        report.figure(FIGURE, "The velocity lag of each run's Eq. (40) error against the paper's, per fit")

@@ -158,7 +158,7 @@ def _run_reproduce(args: argparse.Namespace, design: Design) -> int:
     print(console_table(headers, rows))
     print(f"\nfitted latency {summary.fitted_latency_s * 1e3:.4g} ms (target reached: {summary.fit_target_reached})")
     fits = [r for r in summary.candidates[1:] if r["value"] is not None]
-    print(console_table(["candidate (its unit)", "fitted to", "value", "of 48 within 2x", "orderings kept"],
+    print(console_table(["candidate", "fitted to", "value", "of 48 within 2x", "orderings kept"],
                         [[r["candidate"], r["target"], r["value_text"], str(r["score"]["within_2x"]),
                           f"{r['score']['orderings_kept']}/{r['score']['orderings']}"]
                          for r in sorted(fits, key=lambda r: -r["score"]["within_2x"])[:5]]))
