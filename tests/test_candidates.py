@@ -113,3 +113,24 @@ def test_the_protocol_recovers_the_candidate_and_value_of_a_synthetic_paper():
         for key in ("within_2x", "orderings_kept"):
             assert best["score"][key] == max(r["score"][key] for r in rows if r["target"] == target), key
     assert by_field("torque_gain").log
+
+
+def test_the_pair_fit_alternates_its_two_candidates_each_holding_the_others_latest_value():
+    """Stage k fits member k mod 2 to its own figure with the other member's latest value held in its base; after
+    2 × PAIR_CYCLES stages there is none, and the pair's assumptions carry both values."""
+    from rss6_pin.analysis.reproduction.job import PAIR_CYCLES, PAIR_PLANT, PairFit
+
+    settings = ReproduceSettings()
+    offset, gain = by_field("log_time_offset_s"), by_field("torque_gain")
+    pair = PairFit(((offset, "LQR"), (gain, "SMC")), {"log_time_offset_s": 0.2, "torque_gain": 0.5})
+    for stage in range(2 * PAIR_CYCLES):
+        fit = pair.next_fit(settings, PAPER_TABLES)
+        member, other = (offset, gain) if stage % 2 == 0 else (gain, offset)
+        assert (fit.candidate, fit.target, fit.plant) == (member, "LQR" if stage % 2 == 0 else "SMC", PAIR_PLANT)
+        assert getattr(fit.assumptions(Assumptions(), 0.5), other.field) == pair.values[other.field]
+        assert getattr(fit.assumptions(Assumptions(), 0.5), member.field) == member.value(0.5)
+        pair.values[member.field] = member.value(0.25 + 0.1 * stage)  # what the stage found
+        pair.stage += 1
+    assert pair.next_fit(settings, PAPER_TABLES) is None
+    both = pair.assumptions(Assumptions())
+    assert (both.log_time_offset_s, both.torque_gain) == (pair.values["log_time_offset_s"], pair.values["torque_gain"])
