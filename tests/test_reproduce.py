@@ -225,7 +225,7 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
     assert len(on_disk["feasible_frequency"]) == 4
     assert {r["factor"] for r in on_disk["sensitivity"]["rows"]} == set(FACTORS)
     for name in ("report.md", "report.html", "index.html", "scene.html", "errors_caseI_translation.png",
-                 "sensitivity.png"):
+                 "sensitivity.png", "candidates_lag.png", "candidates_factors.png"):
         assert (tmp_path / name).stat().st_size > 1000
     assert 'src="scene.html"' in (tmp_path / "index.html").read_text()
     report = (tmp_path / "report.md").read_text()

@@ -20,8 +20,9 @@ from .sensitivity import paper_ratio
 PARTS = tuple((case, controller) for case in CASES for controller in ("LQR", "SMC"))
 #: A part counts as explained by a fit with more than this share of its figures within 2×.
 EXPLAINED_SHARE = 0.5
-#: The file name of the waveform figure.
+#: The file names of the waveform figure and of the figures' factors.
 FIGURE = "candidates_lag.png"
+FACTORS_FIGURE = "candidates_factors.png"
 
 
 def part_within(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> dict[str, int]:
@@ -169,6 +170,42 @@ def selection_figure(runs: list[RunResult], rows: list[dict]) -> bytes:
     return png_bytes(figure)
 
 
+def factors_figure(runs: list[RunResult], rows: list[dict], published: dict = PAPER_TABLES) -> bytes:
+    """Each of the 48 figures as the declared plant, the primary fit (the 'fitted' plant), each target's winning
+    fit and the pair give it, divided by the published one (log scale; the band is within 2×; a figure of the other
+    sign or of a stopped run has no marker), grouped by experiment and controller."""
+    shown = [rows[0]] + [ranked([r for r in rows[1:] if r["target"] == t and r["value"] is not None])[0]
+                         for t in FIT_TARGETS if any(r["target"] == t and r["value"] is not None for r in rows)]
+    shown += [r for r in rows if r["target"] == "both" or (r["plant"] == "fitted" and r not in shown)]
+    keys = [(c, k, ctl, name) for (c, k, ctl) in published for name in METRICS[k]]
+    figure = new_figure((12.0, 4.5))
+    ax = figure.subplots()
+    ax.axhspan(1 / WITHIN_FACTOR, WITHIN_FACTOR, color="0.9", label=f"within {WITHIN_FACTOR:g}×")
+    ax.axhline(1.0, color="k", lw=0.8)
+    x = np.arange(len(keys))
+    for k, row in enumerate(shown):
+        ratios = []
+        for case, kind, controller, name in keys:
+            run = find_run(runs, case, kind, controller, row["plant"])
+            value, printed = (None if run is None else run.metric(name)), published[(case, kind, controller)][
+                PAPER_KEY[name]]
+            ratios.append(value / printed if value is not None and value * printed > 0 else np.nan)
+        label = row["candidate"] + ("" if row["target"] in (None, "both") else f" fitted to the {row['target']}")
+        ax.plot(x + 0.15 * (k - len(shown) / 2), ratios, "o^sD"[k % 4], color=f"C{k}", ms=5, ls="none",
+                label=label + (f" ({row['value_text']})" if row["value"] is not None else ""))
+    for edge in range(6, len(keys), 6):
+        ax.axvline(edge - 0.5, color="0.6", lw=0.5)
+    ax.set_yscale("log")
+    ax.set_ylabel("simulated / published")
+    ax.set_xticks([6 * g + 2.5 for g in range(len(keys) // 6)],
+                  [f"{c} {k[:6]}. {ctl}" for (c, k, ctl) in published], fontsize=8)
+    ax.set_xlabel("the six figures of each experiment and controller: max x, max y, min x, min y, MSE x, MSE y "
+                  "(φ, θ for orientation)", fontsize=8)
+    ax.grid(True, axis="y", which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return png_bytes(figure)
+
+
 def _figure_cells(row: dict) -> list[str]:
     s, phases = row["score"], row.get("within_2x_over_phases")
     word = {True: "yes", False: "no", None: "—"}
@@ -219,6 +256,9 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
                   "median power at the reference [%]", "runs finished (of 8)", "limit cycles"],
                  [_waveform_cells(r) for r in rows],
                  "The fits' waveforms against the paper's signature, medians over the finished runs")
+    if FACTORS_FIGURE in figures:
+        report.figure(FACTORS_FIGURE, "Each published figure as the declared plant, the primary (latency) fit, the "
+                                      "winning fits and the pair give it, over the paper's")
     if FIGURE in figures:
         report.figure(FIGURE, "The velocity lag of each run's Eq. (40) error against the paper's, per fit")
     report.table(["candidate", "range", "why it might be there"],
@@ -233,6 +273,6 @@ def selection_outputs(report: Report, runs: dict[str, list[RunResult]], context:
     context (its fits, pair and replica phases): the rows and the figures with the lag figure added."""
     chosen = runs["table"] + runs["candidate"] + runs.get("replica", [])
     rows = selection_rows(chosen, context["fits"], pair=context.get("pair"), phases=context.get("replica_phases", ()))
-    figures = {**figures, FIGURE: selection_figure(chosen, rows)}
+    figures = {**figures, FIGURE: selection_figure(chosen, rows), FACTORS_FIGURE: factors_figure(chosen, rows)}
     selection_section(report, rows, figures)
     return rows, figures
