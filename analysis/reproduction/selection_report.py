@@ -247,15 +247,18 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
         "together, by alternating searches.")
     for sentence in selection_sentences(rows):
         report.paragraph(sentence)
-    report.table(["candidate", "fitted to", "value", "target within 10 %", "of 48 within 2×", "median factor",
-                  "worst factor", "orderings kept", f"SMC/LQR x MSE, I transl. (paper {paper_ratio():.2f})"],
+    report.table(["candidate", "fitted to", "value", "target ±10 %", "within 2×", "median ×", "worst ×",
+                  "orderings", "SMC/LQR"],
                  [_figure_cells(r) for r in rows],
-                 "The fits against the 48 figures: a factor is max(x/paper, paper/x), ∞ for a figure of a stopped "
-                 "run or of the other sign; in brackets, the count within 2× over the encoder phases")
-    report.table(["candidate", "fitted to", "median lag factor", "median crest factor",
-                  "median power at the reference [%]", "runs finished (of 8)", "limit cycles"],
+                 "The fits against the 48 figures. 'within 2×': how many of the 48 (in brackets, over the encoder "
+                 "phases); a factor × is max(x/paper, paper/x), ∞ for a figure of a stopped run or of the other "
+                 "sign; 'orderings': the paper's eight kept; 'SMC/LQR': the x MSE ratio of case I translation "
+                 f"(the paper's {paper_ratio():.2f})")
+    report.table(["candidate", "fitted to", "lag ×", "crest ×", "power at ω [%]", "finished", "limit cycles"],
                  [_waveform_cells(r) for r in rows],
-                 "The fits' waveforms against the paper's signature, medians over the finished runs")
+                 "The fits' waveforms against the paper's signature, medians over the finished runs: the factors "
+                 "of the velocity lag and of the crest factor max|e|/rms, the share of the error's power at the "
+                 "reference frequency ω; the runs that finished (of 8) and the limit cycles among them")
     if FACTORS_FIGURE in figures:
         report.figure(FACTORS_FIGURE, "Each published figure as the declared plant, the primary (latency) fit, the "
                                       "winning fits and the pair give it, over the paper's")
