@@ -410,3 +410,42 @@ def test_the_exact_estimate_kernel_is_the_exact_model_from_the_same_start():
     mass, bias = ExactModel(PAPER).motor_dynamics(theta, rate, engine="numpy")
     np.testing.assert_allclose(outs[1][0, 4], mass, rtol=0, atol=1e-12 * np.abs(mass).max())
     np.testing.assert_allclose(outs[0][0, 2], bias, rtol=0, atol=1e-12 * np.abs(bias).max())
+
+
+@pytest.mark.parametrize("estimate", ["paper", "exact"])
+def test_the_compiled_smc_loop_hands_a_sample_it_leaves_to_python_over_with_its_state(monkeypatch, estimate) -> None:
+    """Where the compiled SMC loop leaves a sample to Python (its LAW status: no compiled model at the measured
+    state), forced here at sample 150, the Python loop goes on with the plant's and the law's state handed over
+    (the warm-start pose, the records so far): the run and its records equal the Python loop's throughout."""
+    import dataclasses
+
+    from rss6_pin.analysis.reproduction.experiments import RunSpec, plant_design
+    from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+    from rss6_pin.sim.simulation import SimulationSettings, simulate
+
+    real = smc_kernels.smc_samples_kernel
+    reached = []
+
+    def leaving(begin, end, *args):
+        if end <= 150:
+            return real(begin, end, *args)
+        k, status = real(begin, 150, *args) if begin < 150 else (begin, smc_kernels.LAW)
+        reached.append(k)
+        return k, smc_kernels.LAW
+
+    monkeypatch.setattr(smc_kernels, "smc_samples_kernel", leaving)
+    spec = RunSpec("II", "translation", "SMC", 0.3)
+    times = np.arange(0.0, spec.duration_s, T_S)
+    references = joint_reference(PAPER, paper_trajectory("II", "translation").sample(PAPER, times))
+    runs = {}
+    for compiled in (True, False):
+        controller = ctl.SMC(PAPER, ctl.SMCGains.paper(), estimate=estimate, record=True)
+        settings = dataclasses.replace(SimulationSettings(), compiled_loop=compiled)
+        runs[compiled] = simulate(plant_design(spec), controller, references, settings), controller.history()
+    (fast, fast_record), (slow, slow_record) = runs[True], runs[False]
+    assert reached == [150]  # the compiled loop ran the first 150 samples and handed the rest over
+    np.testing.assert_allclose(fast.theta_rad, slow.theta_rad, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(fast.torque_command_nm, slow.torque_command_nm, rtol=0, atol=1e-12)
+    for name in fast_record._fields:
+        np.testing.assert_allclose(getattr(fast_record, name), getattr(slow_record, name), rtol=0, atol=1e-12)
+    assert len(fast_record.estimate_nm) == len(times)
