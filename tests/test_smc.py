@@ -421,6 +421,7 @@ def test_the_compiled_smc_loop_hands_a_sample_it_leaves_to_python_over_with_its_
 
     from rss6_pin.analysis.reproduction.experiments import RunSpec, plant_design
     from rss6_pin.kinematics.trajectory import joint_reference, paper_trajectory
+    from rss6_pin.sim.loop_kernels import RAN
     from rss6_pin.sim.simulation import SimulationSettings, simulate
 
     real = smc_kernels.smc_samples_kernel
@@ -429,7 +430,8 @@ def test_the_compiled_smc_loop_hands_a_sample_it_leaves_to_python_over_with_its_
     def leaving(begin, end, *args):
         if end <= 150:
             return real(begin, end, *args)
-        k, status = real(begin, 150, *args) if begin < 150 else (begin, smc_kernels.LAW)
+        k, status = real(begin, 150, *args) if begin < 150 else (begin, RAN)
+        assert status == RAN
         reached.append(k)
         return k, smc_kernels.LAW
 

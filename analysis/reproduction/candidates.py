@@ -55,13 +55,6 @@ class Candidate(NamedTuple):
         """A value (SI) in the display unit, four significant digits: "207.9 ms"."""
         return f"{value * self.display:.4g} {self.unit}".strip()
 
-    def at_range_end(self, value: float) -> bool:
-        """Whether a fitted value sits at the end of the range where the errors are largest (within the last
-        probe's step of 1/81 of the range): the search ran out of range before it reached its target."""
-        share = (math.log(value / self.low) / math.log(self.high / self.low) if self.log
-                 else (value - self.low) / (self.high - self.low))
-        return (share if self.grows else 1.0 - share) > 1.0 - 1.0 / 81.0 - 1e-9
-
     def value(self, unit: float) -> float:
         """The candidate's value at ``unit`` in [0, 1] of its search (0: the end with the smaller errors)."""
         share = unit if self.grows else 1.0 - unit

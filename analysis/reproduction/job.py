@@ -270,6 +270,13 @@ class Fit:
         unit, value, reached = self.search.best()
         return (self.candidate.value(unit) if np.isfinite(unit) else float("nan")), value, reached
 
+    @property
+    def short_of_target(self) -> bool:
+        """Whether every probe stayed below the target figure: nowhere in its range does the candidate make the
+        errors as large as the paper's (the fitted value is then the probe that came closest)."""
+        tried = self.search.tried.values()
+        return bool(tried) and all(v < self.search.target for v in tried)
+
     def tried(self) -> dict[float, float]:
         """Each probed value (SI) → the target figure there (inf: the run stopped)."""
         return {self.candidate.value(u): v for u, v in self.search.tried.items()}

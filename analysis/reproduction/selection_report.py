@@ -44,10 +44,11 @@ def _fit_row(fit) -> dict:
     """The row of one :class:`~.job.Fit` before its scores."""
     value, _, reached = fit.best()
     known, candidate = math.isfinite(value), fit.candidate
-    end = known and candidate.at_range_end(value)
+    end = known and fit.short_of_target
     return {"candidate": candidate.label, "field": candidate.field, "target": fit.target, "plant": fit.plant,
-            "value": value if known else None, "at_range_end": end, "why": candidate.why,
-            "value_text": "—" if not known else candidate.shown(value) + (" (range end)" if end else ""),
+            "value": value if known else None, "short_of_target": end, "why": candidate.why,
+            "value_text": "—" if not known else candidate.shown(value) + (" (below the target over the range)"
+                                                                          if end else ""),
             "reached": reached}
 
 
