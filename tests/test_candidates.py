@@ -118,7 +118,7 @@ def test_the_protocol_recovers_the_candidate_and_value_of_a_synthetic_paper():
 def test_the_pair_fit_alternates_its_two_candidates_each_holding_the_others_latest_value():
     """Stage k fits member k mod 2 to its own figure with the other member's latest value held in its base; after
     2 × PAIR_CYCLES stages there is none, and the pair's assumptions carry both values."""
-    from rss6_pin.analysis.reproduction.job import PAIR_CYCLES, PAIR_PLANT, PairFit
+    from rss6_pin.analysis.reproduction.fitting import PAIR_CYCLES, PAIR_PLANT, PairFit
 
     settings = ReproduceSettings()
     offset, gain = by_field("log_time_offset_s"), by_field("torque_gain")

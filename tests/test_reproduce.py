@@ -15,7 +15,8 @@ from rss6_pin.analysis.reproduction import job as reproduce_module
 from rss6_pin.analysis.reproduction.candidates import CANDIDATES, FIT_TARGETS, ranked
 from rss6_pin.analysis.reproduction.experiments import PAPER_KEY, RunResult, RunSpec, table_metrics
 from rss6_pin.analysis.reproduction.feasibility import highest_feasible_frequency
-from rss6_pin.analysis.reproduction.job import ReproduceSettings, ScalarSearch, run_reproduce
+from rss6_pin.analysis.reproduction.fitting import ScalarSearch
+from rss6_pin.analysis.reproduction.job import ReproduceSettings, run_reproduce
 from rss6_pin.analysis.reproduction.sensitivity import FACTORS
 from rss6_pin.cli.app import main
 from rss6_pin.dynamics.exact import ExactModel

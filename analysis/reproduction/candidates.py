@@ -5,9 +5,9 @@ physical range and a sentence on why it might be there (:data:`CANDIDATES`).  Th
 figure is compared:
 
 1. **fit** the scalar to ONE published figure, chosen beforehand: the LQR's x MSE of Table II, and separately the
-   SMC's (:data:`FIT_TARGETS`), by bracketing (:class:`~.job.ScalarSearch` on a unit variable that
+   SMC's (:data:`FIT_TARGETS`), by bracketing (:class:`~.fitting.ScalarSearch` on a unit variable that
    :meth:`Candidate.value` maps onto the range, so that the errors grow along it);
-2. **predict** the other 47 figures with the eight runs at the fitted value;
+2. **predict** the 48 figures with the eight runs at the fitted value;
 3. **score** the fit (:func:`score`) on all 48 figures (how many within a factor 2, the median and the worst
    |log10| factor), on the paper's eight orderings (SMC below LQR in each experiment, case II below case I for each
    controller and trajectory) and on the waveform signature (the velocity lag against the paper's, the share of

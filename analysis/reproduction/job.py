@@ -1,15 +1,19 @@
 """``rss6 reproduce``: the paper's experiments on the exact plant under declared assumptions, their sensitivity,
-one physical fit and its predictions, the stepper's electrical model in the loop.
+the model selection among candidate unmodelled effects, the stepper's electrical model in the loop, the retuned
+SMC.
 
 The job, on the one executor (:mod:`rss6_pin.analysis.executor`; one model per worker, the critical path first):
 
 1. the paper's eight runs (2 cases × 2 trajectories × LQR, SMC) under the declared
    :class:`~rss6_pin.sim.assumptions.Assumptions` (the defaults, or a TOML file's);
-2. the sensitivity of the SMC/LQR ranking to Φ, A, the sample time, the torque limit, the latency and the
-   Coulomb friction, one at a time over a physical range (:mod:`.sensitivity`);
-3. one scalar fitted to ONE published figure: the loop latency, to the LQR's x MSE of Table II
-   (:data:`FIT_TARGET`), by a parallel search of two probes per round (:class:`ScalarSearch`); then the eight
-   runs again at the fitted latency predict the other 47 published figures;
+2. the sensitivity of the SMC/LQR ranking to Φ, A, the sample time, the torque limit, the latency, the
+   Coulomb friction and the current loop, one at a time over a physical range (:mod:`.sensitivity`);
+3. the model selection (:mod:`.candidates`, :mod:`.fitting`): each candidate effect fitted to ONE published
+   figure, the LQR's x MSE of Table II and separately the SMC's, by a search of two probes per round
+   (:class:`~.fitting.ScalarSearch`), the eight runs at each fitted value predicting the 48 figures; the latency
+   fitted to the LQR's figure is the primary fit, whose plant is the "fitted" one; then the winning fit of each
+   figure again at other encoder phases, and the best pair of candidates fitted to both figures
+   (:class:`~.fitting.PairFit`);
 4. the stepper's d-q electrical model in the loop against the current source (case I translation);
 5. the highest feasible frequency of each path (:mod:`.feasibility`);
 6. the SMC retuned from computed bounds on its estimation error (:mod:`.retune`): the bounds over the declared
@@ -42,9 +46,10 @@ from rss6_pin.paper import TABLES as PAPER_TABLES
 from rss6_pin.records import NOT_IN_JSON
 from rss6_pin.sim.assumptions import Assumptions
 
-from .candidates import CANDIDATES, FIT_TARGETS, PRIMARY_FIT, Candidate, by_field, fit_plant, ranked, score
-from .experiments import CASES, PAPER_KEY, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, replica_plant, run_experiment
+from .candidates import CANDIDATES, FIT_TARGETS, PRIMARY_FIT, ranked, score
+from .experiments import CASES, SUBSTEPS, TRAJECTORIES, RunResult, RunSpec, replica_plant, run_experiment
 from .feasibility import highest_feasible_frequency
+from .fitting import PAIR_CYCLES, PAIR_PLANT, Fit, PairFit, single_fits
 from .retune import (
     BREAK_EXPERIMENT,
     BREAK_PAYLOAD_KG,
@@ -88,7 +93,8 @@ class ReproduceSettings:
         Fraction of each period simulated by the table runs (full 1, quick 0.03) and by the sensitivity
         runs (full 0.25, quick 0.01).
     fit_rounds : int
-        Rounds of each candidate's search (full 4, quick 2): thirds, then interpolation (:class:`ScalarSearch`).
+        Rounds of each candidate's search (full 4, quick 2): thirds, then interpolation
+        (:class:`~.fitting.ScalarSearch`).
     candidates : tuple of str
         The Assumptions fields fitted as candidate explanations (default: every one of
         :data:`~.candidates.CANDIDATES`; the primary fit, the latency, always runs).
@@ -128,12 +134,9 @@ class ReproduceSettings:
         return SUBSTEPS
 
     def fits(self, published: dict = PAPER_TABLES) -> list[Fit]:
-        """The fits this job runs: every candidate to each target figure of ``published`` (the paper's tables, or a
-        synthetic set of the same shape), the primary one first."""
-        fields = (PRIMARY_FIT[0], *(f for f in self.candidates if f != PRIMARY_FIT[0]))
-        out = [Fit(by_field(f), t, ScalarSearch(_target_value(t, published), 0.0, 1.0, self.fit_rounds))
-               for f in fields for t in FIT_TARGETS]
-        return sorted(out, key=lambda fit: (fit.key != PRIMARY_FIT))
+        """The fits this job runs (:func:`~.fitting.single_fits`): every candidate to each target figure of
+        ``published`` (the paper's tables, or a synthetic set of the same shape), the primary one first."""
+        return single_fits(self.candidates, self.fit_rounds, published)
 
     def table_specs(self, design: Design, assumptions: Assumptions, plant: str,
                     certify: bool = True) -> list[RunSpec]:
@@ -166,158 +169,6 @@ class ReproduceSummary:
     ranking: tuple[dict, ...]
     candidates: tuple[dict, ...]
     tables: dict = field(metadata=NOT_IN_JSON)
-
-
-@dataclass
-class ScalarSearch:
-    """Search of one scalar x in [lower, upper] whose (increasing) metric reaches ``target``, two probes a round.
-
-    A run that diverges counts as "too much".  While the metric is not known at both ends of the bracket, a
-    round splits it in three with two probes run in parallel.  Once it is, the next probes sit on either side of
-    the point where log(metric) interpolated linearly between the ends meets log(target), a tenth of the bracket
-    apart (regula falsi with a safety margin), so that a smooth metric's bracket shrinks about tenfold a round.
-    """
-
-    target: float
-    lower: float
-    upper: float
-    rounds: int
-    tried: dict[float, float] = field(default_factory=dict)
-    done_rounds: int = 0
-
-    def probes(self) -> list[float]:
-        low, high = self.tried.get(self.lower), self.tried.get(self.upper)
-        width = self.upper - self.lower
-        if not (low is not None and high is not None and 0 < low < self.target < high < np.inf):
-            return [self.lower + width * k / 3 for k in (1, 2)]
-        share = np.log(self.target / low) / np.log(high / low)
-        centre = self.lower + width * float(np.clip(share, 0.1, 0.9))
-        return [centre - width / 20, centre + width / 20]
-
-    def update(self, results: dict[float, float]) -> None:
-        """Narrow the interval with the two probes' metric values (inf for a diverged run)."""
-        self.tried.update(sorted(results.items()))  # in x's order, whichever probe finished first
-        low, high = sorted(results)
-        if results[high] < self.target:
-            self.lower = high
-        elif results[low] < self.target:
-            self.lower, self.upper = low, high
-        else:
-            self.upper = low
-        self.done_rounds += 1
-
-    @property
-    def finished(self) -> bool:
-        return self.done_rounds >= self.rounds
-
-    def best(self) -> tuple[float, float, bool]:
-        """(x, its metric value, whether the target is within 10 %) among the finite probes."""
-        finite = {x: v for x, v in self.tried.items() if np.isfinite(v) and v > 0}
-        if not finite:
-            return float("nan"), float("nan"), False
-        x = min(finite, key=lambda t: abs(np.log(finite[t] / self.target)))
-        return x, finite[x], bool(abs(np.log(finite[x] / self.target)) < np.log(1.1))
-
-
-def _target_value(target: str, published: dict) -> float:
-    """The published value of a fit's target figure (:data:`~.candidates.FIT_TARGETS`)."""
-    case, kind, controller, metric = FIT_TARGETS[target]
-    return published[(case, kind, controller)][PAPER_KEY[metric]]
-
-
-@dataclass
-class Fit:
-    """One candidate fitted to one target figure: its search on the unit variable of :meth:`Candidate.value`, and
-    the probes of the round in flight.  A stage of a :class:`PairFit` carries the other candidate's value in
-    ``base`` and the pair's plant label in ``label``."""
-
-    candidate: Candidate
-    target: str
-    search: ScalarSearch
-    round_results: dict[float, float] = field(default_factory=dict)
-    base: Assumptions | None = None
-    label: str | None = None
-
-    @property
-    def key(self) -> tuple[str, str]:
-        return self.candidate.field, self.target
-
-    @property
-    def figure(self) -> tuple[str, str, str, str]:
-        """The target figure: (case, trajectory, controller, metric)."""
-        return FIT_TARGETS[self.target]
-
-    @property
-    def plant(self) -> str:
-        """The label of the fit's eight runs (:func:`~.candidates.fit_plant`, or its pair's)."""
-        return self.label or fit_plant(*self.key)
-
-    def assumptions(self, base: Assumptions, unit: float) -> Assumptions:
-        """``base`` (or the fit's own) with the candidate at ``unit`` of its search."""
-        return dataclasses.replace(self.base or base, **{self.candidate.field: self.candidate.value(unit)})
-
-    def spec(self, unit: float, design: Design, settings: ReproduceSettings) -> RunSpec:
-        """The run of the target figure at ``unit`` of the search."""
-        case, kind, controller, _ = self.figure
-        value = self.candidate.value(unit) * self.candidate.display
-        prefix = "" if self.label is None else f"{self.label}-"
-        return RunSpec(case, kind, controller, settings.duration_fraction * paper_trajectory(case, kind).period_s,
-                       self.assumptions(settings.assumptions, unit), f"fit-{prefix}{self.candidate.short}"
-                       f"@{self.target}-{value:.4g}", design, substeps=settings.substeps)
-
-    def best(self) -> tuple[float, float, bool]:
-        """(the fitted value, SI; the target figure there; whether it is within 10 %): :meth:`ScalarSearch.best`."""
-        unit, value, reached = self.search.best()
-        return (self.candidate.value(unit) if np.isfinite(unit) else float("nan")), value, reached
-
-    @property
-    def short_of_target(self) -> bool:
-        """Whether every probe stayed below the target figure: nowhere in its range does the candidate make the
-        errors as large as the paper's (the fitted value is then the probe that came closest)."""
-        tried = self.search.tried.values()
-        return bool(tried) and all(v < self.search.target for v in tried)
-
-    def tried(self) -> dict[float, float]:
-        """Each probed value (SI) → the target figure there (inf: the run stopped)."""
-        return {self.candidate.value(u): v for u, v in self.search.tried.items()}
-
-
-#: Cycles of a :class:`PairFit`: each fits its two candidates once, one after the other.
-PAIR_CYCLES = 2
-#: The plant label of the pair fit's eight runs.
-PAIR_PLANT = "pair"
-
-
-@dataclass
-class PairFit:
-    """Two candidates fitted together to the two target figures (:data:`~.candidates.FIT_TARGETS`): alternating
-    one-scalar searches (block coordinate descent), each stage fitting one of the two to its figure while the other
-    holds its latest value, from the values of their single fits, :data:`PAIR_CYCLES` cycles.
-
-    ``members`` are (candidate, target) twice: the better of the two targets' winners, and the best fit of another
-    candidate to the other figure (:meth:`_Job.start_pair`)."""
-
-    members: tuple[tuple[Candidate, str], tuple[Candidate, str]]
-    values: dict[str, float]
-    stage: int = 0
-
-    def next_fit(self, settings: ReproduceSettings, published: dict) -> Fit | None:
-        """The next stage's fit, or None after the last."""
-        if self.stage >= 2 * PAIR_CYCLES:
-            return None
-        candidate, target = self.members[self.stage % 2]
-        held = {f: v for f, v in self.values.items() if f != candidate.field}
-        return Fit(candidate, target, ScalarSearch(_target_value(target, published), 0.0, 1.0, settings.fit_rounds),
-                   base=dataclasses.replace(settings.assumptions, **held), label=PAIR_PLANT)
-
-    def assumptions(self, base: Assumptions) -> Assumptions:
-        return dataclasses.replace(base, **self.values)
-
-    def describe(self) -> dict:
-        """The pair for the report: its candidates, their targets and fitted values (SI)."""
-        return {"fields": [c.field for c, _ in self.members], "labels": [c.label for c, _ in self.members],
-                "targets": [t for _, t in self.members], "displays": [c.display for c, _ in self.members],
-                "values": [self.values[c.field] for c, _ in self.members], "plant": PAIR_PLANT}
 
 
 class _Scheduler:
@@ -584,7 +435,7 @@ class _Job:
 
     def _after_single_fits(self) -> None:
         """Once every single fit's search and tables are in (not in the selection alone): the winners' replicas at
-        the other encoder phases, and the pair fit (:class:`PairFit`)."""
+        the other encoder phases, and the pair fit (:class:`~.fitting.PairFit`)."""
         if (self.selection_only or self.searching or self.pair is not None
                 or any(n < len(CASES) * len(TRAJECTORIES) * 2 for n in self.fit_tables.values())):
             return

@@ -41,7 +41,7 @@ def part_within(runs: list[RunResult], plant: str, published: dict = PAPER_TABLE
 
 
 def _fit_row(fit) -> dict:
-    """The row of one :class:`~.job.Fit` before its scores."""
+    """The row of one :class:`~.fitting.Fit` before its scores."""
     value, _, reached = fit.best()
     known, candidate = math.isfinite(value), fit.candidate
     end = known and fit.short_of_target
@@ -54,10 +54,10 @@ def _fit_row(fit) -> dict:
 
 def selection_rows(runs: list[RunResult], fits: list, published: dict = PAPER_TABLES, pair: dict | None = None,
                    phases: tuple[float, ...] = ()) -> list[dict]:
-    """One row per fit (each a :class:`~.job.Fit`), one for the declared plant (no fit) first and one for the pair
-    fit (``pair``: :meth:`~.job.PairFit.describe`) last, with their scores against the ``published`` tables (the
-    paper's, or a synthetic set of the same shape).  A fit whose runs were repeated at the encoder ``phases``
-    (:func:`~.experiments.replica_plant`) also has the range of its count within 2× over them."""
+    """One row per fit (each a :class:`~.fitting.Fit`), one for the declared plant (no fit) first and one for the
+    pair fit (``pair``: :meth:`~.fitting.PairFit.describe`) last, with their scores against the ``published``
+    tables (the paper's, or a synthetic set of the same shape).  A fit whose runs were repeated at the encoder
+    ``phases`` (:func:`~.experiments.replica_plant`) also has the range of its count within 2× over them."""
     def scored(row: dict) -> dict:
         row.update(score=score(runs, row["plant"], published), parts=part_within(runs, row["plant"], published))
         again = [score(runs, replica_plant(p, row["plant"]), published) for p in phases]
