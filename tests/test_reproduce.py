@@ -216,6 +216,9 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
                for t in FIT_TARGETS}
     replicated = [r["plant"].rsplit("-phase", 1)[0] for r in on_disk["replicas"]["runs"]]
     assert set(replicated) == {"fitted"} | winners
+    for plant in winners:  # the winning fits' time series are written, the other candidates' are not
+        assert len(list((tmp_path / "runs").glob(f"*_{plant}.npz"))) == 8
+    assert len(list((tmp_path / "runs").glob("*@*.npz"))) == 8 * len(winners - {"fitted"})
     assert len(replicated) == 8 * len(reproduce_module.REPLICA_PHASES_COUNTS) * len({"fitted"} | winners)
     assert on_disk["replicas"]["encoder_phases_counts"] == list(reproduce_module.REPLICA_PHASES_COUNTS)
     for row in on_disk["predictions"]:
@@ -226,7 +229,7 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
     assert len(on_disk["feasible_frequency"]) == 4
     assert {r["factor"] for r in on_disk["sensitivity"]["rows"]} == set(FACTORS)
     for name in ("report.md", "report.html", "index.html", "scene.html", "errors_caseI_translation.png",
-                 "sensitivity.png", "candidates_lag.png", "candidates_factors.png"):
+                 "sensitivity.png", "candidates_lag.png", "candidates_factors.png", "candidates_errors.png"):
         assert (tmp_path / name).stat().st_size > 1000
     assert 'src="scene.html"' in (tmp_path / "index.html").read_text()
     report = (tmp_path / "report.md").read_text()
@@ -235,7 +238,7 @@ def test_a_tiny_reproduction_writes_every_output(tmp_path, monkeypatch, capsys):
         k = len(data["time_s"])
         shapes = {name: data[name].shape for name in data.files}
     assert shapes == {"time_s": (k,), "theta_rad": (k, 6), "theta_ref_rad": (k, 6), "torque_nm": (k, 6),
-                      "position_m": (k, 3), "rotation": (k, 3, 3)}
+                      "position_m": (k, 3), "rotation": (k, 3, 3), "eq40_error": (k, 6)}
     assert any(m.startswith("fit") for m in messages)
     # the fitted plant's run of the fitted figure is the fit's best probe, handed over and not simulated again
     fitted = next(r for r in runs if r.plant == "fitted" and (r.case, r.trajectory, r.controller) == FIT_TARGET[:3])

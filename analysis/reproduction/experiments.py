@@ -247,14 +247,15 @@ def table_metrics(errors: np.ndarray, trajectory: str) -> dict[str, float]:
     return out
 
 
-def series_npz(result: SimulationResult) -> bytes:
-    """The run's time series every :data:`SERIES_EVERY` samples, as ``.npz`` bytes (``rss6 view --run``)."""
+def series_npz(result: SimulationResult, logged_error: np.ndarray) -> bytes:
+    """The run's time series every :data:`SERIES_EVERY` samples, as ``.npz`` bytes (``rss6 view --run``), with
+    ``eq40_error``, the platform error of Eq. (40) as the log gives it ((K, 6): [δp (m); δφ (rad)])."""
     every = slice(None, None, SERIES_EVERY)
     buffer = io.BytesIO()
     np.savez_compressed(
         buffer, time_s=result.time_s[every], theta_rad=result.theta_rad[every],
         theta_ref_rad=result.theta_ref_rad[every], torque_nm=result.torque_nm[every],
-        position_m=result.position[every], rotation=result.rotation[every])
+        position_m=result.position[every], rotation=result.rotation[every], eq40_error=logged_error[every])
     return buffer.getvalue()
 
 
@@ -324,7 +325,7 @@ def run_experiment(spec: RunSpec) -> tuple[RunResult, bytes | None]:
         **torques, smc=smc_record(spec, plant, controller) if spec.controller == "SMC" and spec.certify else None,
         signature=shape,
     )
-    return run, series_npz(result)
+    return run, series_npz(result, estimated)
 
 
 def replica_plant(phase_counts: float, plant: str = "fitted") -> str:

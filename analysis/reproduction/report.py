@@ -443,7 +443,7 @@ def write_outputs(out: Path, runs: dict[str, list[RunResult]], series: dict[str,
     fit = _fit_section(report, {**context, "fit_runs": [r for r in runs["fit"] if r.plant.startswith(primary)]},
                        preds)
     shapes = _signature_section(report, runs["table"])
-    selection, figures = selection_outputs(report, runs, context, figures)
+    selection, figures = selection_outputs(report, runs, series, context, figures)
     motor = _motor_section(report, runs)
     viscous = _viscous_section(report, runs)
     retune = _retune_outputs(report, runs, context.get("retune_bounds", {}), figures)

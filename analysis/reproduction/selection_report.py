@@ -4,6 +4,7 @@ sentences that say which candidate explains which part of the tables, and which 
 
 from __future__ import annotations
 
+import io
 import math
 
 import numpy as np
@@ -20,9 +21,10 @@ from .sensitivity import paper_ratio
 PARTS = tuple((case, controller) for case in CASES for controller in ("LQR", "SMC"))
 #: A part counts as explained by a fit with more than this share of its figures within 2×.
 EXPLAINED_SHARE = 0.5
-#: The file names of the waveform figure and of the figures' factors.
+#: The file names of the waveform figure, of the figures' factors and of the errors under the winning fit.
 FIGURE = "candidates_lag.png"
 FACTORS_FIGURE = "candidates_factors.png"
+ERRORS_FIGURE = "candidates_errors.png"
 
 
 def part_within(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> dict[str, int]:
@@ -207,6 +209,40 @@ def factors_figure(runs: list[RunResult], rows: list[dict], published: dict = PA
     return png_bytes(figure)
 
 
+def _run_name(case: str, kind: str, controller: str, plant: str) -> str:
+    """A table run's file stem (:attr:`~.experiments.RunSpec.name` of the paper's SMC or LQR)."""
+    return f"{case}_{kind}_{controller}_{plant}"
+
+
+def errors_figure(series: dict[str, bytes], winner: dict, published: dict = PAPER_TABLES) -> bytes:
+    """The first error component of Eq. (40) as logged (x in mm, or φ in degrees) over each experiment, the
+    declared runs' beside the winning fit's (``winner``, a row of :func:`selection_rows`), with the paper's max and
+    min of the same component dashed."""
+    figure = new_figure((12.0, 6.5))
+    axes = figure.subplots(2, 2)
+    for ax, (case, kind) in zip(axes.flat, [(c, k) for c in CASES for k in TRAJECTORIES], strict=True):
+        column, scale, unit = (0, 1e3, "mm") if kind == "translation" else (3, 180 / math.pi, "deg")
+        for k, controller in enumerate(("LQR", "SMC")):
+            for plant, style in (("declared", ":"), (winner["plant"], "-")):
+                data = np.load(io.BytesIO(series[f"runs/{_run_name(case, kind, controller, plant)}.npz"]))
+                label = f"{controller}, " + ("declared" if plant == "declared" else winner["candidate"])
+                ax.plot(data["time_s"], data["eq40_error"][:, column] * scale, style, color=f"C{k}", lw=1.0,
+                        label=label)
+            name = METRICS[kind]
+            for key in (name[0], name[2]):
+                ax.axhline(published[(case, kind, controller)][PAPER_KEY[key]] * (1e3 if unit == "mm" else 1.0),
+                           color=f"C{k}", ls="--", lw=0.8)
+        ax.set_title(f"case {case}, {kind}: {'x' if column == 0 else 'φ'} error; dashed: the paper's max, min",
+                     fontsize=9)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(f"Eq. (40) error [{unit}]")
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=7)
+    figure.suptitle(f"The logged error under the winning fit ({winner['candidate']}, {winner['value_text']}) and "
+                    "under the declared assumptions", fontsize=10)
+    return png_bytes(figure)
+
+
 def _figure_cells(row: dict) -> list[str]:
     s, phases = row["score"], row.get("within_2x_over_phases")
     word = {True: "yes", False: "no", None: "—"}
@@ -263,6 +299,9 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
     if FACTORS_FIGURE in figures:
         report.figure(FACTORS_FIGURE, "Each published figure as the declared plant, the primary (latency) fit, the "
                                       "winning fits and the pair give it, over the paper's")
+    if ERRORS_FIGURE in figures:
+        report.figure(ERRORS_FIGURE, "The logged error over each experiment under the winning fit of the LQR's "
+                                     "figure and under the declared assumptions, against the paper's extremes")
     if FIGURE in figures:
         report.figure(FIGURE, "The velocity lag of each run's Eq. (40) error against the paper's, per fit")
     report.table(["candidate", "range", "why it might be there"],
@@ -271,12 +310,17 @@ def selection_section(report: Report, rows: list[dict], figures: dict[str, bytes
                  "The candidates: each an Assumptions field, searched over its physical range")
 
 
-def selection_outputs(report: Report, runs: dict[str, list[RunResult]], context: dict,
+def selection_outputs(report: Report, runs: dict[str, list[RunResult]], series: dict[str, bytes], context: dict,
                       figures: dict[str, bytes]) -> tuple[list[dict], dict[str, bytes]]:
-    """The section of a reproduction's report (:func:`selection_section`) from the job's runs (by tag) and its
-    context (its fits, pair and replica phases): the rows and the figures with the lag figure added."""
+    """The section of a reproduction's report (:func:`selection_section`) from the job's runs (by tag), their time
+    series (``runs/<name>.npz`` → bytes) and its context (its fits, pair and replica phases): the rows and the
+    figures with the section's added."""
     chosen = runs["table"] + runs["candidate"] + runs.get("replica", [])
     rows = selection_rows(chosen, context["fits"], pair=context.get("pair"), phases=context.get("replica_phases", ()))
     figures = {**figures, FIGURE: selection_figure(chosen, rows), FACTORS_FIGURE: factors_figure(chosen, rows)}
+    winner = next((r for r in ranked([r for r in rows[1:] if r["target"] == "LQR" and r["value"] is not None])), None)
+    if winner is not None and all(f"runs/{_run_name(c, k, ctl, p)}.npz" in series for (c, k, ctl) in PAPER_TABLES
+                                  for p in ("declared", winner["plant"])):
+        figures[ERRORS_FIGURE] = errors_figure(series, winner)
     selection_section(report, rows, figures)
     return rows, figures
