@@ -144,9 +144,10 @@ class Fit:
         return {self.candidate.value(u): v for u, v in self.search.tried.items()}
 
 
-#: Cycles of a :class:`PairFit`: each fits its two candidates once, one after the other (one cycle: the pair
-#: starts from the two single fits, and its stages run one after another at the end of the job).
-PAIR_CYCLES = 1
+#: Cycles of a :class:`PairFit`: each fits its two candidates once, one after the other.  Two, so that the first
+#: candidate is fitted again with the second at its pair value (one cycle fits the first with the second still at
+#: its single fit's value).
+PAIR_CYCLES = 2
 #: The plant label of the pair fit's eight runs.
 PAIR_PLANT = "pair"
 
