@@ -1,6 +1,7 @@
 """The searches of the model selection (:mod:`.candidates`): one scalar bracketed to one published figure
 (:class:`ScalarSearch`), one candidate fitted to one target figure (:class:`Fit`) and two fitted together to both
-(:class:`PairFit`).  The job (:mod:`.job`) runs their probes on its executor and feeds the results back."""
+(:class:`PairFit`).  The job (:mod:`rss6_pin.analysis.reproduction.job`) runs their probes on its executor and
+feeds the results back."""
 
 from __future__ import annotations
 
