@@ -439,6 +439,29 @@ def test_a_first_run_says_the_kernels_compile_once(tmp_path, monkeypatch):
     assert compilation.uncached_kernels([module]) == []
 
 
+def test_the_notice_reads_numbas_own_stamp_so_a_touched_source_still_counts_as_built(tmp_path, monkeypatch):
+    """A real index (a demo kernel compiled in a subprocess into its folder's __pycache__): a source whose mtime
+    changes but not its content (as a git checkout leaves it) still counts as built, as Numba then loads its cache;
+    a source whose content changes does not."""
+    import os
+    import subprocess
+
+    from rss6_pin.cli import compilation
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    module = tmp_path / "demo_kernels.py"
+    module.write_text("from numba import njit\n\n\n@njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    subprocess.run([sys.executable, "-c", "import demo_kernels; demo_kernels.twice(1.0)"], cwd=tmp_path,
+                   env={**env, "PYTHONPATH": str(tmp_path)}, check=True)
+    assert compilation.uncached_kernels([module]) == []
+    later = module.stat().st_mtime + 100.0
+    os.utime(module, (later, later))
+    assert compilation.uncached_kernels([module]) == []
+    module.write_text(module.read_text() + "# changed\n")
+    assert compilation.uncached_kernels([module]) == ["demo_kernels.twice"]
+
+
 def test_view_workspace_draws_at_most_max_points(capsys, tmp_path):
     import pandas as pd
 

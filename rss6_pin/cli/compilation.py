@@ -2,14 +2,18 @@
 
 Numba compiles each ``@njit(cache=True)`` function on its first call and keeps it on disk: an index file
 ``<module>.<function>-<line>.pyXY.nbi`` beside the module (in ``__pycache__``, or under ``NUMBA_CACHE_DIR``).
-A module's kernels count as built when an index of one of them is newer than the module's source (the stamp
-Numba itself compares).  When some are not, a job's command says so on stderr before its work starts; a run
-whose kernels are all built says nothing.
+A module's kernels count as built when an index of one of them carries the stamp Numba compares with the module's
+source: its SHA-256 (Numba's ``caching._hash_source_file``; older versions stamp the mtime and size), read from the
+index without importing Numba; an index it cannot read counts when it is newer than the source.  When some are
+not built, a job's command says so on stderr before its work starts; a run whose kernels are all built says
+nothing.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import pickle
 import re
 import sys
 from pathlib import Path
@@ -20,6 +24,43 @@ SECONDS_PER_KERNEL = 0.75
 
 _CACHED = re.compile(r"^@njit\([^)]*cache=True[^)]*\)\s*\ndef (\w+)", re.M)
 _PACKAGE = Path(__file__).resolve().parents[1]
+
+
+class _Inert:
+    """Whatever a Numba index pickles beside its stamp (types, signatures), rebuilt as nothing."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        pass
+
+    def __setstate__(self, state) -> None:
+        pass
+
+
+class _StampReader(pickle.Unpickler):
+    """Reads an index without the classes it names: importing Numba for them would cost a second and a half."""
+
+    def find_class(self, module: str, name: str) -> type:
+        return _Inert
+
+
+def _stamp(index: Path) -> object:
+    """The source stamp of a Numba index file: its first pickle is Numba's version, the second (stamp, overloads)."""
+    with open(index, "rb") as handle:
+        _StampReader(handle).load()
+        return _StampReader(handle).load()[0]
+
+
+def _fresh(index: Path, source: bytes, stat: os.stat_result) -> bool:
+    """Whether ``index`` was written for the module's current ``source`` (module docstring)."""
+    try:
+        stamp = _stamp(index)
+    except (OSError, EOFError, pickle.UnpicklingError, IndexError, KeyError, TypeError, ValueError):
+        return index.stat().st_mtime >= stat.st_mtime
+    if isinstance(stamp, bytes):
+        return stamp == hashlib.sha256(source).digest()
+    if isinstance(stamp, tuple) and len(stamp) == 2:
+        return stamp == (stat.st_mtime, stat.st_size)
+    return index.stat().st_mtime >= stat.st_mtime
 
 
 def kernel_modules() -> list[Path]:
@@ -37,12 +78,12 @@ def uncached_kernels(modules: list[Path] | None = None) -> list[str]:
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
     missing = []
     for module in kernel_modules() if modules is None else modules:
-        source_time = module.stat().st_mtime
+        source, stat = module.read_bytes(), module.stat()
         place = Path(root) if root else module.parent / "__pycache__"
         pattern = f"{module.stem}.*-*.{tag}.nbi"
         indexes = (place.rglob(pattern) if root else place.glob(pattern)) if place.is_dir() else ()
-        if not any(p.stat().st_mtime >= source_time for p in indexes):
-            missing += [f"{module.stem}.{name}" for name in _CACHED.findall(module.read_text(encoding="utf-8"))]
+        if not any(_fresh(p, source, stat) for p in indexes):
+            missing += [f"{module.stem}.{name}" for name in _CACHED.findall(source.decode("utf-8"))]
     return missing
 
 
