@@ -106,28 +106,8 @@ def fit_plant(field: str, target: str) -> str:
     return "fitted" if (field, target) == PRIMARY_FIT else f"{by_field(field).short}@{target}"
 
 
-def paper_orderings(paper: dict = PAPER_TABLES) -> dict[str, bool]:
-    """The eight orderings of the published peak errors (module docstring), named, each True where ``paper`` (the
-    paper's tables, or a synthetic set of the same shape) has it."""
-    def peak(case: str, kind: str, controller: str) -> float:
-        return max(abs(paper[(case, kind, controller)][PAPER_KEY[name]]) for name in METRICS[kind][:4])
-
-    out = {}
-    for case in CASES:
-        for kind in TRAJECTORIES:
-            out[f"SMC below LQR, {case} {kind}"] = peak(case, kind, "SMC") < peak(case, kind, "LQR")
-    for kind in TRAJECTORIES:
-        for controller in ("LQR", "SMC"):
-            out[f"II below I, {kind} {controller}"] = peak("II", kind, controller) < peak("I", kind, controller)
-    return out
-
-
-def orderings(runs: list[RunResult], plant: str) -> dict[str, bool | None]:
-    """The same eight orderings among a plant's runs (None where a run is missing or stopped)."""
-    def peak(case: str, kind: str, controller: str) -> float | None:
-        run = find_run(runs, case, kind, controller, plant)
-        return None if run is None else peak_error(run)
-
+def _orderings(peak) -> dict[str, bool | None]:
+    """The eight orderings (module docstring), named, from ``peak(case, kind, controller)`` (None: no figure)."""
     def below(a: float | None, b: float | None) -> bool | None:
         return None if a is None or b is None else bool(a < b)
 
@@ -138,6 +118,35 @@ def orderings(runs: list[RunResult], plant: str) -> dict[str, bool | None]:
     for kind in TRAJECTORIES:
         for controller in ("LQR", "SMC"):
             out[f"II below I, {kind} {controller}"] = below(peak("II", kind, controller), peak("I", kind, controller))
+    return out
+
+
+def paper_orderings(paper: dict = PAPER_TABLES) -> dict[str, bool]:
+    """The eight orderings of the published peak errors, each True where ``paper`` (the paper's tables, or a
+    synthetic set of the same shape) has it."""
+    return _orderings(lambda case, kind, controller: max(
+        abs(paper[(case, kind, controller)][PAPER_KEY[name]]) for name in METRICS[kind][:4]))
+
+
+def orderings(runs: list[RunResult], plant: str) -> dict[str, bool | None]:
+    """The same eight orderings among a plant's runs (None where a run is missing or stopped)."""
+    def peak(case: str, kind: str, controller: str) -> float | None:
+        run = find_run(runs, case, kind, controller, plant)
+        return None if run is None else peak_error(run)
+
+    return _orderings(peak)
+
+
+def figure_factors(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> dict[tuple, float]:
+    """|log10(x / published)| of each of the 48 figures, keyed (case, kind, controller, metric), from the plant's
+    runs; ∞ for a figure of a stopped or missing run, or of the other sign."""
+    out = {}
+    for (case, kind, controller), paper in published.items():
+        run = find_run(runs, case, kind, controller, plant)
+        for name in METRICS[kind]:
+            value, printed = (None if run is None else run.metric(name)), paper[PAPER_KEY[name]]
+            out[(case, kind, controller, name)] = (math.inf if not value or value * printed <= 0
+                                                   else abs(math.log10(value / printed)))
     return out
 
 
@@ -158,13 +167,9 @@ def paper_lag_s(case: str, kind: str, controller: str, paper: dict = PAPER_TABLE
 def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> dict:
     """A fit's scores (module docstring) from its plant's eight runs, on all 48 ``published`` figures (the fitted
     one among them).  A figure of a stopped run counts as not explained (factor ∞)."""
-    factors, lags, crests, shares, cycles = [], [], [], [], 0
-    for (case, kind, controller), paper in published.items():
+    lags, crests, shares, cycles = [], [], [], 0
+    for case, kind, controller in published:
         run = find_run(runs, case, kind, controller, plant)
-        for name in METRICS[kind]:
-            value = None if run is None else run.metric(name)
-            factors.append(math.inf if not value or value * paper[PAPER_KEY[name]] <= 0
-                           else abs(math.log10(value / paper[PAPER_KEY[name]])))
         if run is not None and run.signature is not None:
             shape = paper_shape(case, kind, controller, published)
             lag, crest = run.signature.get("lag_s"), run.signature.get("crest")
@@ -178,7 +183,7 @@ def score(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> 
     paper = paper_orderings(published)
     ours = orderings(runs, plant)
     ratio = smc_lqr_ratio(runs, plant)
-    factors = np.array(factors)
+    factors = np.array(list(figure_factors(runs, plant, published).values()))
     return {
         "within_2x": int(np.sum(factors <= math.log10(WITHIN_FACTOR))), "figures": len(factors),
         "median_log10_factor": float(np.median(factors)), "worst_log10_factor": float(np.max(factors)),

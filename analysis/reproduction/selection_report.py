@@ -13,7 +13,7 @@ from rss6_pin.analysis.figures import new_figure, png_bytes
 from rss6_pin.analysis.report import Report
 from rss6_pin.paper import TABLES as PAPER_TABLES
 
-from .candidates import FIT_TARGETS, WITHIN_FACTOR, by_field, paper_lag_s, ranked, score
+from .candidates import FIT_TARGETS, WITHIN_FACTOR, by_field, figure_factors, paper_lag_s, ranked, score
 from .experiments import CASES, METRICS, PAPER_KEY, TRAJECTORIES, RunResult, find_run, replica_plant
 from .sensitivity import paper_ratio
 
@@ -29,17 +29,10 @@ ERRORS_FIGURE = "candidates_errors.png"
 
 def part_within(runs: list[RunResult], plant: str, published: dict = PAPER_TABLES) -> dict[str, int]:
     """Per part of the tables (:data:`PARTS`), how many of its 12 figures the plant's runs give within 2×."""
-    out = {}
-    for case, controller in PARTS:
-        count = 0
-        for kind in TRAJECTORIES:
-            run, paper = find_run(runs, case, kind, controller, plant), published[(case, kind, controller)]
-            for name in METRICS[kind]:
-                value = None if run is None else run.metric(name)
-                if value and value * paper[PAPER_KEY[name]] > 0:
-                    count += abs(math.log10(value / paper[PAPER_KEY[name]])) <= math.log10(WITHIN_FACTOR)
-        out[f"{case} {controller}"] = int(count)
-    return out
+    factors = figure_factors(runs, plant, published)
+    return {f"{case} {controller}": sum(f <= math.log10(WITHIN_FACTOR) for (c, _, ctl, _), f in factors.items()
+                                        if (c, ctl) == (case, controller))
+            for case, controller in PARTS}
 
 
 def _fit_row(fit) -> dict:
