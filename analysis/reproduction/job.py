@@ -273,7 +273,7 @@ class _Job:
         self.runs: dict[str, list[RunResult]] = {"table": [], "sensitivity": [], "fit": [], "candidate": [],
                                                  "motor": [], "replica": [], "retune": [], "viscous": []}
         self.series: dict[str, bytes] = {}
-        self.candidate_series: dict[str, bytes] = {}
+        self.candidate_series: dict[str, dict[str, bytes]] = {}  # plant → file name → npz
         self.figures: dict[str, bytes] = {}
         self.frequencies: list[dict] = []
         self.scheduler = _Scheduler()
@@ -369,7 +369,7 @@ class _Job:
         if npz is not None and tag in ("table", "motor", "retune"):
             self.series[f"runs/{spec.name}.npz"] = npz
         if npz is not None and tag == "candidate":  # kept in memory: only the winning fits' are written
-            self.candidate_series[f"runs/{spec.name}.npz"] = npz
+            self.candidate_series.setdefault(spec.plant, {})[f"runs/{spec.name}.npz"] = npz
         self.say(f"{tag:11s} {spec.name:45s} {'ok' if result.finished else 'diverged'}")
         if tag == "table" and spec.plant == "declared" and not self.selection_only:
             names = [f"runs/{spec.case}_{spec.trajectory}_{c}_declared.npz" for c in ("LQR", "SMC")]
@@ -509,9 +509,9 @@ def run_reproduce(out: str | os.PathLike, design: Design | None = None, settings
     context = dict(settings=settings, design=design, fits=job.fits, frequencies=job.frequencies,
                    pair=None if job.pair is None else job.pair.describe(),
                    retune_bounds=job.retune.bounds, replica_phases=REPLICA_PHASES_COUNTS, job=JOB)
-    winners = {fit.plant for fit in job.winners().values()}
-    series = {**job.series, **{name: npz for name, npz in job.candidate_series.items()
-                               if name.removesuffix(".npz").rsplit("_", 1)[-1] in winners}}
+    series = dict(job.series)
+    for fit in job.winners().values():  # the winning fits' time series, beside the tables'
+        series.update(job.candidate_series.get(fit.plant, {}))
     tables, files = write_outputs(folder, job.runs, series, job.figures, context)
     declared = [r for r in job.runs["table"] if r.plant == "declared"]
     if not any(r.finished for r in declared):

@@ -311,7 +311,8 @@ def selection_outputs(report: Report, runs: dict[str, list[RunResult]], series: 
     chosen = runs["table"] + runs["candidate"] + runs.get("replica", [])
     rows = selection_rows(chosen, context["fits"], pair=context.get("pair"), phases=context.get("replica_phases", ()))
     figures = {**figures, FIGURE: selection_figure(chosen, rows), FACTORS_FIGURE: factors_figure(chosen, rows)}
-    winner = next((r for r in ranked([r for r in rows[1:] if r["target"] == "LQR" and r["value"] is not None])), None)
+    fitted = ranked([r for r in rows[1:] if r["target"] == "LQR" and r["value"] is not None])
+    winner = fitted[0] if fitted else None
     if winner is not None and all(f"runs/{_run_name(c, k, ctl, p)}.npz" in series for (c, k, ctl) in PAPER_TABLES
                                   for p in ("declared", winner["plant"])):
         figures[ERRORS_FIGURE] = errors_figure(series, winner)
